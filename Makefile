@@ -1,0 +1,48 @@
+# bestiary: `make world` builds the default world, `make test` runs the tests.
+SHELL := bash
+.SHELLFLAGS := -euo pipefail -c
+.DEFAULT_GOAL := help
+MAKEFLAGS += --no-builtin-rules
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+OUT ?= out
+JOBS ?= 2
+PYTEST_ARGS ?=
+
+help: ## list the targets
+	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	touch $@
+
+venv: $(STAMP) ## create .venv and install bestiary with its pinned dependencies
+
+world: $(STAMP) ## build configs/world.toml into $(OUT)/world/world.usda
+	$(BIN)/bestiary world configs/world.toml -o $(OUT) --jobs $(JOBS)
+
+check: $(STAMP) ## build the demo creature and validate it strictly, as CI does
+	$(BIN)/bestiary build configs/examples/lizard.toml -o $(OUT)
+	$(BIN)/bestiary validate --strict $(OUT)/creatures/lizard/lizard.usda
+
+test: $(STAMP) ## run the test suite (slow sweeps at CI size)
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+lint: $(STAMP) ## ruff over the package, tests and benchmarks
+	$(BIN)/ruff check pipeline tests bench
+
+schemas-check: $(STAMP) ## fail when schemas/usd/creature drifts from its generated files
+	$(BIN)/python -m pipeline.usd.schema_gen --check
+
+bench: $(STAMP) ## run the benchmarks; JSON lines on stdout
+	$(BIN)/python -m bench.run
+
+clean: ## remove build outputs and caches (keeps .venv)
+	rm -rf $(OUT) .cache .pytest_cache
+
+.PHONY: help venv world check test lint schemas-check bench clean

@@ -1,0 +1,8 @@
+"""bestiary: grow UsdSkel-rigged creatures from genomes and build worlds for them.
+
+Nothing heavy is imported here; `pipeline.cli` and the stages pull in what they need.
+"""
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__"]

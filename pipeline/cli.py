@@ -1,0 +1,265 @@
+"""The `bestiary` command line: a thin shell over the library.
+
+Exit codes: 0 clean; 1 validation findings; 2 bad invocation, config, genome or unreadable
+input (one line per problem, nothing written); 3 a crashed stage or rule.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from pipeline import __version__
+from pipeline.errors import InputError, PipelineError
+
+log = logging.getLogger("pipeline")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="bestiary",
+        description="Grow UsdSkel-rigged creatures from genomes, build worlds, validate USD.")
+    parser.add_argument("--version", action="version", version=f"bestiary {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="-v for INFO logs, -vv for DEBUG and tracebacks")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def pipeline_options(p):
+        p.add_argument("--config", type=Path, metavar="TOML",
+                       help="pipeline config (stage list and per-stage tables); default: "
+                            "built-in defaults")
+        p.add_argument("--set", dest="overrides", action="append", default=[],
+                       metavar="STAGE.KEY=VALUE", help="override a config key (repeatable); "
+                       "checked like the file itself")
+
+    build = sub.add_parser("build", help="build creature assets from genome files",
+                           description="Build each genome into OUT/creatures/<name>/.")
+    build.add_argument("genomes", nargs="+", type=Path, metavar="GENOME",
+                       help="genome files (.toml or .json): skeleton or bodyplan")
+    build.add_argument("-o", "--out", type=Path, default=Path("out"),
+                       help="output root (default: out)")
+    pipeline_options(build)
+    build.add_argument("--no-cache", action="store_true", help="recompute every stage")
+    build.add_argument("--cache-dir", type=Path, default=Path(".cache/bestiary"),
+                       help="stage cache folder (default: .cache/bestiary)")
+
+    rand = sub.add_parser("random", help="write random body-plan genomes",
+                          description="Write N random body plans within Parsley's limits.")
+    rand.add_argument("--count", type=int, required=True, help="how many genomes")
+    rand.add_argument("--seed", type=int, required=True, help="seed of the random draw")
+    rand.add_argument("-o", "--out", type=Path, required=True, help="folder for the genomes")
+    rand.add_argument("--prefix", default="random", help="name prefix (default: random)")
+    rand.add_argument("--force", action="store_true",
+                      help="overwrite existing genome files that differ")
+
+    val = sub.add_parser("validate", help="validate USD files (stock validators + our rules)",
+                         description="Validate USD files or folders of them.")
+    val.add_argument("paths", nargs="+", type=Path, metavar="PATH")
+    val.add_argument("--strict", action="store_true", help="warnings fail too (exit 1)")
+    val.add_argument("--format", choices=("text", "json"), default="text")
+    val.add_argument("--select", action="append", default=[], metavar="GLOB",
+                     help="only these codes (repeatable)")
+    val.add_argument("--ignore", action="append", default=[], metavar="GLOB",
+                     help="skip these codes (repeatable)")
+
+    sub.add_parser("stages", help="list the registered stages")
+    cfg = sub.add_parser("config", help="print the pipeline config")
+    cfg.add_argument("--resolved", action="store_true",
+                     help="with every default filled in (the default)")
+    pipeline_options(cfg)
+    explain = sub.add_parser("explain", help="explain a validation rule code")
+    explain.add_argument("code")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: 2 for usage errors, 0 for --help
+        return int(exc.code or 0)
+    logging.basicConfig(level=(logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)],
+                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    if not args.command:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return COMMANDS[args.command](args)
+    except PipelineError as exc:
+        for line in exc.problems:
+            sys.stderr.write(f"{line}\n")
+        if args.verbose >= 2 and exc.__cause__:
+            import traceback
+            traceback.print_exception(exc.__cause__)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted; nothing half-written was left behind\n")
+        return 130
+    except Exception as exc:  # a crash is a bug: one line, exit 3; -vv shows the traceback
+        sys.stderr.write(f"bestiary: internal error: {type(exc).__name__}: {exc}\n")
+        if args.verbose >= 2:
+            import traceback
+            traceback.print_exc()
+        return 3
+
+
+# ----------------------------------------------------------------------------- commands
+def cmd_build(args) -> int:
+    from pipeline.genome.formats import load_genome
+    from pipeline.runner import StageCache, load_pipeline_config, run_iter
+
+    pipeline = load_pipeline_config(args.config, args.overrides)
+    genomes, problems = [], []
+    for path in args.genomes:
+        try:
+            genomes.append(load_genome(path))
+        except InputError as exc:
+            problems += exc.problems
+    seen: dict[str, str] = {}
+    for genome in genomes:
+        if genome.name in seen:
+            problems.append(f"{genome.path}: $.name: {genome.name!r} is also the name in "
+                            f"{seen[genome.name]}; both would write the same asset")
+        seen.setdefault(genome.name, genome.path)
+    if problems:
+        raise InputError(problems)
+    cache = None if args.no_cache else StageCache(args.cache_dir)
+    total = len(pipeline.stages)
+    for genome in genomes:
+        for index, result in enumerate(run_iter(genome, pipeline, args.out, cache), start=1):
+            state = "cached" if result.cached else f"{result.seconds:6.2f} s"
+            sys.stderr.write(f"[{index}/{total}] {genome.name} {result.name:<9} {state}  "
+                             f"{result.summary}\n")
+        sys.stdout.write(f"{args.out / 'creatures' / genome.name / (genome.name + '.usda')}\n")
+    return 0
+
+
+def cmd_random(args) -> int:
+    import numpy as np
+
+    from pipeline import tomlw
+    from pipeline.fileio import write_text_atomic
+    from pipeline.genome.bodyplan import random_bodyplan
+    from pipeline.genome.formats import check_genome
+
+    problems = []
+    if args.count < 1 or args.count > 100_000:
+        problems.append(f"--count: {args.count} is outside 1..100000")
+    if args.seed < 0:
+        problems.append(f"--seed: {args.seed} is negative")
+    if not args.prefix.isidentifier():
+        problems.append(f"--prefix: {args.prefix!r} is not a plain identifier")
+    if args.out.exists() and not args.out.is_dir():
+        problems.append(f"{args.out}: $: exists and is not a folder")
+    if problems:
+        raise InputError(problems)
+    rng = np.random.default_rng(args.seed)
+    width = max(4, len(str(args.count - 1)))
+    planned = []
+    for index in range(args.count):
+        name = f"{args.prefix}_{args.seed}_{index:0{width}d}"
+        plan = random_bodyplan(rng, name)
+        check_genome(plan, f"<random {name}>")  # an invalid draw is a bug: fail loudly
+        target = args.out / f"{name}.toml"
+        text = tomlw.dumps(plan)
+        if target.exists() and not args.force and target.read_text(encoding="utf-8") != text:
+            problems.append(f"{target}: $: exists with other contents; use --force to replace")
+        planned.append((target, text))
+    if problems:
+        raise InputError(problems)
+    for target, text in planned:
+        write_text_atomic(target, text)
+        sys.stdout.write(f"{target}\n")
+    return 0
+
+
+def _usd_files(paths: list[Path]) -> list[Path]:
+    files, problems = [], []
+    for path in paths:
+        if path.is_dir():
+            found = sorted(p for p in path.rglob("*") if p.suffix in (".usd", ".usda", ".usdc",
+                           ".usdz") and not p.name.startswith("."))
+            if not found:
+                problems.append(f"{path}: $: no USD files in this folder")
+            files += found
+        elif path.exists():
+            files.append(path)
+        else:
+            problems.append(f"{path}: @{path.name}@: no such file")
+    if problems:
+        raise InputError(problems)
+    return files
+
+
+def cmd_validate(args) -> int:
+    from pipeline.validators import Severity, check_file
+
+    findings, problems = [], []
+    files = _usd_files(args.paths)
+    for path in files:
+        try:
+            findings += check_file(path, select=args.select, ignore=args.ignore)
+        except InputError as exc:
+            problems += exc.problems
+    findings.sort()
+    if args.format == "json":
+        sys.stdout.write(json.dumps([{"file": f.file, "at": f.at, "code": f.code,
+                                      "severity": f.severity.name, "message": f.message,
+                                      "fix": f.fix} for f in findings], indent=2) + "\n")
+    else:
+        for finding in findings:
+            sys.stdout.write(finding.line() + "\n")
+            if finding.fix:
+                sys.stdout.write(f"    fix: {finding.fix}\n")
+        counts = {s: sum(f.severity == s for f in findings) for s in Severity}
+        sys.stdout.write(f"{len(files)} files, {len(findings)} findings ("
+                         + ", ".join(f"{counts[s]} {s.name.lower()}" for s in
+                                     reversed(Severity)) + ")\n")
+    for line in problems:
+        sys.stderr.write(line + "\n")
+    if any(f.severity == Severity.ERROR for f in findings):
+        return 3
+    if problems:
+        return 2
+    limit = Severity.WARNING if args.strict else Severity.FAILURE
+    return 1 if any(f.severity >= limit for f in findings) else 0
+
+
+def cmd_stages(args) -> int:
+    from pipeline.registry import stages
+
+    for spec in stages().values():
+        doc = (spec.func.__doc__ or "").strip().splitlines()[0]
+        sys.stdout.write(f"{spec.name:<10} requires {list(spec.requires)!s:<14} provides "
+                         f"{list(spec.provides)!s:<14} {doc}\n")
+    return 0
+
+
+def cmd_config(args) -> int:
+    from pipeline import tomlw
+    from pipeline.runner import load_pipeline_config
+
+    pipeline = load_pipeline_config(args.config, args.overrides)
+    sys.stdout.write(tomlw.dumps(pipeline.resolved()))
+    return 0
+
+
+def cmd_explain(args) -> int:
+    from pipeline.validators.base import RULES
+    from pipeline.validators.engine import check_stage  # noqa: F401  (registers the rules)
+
+    spec = RULES.get(args.code.upper())
+    if spec is None:
+        raise InputError(f"explain: {args.code}: no such rule code (known: "
+                         f"{', '.join(sorted(RULES))})")
+    sys.stdout.write(f"{spec.code} ({spec.severity.name})\n\n{spec.doc}\n")
+    return 0
+
+
+COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,
+            "stages": cmd_stages, "config": cmd_config, "explain": cmd_explain}

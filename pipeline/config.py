@@ -1,0 +1,177 @@
+"""Documents in, frozen dataclasses out: TOML/JSON -> JSON Schema (schemas/) -> dataclasses.
+
+Every problem is reported at once, each located as `file: $.json.path: message`.
+`--set stage.key=value` overrides are merged before the schema check, so they get the same
+messages as the file itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from jsonschema import Draft202012Validator
+from referencing import Registry, Resource
+
+from pipeline.errors import ConfigError, InputError
+from pipeline.paths import SCHEMA_DIR
+
+SCHEMA_BASE = "https://bestiary.dev/schemas/"
+
+
+# ----------------------------------------------------------------------------- reading files
+def read_document(path: Path, *, error: type[InputError] = InputError) -> dict[str, Any]:
+    """Parse a TOML or JSON file (by suffix; TOML otherwise) into a dict.
+
+    Raises `error` with one located line for an unreadable, empty, non-UTF-8 or unparsable file.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{path}: $: no such file") from None
+    except IsADirectoryError:
+        raise error(f"{path}: $: is a folder, not a file") from None
+    except OSError as exc:
+        raise error(f"{path}: $: cannot read: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: $: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset "
+                    f"{exc.start})") from None
+    if not text.strip():
+        raise error(f"{path}: $: file is empty")
+    if path.suffix.lower() == ".json":
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise error(f"{path}: $: not valid JSON: {exc.msg} (line {exc.lineno}, column "
+                        f"{exc.colno})") from None
+        if not isinstance(doc, dict):
+            raise error(f"{path}: $: the top level must be an object, not {type(doc).__name__}")
+        return doc
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: $: not valid TOML: {exc}") from None
+
+
+# ----------------------------------------------------------------------------- schemas
+@functools.cache
+def schema_registry() -> Registry:
+    """Every `*.schema.json` under schemas/, keyed by its `$id`, so `$ref`s resolve offline."""
+    resources = []
+    for file in sorted(SCHEMA_DIR.rglob("*.schema.json")):
+        contents = json.loads(file.read_text(encoding="utf-8"))
+        resources.append((contents["$id"], Resource.from_contents(contents)))
+    return Registry().with_resources(resources)
+
+
+def schema(schema_id: str) -> dict[str, Any]:
+    """The schema with `$id` SCHEMA_BASE + `schema_id`, e.g. "config/pipeline.schema.json"."""
+    return schema_registry().contents(SCHEMA_BASE + schema_id)
+
+
+def _json_path(error) -> str:
+    """jsonschema's JSON path, made stable for errors at the root."""
+    return error.json_path or "$"
+
+
+def schema_problems(doc: Any, schema_id: str, file: Path | str) -> list[str]:
+    """One `file: $.path: message` line per schema violation, sorted by path."""
+    validator = Draft202012Validator(schema(schema_id), registry=schema_registry())
+    errors = sorted(validator.iter_errors(doc), key=lambda e: (_json_path(e), e.message))
+    return [f"{file}: {_json_path(e)}: {_clean_message(e)}" for e in errors]
+
+
+def _clean_message(error) -> str:
+    """jsonschema's message, shortened where it would quote a whole object back."""
+    if error.validator == "additionalProperties":
+        return error.message
+    if error.validator in ("type", "enum", "const") and len(repr(error.instance)) > 80:
+        return f"{error.validator} check failed: " + error.message[-160:]
+    return error.message
+
+
+def non_finite_problems(doc: Any, file: Path | str, at: str = "$") -> list[str]:
+    """Every NaN or infinite number anywhere in `doc` (TOML and JSON both allow them)."""
+    found: list[str] = []
+    if isinstance(doc, float) and not math.isfinite(doc):
+        found.append(f"{file}: {at}: {doc!r} is not a finite number")
+    elif isinstance(doc, dict):
+        for key, value in doc.items():
+            found += non_finite_problems(value, file, f"{at}.{key}")
+    elif isinstance(doc, list):
+        for index, value in enumerate(doc):
+            found += non_finite_problems(value, file, f"{at}[{index}]")
+    return found
+
+
+# ----------------------------------------------------------------------------- overrides
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """`stage.key=value` -> (["stage", "key"], value); the value is read as a TOML value.
+
+    A value that is not valid TOML (e.g. `mesher=sweep`) is taken as a plain string.
+    """
+    if "=" not in text:
+        raise ConfigError(f"--set {text}: $: want stage.key=value")
+    dotted, _, value_text = text.partition("=")
+    keys = [k.strip() for k in dotted.split(".")]
+    if not all(keys):
+        raise ConfigError(f"--set {text}: $: want stage.key=value")
+    try:
+        value = tomllib.loads(f"v = {value_text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = value_text.strip()
+    return keys, value
+
+
+def apply_overrides(doc: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """A deep copy of `doc` with each `a.b.c=value` override set."""
+    merged = json.loads(json.dumps(doc))
+    for text in overrides:
+        keys, value = parse_override(text)
+        node = merged
+        for key in keys[:-1]:
+            child = node.setdefault(key, {})
+            if not isinstance(child, dict):
+                raise ConfigError(f"--set {text}: $.{'.'.join(keys[:-1])}: is not a table")
+            node = child
+        node[keys[-1]] = value
+    return merged
+
+
+# ----------------------------------------------------------------------------- dataclasses
+def dataclass_from_section(cls: type, section: dict[str, Any]):
+    """Build the frozen config dataclass `cls` from an already schema-checked table."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in section.items():
+        if key in names:
+            values[key] = tuple(value) if isinstance(value, list) else value
+    return cls(**values)
+
+
+def as_plain(value: Any) -> Any:
+    """Dataclasses, tuples and paths as JSON-ready values (for hashing and --resolved)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: as_plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): as_plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [as_plain(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def stable_hash(value: Any) -> str:
+    """sha256 of the canonical JSON of `value` (sorted keys, no whitespace)."""
+    text = json.dumps(as_plain(value), sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -1,0 +1,1 @@
+"""Genome formats (skeleton, bodyplan), their checks, and body-plan expansion."""

@@ -1,0 +1,116 @@
+"""Load and check genome files. Every problem is reported at once as `file: $.path: message`.
+
+Formats (the `format` key): `skeleton` (a tree of spheres) and `bodyplan` (Parsley's parameters).
+The JSON Schemas in schemas/genome/ check types and ranges; the checks here cover what a schema
+cannot: unique names, known parents, one root, no cycles, non-zero bones, finite numbers and the
+joint count after mirrors are expanded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipeline.config import non_finite_problems, read_document, schema_problems, stable_hash
+from pipeline.errors import GenomeError
+from pipeline.genome.tree import MAX_JOINTS, mirror_rows
+
+FORMATS = ("skeleton", "bodyplan")
+
+
+@dataclass(frozen=True)
+class GenomeDoc:
+    """A checked genome. `doc` is the parsed document; `key` hashes it (the cache root key)."""
+
+    path: str
+    format: str
+    name: str
+    seed: int
+    doc: dict[str, Any]
+    key: str
+
+
+def load_genome(path: Path | str) -> GenomeDoc:
+    """Read and check a genome file; raise GenomeError with every problem found."""
+    path = Path(path)
+    doc = read_document(path, error=GenomeError)
+    return check_genome(doc, path)
+
+
+def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:
+    """Check an already parsed genome document; raise GenomeError with every problem."""
+    fmt = doc.get("format")
+    if fmt not in FORMATS:
+        hint = "; assembly genomes are not supported yet" if fmt == "assembly" else ""
+        raise GenomeError(f"{source}: $.format: {fmt!r} is not one of {list(FORMATS)}{hint}")
+    problems = schema_problems(doc, f"genome/{fmt}.schema.json", source)
+    problems += non_finite_problems(doc, source)
+    if fmt == "skeleton" and not problems:
+        problems += skeleton_problems(doc["joints"], source)
+    if problems:
+        raise GenomeError(sorted(set(problems), key=problems.index))
+    return GenomeDoc(path=str(source), format=fmt, name=doc["name"], seed=int(doc.get("seed", 0)),
+                     doc=doc, key=stable_hash(["genome", doc]))
+
+
+def skeleton_problems(rows: list[dict], source: Path | str) -> list[str]:
+    """Semantic checks on schema-valid joint rows."""
+    problems: list[str] = []
+    first_at: dict[str, int] = {}
+    for i, row in enumerate(rows):
+        name = row["name"]
+        if name in first_at:
+            problems.append(f"{source}: $.joints[{i}].name: duplicate joint name {name!r} "
+                            f"(first at $.joints[{first_at[name]}])")
+        else:
+            first_at[name] = i
+    roots = [i for i, row in enumerate(rows) if row.get("parent") is None]
+    for i, row in enumerate(rows):
+        parent = row.get("parent")
+        if parent is not None and parent not in first_at:
+            problems.append(f"{source}: $.joints[{i}].parent: no joint is named {parent!r}")
+        if parent == row["name"]:
+            problems.append(f"{source}: $.joints[{i}].parent: joint {parent!r} is its own parent")
+        if parent is not None and sum(v * v for v in row["offset"]) == 0.0:
+            problems.append(f"{source}: $.joints[{i}].offset: zero-length bone from {parent!r} "
+                            f"to {row['name']!r}; give the joint a non-zero offset")
+    if len(roots) > 1:
+        names = ", ".join(repr(rows[i]["name"]) for i in roots)
+        problems.append(f"{source}: $.joints: {len(roots)} joints have no parent ({names}); "
+                        f"a skeleton has exactly one root")
+    problems += _cycle_problems(rows, first_at, source)
+    if not roots and not problems:
+        problems.append(f"{source}: $.joints: no joint is the root (every joint has a parent)")
+    if not problems:
+        expanded = len(mirror_rows(rows))
+        if expanded > MAX_JOINTS:
+            problems.append(f"{source}: $.joints: {expanded} joints after mirroring; the limit "
+                            f"is {MAX_JOINTS}")
+        names = [r["name"] for r in mirror_rows(rows)]
+        clashes = sorted({n for n in names if names.count(n) > 1}) if expanded < 5000 else []
+        for name in clashes:
+            problems.append(f"{source}: $.joints: mirroring makes the name {name!r} twice; "
+                            f"rename the joint that already ends in _L or _R")
+    return problems
+
+
+def _cycle_problems(rows: list[dict], first_at: dict[str, int], source) -> list[str]:
+    """One problem per cycle in the parent links, naming the joints on it."""
+    parent_of = {row["name"]: row.get("parent") for row in rows}
+    state: dict[str, int] = {}  # 1 visiting, 2 done
+    problems = []
+    for start in parent_of:
+        path, name = [], start
+        while name is not None and name in parent_of and state.get(name) is None:
+            state[name] = 1
+            path.append(name)
+            name = parent_of[name]
+        if name is not None and state.get(name) == 1:
+            loop = path[path.index(name):]
+            where = first_at[loop[0]]
+            problems.append(f"{source}: $.joints[{where}].parent: cycle in the joint tree: "
+                            + " -> ".join(loop + [loop[0]]))
+        for visited in path:
+            state[visited] = 2
+    return problems

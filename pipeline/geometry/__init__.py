@@ -1,0 +1,1 @@
+"""Pure numpy kernels. Nothing here imports pxr, pymeshlab, xatlas or OpenImageIO."""

@@ -1,0 +1,83 @@
+"""The stage registry: each stage declares its name, config class, `requires` and `provides`.
+
+Built-in stages are listed in `pipeline.stages.BUILTIN_ORDER`; third-party stages come in through
+the `bestiary.stages` entry point group. A duplicate name is an error naming both origins.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pipeline.errors import PipelineError, PlanError
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """A registered stage. `func(ctx, cfg)` reads and writes `ctx.artifacts`."""
+
+    name: str
+    config: type
+    requires: tuple[str, ...]
+    provides: tuple[str, ...]
+    func: Callable
+    origin: str
+
+
+_STAGES: dict[str, StageSpec] = {}
+
+
+def register_stage(*, name: str, config: type, requires=(), provides=()):
+    """Decorator: register `func(ctx, cfg) -> None` as stage `name`."""
+
+    def decorate(func: Callable) -> Callable:
+        origin = f"{func.__module__}.{func.__qualname__}"
+        if name in _STAGES and _STAGES[name].origin != origin:
+            raise PipelineError(f"stage '{name}' is registered twice: by {_STAGES[name].origin} "
+                                f"and by {origin}")
+        _STAGES[name] = StageSpec(name, config, tuple(requires), tuple(provides), func, origin)
+        return func
+
+    return decorate
+
+
+def _load_plugins() -> None:
+    """Import the built-in stages, then every `bestiary.stages` entry point (once)."""
+    import pipeline.stages  # noqa: F401  (registers the built-ins)
+
+    for entry in importlib.metadata.entry_points(group="bestiary.stages"):
+        try:
+            entry.load()
+        except Exception as exc:  # a plugin that fails to import fails the run (exit 3)
+            raise PipelineError(f"stage plugin {entry.name} ({entry.value}) failed to import: "
+                                f"{type(exc).__name__}: {exc}") from exc
+
+
+def stages() -> dict[str, StageSpec]:
+    """Every registered stage by name."""
+    _load_plugins()
+    return dict(_STAGES)
+
+
+def plan(names: list[str] | tuple[str, ...], available: tuple[str, ...] = ()) -> list[StageSpec]:
+    """Check a stage list before any work: every stage exists, every `requires` is provided
+    earlier (or is in `available`). Raises PlanError listing every problem."""
+    registered = stages()
+    problems, provided, specs = [], set(available), []
+    for name in names:
+        spec = registered.get(name)
+        if spec is None:
+            known = ", ".join(sorted(registered))
+            problems.append(f"stage '{name}' is not registered (known: {known})")
+            continue
+        missing = [r for r in spec.requires if r not in provided]
+        if missing:
+            problems.append(f"stage '{name}' needs {missing} but no earlier stage provides it")
+        provided.update(spec.provides)
+        specs.append(spec)
+    if len(set(names)) != len(names):
+        problems.append(f"stage list repeats a stage: {list(names)}")
+    if problems:
+        raise PlanError(problems)
+    return specs

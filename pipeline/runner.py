@@ -1,0 +1,193 @@
+"""Plans a stage list, checks it before any work, and runs it with an on-disk cache.
+
+Each stage's cache key hashes the previous key (so, transitively, the genome and every earlier
+stage's config), the stage's own config and the package version. Changing one stage's config
+recomputes that stage and those after it; an unchanged rerun recomputes nothing. Files a stage
+writes go to a staging folder and are moved into place, one atomic rename each, only after every
+stage (validation included) has passed.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import pickle
+import shutil
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pipeline import __version__
+from pipeline.config import (
+    apply_overrides,
+    as_plain,
+    dataclass_from_section,
+    read_document,
+    schema_problems,
+    stable_hash,
+)
+from pipeline.context import AssetContext, stage_rng
+from pipeline.errors import ConfigError, PipelineError, StageError
+from pipeline.fileio import write_bytes_atomic
+from pipeline.registry import StageSpec, plan, stages
+from pipeline.stages import BUILTIN_ORDER as DEFAULT_STAGES
+
+log = logging.getLogger(__name__)
+
+
+
+@dataclass(frozen=True)
+class StageResult:
+    """What one stage did: its time, whether it came from the cache, a one-line summary and
+    the log records it emitted."""
+
+    name: str
+    seconds: float
+    cached: bool
+    summary: str
+    records: tuple[logging.LogRecord, ...] = ()
+    findings: tuple = ()
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """The resolved pipeline: the stage order and one frozen config per stage."""
+
+    stages: tuple[str, ...]
+    configs: dict[str, Any] = field(default_factory=dict)
+    source: str = "<defaults>"
+
+    def resolved(self) -> dict[str, Any]:
+        """Every key with its default filled in, ready to print as TOML or JSON."""
+        return {"stages": list(self.stages),
+                **{name: as_plain(cfg) for name, cfg in self.configs.items()}}
+
+    def hash(self) -> str:
+        return stable_hash(self.resolved())
+
+
+def load_pipeline_config(path: Path | None, overrides: list[str] = ()) -> PipelineConfig:
+    """Read a pipeline config (or the defaults), apply --set overrides, check it against
+    schemas/config/pipeline.schema.json and build the frozen stage configs."""
+    doc = read_document(path, error=ConfigError) if path else {}
+    source = str(path) if path else "--set"
+    doc = apply_overrides(doc, list(overrides))
+    problems = schema_problems(doc, "config/pipeline.schema.json", source)
+    if problems:
+        raise ConfigError(problems)
+    names = tuple(doc.get("stages", DEFAULT_STAGES))
+    registered = stages()
+    configs = {}
+    for name in names:
+        if name in registered:
+            configs[name] = dataclass_from_section(registered[name].config, doc.get(name, {}))
+    plan(names)
+    return PipelineConfig(stages=names, configs=configs, source=source)
+
+
+class StageCache:
+    """Pickled stage outputs under `root/<stage>/<key>.pkl`; a corrupt entry is a miss."""
+
+    def __init__(self, root: Path):
+        self.root = Path(root)
+
+    def _path(self, stage: str, key: str) -> Path:
+        return self.root / stage / f"{key}.pkl"
+
+    def get(self, stage: str, key: str) -> dict | None:
+        path = self._path(stage, key)
+        try:
+            with path.open("rb") as handle:
+                return pickle.load(handle)
+        except FileNotFoundError:
+            return None
+        except Exception as exc:  # truncated or from an incompatible build: recompute
+            log.warning("ignoring unreadable cache entry %s: %s", path, exc)
+            return None
+
+    def put(self, stage: str, key: str, entry: dict) -> None:
+        write_bytes_atomic(self._path(stage, key), pickle.dumps(entry, protocol=5))
+
+
+class _Capture(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+def stage_keys(genome_key: str, pipeline: PipelineConfig) -> list[str]:
+    """The cache key of each stage in order; each folds in the one before it."""
+    keys, previous = [], genome_key
+    for name in pipeline.stages:
+        previous = stable_hash([previous, name, as_plain(pipeline.configs[name]), __version__])
+        keys.append(previous)
+    return keys
+
+
+def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
+             cache: StageCache | None = None) -> Iterator[StageResult]:
+    """Build one creature from a checked genome (`pipeline.genome.formats.GenomeDoc`), yielding
+    a StageResult as each stage ends. Files land in `out_root/creatures/<name>/`."""
+    specs: list[StageSpec] = plan(pipeline.stages)
+    out_dir = Path(out_root) / "creatures" / genome.name
+    staging = out_dir.parent / f".{genome.name}.staging-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    ctx = AssetContext(name=genome.name, seed=genome.seed, out_dir=out_dir, staging_dir=staging)
+    ctx.artifacts["genome_doc"] = genome
+    ctx.provenance = {"version": __version__, "config_hash": pipeline.hash(),
+                      "genome_hash": genome.key, "seed": genome.seed,
+                      "stages": list(pipeline.stages),
+                      "lineage": list(genome.doc.get("lineage", [])),
+                      "operator": genome.doc.get("operator", "")}
+    try:
+        for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
+            yield _run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
+        for relative in ctx.files:
+            target = out_dir / relative
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staging / relative, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
+               cache: StageCache | None) -> StageResult:
+    started = time.perf_counter()
+    entry = cache.get(spec.name, key) if cache else None
+    if entry is not None:
+        ctx.artifacts.update(entry["artifacts"])
+        for relative, data in entry["files"].items():
+            ctx.output_path(relative).write_bytes(data)
+        return StageResult(spec.name, time.perf_counter() - started, True, entry["summary"])
+    ctx.rng, ctx.summary = stage_rng(ctx.seed, spec.name), ""
+    files_before = list(ctx.files)
+    capture = _Capture()
+    package_log = logging.getLogger("pipeline")
+    package_log.addHandler(capture)
+    try:
+        spec.func(ctx, cfg)
+    except PipelineError:
+        raise
+    except Exception as exc:  # a crash inside a stage is a bug: report it, exit 3
+        raise StageError(f"stage '{spec.name}' crashed on {ctx.name}: "
+                         f"{type(exc).__name__}: {exc}") from exc
+    finally:
+        package_log.removeHandler(capture)
+    missing = [p for p in spec.provides if p not in ctx.artifacts]
+    if missing:
+        raise StageError(f"stage '{spec.name}' did not provide {missing}")
+    seconds = time.perf_counter() - started
+    if cache:
+        new_files = [f for f in ctx.files if f not in files_before]
+        cache.put(spec.name, key, {
+            "artifacts": {p: ctx.artifacts[p] for p in spec.provides},
+            "files": {f: (ctx.staging_dir / f).read_bytes() for f in new_files},
+            "summary": ctx.summary,
+        })
+    return StageResult(spec.name, seconds, False, ctx.summary, tuple(capture.records))

@@ -1,0 +1,59 @@
+"""Stage metadata every layer we write carries (usd-conventions section 1 and 2.2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pxr import Sdf, Usd, UsdGeom, UsdPhysics, Vt
+
+from pipeline.fileio import atomic_path
+
+UP_AXES = {"Y": UsdGeom.Tokens.y, "Z": UsdGeom.Tokens.z}
+
+
+def new_stage() -> Usd.Stage:
+    """An in-memory stage; export it with `export_stage`."""
+    return Usd.Stage.CreateInMemory(load=Usd.Stage.LoadNone)
+
+
+def set_stage_metadata(stage: Usd.Stage, *, default_prim: Usd.Prim, provenance: dict,
+                       up_axis: str = "Y", time_range: tuple[float, float] | None = None,
+                       fps: float = 24.0) -> None:
+    """upAxis, metersPerUnit 1, kilogramsPerUnit 1, defaultPrim, customLayerData["bestiary"]
+    and, where the layer has time samples, both rates plus start and end time codes."""
+    UsdGeom.SetStageUpAxis(stage, UP_AXES[up_axis])
+    UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.LinearUnits.meters)
+    UsdPhysics.SetStageKilogramsPerUnit(stage, UsdPhysics.MassUnits.kilograms)
+    stage.SetDefaultPrim(default_prim)
+    layer = stage.GetRootLayer()
+    layer.customLayerData = {"bestiary": _layer_data(provenance)}
+    if time_range is not None:
+        stage.SetTimeCodesPerSecond(fps)
+        stage.SetFramesPerSecond(fps)
+        stage.SetStartTimeCode(time_range[0])
+        stage.SetEndTimeCode(time_range[1])
+
+
+def _layer_data(provenance: dict) -> dict:
+    """customLayerData values USD can hold: strings, ints, string lists."""
+    data = {}
+    for key, value in provenance.items():
+        if isinstance(value, list | tuple):
+            data[key] = Vt.StringArray([str(v) for v in value])
+        elif isinstance(value, bool | int):
+            data[key] = int(value)
+        else:
+            data[key] = str(value)
+    return data
+
+
+def export_stage(stage: Usd.Stage, target: Path) -> None:
+    """Write the stage's root layer to `target` atomically; the format follows the suffix."""
+    with atomic_path(target) as tmp:
+        if not stage.GetRootLayer().Export(str(tmp)):
+            raise OSError(f"USD could not write {target}")
+
+
+def relative_asset(path: str) -> Sdf.AssetPath:
+    """An anchored relative asset path ("./x.usdc"), never a bare search path."""
+    return Sdf.AssetPath(path if path.startswith(("./", "../")) else f"./{path}")

@@ -1,0 +1,71 @@
+"""Open a file, run the stock validators and our rules, and return sorted findings."""
+
+from __future__ import annotations
+
+import fnmatch
+from collections.abc import Iterable
+from pathlib import Path
+
+from pxr import Sdf, Tf, Usd, UsdUtils
+
+import pipeline.usd  # noqa: F401  (registers CreatureAPI before any stage opens)
+from pipeline.errors import InputError
+from pipeline.validators import skel, stage_rules  # noqa: F401  (register rules)
+from pipeline.validators.base import RULES, Finding, Severity
+from pipeline.validators.usd_native import stock_findings
+
+
+def _selected(code: str, select: Iterable[str] | None, ignore: Iterable[str] | None) -> bool:
+    if select and not any(fnmatch.fnmatchcase(code, pattern) for pattern in select):
+        return False
+    return not (ignore and any(fnmatch.fnmatchcase(code, pattern) for pattern in ignore))
+
+
+def open_stage(path: Path) -> tuple[Usd.Stage, list[str]]:
+    """Open `path`, returning the stage and the warnings USD raised while composing it.
+    Raises InputError (exit 2) for a missing or unreadable file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: @{path.name}@: no such file")
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as exc:
+        text = " ".join(str(exc).split())
+        raise InputError(f"{path}: @{path.name}@: USD cannot open it: {text[:300]}") from None
+    if stage is None:
+        raise InputError(f"{path}: @{path.name}@: USD cannot open it")
+    messages = [" ".join(d.commentary.split()) for d in delegate.TakeUncoalescedDiagnostics()]
+    return stage, messages
+
+
+def check_file(path: Path | str, *, select: Iterable[str] | None = None,
+               ignore: Iterable[str] | None = None) -> list[Finding]:
+    """Every finding for one USD file, sorted."""
+    if not Sdf.FileFormat.FindByExtension(Path(path).suffix.lstrip(".")):
+        raise InputError(f"{path}: @{Path(path).name}@: not a USD file (want .usd, .usda, "
+                         f".usdc or .usdz)")
+    stage, diagnostics = open_stage(Path(path))
+    findings = [Finding(str(path), "<stage>", "STAGE.001", Severity.FAILURE,
+                        f"USD reported while composing: {message}",
+                        "fix the asset path or layer it names")
+                for message in diagnostics]
+    findings += check_stage(stage, str(path), select=select, ignore=ignore)
+    return sorted(f for f in findings if _selected(f.code, select, ignore))
+
+
+def check_stage(stage: Usd.Stage, file: str, *, select: Iterable[str] | None = None,
+                ignore: Iterable[str] | None = None) -> list[Finding]:
+    """Stock validators, then bestiary's rules, on an open stage."""
+    findings = [Finding(file, site, code, severity, message)
+                for code, severity, site, message in stock_findings(stage)]
+    for code, spec in sorted(RULES.items()):
+        if not _selected(code, select, ignore):
+            continue
+        try:
+            for at, message, fix in spec.func(stage):
+                findings.append(Finding(file, at, code, spec.severity, message, fix))
+        except Exception as exc:  # the rule crashed: its result is unknown (exit 3)
+            findings.append(Finding(file, "<stage>", code, Severity.ERROR,
+                                    f"rule crashed: {type(exc).__name__}: {exc}"))
+    return sorted(findings)

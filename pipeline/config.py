@@ -49,7 +49,10 @@ def read_document(path: Path, *, error: type[InputError] = InputError) -> dict[s
         raise error(f"{path}: $: file is empty")
     if path.suffix.lower() == ".json":
         try:
-            doc = json.loads(text)
+            doc = json.loads(text, object_pairs_hook=_reject_duplicate_keys)
+        except _DuplicateKey as exc:
+            raise error(f"{path}: $: not valid JSON: the key {exc.key!r} appears twice in one "
+                        f"object") from None
         except json.JSONDecodeError as exc:
             raise error(f"{path}: $: not valid JSON: {exc.msg} (line {exc.lineno}, column "
                         f"{exc.colno})") from None
@@ -60,6 +63,22 @@ def read_document(path: Path, *, error: type[InputError] = InputError) -> dict[s
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: $: not valid TOML: {exc}") from None
+
+
+class _DuplicateKey(ValueError):
+    def __init__(self, key: str):
+        super().__init__(key)
+        self.key = key
+
+
+def _reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """json.loads keeps the last of two equal keys silently; TOML rejects them, so do we."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
 
 
 # ----------------------------------------------------------------------------- schemas
@@ -94,7 +113,10 @@ def _clean_message(error) -> str:
     """jsonschema's message, shortened where it would quote a whole object back."""
     if error.validator == "additionalProperties":
         return error.message
-    if error.validator in ("type", "enum", "const") and len(repr(error.instance)) > 80:
+    if error.validator in ("maxItems", "minItems") and isinstance(error.instance, list):
+        word = "most" if error.validator == "maxItems" else "least"
+        return f"has {len(error.instance)} items; at {word} {error.validator_value} are allowed"
+    if len(repr(error.instance)) > 80:
         return f"{error.validator} check failed: " + error.message[-160:]
     return error.message
 

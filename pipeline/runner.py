@@ -29,7 +29,7 @@ from pipeline.config import (
     stable_hash,
 )
 from pipeline.context import AssetContext, stage_rng
-from pipeline.errors import ConfigError, PipelineError, StageError
+from pipeline.errors import ConfigError, PipelineError, PlanError, StageError
 from pipeline.fileio import write_bytes_atomic
 from pipeline.registry import StageSpec, plan, stages
 from pipeline.stages import BUILTIN_ORDER as DEFAULT_STAGES
@@ -83,7 +83,10 @@ def load_pipeline_config(path: Path | None, overrides: list[str] = ()) -> Pipeli
     for name in names:
         if name in registered:
             configs[name] = dataclass_from_section(registered[name].config, doc.get(name, {}))
-    plan(names)
+    try:
+        plan(names)
+    except PlanError as exc:
+        raise ConfigError([f"{source}: $.stages: {line}" for line in exc.problems]) from None
     return PipelineConfig(stages=names, configs=configs, source=source)
 
 

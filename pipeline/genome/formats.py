@@ -8,6 +8,7 @@ joint count after mirrors are expanded.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,8 +45,11 @@ def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:
     if fmt not in FORMATS:
         hint = "; assembly genomes are not supported yet" if fmt == "assembly" else ""
         raise GenomeError(f"{source}: $.format: {fmt!r} is not one of {list(FORMATS)}{hint}")
-    problems = schema_problems(doc, f"genome/{fmt}.schema.json", source)
-    problems += non_finite_problems(doc, source)
+    non_finite = non_finite_problems(doc, source)
+    flagged = {line.split(": ", 2)[1] for line in non_finite}
+    problems = [line for line in schema_problems(doc, f"genome/{fmt}.schema.json", source)
+                if line.split(": ", 2)[1] not in flagged]  # one line per bad number
+    problems += non_finite
     if fmt == "skeleton" and not problems:
         problems += skeleton_problems(doc["joints"], source)
     if problems:
@@ -87,9 +91,8 @@ def skeleton_problems(rows: list[dict], source: Path | str) -> list[str]:
         if expanded > MAX_JOINTS:
             problems.append(f"{source}: $.joints: {expanded} joints after mirroring; the limit "
                             f"is {MAX_JOINTS}")
-        names = [r["name"] for r in mirror_rows(rows)]
-        clashes = sorted({n for n in names if names.count(n) > 1}) if expanded < 5000 else []
-        for name in clashes:
+        counts = Counter(r["name"] for r in mirror_rows(rows))
+        for name in sorted(n for n, count in counts.items() if count > 1):
             problems.append(f"{source}: $.joints: mirroring makes the name {name!r} twice; "
                             f"rename the joint that already ends in _L or _R")
     return problems

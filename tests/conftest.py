@@ -1,0 +1,79 @@
+"""Shared fixtures: data folders, a CLI runner, and a guard that fails a test on any USD
+diagnostic it did not declare with @pytest.mark.usd_diagnostics("pattern")."""
+
+from __future__ import annotations
+
+import fnmatch
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import UsdUtils
+
+from pipeline.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = REPO / "tests" / "data"
+EXAMPLES = REPO / "configs" / "examples"
+# Wide sweeps run at this size in CI; set BESTIARY_SWEEP higher for a full run.
+SWEEP = int(os.environ.get("BESTIARY_SWEEP", "40"))
+
+
+@pytest.fixture
+def data_dir() -> Path:
+    return DATA
+
+
+@pytest.fixture
+def usd_data() -> Path:
+    return DATA / "usd"
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(1234)
+
+
+@dataclass
+class CliResult:
+    code: int
+    out: str
+    err: str
+
+    @property
+    def err_lines(self) -> list[str]:
+        return self.err.splitlines()
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run `bestiary ARGS...` in-process; returns (exit code, stdout, stderr)."""
+
+    def run(*args) -> CliResult:
+        capsys.readouterr()
+        code = main([str(a) for a in args])
+        captured = capsys.readouterr()
+        return CliResult(code, captured.out, captured.err)
+
+    return run
+
+
+@pytest.fixture(autouse=True)
+def usd_diagnostics_guard(request):
+    """Unexpected USD warnings and errors fail the test."""
+    marker = request.node.get_closest_marker("usd_diagnostics")
+    allowed = list(marker.args) if marker else []
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    yield
+    messages = [d.commentary for d in delegate.TakeUncoalescedDiagnostics()]
+    unexpected = [m for m in messages
+                  if not any(fnmatch.fnmatch(m, f"*{pattern}*") for pattern in allowed)]
+    assert not unexpected, f"unexpected USD diagnostics: {unexpected}"
+
+
+def tree_files(root: Path) -> dict[str, bytes]:
+    """Every file under `root` (relative path -> bytes)."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}

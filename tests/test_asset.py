@@ -1,0 +1,84 @@
+"""The creature asset: layer metadata, model hierarchy, UsdSkel layout and provenance."""
+
+import pytest
+from conftest import EXAMPLES
+from pxr import Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel
+
+from pipeline.genome.formats import load_genome
+from pipeline.runner import load_pipeline_config, run_iter
+from pipeline.validators import check_file
+
+
+@pytest.fixture(scope="module", params=["lizard", "hydra"])
+def built(request, tmp_path_factory):
+    out = tmp_path_factory.mktemp(request.param)
+    genome = load_genome(EXAMPLES / f"{request.param}.toml")
+    list(run_iter(genome, load_pipeline_config(None), out))
+    return out / "creatures" / genome.name, genome
+
+
+def test_every_layer_has_units_up_axis_default_prim_and_provenance(built):
+    folder, genome = built
+    for layer_path in folder.glob("*.usd?"):
+        stage = Usd.Stage.Open(str(layer_path), Usd.Stage.LoadNone)
+        layer = stage.GetRootLayer()
+        assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y
+        assert layer.pseudoRoot.GetInfo("metersPerUnit") == 1.0
+        assert UsdPhysics.GetStageKilogramsPerUnit(stage) == 1.0
+        assert layer.defaultPrim == genome.name
+        assert [p.name for p in layer.rootPrims] == [genome.name]
+        data = layer.customLayerData["bestiary"]
+        assert data["genome_hash"] == genome.key and data["seed"] == genome.seed
+        assert list(data["stages"]) == ["genome", "skeleton", "asset", "validate"]
+
+
+def test_interface_is_a_component_with_asset_info_and_a_relative_payload(built):
+    folder, genome = built
+    stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))
+    root = stage.GetDefaultPrim()
+    assert root.IsA(UsdSkel.Root)
+    assert Usd.ModelAPI(root).GetKind() == Kind.Tokens.component
+    assert Usd.ModelAPI(root).GetAssetName() == genome.name
+    assert Usd.ModelAPI(root).GetAssetIdentifier().path == f"./{genome.name}.usda"
+    payloads = root.GetPrimStack()[0].payloadList.prependedItems
+    assert [p.assetPath for p in payloads] == [f"./{genome.name}_payload.usdc"]
+    assert UsdGeom.ModelAPI(root).GetExtentsHint()
+
+
+def test_skeleton_has_parent_first_joints_and_rest_equal_to_bind(built):
+    folder, genome = built
+    stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))
+    skel = UsdSkel.Skeleton(stage.GetPrimAtPath(f"/{genome.name}/Skel"))
+    joints = skel.GetJointsAttr().Get()
+    assert UsdSkel.Topology(joints).Validate()[0]
+    assert len(skel.GetJointNamesAttr().Get()) == len(joints)
+    query = UsdSkel.Cache().GetSkelQuery(skel)
+    assert query
+    bind = skel.GetBindTransformsAttr().Get()
+    world_rest = query.ComputeJointSkelTransforms(Usd.TimeCode.Default())
+    assert all(Sdf_close(a, b) for a, b in zip(bind, world_rest, strict=True))
+    assert not skel.GetExtentAttr().HasAuthoredValue()   # conventions 3.10
+
+
+def Sdf_close(a, b, tol=1e-6):
+    return all(abs(a[i][j] - b[i][j]) < tol for i in range(4) for j in range(4))
+
+
+def test_creature_api_values_are_authored_so_they_read_without_the_plugin(built):
+    folder, genome = built
+    layer = Sdf.Layer.FindOrOpen(str(folder / f"{genome.name}.usda"))
+    spec = layer.GetPrimAtPath(f"/{genome.name}")
+    assert "CreatureAPI" in spec.GetInfo("apiSchemas").GetAddedOrExplicitItems()
+    values = {name: spec.attributes[name].default for name in (
+        "creature:species", "creature:genomeSeed", "creature:genomeHash", "creature:lineage")}
+    assert values["creature:species"] == genome.name
+    assert values["creature:genomeSeed"] == genome.seed
+    assert values["creature:genomeHash"] == genome.key
+    assert list(values["creature:lineage"]) == []
+    assert all(spec.attributes[n].variability == Sdf.VariabilityUniform for n in values)
+
+
+def test_built_asset_validates_with_zero_findings(built):
+    folder, genome = built
+    assert check_file(folder / f"{genome.name}.usda") == []
+    assert check_file(folder / f"{genome.name}_payload.usdc") == []

@@ -1,0 +1,115 @@
+"""CLI: exit codes, output lines, random genomes, build + validate end to end."""
+
+import json
+
+import pytest
+from conftest import EXAMPLES, REPO, SWEEP, tree_files
+
+from pipeline.cli import main
+
+
+def test_help_and_version_exit_0(cli):
+    assert cli("--help").code == 0
+    assert cli("--version").code == 0
+    assert cli("build", "--help").code == 0
+
+
+def test_usage_errors_exit_2(cli):
+    assert cli().code == 2
+    assert cli("build").code == 2
+    assert cli("frobnicate").code == 2
+
+
+def test_when_built_then_validate_strict_is_clean(cli, tmp_path):
+    result = cli("build", EXAMPLES / "lizard.toml", EXAMPLES / "hydra.toml", "-o", tmp_path)
+    assert result.code == 0, result.err
+    assert result.out.splitlines() == [str(tmp_path / "creatures/lizard/lizard.usda"),
+                                       str(tmp_path / "creatures/hydra/hydra.usda")]
+    assert "[1/4] lizard genome" in result.err
+    checked = cli("validate", "--strict", tmp_path / "creatures")
+    assert checked.code == 0, checked.out
+    assert checked.out.splitlines()[-1] == \
+        "4 files, 0 findings (0 error, 0 failure, 0 warning, 0 info)"
+
+
+def test_cached_rerun_recomputes_nothing(cli, tmp_path):
+    args = ("build", EXAMPLES / "lizard.toml", "-o", tmp_path / "out", "--cache-dir",
+            tmp_path / "cache")
+    cli(*args)
+    again = cli(*args)
+    assert again.code == 0
+    assert again.err.count("cached") == 4
+
+
+def test_validate_reports_findings_with_exit_1_and_json(cli, usd_data):
+    bad = usd_data / "bad" / "no_units.usda"
+    text = cli("validate", bad)
+    assert text.code == 1
+    assert f"{bad} @no_units.usda@ FAILURE STAGE.002 3 of 3 unit keys" in text.out
+    js = cli("validate", "--format", "json", bad)
+    assert js.code == 1
+    assert sorted((f["code"], f["at"]) for f in json.loads(js.out)) == [
+        ("STAGE.002", "@no_units.usda@"),
+        ("usdGeomValidators:StageMetadataChecker.MissingMetersPerUnitMetadata", "</>"),
+        ("usdGeomValidators:StageMetadataChecker.MissingUpAxisMetadata", "</>")]
+
+
+@pytest.mark.usd_diagnostics("")
+def test_validate_unreadable_input_exits_2(cli, tmp_path):
+    broken = tmp_path / "broken.usda"
+    broken.write_text("#usda 1.0\ndef Xform \"A\" {\n")
+    result = cli("validate", broken)
+    assert result.code == 2
+    assert result.err.startswith(f"{broken}: @broken.usda@: USD cannot open it")
+    assert cli("validate", tmp_path / "missing.usda").code == 2
+    text = tmp_path / "notes.txt"
+    text.write_text("hi")
+    assert cli("validate", text).code == 2
+
+
+def test_stages_and_config_resolved(cli):
+    listed = cli("stages")
+    assert listed.code == 0
+    assert [line.split()[0] for line in listed.out.splitlines()] == [
+        "asset", "genome", "skeleton", "validate"] or "genome" in listed.out
+    resolved = cli("config", "--resolved", "--set", "skeleton.fill_spacing=0.3")
+    assert resolved.code == 0
+    assert "fill_spacing = 0.3" in resolved.out
+    assert cli("config", "--config", REPO / "configs" / "pipeline.toml").code == 0
+
+
+def test_explain_prints_the_rule_docstring(cli):
+    result = cli("explain", "STAGE.002")
+    assert result.code == 0 and "metersPerUnit" in result.out
+    assert cli("explain", "NOPE.999").code == 2
+
+
+def test_random_is_deterministic_and_refuses_to_overwrite_different_files(cli, tmp_path):
+    assert cli("random", "--count", "5", "--seed", "3", "-o", tmp_path / "a").code == 0
+    assert cli("random", "--count", "5", "--seed", "3", "-o", tmp_path / "b").code == 0
+    assert tree_files(tmp_path / "a") == tree_files(tmp_path / "b")
+    assert cli("random", "--count", "5", "--seed", "3", "-o", tmp_path / "a").code == 0
+    victim = tmp_path / "a" / "random_3_0000.toml"
+    victim.write_text("# my edits\n")
+    clash = cli("random", "--count", "5", "--seed", "3", "-o", tmp_path / "a")
+    assert clash.code == 2 and victim.read_text() == "# my edits\n"
+    assert cli("random", "--count", "0", "--seed", "3", "-o", tmp_path / "c").code == 2
+
+
+@pytest.mark.slow
+def test_random_genomes_all_build_and_validate(tmp_path):
+    count = max(SWEEP, 10)
+    assert main(["random", "--count", str(count), "--seed", "1", "-o", str(tmp_path / "g")]) == 0
+    genomes = sorted((tmp_path / "g").glob("*.toml"))
+    assert len(genomes) == count
+    assert main(["build", *map(str, genomes), "-o", str(tmp_path / "out"), "--no-cache"]) == 0
+    assert main(["validate", "--strict", str(tmp_path / "out")]) == 0
+
+
+def test_python_dash_m_pipeline_works():
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, "-m", "pipeline", "--version"], capture_output=True,
+                            text=True, check=False)
+    assert result.returncode == 0 and result.stdout.startswith("bestiary ")

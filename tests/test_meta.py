@@ -1,0 +1,63 @@
+"""Meta-tests: schemas equal dataclasses, example configs validate, everything is documented."""
+
+import dataclasses
+import json
+
+import pytest
+from conftest import EXAMPLES, REPO
+
+from pipeline.config import read_document, schema, schema_problems
+from pipeline.genome.formats import load_genome
+from pipeline.registry import stages
+
+TYPES = {"number": (float, int), "integer": (int,), "boolean": (bool,), "string": (str,)}
+
+
+@pytest.mark.parametrize("name", sorted(stages()))
+def test_stage_schema_and_dataclass_are_identical(name):
+    spec = stages()[name]
+    props = schema(f"config/stage/{name}.schema.json")["properties"]
+    fields = {f.name: f for f in dataclasses.fields(spec.config)}
+    assert set(props) == set(fields), f"schema keys {set(props)} != dataclass {set(fields)}"
+    for key, field in fields.items():
+        default = field.default
+        assert props[key]["default"] == (list(default) if isinstance(default, tuple) else default)
+        assert props[key].get("description"), f"{name}.{key} has no description"
+        if "type" in props[key] and props[key]["type"] in TYPES:
+            assert isinstance(default, TYPES[props[key]["type"]])
+        assert any(k in props[key] for k in ("minimum", "exclusiveMinimum", "enum", "maxLength",
+                                              "items")) or props[key].get("type") == "boolean"
+
+
+@pytest.mark.parametrize("name", sorted(stages()))
+def test_stage_is_frozen_keyword_only_and_documented(name):
+    spec = stages()[name]
+    params = spec.config.__dataclass_params__
+    assert params.frozen
+    assert spec.func.__doc__
+    with pytest.raises(TypeError):
+        spec.config(*[f.default for f in dataclasses.fields(spec.config)])  # kw_only
+
+
+def test_pipeline_schema_lists_every_stage_table():
+    props = schema("config/pipeline.schema.json")["properties"]
+    assert set(props) - {"stages"} == set(stages())
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)
+def test_example_genomes_validate(path):
+    assert load_genome(path).name == path.stem
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "configs").glob("pipeline*.toml"))
+                         + sorted((REPO / "tests/data/configs/valid").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_example_pipeline_configs_validate(path):
+    assert schema_problems(read_document(path), "config/pipeline.schema.json", path) == []
+
+
+def test_every_schema_has_an_id_and_draft_2020_12():
+    for file in (REPO / "schemas").rglob("*.schema.json"):
+        doc = json.loads(file.read_text())
+        assert doc["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+        assert doc["$id"].endswith(str(file.relative_to(REPO / "schemas")))

@@ -1,0 +1,76 @@
+"""The runner: plan checks, caching, determinism and atomic output."""
+
+import pytest
+from conftest import EXAMPLES, tree_files
+
+from pipeline.errors import PlanError, StageError
+from pipeline.genome.formats import load_genome
+from pipeline.registry import plan
+from pipeline.runner import StageCache, load_pipeline_config, run_iter
+
+
+def build(out, cache=None, overrides=()):
+    pipeline = load_pipeline_config(None, list(overrides))
+    return list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, out, cache))
+
+
+def test_when_a_requirement_is_missing_then_the_plan_fails_before_any_work():
+    with pytest.raises(PlanError) as info:
+        plan(["genome", "asset"])
+    assert info.value.problems == [
+        "stage 'asset' needs ['skeleton'] but no earlier stage provides it"]
+
+
+def test_when_rerun_unchanged_then_nothing_is_recomputed(tmp_path):
+    cache = StageCache(tmp_path / "cache")
+    first = build(tmp_path / "a", cache)
+    second = build(tmp_path / "b", cache)
+    assert not any(r.cached for r in first)
+    assert all(r.cached for r in second)
+    assert tree_files(tmp_path / "a") == tree_files(tmp_path / "b")
+
+
+def test_when_one_stage_config_changes_then_only_it_and_later_stages_rerun(tmp_path):
+    cache = StageCache(tmp_path / "cache")
+    build(tmp_path / "a", cache)
+    results = build(tmp_path / "b", cache, ["skeleton.fill_spacing=0.4"])
+    assert [(r.name, r.cached) for r in results] == [
+        ("genome", True), ("skeleton", False), ("asset", False), ("validate", False)]
+
+
+def test_when_built_twice_without_cache_then_files_are_byte_identical(tmp_path):
+    build(tmp_path / "a")
+    build(tmp_path / "b")
+    files = tree_files(tmp_path / "a")
+    assert set(files) == {"creatures/lizard/lizard.usda", "creatures/lizard/lizard_payload.usdc"}
+    assert files == tree_files(tmp_path / "b")
+
+
+def test_when_a_cache_entry_is_corrupt_then_it_is_recomputed(tmp_path):
+    cache = StageCache(tmp_path / "cache")
+    build(tmp_path / "a", cache)
+    for entry in (tmp_path / "cache" / "skeleton").glob("*.pkl"):
+        entry.write_bytes(b"not a pickle")
+    results = build(tmp_path / "b", cache)
+    assert [r.cached for r in results] == [True, False, True, True]
+    assert tree_files(tmp_path / "a") == tree_files(tmp_path / "b")
+
+
+def test_when_a_stage_crashes_then_nothing_is_written_and_no_staging_is_left(tmp_path,
+                                                                             monkeypatch):
+    import pipeline.registry as registry
+    from pipeline.registry import stages
+
+    spec = stages()["validate"]
+
+    def boom(ctx, cfg):
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setitem(registry._STAGES, "validate",
+                        registry.StageSpec("validate", spec.config, spec.requires, spec.provides,
+                                           boom, "test"))
+    with pytest.raises(StageError, match="stage 'validate' crashed on lizard: RuntimeError"):
+        build(tmp_path / "out")
+    leftovers = [p for p in (tmp_path / "out").rglob("*") if p.is_file()]
+    assert leftovers == []
+    assert not any(p.name.startswith(".lizard.staging") for p in (tmp_path / "out").rglob("*"))

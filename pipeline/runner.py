@@ -194,3 +194,31 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
             "summary": ctx.summary,
         })
     return StageResult(spec.name, seconds, False, ctx.summary, tuple(capture.records))
+
+
+def run_artifacts(genome, stage_names: tuple[str, ...], overrides: list[str] = (),
+                  cache: StageCache | None = None) -> dict[str, Any]:
+    """Run a prefix of the pipeline in memory and return the artifacts (for tests, benchmarks
+    and farm wrappers that want the arrays, not the files). Stages that write files write
+    them to a temporary folder that is removed afterwards."""
+    import tempfile
+
+    base = load_pipeline_config(None, list(overrides))
+    pipeline = PipelineConfig(stages=tuple(stage_names),
+                              configs={n: base.configs.get(n) or
+                                       dataclass_from_section(stages()[n].config, {})
+                                       for n in stage_names})
+    plan(pipeline.stages)
+    with tempfile.TemporaryDirectory(prefix="bestiary-") as tmp:
+        ctx = AssetContext(name=genome.name, seed=genome.seed, out_dir=Path(tmp),
+                           staging_dir=Path(tmp))
+        ctx.artifacts["genome_doc"] = genome
+        ctx.provenance = {"version": __version__, "config_hash": pipeline.hash(),
+                          "genome_hash": genome.key, "seed": genome.seed,
+                          "stages": list(pipeline.stages)}
+        results = []
+        for spec, key in zip(plan(pipeline.stages), stage_keys(genome.key, pipeline),
+                             strict=True):
+            results.append(_run_stage(spec, pipeline.configs[spec.name], ctx, key, cache))
+        ctx.artifacts["results"] = tuple(results)
+        return ctx.artifacts

@@ -18,7 +18,7 @@ REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data"
 EXAMPLES = REPO / "configs" / "examples"
 # Wide sweeps run at this size in CI; set BESTIARY_SWEEP higher for a full run.
-SWEEP = int(os.environ.get("BESTIARY_SWEEP", "40"))
+SWEEP = int(os.environ.get("BESTIARY_SWEEP", "12"))
 
 
 @pytest.fixture

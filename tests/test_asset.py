@@ -6,6 +6,7 @@ from pxr import Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel
 
 from pipeline.genome.formats import load_genome
 from pipeline.runner import load_pipeline_config, run_iter
+from pipeline.stages import BUILTIN_ORDER
 from pipeline.validators import check_file
 
 
@@ -29,7 +30,7 @@ def test_every_layer_has_units_up_axis_default_prim_and_provenance(built):
         assert [p.name for p in layer.rootPrims] == [genome.name]
         data = layer.customLayerData["bestiary"]
         assert data["genome_hash"] == genome.key and data["seed"] == genome.seed
-        assert list(data["stages"]) == ["genome", "skeleton", "asset", "validate"]
+        assert list(data["stages"]) == list(BUILTIN_ORDER)
 
 
 def test_interface_is_a_component_with_asset_info_and_a_relative_payload(built):

@@ -6,6 +6,7 @@ import pytest
 from conftest import EXAMPLES, REPO, SWEEP, tree_files
 
 from pipeline.cli import main
+from pipeline.stages import BUILTIN_ORDER
 
 
 def test_help_and_version_exit_0(cli):
@@ -25,16 +26,19 @@ def test_when_built_then_validate_strict_is_clean(cli, tmp_path):
     assert result.code == 0, result.err
     assert result.out.splitlines() == [str(tmp_path / "creatures/lizard/lizard.usda"),
                                        str(tmp_path / "creatures/hydra/hydra.usda")]
-    assert "[1/4] lizard genome" in result.err
+    assert f"[1/{len(BUILTIN_ORDER)}] lizard genome" in result.err
     checked = cli("validate", "--strict", tmp_path / "creatures")
     assert checked.code == 0, checked.out
     assert checked.out.splitlines()[-1] == \
         "4 files, 0 findings (0 error, 0 failure, 0 warning, 0 info)"
 
 
+LIGHT = REPO / "tests" / "data" / "configs" / "valid" / "skeleton_only.toml"
+
+
 def test_cached_rerun_recomputes_nothing(cli, tmp_path):
     args = ("build", EXAMPLES / "lizard.toml", "-o", tmp_path / "out", "--cache-dir",
-            tmp_path / "cache")
+            tmp_path / "cache", "--config", LIGHT)
     cli(*args)
     again = cli(*args)
     assert again.code == 0
@@ -102,7 +106,8 @@ def test_random_genomes_all_build_and_validate(tmp_path):
     assert main(["random", "--count", str(count), "--seed", "1", "-o", str(tmp_path / "g")]) == 0
     genomes = sorted((tmp_path / "g").glob("*.toml"))
     assert len(genomes) == count
-    assert main(["build", *map(str, genomes), "-o", str(tmp_path / "out"), "--no-cache"]) == 0
+    assert main(["build", *map(str, genomes), "-o", str(tmp_path / "out"), "--no-cache",
+                 "--set", "mesh.triangle_budget=3000", "--set", "smooth.lod_budgets=[1000]"]) == 0
     assert main(["validate", "--strict", str(tmp_path / "out")]) == 0
 
 

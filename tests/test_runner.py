@@ -1,7 +1,7 @@
 """The runner: plan checks, caching, determinism and atomic output."""
 
 import pytest
-from conftest import EXAMPLES, tree_files
+from conftest import DATA, EXAMPLES, tree_files
 
 from pipeline.errors import PlanError, StageError
 from pipeline.genome.formats import load_genome
@@ -9,8 +9,12 @@ from pipeline.registry import plan
 from pipeline.runner import StageCache, load_pipeline_config, run_iter
 
 
+LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
+LIGHT_STAGES = ("genome", "skeleton", "asset", "validate")
+
+
 def build(out, cache=None, overrides=()):
-    pipeline = load_pipeline_config(None, list(overrides))
+    pipeline = load_pipeline_config(LIGHT, list(overrides))
     return list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, out, cache))
 
 
@@ -35,7 +39,7 @@ def test_when_one_stage_config_changes_then_only_it_and_later_stages_rerun(tmp_p
     build(tmp_path / "a", cache)
     results = build(tmp_path / "b", cache, ["skeleton.fill_spacing=0.4"])
     assert [(r.name, r.cached) for r in results] == [
-        ("genome", True), ("skeleton", False), ("asset", False), ("validate", False)]
+        (name, name == "genome") for name in LIGHT_STAGES]
 
 
 def test_when_built_twice_without_cache_then_files_are_byte_identical(tmp_path):
@@ -74,3 +78,12 @@ def test_when_a_stage_crashes_then_nothing_is_written_and_no_staging_is_left(tmp
     leftovers = [p for p in (tmp_path / "out").rglob("*") if p.is_file()]
     assert leftovers == []
     assert not any(p.name.startswith(".lizard.staging") for p in (tmp_path / "out").rglob("*"))
+
+
+def test_full_default_pipeline_is_deterministic(tmp_path):
+    pipeline = load_pipeline_config(None)
+    for out in ("a", "b"):
+        list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, tmp_path / out))
+    files = tree_files(tmp_path / "a")
+    assert "creatures/lizard/lizard_payload.usdc" in files
+    assert files == tree_files(tmp_path / "b")

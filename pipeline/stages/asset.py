@@ -14,12 +14,24 @@ class AssetConfig:
 @register_stage(name="asset", config=AssetConfig, requires=("skeleton",), provides=("asset",))
 def asset(ctx, cfg: AssetConfig) -> None:
     """Write <name>.usda (interface) and <name>_payload.usdc (contents) to the staging folder."""
-    from pipeline.usd.creature import creature_files, write_creature
+    from pipeline.usd.creature import CreatureData, creature_files, write_creature
 
     names = creature_files(ctx.name)
     for relative in (names.payload, names.interface):
         ctx.output_path(relative)
-    files = write_creature(ctx.staging_dir, ctx.name, ctx.artifacts["skeleton"], ctx.provenance,
+    lods = ctx.artifacts.get("lods") or ((ctx.artifacts["mesh"],) if "mesh" in ctx.artifacts
+                                         else ())
+    hue = float(ctx.rng.uniform(0.05, 0.15))  # earthy: a seeded hue between red and yellow
+    data = CreatureData(skeleton=ctx.artifacts["skeleton"], lods=tuple(lods),
+                        display_color=_earthy(hue))
+    files = write_creature(ctx.staging_dir, ctx.name, data, ctx.provenance,
                            up_axis=cfg.up_axis, asset_version=cfg.asset_version)
     ctx.artifacts["asset"] = files
     ctx.summary = f"{files.interface}, {files.payload}"
+
+
+def _earthy(hue: float) -> tuple[float, float, float]:
+    """A muted linear-RGB colour of the given hue (0..1), for the displayColor fallback."""
+    import colorsys
+
+    return tuple(round(c, 4) for c in colorsys.hsv_to_rgb(hue, 0.45, 0.55))

@@ -16,7 +16,21 @@ from pxr import Kind, Sdf, Usd, UsdGeom, UsdSkel, Vt
 import pipeline.usd  # noqa: F401  (registers CreatureAPI)
 from pipeline.geometry.skeleton import Skeleton
 from pipeline.usd.convert import extent_of, matrix4d_array
+from pipeline.usd.mesh import author_mesh
 from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
+
+
+@dataclass(frozen=True)
+class CreatureData:
+    """Everything the asset stage hands to USD. lods: skin meshes, finest first (may be empty
+    for a skeleton-only asset). display_color: linear RGB fallback colour."""
+
+    skeleton: Skeleton
+    lods: tuple = ()
+    display_color: tuple[float, float, float] = (0.6, 0.5, 0.4)
+
+
+LOD_PRIM = ("Body", "Body_lod1", "Body_lod2", "Body_lod3", "Body_lod4")
 
 
 @dataclass(frozen=True)
@@ -31,16 +45,22 @@ def creature_files(name: str) -> CreatureFiles:
     return CreatureFiles(interface=f"{name}.usda", payload=f"{name}_payload.usdc")
 
 
-def write_creature(folder: Path, name: str, skeleton: Skeleton, provenance: dict, *,
+def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict, *,
                    up_axis: str = "Y", asset_version: str = "1") -> CreatureFiles:
     """Write the interface and payload layers of creature `name` into `folder`."""
     files = creature_files(name)
     root_path = Sdf.Path.absoluteRootPath.AppendChild(name)
-    bounds = _sphere_bounds(skeleton)
+    skeleton = data.skeleton
 
     payload = new_stage()
     root = UsdSkel.Root.Define(payload, root_path)
     _author_skeleton(payload, root_path.AppendChild("Skel"), skeleton)
+    for level, lod in enumerate(data.lods):
+        prim = author_mesh(payload, root_path.AppendChild(LOD_PRIM[level]), lod,
+                           data.display_color)
+        if level:
+            prim.GetPrim().SetActive(False)
+    bounds = _bounds(payload, root, skeleton)
     root.CreateExtentAttr(bounds)
     set_stage_metadata(payload, default_prim=root.GetPrim(), provenance=provenance,
                        up_axis=up_axis)
@@ -60,6 +80,7 @@ def write_creature(folder: Path, name: str, skeleton: Skeleton, provenance: dict
     author_provenance(prim, name, provenance)
     prim.GetPayloads().AddPayload(relative_asset(files.payload).path)
     root.CreateExtentAttr(bounds)
+    _author_lod_variants(prim, len(data.lods))
     UsdGeom.ModelAPI(prim).SetExtentsHint(bounds)
     set_stage_metadata(interface, default_prim=prim, provenance=provenance, up_axis=up_axis)
     export_stage(interface, folder / files.interface)
@@ -93,7 +114,33 @@ def _author_skeleton(stage: Usd.Stage, path: Sdf.Path, skeleton: Skeleton) -> Us
     return skel
 
 
-def _sphere_bounds(skeleton: Skeleton) -> Vt.Vec3fArray:
-    """Bounds of the joint spheres: the creature's volume before it has a skin."""
+def _bounds(stage: Usd.Stage, root: UsdSkel.Root, skeleton: Skeleton) -> Vt.Vec3fArray:
+    """The SkelRoot's extent as the boundable plugins compute it from the skin; the joint
+    spheres' bounds for a skeleton-only asset."""
+    meshes = [UsdGeom.Mesh(p) for p in root.GetPrim().GetChildren()
+              if p.IsA(UsdGeom.Mesh) and p.IsActive()]
+    if meshes:
+        # The plugin bounds the skinned points once meshes are bound to the skeleton; before
+        # that it sees only the joints, so fold in the active meshes' own extents.
+        plugin = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode.Default())
+        corners = [np.array(m.GetExtentAttr().Get()) for m in meshes]
+        if plugin:
+            corners.append(np.array(plugin))
+        return extent_of(np.concatenate(corners))
     centres, radii = skeleton.spheres[:, :3], skeleton.spheres[:, 3:]
     return extent_of(np.concatenate([centres - radii, centres + radii]))
+
+
+def _author_lod_variants(prim: Usd.Prim, levels: int) -> None:
+    """A `lod` variant set on the asset root (2.6): lodN deactivates the other skins."""
+    if levels < 2:
+        return
+    vset = prim.GetVariantSets().AddVariantSet("lod")
+    for level in range(levels):
+        vset.AddVariant(f"lod{level}")
+        vset.SetVariantSelection(f"lod{level}")
+        with vset.GetVariantEditContext():
+            for other in range(levels):
+                child = prim.GetStage().OverridePrim(prim.GetPath().AppendChild(LOD_PRIM[other]))
+                child.SetActive(other == level)
+    vset.SetVariantSelection("lod0")

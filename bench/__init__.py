@@ -1,0 +1,1 @@
+"""bestiary benchmarks: each prints JSON lines; `make bench` runs them all."""

@@ -1,0 +1,35 @@
+"""Build benchmark: per-stage times and peak memory of the example creatures, cold versus a
+cached rebuild.
+
+    python -m bench.build
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from bench.common import Timer, emit, peak_rss_mb
+from pipeline.genome.formats import load_genome
+from pipeline.paths import CONFIG_DIR
+from pipeline.runner import StageCache, load_pipeline_config, run_iter
+
+
+def main() -> None:
+    pipeline = load_pipeline_config(None)
+    for name in ("lizard", "hydra"):
+        genome = load_genome(CONFIG_DIR / "examples" / f"{name}.toml")
+        with tempfile.TemporaryDirectory() as tmp:
+            cache = StageCache(Path(tmp) / "cache")
+            with Timer() as cold:
+                results = list(run_iter(genome, pipeline, Path(tmp) / "a", cache))
+            with Timer() as warm:
+                cached = list(run_iter(genome, pipeline, Path(tmp) / "b", cache))
+        emit("build.stages", creature=name,
+             stages={r.name: round(r.seconds, 4) for r in results},
+             cold_seconds=round(cold.seconds, 3), cached_seconds=round(warm.seconds, 3),
+             all_cached=all(r.cached for r in cached), peak_rss_mb=round(peak_rss_mb(), 1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,9 @@
+"""`make bench`: run every benchmark at its default size; JSON lines on stdout."""
+
+import subprocess
+import sys
+
+BENCHES = [["bench.build"], ["bench.mesh", "--count", "100"]]
+
+for bench in BENCHES:
+    subprocess.run([sys.executable, "-m", *bench], check=True)

@@ -1,0 +1,126 @@
+"""pymeshlab: decimation, Taubin smoothing and subdivision on triangle meshes.
+
+Every function takes and returns plain arrays, points (n, 3) float64 and triangles (t, 3)
+int64, and never modifies its inputs.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from pipeline.adapters import require
+
+log = logging.getLogger(__name__)
+
+
+def _meshset(points: np.ndarray, faces: np.ndarray, stage: str):
+    ml = require("pymeshlab", stage, "mesh")
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
+                        face_matrix=np.asarray(faces, dtype=np.int32)))
+    return ms
+
+
+def _arrays(ms) -> tuple[np.ndarray, np.ndarray]:
+    mesh = ms.current_mesh()
+    return (np.array(mesh.vertex_matrix(), dtype=np.float64),
+            np.array(mesh.face_matrix(), dtype=np.int64))
+
+
+def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
+             stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Quadric edge collapse to about `target_faces`, keeping topology and normals and
+    preferring well-shaped triangles."""
+    if len(triangles) <= target_faces:
+        return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
+    ms = _meshset(points, triangles, stage)
+    ms.meshing_decimation_quadric_edge_collapse(
+        targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=True,
+        preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True)
+    ms.meshing_remove_unreferenced_vertices()
+    return _arrays(ms)
+
+
+def taubin(points: np.ndarray, triangles: np.ndarray, *, steps: int, lambda_: float,
+           mu: float, stage: str = "smooth") -> tuple[np.ndarray, np.ndarray]:
+    """Taubin lambda|mu smoothing (low-pass; keeps the volume where plain Laplacian shrinks)."""
+    if steps <= 0:
+        return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
+    ms = _meshset(points, triangles, stage)
+    ms.apply_coord_taubin_smoothing(lambda_=float(lambda_), mu=float(mu),
+                                    stepsmoothnum=int(steps))
+    return _arrays(ms)
+
+
+def loop_subdivide(points: np.ndarray, triangles: np.ndarray, iterations: int, *,
+                   stage: str = "smooth") -> tuple[np.ndarray, np.ndarray]:
+    """Loop subdivision of a triangle mesh, `iterations` times."""
+    if iterations <= 0:
+        return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
+    ml = require("pymeshlab", stage, "mesh")
+    ms = _meshset(points, triangles, stage)
+    ms.meshing_surface_subdivision_loop(iterations=int(iterations),
+                                        threshold=ml.PercentageValue(0.0))
+    return _arrays(ms)
+
+
+def isotropic_remesh(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
+                     stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Isotropic explicit remeshing towards `target_faces` near-equilateral triangles."""
+    ml = require("pymeshlab", stage, "mesh")
+    c = points[triangles]
+    area = 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1).sum()
+    edge = float(np.sqrt(4.0 * area / (np.sqrt(3.0) * max(target_faces, 1))))
+    ms = _meshset(points, triangles, stage)
+    ms.meshing_isotropic_explicit_remeshing(iterations=4, targetlen=ml.PureValue(edge))
+    ms.meshing_remove_unreferenced_vertices()
+    return _arrays(ms)
+
+
+def untangle(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 3,
+             stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Relax the neighbourhood of self-intersecting faces with a few selected Laplacian steps;
+    decimation leaves such folds in narrow creases. Topology is unchanged."""
+    ms = _meshset(points, triangles, stage)
+    for _ in range(rounds):
+        ms.compute_selection_by_self_intersections_per_face()
+        if ms.current_mesh().selected_face_number() == 0:
+            break
+        ms.apply_selection_dilatation()
+        ms.apply_selection_dilatation()
+        ms.apply_coord_laplacian_smoothing(stepsmoothnum=3, cotangentweight=False, selected=True)
+    return _arrays(ms)
+
+
+def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
+                     intersections: bool = True, stage: str = "mesh",
+                     back_off=(1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0)) -> tuple[np.ndarray, np.ndarray]:
+    """Decimate towards `target` and keep the result only if it is sound; folds are relaxed
+    with `untangle`, and failing that the target backs off (more triangles). The input is
+    returned unchanged when no back-off is sound, so a sound input stays sound."""
+    from pipeline.geometry.mesh_checks import check_mesh
+
+    def sound(p, t):
+        return check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=intersections).sound
+
+    source_points, source_tris = points, triangles
+    if len(triangles) > 4 * target * back_off[-1]:
+        # One coarse pass first, so each back-off starts from a smaller mesh; kept only if it
+        # is sound itself.
+        p, t = decimate(points, triangles, int(2 * target * back_off[-1]), stage=stage)
+        if sound(p, t):
+            source_points, source_tris = p, t
+    for factor in back_off:
+        p, t = decimate(source_points, source_tris, int(target * factor), stage=stage)
+        if not sound(p, t):
+            p, t = untangle(p, t, stage=stage)
+            if not sound(p, t):
+                continue
+        if factor > 1.0:
+            log.info("decimation backed off to %d triangles to stay sound", len(t))
+        return p, t
+    log.warning("decimating to %d triangles folds the skin; keeping %d", int(target * back_off[-1]),
+                len(triangles))
+    return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)

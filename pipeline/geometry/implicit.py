@@ -1,0 +1,124 @@
+"""Block-sparse marching cubes over a field with compact support.
+
+The lattice is cut into blocks of `block` cells. A primitive is evaluated only in the blocks
+its bounding box touches, and (for distance fields) a block whose centre is farther from the
+surface than its half-diagonal is skipped: the surface cannot cross it. Memory is bounded by
+the blocks near the surface, not by the bounding box of the creature. Each block is meshed
+with scikit-image's topologically consistent marching cubes (Lewiner) and the blocks are
+welded along their shared faces, where both sides interpolate identical values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """Grid points origin + index * spacing, index in [0, shape). x is centred on 0 so a
+    mirror-symmetric skeleton sees a mirror-symmetric lattice."""
+
+    origin: np.ndarray
+    spacing: float
+    shape: tuple[int, int, int]
+
+    @property
+    def points(self) -> int:
+        return int(np.prod(self.shape))
+
+
+def make_lattice(lo: np.ndarray, hi: np.ndarray, spacing: float) -> Lattice:
+    """A lattice covering [lo, hi] (3,) with two cells of padding, symmetric about x = 0."""
+    pad = 2.0 * spacing
+    half_x = max(abs(lo[0]), abs(hi[0])) + pad
+    nx = 2 * int(np.ceil(half_x / spacing)) + 2          # even: no lattice plane at x = 0
+    origin = np.array([-(nx / 2 - 0.5) * spacing, lo[1] - pad, lo[2] - pad])
+    ny = int(np.ceil((hi[1] - lo[1] + 2 * pad) / spacing)) + 1
+    nz = int(np.ceil((hi[2] - lo[2] + 2 * pad) / spacing)) + 1
+    return Lattice(origin=origin, spacing=float(spacing), shape=(nx, ny, nz))
+
+
+def _block_pairs(lattice: Lattice, lo: np.ndarray, hi: np.ndarray, block: int):
+    """(block ids, primitive ids): every block each primitive's box [lo, hi] (p, 3) touches."""
+    nblocks = np.maximum((np.array(lattice.shape) - 2) // block + 1, 1)
+    first = np.clip(np.floor((lo - lattice.origin) / lattice.spacing / block), 0,
+                    nblocks - 1).astype(np.int64)
+    last = np.clip(np.floor((hi - lattice.origin) / lattice.spacing / block), 0,
+                   nblocks - 1).astype(np.int64)
+    block_ids, prim_ids = [], []
+    for prim, (f, l) in enumerate(zip(first, last, strict=True)):
+        ix, iy, iz = np.meshgrid(*(np.arange(f[a], l[a] + 1) for a in range(3)), indexing="ij")
+        ids = (ix * nblocks[1] + iy) * nblocks[2] + iz
+        block_ids.append(ids.ravel())
+        prim_ids.append(np.full(ids.size, prim))
+    return np.concatenate(block_ids), np.concatenate(prim_ids), nblocks
+
+
+def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
+               field: Callable[[np.ndarray, np.ndarray], np.ndarray], *, block: int = 16,
+               lipschitz_cull: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Mesh the zero level set of `field(points (n, 3), candidates) -> (n,)`.
+
+    lo, hi: (p, 3) support boxes of the primitives; a primitive is passed as a candidate only
+    for blocks its box touches. Returns points (v, 3) metres, triangles (t, 3) wound so their
+    normals point outwards (towards positive field), and stats.
+    """
+    from skimage.measure import marching_cubes
+
+    block_ids, prim_ids, nblocks = _block_pairs(lattice, lo, hi, block)
+    order = np.lexsort((prim_ids, block_ids))
+    block_ids, prim_ids = block_ids[order], prim_ids[order]
+    starts = np.flatnonzero(np.r_[True, block_ids[1:] != block_ids[:-1]])
+    ends = np.r_[starts[1:], len(block_ids)]
+    h = lattice.spacing
+    shape = np.array(lattice.shape)
+    half_diagonal = 0.5 * np.sqrt(3.0) * block * h
+    verts, faces, offset = [], [], 0
+    evaluated = meshed = 0
+    for s, e in zip(starts, ends, strict=True):
+        bid = int(block_ids[s])
+        candidates = prim_ids[s:e]
+        b = np.array([bid // (nblocks[1] * nblocks[2]), (bid // nblocks[2]) % nblocks[1],
+                      bid % nblocks[2]])
+        start = b * block
+        stop = np.minimum(start + block + 1, shape)
+        if np.any(stop - start < 2):
+            continue
+        if lipschitz_cull:
+            centre = lattice.origin + (start + (stop - 1 - start) / 2.0) * h
+            value = field(centre[None, :], candidates)[0]
+            if abs(value) > 1.5 * half_diagonal:  # the surface cannot reach into this block
+                continue
+        axes = [lattice.origin[a] + np.arange(start[a], stop[a]) * h for a in range(3)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        values = field(grid, candidates).reshape(tuple(stop - start))
+        evaluated += values.size
+        # Keep vertices off the lattice points: a value of (almost) zero would put a vertex
+        # on a corner and leave zero-area triangles. The shift is at most 1e-4 of a cell.
+        tiny = np.abs(values) < 1e-4 * h
+        values[tiny] = np.where(values[tiny] < 0.0, -1e-4 * h, 1e-4 * h)
+        if values.min() >= 0.0 or values.max() <= 0.0:
+            continue
+        v, f, _, _ = marching_cubes(values, level=0.0, method="lewiner", allow_degenerate=True)
+        meshed += 1
+        verts.append(v + start)
+        faces.append(f + offset)
+        offset += len(v)
+    if not verts:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), {"evaluated": evaluated}
+    index_coords = np.concatenate(verts)
+    tris = np.concatenate(faces).astype(np.int64)
+    keys = np.round(index_coords * 2.0**20).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    tris = inverse.reshape(-1)[tris]
+    tris = tris[(tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) &
+                (tris[:, 0] != tris[:, 2])]
+    points = lattice.origin + index_coords[first] * h
+    # skimage's default winding (gradient_direction="descent") already points the normals
+    # away from the negative inside: checked by the signed volume in the tests.
+    stats = {"evaluated_points": int(evaluated), "blocks_meshed": meshed,
+             "lattice_points": lattice.points}
+    return points, tris, stats

@@ -1,0 +1,249 @@
+"""Mesh soundness checks, numpy only (used by the meshers, the tests, the benchmark and the
+validator): boundary and non-manifold edges, non-manifold vertices, components, genus,
+orientation, signed volume and self-intersections.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class MeshReport:
+    """What `check_mesh` found. `sound` is the guarantee every skin must meet."""
+
+    vertices: int
+    faces: int
+    boundary_edges: int
+    nonmanifold_edges: int
+    nonmanifold_vertices: int
+    misoriented_edges: int
+    components: int
+    genus: int
+    volume: float
+    self_intersections: int
+    degenerate_faces: int
+    bad_faces: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64),
+                                  compare=False, repr=False)
+
+    @property
+    def sound(self) -> bool:
+        return (self.boundary_edges == 0 and self.nonmanifold_edges == 0
+                and self.nonmanifold_vertices == 0 and self.misoriented_edges == 0
+                and self.components == 1 and self.volume > 0 and self.self_intersections == 0
+                and self.degenerate_faces == 0)
+
+    def problems(self) -> list[str]:
+        """Human-readable list of what is wrong (empty when sound)."""
+        checks = [("boundary_edges", "boundary edges (holes)"),
+                  ("nonmanifold_edges", "non-manifold edges"),
+                  ("nonmanifold_vertices", "non-manifold vertices"),
+                  ("misoriented_edges", "edges with inconsistent winding"),
+                  ("self_intersections", "self-intersecting faces"),
+                  ("degenerate_faces", "zero-area faces")]
+        out = [f"{getattr(self, key)} {text}" for key, text in checks if getattr(self, key)]
+        if self.components != 1:
+            out.append(f"{self.components} connected pieces (want 1)")
+        if self.volume <= 0:
+            out.append(f"signed volume {self.volume:.3g} (normals point inwards)")
+        return out
+
+
+def triangulate(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """(t, 3) triangles from a USD-style polygon list by fanning each face."""
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    if counts.size and np.all(counts == 3):
+        return indices.reshape(-1, 3)
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    tris = [np.stack([indices[starts[counts >= k]],
+                      indices[starts[counts >= k] + k - 2],
+                      indices[starts[counts >= k] + k - 1]], axis=1)
+            for k in range(3, int(counts.max(initial=3)) + 1)]
+    return np.concatenate(tris) if tris else np.zeros((0, 3), dtype=np.int64)
+
+
+def polygon_edges(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """(e, 2) directed edges of every polygon, in winding order."""
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    position = np.arange(len(indices)) - np.repeat(starts, counts)
+    nxt = np.where(position + 1 == np.repeat(counts, counts), np.repeat(starts, counts),
+                   np.arange(len(indices)) + 1)
+    return np.stack([indices, indices[nxt]], axis=1)
+
+
+def _labels(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Connected-component labels of n nodes joined by (p, 2) pairs.
+
+    scipy's union-find when it is installed; otherwise numpy label propagation, which needs
+    no more than the base install (for `bestiary validate`) but is slow on long chains.
+    """
+    labels = np.arange(n)
+    if len(pairs) == 0:
+        return labels
+    try:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+    except ImportError:
+        pass
+    else:
+        graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
+                           shape=(n, n))
+        return connected_components(graph, directed=False)[1].astype(np.int64)
+    a, b = pairs[:, 0], pairs[:, 1]
+    while True:
+        low = np.minimum(labels[a], labels[b])
+        new = labels.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        new = new[new]  # pointer jumping
+        if np.array_equal(new, labels):
+            return labels
+        labels = new
+
+
+def component_count(n_vertices: int, counts, indices) -> int:
+    """Connected pieces among the vertices faces use."""
+    edges = polygon_edges(counts, indices)
+    used = np.unique(np.asarray(indices))
+    labels = _labels(n_vertices, edges)
+    return int(np.unique(labels[used]).size)
+
+
+def signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
+    """Volume enclosed by a closed triangle mesh; positive when normals point outwards."""
+    c = points[triangles]
+    return float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum() / 6.0)
+
+
+def _nonmanifold_vertices(n: int, triangles: np.ndarray) -> int:
+    """Vertices whose incident triangles do not form one fan (joined through shared edges)."""
+    t = len(triangles)
+    corner_vertex = triangles.ravel()
+    # corners at the same vertex in two faces that share an edge through that vertex are joined
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    edge_face = np.tile(np.arange(t), 3)
+    key = np.sort(edges, axis=1)
+    order = np.argsort(key[:, 0] * n + key[:, 1], kind="stable")
+    key, edge_face = key[order], edge_face[order]
+    same = np.all(key[1:] == key[:-1], axis=1)
+    f0, f1 = edge_face[:-1][same], edge_face[1:][same]
+    pairs = []
+    corner_of = lambda faces, vertex: faces * 3 + np.argmax(triangles[faces] == vertex[:, None],  # noqa: E731
+                                                             axis=1)
+    for end in (0, 1):
+        v = key[:-1][same][:, end]
+        pairs.append(np.stack([corner_of(f0, v), corner_of(f1, v)], axis=1))
+    labels = _labels(3 * t, np.concatenate(pairs))
+    fans = np.unique(corner_vertex * (3 * t) + labels) // (3 * t)
+    return int(np.count_nonzero(np.bincount(fans, minlength=n) > 1))
+
+
+def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Indices of triangles that cross a triangle they share no vertex with.
+
+    Broad phase: a uniform grid over triangle bounding boxes. Narrow phase: each edge of one
+    triangle against the other triangle (Moller-Trumbore), both ways; coplanar touching is not
+    counted.
+    """
+    t = len(triangles)
+    if t < 2:
+        return np.zeros(0, dtype=np.int64)
+    c = points[triangles]                                        # (t, 3, 3)
+    lo, hi = c.min(axis=1), c.max(axis=1)
+    extent = (hi - lo).max(axis=1)
+    # Cells about one triangle wide, so a triangle touches at most 2 x 2 x 2 cells; a few
+    # outliers may span more.
+    cell = max(float(np.percentile(extent, 90)), float(extent.max()) / 4.0, 1e-12)
+    base = lo.min(axis=0)
+    ilo = np.floor((lo - base) / cell).astype(np.int64)
+    span = np.floor((hi - base) / cell).astype(np.int64) - ilo + 1
+    dims = ilo.max(axis=0) + span.max(axis=0) + 1
+    tri_ids, cell_ids = [], []
+    for ox in range(int(span[:, 0].max())):
+        for oy in range(int(span[:, 1].max())):
+            for oz in range(int(span[:, 2].max())):
+                inside = (span[:, 0] > ox) & (span[:, 1] > oy) & (span[:, 2] > oz)
+                cells = ilo[inside] + (ox, oy, oz)
+                tri_ids.append(np.flatnonzero(inside))
+                cell_ids.append((cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2])
+    tri, cid = np.concatenate(tri_ids), np.concatenate(cell_ids)
+    order = np.argsort(cid, kind="stable")
+    cid, tri = cid[order], tri[order]
+    starts = np.flatnonzero(np.r_[True, cid[1:] != cid[:-1]])
+    sizes = np.diff(np.r_[starts, len(cid)])
+    keys = []
+    for size in np.unique(sizes[sizes > 1]):
+        groups = tri[starts[sizes == size][:, None] + np.arange(size)]   # (g, size)
+        i, j = np.triu_indices(size, 1)
+        lo_id = np.minimum(groups[:, i], groups[:, j]).ravel()
+        hi_id = np.maximum(groups[:, i], groups[:, j]).ravel()
+        keys.append(lo_id * t + hi_id)
+    if not keys:
+        return np.zeros(0, dtype=np.int64)
+    unique_keys = np.unique(np.concatenate(keys))
+    pairs = np.stack([unique_keys // t, unique_keys % t], axis=1)
+    a, b = pairs[:, 0], pairs[:, 1]
+    overlap = np.all((lo[a] <= hi[b]) & (lo[b] <= hi[a]), axis=1)
+    shares = (triangles[a][:, :, None] == triangles[b][:, None, :]).any(axis=(1, 2))
+    a, b = a[overlap & ~shares], b[overlap & ~shares]
+    hit = np.zeros(len(a), dtype=bool)
+    for x, y in ((a, b), (b, a)):
+        for e0, e1 in ((0, 1), (1, 2), (2, 0)):
+            hit |= _segment_hits_triangle(c[x, e0], c[x, e1], c[y])
+    return np.unique(np.concatenate([a[hit], b[hit]]))
+
+
+def _segment_hits_triangle(p0: np.ndarray, p1: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(k,) whether segment p0-p1 (k, 3) crosses triangle tri (k, 3, 3) strictly inside."""
+    eps = 1e-12
+    d = p1 - p0
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    pvec = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pvec)
+    ok = np.abs(det) > eps
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tvec = p0 - tri[:, 0]
+    u = np.einsum("ij,ij->i", tvec, pvec) * inv
+    qvec = np.cross(tvec, e1)
+    v = np.einsum("ij,ij->i", d, qvec) * inv
+    s = np.einsum("ij,ij->i", e2, qvec) * inv
+    tol = 1e-9
+    return ok & (u > tol) & (v > tol) & (u + v < 1 - tol) & (s > tol) & (s < 1 - tol)
+
+
+def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
+               intersections: bool = True) -> MeshReport:
+    """Every soundness measure of a polygon mesh (USD face counts and indices)."""
+    points = np.asarray(points, dtype=np.float64)
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    edges = polygon_edges(counts, indices)
+    n = max(len(points), 1)
+    undirected = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    uniq, inverse, per_edge = np.unique(undirected, return_inverse=True, return_counts=True)
+    forward = edges[:, 0] < edges[:, 1]
+    forward_count = np.bincount(inverse, weights=forward, minlength=len(uniq))
+    manifold = per_edge == 2
+    misoriented = int(np.count_nonzero(manifold & (forward_count != 1)))
+    triangles = triangulate(counts, indices)
+    c = points[triangles]
+    area2 = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    typical = float(np.median(area2)) if len(area2) else 0.0
+    degenerate = int(np.count_nonzero(area2 <= 1e-10 * typical))
+    used = np.unique(indices)
+    components = component_count(len(points), counts, indices)
+    euler = len(used) - len(uniq) + len(counts)
+    bad = self_intersecting_faces(points, triangles) if intersections else np.zeros(0, int)
+    return MeshReport(
+        vertices=int(len(used)), faces=int(len(counts)),
+        boundary_edges=int(np.count_nonzero(per_edge == 1)),
+        nonmanifold_edges=int(np.count_nonzero(per_edge > 2)),
+        nonmanifold_vertices=_nonmanifold_vertices(len(points), triangles),
+        misoriented_edges=misoriented, components=components,
+        genus=int(components - euler // 2), volume=signed_volume(points, triangles),
+        self_intersections=int(len(bad)), degenerate_faces=degenerate, bad_faces=bad)

@@ -1,0 +1,153 @@
+"""The implicit skin: a round-cone field (or Parsley's metaballs) polygonised block-sparse.
+
+Also the reference volume of the exact (hard) union of the cones and spheres, for checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.geometry.fields import (
+    blended_sdf,
+    metaball_field,
+    round_cone_sdf,
+    skeleton_primitives,
+)
+from pipeline.geometry.implicit import _block_pairs, make_lattice, polygonize
+from pipeline.geometry.skeleton import Skeleton
+
+BLOCK = 16
+
+
+@dataclass(frozen=True)
+class SkinParams:
+    """field: "sdf" (round cones, smooth union at joints) or "metaball" (Parsley's kernel).
+    blend: smooth-union radius in metres (sdf).  spacing: lattice spacing in metres.
+    spread: metaball spread in metres."""
+
+    field: str
+    blend: float
+    spacing: float
+    spread: float
+
+
+def surface_area_estimate(skeleton: Skeleton) -> float:
+    """Upper estimate of the skin's area in square metres: the bones' lateral areas plus one
+    sphere (overlaps are counted twice, so it errs on the fine side)."""
+    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    length = np.linalg.norm(prims.b - prims.a, axis=1)
+    lateral = np.pi * (prims.ra + prims.rb) * np.sqrt(length**2 + (prims.ra - prims.rb) ** 2)
+    return float(lateral.sum() + 4.0 * np.pi * skeleton.radii.max() ** 2)
+
+
+def choose_spacing(skeleton: Skeleton, cells_per_radius: float, max_points: int,
+                   margin: float, triangles: int = 24_000, max_triangles: int = 120_000) -> float:
+    """Lattice spacing: the smallest radius over `cells_per_radius`, and at most half the
+    narrowest gap between parts that do not touch (so separate fingers stay separate), grown
+    until the blocks the primitives touch hold at most `max_points` lattice points (memory
+    stays bounded)."""
+    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    # Marching cubes leaves about 2.2 triangles per cell of surface; aim for `triangles` so a
+    # small creature is not faceted, and decimate from there.
+    area = surface_area_estimate(skeleton)
+    by_budget = float(np.sqrt(2.2 * area / max(triangles, 1)))
+    spacing = min(float(skeleton.radii.min()) / cells_per_radius, 0.5 * prims.min_gap,
+                  by_budget)
+    # ...but never so fine that marching cubes makes more than `max_triangles`: a huge
+    # creature with tiny claws would otherwise cost millions of triangles to decimate.
+    spacing = max(spacing, float(np.sqrt(2.2 * area / max(max_triangles, 1))))
+    per_block = (BLOCK + 1) ** 3
+    for _ in range(200):
+        lo, hi = prims.bounds(margin + 3 * spacing)
+        # An upper bound first (blocks per primitive box, summed), without building any list;
+        # only when that is small enough is the exact count of distinct blocks taken.
+        cells = np.floor((hi - lo) / (spacing * BLOCK)) + 2
+        if np.prod(cells, axis=1).sum() * per_block <= 4 * max_points:
+            lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), spacing)
+            blocks, _, _ = _block_pairs(lattice, lo, hi, BLOCK)
+            if np.unique(blocks).size * per_block <= max_points:
+                return spacing
+        spacing *= 1.15
+    return spacing
+
+
+def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Polygonise the creature's field. Returns points (n, 3), triangles (t, 3), stats."""
+    h = params.spacing
+    if params.field == "metaball":
+        centres, radii = skeleton.spheres[:, :3], skeleton.spheres[:, 3]
+        reach = radii + params.spread + 2 * h
+        lo, hi = centres - reach[:, None], centres + reach[:, None]
+        lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), h)
+
+        def field(points, candidates):
+            return metaball_field(points, centres[candidates], radii[candidates], params.spread)
+
+        return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK,
+                                      lipschitz_cull=False))
+
+    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    # A primitive only matters within blend (+ a lattice margin) of its own surface; outside
+    # that it can neither be the minimum nor add to a smooth union near the surface.
+    lo, hi = prims.bounds(params.blend + 3 * h)
+    lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), h)
+
+    def field(points, candidates):
+        return blended_sdf(points, prims, candidates, params.blend)
+
+    return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK))
+
+
+def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):
+    """Remove inward-facing shells: where parts overlap they can enclose an empty pocket,
+    whose surface marching cubes returns as a separate piece with negative volume. A skin
+    has no inner cavities, so the pockets are filled."""
+    from pipeline.geometry.mesh_checks import _labels, signed_volume
+
+    if len(tris) == 0:
+        return points, tris, stats
+    labels = _labels(len(points), np.concatenate([tris[:, :2], tris[:, 1:]]))
+    face_label = labels[tris[:, 0]]
+    keep = np.ones(len(tris), dtype=bool)
+    voids = 0
+    for label in np.unique(face_label):
+        members = face_label == label
+        if signed_volume(points, tris[members]) < 0.0:
+            keep[members] = False
+            voids += 1
+    tris = tris[keep]
+    used = np.unique(tris)
+    remap = np.full(len(points), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return points[used], remap[tris], {**stats, "voids_filled": voids}
+
+
+def union_volume(skeleton: Skeleton, samples: int = 2_000_000, seed: int = 0) -> float:
+    """Volume of the exact union of the bone cones and joint spheres, in cubic metres.
+
+    Inclusion weighting: V = sum_i |box_i| E_x~box_i[inside_i(x) / count(x)], where count(x)
+    is how many primitives hold x, so overlaps are counted once. Scrambled Sobol points make it
+    converge fast; memory is bounded by one primitive's neighbours at a time.
+    """
+    from scipy.stats import qmc
+
+    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    lo, hi = prims.bounds(0.0)
+    neighbours = [np.flatnonzero(np.all((lo <= hi[i]) & (lo[i] <= hi), axis=1))
+                  for i in range(len(prims))]
+    per_prim = max(4096, samples // max(len(prims), 1))
+    power = int(np.ceil(np.log2(per_prim)))
+    sobol = qmc.Sobol(d=3, scramble=True, seed=np.random.default_rng(seed))
+    unit = sobol.random_base2(power)                                       # (2^power, 3)
+    total = 0.0
+    for i, near in enumerate(neighbours):
+        x = lo[i] + unit * (hi[i] - lo[i])
+        d = round_cone_sdf(x, prims.a[near], prims.b[near], prims.ra[near], prims.rb[near])
+        inside = d <= 0.0
+        own = inside[int(np.flatnonzero(near == i)[0])]
+        count = inside.sum(axis=0)
+        weight = np.where(own, 1.0 / np.maximum(count, 1), 0.0)
+        total += float(np.prod(hi[i] - lo[i]) * weight.mean())
+    return total

@@ -1,0 +1,110 @@
+"""mesh stage: a sound skin over the skeleton, in bind pose.
+
+`implicit` (the default, and so far the only mesher): the union of round cones blended at the
+joints, polygonised block-sparse with marching cubes, then cleaned up and decimated to a
+triangle budget with pymeshlab. The result is checked; a skin that is not closed, 2-manifold, one piece, outward
+and free of self-intersections is never passed on: the stage fails naming the joints at fault.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import StageError
+from pipeline.geometry.faults import fault_points, nearest_joints
+from pipeline.geometry.mesh import Mesh
+from pipeline.geometry.mesh_checks import check_mesh
+from pipeline.registry import register_stage
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MeshConfig:
+    mesher: str = "implicit"         # implicit (the sweep cage is not built yet)
+    field: str = "sdf"               # implicit: sdf (round cones) | metaball (Parsley's kernel)
+    blend_radius: float = 0.0        # metres; 0 = a tenth of the smallest joint radius
+    grid_spacing: float = 0.0        # metres; 0 = smallest joint radius / cells_per_radius
+    cells_per_radius: float = 1.5    # lattice cells per smallest radius when spacing is auto
+    max_grid_points: int = 48_000_000  # cap on evaluated lattice points (memory bound)
+    metaball_spread: float = 0.0     # metres; 0 = the median joint radius
+    triangle_budget: int = 12_000    # implicit: decimate above 1.25 x this
+    max_raw_triangles: int = 120_000  # the lattice coarsens so marching cubes stays below this
+    cleanup: str = "quadric"         # implicit: none | quadric | isotropic
+    check_self_intersections: bool = True
+
+
+@register_stage(name="mesh", config=MeshConfig, requires=("skeleton",), provides=("mesh",))
+def mesh(ctx, cfg: MeshConfig) -> None:
+    """Skin the skeleton with the configured mesher and prove the skin sound."""
+    skeleton = ctx.artifacts["skeleton"]
+    result, detail = _implicit(skeleton, cfg)
+    ensure_sound(result, skeleton, f"mesh ({cfg.mesher})", ctx.name,
+                 intersections=cfg.check_self_intersections)
+    ctx.artifacts["mesh"] = result
+    ctx.summary = f"{cfg.mesher}: {len(result.points)} points, {detail}"
+
+
+def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str]:
+    from pipeline.adapters.meshlab import decimate_soundly, isotropic_remesh
+    from pipeline.geometry.skin import SkinParams, choose_spacing, implicit_skin
+
+    r_min = float(skeleton.radii.min())
+    blend = cfg.blend_radius or 0.1 * r_min
+    spacing = cfg.grid_spacing or choose_spacing(skeleton, cfg.cells_per_radius,
+                                                 cfg.max_grid_points, blend,
+                                                 triangles=2 * cfg.triangle_budget,
+                                                 max_triangles=cfg.max_raw_triangles)
+    if spacing > 0.75 * r_min:
+        log.warning("grid spacing %.4g m is coarse for the thinnest joint (radius %.4g m); "
+                    "thin parts may lose detail", spacing, r_min)
+    spread = cfg.metaball_spread or float(np.median(skeleton.radii))
+    points, tris, stats = implicit_skin(skeleton, SkinParams(cfg.field, blend, spacing, spread))
+    if len(tris) == 0:
+        raise StageError(f"stage 'mesh' found no surface for this skeleton at grid spacing "
+                         f"{spacing:.4g} m; set mesh.grid_spacing below the smallest radius "
+                         f"({r_min:.4g} m)")
+    raw = len(tris)
+    if len(tris) > 1.25 * cfg.triangle_budget:
+        points, tris = decimate_soundly(points, tris, cfg.triangle_budget,
+                                        intersections=cfg.check_self_intersections)
+    elif cfg.cleanup == "quadric":
+        # Quadric collapses with a shape-quality threshold remove the marching-cubes slivers;
+        # a fifth fewer triangles is enough to clear them.
+        points, tris = decimate_soundly(points, tris, int(0.8 * len(tris)),
+                                        intersections=cfg.check_self_intersections)
+    if cfg.cleanup == "isotropic":
+        points, tris = isotropic_remesh(points, tris, target_faces=min(cfg.triangle_budget,
+                                                                        len(tris)))
+    detail = (f"{len(tris)} triangles (marching cubes {raw} at h={spacing:.4g} m, "
+              f"{stats['evaluated_points']} points evaluated)")
+    return Mesh.from_triangles(points, tris), detail
+
+
+def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections: bool) -> None:
+    """Raise StageError naming the joints near the faults if the mesh is not sound."""
+    report = check_mesh(result.points, result.face_counts, result.face_indices,
+                        intersections=intersections)
+    if report.sound:
+        return
+    near = fault_points(result.points, result.face_counts, result.face_indices, report)
+    if report.components != 1 and not len(near):
+        near = _small_component_points(result)
+    joints = nearest_joints(skeleton, near)
+    where = f" near joints {', '.join(joints)}" if joints else ""
+    raise StageError(f"stage '{stage}' cannot make a sound skin for {name}: "
+                     f"{'; '.join(report.problems())}{where}; nothing was written. Try a "
+                     f"smaller mesh.grid_spacing or a larger mesh.triangle_budget")
+
+
+def _small_component_points(result: Mesh) -> np.ndarray:
+    from pipeline.geometry.mesh_checks import _labels, polygon_edges
+
+    labels = _labels(len(result.points), polygon_edges(result.face_counts, result.face_indices))
+    used = np.unique(result.face_indices)
+    ids, counts = np.unique(labels[used], return_counts=True)
+    small = ids[np.argsort(counts)][:-1]
+    return result.points[used[np.isin(labels[used], small)]]

@@ -1,0 +1,64 @@
+"""smooth stage: Taubin smoothing that keeps the volume, optional subdivision, and LODs.
+
+Smoothing that would break the skin's soundness (thin parts can fold) is retried with fewer
+steps and, failing that, skipped with a warning: the stage never passes on a broken mesh.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+from pipeline.geometry.mesh import Mesh
+from pipeline.geometry.mesh_checks import check_mesh
+from pipeline.registry import register_stage
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SmoothConfig:
+    taubin_steps: int = 6            # lambda|mu pairs; 0 turns smoothing off
+    taubin_lambda: float = 0.5
+    taubin_mu: float = -0.53
+    subdivision_levels: int = 0      # Loop subdivision of triangle meshes after smoothing
+    lod_budgets: tuple[int, ...] = (4000, 1500)  # triangles of the extra LODs, finest first
+
+
+@register_stage(name="smooth", config=SmoothConfig, requires=("mesh", "skeleton"),
+                provides=("mesh", "lods"))
+def smooth(ctx, cfg: SmoothConfig) -> None:
+    """Smooth the skin, subdivide it if asked, and derive LOD meshes by decimation."""
+    from pipeline.adapters.meshlab import decimate_soundly, loop_subdivide, taubin, untangle
+
+    mesh: Mesh = ctx.artifacts["mesh"]
+    if not mesh.is_triangles:  # a sweep cage is smoothed by its own subdivision scheme
+        ctx.artifacts["lods"] = (mesh,)
+        ctx.summary = "cage kept as is (catmullClark); no LODs"
+        return
+    points, tris = mesh.points, mesh.triangles()
+    steps = cfg.taubin_steps
+    while steps > 0:
+        p, t = taubin(points, tris, steps=steps, lambda_=cfg.taubin_lambda, mu=cfg.taubin_mu)
+        if not check_mesh(p, [3] * len(t), t.ravel()).sound:
+            p, t = untangle(p, t, stage="smooth")
+        if check_mesh(p, [3] * len(t), t.ravel()).sound:
+            points, tris = p, t
+            break
+        log.warning("Taubin smoothing with %d steps folded the skin; retrying with fewer", steps)
+        steps //= 2
+    if cfg.subdivision_levels:
+        points, tris = loop_subdivide(points, tris, cfg.subdivision_levels)
+    lods = [Mesh.from_triangles(points, tris)]
+    for budget in cfg.lod_budgets:
+        if budget >= len(lods[-1].face_counts):
+            continue
+        p, t = decimate_soundly(lods[-1].points, lods[-1].triangles(), budget, stage="smooth")
+        if len(t) < len(lods[-1].face_counts):
+            lods.append(Mesh.from_triangles(p, t))
+        else:
+            log.warning("no sound LOD below %d triangles; dropped", len(t))
+    ctx.artifacts["mesh"] = lods[0]
+    ctx.artifacts["lods"] = tuple(lods)
+    ctx.summary = (f"{steps} Taubin steps, {len(tris)} triangles, LODs "
+                   f"{[len(m.face_counts) for m in lods]}")

@@ -8,7 +8,6 @@ from pipeline.genome.formats import load_genome
 from pipeline.registry import plan
 from pipeline.runner import StageCache, load_pipeline_config, run_iter
 
-
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
 LIGHT_STAGES = ("genome", "skeleton", "asset", "validate")
 

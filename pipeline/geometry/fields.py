@@ -126,7 +126,7 @@ def round_cone_sdf(p: np.ndarray, a: np.ndarray, b: np.ndarray, ra, rb) -> np.nd
     ba = b - a                                                              # (c, 3)
     l2 = np.sum(ba * ba, axis=1)[:, None]                                   # (c, 1)
     rr = ra - rb
-    contained = l2 <= rr * rr                                               # one sphere holds the other
+    contained = l2 <= rr * rr                       # one sphere holds the other
     safe_l2 = np.where(contained, 1.0, l2)
     a2 = np.where(contained, 1.0, l2 - rr * rr)
     il2 = 1.0 / safe_l2

@@ -49,8 +49,9 @@ def _block_pairs(lattice: Lattice, lo: np.ndarray, hi: np.ndarray, block: int):
     last = np.clip(np.floor((hi - lattice.origin) / lattice.spacing / block), 0,
                    nblocks - 1).astype(np.int64)
     block_ids, prim_ids = [], []
-    for prim, (f, l) in enumerate(zip(first, last, strict=True)):
-        ix, iy, iz = np.meshgrid(*(np.arange(f[a], l[a] + 1) for a in range(3)), indexing="ij")
+    for prim, (lo_b, hi_b) in enumerate(zip(first, last, strict=True)):
+        ix, iy, iz = np.meshgrid(*(np.arange(lo_b[a], hi_b[a] + 1) for a in range(3)),
+                                 indexing="ij")
         ids = (ix * nblocks[1] + iy) * nblocks[2] + iz
         block_ids.append(ids.ravel())
         prim_ids.append(np.full(ids.size, prim))

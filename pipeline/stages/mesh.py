@@ -1,9 +1,10 @@
 """mesh stage: a sound skin over the skeleton, in bind pose.
 
-`implicit` (the default, and so far the only mesher): the union of round cones blended at the
-joints, polygonised block-sparse with marching cubes, then cleaned up and decimated to a
-triangle budget with pymeshlab. The result is checked; a skin that is not closed, 2-manifold, one piece, outward
-and free of self-intersections is never passed on: the stage fails naming the joints at fault.
+`implicit` (the default, and so far the only mesher): the union of round cones blended at
+the joints, polygonised block-sparse with marching cubes, then cleaned up and decimated to a
+triangle budget with pymeshlab. The result is checked; a skin that is not closed, 2-manifold,
+one piece, outward and free of self-intersections is never passed on: the stage fails naming
+the joints at fault.
 """
 
 from __future__ import annotations

@@ -16,8 +16,8 @@ from pxr import Kind, Sdf, Usd, UsdGeom, UsdSkel, Vt
 import pipeline.usd  # noqa: F401  (registers CreatureAPI)
 from pipeline.geometry.skeleton import Skeleton
 from pipeline.usd.convert import extent_of, matrix4d_array
-from pipeline.usd.mesh import author_mesh
 from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
+from pipeline.usd.mesh import author_mesh
 
 
 @dataclass(frozen=True)

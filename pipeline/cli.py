@@ -66,6 +66,19 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("--ignore", action="append", default=[], metavar="GLOB",
                      help="skip these codes (repeatable)")
 
+    world = sub.add_parser("world", help="build a world: species, terrain and population",
+                           description="Build OUT/world/world.usda from a world config.")
+    world.add_argument("config", type=Path, metavar="WORLD_TOML")
+    world.add_argument("-o", "--out", type=Path, default=Path("out"),
+                       help="output root (default: out)")
+    world.add_argument("--jobs", type=int, default=1,
+                       help="parallel species builds (accepted; builds run serially for now)")
+    world.add_argument("--set", dest="overrides", action="append", default=[],
+                       metavar="STAGE.KEY=VALUE", help="override a creature pipeline key")
+    world.add_argument("--no-cache", action="store_true", help="recompute every stage")
+    world.add_argument("--cache-dir", type=Path, default=Path(".cache/bestiary"),
+                       help="stage cache folder (default: .cache/bestiary)")
+
     sub.add_parser("stages", help="list the registered stages")
     cfg = sub.add_parser("config", help="print the pipeline config")
     cfg.add_argument("--resolved", action="store_true",
@@ -230,6 +243,17 @@ def cmd_validate(args) -> int:
     return 1 if any(f.severity >= limit for f in findings) else 0
 
 
+def cmd_world(args) -> int:
+    from pipeline.world import build_world
+
+    if args.jobs < 1:
+        raise InputError(f"--jobs: {args.jobs} is less than 1")
+    path = build_world(args.config, args.out, cache_dir=None if args.no_cache else
+                       args.cache_dir, overrides=args.overrides)
+    sys.stdout.write(f"{path}\n")
+    return 0
+
+
 def cmd_stages(args) -> int:
     from pipeline.registry import stages
 
@@ -262,4 +286,5 @@ def cmd_explain(args) -> int:
 
 
 COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,
+            "world": cmd_world,
             "stages": cmd_stages, "config": cmd_config, "explain": cmd_explain}

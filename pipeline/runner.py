@@ -67,6 +67,10 @@ class PipelineConfig:
     def hash(self) -> str:
         return stable_hash(self.resolved())
 
+    @staticmethod
+    def provenance_version() -> str:
+        return __version__
+
 
 def load_pipeline_config(path: Path | None, overrides: list[str] = ()) -> PipelineConfig:
     """Read a pipeline config (or the defaults), apply --set overrides, check it against

@@ -1,0 +1,84 @@
+"""Author the world: terrain.usdc and world.usda (usd-conventions section 6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdUtils
+
+from pipeline.geometry.mesh import Mesh
+from pipeline.geometry.terrain import Heightfield
+from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
+from pipeline.usd.mesh import author_mesh
+
+
+def terrain_mesh(field: Heightfield) -> Mesh:
+    """The heightfield as a triangle mesh, wound to face up (+Y)."""
+    n = field.resolution
+    coords = (np.arange(n) / (n - 1) - 0.5) * field.size
+    x, z = np.meshgrid(coords, coords)
+    points = np.stack([x.ravel(), field.heights.ravel(), z.ravel()], axis=1)
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (i * n + j).ravel()
+    quads = np.stack([a, a + n, a + n + 1, a + 1], axis=1)
+    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    return Mesh.from_triangles(points, tris)
+
+
+def write_terrain(path: Path, field: Heightfield, provenance: dict) -> None:
+    """terrain.usdc: /Terrain (kind component) holding the ground mesh."""
+    stage = new_stage()
+    root = UsdGeom.Xform.Define(stage, "/Terrain")
+    Usd.ModelAPI(root.GetPrim()).SetKind(Kind.Tokens.component)
+    author_mesh(stage, Sdf.Path("/Terrain/Ground"), terrain_mesh(field), (0.32, 0.4, 0.22))
+    set_stage_metadata(stage, default_prim=root.GetPrim(), provenance=provenance)
+    export_stage(stage, path)
+
+
+def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,
+                fps: float = 24.0, size: float) -> None:
+    """world.usda: /World (assembly) with the terrain, /World/Creatures (group) of instanceable
+    references, a camera and a distant light, and a time range covering the shot."""
+    # The references are relative to world.usda's folder; an in-memory stage cannot resolve
+    # them, so the composition warnings while authoring are expected and swallowed here.
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    stage = new_stage()
+    world = UsdGeom.Xform.Define(stage, "/World")
+    Usd.ModelAPI(world.GetPrim()).SetKind(Kind.Tokens.assembly)
+    terrain = UsdGeom.Xform.Define(stage, "/World/Terrain")
+    terrain.GetPrim().GetReferences().AddReference(relative_asset("terrain.usdc").path)
+    creatures = UsdGeom.Xform.Define(stage, "/World/Creatures")
+    Usd.ModelAPI(creatures.GetPrim()).SetKind(Kind.Tokens.group)
+    for row in instances:
+        prim = UsdGeom.Xform.Define(stage, creatures.GetPath().AppendChild(row["name"]))
+        prim.GetPrim().GetReferences().AddReference(row["asset"])
+        prim.GetPrim().SetInstanceable(True)
+        prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
+        prim.AddRotateYOp().Set(float(row["heading"]))
+        prim.AddScaleOp().Set(Gf.Vec3f(row["scale"], row["scale"], row["scale"]))
+    camera = UsdGeom.Camera.Define(stage, "/World/Camera")
+    camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.35 * size, 0.75 * size))
+    camera.AddRotateXOp().Set(-25.0)
+    camera.CreateClippingRangeAttr(Gf.Vec2f(0.1, 10.0 * size))
+    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50.0, 30.0, 0.0))
+    sun.CreateIntensityAttr(3.0)
+    set_stage_metadata(stage, default_prim=world.GetPrim(), provenance=provenance,
+                       time_range=(1.0, max(2.0, seconds * fps)), fps=fps)
+    export_stage(stage, path)
+    delegate.TakeUncoalescedDiagnostics()
+
+
+def ground_offsets(asset_paths: dict[str, Path]) -> dict[str, float]:
+    """The lowest point of each species' skin in bind pose (metres), so feet meet the ground."""
+    offsets = {}
+    for name, path in asset_paths.items():
+        stage = Usd.Stage.Open(str(path))
+        low = np.inf
+        for prim in stage.Traverse():
+            if prim.IsA(UsdGeom.Mesh) and prim.IsActive():
+                points = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+                low = min(low, float(points[:, 1].min()))
+        offsets[name] = 0.0 if not np.isfinite(low) else low
+    return offsets

@@ -1,0 +1,107 @@
+"""`bestiary world`: species built through the creature pipeline, a terrain, and a population
+of instanced creatures standing on it, composed into OUT/world/world.usda.
+
+First version: the terrain is fBm without erosion, instances stand still (no locomotion) and
+species build one after another (`--jobs` is accepted but not used yet).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.config import read_document, schema_problems
+from pipeline.errors import ConfigError, InputError, ValidationFailed
+from pipeline.genome.bodyplan import random_bodyplan
+from pipeline.genome.formats import check_genome, load_genome
+from pipeline.geometry.terrain import fbm_heightfield, poisson_disk
+from pipeline.runner import StageCache, load_pipeline_config, run_iter
+
+DEFAULTS = {"seconds": 10.0, "fps": 24.0,
+            "terrain": {"resolution": 129, "size": 60.0, "height": 3.0},
+            "species": {"random": 0, "genomes": []},
+            "population": {"count": 100, "spacing": 1.5, "scale_jitter": 0.15}}
+
+
+def load_world_config(path: Path) -> dict:
+    """Read and check a world config; defaults filled in, genome paths resolved."""
+    doc = read_document(path, error=ConfigError)
+    problems = schema_problems(doc, "config/world.schema.json", path)
+    if problems:
+        raise ConfigError(problems)
+    cfg = {**DEFAULTS, **{k: v for k, v in doc.items() if not isinstance(v, dict)}}
+    for table in ("terrain", "species", "population"):
+        cfg[table] = {**DEFAULTS[table], **doc.get(table, {})}
+    genomes, missing = [], []
+    for i, relative in enumerate(cfg["species"]["genomes"]):
+        genome_path = (Path(path).parent / relative).resolve()
+        (genomes if genome_path.is_file() else missing).append((i, genome_path))
+    if missing:
+        raise ConfigError([f"{path}: $.species.genomes[{i}]: no such file {p}"
+                           for i, p in missing])
+    cfg["species"]["paths"] = [p for _, p in genomes]
+    if not genomes and not cfg["species"]["random"]:
+        raise ConfigError(f"{path}: $.species: list genomes or set random > 0")
+    return cfg
+
+
+def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
+                overrides: list[str] = ()) -> Path:
+    """Build every species, the terrain and the population; return world.usda's path."""
+    from pipeline.usd.world import ground_offsets, write_terrain, write_world
+    from pipeline.validators import Severity, check_file
+
+    cfg = load_world_config(config_path)
+    pipeline = load_pipeline_config(None, list(overrides))
+    rng = np.random.default_rng(cfg["seed"])
+    genomes, problems = [], []
+    for genome_path in cfg["species"]["paths"]:
+        try:
+            genomes.append(load_genome(genome_path))
+        except InputError as exc:
+            problems += exc.problems
+    if problems:
+        raise InputError(problems)
+    for i in range(cfg["species"]["random"]):
+        plan = random_bodyplan(rng, f"{cfg['name']}_species{i:02d}")
+        genomes.append(check_genome(plan, f"<{config_path} random species {i}>"))
+    cache = StageCache(cache_dir) if cache_dir else None
+    assets = {}
+    for index, genome in enumerate(genomes, start=1):
+        for result in run_iter(genome, pipeline, out, cache):
+            pass
+        sys.stderr.write(f"[species {index}/{len(genomes)}] {genome.name} built\n")
+        assets[genome.name] = out / "creatures" / genome.name / f"{genome.name}.usda"
+
+    terrain_cfg = cfg["terrain"]
+    field = fbm_heightfield(rng, terrain_cfg["resolution"], terrain_cfg["size"],
+                            terrain_cfg["height"])
+    provenance = {"version": pipeline.provenance_version(), "config_hash": pipeline.hash(),
+                  "seed": cfg["seed"], "world": cfg["name"]}
+    world_dir = out / "world"
+    write_terrain(world_dir / "terrain.usdc", field, provenance)
+
+    population = cfg["population"]
+    spots = poisson_disk(rng, population["count"], terrain_cfg["size"], population["spacing"])
+    lows = ground_offsets(assets)
+    names = sorted(assets)
+    instances = []
+    for k, (x, z) in enumerate(spots):
+        species = names[k % len(names)]
+        scale = float(1.0 + rng.uniform(-1, 1) * population["scale_jitter"])
+        ground = float(field.height_at(np.array(x), np.array(z)))
+        instances.append({"name": f"{species}_{k:04d}", "scale": scale,
+                          "asset": f"../creatures/{species}/{species}.usda",
+                          "position": (float(x), ground - lows[species] * scale, float(z)),
+                          "heading": float(rng.uniform(0.0, 360.0))})
+    world_path = world_dir / "world.usda"
+    write_world(world_path, instances, provenance, seconds=cfg["seconds"], fps=cfg["fps"],
+                size=terrain_cfg["size"])
+    failing = [f for f in check_file(world_path) if f.severity >= Severity.WARNING]
+    if failing:
+        raise ValidationFailed([f.line() for f in failing])
+    sys.stderr.write(f"world: {len(instances)} creatures of {len(names)} species on a "
+                     f"{terrain_cfg['resolution']}^2 terrain\n")
+    return world_path

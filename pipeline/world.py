@@ -70,7 +70,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     cache = StageCache(cache_dir) if cache_dir else None
     assets = {}
     for index, genome in enumerate(genomes, start=1):
-        for result in run_iter(genome, pipeline, out, cache):
+        for _ in run_iter(genome, pipeline, out, cache):  # runs the stages; files land at the end
             pass
         sys.stderr.write(f"[species {index}/{len(genomes)}] {genome.name} built\n")
         assets[genome.name] = out / "creatures" / genome.name / f"{genome.name}.usda"

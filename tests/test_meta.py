@@ -50,10 +50,12 @@ def test_example_genomes_validate(path):
 
 
 @pytest.mark.parametrize("path", sorted((REPO / "configs").glob("pipeline*.toml"))
+                         + sorted((REPO / "configs").glob("world*.toml"))
                          + sorted((REPO / "tests/data/configs/valid").glob("*.toml")),
                          ids=lambda p: p.name)
 def test_example_pipeline_configs_validate(path):
-    assert schema_problems(read_document(path), "config/pipeline.schema.json", path) == []
+    which = "world" if path.name.startswith("world") else "pipeline"
+    assert schema_problems(read_document(path), f"config/{which}.schema.json", path) == []
 
 
 def test_every_schema_has_an_id_and_draft_2020_12():

@@ -97,10 +97,13 @@ def untangle(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 3,
 def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
                      intersections: bool = True, stage: str = "mesh",
                      back_off=(1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0),
-                     ) -> tuple[np.ndarray, np.ndarray]:
+                     ) -> tuple[np.ndarray, np.ndarray, bool]:
     """Decimate towards `target` and keep the result only if it is sound; folds are relaxed
     with `untangle`, and failing that the target backs off (more triangles). The input is
-    returned unchanged when no back-off is sound, so a sound input stays sound."""
+    returned unchanged when no back-off is sound, so a sound input stays sound.
+
+    Returns points, triangles and whether the returned mesh was proven sound here (False for
+    the unchanged input, which the caller must still check)."""
     from pipeline.geometry.mesh_checks import check_mesh
 
     def sound(p, t):
@@ -121,7 +124,7 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
                 continue
         if factor > 1.0:
             log.info("decimation backed off to %d triangles to stay sound", len(t))
-        return p, t
+        return p, t, True
     log.warning("decimating to %d triangles folds the skin; keeping %d",
                 int(target * back_off[-1]), len(triangles))
-    return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
+    return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64), False

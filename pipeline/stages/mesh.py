@@ -42,14 +42,15 @@ class MeshConfig:
 def mesh(ctx, cfg: MeshConfig) -> None:
     """Skin the skeleton with the configured mesher and prove the skin sound."""
     skeleton = ctx.artifacts["skeleton"]
-    result, detail = _implicit(skeleton, cfg)
-    ensure_sound(result, skeleton, f"mesh ({cfg.mesher})", ctx.name,
-                 intersections=cfg.check_self_intersections)
+    result, detail, proven = _implicit(skeleton, cfg)
+    if not proven:  # decimation already proved its own output sound; check anything else
+        ensure_sound(result, skeleton, f"mesh ({cfg.mesher})", ctx.name,
+                     intersections=cfg.check_self_intersections)
     ctx.artifacts["mesh"] = result
     ctx.summary = f"{cfg.mesher}: {len(result.points)} points, {detail}"
 
 
-def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str]:
+def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     from pipeline.adapters.meshlab import decimate_soundly, isotropic_remesh
     from pipeline.geometry.skin import SkinParams, choose_spacing, implicit_skin
 
@@ -69,20 +70,22 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str]:
                          f"{spacing:.4g} m; set mesh.grid_spacing below the smallest radius "
                          f"({r_min:.4g} m)")
     raw = len(tris)
+    proven = False
     if len(tris) > 1.25 * cfg.triangle_budget:
-        points, tris = decimate_soundly(points, tris, cfg.triangle_budget,
-                                        intersections=cfg.check_self_intersections)
+        points, tris, proven = decimate_soundly(points, tris, cfg.triangle_budget,
+                                                intersections=cfg.check_self_intersections)
     elif cfg.cleanup == "quadric":
         # Quadric collapses with a shape-quality threshold remove the marching-cubes slivers;
         # a fifth fewer triangles is enough to clear them.
-        points, tris = decimate_soundly(points, tris, int(0.8 * len(tris)),
-                                        intersections=cfg.check_self_intersections)
+        points, tris, proven = decimate_soundly(points, tris, int(0.8 * len(tris)),
+                                                intersections=cfg.check_self_intersections)
     if cfg.cleanup == "isotropic":
         points, tris = isotropic_remesh(points, tris, target_faces=min(cfg.triangle_budget,
                                                                         len(tris)))
+        proven = False
     detail = (f"{len(tris)} triangles (marching cubes {raw} at h={spacing:.4g} m, "
               f"{stats['evaluated_points']} points evaluated)")
-    return Mesh.from_triangles(points, tris), detail
+    return Mesh.from_triangles(points, tris), detail, proven
 
 
 def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections: bool) -> None:

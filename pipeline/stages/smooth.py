@@ -53,7 +53,8 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     for budget in cfg.lod_budgets:
         if budget >= len(lods[-1].face_counts):
             continue
-        p, t = decimate_soundly(lods[-1].points, lods[-1].triangles(), budget, stage="smooth")
+        p, t, _ = decimate_soundly(lods[-1].points, lods[-1].triangles(), budget,
+                                   stage="smooth")
         if len(t) < len(lods[-1].face_counts):
             lods.append(Mesh.from_triangles(p, t))
         else:

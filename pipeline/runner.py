@@ -67,10 +67,6 @@ class PipelineConfig:
     def hash(self) -> str:
         return stable_hash(self.resolved())
 
-    @staticmethod
-    def provenance_version() -> str:
-        return __version__
-
 
 def load_pipeline_config(path: Path | None, overrides: list[str] = ()) -> PipelineConfig:
     """Read a pipeline config (or the defaults), apply --set overrides, check it against
@@ -145,13 +141,7 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
     staging = out_dir.parent / f".{genome.name}.staging-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
-    ctx = AssetContext(name=genome.name, seed=genome.seed, out_dir=out_dir, staging_dir=staging)
-    ctx.artifacts["genome_doc"] = genome
-    ctx.provenance = {"version": __version__, "config_hash": pipeline.hash(),
-                      "genome_hash": genome.key, "seed": genome.seed,
-                      "stages": list(pipeline.stages),
-                      "lineage": list(genome.doc.get("lineage", [])),
-                      "operator": genome.doc.get("operator", "")}
+    ctx = _new_context(genome, pipeline, out_dir, staging)
     try:
         for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
             yield _run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
@@ -161,6 +151,19 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
             os.replace(staging / relative, target)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def _new_context(genome, pipeline: PipelineConfig, out_dir: Path,
+                 staging: Path) -> AssetContext:
+    """The context one creature build starts from: the genome and its provenance."""
+    ctx = AssetContext(name=genome.name, seed=genome.seed, out_dir=out_dir, staging_dir=staging)
+    ctx.artifacts["genome_doc"] = genome
+    ctx.provenance = {"version": __version__, "config_hash": pipeline.hash(),
+                      "genome_hash": genome.key, "seed": genome.seed,
+                      "stages": list(pipeline.stages),
+                      "lineage": list(genome.doc.get("lineage", [])),
+                      "operator": genome.doc.get("operator", "")}
+    return ctx
 
 
 def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
@@ -212,17 +215,11 @@ def run_artifacts(genome, stage_names: tuple[str, ...], overrides: list[str] = (
                               configs={n: base.configs.get(n) or
                                        dataclass_from_section(stages()[n].config, {})
                                        for n in stage_names})
-    plan(pipeline.stages)
+    specs = plan(pipeline.stages)
     with tempfile.TemporaryDirectory(prefix="bestiary-") as tmp:
-        ctx = AssetContext(name=genome.name, seed=genome.seed, out_dir=Path(tmp),
-                           staging_dir=Path(tmp))
-        ctx.artifacts["genome_doc"] = genome
-        ctx.provenance = {"version": __version__, "config_hash": pipeline.hash(),
-                          "genome_hash": genome.key, "seed": genome.seed,
-                          "stages": list(pipeline.stages)}
+        ctx = _new_context(genome, pipeline, Path(tmp), Path(tmp))
         results = []
-        for spec, key in zip(plan(pipeline.stages), stage_keys(genome.key, pipeline),
-                             strict=True):
+        for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
             results.append(_run_stage(spec, pipeline.configs[spec.name], ctx, key, cache))
         ctx.artifacts["results"] = tuple(results)
         return ctx.artifacts

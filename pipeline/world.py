@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import __version__
 from pipeline.config import read_document, schema_problems
 from pipeline.errors import ConfigError, InputError, ValidationFailed
 from pipeline.genome.bodyplan import random_bodyplan
@@ -78,7 +79,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     terrain_cfg = cfg["terrain"]
     field = fbm_heightfield(rng, terrain_cfg["resolution"], terrain_cfg["size"],
                             terrain_cfg["height"])
-    provenance = {"version": pipeline.provenance_version(), "config_hash": pipeline.hash(),
+    provenance = {"version": __version__, "config_hash": pipeline.hash(),
                   "seed": cfg["seed"], "world": cfg["name"]}
     world_dir = out / "world"
     write_terrain(world_dir / "terrain.usdc", field, provenance)

@@ -32,10 +32,6 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     from pipeline.adapters.meshlab import decimate_soundly, loop_subdivide, taubin, untangle
 
     mesh: Mesh = ctx.artifacts["mesh"]
-    if not mesh.is_triangles:  # a sweep cage is smoothed by its own subdivision scheme
-        ctx.artifacts["lods"] = (mesh,)
-        ctx.summary = "cage kept as is (catmullClark); no LODs"
-        return
     points, tris = mesh.points, mesh.triangles()
     steps = cfg.taubin_steps
     while steps > 0:

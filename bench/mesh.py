@@ -1,25 +1,33 @@
-"""Mesh benchmark: soundness, volume ratio, time and memory of the implicit mesher over random
-genomes (body plans from `bestiary random`, plus jittered hand skeletons), and the time of
-a 30-joint quadruped at the default budget.
+"""Mesh benchmark: for each mesher, the share of sound skins, the volume ratio, time and memory
+over random genomes (body plans from `bestiary random`, plus jittered hand skeletons), and
+the time of a 30-joint quadruped at the default budget.
 
-    python -m bench.mesh [--count N] [--seed S]
+A sweep skin counts as sound when the cage passes the mesh stage's own check and its limit
+surface (two Catmull-Clark steps) is sound too; its volume is the limit surface's.
+
+    python -m bench.mesh [--count N] [--seed S] [--jobs J] [--mesher implicit|sweep|both]
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from bench.common import Timer, emit, peak_rss_mb
 from pipeline.genome.bodyplan import random_bodyplan
 from pipeline.genome.formats import check_genome
+from pipeline.geometry.mesh import Mesh
 from pipeline.geometry.mesh_checks import check_mesh
 from pipeline.geometry.skin import union_volume
 from pipeline.runner import run_artifacts
 
 QUADRUPED = {"format": "bodyplan", "name": "quadruped", "heads": 1, "tails": 1, "leg_pairs": 2,
              "arm_pairs": 0, "neck_length": 3, "torso_length": 4, "tail_length": 4}
+STAGES = ("genome", "skeleton", "mesh")
 
 
 def jittered_hand(rng: np.random.Generator, name: str) -> dict:
@@ -40,45 +48,112 @@ def jittered_hand(rng: np.random.Generator, name: str) -> dict:
     return {"format": "skeleton", "name": name, "joints": joints}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--count", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args()
-    stages = ("genome", "skeleton", "mesh")
-    quad = check_genome(QUADRUPED, "<quadruped>")
-    times = []
-    for _ in range(5):
-        art = run_artifacts(quad, stages)
-        times.append(art["results"][2].seconds)
-    emit("mesh.quadruped", joints=len(art["skeleton"]), triangles=len(art["mesh"].face_counts),
-         mesh_seconds_min=min(times), mesh_seconds_median=float(np.median(times)),
-         target_seconds=0.150)
+def genome_docs(count: int, seed: int) -> list[dict]:
+    """The benchmark set: three body plans to every jittered hand, deterministic."""
+    rng = np.random.default_rng(seed)
+    return [random_bodyplan(rng, f"r{i}") if i % 4 else jittered_hand(rng, f"h{i}")
+            for i in range(count)]
 
-    rng = np.random.default_rng(args.seed)
-    rows = []
-    for i in range(args.count):
-        doc = (random_bodyplan(rng, f"r{i}") if i % 4 else jittered_hand(rng, f"h{i}"))
-        genome = check_genome(doc, "<bench>")
-        with Timer() as timer:
-            try:
-                art = run_artifacts(genome, stages)
-                mesh = art["mesh"]
-                report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices)
-                sound = report.sound
-                ratio = report.volume / union_volume(art["skeleton"], samples=400_000)
-            except Exception as exc:  # a failure is a data point here, not a crash
-                sound, ratio = False, float("nan")
-                emit("mesh.failure", genome=doc["name"], error=str(exc)[:300])
-        rows.append((sound, ratio, timer.seconds))
-    sound = np.array([r[0] for r in rows])
-    ratios = np.array([r[1] for r in rows])
-    seconds = np.array([r[2] for r in rows])
-    emit("mesh.random", mesher="implicit", count=args.count,
-         sound_share=float(sound.mean()), volume_ratio_median=float(np.nanmedian(ratios)),
-         volume_ratio_worst=float(ratios[np.nanargmax(np.abs(ratios - 1.0))]),
-         seconds_median=float(np.median(seconds)),
-         seconds_p95=float(np.percentile(seconds, 95)), peak_rss_mb=peak_rss_mb())
+
+def limit_surface(mesh: Mesh) -> Mesh:
+    from pipeline.adapters.meshlab import catmull_clark
+
+    return Mesh(*catmull_clark(mesh.points, mesh.face_counts, mesh.face_indices, 2))
+
+
+def measure(doc: dict, mesher: str) -> dict:
+    """One genome through one mesher: sound?, volume ratio, mesh-stage seconds."""
+    genome = check_genome(doc, "<bench>")
+    row = {"genome": doc["name"], "mesher": mesher}
+    try:
+        art = run_artifacts(genome, STAGES, [f'mesh.mesher="{mesher}"'])
+        row["seconds"] = art["results"][2].seconds
+        mesh = art["mesh"]
+        surface = limit_surface(mesh) if mesh.subdivision == "catmullClark" else mesh
+        report = check_mesh(surface.points, surface.face_counts, surface.face_indices)
+        row["sound"] = report.sound
+        row["problems"] = report.problems()
+        row["volume_ratio"] = report.volume / union_volume(art["skeleton"], samples=400_000)
+    except Exception as exc:  # a failure is a data point here, not a crash
+        row.update(sound=False, volume_ratio=float("nan"), seconds=float("nan"),
+                   error=str(exc)[:300])
+    row["peak_rss_mb"] = peak_rss_mb()
+    return row
+
+
+def quadruped(mesher: str) -> None:
+    from pipeline.geometry.sweep import sweep_cage
+
+    quad = check_genome(QUADRUPED, "<quadruped>")
+    stage_times, cage_times = [], []
+    for _ in range(7):
+        art = run_artifacts(quad, STAGES, [f'mesh.mesher="{mesher}"'])
+        stage_times.append(art["results"][2].seconds)
+        if mesher == "sweep":
+            with Timer() as timer:
+                sweep_cage(art["skeleton"])
+            cage_times.append(timer.seconds)
+    fields = {"joints": len(art["skeleton"]), "faces": len(art["mesh"].face_counts),
+              "mesh_stage_seconds_median": float(np.median(stage_times)),
+              "mesh_stage_seconds_min": min(stage_times)}
+    if mesher == "sweep":
+        fields.update(cage_seconds_median=float(np.median(cage_times)), target_seconds=0.020)
+    else:
+        fields.update(target_seconds=0.150)
+    emit("mesh.quadruped", mesher=mesher, **fields)
+
+
+def finest_memory() -> None:
+    """Peak memory of the implicit mesher at its finest default lattice: the grid follows the
+    smallest radius, bounded only by max_grid_points (a fresh process, so nothing else
+    counts)."""
+    code = ("from bench.common import peak_rss_mb, emit\n"
+            "from pipeline.genome.formats import load_genome\n"
+            "from pipeline.runner import run_artifacts\n"
+            "g = load_genome('tests/data/genomes/tricky/parsley_extremes.toml')\n"
+            "a = run_artifacts(g, ('genome', 'skeleton', 'mesh'),"
+            " ['mesh.max_raw_triangles=100000000'])\n"
+            "emit('mesh.finest', genome=g.name, joints=len(a['skeleton']),"
+            " summary=a['results'][2].summary, seconds=a['results'][2].seconds,"
+            " peak_rss_mb=peak_rss_mb(), target_mb=1024)\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--count", type=int, default=1000, help="random genomes (default 1000)")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes")
+    parser.add_argument("--mesher", choices=("implicit", "sweep", "both"), default="both")
+    parser.add_argument("--skip-finest", action="store_true",
+                        help="skip the finest-lattice memory run")
+    args = parser.parse_args()
+    meshers = ("implicit", "sweep") if args.mesher == "both" else (args.mesher,)
+    for mesher in meshers:
+        quadruped(mesher)
+    if not args.skip_finest and "implicit" in meshers:
+        finest_memory()
+    docs = genome_docs(args.count, args.seed)
+    for mesher in meshers:
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            rows = list(pool.map(measure, docs, [mesher] * len(docs), chunksize=4))
+        for row in rows:
+            if not row["sound"]:
+                emit("mesh.failure", **{k: row[k] for k in ("genome", "mesher")},
+                     reason=row.get("error") or "; ".join(row.get("problems", [])))
+        sound = np.array([r["sound"] for r in rows])
+        ratios = np.array([r["volume_ratio"] for r in rows if r["sound"]])
+        seconds = np.array([r["seconds"] for r in rows if np.isfinite(r["seconds"])])
+        worst = ratios[np.argmax(np.abs(ratios - 1.0))] if len(ratios) else float("nan")
+        emit("mesh.random", mesher=mesher, count=args.count, seed=args.seed,
+             sound_share=float(sound.mean()),
+             target_sound_share=0.999 if mesher == "implicit" else 0.99,
+             volume_ratio_median=float(np.median(ratios)) if len(ratios) else None,
+             volume_ratio_worst=float(worst),
+             seconds_median=float(np.median(seconds)),
+             seconds_p95=float(np.percentile(seconds, 95)),
+             peak_rss_mb=max(r["peak_rss_mb"] for r in rows))
 
 
 if __name__ == "__main__":

@@ -6,13 +6,32 @@ int64, and never modifies its inputs.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
 
 import numpy as np
 
 from pipeline.adapters import require
 
 log = logging.getLogger(__name__)
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """MeshLab's Catmull-Clark filter prints "Mesh has N vert" lines straight to file
+    descriptor 1; they would corrupt a command's stdout (paths, JSON). Point fd 1 at
+    /dev/null meanwhile (process-wide, so only around that one call)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _meshset(points: np.ndarray, faces: np.ndarray, stage: str):
@@ -128,3 +147,25 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
     log.warning("decimating to %d triangles folds the skin; keeping %d",
                 int(target * back_off[-1]), len(triangles))
     return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64), False
+
+
+def catmull_clark(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
+                  iterations: int, *, stage: str = "mesh"
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Catmull-Clark subdivision of a polygon cage, `iterations` times; returns points (n, 3),
+    face_counts and face_indices of an all-quad mesh. MeshLab stores polygons as triangles
+    with faux edges, so the cage goes in as a polygon list and comes out as one."""
+    ml = require("pymeshlab", stage, "mesh")
+    counts, indices = np.asarray(counts, dtype=np.int64), np.asarray(indices, dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    polygons = [indices[s:s + c].astype(np.uint32) for s, c in zip(starts, counts, strict=True)]
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(np.asarray(points, dtype=np.float64), polygons))
+    if iterations > 0:
+        with _quiet_stdout():
+            ms.meshing_surface_subdivision_catmull_clark(iterations=int(iterations))
+    mesh = ms.current_mesh()
+    out = mesh.polygonal_face_list()
+    return (np.array(mesh.vertex_matrix(), dtype=np.float64),
+            np.array([len(f) for f in out], dtype=np.int64),
+            np.concatenate(out).astype(np.int64))

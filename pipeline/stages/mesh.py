@@ -1,10 +1,13 @@
 """mesh stage: a sound skin over the skeleton, in bind pose.
 
-`implicit` (the default, and so far the only mesher): the union of round cones blended at
-the joints, polygonised block-sparse with marching cubes, then cleaned up and decimated to a
-triangle budget with pymeshlab. The result is checked; a skin that is not closed, 2-manifold,
-one piece, outward and free of self-intersections is never passed on: the stage fails naming
-the joints at fault.
+`implicit` (the default): the union of round cones blended at the joints, polygonised
+block-sparse with marching cubes, then cleaned up and decimated to a triangle budget with
+pymeshlab. `sweep`: a quad cage of rings along the bones, joined at branch joints by convex
+hulls (pipeline/geometry/sweep.py), delivered as a Catmull-Clark cage or subdivided.
+
+The result is checked; a skin that is not closed, 2-manifold, one piece, outward and free of
+self-intersections is never passed on: the stage fails naming the joints at fault (or, with
+`sweep_fallback = "implicit"`, says so and meshes those creatures implicitly).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True, kw_only=True)
 class MeshConfig:
-    mesher: str = "implicit"         # implicit (the sweep cage is not built yet)
+    mesher: str = "implicit"         # implicit | sweep
     field: str = "sdf"               # implicit: sdf (round cones) | metaball (Parsley's kernel)
     blend_radius: float = 0.0        # metres; 0 = a tenth of the smallest joint radius
     grid_spacing: float = 0.0        # metres; 0 = smallest joint radius / cells_per_radius
@@ -36,18 +39,58 @@ class MeshConfig:
     max_raw_triangles: int = 120_000  # the lattice coarsens so marching cubes stays below this
     cleanup: str = "quadric"         # implicit: none | quadric | isotropic
     check_self_intersections: bool = True
+    ring_vertices: int = 8           # sweep: points per ring
+    ring_spacing: float = 1.2        # sweep: rings every this many mean radii
+    sweep_subdivisions: int = 0      # sweep: 0 = the Catmull-Clark cage; n = subdivided n times
+    sweep_fallback: str = "none"     # sweep: none | implicit
 
 
 @register_stage(name="mesh", config=MeshConfig, requires=("skeleton",), provides=("mesh",))
 def mesh(ctx, cfg: MeshConfig) -> None:
     """Skin the skeleton with the configured mesher and prove the skin sound."""
     skeleton = ctx.artifacts["skeleton"]
-    result, detail, proven = _implicit(skeleton, cfg)
-    if not proven:  # decimation already proved its own output sound; check anything else
-        ensure_sound(result, skeleton, f"mesh ({cfg.mesher})", ctx.name,
-                     intersections=cfg.check_self_intersections)
+    mesher = cfg.mesher
+    if mesher == "sweep":
+        try:
+            result, detail = _sweep(skeleton, cfg)
+            ensure_sound(result, skeleton, "mesh (sweep)", ctx.name,
+                         intersections=cfg.check_self_intersections)
+            proven = True
+        except StageError as exc:
+            if cfg.sweep_fallback != "implicit":
+                raise
+            log.warning("%s; meshing %s with the implicit mesher instead", exc, ctx.name)
+            mesher = "implicit (sweep fallback)"
+    if mesher != "sweep":
+        result, detail, proven = _implicit(skeleton, cfg)
+        if not proven:  # decimation already proved its own output sound; check anything else
+            ensure_sound(result, skeleton, "mesh (implicit)", ctx.name,
+                         intersections=cfg.check_self_intersections)
     ctx.artifacts["mesh"] = result
-    ctx.summary = f"{cfg.mesher}: {len(result.points)} points, {detail}"
+    ctx.summary = f"{mesher}: {len(result.points)} points, {detail}"
+
+
+def _sweep(skeleton, cfg: MeshConfig) -> tuple[Mesh, str]:
+    from pipeline.geometry.sweep import SweepError, SweepParams, sweep_cage
+
+    try:
+        points, counts, indices = sweep_cage(skeleton, SweepParams(
+            ring_vertices=cfg.ring_vertices, ring_spacing=cfg.ring_spacing))
+    except SweepError as exc:
+        where = f" near joints {', '.join(exc.joints)}" if exc.joints else ""
+        raise StageError(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "
+                         f"nothing was written. Use mesh.mesher = \"implicit\" for this "
+                         f"creature, or mesh.sweep_fallback = \"implicit\"") from None
+    quads = int(np.sum(counts == 4))
+    if cfg.sweep_subdivisions == 0:
+        return (Mesh(points, counts, indices, subdivision="catmullClark"),
+                f"a Catmull-Clark cage of {len(counts)} faces ({quads} quads)")
+    from pipeline.adapters.meshlab import catmull_clark
+
+    points, counts, indices = catmull_clark(points, counts, indices, cfg.sweep_subdivisions)
+    return (Mesh(points, counts, indices),
+            f"{len(counts)} quads (the cage of {quads} quads subdivided "
+            f"{cfg.sweep_subdivisions} times)")
 
 
 def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
@@ -99,9 +142,11 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
         near = _small_component_points(result)
     joints = nearest_joints(skeleton, near)
     where = f" near joints {', '.join(joints)}" if joints else ""
+    hint = ("Use mesh.mesher = \"implicit\" for this creature, or mesh.sweep_fallback = "
+            "\"implicit\"" if "sweep" in stage else
+            "Try a smaller mesh.grid_spacing or a larger mesh.triangle_budget")
     raise StageError(f"stage '{stage}' cannot make a sound skin for {name}: "
-                     f"{'; '.join(report.problems())}{where}; nothing was written. Try a "
-                     f"smaller mesh.grid_spacing or a larger mesh.triangle_budget")
+                     f"{'; '.join(report.problems())}{where}; nothing was written. {hint}")
 
 
 def _small_component_points(result: Mesh) -> np.ndarray:

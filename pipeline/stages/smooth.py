@@ -1,6 +1,7 @@
 """smooth stage: Taubin smoothing that keeps the volume, optional subdivision, and LODs.
 
-Smoothing that would break the skin's soundness (thin parts can fold) is retried with fewer
+Quad meshes from the sweep mesher pass through unchanged. Smoothing that would break the
+skin's soundness (thin parts can fold) is retried with fewer
 steps and, failing that, skipped with a warning: the stage never passes on a broken mesh.
 """
 
@@ -32,6 +33,14 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     from pipeline.adapters.meshlab import decimate_soundly, loop_subdivide, taubin, untangle
 
     mesh: Mesh = ctx.artifacts["mesh"]
+    if mesh.subdivision == "catmullClark" or not mesh.is_triangles:
+        # A sweep cage (or its quad subdivision) is smooth by construction, and triangulating
+        # it for Taubin or decimation would lose the edge loops it is chosen for.
+        ctx.artifacts["lods"] = (mesh,)
+        kind = "Catmull-Clark cage" if mesh.subdivision == "catmullClark" else "quad mesh"
+        ctx.summary = (f"kept the {kind} as it is "
+                       f"({len(mesh.face_counts)} faces, one LOD)")
+        return
     points, tris = mesh.points, mesh.triangles()
     steps = cfg.taubin_steps
     while steps > 0:

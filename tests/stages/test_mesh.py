@@ -110,3 +110,82 @@ def test_parsley_extremes_mesh_soundly(skins):
     assert report_of(art["mesh"]).sound
     ratio = report_of(art["mesh"]).volume / union_volume(art["skeleton"])
     assert 0.9 <= ratio <= 1.05, ratio
+
+
+# ---------------------------------------------------------------- the sweep mesher
+
+SWEEP_MESHER = ['mesh.mesher="sweep"']
+SWEEP_SOUND = ["hand5.toml", "child_inside.toml", "single.toml", "snake500.json"]
+
+
+def limit_surface(mesh):
+    """Two Catmull-Clark steps: close to the surface a renderer draws from the cage."""
+    from pipeline.adapters.meshlab import catmull_clark
+
+    return Mesh(*catmull_clark(mesh.points, mesh.face_counts, mesh.face_indices, 2))
+
+
+@pytest.mark.parametrize("name", SWEEP_SOUND)
+def test_when_sweep_meshes_a_tricky_skeleton_then_cage_and_limit_are_sound(skins, name):
+    art = skins(TRICKY / name, SWEEP_MESHER)
+    cage = art["mesh"]
+    assert cage.subdivision == "catmullClark"
+    # quad-dominant, except where one big hull joint is most of the creature
+    assert np.mean(cage.face_counts == 4) >= (0.3 if name == "child_inside.toml" else 0.5)
+    assert art["lods"] == (cage,)                        # smooth keeps the cage as it is
+    for mesh in (cage, limit_surface(cage)):
+        report = report_of(mesh)
+        assert report.sound, report.problems()
+        assert report.genus == 0
+    ratio = report_of(limit_surface(cage)).volume / union_volume(art["skeleton"])
+    assert 0.95 <= ratio <= 1.05, ratio
+
+
+def test_when_sibling_spheres_overlap_then_sweep_takes_them_into_one_hull(skins):
+    art = skins(TRICKY / "siblings_overlap.toml", SWEEP_MESHER)
+    limit = limit_surface(art["mesh"])
+    assert report_of(art["mesh"]).sound and report_of(limit).sound
+    # the hull fills the crotch between the two overlapping heads: a little over the union
+    ratio = report_of(limit).volume / union_volume(art["skeleton"])
+    assert 1.0 <= ratio <= 1.08, ratio
+
+
+def test_when_sweep_meshes_a_hand_then_fingers_stay_apart(skins):
+    art = skins(TRICKY / "hand5.toml", SWEEP_MESHER)
+    skel, limit = art["skeleton"], limit_surface(art["mesh"])
+    tree = cKDTree(limit.points)
+    tips = [i for i, n in enumerate(skel.names) if n.endswith("_3")]
+    for a, b in zip(tips[:-1], tips[1:], strict=True):
+        middle = 0.5 * (skel.positions[a] + skel.positions[b])
+        gap = np.linalg.norm(skel.positions[a] - skel.positions[b]) - skel.radii[a] - skel.radii[b]
+        assert tree.query(middle)[0] > 0.2 * gap
+
+
+def test_when_skeleton_is_mirror_symmetric_then_the_sweep_cage_is_too():
+    doc = {"format": "bodyplan", "name": "quad", "leg_pairs": 2, "tails": 1, "heads": 1}
+    art = run_artifacts(check_genome(doc, "<test>"), MESH_STAGES, SWEEP_MESHER)
+    points = art["mesh"].points
+    distance, _ = cKDTree(points).query(points * [-1.0, 1.0, 1.0])
+    assert distance.max() < 1e-9 * np.linalg.norm(np.ptp(points, axis=0))
+
+
+def test_when_sweep_subdivides_then_it_delivers_a_sound_quad_mesh(skins):
+    art = skins(EXAMPLES / "lizard.toml", SWEEP_MESHER + ["mesh.sweep_subdivisions=1"])
+    mesh = art["mesh"]
+    assert mesh.subdivision == "none" and np.all(mesh.face_counts == 4)
+    assert report_of(mesh).sound
+
+
+def test_when_siblings_run_side_by_side_then_sweep_fails_naming_them(skins):
+    # Parsley's fanned tails overlap along their length: no hull can part them
+    with pytest.raises(StageError) as info:
+        skins(TRICKY / "parsley_extremes.toml", SWEEP_MESHER)
+    message = str(info.value)
+    assert "stage 'mesh (sweep)'" in message and "nothing was written" in message
+    assert "near joints" in message and "mesh.sweep_fallback" in message
+
+
+def test_when_sweep_fails_and_fallback_is_implicit_then_the_skin_is_implicit(skins, caplog):
+    art = skins(TRICKY / "parsley_extremes.toml", SWEEP_MESHER + ['mesh.sweep_fallback="implicit"'])
+    assert art["mesh"].subdivision == "none" and report_of(art["mesh"]).sound
+    assert "implicit mesher instead" in caplog.text

@@ -249,12 +249,13 @@ def _plan_caps(skeleton: Skeleton, chains: list[_Chain], hull: np.ndarray,
                 math.asin(min(0.97, outward_radii[0] * cc_limit
                               / (radius * params.node_inflation))),
                 outward, outward_radii, cc_limit)
-    for index in range(len(chains)):
-        if (index, 0) in caps and (index, 1) in caps:
-            _clear(caps[(index, 0)], caps[(index, 1)])
     by_node: dict[int, list[tuple[int, int]]] = {}
     for key, cap in caps.items():
         by_node.setdefault(cap.node, []).append(key)
+    facing = [(caps[(i, 0)], caps[(i, 1)]) for i in range(len(chains))
+              if (i, 0) in caps and (i, 1) in caps]
+    for a, b in facing:
+        _clear(a, b)
     for node, keys in by_node.items():
         node_caps = [caps[k] for k in keys]
         _absorb_overlaps(node_caps)
@@ -267,9 +268,16 @@ def _plan_caps(skeleton: Skeleton, chains: list[_Chain], hull: np.ndarray,
                 cap.absorbed = 0
                 d = cap.outward[0] - cap.node_centre
                 cap.direction = d / np.linalg.norm(d)
-        _settle(skeleton, node, node_caps, params.ring_vertices)
-        for (index, end), cap in zip(keys, node_caps, strict=True):
-            if cap.whole and hull[chains[index].joints[-(1 - end)]]:
+    # Separating caps shrinks them, which can make two caps across a short chain cross
+    # again; widen and lock those, then separate the rest anew.
+    for _ in range(8):
+        for node, keys in by_node.items():
+            _settle(skeleton, node, [caps[k] for k in keys], params.ring_vertices)
+        if not any([_clear(a, b) for a, b in facing]):
+            break
+    for node, keys in by_node.items():
+        for (index, end) in keys:
+            if caps[(index, end)].whole and hull[chains[index].joints[-(1 - end)]]:
                 raise SweepError(f"the chain from joint '{skeleton.names[node]}' is taken up "
                                  f"entirely by the branches around it", [skeleton.names[node]])
     return caps
@@ -349,16 +357,20 @@ def _absorb_blocking(caps: list[_Cap]) -> bool:
     return bool(blocked)
 
 
-def _clear(a: _Cap, b: _Cap) -> None:
-    """Widen two caps that face each other across a short chain (overlapping joint spheres,
-    as on a dense spine) until their planes are a tenth of the gap apart, so a tube fits."""
+def _clear(a: _Cap, b: _Cap) -> bool:
+    """Widen two sphere caps that face each other across a short chain (overlapping joint
+    spheres, as on a dense spine) until their planes are a fifth of the gap apart, so a
+    tube fits; returns whether they changed."""
+    if a.absorbed or b.absorbed:
+        return False
     gap = float(np.linalg.norm(b.node_centre - a.node_centre))
     reach = a.node_radius * math.cos(a.half_angle) + b.node_radius * math.cos(b.half_angle)
     if reach <= 0.9 * gap:
-        return
+        return False
     for cap in (a, b):
-        cap.half_angle = math.acos(math.cos(cap.half_angle) * 0.9 * gap / reach)
+        cap.half_angle = math.acos(math.cos(cap.half_angle) * 0.8 * gap / reach)
         cap.locked = True
+    return True
 
 
 def _bury(chain: _Chain, skeleton: Skeleton, node: int, end: int) -> None:

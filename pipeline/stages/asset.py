@@ -22,8 +22,11 @@ def asset(ctx, cfg: AssetConfig) -> None:
     lods = ctx.artifacts.get("lods") or ((ctx.artifacts["mesh"],) if "mesh" in ctx.artifacts
                                          else ())
     hue = float(ctx.rng.uniform(0.05, 0.15))  # earthy: a seeded hue between red and yellow
+    weights = tuple((w.joint_indices, w.joint_weights) for w in ctx.artifacts.get("weights", ()))
+    clips = tuple(ctx.artifacts.get("animations", ()))
     data = CreatureData(skeleton=ctx.artifacts["skeleton"], lods=tuple(lods),
-                        display_color=_earthy(hue))
+                        display_color=_earthy(hue), weights=weights, clips=clips,
+                        fps=clips[0].fps if clips else 24.0)
     files = write_creature(ctx.staging_dir, ctx.name, data, ctx.provenance,
                            up_axis=cfg.up_axis, asset_version=cfg.asset_version)
     ctx.artifacts["asset"] = files

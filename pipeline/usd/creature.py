@@ -1,8 +1,10 @@
 """Author one creature: an interface layer and a payload (usd-conventions sections 2 and 3).
 
     <name>.usda          SkelRoot </Name>, kind component, assetInfo, CreatureAPI, extentsHint,
-                         payload -> ./<name>_payload.usdc
-    <name>_payload.usdc  SkelRoot </Name> holding the Skeleton </Name/Skel>
+                         `lod` and `animation` variant sets, payload -> ./<name>_payload.usdc
+    <name>_payload.usdc  SkelRoot </Name> (skel:animationSource </Name/Anim>, extent per
+                         frame) holding the Skeleton </Name/Skel>, the bound skins </Name/Body>
+                         (and LODs), the run </Name/Anim> and the idle </Name/Idle>
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pipeline.geometry.skeleton import Skeleton
 from pipeline.usd.convert import extent_of, matrix4d_array
 from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
 from pipeline.usd.mesh import author_mesh
+from pipeline.usd.skinning import author_animation, bind_mesh, extents_per_frame
 
 
 @dataclass(frozen=True)
@@ -28,9 +31,13 @@ class CreatureData:
     skeleton: Skeleton
     lods: tuple = ()
     display_color: tuple[float, float, float] = (0.6, 0.5, 0.4)
+    weights: tuple = ()     # per LOD: (joint_indices (n, k), joint_weights (n, k))
+    clips: tuple = ()       # gait.Clip values: the first is the default animation
+    fps: float = 24.0
 
 
 LOD_PRIM = ("Body", "Body_lod1", "Body_lod2", "Body_lod3", "Body_lod4")
+ANIM_PRIM = {"run": "Anim", "idle": "Idle"}   # the default clip is </Name/Anim> (3.0 layout)
 
 
 @dataclass(frozen=True)
@@ -54,16 +61,38 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
 
     payload = new_stage()
     root = UsdSkel.Root.Define(payload, root_path)
-    _author_skeleton(payload, root_path.AppendChild("Skel"), skeleton)
+    skel_path = root_path.AppendChild("Skel")
+    _author_skeleton(payload, skel_path, skeleton)
     for level, lod in enumerate(data.lods):
         prim = author_mesh(payload, root_path.AppendChild(LOD_PRIM[level]), lod,
                            data.display_color)
+        if level < len(data.weights):
+            bind_mesh(prim, skel_path, *data.weights[level])
         if level:
             prim.GetPrim().SetActive(False)
-    bounds = _bounds(payload, root, skeleton)
-    root.CreateExtentAttr(bounds)
+    time_range, clip_extents = None, {}
+    if data.clips:
+        binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
+        frames = range(1, 1 + data.clips[0].n_frames)
+        time_range = (float(frames[0]), float(frames[-1]))
+        for clip in data.clips:
+            path = root_path.AppendChild(ANIM_PRIM[clip.name])
+            author_animation(payload, path, list(skeleton.joint_paths), clip)
+            binding.CreateAnimationSourceRel().SetTargets([path])
+            clip_extents[clip.name] = (path, extents_per_frame(root, frames))
+        first = data.clips[0].name
+        binding.CreateAnimationSourceRel().SetTargets([clip_extents[first][0]])
+        extent = root.CreateExtentAttr()
+        for frame, value in zip(frames, clip_extents[first][1], strict=True):
+            extent.Set(value, Usd.TimeCode(frame))
+        corners = np.concatenate([np.array(v) for _, values in clip_extents.values()
+                                  for v in values])
+        bounds = extent_of(corners)
+    else:
+        bounds = _bounds(payload, root, skeleton)
+        root.CreateExtentAttr(bounds)
     set_stage_metadata(payload, default_prim=root.GetPrim(), provenance=provenance,
-                       up_axis=up_axis)
+                       up_axis=up_axis, time_range=time_range, fps=data.fps)
     export_stage(payload, folder / files.payload)
 
     interface = new_stage()
@@ -79,12 +108,33 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
     prim.SetAssetInfoByKey("configHash", str(provenance["config_hash"]))
     author_provenance(prim, name, provenance)
     prim.GetPayloads().AddPayload(relative_asset(files.payload).path)
-    root.CreateExtentAttr(bounds)
+    if clip_extents:
+        # extents live in the variants: a local opinion here would override them all
+        _author_animation_variants(prim, clip_extents, data.clips[0].name)
+    else:
+        root.CreateExtentAttr(bounds)
     _author_lod_variants(prim, len(data.lods))
     UsdGeom.ModelAPI(prim).SetExtentsHint(bounds)
-    set_stage_metadata(interface, default_prim=prim, provenance=provenance, up_axis=up_axis)
+    set_stage_metadata(interface, default_prim=prim, provenance=provenance, up_axis=up_axis,
+                       time_range=time_range, fps=data.fps)
     export_stage(interface, folder / files.interface)
     return files
+
+
+def _author_animation_variants(prim: Usd.Prim, clip_extents: dict, default: str) -> None:
+    """An `animation` variant set: each variant points skel:animationSource at its clip and
+    carries that clip's per-frame SkelRoot extent (3.5, 3.10)."""
+    vset = prim.GetVariantSets().AddVariantSet("animation")
+    for name, (path, values) in clip_extents.items():
+        vset.AddVariant(name)
+        vset.SetVariantSelection(name)
+        with vset.GetVariantEditContext():
+            binding = UsdSkel.BindingAPI.Apply(prim)
+            binding.CreateAnimationSourceRel().SetTargets([path])
+            extent = UsdSkel.Root(prim).CreateExtentAttr()
+            for frame, value in enumerate(values, start=1):
+                extent.Set(value, Usd.TimeCode(frame))
+    vset.SetVariantSelection(default)
 
 
 def author_provenance(prim: Usd.Prim, species: str, provenance: dict) -> None:

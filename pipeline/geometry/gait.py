@@ -1,0 +1,514 @@
+"""Gait planning and cycles: legs from joint roles, phase tables by leg count, stride from hip
+height (Alexander: stride ~ 2.3 h Fr^0.3), analytic two-bone IK that plants the feet, and
+secondary motion; baked as joint-local transforms on every frame (no pxr here).
+
+Conventions as in skeleton.py: column vectors, world = R @ local, metres, +Z forward, +Y up.
+A cycle is authored in place: the body stays near the origin and planted feet slide
+backwards at the body's speed, so that adding the root motion (speed x time along +Z, which
+the world stage applies) leaves them fixed on the ground.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.geometry.skeleton import Skeleton
+
+GRAVITY = 9.81   # m/s^2
+
+# duty factor and phase per leg; legs are keyed (pair index front to back, side)
+GAIT_DUTY = {"biped": 0.4, "walk": 0.65, "trot": 0.45, "gallop": 0.3, "tripod": 0.5,
+             "metachronal": 0.65, "undulate": 0.0}
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A leg from its hip to its foot; `knee` is -1 for a one-bone leg. `chain` is every joint
+    from the hip to the foot. side: "L" (+X), "R" or "" on the midline."""
+
+    hip: int
+    knee: int
+    foot: int
+    chain: tuple[int, ...]
+    side: str
+    pair: int = 0
+
+
+@dataclass
+class Clip:
+    """A baked cycle. Arrays are per frame f (n_frames) and joint j, in joint-local space:
+    translations (f, j, 3) metres, rotations (f, j, 4) unit quaternions (w, x, y, z), scales
+    (j, 3). world_positions (f, j, 3): the joints in skeleton space, for checks.
+    stance: foot joint -> (f,) bool, planted on that frame. root_motion: (3,) metres the body
+    travels per cycle; speed in m/s."""
+
+    name: str
+    gait: str
+    fps: float
+    cycle_frames: int
+    translations: np.ndarray
+    rotations: np.ndarray
+    scales: np.ndarray
+    world_positions: np.ndarray
+    root_motion: np.ndarray
+    speed: float
+    stance: dict[int, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.rotations)
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    fps: float = 24.0
+    cycle_frames: int = 0          # 0: from the stride frequency
+    gait: str = "auto"             # auto | walk | trot | gallop (quadrupeds)
+    froude: float = 1.0            # run: Fr = v^2 / (g h)
+    step_height: float = 0.12      # swing lift, as a fraction of hip height
+    min_frames: int = 72           # clips repeat whole cycles to at least this many frames
+
+
+# ---------------------------------------------------------------- the legs
+
+
+def find_legs(skeleton: Skeleton) -> list[Leg]:
+    """Legs from roles: a chain starting at a "leg" joint whose parent is not leg or foot,
+    down to its first "foot" joint (else its last leg joint). Pairs are numbered front to
+    back by hip position."""
+    roles, parents, pos = skeleton.roles, skeleton.parents, skeleton.positions
+    limb = [bool({"leg", "foot"} & set(r)) for r in roles]
+    children: list[list[int]] = [[] for _ in parents]
+    for c in np.flatnonzero(parents >= 0):
+        children[parents[c]].append(int(c))
+    legs = []
+    for hip in range(len(parents)):
+        if "leg" not in roles[hip] or (parents[hip] >= 0 and limb[parents[hip]]):
+            continue
+        chain = [hip]
+        while "foot" not in roles[chain[-1]]:
+            nxt = [c for c in children[chain[-1]] if limb[c]]
+            if not nxt:
+                break
+            chain.append(nxt[0])
+        if len(chain) < 2:
+            continue
+        foot = chain[-1]
+        x = pos[foot][0] - pos[0][0]
+        side = "L" if x > 1e-6 else "R" if x < -1e-6 else ""
+        legs.append(Leg(hip, chain[1] if len(chain) >= 3 else -1, foot, tuple(chain), side))
+    # pairs front to back: rank hips by forward position within each side
+    out = []
+    for side in ("L", "R", ""):
+        mine = sorted((leg for leg in legs if leg.side == side),
+                      key=lambda leg: -pos[leg.hip][2])
+        out += [Leg(leg.hip, leg.knee, leg.foot, leg.chain, side, pair)
+                for pair, leg in enumerate(mine)]
+    return sorted(out, key=lambda leg: (leg.pair, leg.side))
+
+
+def choose_gait(legs: list[Leg], requested: str, froude: float) -> str:
+    """The gait for this many legs; quadrupeds pick walk, trot or gallop by Froude number
+    (Alexander's transitions near Fr 0.5 and 2.5) unless one is requested."""
+    if not legs:
+        return "undulate"
+    pairs = max(leg.pair for leg in legs) + 1
+    if len(legs) <= 2:
+        return "biped"
+    if len(legs) == 4 and pairs == 2:
+        if requested in ("walk", "trot", "gallop"):
+            return requested
+        return "walk" if froude < 0.5 else "trot" if froude < 2.5 else "gallop"
+    if len(legs) == 6 and pairs == 3:
+        return "tripod"
+    return "metachronal"
+
+
+def leg_phases(legs: list[Leg], gait: str) -> np.ndarray:
+    """(legs,) phase offsets in cycles, from the gait's phase table."""
+    pairs = max((leg.pair for leg in legs), default=0) + 1
+    table = {
+        "biped": {(0, "L"): 0.0, (0, "R"): 0.5, (0, ""): 0.0},
+        "walk": {(1, "L"): 0.0, (0, "L"): 0.25, (1, "R"): 0.5, (0, "R"): 0.75},
+        "trot": {(0, "L"): 0.0, (1, "R"): 0.0, (0, "R"): 0.5, (1, "L"): 0.5},
+        "gallop": {(1, "L"): 0.0, (1, "R"): 0.1, (0, "L"): 0.5, (0, "R"): 0.6},
+    }.get(gait)
+    out = []
+    for leg in legs:
+        if table is not None and (leg.pair, leg.side) in table:
+            out.append(table[(leg.pair, leg.side)])
+        elif gait == "tripod":   # L1 R2 L3 together, then R1 L2 R3
+            out.append(0.0 if (leg.pair % 2 == 0) == (leg.side == "L") else 0.5)
+        else:                    # a wave from the back forward on each side, sides opposed
+            out.append(((pairs - 1 - leg.pair) / pairs + (0.5 if leg.side == "R" else 0.0)) % 1)
+    return np.array(out)
+
+
+# ---------------------------------------------------------------- rotations
+
+
+def axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(f, 3, 3) rotations about unit axes (3,) or (f, 3) by angles (f,) radians."""
+    axis = np.broadcast_to(np.asarray(axis, dtype=np.float64), (len(angle), 3))
+    x, y, z = axis.T
+    c, s = np.cos(angle), np.sin(angle)
+    t = 1.0 - c
+    return np.stack([t * x * x + c, t * x * y - s * z, t * x * z + s * y,
+                     t * x * y + s * z, t * y * y + c, t * y * z - s * x,
+                     t * x * z - s * y, t * y * z + s * x, t * z * z + c], -1).reshape(-1, 3, 3)
+
+
+def frame_of(v: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(f, 3, 3) orthonormal frames with column 0 along v and column 1 towards n (both
+    (f, 3) or (3,))."""
+    v, n = np.broadcast_arrays(np.atleast_2d(v), np.atleast_2d(n))
+    x = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    y = n - np.sum(n * x, axis=-1, keepdims=True) * x
+    y /= np.linalg.norm(y, axis=-1, keepdims=True)
+    return np.stack([x, y, np.cross(x, y)], axis=-1)
+
+
+def align(v_from, n_from, v_to, n_to) -> np.ndarray:
+    """(f, 3, 3) rotations taking direction v_from to v_to with n_from's plane to n_to's."""
+    return frame_of(v_to, n_to) @ np.swapaxes(frame_of(v_from, n_from), -1, -2)
+
+
+def quaternions(rotations: np.ndarray) -> np.ndarray:
+    """(..., 4) unit quaternions (w, x, y, z) of rotation matrices (..., 3, 3)."""
+    m = rotations
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    q = np.empty(m.shape[:-2] + (4,))
+    # Shepperd's method: pick the largest of w, x, y, z to divide by
+    cases = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1).argmax(-1)
+    w = np.sqrt(np.maximum(1.0 + trace, 1e-30)) * 0.5
+    x = np.sqrt(np.maximum(1.0 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], 1e-30)) * 0.5
+    y = np.sqrt(np.maximum(1.0 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], 1e-30)) * 0.5
+    z = np.sqrt(np.maximum(1.0 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2], 1e-30)) * 0.5
+    a21, a12 = m[..., 2, 1], m[..., 1, 2]
+    a02, a20 = m[..., 0, 2], m[..., 2, 0]
+    a10, a01 = m[..., 1, 0], m[..., 0, 1]
+    options = [
+        np.stack([w, (a21 - a12) / (4 * w), (a02 - a20) / (4 * w), (a10 - a01) / (4 * w)], -1),
+        np.stack([(a21 - a12) / (4 * x), x, (a01 + a10) / (4 * x), (a02 + a20) / (4 * x)], -1),
+        np.stack([(a02 - a20) / (4 * y), (a01 + a10) / (4 * y), y, (a12 + a21) / (4 * y)], -1),
+        np.stack([(a10 - a01) / (4 * z), (a02 + a20) / (4 * z), (a12 + a21) / (4 * z), z], -1),
+    ]
+    for k, option in enumerate(options):
+        q[cases == k] = option[cases == k]
+    q *= np.where(q[..., :1] < 0, -1.0, 1.0)   # one hemisphere, so samples interpolate well
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+# ---------------------------------------------------------------- the cycle
+
+
+@dataclass
+class _Plan:
+    """What moves each joint: extra local rotations (axis in rest world space, angles (f,)),
+    joints whose world rotation holds its rest value, and leg IK targets."""
+
+    sway: dict[int, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
+    steady: set[int] = field(default_factory=set)
+    targets: dict[int, np.ndarray] = field(default_factory=dict)   # foot -> (f, 3)
+    root_offset: np.ndarray | None = None                          # (f, 3)
+
+    def add(self, joint: int, axis, angles: np.ndarray) -> None:
+        self.sway.setdefault(joint, []).append((np.asarray(axis, dtype=np.float64), angles))
+
+
+def hip_height(skeleton: Skeleton, legs: list[Leg]) -> float:
+    """Mean height of the hips above the ground (metres); the body's centre without legs."""
+    if legs:
+        return float(np.mean([skeleton.positions[leg.hip][1] for leg in legs]))
+    return float(max(skeleton.positions[0][1], skeleton.radii[0]))
+
+
+def run_cycle(skeleton: Skeleton, params: GaitParams = GaitParams()) -> Clip:
+    """The run cycle: gait by leg count, stride from hip height, feet planted by IK."""
+    legs = find_legs(skeleton)
+    gait = choose_gait(legs, params.gait, params.froude)
+    h = hip_height(skeleton, legs)
+    if gait == "undulate":
+        return _undulate(skeleton, params, h)
+    duty = GAIT_DUTY[gait]
+    speed = math.sqrt(params.froude * GRAVITY * h)
+    stride = 2.3 * h * params.froude ** 0.3
+    frequency = speed / stride
+    bob_amplitude = 0.025 * h
+    stride, crouch = _fit_stride(skeleton, legs, duty, stride, bob_amplitude)
+    if params.cycle_frames:
+        cycle = int(params.cycle_frames)
+    else:
+        cycle = max(8, round(params.fps / frequency))
+    period = cycle / params.fps
+    speed = stride / period
+    n_frames = cycle * max(1, math.ceil(params.min_frames / cycle))
+    u_body = np.arange(n_frames) / cycle                              # cycles since frame 1
+    plan = _Plan()
+    phases = leg_phases(legs, gait)
+    lift = params.step_height * h
+    stance = {}
+    for leg, phase in zip(legs, phases, strict=True):
+        rest = skeleton.positions[leg.foot]
+        u = np.mod(u_body - phase, 1.0)
+        on = u < duty
+        s = np.clip((u - duty) / (1.0 - duty), 0.0, 1.0)
+        # stance: back from +duty*L/2 to -duty*L/2; swing: a cycloid forward in the world
+        # (no speed at lift-off and touch-down), less the body's own travel
+        dz = np.where(on, duty * stride * 0.5 - u * stride,
+                      -duty * stride * 0.5 + stride * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
+                      - (1.0 - duty) * stride * s)
+        dy = np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s)))
+        plan.targets[leg.foot] = rest + np.stack([np.zeros_like(dz), dy, dz], -1)
+        stance[leg.foot] = on
+    angle = 2 * np.pi * u_body
+    bounces = 1 if gait == "gallop" else 2
+    bob = -crouch - bob_amplitude * np.cos(bounces * angle)
+    plan.root_offset = np.stack([np.zeros_like(bob), bob, np.zeros_like(bob)], -1)
+    root = int(np.flatnonzero(skeleton.parents < 0)[0])
+    if gait == "gallop":
+        plan.add(root, [1.0, 0.0, 0.0], np.radians(4.0) * np.sin(angle))
+    else:
+        plan.add(root, [0.0, 0.0, 1.0], np.radians(2.5) * np.sin(angle))
+    _secondary(skeleton, plan, legs, phases, angle, amplitude=1.0)
+    clip = _bake(skeleton, plan, legs, "run", gait, params.fps, cycle)
+    clip.root_motion = np.array([0.0, 0.0, stride])
+    clip.speed = speed
+    clip.stance = stance
+    return clip
+
+
+def idle_cycle(skeleton: Skeleton, params: GaitParams = GaitParams(),
+               n_frames: int | None = None) -> Clip:
+    """Breathing and looking around on planted feet; loops over `n_frames` frames."""
+    legs = find_legs(skeleton)
+    n_frames = n_frames or max(params.min_frames, 48)
+    u = np.arange(n_frames) / n_frames
+    angle = 2 * np.pi * u
+    plan = _Plan()
+    h = hip_height(skeleton, legs)
+    plan.root_offset = np.stack([np.zeros(n_frames), -0.008 * h * (1 - np.cos(2 * angle)),
+                                 np.zeros(n_frames)], -1)
+    for leg in legs:
+        plan.targets[leg.foot] = np.repeat(skeleton.positions[leg.foot][None], n_frames, 0)
+    roles = skeleton.roles
+    for j, r in enumerate(roles):
+        if "spine" in r and skeleton.parents[j] >= 0:
+            plan.add(j, [1.0, 0.0, 0.0], np.radians(1.2) * np.sin(2 * angle))   # breathing
+        if "neck" in r:
+            plan.add(j, [0.0, 1.0, 0.0], np.radians(12.0) * np.sin(angle))      # look around
+            plan.add(j, [1.0, 0.0, 0.0], np.radians(4.0) * np.sin(2 * angle + 1.0))
+        if "tail" in r:
+            plan.add(j, [0.0, 1.0, 0.0], np.radians(5.0) * np.sin(angle + 0.3 * j))
+    if not any("neck" in r for r in roles):   # no neck: the head itself looks around
+        for j in _first_of_role(skeleton, "head"):
+            plan.add(j, [0.0, 1.0, 0.0], np.radians(12.0) * np.sin(angle))
+    clip = _bake(skeleton, plan, legs, "idle", "idle", params.fps, n_frames)
+    clip.root_motion, clip.speed = np.zeros(3), 0.0
+    clip.stance = {leg.foot: np.ones(n_frames, dtype=bool) for leg in legs}
+    return clip
+
+
+def _first_of_role(skeleton: Skeleton, role: str) -> list[int]:
+    parents, roles = skeleton.parents, skeleton.roles
+    return [j for j, r in enumerate(roles)
+            if role in r and (parents[j] < 0 or role not in roles[parents[j]])]
+
+
+def _secondary(skeleton: Skeleton, plan: _Plan, legs, phases, angle, amplitude: float) -> None:
+    """Tails and necks follow with a phase lag, heads steady themselves, arms counter-swing."""
+    roles, parents = skeleton.roles, skeleton.parents
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for j in range(len(parents)):
+        depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
+    for j, r in enumerate(roles):
+        if "tail" in r:
+            lag = 0.5 * depth[j]
+            plan.add(j, [0.0, 1.0, 0.0], amplitude * np.radians(6.0) * np.sin(angle - lag))
+            plan.add(j, [1.0, 0.0, 0.0], amplitude * np.radians(3.0) * np.sin(2 * angle - lag))
+        elif "neck" in r:
+            plan.add(j, [1.0, 0.0, 0.0], amplitude * np.radians(2.0) * np.sin(2 * angle - 0.8))
+    plan.steady.update(_first_of_role(skeleton, "head"))
+    left = [p for leg, p in zip(legs, phases, strict=True) if leg.side == "L" and leg.pair == 0]
+    phase = left[0] if left else 0.0
+    for j in _first_of_role(skeleton, "arm"):
+        side = 1.0 if skeleton.positions[j][0] >= 0 else -1.0
+        # counter-swing: opposite to the same-side front leg (the right leg is half a cycle on)
+        offset = phase + (0.5 if side > 0 else 0.0)
+        plan.add(j, [1.0, 0.0, 0.0], amplitude * np.radians(18.0)
+                 * np.sin(angle - 2 * np.pi * offset))
+
+
+def _undulate(skeleton: Skeleton, params: GaitParams, h: float) -> Clip:
+    """Legless: a lateral wave travels tail-wards along the body; the body slips forward at
+    a fraction of the wave speed."""
+    roles, parents = skeleton.roles, skeleton.parents
+    body = [j for j, r in enumerate(roles) if {"spine", "tail", "neck"} & set(r)]
+    if not body:
+        body = list(range(len(parents)))
+    length = float(np.sum(np.linalg.norm(
+        skeleton.positions[[j for j in body if parents[j] >= 0]]
+        - skeleton.positions[parents[[j for j in body if parents[j] >= 0]]], axis=1)))
+    wavelength = max(length / 1.5, 4.0 * float(skeleton.radii.max()))
+    period = 1.0
+    cycle = params.cycle_frames or max(8, round(params.fps * period))
+    period = cycle / params.fps
+    n_frames = cycle * max(1, math.ceil(params.min_frames / cycle))
+    u = np.arange(n_frames) / cycle
+    plan = _Plan(root_offset=np.zeros((n_frames, 3)))
+    arc = _arc_from_root(skeleton)
+    # curvature wave k(s, t) = k0 sin(2 pi (t/T - s/wavelength)) with lateral amplitude
+    # 0.06 wavelength: each joint bends by k x its bone length
+    k0 = 0.06 * wavelength * (2 * np.pi / wavelength) ** 2
+    bends = np.zeros((len(parents), n_frames))
+    heading = np.zeros((len(parents), n_frames))
+    for j in body:
+        p = parents[j]
+        if p < 0:
+            continue
+        bone = float(np.linalg.norm(skeleton.positions[j] - skeleton.positions[p]))
+        bends[j] = k0 * bone * np.sin(2 * np.pi * (u - arc[j] / wavelength))
+        heading[j] = heading[p] + bends[j]
+        plan.add(j, [0.0, 1.0, 0.0], bends[j])
+    # turn the root against the body's mean heading, so the wave does not swing the body
+    plan.add(int(np.flatnonzero(parents < 0)[0]), [0.0, 1.0, 0.0],
+             -heading[body].mean(axis=0))
+    plan.steady.update(_first_of_role(skeleton, "head"))
+    clip = _bake(skeleton, plan, [], "run", "undulate", params.fps, cycle)
+    # and slide it sideways so the body's centre stays on the line of travel
+    plan.root_offset[:, 0] = -clip.world_positions[:, body, 0].mean(axis=1)
+    clip = _bake(skeleton, plan, [], "run", "undulate", params.fps, cycle)
+    travel = 0.6 * wavelength
+    clip.root_motion, clip.speed = np.array([0.0, 0.0, travel]), travel / period
+    return clip
+
+
+def _arc_from_root(skeleton: Skeleton) -> np.ndarray:
+    """(j,) arc length from the root along the tree, metres."""
+    arc = np.zeros(len(skeleton.parents))
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0:
+            arc[j] = arc[p] + np.linalg.norm(skeleton.positions[j] - skeleton.positions[p])
+    return arc
+
+
+def _fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
+               bob: float) -> tuple[float, float]:
+    """(stride, crouch): lower the body by `crouch` metres (at most a quarter of the hip
+    height) so that every leg reaches both ends of its stance at 95 % of its length, with
+    the bob on top; shorten the stride where even that is not enough."""
+    needs = []
+    for leg in legs:
+        hip, foot = skeleton.positions[leg.hip], skeleton.positions[leg.foot]
+        joints = [leg.hip] + ([leg.knee] if leg.knee >= 0 else []) + [leg.foot]
+        reach = 0.95 * float(np.sum(np.linalg.norm(np.diff(skeleton.positions[joints], axis=0),
+                                                   axis=1)))
+        d = foot - hip
+        needs.append((reach, abs(d[0]), abs(d[1]), abs(d[2])))
+    h = hip_height(skeleton, legs)
+    max_crouch = 0.25 * h
+
+    def crouch_for(length: float) -> float | None:
+        worst = 0.0
+        for reach, dx, dy, dz in needs:
+            room = reach ** 2 - dx ** 2 - (dz + duty * length / 2) ** 2
+            if room <= 0:
+                return None
+            worst = max(worst, dy + bob - math.sqrt(room))
+        return worst if worst <= max_crouch else None
+
+    for length in stride * np.linspace(1.0, 0.1, 19):
+        crouch = crouch_for(length)
+        if crouch is not None:
+            return float(length), max(crouch, 0.0)
+    return 0.1 * stride, max_crouch
+
+
+def _bake(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str,
+          fps: float, cycle: int) -> Clip:
+    """Forward kinematics with the plan's sways, steady joints and leg IK, frame-vectorised."""
+    parents, frames, pos = skeleton.parents, skeleton.frames, skeleton.positions
+    n_joints = len(parents)
+    n_frames = len(plan.root_offset)
+    rest_local = frames.copy()
+    offsets = np.zeros((n_joints, 3))
+    for j in range(n_joints):
+        p = parents[j]
+        if p >= 0:
+            rest_local[j] = frames[p].T @ frames[j]
+            offsets[j] = frames[p].T @ (pos[j] - pos[p])
+    world_r = np.zeros((n_frames, n_joints, 3, 3))
+    world_p = np.zeros((n_frames, n_joints, 3))
+    ik: dict[int, np.ndarray] = {}
+    by_hip = {leg.hip: leg for leg in legs}
+    for j in range(n_joints):
+        p = parents[j]
+        if p < 0:
+            world_r[:, j] = frames[j]
+            world_p[:, j] = pos[j] + plan.root_offset
+        else:
+            world_r[:, j] = world_r[:, p] @ rest_local[j]
+            world_p[:, j] = world_p[:, p] + np.einsum("fab,b->fa", world_r[:, p], offsets[j])
+        for axis, angles in plan.sway.get(j, []):
+            # turn about a rest-world axis, carried along by the parent's motion
+            carried = (world_r[:, p] @ frames[p].T @ axis) if p >= 0 else \
+                np.broadcast_to(axis, (n_frames, 3))
+            world_r[:, j] = axis_angle(carried, angles) @ world_r[:, j]
+        if j in plan.steady:
+            world_r[:, j] = frames[j]
+        if j in by_hip and by_hip[j].foot in plan.targets:
+            ik.update(_two_bone(skeleton, by_hip[j], world_r, world_p, plan.targets))
+        if j in ik:
+            world_r[:, j] = ik[j]
+    local_r = world_r.copy()
+    child = np.flatnonzero(parents >= 0)
+    local_r[:, child] = np.swapaxes(world_r[:, parents[child]], -1, -2) @ world_r[:, child]
+    translations = np.broadcast_to(offsets, (n_frames, n_joints, 3)).copy()
+    roots = np.flatnonzero(parents < 0)
+    translations[:, roots] = world_p[:, roots]
+    return Clip(name=name, gait=gait, fps=fps, cycle_frames=cycle,
+                translations=translations, rotations=quaternions(local_r),
+                scales=np.ones((n_joints, 3)), world_positions=world_p,
+                root_motion=np.zeros(3), speed=0.0)
+
+
+def _two_bone(skeleton: Skeleton, leg: Leg, world_r, world_p, targets) -> dict[int, np.ndarray]:
+    """World rotations (f, 3, 3) for the hip, knee and foot that put the foot on its target:
+    the knee bends in the rest pose's bend plane (carried by the body), the joints between
+    knee and foot ride rigidly, and the foot keeps its rest orientation (planted flat)."""
+    frames, pos, parents = skeleton.frames, skeleton.positions, skeleton.parents
+    hip, knee, foot = leg.hip, leg.knee, leg.foot
+    target = targets[foot]
+    h_now = world_p[:, hip]
+    parent = parents[hip]
+    carry = world_r[:, parent] @ frames[parent].T if parent >= 0 else \
+        np.broadcast_to(np.eye(3), (len(target), 3, 3))
+    out = {foot: np.broadcast_to(frames[foot], (len(target), 3, 3)).copy()}
+    if knee < 0:   # one bone: aim it
+        rest_dir = pos[foot] - pos[hip]
+        side = frames[hip][:, 0]
+        out[hip] = align(rest_dir, side, target - h_now,
+                         np.einsum("fab,b->fa", carry, side)) @ frames[hip]
+        return out
+    h0, k0, f0 = pos[hip], pos[knee], pos[foot]
+    a, b = np.linalg.norm(k0 - h0), np.linalg.norm(f0 - k0)
+    bend = np.cross(k0 - h0, f0 - k0)
+    if np.linalg.norm(bend) < 1e-9 * a * b:   # a straight leg: bend about the hip's X axis
+        bend = frames[hip][:, 0]
+    bend = bend / np.linalg.norm(bend)
+    u0 = (f0 - h0) / np.linalg.norm(f0 - h0)
+    side = np.sign(np.dot(np.cross(bend, u0), k0 - h0)) or 1.0
+    axis = np.einsum("fab,b->fa", carry, bend)                                   # (f, 3)
+    reach = target - h_now
+    d = np.clip(np.linalg.norm(reach, axis=1), abs(a - b) + 1e-9, (a + b) * (1 - 1e-9))
+    u = reach / np.linalg.norm(reach, axis=1, keepdims=True)
+    w = side * np.cross(axis, u)
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    cos_hip = np.clip((a * a + d * d - b * b) / (2 * a * d), -1.0, 1.0)
+    knee_now = h_now + a * (cos_hip[:, None] * u + np.sqrt(1 - cos_hip ** 2)[:, None] * w)
+    out[hip] = align(k0 - h0, bend, knee_now - h_now, axis) @ frames[hip]
+    out[knee] = align(f0 - k0, bend, target - knee_now, axis) @ frames[knee]
+    return out

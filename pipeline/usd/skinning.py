@@ -1,0 +1,57 @@
+"""Bind skins to the skeleton and author SkelAnimations (usd-conventions 3.4 to 3.10)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+from pipeline.geometry.gait import Clip
+
+
+def bind_mesh(mesh: UsdGeom.Mesh, skeleton_path: Sdf.Path, joint_indices: np.ndarray,
+              joint_weights: np.ndarray) -> None:
+    """SkelBindingAPI on the mesh: skel:skeleton, vertex-interpolated jointIndices and
+    jointWeights with an explicit elementSize, and an identity geomBindTransform. The arrays
+    (n, k) are sorted and normalised once more by UsdSkel, which never does it on read."""
+    k = joint_indices.shape[1]
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skeleton_path])
+    indices = Vt.IntArray.FromNumpy(np.ascontiguousarray(joint_indices.ravel(), dtype=np.int32))
+    weights = Vt.FloatArray.FromNumpy(np.ascontiguousarray(joint_weights.ravel(),
+                                                           dtype=np.float32))
+    UsdSkel.SortInfluences(indices, weights, k)
+    UsdSkel.NormalizeWeights(weights, k)
+    binding.CreateJointIndicesPrimvar(constant=False, elementSize=k).Set(indices)
+    binding.CreateJointWeightsPrimvar(constant=False, elementSize=k).Set(weights)
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+
+
+def author_animation(stage: Usd.Stage, path: Sdf.Path, joints: list[str], clip: Clip,
+                     first_frame: float = 1.0) -> UsdSkel.Animation:
+    """A SkelAnimation with joints identical to the Skeleton's and translations, rotations
+    and scales on every frame; the clip's gait, cycle length and root motion go into
+    customData["bestiary"] for the world stage."""
+    anim = UsdSkel.Animation.Define(stage, path)
+    anim.CreateJointsAttr(Vt.TokenArray(joints))
+    translations = anim.CreateTranslationsAttr()
+    rotations = anim.CreateRotationsAttr()
+    scales = anim.CreateScalesAttr()
+    quat = np.ascontiguousarray(clip.rotations[..., [1, 2, 3, 0]], dtype=np.float32)  # i j k w
+    trans = np.ascontiguousarray(clip.translations, dtype=np.float32)
+    half = Vt.Vec3hArray.FromNumpy(np.ascontiguousarray(clip.scales, dtype=np.float16))
+    for f in range(clip.n_frames):
+        t = Usd.TimeCode(first_frame + f)
+        translations.Set(Vt.Vec3fArray.FromNumpy(trans[f]), t)
+        rotations.Set(Vt.QuatfArray.FromNumpy(quat[f]), t)
+        scales.Set(half, t)
+    anim.GetPrim().SetCustomDataByKey("bestiary", {
+        "clip": clip.name, "gait": clip.gait, "cycleFrames": int(clip.cycle_frames),
+        "rootMotionPerCycle": Gf.Vec3d(*map(float, clip.root_motion)),
+        "speed": float(clip.speed)})
+    return anim
+
+
+def extents_per_frame(root: UsdSkel.Root, frames: range) -> list[Vt.Vec3fArray]:
+    """The SkelRoot's extent on each frame as UsdSkel's boundable plugin computes it (the
+    animated joints padded by the skin's reach)."""
+    return [UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(f)) for f in frames]

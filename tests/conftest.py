@@ -17,6 +17,7 @@ from pipeline.cli import main
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data"
 EXAMPLES = REPO / "configs" / "examples"
+TRICKY_DIR = DATA / "genomes" / "tricky"
 # Wide sweeps run at this size in CI; set BESTIARY_SWEEP higher for a full run.
 SWEEP = int(os.environ.get("BESTIARY_SWEEP", "12"))
 

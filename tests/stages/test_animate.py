@@ -1,0 +1,247 @@
+"""Rig and run cycle: weights, gaits, planted feet, looping, deformation and the USD layout,
+on a biped, a quadruped, a hexapod, an octopod and a legless creature."""
+
+import numpy as np
+import pytest
+from conftest import DATA, TRICKY_DIR
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
+
+from pipeline.genome.formats import check_genome, load_genome
+from pipeline.geometry import gait
+from pipeline.geometry.mesh_checks import signed_volume
+from pipeline.runner import load_pipeline_config, run_artifacts, run_iter
+from pipeline.validators import check_file
+
+BODIES = {
+    "biped": {"format": "bodyplan", "name": "biped", "leg_pairs": 1, "arm_pairs": 1,
+              "heads": 1, "tails": 0},
+    "quadruped": {"format": "bodyplan", "name": "quadruped", "leg_pairs": 2, "heads": 1,
+                  "tails": 1},
+    "hexapod": {"format": "bodyplan", "name": "hexapod", "leg_pairs": 3, "leg_type": "insect",
+                "heads": 1, "tails": 1},
+    "octopod": {"format": "bodyplan", "name": "octopod", "leg_pairs": 4, "leg_type": "insect",
+                "heads": 1, "tails": 0},
+    "legless": None,
+}
+GAIT = {"biped": "biped", "quadruped": "trot", "hexapod": "tripod", "octopod": "metachronal",
+        "legless": "undulate"}
+# a smaller skin keeps the five builds quick; the rig and animation do not depend on it
+FAST = ["mesh.triangle_budget=5000", "smooth.lod_budgets=[2000]"]
+
+
+def genome_of(kind):
+    doc = BODIES[kind]
+    return load_genome(DATA / "genomes" / "legless.toml") if doc is None else \
+        check_genome(doc, f"<{kind}>")
+
+
+@pytest.fixture(scope="module", params=list(BODIES))
+def creature(request, tmp_path_factory):
+    kind = request.param
+    genome = genome_of(kind)
+    out = tmp_path_factory.mktemp(kind)
+    list(run_iter(genome, load_pipeline_config(None, FAST), out))
+    art = run_artifacts(genome, ("genome", "skeleton", "animate"), FAST)
+    stage = Usd.Stage.Open(str(out / "creatures" / genome.name / f"{genome.name}.usda"))
+    return kind, genome, stage, art
+
+
+def skel_query(stage):
+    root = UsdSkel.Root(stage.GetDefaultPrim())
+    cache = UsdSkel.Cache()
+    cache.Populate(root, Usd.TraverseInstanceProxies())
+    bindings = cache.ComputeSkelBindings(root, Usd.TraverseInstanceProxies())
+    assert len(bindings) == 1
+    return cache.GetSkelQuery(bindings[0].GetSkeleton()), bindings[0]
+
+
+def test_gait_follows_the_leg_count(creature):
+    kind, _, stage, art = creature
+    run = art["animations"][0]
+    assert run.gait == GAIT[kind]
+    anim = UsdSkel.Animation(stage.GetPrimAtPath(f"/{stage.GetDefaultPrim().GetName()}/Anim"))
+    data = anim.GetPrim().GetCustomDataByKey("bestiary")
+    assert data["gait"] == GAIT[kind] and data["cycleFrames"] == run.cycle_frames
+    assert data["rootMotionPerCycle"][2] == pytest.approx(run.root_motion[2]) and \
+        run.root_motion[2] > 0
+
+
+def test_planted_feet_slide_less_than_1_percent_of_the_stride(creature):
+    kind, _, stage, art = creature
+    run = art["animations"][0]
+    query, _ = skel_query(stage)
+    order = [p.split("/")[-1] for p in query.GetJointOrder()]
+    stride = run.root_motion[2]
+    worst = 0.0
+    for foot, planted in run.stance.items():
+        joint = order.index(art["skeleton"].names[foot])
+        world = []
+        for f in range(run.n_frames):
+            xf = query.ComputeJointSkelTransforms(Usd.TimeCode(1 + f))[joint]
+            # the world stage moves the creature by the root motion; planted feet stay put
+            world.append(np.array(xf.ExtractTranslation()) + run.root_motion * f / run.cycle_frames)
+        world = np.array(world)
+        frames = np.flatnonzero(planted)
+        for run_of in np.split(frames, np.flatnonzero(np.diff(frames) > 1) + 1):
+            if len(run_of) > 1:
+                worst = max(worst, float(np.linalg.norm(world[run_of] - world[run_of[0]],
+                                                        axis=1).max()))
+        assert world[planted, 1].min() > 0.0          # feet stay above the ground ...
+        assert world[planted, 1].max() == pytest.approx(art["skeleton"].positions[foot][1],
+                                                         abs=1e-4)  # ... resting on it
+    assert kind == "legless" or worst < 0.01 * stride, (worst, stride)
+
+
+def test_the_cycle_loops_exactly(creature):
+    _, _, stage, art = creature
+    run = art["animations"][0]
+    query, _ = skel_query(stage)
+    anim = query.GetAnimQuery()
+    first = np.array(anim.ComputeJointLocalTransforms(Usd.TimeCode(1)))
+    # the authored range is whole cycles: the frame after one cycle is the first again
+    again = np.array(anim.ComputeJointLocalTransforms(Usd.TimeCode(1 + run.cycle_frames)))
+    assert run.n_frames % run.cycle_frames == 0 and run.n_frames >= 2 * run.cycle_frames
+    assert np.abs(first - again).max() < 1e-5
+
+
+def test_animation_layout_follows_the_conventions(creature):
+    _, genome, stage, art = creature
+    root = stage.GetDefaultPrim()
+    skel = UsdSkel.Skeleton(root.GetChild("Skel"))
+    frames = art["animations"][0].n_frames
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (1, frames)
+    assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == 24
+    for clip in ("Anim", "Idle"):
+        anim = UsdSkel.Animation(root.GetChild(clip))
+        assert list(anim.GetJointsAttr().Get()) == list(skel.GetJointsAttr().Get())
+        for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(),
+                     anim.GetScalesAttr()):
+            assert attr.GetTimeSamples() == list(range(1, frames + 1))
+            assert len(attr.Get(1)) == len(skel.GetJointsAttr().Get())
+    binding = UsdSkel.BindingAPI(root)
+    assert binding.GetAnimationSourceRel().GetTargets() == [root.GetPath().AppendChild("Anim")]
+    assert not UsdSkel.BindingAPI(skel.GetPrim()).GetAnimationSourceRel().GetTargets()
+    extent = UsdGeom.Boundable(root).GetExtentAttr()
+    assert extent.GetTimeSamples() == list(range(1, frames + 1))
+    for frame in (1, frames // 2):
+        want = UsdGeom.Boundable.ComputeExtentFromPlugins(UsdGeom.Boundable(root),
+                                                          Usd.TimeCode(frame))
+        assert all(Gf.IsClose(w, h, 1e-5) for w, h in zip(want, extent.Get(frame), strict=True))
+    body = root.GetChild("Body")
+    mesh_binding = UsdSkel.BindingAPI(body)
+    assert mesh_binding.GetSkeletonRel().GetTargets() == [skel.GetPath()]
+    assert mesh_binding.GetJointIndicesPrimvar().GetElementSize() == 4
+    assert mesh_binding.GetJointIndicesPrimvar().GetInterpolation() == UsdGeom.Tokens.vertex
+    assert mesh_binding.GetGeomBindTransformAttr().Get() == Gf.Matrix4d(1)
+
+
+def test_the_idle_variant_plays_the_idle_with_its_own_extents(creature):
+    _, _, stage, _ = creature
+    root = stage.GetDefaultPrim()
+    run_extent = UsdGeom.Boundable(root).GetExtentAttr().Get(10)
+    root.GetVariantSets().GetVariantSet("animation").SetVariantSelection("idle")
+    assert UsdSkel.BindingAPI(root).GetAnimationSourceRel().GetTargets() == \
+        [root.GetPath().AppendChild("Idle")]
+    idle_extent = UsdGeom.Boundable(root).GetExtentAttr().Get(10)
+    assert idle_extent != run_extent
+    root.GetVariantSets().GetVariantSet("animation").SetVariantSelection("run")
+
+
+def test_weights_sum_to_one_with_at_most_four_influences(creature):
+    _, _, stage, _ = creature
+    _, binding = skel_query(stage)
+    for target in binding.GetSkinningTargets():
+        indices, weights = target.ComputeJointInfluences()
+        k = target.GetNumInfluencesPerComponent()
+        assert k <= 4
+        w = np.array(weights).reshape(-1, k)
+        assert np.abs(w.sum(axis=1) - 1.0).max() < 1e-5
+        assert np.all(np.diff(w, axis=1) <= 1e-7)     # sorted, heaviest first
+
+
+def test_skinning_keeps_volume_and_points_near_their_bones(creature):
+    kind, _, shared, art = creature
+    run = art["animations"][0]
+    skel = art["skeleton"]
+    stage = Usd.Stage.Open(shared.GetRootLayer().identifier)   # its own session layer
+    root = stage.GetDefaultPrim()
+    query, _ = skel_query(stage)
+    joint_xf = {f: np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(f)))
+                for f in range(1, run.cycle_frames + 1)}
+    body = UsdGeom.Mesh(root.GetChild("Body"))
+    rest = np.array(body.GetPointsAttr().Get())
+    tris = np.array(body.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
+    rest_volume = signed_volume(rest, tris)
+    stage.SetEditTarget(stage.GetSessionLayer())   # bake into memory, never into the files
+    assert UsdSkel.BakeSkinning(UsdSkel.Root(root), Gf.Interval(1, run.cycle_frames))
+    indices = np.array(UsdSkel.BindingAPI(body).GetJointIndicesPrimvar().Get()).reshape(-1, 4)
+    home = indices[:, 0]
+    bone = np.linalg.norm(skel.positions - skel.positions[np.maximum(skel.parents, 0)], axis=1)
+    bone = np.maximum(bone, skel.radii)   # the root: its own sphere
+    bind = np.array(skel.bind_matrices())
+    for frame in range(1, run.cycle_frames + 1):
+        points = np.array(body.GetPointsAttr().Get(frame))
+        change = signed_volume(points, tris) / rest_volume - 1.0
+        assert abs(change) < 0.10, (kind, frame, change)
+        # in its own joint's frame a point stays within that joint's bone length of rest
+        skin = np.linalg.inv(bind) @ joint_xf[frame]                     # (j, 4, 4)
+        inverse = np.linalg.inv(skin[home])
+        local = np.einsum("ni,nij->nj", np.c_[points, np.ones(len(points))], inverse)[:, :3]
+        drift = np.linalg.norm(local - rest, axis=1)
+        assert np.all(drift <= bone[home] + 1e-6), (kind, frame, drift.max())
+
+
+def test_built_animated_asset_validates_clean(creature):
+    _, _, stage, _ = creature
+    layer = Sdf.Layer.FindOrOpen(stage.GetRootLayer().identifier)
+    assert check_file(layer.realPath) == []
+
+
+# ---------------------------------------------------------------- kernels
+
+
+def test_quadruped_gait_follows_the_froude_number():
+    skel = run_artifacts(genome_of("quadruped"), ("genome", "skeleton"))["skeleton"]
+    legs = gait.find_legs(skel)
+    assert [gait.choose_gait(legs, "auto", fr) for fr in (0.3, 1.0, 3.0)] == \
+        ["walk", "trot", "gallop"]
+    phases = dict(zip([(leg.pair, leg.side) for leg in legs], gait.leg_phases(legs, "trot"),
+                      strict=True))
+    assert phases[(0, "L")] == phases[(1, "R")] != phases[(0, "R")] == phases[(1, "L")]
+
+
+def test_tripod_moves_alternate_triangles():
+    skel = run_artifacts(genome_of("hexapod"), ("genome", "skeleton"))["skeleton"]
+    legs = gait.find_legs(skel)
+    phase = dict(zip([(leg.pair, leg.side) for leg in legs], gait.leg_phases(legs, "tripod"),
+                     strict=True))
+    assert phase[(0, "L")] == phase[(1, "R")] == phase[(2, "L")]
+    assert phase[(0, "R")] == phase[(1, "L")] == phase[(2, "R")] != phase[(0, "L")]
+
+
+def test_stride_follows_hip_height_and_cycle_frames_can_be_set():
+    skel = run_artifacts(genome_of("quadruped"), ("genome", "skeleton"))["skeleton"]
+    auto = gait.run_cycle(skel)
+    seed = gait.run_cycle(skel, gait.GaitParams(cycle_frames=15))
+    h = gait.hip_height(skel, gait.find_legs(skel))
+    assert auto.root_motion[2] <= 2.3 * h + 1e-9
+    assert seed.cycle_frames == 15 and seed.n_frames % 15 == 0
+    assert seed.speed == pytest.approx(seed.root_motion[2] * 24 / 15)
+
+
+def test_hand_weights_stay_on_their_own_finger():
+    from pipeline.geometry.mesh_checks import polygon_edges
+    from pipeline.geometry.weights import skin_weights
+
+    art = run_artifacts(load_genome(TRICKY_DIR / "hand5.toml"), ("genome", "skeleton", "mesh"))
+    skel, mesh = art["skeleton"], art["mesh"]
+    indices, weights, home = skin_weights(
+        mesh.points, polygon_edges(mesh.face_counts, mesh.face_indices), skel)
+    parents = skel.parents
+    for j, w, h in zip(indices, weights, home, strict=True):
+        for joint in j[w > 0]:
+            assert joint == h or parents[joint] == h or parents[h] == joint
+    tip = skel.names.index("finger2_3")
+    near = np.linalg.norm(mesh.points - skel.positions[tip], axis=1) < 1.5 * skel.radii[tip]
+    used = {skel.names[x] for x in indices[near][weights[near] > 0]}
+    assert used <= {"finger2_2", "finger2_3"}

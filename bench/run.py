@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-BENCHES = [["bench.build"], ["bench.mesh", "--count", "100"]]
+BENCHES = [["bench.build"], ["bench.mesh", "--count", "100", "--jobs", "2"], ["bench.animate"]]
 
 for bench in BENCHES:
     subprocess.run([sys.executable, "-m", *bench], check=True)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from conftest import DATA
-from pxr import Kind, Usd, UsdGeom
+from pxr import Kind, Usd, UsdGeom, UsdSkel
 
 from pipeline.errors import ConfigError
 from pipeline.validators import check_file
@@ -29,6 +29,12 @@ def test_world_validates_clean_and_references_resolve(world):
     assert len(instances) == 12 and all(p.IsInstance() for p in instances)
     assert len(stage.GetPrototypes()) <= 2
     assert stage.GetEndTimeCode() > stage.GetStartTimeCode()
+    # each instance root is the creature's SkelRoot (so its skins deform) playing the idle
+    for prim in instances:
+        assert prim.IsA(UsdSkel.Root)
+        assert prim.GetVariantSets().GetVariantSelection("animation") == "idle"
+        source = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
+        assert [p.name for p in source] == ["Idle"]
 
 
 def test_creatures_stand_on_the_terrain(world):

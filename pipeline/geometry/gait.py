@@ -180,7 +180,7 @@ def quaternions(rotations: np.ndarray) -> np.ndarray:
     """(..., 4) unit quaternions (w, x, y, z) of rotation matrices (..., 3, 3)."""
     m = rotations
     trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    q = np.empty(m.shape[:-2] + (4,))
+    q = np.zeros(m.shape[:-2] + (4,))
     # Shepperd's method: pick the largest of w, x, y, z to divide by
     cases = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1).argmax(-1)
     w = np.sqrt(np.maximum(1.0 + trace, 1e-30)) * 0.5

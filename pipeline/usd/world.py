@@ -51,9 +51,14 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
     creatures = UsdGeom.Xform.Define(stage, "/World/Creatures")
     Usd.ModelAPI(creatures.GetPrim()).SetKind(Kind.Tokens.group)
     for row in instances:
-        prim = UsdGeom.Xform.Define(stage, creatures.GetPath().AppendChild(row["name"]))
-        prim.GetPrim().GetReferences().AddReference(row["asset"])
-        prim.GetPrim().SetInstanceable(True)
+        # typeless, so the creature's SkelRoot type comes through the reference (a local
+        # Xform type would win and leave the skins outside any SkelRoot)
+        instance = stage.DefinePrim(creatures.GetPath().AppendChild(row["name"]))
+        instance.GetReferences().AddReference(row["asset"])
+        instance.SetInstanceable(True)
+        # creatures stand about: the asset's idle, not its in-place run
+        instance.GetVariantSets().SetSelection("animation", "idle")
+        prim = UsdGeom.Xformable(instance)
         prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
         prim.AddRotateYOp().Set(float(row["heading"]))
         prim.AddScaleOp().Set(Gf.Vec3f(row["scale"], row["scale"], row["scale"]))

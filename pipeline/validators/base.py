@@ -1,7 +1,8 @@
-"""Findings, severities and the @rule registry."""
+"""Findings, severities, options and the @rule registry."""
 
 from __future__ import annotations
 
+import contextvars
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -32,8 +33,29 @@ class Finding:
 
 
 @dataclass(frozen=True)
+class Options:
+    """Limits rules read (a validation profile's [options] table)."""
+
+    max_influences: int = 4          # SKEL.004
+    weight_tolerance: float = 1e-4   # SKEL.004: |sum of weights - 1|
+    big_array: int = 5000            # STAGE.008: elements above which arrays belong in .usdc
+    ground_tolerance: float = 0.05   # WORLD.001: metres a creature may float or sink
+    max_prototypes: int = 64         # WORLD.002
+    mesh_intersections: bool = True  # MESH.002: also prove skins free of self-intersections
+
+
+DEFAULT_OPTIONS = Options()
+OPTIONS: contextvars.ContextVar[Options | None] = contextvars.ContextVar("options", default=None)
+
+
+def options() -> Options:
+    """The options of the validation in progress."""
+    return OPTIONS.get() or DEFAULT_OPTIONS
+
+
+@dataclass(frozen=True)
 class Rule:
-    """A bestiary rule: `func(stage, params) -> iterable of (at, message, fix)`."""
+    """A bestiary rule: `func(stage) -> iterable of (at, message, fix)`."""
 
     code: str
     severity: Severity
@@ -56,3 +78,11 @@ def rule(code: str, severity: Severity):
         return func
 
     return decorate
+
+
+def prim_site(path) -> str:
+    return f"<{path}>"
+
+
+def layer_site(stage) -> str:
+    return f"@{stage.GetRootLayer().identifier.rsplit('/', 1)[-1]}@"

@@ -1,4 +1,5 @@
-"""Open a file, run the stock validators and our rules, and return sorted findings."""
+"""Open a file, run the stock validators and our rules in one UsdValidation context, and
+return sorted findings."""
 
 from __future__ import annotations
 
@@ -10,12 +11,22 @@ from pxr import Sdf, Tf, Usd, UsdUtils
 
 import pipeline.usd  # noqa: F401  (registers CreatureAPI before any stage opens)
 from pipeline.errors import InputError
-from pipeline.validators import skel, stage_rules  # noqa: F401  (register rules)
-from pipeline.validators.base import RULES, Finding, Severity
-from pipeline.validators.usd_native import stock_findings
+from pipeline.validators import (  # noqa: F401  (register the rules)
+    anim,
+    mesh_rules,
+    shading,
+    skel,
+    stage_rules,
+    world_rules,
+)
+from pipeline.validators.base import OPTIONS, RULES, Finding, Options, Severity
+from pipeline.validators.usd_native import all_findings
 
 
-def _selected(code: str, select: Iterable[str] | None, ignore: Iterable[str] | None) -> bool:
+def selected(code: str, select: Iterable[str] | None, ignore: Iterable[str] | None) -> bool:
+    """ruff-style: a code runs when it matches a select glob (or none are given) and no
+    ignore glob. Stock validators are matched by their identifier
+    ("usdGeomValidators:StageMetadataChecker...")."""
     if select and not any(fnmatch.fnmatchcase(code, pattern) for pattern in select):
         return False
     return not (ignore and any(fnmatch.fnmatchcase(code, pattern) for pattern in ignore))
@@ -40,7 +51,8 @@ def open_stage(path: Path) -> tuple[Usd.Stage, list[str]]:
 
 
 def check_file(path: Path | str, *, select: Iterable[str] | None = None,
-               ignore: Iterable[str] | None = None) -> list[Finding]:
+               ignore: Iterable[str] | None = None,
+               options: Options | None = None) -> list[Finding]:
     """Every finding for one USD file, sorted."""
     if not Sdf.FileFormat.FindByExtension(Path(path).suffix.lstrip(".")):
         raise InputError(f"{path}: @{Path(path).name}@: not a USD file (want .usd, .usda, "
@@ -50,22 +62,23 @@ def check_file(path: Path | str, *, select: Iterable[str] | None = None,
                         f"USD reported while composing: {message}",
                         "fix the asset path or layer it names")
                 for message in diagnostics]
-    findings += check_stage(stage, str(path), select=select, ignore=ignore)
-    return sorted(f for f in findings if _selected(f.code, select, ignore))
+    findings += check_stage(stage, str(path), select=select, ignore=ignore, options=options)
+    return sorted(f for f in findings if selected(f.code, select, ignore))
 
 
 def check_stage(stage: Usd.Stage, file: str, *, select: Iterable[str] | None = None,
-                ignore: Iterable[str] | None = None) -> list[Finding]:
-    """Stock validators, then bestiary's rules, on an open stage."""
-    findings = [Finding(file, site, code, severity, message)
-                for code, severity, site, message in stock_findings(stage)]
-    for code, spec in sorted(RULES.items()):
-        if not _selected(code, select, ignore):
-            continue
-        try:
-            for at, message, fix in spec.func(stage):
-                findings.append(Finding(file, at, code, spec.severity, message, fix))
-        except Exception as exc:  # the rule crashed: its result is unknown (exit 3)
-            findings.append(Finding(file, "<stage>", code, Severity.ERROR,
-                                    f"rule crashed: {type(exc).__name__}: {exc}"))
-    return sorted(findings)
+                ignore: Iterable[str] | None = None,
+                options: Options | None = None) -> list[Finding]:
+    """Stock validators and bestiary's rules, as one UsdValidation run, on an open stage."""
+    codes = {code for code in RULES if selected(code, select, ignore)}
+    token = OPTIONS.set(options or Options())
+    # rules may open layers or compute bounds; their own USD chatter is not a finding
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    try:
+        rows = all_findings(stage, codes)
+    finally:
+        OPTIONS.reset(token)
+        delegate.TakeUncoalescedDiagnostics()
+    return sorted(Finding(file, site, code, severity, message, fix)
+                  for code, severity, site, message, fix in rows
+                  if selected(code, select, ignore))

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import numpy as np
 from pxr import Usd, UsdSkel
 
-from pipeline.validators.base import Severity, rule
+from pipeline.validators.base import Severity, options, rule
 
 
 def _skeletons(stage: Usd.Stage):
@@ -35,3 +36,163 @@ def bind_rest_sizes(stage: Usd.Stage):
             if count != joints:
                 yield (f"<{attr.GetPath()}>", f"{count} transforms for {joints} joints",
                        "author one transform per joint")
+
+
+def _prims(stage: Usd.Stage):
+    return stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
+
+
+def _bound_joint_count(prim: Usd.Prim) -> int | None:
+    """Joints a skinned prim's indices refer to: its skel:joints, else its Skeleton's."""
+    binding = UsdSkel.BindingAPI(prim)
+    own = binding.GetJointsAttr().Get() if binding.GetJointsAttr() else None
+    if own:
+        return len(own)
+    skel = binding.GetInheritedSkeleton()
+    if skel:
+        return len(skel.GetJointsAttr().Get() or [])
+    rel = binding.GetSkeletonRel()
+    for target in rel.GetTargets() if rel else []:
+        skel = UsdSkel.Skeleton(prim.GetStage().GetPrimAtPath(target))
+        if skel:
+            return len(skel.GetJointsAttr().Get() or [])
+    return None
+
+
+def _influences(prim: Usd.Prim):
+    binding = UsdSkel.BindingAPI(prim)
+    return binding.GetJointIndicesPrimvar(), binding.GetJointWeightsPrimvar()
+
+
+@rule("SKEL.003", Severity.FAILURE)
+def element_size_authored(stage: Usd.Stage):
+    """jointIndices and jointWeights are both authored, with the same elementSize, and that
+    elementSize is authored (3.7).
+
+    Without it the value is 1, and the arrays are silently read as one influence per point.
+    """
+    for prim in _prims(stage):
+        indices, weights = _influences(prim)
+        have = [p for p in (indices, weights) if p and p.HasAuthoredValue()]
+        if not have:
+            continue
+        site = f"<{prim.GetPath()}>"
+        if len(have) == 1:
+            yield (site, f"only {have[0].GetPrimvarName()} is authored",
+                   "author jointIndices and jointWeights together")
+            continue
+        unsized = [p.GetPrimvarName() for p in have
+                   if not p.GetAttr().HasAuthoredMetadata("elementSize")]
+        if unsized:
+            yield (site, f"elementSize is not authored on {', '.join(unsized)}, so it reads "
+                   f"as 1", "author elementSize (4 for four influences)")
+        elif indices.GetElementSize() != weights.GetElementSize():
+            yield (site, f"elementSize {indices.GetElementSize()} on jointIndices but "
+                   f"{weights.GetElementSize()} on jointWeights", "make them equal")
+
+
+@rule("SKEL.004", Severity.FAILURE)
+def influences_valid(stage: Usd.Stage):
+    """Joint indices name joints of the bound skeleton, weights sum to 1 per point, and no
+    point has more than the profile's `max_influences` (4) slots (3.7, 3.8).
+
+    USD never renormalises on read, and realtime targets cap influences at 4.
+    """
+    limit, tolerance = options().max_influences, options().weight_tolerance
+    for prim in _prims(stage):
+        indices, weights = _influences(prim)
+        if not (indices and weights and indices.HasAuthoredValue() and
+                weights.HasAuthoredValue()):
+            continue
+        site = f"<{prim.GetPath()}>"
+        k = weights.GetElementSize()
+        if k != indices.GetElementSize():
+            continue   # SKEL.003
+        if k > limit:
+            yield (site, f"{k} influences per point, over the limit of {limit}",
+                   "resize with UsdSkel.ResizeInfluences")
+        idx = np.asarray(indices.Get())
+        w = np.asarray(weights.Get(), dtype=np.float64)
+        if len(idx) != len(w) or len(w) % k:
+            yield (site, f"{len(idx)} indices and {len(w)} weights for elementSize {k}",
+                   "author k entries per point in both")
+            continue
+        joints = _bound_joint_count(prim)
+        if joints is not None:
+            bad = int(np.count_nonzero((idx < 0) | (idx >= joints)))
+            if bad:
+                yield (site, f"{bad} of {len(idx)} joint indices outside 0..{joints - 1}",
+                       "re-bind the mesh to its skeleton")
+        sums = w.reshape(-1, k).sum(axis=1) if weights.GetInterpolation() != "constant" \
+            else w.reshape(1, -1).sum(axis=1)
+        off = int(np.count_nonzero(np.abs(sums - 1.0) > tolerance))
+        if off:
+            yield (site, f"{off} of {len(sums)} points have weights that do not sum to 1 "
+                   f"(worst {sums[np.argmax(np.abs(sums - 1))]:.4g})",
+                   "run `bestiary fix SKEL.004 PATH`")
+
+
+@rule("SKEL.005", Severity.FAILURE)
+def binding_api_applied(stage: Usd.Stage):
+    """Every prim with skel:* properties (skel:skeleton, skel:animationSource,
+    primvars:skel:*) has SkelBindingAPI applied (3.6)."""
+    for prim in _prims(stage):
+        names = [p.GetName() for p in prim.GetAuthoredProperties()
+                 if p.GetName().startswith(("skel:", "primvars:skel:"))]
+        if names and not prim.HasAPI(UsdSkel.BindingAPI):
+            yield (f"<{prim.GetPath()}>", f"{len(names)} skel properties ({names[0]}...) "
+                   f"without SkelBindingAPI", "apply UsdSkel.BindingAPI")
+
+
+@rule("SKEL.006", Severity.FAILURE)
+def skel_root_extent(stage: Usd.Stage):
+    """Every SkelRoot authors an extent, with one up-to-date sample per animated frame (3.10).
+
+    Without it usdview cannot frame the creature and renderers cull it wrongly.
+    """
+    from pxr import UsdGeom
+
+    for prim in _prims(stage):
+        if not prim.IsA(UsdSkel.Root):
+            continue
+        root = UsdGeom.Boundable(prim)
+        attr = root.GetExtentAttr()
+        site = f"<{prim.GetPath()}>"
+        if not attr.HasAuthoredValue():
+            yield (site, "the SkelRoot has no extent", "run `bestiary fix SKEL.006 PATH`")
+            continue
+        frames = _animated_frames(prim)
+        samples = set(attr.GetTimeSamples())
+        missing = [f for f in frames if f not in samples]
+        if frames and missing:
+            yield (site, f"the animation has {len(frames)} frames but the extent lacks "
+                   f"{len(missing)} of them", "run `bestiary fix SKEL.006 PATH`")
+            continue
+        stale = []
+        for frame in (frames or [Usd.TimeCode.Default()]):
+            want = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
+            have = attr.Get(frame)
+            # an extent may be conservative (larger), never too small
+            if want and have and not (all(h <= w + 1e-4 for h, w in zip(have[0], want[0],
+                                                                      strict=True)) and
+                                      all(h >= w - 1e-4 for h, w in zip(have[1], want[1],
+                                                                      strict=True))):
+                stale.append(frame)
+        if stale:
+            yield (site, f"the extent does not hold the skinned creature on {len(stale)} of "
+                   f"{max(len(frames), 1)} frames",
+                   "run `bestiary fix SKEL.006 PATH`")
+
+
+def _animated_frames(root: Usd.Prim) -> list[float]:
+    """Time samples of the animation a SkelRoot's skeletons play."""
+    cache = UsdSkel.Cache()
+    pred = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    cache.Populate(UsdSkel.Root(root), pred)
+    frames: set[float] = set()
+    for binding in cache.ComputeSkelBindings(UsdSkel.Root(root), pred):
+        query = cache.GetSkelQuery(binding.GetSkeleton())
+        anim = query.GetAnimQuery() if query else None
+        if anim:
+            frames.update(anim.GetJointTransformTimeSamples())
+    return sorted(frames)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from pxr import Usd, UsdGeom, UsdPhysics
+from pathlib import Path
 
-from pipeline.validators.base import Severity, rule
+from pxr import Kind, Sdf, Usd, UsdGeom, UsdPhysics
+
+from pipeline.validators.base import Severity, options, rule
 
 
 def _root_site(stage: Usd.Stage) -> str:
@@ -41,3 +43,152 @@ def default_prim(stage: Usd.Stage):
     elif not stage.GetPrimAtPath(f"/{layer.defaultPrim}"):
         yield (_root_site(stage), f"defaultPrim {layer.defaultPrim!r} names no prim",
                "set defaultPrim to an existing root prim")
+
+
+def _prims(stage: Usd.Stage):
+    return stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
+
+
+def _has_time_samples(stage: Usd.Stage) -> bool:
+    for prim in _prims(stage):
+        for attr in prim.GetAttributes():
+            if attr.GetNumTimeSamples() > 0:
+                return True
+    return False
+
+
+@rule("STAGE.004", Severity.FAILURE)
+def time_codes(stage: Usd.Stage):
+    """A stage with time samples authors timeCodesPerSecond, framesPerSecond, startTimeCode
+    and endTimeCode on its root layer, with start < end (1.5).
+
+    Without them usdview shows a one-frame timeline and clip stitching computes every clip
+    time as 0.
+    """
+    if not _has_time_samples(stage):
+        return
+    layer = stage.GetRootLayer()
+    missing = [name for name, has in (("timeCodesPerSecond", layer.HasTimeCodesPerSecond()),
+                                      ("framesPerSecond", layer.HasFramesPerSecond()),
+                                      ("startTimeCode", layer.HasStartTimeCode()),
+                                      ("endTimeCode", layer.HasEndTimeCode())) if not has]
+    if missing:
+        yield (_root_site(stage), f"the stage has time samples but {len(missing)} of 4 time "
+               f"keys are not authored: {', '.join(missing)}", "run `bestiary fix STAGE.004 PATH`")
+    elif not layer.startTimeCode < layer.endTimeCode:
+        yield (_root_site(stage), f"startTimeCode {layer.startTimeCode:g} is not before "
+               f"endTimeCode {layer.endTimeCode:g}", "set the range the samples cover")
+
+
+def _anchored(path: str) -> bool:
+    return path.startswith(("./", "../"))
+
+
+@rule("STAGE.005", Severity.FAILURE)
+def relative_dependencies(stage: Usd.Stage):
+    """Every asset path (sublayers, references, payloads, asset-valued attributes) is an
+    anchored relative path ("./x.usdc", "../tex/a.png") and resolves (2.4).
+
+    Absolute paths break when a farm or a CI runner checks the files out elsewhere; bare
+    names go through the search path and resolve differently on every machine.
+    """
+    for layer in stage.GetUsedLayers():
+        if layer.anonymous:
+            continue
+        for path in sorted(layer.GetCompositionAssetDependencies()):
+            site = f"@{layer.identifier.rsplit('/', 1)[-1]}@"
+            if not _anchored(path):
+                yield (site, f"asset path {path!r} is not anchored relative",
+                       "write it as ./name or ../dir/name")
+            elif not Path(layer.ComputeAbsolutePath(path)).exists():
+                yield (site, f"asset path {path!r} does not resolve", "fix the path or add it")
+    for prim in _prims(stage):
+        for attr in prim.GetAttributes():
+            if attr.GetTypeName() != Sdf.ValueTypeNames.Asset or not attr.HasAuthoredValue():
+                continue
+            value = attr.Get()
+            if value is None or not value.path:
+                continue
+            if not _anchored(value.path):
+                yield (f"<{attr.GetPath()}>", f"asset path {value.path!r} is not anchored "
+                       f"relative", "write it as ./name or ../dir/name")
+            elif not value.resolvedPath:
+                yield (f"<{attr.GetPath()}>", f"asset path {value.path!r} does not resolve",
+                       "fix the path or add the file")
+
+
+@rule("STAGE.006", Severity.FAILURE)
+def kind_hierarchy(stage: Usd.Stage):
+    """The model hierarchy holds: every ancestor of a component is a group or an assembly,
+    and a subcomponent sits inside a component (2.1, 6.6).
+
+    A component under a plain prim drops out of the model hierarchy, so tools that walk
+    models (usdview's model picking, LOD and payload tools) never see it.
+    """
+    for prim in _prims(stage):
+        kind = Usd.ModelAPI(prim).GetKind()
+        if not kind:
+            continue
+        ancestors = []
+        parent = prim.GetParent()
+        while parent and not parent.IsPseudoRoot():
+            ancestors.append(parent)
+            parent = parent.GetParent()
+        if Kind.Registry.IsA(kind, Kind.Tokens.model):   # component, group, assembly
+            bad = [a for a in ancestors
+                   if not Kind.Registry.IsA(Usd.ModelAPI(a).GetKind(), Kind.Tokens.group)]
+            if bad:
+                yield (f"<{prim.GetPath()}>", f"kind {kind} under {len(bad)} ancestor(s) that "
+                       f"are not group or assembly, first <{bad[-1].GetPath()}>",
+                       "give every ancestor kind group (or assembly)")
+        elif kind == Kind.Tokens.subcomponent and not any(
+                Usd.ModelAPI(a).GetKind() == Kind.Tokens.component for a in ancestors):
+            yield (f"<{prim.GetPath()}>", "kind subcomponent outside any component",
+                   "put it under a component or clear its kind")
+
+
+@rule("STAGE.007", Severity.WARNING)
+def typed_prims(stage: Usd.Stage):
+    """Every defined prim has a type: Xform, Scope, a gprim, a SkelRoot... (2.3).
+
+    Untyped prims are not transformable or boundable, and strict validators reject them.
+    """
+    for prim in _prims(stage):
+        if not prim.GetTypeName():
+            yield (f"<{prim.GetPath()}>", "the prim has no type",
+                   "define it as Xform (or Scope for pure grouping)")
+
+
+@rule("STAGE.008", Severity.WARNING)
+def big_arrays_in_crate(stage: Usd.Stage):
+    """Arrays longer than the profile's `big_array` elements (5000 by default) live in crate
+    (.usdc) layers, not text (1.6).
+
+    Text layers with heavy geometry or animation are slow to open and to diff.
+    """
+    limit = options().big_array
+    for layer in stage.GetUsedLayers():
+        if layer.anonymous or layer.GetFileFormat().formatId != "usda":
+            continue
+        heavy = []
+
+        def visit(path, layer=layer, heavy=heavy):
+            if not path.IsPropertyPath():
+                return
+            spec = layer.GetAttributeAtPath(path)
+            if spec is None:
+                return
+            values = [spec.default] + [layer.QueryTimeSample(path, t)
+                                       for t in layer.ListTimeSamplesForPath(path)]
+            longest = max((len(v) for v in values if hasattr(v, "__len__")
+                           and not isinstance(v, str)), default=0)
+            if longest > limit:
+                heavy.append((str(path), longest))
+
+        layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+        if heavy:
+            path, longest = max(heavy, key=lambda h: h[1])
+            yield (f"@{layer.identifier.rsplit('/', 1)[-1]}@",
+                   f"{len(heavy)} attribute(s) hold arrays over {limit} elements in a text "
+                   f"layer, the longest <{path}> with {longest}",
+                   "move heavy data into a .usdc layer (payload)")

@@ -1,16 +1,63 @@
-"""Run every registered `pxr.UsdValidation` validator (usd-conventions 9.2)."""
+"""One system: bestiary's rules are registered as `pxr.UsdValidation` stage validators
+(`bestiary:<CODE>`, keyword "Bestiary") and run in the same context as every stock validator
+(usd-conventions 9.2, 9.3).
+
+Our findings travel through UsdValidation as errors whose message is JSON (site, message,
+fix), so nothing is lost on the way; a rule that raises becomes a `RuleCrashed` error.
+"""
 
 from __future__ import annotations
 
-from pxr import Usd, UsdValidation
+import json
 
-from pipeline.validators.base import Severity
+from pxr import Sdf, Usd, UsdValidation
 
+from pipeline.validators.base import RULES, Severity
+
+PREFIX = "bestiary:"
+KEYWORD = "Bestiary"
+_TYPE = {Severity.FAILURE: UsdValidation.ValidationErrorType.Error,
+         Severity.WARNING: UsdValidation.ValidationErrorType.Warn,
+         Severity.INFO: UsdValidation.ValidationErrorType.Info}
 _SEVERITY = {
     UsdValidation.ValidationErrorType.Error: Severity.FAILURE,
     UsdValidation.ValidationErrorType.Warn: Severity.WARNING,
     UsdValidation.ValidationErrorType.Info: Severity.INFO,
 }
+_registered: set[str] = set()
+
+
+def register_rules() -> None:
+    """Register every rule in RULES with UsdValidation, once per process."""
+    registry = UsdValidation.ValidationRegistry()
+    for code, spec in sorted(RULES.items()):
+        if code in _registered:
+            continue
+        meta = UsdValidation.ValidatorMetadata(
+            name=PREFIX + code, doc=spec.doc.splitlines()[0] if spec.doc else code,
+            keywords=[KEYWORD, code.split(".")[0]], schemaTypes=[], isSuite=False)
+        registry.RegisterStageValidator(meta, _task(code))
+        _registered.add(code)
+
+
+def _task(code: str):
+    spec = RULES[code]
+
+    def task(stage: Usd.Stage, time_range=None):
+        site = [UsdValidation.ValidationErrorSite(stage, Sdf.Path.absoluteRootPath)]
+        try:
+            found = list(spec.func(stage))
+        except Exception as exc:  # noqa: BLE001  the rule crashed: exit 3, keep going
+            payload = {"at": "<stage>", "message": f"rule crashed: {type(exc).__name__}: {exc}",
+                       "fix": "report this as a bestiary bug"}
+            return [UsdValidation.ValidationError("RuleCrashed", _TYPE[Severity.FAILURE], site,
+                                                  json.dumps(payload))]
+        return [UsdValidation.ValidationError(
+            "Finding", _TYPE[spec.severity], site,
+            json.dumps({"at": at, "message": message, "fix": fix}))
+            for at, message, fix in found]
+
+    return task
 
 
 def site_text(site) -> str:
@@ -23,12 +70,38 @@ def site_text(site) -> str:
     return f"@{layer.identifier}@" if layer else "<stage>"
 
 
+def all_findings(stage: Usd.Stage, codes: set[str] | None = None):
+    """(code, severity, site, message, fix) from every stock validator and every bestiary
+    rule in `codes` (all when None), in one UsdValidation context."""
+    register_rules()
+    registry = UsdValidation.ValidationRegistry()
+    every = [v for v in registry.GetOrLoadAllValidators()
+             if not v.GetMetadata().name.startswith(PREFIX)
+             or codes is None or v.GetMetadata().name[len(PREFIX):] in codes]
+    out = []
+    for error in UsdValidation.ValidationContext(validators=every).Validate(stage):
+        name = error.GetValidator().GetMetadata().name if error.GetValidator() else ""
+        if name.startswith(PREFIX):
+            data = json.loads(error.GetMessage())
+            code = name[len(PREFIX):]
+            severity = Severity.ERROR if error.GetName() == "RuleCrashed" else \
+                _SEVERITY.get(error.GetType(), Severity.FAILURE)
+            out.append((code, severity, data["at"], data["message"], data["fix"]))
+            continue
+        sites = [site_text(s) for s in error.GetSites()] or ["<stage>"]
+        severity = _SEVERITY.get(error.GetType(), Severity.FAILURE)
+        for site in sites:
+            out.append((error.GetIdentifier(), severity, site, error.GetMessage(), ""))
+    return out
+
+
 def stock_findings(stage: Usd.Stage, keywords: list[str] | None = None):
-    """(code, severity, site, message) for every stock validator error on `stage`."""
+    """(code, severity, site, message) for the stock validators only (or a keyword subset)."""
     if keywords:  # by keyword: a positional list is taken as schema types and raises
         context = UsdValidation.ValidationContext(keywords=list(keywords))
     else:
-        every = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+        every = [v for v in UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+                 if not v.GetMetadata().name.startswith(PREFIX)]
         context = UsdValidation.ValidationContext(validators=every)
     out = []
     for error in context.Validate(stage):

@@ -1,0 +1,137 @@
+"""MESH rules: topology, soundness of creature skins, normals and extents (section 4)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Usd, UsdGeom, UsdSkel
+
+from pipeline.validators.base import Severity, options, rule
+
+
+def meshes(stage: Usd.Stage):
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+        if prim.IsA(UsdGeom.Mesh):
+            yield UsdGeom.Mesh(prim)
+
+
+def _topology(mesh: UsdGeom.Mesh, time=None):
+    time = Usd.TimeCode.Default() if time is None else time
+    points = mesh.GetPointsAttr().Get(time)
+    counts = mesh.GetFaceVertexCountsAttr().Get(time)
+    indices = mesh.GetFaceVertexIndicesAttr().Get(time)
+    if points is None or counts is None or indices is None:
+        return None
+    return np.asarray(points, dtype=np.float64), np.asarray(counts), np.asarray(indices)
+
+
+@rule("MESH.001", Severity.FAILURE)
+def topology_valid(stage: Usd.Stage):
+    """Mesh topology is valid: faces of at least 3 vertices, counts summing to the index
+    list, every index naming a point (4.2)."""
+    for mesh in meshes(stage):
+        data = _topology(mesh)
+        if data is None:
+            yield (f"<{mesh.GetPath()}>", "points, faceVertexCounts or faceVertexIndices is "
+                   "missing", "author all three")
+            continue
+        points, counts, indices = data
+        ok, why = UsdGeom.Mesh.ValidateTopology(indices.tolist(), counts.tolist(), len(points))
+        if not ok:
+            bad = int(np.count_nonzero((indices < 0) | (indices >= len(points))))
+            yield (f"<{mesh.GetPath()}>", f"topology invalid: {why} ({bad} of {len(indices)} "
+                   f"indices out of range, {int(np.count_nonzero(counts < 3))} faces under 3 "
+                   f"vertices)", "re-export the mesh")
+
+
+def is_creature_skin(mesh: UsdGeom.Mesh) -> bool:
+    """A skin: bound to a skeleton, or anywhere below a prim carrying CreatureAPI."""
+    if UsdSkel.BindingAPI(mesh.GetPrim()).GetSkeletonRel().GetTargets():
+        return True
+    prim = mesh.GetPrim().GetParent()
+    while prim and not prim.IsPseudoRoot():
+        if "CreatureAPI" in prim.GetAppliedSchemas():
+            return True
+        prim = prim.GetParent()
+    return False
+
+
+@rule("MESH.002", Severity.FAILURE)
+def creature_skin_sound(stage: Usd.Stage):
+    """A creature skin is closed, 2-manifold, one connected piece, wound outward and (unless
+    the profile turns it off) free of self-intersections.
+
+    Holes and folds show up as dark seams, break volume-based effects and simulation, and
+    bake wrongly into textures.
+    """
+    from pipeline.geometry.mesh_checks import check_mesh
+
+    for mesh in meshes(stage):
+        if not is_creature_skin(mesh):
+            continue
+        data = _topology(mesh)
+        if data is None or not UsdGeom.Mesh.ValidateTopology(
+                data[2].tolist(), data[1].tolist(), len(data[0]))[0]:
+            continue   # MESH.001 reports it
+        points, counts, indices = data
+        if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
+            indices = _flip(counts, indices)
+        report = check_mesh(points, counts, indices,
+                            intersections=options().mesh_intersections)
+        if not report.sound:
+            yield (f"<{mesh.GetPath()}>", f"the skin is not sound: {'; '.join(report.problems())}",
+                   "re-mesh it (bestiary build with mesh.mesher = \"implicit\")")
+
+
+def _flip(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    out, start = indices.copy(), 0
+    for c in counts:
+        out[start:start + c] = indices[start:start + c][::-1]
+        start += c
+    return out
+
+
+@rule("MESH.003", Severity.FAILURE)
+def normals_match_scheme(stage: Usd.Stage):
+    """A mesh with subdivisionScheme none authors normals; a subdivision mesh does not
+    (renderers ignore them there and compute the limit normals) (4.1)."""
+    for mesh in meshes(stage):
+        scheme = mesh.GetSubdivisionSchemeAttr().Get()
+        primvar = UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvar("normals")
+        has = mesh.GetNormalsAttr().HasAuthoredValue() or (primvar and primvar.HasAuthoredValue())
+        if scheme == UsdGeom.Tokens.none and not has:
+            yield (f"<{mesh.GetPath()}>", "subdivisionScheme is none but no normals are "
+                   "authored, so it renders faceted", "author vertex normals")
+        elif scheme != UsdGeom.Tokens.none and has:
+            yield (f"<{mesh.GetPath()}>", f"subdivisionScheme is {scheme} and normals are "
+                   f"authored; renderers ignore them", "remove the normals or set scheme none")
+
+
+@rule("MESH.004", Severity.FAILURE)
+def extent_matches_points(stage: Usd.Stage):
+    """Every mesh authors an extent equal to the bounds of its points, on every time sample
+    of the points (4.3)."""
+    for mesh in meshes(stage):
+        points_attr, extent_attr = mesh.GetPointsAttr(), mesh.GetExtentAttr()
+        if not extent_attr.HasAuthoredValue():
+            yield (f"<{mesh.GetPath()}>", "no extent is authored",
+                   "run `bestiary fix MESH.004 PATH`")
+            continue
+        times = points_attr.GetTimeSamples()[:200] or [Usd.TimeCode.Default()]
+        stale = 0
+        worst = 0.0
+        for t in times:
+            points = points_attr.Get(t)
+            extent = extent_attr.Get(t)
+            if points is None or extent is None:
+                continue
+            want = np.array(UsdGeom.PointBased.ComputeExtent(points))
+            have = np.array(extent)
+            size = max(float(np.abs(want[1] - want[0]).max()), 1e-9)
+            error = float(np.abs(want - have).max()) / size
+            if error > 1e-5:
+                stale += 1
+                worst = max(worst, error)
+        if stale:
+            yield (f"<{mesh.GetPath()}>", f"the extent differs from the points' bounds on "
+                   f"{stale} of {len(times)} samples (by up to {worst:.2%} of the size)",
+                   "run `bestiary fix MESH.004 PATH`")

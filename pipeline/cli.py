@@ -7,7 +7,6 @@ input (one line per problem, nothing written); 3 a crashed stage or rule.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from collections.abc import Sequence
@@ -60,11 +59,28 @@ def _parser() -> argparse.ArgumentParser:
                          description="Validate USD files or folders of them.")
     val.add_argument("paths", nargs="+", type=Path, metavar="PATH")
     val.add_argument("--strict", action="store_true", help="warnings fail too (exit 1)")
-    val.add_argument("--format", choices=("text", "json"), default="text")
+    val.add_argument("--format", choices=("text", "json", "junit", "github"), default="text",
+                     help="text (default), json, junit (XML, one case per file) or github "
+                          "(workflow annotations)")
+    val.add_argument("--profile", type=Path, metavar="TOML",
+                     help="a validation profile (select/ignore globs and rule options), "
+                          "e.g. configs/validation/default.toml")
     val.add_argument("--select", action="append", default=[], metavar="GLOB",
-                     help="only these codes (repeatable)")
+                     help="only these codes (repeatable; adds to the profile's)")
     val.add_argument("--ignore", action="append", default=[], metavar="GLOB",
-                     help="skip these codes (repeatable)")
+                     help="skip these codes (repeatable; adds to the profile's)")
+
+    fix = sub.add_parser("fix", help="apply a safe repair for one rule code",
+                         description="Repair what rule CODE finds in PATH: STAGE.002 and "
+                         "STAGE.004 (stage metadata), MESH.004 and SKEL.006 (extents), "
+                         "SKEL.004 (normalise weights). By default the repair goes into a new "
+                         "layer beside PATH that sublayers it; --in-place edits PATH itself. "
+                         "Never run in CI: CI validates, people fix.")
+    fix.add_argument("code", metavar="CODE")
+    fix.add_argument("path", type=Path, metavar="PATH")
+    fix.add_argument("--in-place", action="store_true", help="edit PATH's root layer")
+    fix.add_argument("-o", "--out", type=Path,
+                     help="the new layer (default: PATH with .fixed before the suffix)")
 
     world = sub.add_parser("world", help="build a world: species, terrain and population",
                            description="Build OUT/world/world.usda from a world config.")
@@ -210,29 +226,26 @@ def _usd_files(paths: list[Path]) -> list[Path]:
 
 
 def cmd_validate(args) -> int:
-    from pipeline.validators import Severity, check_file
+    from pipeline.validators import Severity, check_file, report
+    from pipeline.validators.profile import Profile, load_profile
 
+    profile = load_profile(args.profile) if args.profile else Profile()
+    select = list(profile.select) + list(args.select)
+    ignore = list(profile.ignore) + list(args.ignore)
     findings, problems = [], []
     files = _usd_files(args.paths)
     for path in files:
         try:
-            findings += check_file(path, select=args.select, ignore=args.ignore)
+            findings += check_file(path, select=select or None, ignore=ignore or None,
+                                   options=profile.options)
         except InputError as exc:
             problems += exc.problems
     findings.sort()
-    if args.format == "json":
-        sys.stdout.write(json.dumps([{"file": f.file, "at": f.at, "code": f.code,
-                                      "severity": f.severity.name, "message": f.message,
-                                      "fix": f.fix} for f in findings], indent=2) + "\n")
-    else:
-        for finding in findings:
-            sys.stdout.write(finding.line() + "\n")
-            if finding.fix:
-                sys.stdout.write(f"    fix: {finding.fix}\n")
-        counts = {s: sum(f.severity == s for f in findings) for s in Severity}
-        sys.stdout.write(f"{len(files)} files, {len(findings)} findings ("
-                         + ", ".join(f"{counts[s]} {s.name.lower()}" for s in
-                                     reversed(Severity)) + ")\n")
+    render = {"text": lambda: report.text(files, findings),
+              "json": lambda: report.as_json(files, findings),
+              "junit": lambda: report.junit(files, findings, args.strict),
+              "github": lambda: report.github(files, findings, args.strict)}[args.format]
+    sys.stdout.write(render())
     for line in problems:
         sys.stderr.write(line + "\n")
     if any(f.severity == Severity.ERROR for f in findings):
@@ -241,6 +254,16 @@ def cmd_validate(args) -> int:
         return 2
     limit = Severity.WARNING if args.strict else Severity.FAILURE
     return 1 if any(f.severity >= limit for f in findings) else 0
+
+
+def cmd_fix(args) -> int:
+    from pipeline.validators.fixers import apply_fix
+
+    target, changed = apply_fix(args.code.upper(), args.path, in_place=args.in_place,
+                                out=args.out)
+    sys.stderr.write(f"{args.code.upper()}: {changed}\n")
+    sys.stdout.write(f"{target}\n")
+    return 0
 
 
 def cmd_world(args) -> int:
@@ -286,5 +309,5 @@ def cmd_explain(args) -> int:
 
 
 COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,
-            "world": cmd_world,
+            "fix": cmd_fix, "world": cmd_world,
             "stages": cmd_stages, "config": cmd_config, "explain": cmd_explain}

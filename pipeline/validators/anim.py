@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pxr import Usd, UsdSkel
+from pxr import Tf, Usd, UsdSkel
 
 from pipeline.validators.base import Severity, rule
 
@@ -21,8 +21,12 @@ def _bindings(stage: Usd.Stage):
         if not prim.IsA(UsdSkel.Root):
             continue
         cache = UsdSkel.Cache()
-        cache.Populate(UsdSkel.Root(prim), pred)
-        for binding in cache.ComputeSkelBindings(UsdSkel.Root(prim), pred):
+        try:
+            cache.Populate(UsdSkel.Root(prim), pred)
+            bindings = cache.ComputeSkelBindings(UsdSkel.Root(prim), pred)
+        except Tf.ErrorException:
+            continue   # an invalid skeleton: the SKEL rules report it
+        for binding in bindings:
             skel = binding.GetSkeleton()
             source = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
             for target in source:

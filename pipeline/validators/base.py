@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextvars
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -44,13 +43,20 @@ class Options:
     mesh_intersections: bool = True  # MESH.002: also prove skins free of self-intersections
 
 
-DEFAULT_OPTIONS = Options()
-OPTIONS: contextvars.ContextVar[Options | None] = contextvars.ContextVar("options", default=None)
+class _Current:
+    """The options of the validation in progress. A plain process-wide slot, not a
+    ContextVar: UsdValidation runs validators on its own worker threads, which do not see
+    the caller's context. The engine holds a lock while a validation runs."""
+
+    value = Options()
+
+
+CURRENT = _Current()
 
 
 def options() -> Options:
     """The options of the validation in progress."""
-    return OPTIONS.get() or DEFAULT_OPTIONS
+    return CURRENT.value
 
 
 @dataclass(frozen=True)

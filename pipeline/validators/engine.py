@@ -4,6 +4,7 @@ return sorted findings."""
 from __future__ import annotations
 
 import fnmatch
+import threading
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -19,8 +20,10 @@ from pipeline.validators import (  # noqa: F401  (register the rules)
     stage_rules,
     world_rules,
 )
-from pipeline.validators.base import OPTIONS, RULES, Finding, Options, Severity
+from pipeline.validators.base import CURRENT, RULES, Finding, Options, Severity
 from pipeline.validators.usd_native import all_findings
+
+_LOCK = threading.Lock()   # one validation at a time sets the rule options
 
 
 def selected(code: str, select: Iterable[str] | None, ignore: Iterable[str] | None) -> bool:
@@ -71,14 +74,15 @@ def check_stage(stage: Usd.Stage, file: str, *, select: Iterable[str] | None = N
                 options: Options | None = None) -> list[Finding]:
     """Stock validators and bestiary's rules, as one UsdValidation run, on an open stage."""
     codes = {code for code in RULES if selected(code, select, ignore)}
-    token = OPTIONS.set(options or Options())
     # rules may open layers or compute bounds; their own USD chatter is not a finding
     delegate = UsdUtils.CoalescingDiagnosticDelegate()
-    try:
-        rows = all_findings(stage, codes)
-    finally:
-        OPTIONS.reset(token)
-        delegate.TakeUncoalescedDiagnostics()
+    with _LOCK:
+        CURRENT.value = options or Options()
+        try:
+            rows = all_findings(stage, codes)
+        finally:
+            CURRENT.value = Options()
+            delegate.TakeUncoalescedDiagnostics()
     return sorted(Finding(file, site, code, severity, message, fix)
                   for code, severity, site, message, fix in rows
                   if selected(code, select, ignore))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pxr import Usd, UsdSkel
+from pxr import Tf, Usd, UsdSkel
 
 from pipeline.validators.base import Severity, options, rule
 
@@ -161,7 +161,10 @@ def skel_root_extent(stage: Usd.Stage):
         if not attr.HasAuthoredValue():
             yield (site, "the SkelRoot has no extent", "run `bestiary fix SKEL.006 PATH`")
             continue
-        frames = _animated_frames(prim)
+        try:
+            frames = _animated_frames(prim)
+        except Tf.ErrorException:
+            continue   # UsdSkel rejects the skeleton itself: SKEL.001 / SKEL.002 report it
         samples = set(attr.GetTimeSamples())
         missing = [f for f in frames if f not in samples]
         if frames and missing:
@@ -170,7 +173,10 @@ def skel_root_extent(stage: Usd.Stage):
             continue
         stale = []
         for frame in (frames or [Usd.TimeCode.Default()]):
-            want = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
+            try:
+                want = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
+            except Tf.ErrorException:
+                break
             have = attr.Get(frame)
             # an extent may be conservative (larger), never too small
             if want and have and not (all(h <= w + 1e-4 for h, w in zip(have[0], want[0],

@@ -41,9 +41,8 @@ def register_rules() -> None:
 
 
 def _task(code: str):
-    spec = RULES[code]
-
     def task(stage: Usd.Stage, time_range=None):
+        spec = RULES[code]   # looked up per run, so a replaced rule takes effect
         site = [UsdValidation.ValidationErrorSite(stage, Sdf.Path.absoluteRootPath)]
         try:
             found = list(spec.func(stage))
@@ -67,7 +66,9 @@ def site_text(site) -> str:
     if site.IsPrim():
         return f"<{site.GetPrim().GetPath()}>"
     layer = site.GetLayer()
-    return f"@{layer.identifier}@" if layer else "<stage>"
+    # the file name, as our rules write layer sites: the same finding reads the same however
+    # the file was opened
+    return f"@{layer.identifier.rsplit('/', 1)[-1]}@" if layer else "<stage>"
 
 
 def all_findings(stage: Usd.Stage, codes: set[str] | None = None):

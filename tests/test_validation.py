@@ -1,0 +1,166 @@
+"""`bestiary validate` as the CI gate: every rule against its fixtures, output formats, exit
+codes, profiles, fixers, and the light import footprint."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import pytest
+from conftest import DATA, REPO
+
+from pipeline.validators import check_file
+from pipeline.validators.base import RULES, Options
+from pipeline.validators.engine import check_stage  # noqa: F401  (registers every rule)
+
+USD = DATA / "usd"
+EXPECTED = json.loads((USD / "bad" / "expected.json").read_text())
+CLEAN = sorted((USD / "clean").glob("*.usda"))
+
+
+@pytest.mark.parametrize("path", CLEAN, ids=[p.name for p in CLEAN])
+def test_clean_fixtures_have_no_findings(path):
+    assert check_file(path) == []
+
+
+# USD itself complains (to the diagnostic delegate) while reading these broken files
+NOISY = {"joint_order", "missing_reference", "no_element_size", "rest_size",
+         "texture_missing_file"}
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(n, marks=pytest.mark.usd_diagnostics("*")) if n in NOISY else n
+    for n in sorted(EXPECTED)])
+def test_each_bad_fixture_gives_exactly_its_findings(name):
+    case = EXPECTED[name]
+    options = Options(**case.get("options", {}))
+    found = [[f.code, f.at] for f in check_file(USD / "bad" / f"{name}.usda", options=options)]
+    assert found == case["findings"]
+
+
+def test_every_rule_has_a_docstring_and_a_bad_fixture():
+    covered = {code for case in EXPECTED.values() for code, _ in case["findings"]}
+    for code, spec in RULES.items():
+        assert spec.doc, f"{code} has no docstring"
+        assert code in covered, f"{code} has no bad fixture"
+    assert "STAGE.001" in covered
+
+
+def test_findings_carry_a_measure_and_a_fix(tmp_path):
+    found = check_file(USD / "bad" / "weights_not_normalised.usda")
+    assert [f.code for f in found] == ["SKEL.004"]
+    assert "8 of 8 points" in found[0].message and "0.8" in found[0].message
+    assert found[0].fix == "run `bestiary fix SKEL.004 PATH`"
+
+
+def test_a_crashing_rule_exits_3_and_the_others_still_run(cli):
+    def broken(stage):
+        raise RuntimeError("boom")
+        yield
+
+    original = RULES["MESH.003"]
+    RULES["MESH.003"] = type(original)(original.code, original.severity, broken, original.doc)
+    try:
+        result = cli("validate", USD / "bad" / "no_normals.usda")
+    finally:
+        RULES["MESH.003"] = original
+    assert result.code == 3
+    assert "ERROR MESH.003 rule crashed: RuntimeError: boom" in result.out
+
+
+def test_exit_codes_and_strict(cli, tmp_path):
+    assert cli("validate", USD / "clean").code == 0
+    assert cli("validate", USD / "bad" / "no_normals.usda").code == 1
+    warn = USD / "bad" / "untyped_prim.usda"            # STAGE.007 is a warning
+    assert cli("validate", warn).code == 0
+    assert cli("validate", "--strict", warn).code == 1
+    missing = cli("validate", tmp_path / "nope.usda")
+    assert missing.code == 2 and missing.err_lines == [f"{tmp_path / 'nope.usda'}: @nope.usda@: "
+                                                       "no such file"]
+    junk = tmp_path / "junk.usda"
+    junk.write_text("#usda 1.0\n(\n")
+    assert cli("validate", junk).code == 2
+
+
+def test_json_junit_and_github_formats(cli):
+    bad = USD / "bad" / "skin_with_hole.usda"
+    data = json.loads(cli("validate", "--format", "json", bad).out)
+    assert [(d["code"], d["at"], d["severity"]) for d in data] == \
+        [("MESH.002", "</Creature/Body>", "FAILURE")]
+    xml = cli("validate", "--format", "junit", bad, USD / "clean" / "creature.usda").out
+    suite = ET.fromstring(xml).find("testsuite")
+    assert suite.get("tests") == "2" and suite.get("failures") == "1"
+    failing = [c for c in suite.iter("testcase") if c.find("failure") is not None]
+    assert [c.get("name") for c in failing] == [str(bad)]
+    assert "MESH.002" in failing[0].find("failure").text
+    github = cli("validate", "--format", "github", bad).out.splitlines()
+    assert github[0].startswith(f"::error file={bad},title=MESH.002::</Creature/Body> the skin")
+    assert github[-1].startswith("1 files, 1 findings")
+
+
+def test_profiles_select_ignore_and_set_limits(cli, tmp_path):
+    bad = USD / "bad" / "binding_api_missing.usda"
+    profile = tmp_path / "ours.toml"
+    profile.write_text('ignore = ["usd*"]\n[options]\nmax_influences = 4\n')
+    result = cli("validate", "--profile", profile, "--format", "json", bad)
+    assert [d["code"] for d in json.loads(result.out)] == ["SKEL.005"]
+    only = cli("validate", "--select", "MESH.*", "--format", "json", bad)
+    assert json.loads(only.out) == []
+    tight = tmp_path / "tight.toml"
+    tight.write_text("[options]\nmax_influences = 1\n")
+    result = cli("validate", "--profile", tight, "--format", "json",
+                 USD / "clean" / "creature.usda")
+    assert [d["code"] for d in json.loads(result.out)] == ["SKEL.004"]
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text('select = "SKEL"\nfoo = 1\n[options]\nmax_influences = "four"\n')
+    result = cli("validate", "--profile", wrong, bad)
+    assert result.code == 2
+    assert result.err_lines == [
+        f"{wrong}: $.foo: unknown key (want select, ignore, options)",
+        f"{wrong}: $.select: want a list of code globs like \"SKEL.*\"",
+        f"{wrong}: $.options.max_influences: want int, got 'four'"]
+    for shipped in sorted((REPO / "configs" / "validation").glob("*.toml")):
+        assert cli("validate", "--profile", shipped, USD / "clean").code == 0
+
+
+@pytest.mark.parametrize("code, fixture", [
+    ("SKEL.004", "weights_not_normalised"), ("MESH.004", "stale_extent"),
+    ("STAGE.002", "no_units"), ("SKEL.006", "skel_root_without_extent"),
+    ("STAGE.004", "no_time_codes")])
+def test_fix_repairs_into_a_new_layer_and_leaves_the_original(cli, tmp_path, code, fixture):
+    for name in (f"{fixture}.usda", "albedo.png", "normal.png"):
+        shutil.copy(USD / "bad" / name, tmp_path / name)
+    source = tmp_path / f"{fixture}.usda"
+    before = source.read_text()
+    result = cli("fix", code, source)
+    assert result.code == 0, result.err
+    fixed = Path(result.out.strip())
+    assert fixed == tmp_path / f"{fixture}.fixed.usda"
+    assert source.read_text() == before
+    assert [f.code for f in check_file(fixed) if f.code == code] == []
+    in_place = cli("fix", code, source, "--in-place")
+    assert in_place.code == 0 and [f.code for f in check_file(source) if f.code == code] == []
+
+
+def test_fix_refuses_what_is_not_safe(cli, tmp_path):
+    result = cli("fix", "MESH.002", USD / "bad" / "skin_with_hole.usda", "-o", tmp_path / "x.usda")
+    assert result.code == 2 and "no safe repair for this code" in result.err
+    assert not (tmp_path / "x.usda").exists()
+
+
+def test_validation_needs_only_pxr_and_numpy():
+    code = ("import sys; from pipeline.validators import check_file; "
+            f"check_file({str(USD / 'clean' / 'textured.usda')!r}); "
+            "print([m for m in ('pymeshlab', 'xatlas', 'OpenImageIO', 'skimage', 'dask')"
+            " if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=REPO).stdout
+    assert out.strip() == "[]"
+
+
+def test_explain_prints_every_rule(cli):
+    for code in RULES:
+        result = cli("explain", code)
+        assert result.code == 0 and result.out.startswith(code)

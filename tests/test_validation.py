@@ -164,3 +164,16 @@ def test_explain_prints_every_rule(cli):
     for code in RULES:
         result = cli("explain", code)
         assert result.code == 0 and result.out.startswith(code)
+
+
+def test_assets_from_both_meshers_validate_strict_with_zero_findings(cli, tmp_path):
+    genomes = [REPO / "configs" / "examples" / "lizard.toml", DATA / "genomes" / "legless.toml",
+               DATA / "genomes" / "tricky" / "hand5.toml"]
+    for mesher in ("implicit", "sweep"):
+        out = tmp_path / mesher
+        built = cli("build", *genomes, "-o", out, "--set", f'mesh.mesher="{mesher}"',
+                    "--set", "mesh.triangle_budget=4000", "--no-cache")
+        assert built.code == 0, built.err
+        checked = cli("validate", "--strict", out)
+        assert checked.code == 0, checked.out
+        assert checked.out.splitlines()[-1].startswith("6 files, 0 findings")

@@ -13,6 +13,16 @@ def _root_site(stage: Usd.Stage) -> str:
     return f"@{stage.GetRootLayer().identifier.rsplit('/', 1)[-1]}@"
 
 
+def composition_diagnostics(stage: Usd.Stage):
+    """USD reports no composition problems while opening the file: every sublayer, reference
+    and payload opens (the findings come from the diagnostics raised by Usd.Stage.Open, so
+    this rule runs in check_file, not on an open stage)."""
+    return ()
+
+
+composition_diagnostics = rule("STAGE.001", Severity.FAILURE)(composition_diagnostics)
+
+
 @rule("STAGE.002", Severity.FAILURE)
 def units_authored(stage: Usd.Stage):
     """The root layer authors upAxis, metersPerUnit and kilogramsPerUnit (conventions 1.1-1.3).

@@ -78,3 +78,12 @@ def tree_files(root: Path) -> dict[str, bytes]:
     """Every file under `root` (relative path -> bytes)."""
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
             if p.is_file()}
+
+
+# Property tests draw the same examples on every run, so CI never fails by chance; run with
+# HYPOTHESIS_PROFILE=explore to search afresh.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+settings.register_profile("explore", deadline=None, max_examples=2000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))

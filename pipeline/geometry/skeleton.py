@@ -77,14 +77,17 @@ def euler_xyz(degrees: np.ndarray) -> np.ndarray:
 
 def minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The 3x3 rotation of least angle taking unit vector `a` onto unit vector `b`."""
-    v = np.cross(a, b)
     c = float(np.dot(a, b))
-    if c < -1.0 + 1e-12:  # opposite: turn half a circle about any axis normal to a
+    if c < -1.0 + 1e-6:
+        # (nearly) opposite: the formula below loses precision as 1 + c -> 0. Turn half a
+        # circle about an axis normal to a (a -> -a), then the short way from -a to b.
         axis = np.cross(a, [1.0, 0.0, 0.0])
-        if np.linalg.norm(axis) < 1e-6:
+        if np.linalg.norm(axis) < 1e-3:
             axis = np.cross(a, [0.0, 0.0, 1.0])
         axis /= np.linalg.norm(axis)
-        return 2.0 * np.outer(axis, axis) - np.eye(3)
+        half = 2.0 * np.outer(axis, axis) - np.eye(3)
+        return minimal_rotation(-a, b) @ half
+    v = np.cross(a, b)
     k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
     return np.eye(3) + k + k @ k / (1.0 + c)
 

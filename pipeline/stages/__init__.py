@@ -8,7 +8,10 @@ from pipeline.stages import (  # noqa: F401
     rig,
     skeleton,
     smooth,
+    texture,
+    uv,
     validate,
 )
 
-BUILTIN_ORDER = ("genome", "skeleton", "mesh", "smooth", "rig", "animate", "asset", "validate")
+BUILTIN_ORDER = ("genome", "skeleton", "mesh", "smooth", "uv", "texture", "rig", "animate",
+                 "asset", "validate")

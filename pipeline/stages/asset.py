@@ -24,9 +24,13 @@ def asset(ctx, cfg: AssetConfig) -> None:
     hue = float(ctx.rng.uniform(0.05, 0.15))  # earthy: a seeded hue between red and yellow
     weights = tuple((w.joint_indices, w.joint_weights) for w in ctx.artifacts.get("weights", ()))
     clips = tuple(ctx.artifacts.get("animations", ()))
+    atlas = ctx.artifacts.get("uv")
+    looks = tuple((look.name, look.files) for look in ctx.artifacts.get("looks", ()))
     data = CreatureData(skeleton=ctx.artifacts["skeleton"], lods=tuple(lods),
                         display_color=_earthy(hue), weights=weights, clips=clips,
-                        fps=clips[0].fps if clips else 24.0)
+                        fps=clips[0].fps if clips else 24.0,
+                        atlas=(atlas.values, atlas.indices) if atlas is not None else None,
+                        looks=looks)
     files = write_creature(ctx.staging_dir, ctx.name, data, ctx.provenance,
                            up_axis=cfg.up_axis, asset_version=cfg.asset_version)
     ctx.artifacts["asset"] = files

@@ -20,6 +20,7 @@ from pipeline.geometry.skeleton import Skeleton
 from pipeline.usd.convert import extent_of, matrix4d_array
 from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
 from pipeline.usd.mesh import author_mesh
+from pipeline.usd.shading import author_look, author_st, bind
 from pipeline.usd.skinning import author_animation, bind_mesh, extents_per_frame
 
 
@@ -34,6 +35,8 @@ class CreatureData:
     weights: tuple = ()     # per LOD: (joint_indices (n, k), joint_weights (n, k))
     clips: tuple = ()       # gait.Clip values: the first is the default animation
     fps: float = 24.0
+    atlas: tuple | None = None   # LOD 0 st: (values (m, 2), face-vertex indices)
+    looks: tuple = ()            # (name, {"basecolor" | "normal" | "roughness": path}), default first
 
 
 LOD_PRIM = ("Body", "Body_lod1", "Body_lod2", "Body_lod3", "Body_lod4")
@@ -68,8 +71,19 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
                            data.display_color)
         if level < len(data.weights):
             bind_mesh(prim, skel_path, *data.weights[level])
+        if level == 0 and data.atlas is not None:
+            author_st(prim, *data.atlas)
         if level:
             prim.GetPrim().SetActive(False)
+    look_paths = {}
+    if data.looks and data.atlas is not None:
+        UsdGeom.Scope.Define(payload, root_path.AppendChild("Looks"))
+        for look, maps in data.looks:
+            path = root_path.AppendChild("Looks").AppendChild(look.capitalize())
+            author_look(payload, path, maps)
+            look_paths[look] = path
+        bind(payload.GetPrimAtPath(root_path.AppendChild(LOD_PRIM[0])),
+             look_paths[data.looks[0][0]])
     time_range, clip_extents = None, {}
     if data.clips:
         binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
@@ -114,11 +128,26 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
     else:
         root.CreateExtentAttr(bounds)
     _author_lod_variants(prim, len(data.lods))
+    _author_look_variants(prim, look_paths)
     UsdGeom.ModelAPI(prim).SetExtentsHint(bounds)
     set_stage_metadata(interface, default_prim=prim, provenance=provenance, up_axis=up_axis,
                        time_range=time_range, fps=data.fps)
     export_stage(interface, folder / files.interface)
     return files
+
+
+def _author_look_variants(prim: Usd.Prim, look_paths: dict) -> None:
+    """A `look` variant set: each variant binds the skin to its own coat."""
+    if not look_paths:
+        return
+    vset = prim.GetVariantSets().AddVariantSet("look")
+    for name, path in look_paths.items():
+        vset.AddVariant(name)
+        vset.SetVariantSelection(name)
+        with vset.GetVariantEditContext():
+            body = prim.GetStage().OverridePrim(prim.GetPath().AppendChild(LOD_PRIM[0]))
+            bind(body, path)
+    vset.SetVariantSelection(next(iter(look_paths)))
 
 
 def _author_animation_variants(prim: Usd.Prim, clip_extents: dict, default: str) -> None:

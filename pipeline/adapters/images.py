@@ -1,0 +1,44 @@
+"""OpenImageIO: write 8-bit PNG maps with their colour space, and optional mipmapped .tx."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.adapters import require
+
+
+def write_png(path: Path, image: np.ndarray, *, colour_space: str, stage: str = "texture"
+              ) -> None:
+    """image (res, res[, c]) in [0, 1] -> 8-bit PNG; colour_space "sRGB" or "Raw" (data)."""
+    oiio = require("OpenImageIO", stage, "textures")
+    pixels = np.clip(np.rint(np.asarray(image) * 255.0), 0, 255).astype(np.uint8)
+    if pixels.ndim == 2:
+        pixels = pixels[..., None]
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
+    spec.attribute("oiio:ColorSpace", colour_space)
+    out = oiio.ImageOutput.create(str(path))
+    if out is None or not out.open(str(path), spec):
+        raise OSError(f"OpenImageIO cannot write {path}: {oiio.geterror()}")
+    ok = out.write_image(np.ascontiguousarray(pixels))
+    out.close()
+    if not ok:
+        raise OSError(f"OpenImageIO failed writing {path}: {oiio.geterror()}")
+
+
+def make_tx(source: Path, target: Path, *, stage: str = "texture") -> None:
+    """A tiled, mipmapped .tx beside the PNG (offline renderers)."""
+    oiio = require("OpenImageIO", stage, "textures")
+    buf = oiio.ImageBuf(str(source))
+    config = oiio.ImageSpec()
+    config.attribute("maketx:filtername", "lanczos3")
+    if not oiio.ImageBufAlgo.make_texture(oiio.MakeTxTexture, buf, str(target), config):
+        raise OSError(f"OpenImageIO make_texture failed for {target}: {oiio.geterror()}")
+
+
+def read_image(path: Path, *, stage: str = "texture") -> np.ndarray:
+    """(h, w, c) float in [0, 1] (tests and benchmarks)."""
+    oiio = require("OpenImageIO", stage, "textures")
+    buf = oiio.ImageBuf(str(path))
+    return np.asarray(buf.get_pixels(oiio.FLOAT))

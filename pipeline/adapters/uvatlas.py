@@ -1,0 +1,29 @@
+"""xatlas: UV atlases with padding for a triangle mesh, without touching its points."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.adapters import require
+
+
+def atlas(points: np.ndarray, triangles: np.ndarray, *, resolution: int, padding: int,
+          stage: str = "uv") -> dict:
+    """Charts packed into the unit square. Returns uv values (m, 2) float64 in [0, 1], indices
+    (t, 3) into them per triangle corner (so seams split uvs, never points), chart count,
+    utilisation (covered share of the atlas) and the atlas size in texels."""
+    xatlas = require("xatlas", stage, "uv")
+    built = xatlas.Atlas()
+    built.add_mesh(np.ascontiguousarray(points, dtype=np.float32),
+                   np.ascontiguousarray(triangles, dtype=np.uint32))
+    charts = xatlas.ChartOptions()
+    pack = xatlas.PackOptions()
+    pack.resolution = int(resolution)
+    pack.padding = int(padding)
+    pack.bilinear = True
+    pack.blockAlign = False
+    built.generate(charts, pack)
+    _, indices, uvs = built[0]
+    return {"uv": np.asarray(uvs, dtype=np.float64), "indices": np.asarray(indices, np.int64),
+            "charts": int(built.chart_count), "utilization": float(built.utilization),
+            "size": (int(built.width), int(built.height))}

@@ -1,0 +1,166 @@
+"""Procedural coat patterns evaluated at 3D surface points (no seams across UV charts), and
+Gray-Scott reaction-diffusion on the mesh itself (no pxr, no images here).
+
+Every function takes points (n, 3) in metres (bind pose) and returns values in [0, 1];
+randomness comes only from the seeded Generator passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+PRESETS = ("tiger", "zebra", "leopard", "giraffe", "hippo", "reaction_diffusion")
+
+
+class Noise:
+    """Seeded 3D value noise with smooth (quintic) interpolation, and its fBm."""
+
+    def __init__(self, rng: np.random.Generator):
+        self.table = rng.random(4096)
+        self.perm = rng.permutation(4096)
+
+    def _hash(self, i, j, k):
+        h = self.perm[(i * 73856093 ^ j * 19349663 ^ k * 83492791) & 4095]
+        return self.table[h]
+
+    def value(self, p: np.ndarray) -> np.ndarray:
+        """(n,) in [0, 1] at points (n, 3) in noise units."""
+        base = np.floor(p).astype(np.int64)
+        f = p - base
+        w = f * f * f * (f * (f * 6 - 15) + 10)
+        out = np.zeros(len(p))
+        for dx in (0, 1):
+            wx = w[:, 0] if dx else 1 - w[:, 0]
+            for dy in (0, 1):
+                wy = w[:, 1] if dy else 1 - w[:, 1]
+                for dz in (0, 1):
+                    wz = w[:, 2] if dz else 1 - w[:, 2]
+                    out += wx * wy * wz * self._hash(base[:, 0] + dx, base[:, 1] + dy,
+                                                     base[:, 2] + dz)
+        return out
+
+    def fbm(self, p: np.ndarray, octaves: int = 4) -> np.ndarray:
+        """(n,) fractal sum of octaves, in [0, 1]."""
+        total, amp, norm = np.zeros(len(p)), 1.0, 0.0
+        for o in range(octaves):
+            total += amp * self.value(p * (2.0 ** o) + 17.0 * o)
+            norm += amp
+            amp *= 0.5
+        return total / norm
+
+
+def worley(points: np.ndarray, rng: np.random.Generator, cell: float,
+           lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distances (n,), (n,) to the nearest and second-nearest of jittered feature points, one
+    per cell of size `cell` metres over the box lo..hi, in cell units."""
+    from scipy.spatial import cKDTree
+
+    counts = np.maximum(np.ceil((hi - lo) / cell).astype(int) + 2, 1)
+    grid = np.stack(np.meshgrid(*[np.arange(c) for c in counts], indexing="ij"), -1)
+    grid = grid.reshape(-1, 3)
+    features = lo - cell + (grid + rng.random(grid.shape)) * cell
+    d, _ = cKDTree(features).query(points, k=2)
+    return d[:, 0] / cell, d[:, 1] / cell
+
+
+@dataclass(frozen=True)
+class SurfaceSample:
+    """Where a texel lands on the body. points (n, 3) metres, normals (n, 3) unit, axial (n,)
+    metres along the body's chains from the root, up (n,) in [-1, 1] (the normal's height),
+    limb (n,) in [0, 1] along the nearest bone."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    axial: np.ndarray
+    up: np.ndarray
+    limb: np.ndarray
+
+
+def pattern(preset: str, s: SurfaceSample, rng: np.random.Generator, scale: float,
+            vertex_field: np.ndarray | None = None) -> np.ndarray:
+    """(n,) in [0, 1]: 1 where the pattern colour shows. `scale` is the body's size in
+    metres (features scale with it); `vertex_field` is reaction-diffusion interpolated to
+    the samples."""
+    noise = Noise(rng)
+    p = s.points / scale
+    if preset in ("tiger", "zebra"):
+        freq = 9.0 if preset == "tiger" else 14.0
+        warp = noise.fbm(p * 4.0, 3) * (1.6 if preset == "tiger" else 0.8)
+        wave = np.sin(2 * np.pi * (s.axial / scale * freq + warp))
+        width = 0.35 if preset == "tiger" else 0.05
+        stripes = _smooth(width - 0.12, width + 0.12, wave)
+        if preset == "tiger":   # stripes break up towards the belly
+            stripes *= _smooth(-0.7, -0.2, s.up + 0.3 * (noise.fbm(p * 6.0, 2) - 0.5))
+        return stripes
+    lo, hi = s.points.min(axis=0), s.points.max(axis=0)
+    if preset == "leopard":
+        f1, _ = worley(s.points, rng, 0.09 * scale, lo, hi)
+        f1 = f1 + 0.15 * (noise.fbm(p * 10.0, 2) - 0.5)
+        ring = _smooth(0.18, 0.24, f1) * (1 - _smooth(0.34, 0.42, f1))
+        centre = 0.35 * (1 - _smooth(0.05, 0.16, f1))
+        return np.clip(ring + centre, 0, 1)
+    if preset == "giraffe":
+        f1, f2 = worley(s.points, rng, 0.16 * scale, lo, hi)
+        edge = f2 - f1 + 0.08 * (noise.fbm(p * 8.0, 2) - 0.5)
+        return _smooth(0.06, 0.12, edge)          # 1 in the patches, 0 on the pale webs
+    if preset == "hippo":
+        return noise.fbm(p * 3.0, 5)
+    if preset == "reaction_diffusion":
+        if vertex_field is None:
+            raise ValueError("reaction_diffusion needs the mesh's vertex field")
+        return _smooth(0.2, 0.35, vertex_field)
+    raise ValueError(f"unknown preset {preset!r} (known: {', '.join(PRESETS)})")
+
+
+def _smooth(a: float, b: float, x: np.ndarray) -> np.ndarray:
+    t = np.clip((x - a) / (b - a), 0.0, 1.0)
+    return t * t * (3 - 2 * t)
+
+
+def gray_scott(adjacency, n: int, rng: np.random.Generator, *, steps: int = 3000,
+               feed: float = 0.037, kill: float = 0.06) -> np.ndarray:
+    """(n,) the V concentration of Gray-Scott reaction-diffusion run on the mesh graph
+    (row-normalised adjacency (n, n)): spots near feed 0.035 / kill 0.065, stripes and
+    labyrinths near 0.037 / 0.06. Seeded by a sprinkle of V."""
+    u = np.ones(n)
+    v = np.zeros(n)
+    seeds = rng.random(n) < 0.05
+    u[seeds], v[seeds] = 0.5, 0.25
+    du, dv, dt = 0.16 * 4, 0.08 * 4, 1.0
+    for _ in range(steps):
+        lu = adjacency @ u - u
+        lv = adjacency @ v - v
+        uvv = u * v * v
+        u += dt * (du * lu - uvv + feed * (1 - u))
+        v += dt * (dv * lv + uvv - (feed + kill) * v)
+    return np.clip(v / max(float(v.max()), 1e-9), 0, 1)
+
+
+def coat(preset: str, value: np.ndarray, s: SurfaceSample, palette: dict,
+         noise: Noise, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Linear RGB colour (n, 3), height (n,) in [0, 1] and roughness (n,) for a pattern
+    value (n,): the base colour, the pattern colour where value is 1, countershaded belly."""
+    base = _linear(np.asarray(palette["base"], dtype=np.float64))
+    mark = _linear(np.asarray(palette["pattern"], dtype=np.float64))
+    belly = _linear(np.asarray(palette["belly"], dtype=np.float64))
+    if preset == "giraffe":   # pale webs between the patches
+        base, mark = belly, base * 0.6
+    colour = base[None] * (1 - value[:, None]) + mark[None] * value[:, None]
+    under = _smooth(0.1, 0.7, -s.up)[:, None] * (0.8 if preset != "zebra" else 0.0)
+    colour = colour * (1 - under) + belly[None] * under
+    grain = noise.fbm(s.points / scale * 40.0, 2)
+    colour *= (0.9 + 0.2 * grain)[:, None]
+    height = np.clip(0.6 * value + 0.4 * grain, 0, 1)
+    roughness = np.clip(0.55 + 0.25 * grain - 0.1 * value, 0.05, 1.0)
+    return np.clip(colour, 0, 1), height, roughness
+
+
+def _linear(srgb: np.ndarray) -> np.ndarray:
+    return np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+
+
+def to_srgb(linear: np.ndarray) -> np.ndarray:
+    linear = np.clip(linear, 0, 1)
+    return np.where(linear <= 0.0031308, linear * 12.92, 1.055 * linear ** (1 / 2.4) - 0.055)

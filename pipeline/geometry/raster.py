@@ -1,0 +1,101 @@
+"""Texel-space rasterisation, gutter filling and normal maps (numpy only).
+
+Images are (res, res[, c]) float arrays, row 0 at the top; a texel (row, col) has its centre
+at uv = ((col + 0.5) / res, 1 - (row + 0.5) / res), so v grows upwards as in USD.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Raster:
+    """Which triangle covers each texel and where: triangle (res, res) int64 (-1 in the
+    gutters) and barycentric (res, res, 3) weights of that triangle's corners."""
+
+    triangle: np.ndarray
+    barycentric: np.ndarray
+
+    @property
+    def covered(self) -> np.ndarray:
+        return self.triangle >= 0
+
+
+def rasterize(uv_corners: np.ndarray, res: int) -> Raster:
+    """Rasterise triangles given by their corners' uv (t, 3, 2) at res x res texels.
+
+    Each triangle visits only the texels of its own bounding box; a texel whose centre lies
+    inside (or on an edge of) a triangle takes that triangle (a later one wins on shared
+    edges). Memory is bounded by processing triangles in chunks."""
+    px = uv_corners.copy()
+    px[..., 0] = px[..., 0] * res - 0.5
+    px[..., 1] = (1.0 - px[..., 1]) * res - 0.5           # pixel rows
+    lo = np.clip(np.floor(px.min(axis=1)).astype(np.int64), 0, res - 1)     # (t, 2) col, row
+    hi = np.clip(np.ceil(px.max(axis=1)).astype(np.int64), 0, res - 1)
+    tri_out = np.full((res, res), -1, dtype=np.int64)
+    bary_out = np.zeros((res, res, 3))
+    span = hi - lo + 1
+    counts = span[:, 0] * span[:, 1]
+    order = np.arange(len(px))
+    chunk = max(1, int(4_000_000 // max(int(counts.mean()) if len(counts) else 1, 1)))
+    for start in range(0, len(px), chunk):
+        ids = order[start:start + chunk]
+        n = counts[ids]
+        tri = np.repeat(ids, n)
+        local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+        width = np.repeat(span[ids, 0], n)
+        col = np.repeat(lo[ids, 0], n) + local % width
+        row = np.repeat(lo[ids, 1], n) + local // width
+        a, b, c = px[tri, 0], px[tri, 1], px[tri, 2]
+        p = np.stack([col, row], axis=1).astype(np.float64)
+        v0, v1, v2 = b - a, c - a, p - a
+        den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
+        ok = np.abs(den) > 1e-14
+        den = np.where(ok, den, 1.0)
+        w1 = (v2[:, 0] * v1[:, 1] - v1[:, 0] * v2[:, 1]) / den
+        w2 = (v0[:, 0] * v2[:, 1] - v2[:, 0] * v0[:, 1]) / den
+        w0 = 1.0 - w1 - w2
+        eps = -1e-7
+        inside = ok & (w0 >= eps) & (w1 >= eps) & (w2 >= eps)
+        tri_out[row[inside], col[inside]] = tri[inside]
+        bary_out[row[inside], col[inside]] = np.stack([w0, w1, w2], axis=1)[inside]
+    return Raster(tri_out, bary_out)
+
+
+def push_pull(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Fill the texels outside `mask` (res, res) from their covered neighbourhood at every
+    scale (a mip pyramid averaged over covered texels, then pulled back down), so that
+    bilinear and mipmapped lookups never pick up black across a seam. `res` must be a power
+    of two. Covered texels keep their values."""
+    image = np.asarray(image, dtype=np.float64)
+    squeeze = image.ndim == 2
+    if squeeze:
+        image = image[..., None]
+    levels = [(image * mask[..., None], mask.astype(np.float64))]
+    while levels[-1][1].shape[0] > 1:
+        colour, weight = levels[-1]
+        h = colour.shape[0] // 2
+        colour = colour.reshape(h, 2, h, 2, -1).sum(axis=(1, 3))
+        weight = weight.reshape(h, 2, h, 2).sum(axis=(1, 3))
+        levels.append((colour, weight))
+    colour, weight = levels[-1]
+    filled = colour / np.maximum(weight, 1e-12)[..., None]
+    for colour, weight in reversed(levels[:-1]):
+        up = np.repeat(np.repeat(filled, 2, axis=0), 2, axis=1)
+        have = weight > 0
+        mean = colour / np.maximum(weight, 1e-12)[..., None]
+        filled = np.where(have[..., None], mean, up)
+    out = np.where(mask[..., None], image, filled)
+    return out[..., 0] if squeeze else out
+
+
+def tangent_normals(height: np.ndarray, strength: float) -> np.ndarray:
+    """(res, res, 3) tangent-space normals in [-1, 1] from a height image in [0, 1]: x along
+    +u, y along +v, z out of the surface. `strength` scales the slopes (height units per
+    texel)."""
+    dv, du = np.gradient(height)            # rows grow downwards, so +v is -row
+    n = np.stack([-du * strength, dv * strength, np.ones_like(height)], axis=-1)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)

@@ -1,0 +1,154 @@
+"""texture stage: bake each look's procedural coat into base colour, normal and roughness
+maps over the UV atlas.
+
+Every texel is rasterised to its bind-pose surface point, normal and body coordinates, and
+the pattern is evaluated there in 3D (pipeline/geometry/patterns.py), so charts meet without
+seams; gutters are filled by push-pull so lookups never bleed black. Maps are 8-bit PNGs
+written with OpenImageIO: base colour in sRGB, normal and roughness raw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import ConfigError
+from pipeline.registry import register_stage
+
+
+@dataclass(frozen=True, kw_only=True)
+class TextureConfig:
+    resolution: int = 1024                       # texels per side (power of two, <= 4096)
+    looks: tuple[str, ...] = ("tiger", "hippo")  # presets, one look each; the first is default
+    normal_strength: float = 6.0                 # slope of the normal map per unit of height
+    write_tx: bool = False                       # also mipmapped .tx for offline renderers
+    rd_steps: int = 3000                         # reaction-diffusion iterations on the mesh
+
+
+@dataclass(frozen=True)
+class Look:
+    """A baked coat: files maps "basecolor" | "normal" | "roughness" to paths relative to the
+    creature folder."""
+
+    name: str
+    preset: str
+    files: dict
+
+
+@register_stage(name="texture", config=TextureConfig, requires=("mesh", "uv", "skeleton"),
+                provides=("looks",))
+def texture(ctx, cfg: TextureConfig) -> None:
+    """Bake every look of the config into maps beside the asset."""
+    from pipeline.adapters.images import make_tx, write_png
+
+    atlas = ctx.artifacts.get("uv")
+    if atlas is None:
+        ctx.artifacts["looks"] = ()
+        ctx.summary = "no UVs (a Catmull-Clark cage): no textures"
+        return
+    res = cfg.resolution
+    if res & (res - 1) or not 64 <= res <= 4096:
+        raise ConfigError(f"texture.resolution: {res} is not a power of two in 64..4096")
+    mesh, skeleton = ctx.artifacts["mesh"], ctx.artifacts["skeleton"]
+    palette = genome_palette(ctx.artifacts["genome_doc"].doc, ctx.rng)
+    maps = bake_looks(mesh, atlas, skeleton, palette, cfg, ctx.rng)
+    looks = []
+    for name, images in maps.items():
+        files = {}
+        for kind, (image, space) in images.items():
+            relative = f"textures/{ctx.name}_{name}_{kind}.png"
+            write_png(ctx.output_path(relative), image, colour_space=space)
+            files[kind] = relative
+            if cfg.write_tx:
+                tx = relative.replace(".png", ".tx")
+                make_tx(ctx.output_path(relative), ctx.output_path(tx))
+        looks.append(Look(name, name, files))
+    ctx.artifacts["looks"] = tuple(looks)
+    ctx.summary = f"{len(looks)} looks ({', '.join(cfg.looks)}) at {res}x{res}"
+
+
+def genome_palette(doc: dict, rng: np.random.Generator) -> dict:
+    """The genome's palette (sRGB 0..1), any missing colour drawn from the seed: an earthy
+    base, a darker pattern colour, a pale belly."""
+    import colorsys
+
+    hue = float(rng.uniform(0.03, 0.14))
+    drawn = {"base": colorsys.hsv_to_rgb(hue, 0.65, 0.8),
+             "pattern": colorsys.hsv_to_rgb(hue, 0.5, 0.12),
+             "belly": colorsys.hsv_to_rgb(hue, 0.15, 0.92)}
+    given = doc.get("palette", {})
+    return {key: tuple(given.get(key, value)) for key, value in drawn.items()}
+
+
+def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
+               rng: np.random.Generator) -> dict:
+    """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}."""
+    from pipeline.geometry.mesh import vertex_normals
+    from pipeline.geometry.patterns import Noise, SurfaceSample, coat, pattern, to_srgb
+    from pipeline.geometry.raster import push_pull, rasterize, tangent_normals
+
+    res = cfg.resolution
+    tris = mesh.triangles()
+    raster = rasterize(atlas.corners(), res)
+    mask = raster.covered
+    tri = raster.triangle[mask]
+    bary = raster.barycentric[mask]                                   # (k, 3)
+    corners = tris[tri]                                               # (k, 3) vertex ids
+    normals_v = vertex_normals(mesh.points, tris)
+    axial_v, limb_v = body_coordinates(mesh.points, skeleton)
+
+    def lerp(values):
+        return np.einsum("kc,kc...->k...", bary, values[corners])
+
+    normals = lerp(normals_v)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    sample = SurfaceSample(points=lerp(mesh.points), normals=normals, axial=lerp(axial_v),
+                           up=normals[:, 1], limb=lerp(limb_v))
+    scale = float(np.linalg.norm(np.ptp(mesh.points, axis=0)))
+    out = {}
+    for look in cfg.looks:
+        look_rng = np.random.default_rng([int(rng.integers(2**63)), len(out)])
+        field = None
+        if look == "reaction_diffusion":
+            from pipeline.geometry.mesh_checks import polygon_edges
+            from pipeline.geometry.patterns import gray_scott
+            from pipeline.geometry.weights import mesh_adjacency
+
+            adjacency = mesh_adjacency(len(mesh.points),
+                                       polygon_edges(mesh.face_counts, mesh.face_indices))
+            field = lerp(gray_scott(adjacency, len(mesh.points), look_rng, steps=cfg.rd_steps))
+        value = pattern(look, sample, look_rng, scale, field)
+        colour, height, rough = coat(look, value, sample, palette, Noise(look_rng), scale)
+        base = np.zeros((res, res, 3))
+        base[mask] = to_srgb(colour)
+        h = np.zeros((res, res))
+        h[mask] = height
+        r = np.zeros((res, res))
+        r[mask] = rough
+        base, h, r = push_pull(base, mask), push_pull(h, mask), push_pull(r, mask)
+        normal = tangent_normals(h, cfg.normal_strength * res / 1024.0)
+        out[look] = {"basecolor": (base, "sRGB"), "normal": (0.5 * normal + 0.5, "Raw"),
+                     "roughness": (r, "Raw")}
+    return out
+
+
+def body_coordinates(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Per point: metres along the body's chains from the root (axial, (n,)) and the position
+    along its nearest bone (limb, (n,) in [0, 1])."""
+    from pipeline.geometry.fields import round_cone_sdf
+    from pipeline.geometry.weights import bone_primitives
+
+    a, b, ra, rb, owner, _ = bone_primitives(skeleton)
+    d = round_cone_sdf(points, a, b, ra, rb)                          # (prims, n)
+    nearest = np.argmin(d, axis=0)
+    arc = np.zeros(len(skeleton.parents))
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0:
+            arc[j] = arc[p] + np.linalg.norm(skeleton.positions[j] - skeleton.positions[p])
+    start, end = a[nearest], b[nearest]
+    bone = end - start
+    length2 = np.maximum(np.einsum("ij,ij->i", bone, bone), 1e-30)
+    t = np.clip(np.einsum("ij,ij->i", points - start, bone) / length2, 0.0, 1.0)
+    axial = arc[owner[nearest]] + t * np.sqrt(length2)
+    return axial, t

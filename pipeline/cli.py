@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from pipeline import __version__
-from pipeline.errors import InputError, PipelineError
+from pipeline.errors import InputError, PipelineError, StageError
 
 log = logging.getLogger("pipeline")
 
@@ -69,6 +69,15 @@ def _parser() -> argparse.ArgumentParser:
                      help="only these codes (repeatable; adds to the profile's)")
     val.add_argument("--ignore", action="append", default=[], metavar="GLOB",
                      help="skip these codes (repeatable; adds to the profile's)")
+
+    package = sub.add_parser("package", help="package a creature asset as .usdz",
+                             description="Write ASSET (a creature's .usda) and everything it "
+                             "uses (payload, textures) into one .usdz with UsdUtils, then "
+                             "validate it (UsdzValidators included: 64-byte aligned files, "
+                             "nothing outside the package). Nothing is left on failure.")
+    package.add_argument("asset", type=Path, metavar="ASSET")
+    package.add_argument("-o", "--out", type=Path,
+                         help="the package (default: ASSET with .usdz)")
 
     fix = sub.add_parser("fix", help="apply a safe repair for one rule code",
                          description="Repair what rule CODE finds in PATH: STAGE.002 and "
@@ -256,6 +265,30 @@ def cmd_validate(args) -> int:
     return 1 if any(f.severity >= limit for f in findings) else 0
 
 
+def cmd_package(args) -> int:
+    from pxr import Sdf, UsdUtils
+
+    from pipeline.fileio import atomic_path
+    from pipeline.validators import Severity, check_file
+
+    asset = Path(args.asset)
+    if not asset.is_file():
+        raise InputError(f"{asset}: @{asset.name}@: no such file")
+    check_file(asset)   # an unreadable asset is exit 2 before anything is written
+    target = args.out or asset.with_suffix(".usdz")
+    with atomic_path(target) as packed:
+        if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(asset.resolve())), str(packed)):
+            raise InputError(f"{asset}: @{asset.name}@: UsdUtils could not package it")
+        findings = check_file(packed)
+        if any(f.severity >= Severity.WARNING for f in findings):
+            for finding in findings:
+                sys.stdout.write(finding.line().replace(str(packed), str(target)) + "\n")
+            raise StageError(f"package: {target}: the package does not validate; nothing "
+                             f"was written")
+    sys.stdout.write(f"{target}\n")
+    return 0
+
+
 def cmd_fix(args) -> int:
     from pipeline.validators.fixers import apply_fix
 
@@ -309,5 +342,5 @@ def cmd_explain(args) -> int:
 
 
 COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,
-            "fix": cmd_fix, "world": cmd_world,
+            "fix": cmd_fix, "package": cmd_package, "world": cmd_world,
             "stages": cmd_stages, "config": cmd_config, "explain": cmd_explain}

@@ -24,25 +24,19 @@ class Raster:
         return self.triangle >= 0
 
 
-def rasterize(uv_corners: np.ndarray, res: int) -> Raster:
-    """Rasterise triangles given by their corners' uv (t, 3, 2) at res x res texels.
-
-    Each triangle visits only the texels of its own bounding box; a texel whose centre lies
-    inside (or on an edge of) a triangle takes that triangle (a later one wins on shared
-    edges). Memory is bounded by processing triangles in chunks."""
+def _texels(uv_corners: np.ndarray, res: int):
+    """Yield (triangle, row, col, barycentric) for every texel centre inside a triangle,
+    chunk by chunk; each triangle visits only its own bounding box."""
     px = uv_corners.copy()
     px[..., 0] = px[..., 0] * res - 0.5
     px[..., 1] = (1.0 - px[..., 1]) * res - 0.5           # pixel rows
     lo = np.clip(np.floor(px.min(axis=1)).astype(np.int64), 0, res - 1)     # (t, 2) col, row
     hi = np.clip(np.ceil(px.max(axis=1)).astype(np.int64), 0, res - 1)
-    tri_out = np.full((res, res), -1, dtype=np.int64)
-    bary_out = np.zeros((res, res, 3))
     span = hi - lo + 1
     counts = span[:, 0] * span[:, 1]
-    order = np.arange(len(px))
     chunk = max(1, int(4_000_000 // max(int(counts.mean()) if len(counts) else 1, 1)))
     for start in range(0, len(px), chunk):
-        ids = order[start:start + chunk]
+        ids = np.arange(start, min(start + chunk, len(px)))
         n = counts[ids]
         tri = np.repeat(ids, n)
         local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
@@ -50,19 +44,38 @@ def rasterize(uv_corners: np.ndarray, res: int) -> Raster:
         col = np.repeat(lo[ids, 0], n) + local % width
         row = np.repeat(lo[ids, 1], n) + local // width
         a, b, c = px[tri, 0], px[tri, 1], px[tri, 2]
-        p = np.stack([col, row], axis=1).astype(np.float64)
-        v0, v1, v2 = b - a, c - a, p - a
+        v0, v1 = b - a, c - a
+        v2x, v2y = col - a[:, 0], row - a[:, 1]
         den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
         ok = np.abs(den) > 1e-14
         den = np.where(ok, den, 1.0)
-        w1 = (v2[:, 0] * v1[:, 1] - v1[:, 0] * v2[:, 1]) / den
-        w2 = (v0[:, 0] * v2[:, 1] - v2[:, 0] * v0[:, 1]) / den
+        w1 = (v2x * v1[:, 1] - v1[:, 0] * v2y) / den
+        w2 = (v0[:, 0] * v2y - v2x * v0[:, 1]) / den
         w0 = 1.0 - w1 - w2
         eps = -1e-7
         inside = ok & (w0 >= eps) & (w1 >= eps) & (w2 >= eps)
-        tri_out[row[inside], col[inside]] = tri[inside]
-        bary_out[row[inside], col[inside]] = np.stack([w0, w1, w2], axis=1)[inside]
+        yield (tri[inside], row[inside], col[inside],
+               np.stack([w0[inside], w1[inside], w2[inside]], axis=1))
+
+
+def rasterize(uv_corners: np.ndarray, res: int) -> Raster:
+    """Rasterise triangles given by their corners' uv (t, 3, 2) at res x res texels: a texel
+    whose centre lies inside (or on an edge of) a triangle takes that triangle (a later one
+    wins on shared edges). Memory is bounded by processing triangles in chunks."""
+    tri_out = np.full((res, res), -1, dtype=np.int64)
+    bary_out = np.zeros((res, res, 3))
+    for tri, row, col, bary in _texels(uv_corners, res):
+        tri_out[row, col] = tri
+        bary_out[row, col] = bary
     return Raster(tri_out, bary_out)
+
+
+def coverage(uv_corners: np.ndarray, res: int) -> np.ndarray:
+    """(res, res) how many triangles cover each texel centre (overlap checks)."""
+    counts = np.zeros(res * res, dtype=np.int64)
+    for _, row, col, _ in _texels(uv_corners, res):
+        np.add.at(counts, row * res + col, 1)
+    return counts.reshape(res, res)
 
 
 def push_pull(image: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ written with OpenImageIO: base colour in sRGB, normal and roughness raw.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,8 +108,10 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
                            up=normals[:, 1], limb=lerp(limb_v))
     scale = float(np.linalg.norm(np.ptp(mesh.points, axis=0)))
     out = {}
+    base_seed = int(rng.integers(2**63))
     for look in cfg.looks:
-        look_rng = np.random.default_rng([int(rng.integers(2**63)), len(out)])
+        # each look draws from its own stream, so adding or dropping a look changes no other
+        look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
         field = None
         if look == "reaction_diffusion":
             from pipeline.geometry.mesh_checks import polygon_edges

@@ -36,7 +36,7 @@ class CreatureData:
     clips: tuple = ()       # gait.Clip values: the first is the default animation
     fps: float = 24.0
     atlas: tuple | None = None   # LOD 0 st: (values (m, 2), face-vertex indices)
-    looks: tuple = ()            # (name, {"basecolor" | "normal" | "roughness": path}), default first
+    looks: tuple = ()            # (name, {map kind: path}), the default first
 
 
 LOD_PRIM = ("Body", "Body_lod1", "Body_lod2", "Body_lod3", "Body_lod4")

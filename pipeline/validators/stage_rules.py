@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from pxr import Kind, Sdf, Usd, UsdGeom, UsdPhysics
+from pxr import Ar, Kind, Sdf, Usd, UsdGeom, UsdPhysics
 
 from pipeline.validators.base import Severity, options, rule
 
@@ -110,7 +108,7 @@ def relative_dependencies(stage: Usd.Stage):
             if not _anchored(path):
                 yield (site, f"asset path {path!r} is not anchored relative",
                        "write it as ./name or ../dir/name")
-            elif not Path(layer.ComputeAbsolutePath(path)).exists():
+            elif not Ar.GetResolver().Resolve(layer.ComputeAbsolutePath(path)):
                 yield (site, f"asset path {path!r} does not resolve", "fix the path or add it")
     for prim in _prims(stage):
         for attr in prim.GetAttributes():

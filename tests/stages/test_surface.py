@@ -1,0 +1,191 @@
+"""Surface: the UV atlas, baked coats (seamless, no black gutters, non-trivial, deterministic),
+UsdPreviewSurface looks with a look variant set, and the usdz package."""
+
+import numpy as np
+import pytest
+from conftest import EXAMPLES
+from pxr import Sdf, Usd, UsdGeom, UsdShade
+
+from pipeline.adapters.images import read_image
+from pipeline.genome.formats import load_genome
+from pipeline.geometry.patterns import PRESETS
+from pipeline.geometry.raster import coverage, rasterize
+from pipeline.runner import load_pipeline_config, run_iter
+from pipeline.validators import check_file
+
+RES = 256
+SURFACE = ["mesh.triangle_budget=5000", "smooth.lod_budgets=[2000]", f"uv.resolution={RES}",
+           f"texture.resolution={RES}", f"texture.looks={list(PRESETS)!r}".replace("'", '"'),
+           "texture.rd_steps=1500"]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("surface")
+    genome = load_genome(EXAMPLES / "lizard.toml")
+    results = list(run_iter(genome, load_pipeline_config(None, SURFACE), out))
+    folder = out / "creatures" / genome.name
+    return genome, folder, results
+
+
+def body(folder):
+    stage = Usd.Stage.Open(str(folder / "lizard.usda"))
+    return stage, UsdGeom.Mesh(stage.GetPrimAtPath("/lizard/Body"))
+
+
+def uv_corners(mesh):
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    values = np.array(st.Get())
+    indices = np.array(st.GetIndices())
+    return values[indices].reshape(-1, 3, 2), indices, values
+
+
+def test_st_is_indexed_face_varying_texcoords_in_the_unit_square(built):
+    _, folder, results = built
+    stage, mesh = body(folder)
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    assert st.GetTypeName() == Sdf.ValueTypeNames.TexCoord2fArray
+    assert st.GetInterpolation() == UsdGeom.Tokens.faceVarying and st.IsIndexed()
+    corners, indices, values = uv_corners(mesh)
+    assert len(indices) == len(mesh.GetFaceVertexIndicesAttr().Get())
+    assert values.min() >= 0.0 and values.max() <= 1.0
+    summary = next(r.summary for r in results if r.name == "uv")
+    assert "charts" in summary and "utilisation" in summary and "stretch" in summary
+
+
+def test_charts_never_overlap(built):
+    _, folder, _ = built
+    _, mesh = body(folder)
+    corners, _, _ = uv_corners(mesh)
+    # shrink every triangle towards its centre so shared edges do not count, then rasterise
+    # each triangle alone: a texel claimed twice is an overlap
+    centre = corners.mean(axis=1, keepdims=True)
+    counts = coverage(centre + 0.9 * (corners - centre), 1024)
+    assert np.count_nonzero(counts > 1) <= 1e-4 * np.count_nonzero(counts)
+
+
+def test_the_mesh_keeps_its_points_and_topology(built):
+    _, folder, _ = built
+    stage, mesh = body(folder)
+    counts = np.array(mesh.GetFaceVertexCountsAttr().Get())
+    indices = np.array(mesh.GetFaceVertexIndicesAttr().Get())
+    assert np.all(counts == 3) and indices.max() < len(mesh.GetPointsAttr().Get())
+
+
+def sample(image, uv):
+    """Bilinear lookup of image (res, res, c) at uv (n, 2), v up."""
+    res = image.shape[0]
+    x = uv[:, 0] * res - 0.5
+    y = (1.0 - uv[:, 1]) * res - 0.5
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    x0, y0 = np.clip(x0, 0, res - 1), np.clip(y0, 0, res - 1)
+    x1, y1 = np.clip(x0 + 1, 0, res - 1), np.clip(y0 + 1, 0, res - 1)
+    return (image[y0, x0] * (1 - fx) * (1 - fy) + image[y0, x1] * fx * (1 - fy)
+            + image[y1, x0] * (1 - fx) * fy + image[y1, x1] * fx * fy)
+
+
+@pytest.mark.parametrize("look", ["tiger", "giraffe", "reaction_diffusion"])
+def test_seams_match_across_charts(built, look):
+    _, folder, _ = built
+    _, mesh = body(folder)
+    corners, indices, values = uv_corners(mesh)
+    tris = np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
+    st_index = indices.reshape(-1, 3)
+    # seam edges: the same two points, reached through different uvs from either side
+    edges = {}
+    for t, tri in enumerate(tris):
+        for k in range(3):
+            a, b = tri[k], tri[(k + 1) % 3]
+            edges.setdefault((min(a, b), max(a, b)), []).append((t, k))
+    uv_a, uv_b = [], []
+    for (a, b), sides in edges.items():
+        if len(sides) != 2:
+            continue
+        (t0, k0), (t1, k1) = sides
+        p0 = {tris[t0][k]: values[st_index[t0][k]] for k in range(3)}
+        p1 = {tris[t1][k]: values[st_index[t1][k]] for k in range(3)}
+        if np.allclose(p0[a], p1[a]) and np.allclose(p0[b], p1[b]):
+            continue
+        # the edge's midpoint, nudged a texel into each side's own triangle so the lookup
+        # reads that chart and not its gutter
+        for point, tri_uv, out in ((p0, values[st_index[t0]], uv_a),
+                                   (p1, values[st_index[t1]], uv_b)):
+            mid = 0.5 * (point[a] + point[b])
+            towards = tri_uv.mean(axis=0) - mid
+            out.append(mid + towards / max(np.linalg.norm(towards), 1e-12) * 0.5 / RES)
+    assert len(uv_a) > 20
+    image = read_image(folder / "textures" / f"lizard_{look}_basecolor.png")
+    difference = np.abs(sample(image, np.array(uv_a)) - sample(image, np.array(uv_b)))
+    # the same surface point seen from both charts: nearly the same colour. A texel-sized
+    # step can cross a stripe's edge, so a few samples differ more; a real seam (charts
+    # painted from different places) differs everywhere.
+    worst = difference.max(axis=1)
+    assert np.median(worst) < 0.03, np.median(worst)
+    assert np.mean(worst < 0.1) > 0.8, np.mean(worst < 0.1)
+    # and the check can fail: pairing each seam point with another seam's differs far more
+    other = np.roll(np.array(uv_b), len(uv_b) // 2, axis=0)
+    unrelated = np.abs(sample(image, np.array(uv_a)) - sample(image, other)).max(axis=1)
+    assert np.mean(unrelated) > 2.0 * np.mean(worst)
+
+
+@pytest.mark.parametrize("look", PRESETS)
+def test_every_preset_has_a_pattern_and_no_black_gutters(built, look):
+    _, folder, _ = built
+    _, mesh = body(folder)
+    corners, _, _ = uv_corners(mesh)
+    covered = rasterize(corners, RES).covered
+    image = read_image(folder / "textures" / f"lizard_{look}_basecolor.png")
+    assert image[~covered].max(axis=1).min() > 0.02          # gutters filled, never black
+    luminance = image[covered] @ np.array([0.2126, 0.7152, 0.0722])
+    assert luminance.std() > 0.04, luminance.std()           # a pattern, not a flat coat
+    normal = read_image(folder / "textures" / f"lizard_{look}_normal.png")
+    assert np.all(normal[..., 2] > 0.5)                       # tangent-space: facing out
+    rough = read_image(folder / "textures" / f"lizard_{look}_roughness.png")
+    assert 0.0 < rough.min() and rough.max() <= 1.0
+
+
+def test_bakes_are_deterministic(built, tmp_path):
+    genome, folder, _ = built
+    config = load_pipeline_config(None, SURFACE[:4] + ['texture.looks=["leopard"]'])
+    list(run_iter(genome, config, tmp_path))
+    again = tmp_path / "creatures" / "lizard" / "textures" / "lizard_leopard_basecolor.png"
+    first = folder / "textures" / "lizard_leopard_basecolor.png"
+    assert again.read_bytes() == first.read_bytes()
+
+
+def test_looks_are_materials_switched_by_a_variant_and_validate(built):
+    _, folder, _ = built
+    stage, mesh = body(folder)
+    root = stage.GetDefaultPrim()
+    looks = root.GetVariantSets().GetVariantSet("look")
+    assert looks.GetVariantNames() == sorted(PRESETS) or set(looks.GetVariantNames()) == \
+        set(PRESETS)
+    for name in PRESETS:
+        looks.SetVariantSelection(name)
+        material, _ = UsdShade.MaterialBindingAPI(mesh.GetPrim()).ComputeBoundMaterial()
+        assert material.GetPath().name == name.capitalize()
+        surface = material.ComputeSurfaceSource()[0]
+        tex = UsdShade.Shader(surface.GetInput("diffuseColor").GetConnectedSources()[0][0]
+                              .source.GetPrim())
+        assert tex.GetInput("file").Get().resolvedPath
+        assert tex.GetInput("sourceColorSpace").Get() == "sRGB"
+    assert mesh.GetDisplayColorPrimvar().Get()                # the fallback colour
+    assert check_file(folder / "lizard.usda") == []
+    assert check_file(folder / "lizard_payload.usdc") == []
+
+
+def test_package_writes_a_valid_usdz(built, cli, tmp_path):
+    _, folder, _ = built
+    target = tmp_path / "lizard.usdz"
+    result = cli("package", folder / "lizard.usda", "-o", target)
+    assert result.code == 0, result.out + result.err
+    assert check_file(target) == []
+    import zipfile
+
+    with zipfile.ZipFile(target) as z:
+        names = z.namelist()
+        assert names[0] == "lizard.usda" and any(n.endswith(".png") for n in names)
+        for info in z.infolist():
+            data_start = info.header_offset + 30 + len(info.filename) + len(info.extra)
+            assert data_start % 64 == 0, info.filename

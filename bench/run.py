@@ -3,7 +3,8 @@
 import subprocess
 import sys
 
-BENCHES = [["bench.build"], ["bench.mesh", "--count", "100", "--jobs", "2"], ["bench.animate"]]
+BENCHES = [["bench.build"], ["bench.mesh", "--count", "100", "--jobs", "2"], ["bench.animate"],
+           ["bench.surface", "--count", "20"]]
 
 for bench in BENCHES:
     subprocess.run([sys.executable, "-m", *bench], check=True)

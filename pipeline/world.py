@@ -89,14 +89,16 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     lows = ground_offsets(assets)
     names = sorted(assets)
     instances = []
+    looks = {name: _look_names(path) for name, path in assets.items()}
     for k, (x, z) in enumerate(spots):
         species = names[k % len(names)]
         scale = float(1.0 + rng.uniform(-1, 1) * population["scale_jitter"])
+        look = looks[species][int(rng.integers(len(looks[species])))] if looks[species] else None
         ground = float(field.height_at(np.array(x), np.array(z)))
         instances.append({"name": f"{species}_{k:04d}", "scale": scale,
                           "asset": f"../creatures/{species}/{species}.usda",
                           "position": (float(x), ground - lows[species] * scale, float(z)),
-                          "heading": float(rng.uniform(0.0, 360.0))})
+                          "heading": float(rng.uniform(0.0, 360.0)), "look": look})
     world_path = world_dir / "world.usda"
     write_world(world_path, instances, provenance, seconds=cfg["seconds"], fps=cfg["fps"],
                 size=terrain_cfg["size"])
@@ -106,3 +108,13 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     sys.stderr.write(f"world: {len(instances)} creatures of {len(names)} species on a "
                      f"{terrain_cfg['resolution']}^2 terrain\n")
     return world_path
+
+
+def _look_names(asset: Path) -> list[str]:
+    """The coats a species asset offers (its `look` variant set), from its interface layer."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.FindOrOpen(str(asset))
+    spec = layer.GetPrimAtPath(layer.defaultPrim and f"/{layer.defaultPrim}") if layer else None
+    variant_set = spec.variantSets.get("look") if spec else None
+    return sorted(variant_set.variants.keys()) if variant_set else []

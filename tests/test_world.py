@@ -10,7 +10,8 @@ from pipeline.validators import check_file
 from pipeline.world import build_world, load_world_config
 
 TINY = DATA / "configs" / "valid" / "world_tiny.toml"
-LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]"]
+LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=256",
+         "texture.resolution=256"]
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +28,9 @@ def test_world_validates_clean_and_references_resolve(world):
     assert Usd.ModelAPI(creatures).GetKind() == Kind.Tokens.group
     instances = list(creatures.GetChildren())
     assert len(instances) == 12 and all(p.IsInstance() for p in instances)
-    assert len(stage.GetPrototypes()) <= 2
+    # instancing holds: one prototype per species and look at most
+    looks = {p.GetVariantSets().GetVariantSelection("look") for p in instances}
+    assert looks <= {"tiger", "hippo"} and len(stage.GetPrototypes()) <= 2 * 2
     assert stage.GetEndTimeCode() > stage.GetStartTimeCode()
     # each instance root is the creature's SkelRoot (so its skins deform) playing the idle
     for prim in instances:

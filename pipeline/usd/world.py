@@ -58,6 +58,8 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
         instance.SetInstanceable(True)
         # creatures stand about: the asset's idle, not its in-place run
         instance.GetVariantSets().SetSelection("animation", "idle")
+        if row.get("look"):   # its own coat: prototypes stay at most species x looks
+            instance.GetVariantSets().SetSelection("look", row["look"])
         prim = UsdGeom.Xformable(instance)
         prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
         prim.AddRotateYOp().Set(float(row["heading"]))

@@ -35,40 +35,50 @@ def _terrain_points(world: Usd.Prim) -> np.ndarray | None:
 
 @rule("WORLD.001", Severity.FAILURE)
 def creatures_on_the_ground(stage: Usd.Stage):
-    """Every creature stands on the terrain at every frame: the bottom of its bound lies
-    between the lowest ground under its footprint (less a quarter of its height, which the
-    SkelRoot extent's padding may take) and the highest ground under it plus the profile's
-    `ground_tolerance` (0.05 m)."""
+    """Every creature stands on the terrain at every frame: the bottom of its bound (its
+    SkelRoot extent on that frame, placed by its transform) lies between the lowest ground
+    under its footprint, less a quarter of its height (which the extent's padding may take),
+    and the highest ground under it plus the profile's `ground_tolerance` (0.05 m)."""
     world = _world(stage)
     ground = _terrain_points(world) if world else None
     if ground is None:
         return
     tol = options().ground_tolerance
-    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
-    frames = sorted({start, 0.5 * (start + end), end}) if stage.HasAuthoredTimeCodeRange() \
-        else [Usd.TimeCode.Default()]
     for prim in _creatures(world):
-        cache = [UsdGeom.BBoxCache(Usd.TimeCode(t), [UsdGeom.Tokens.default_]) for t in frames]
-        bad = []
-        for t, bbox in zip(frames, cache, strict=True):
-            box = bbox.ComputeWorldBound(prim).ComputeAlignedRange()
-            if box.IsEmpty():
+        extent_attr = UsdGeom.Boundable(prim).GetExtentAttr()
+        frames = extent_attr.GetTimeSamples() or [Usd.TimeCode.Default()]
+        lows, spans = [], []
+        for t in frames:
+            extent = extent_attr.Get(t)
+            if extent is None:
                 continue
-            lo, hi = np.array(box.GetMin()), np.array(box.GetMax())
-            under = ground[(ground[:, 0] >= lo[0]) & (ground[:, 0] <= hi[0]) &
-                           (ground[:, 2] >= lo[2]) & (ground[:, 2] <= hi[2]), 1]
-            if not len(under):
-                centre = 0.5 * (lo + hi)
-                near = np.argmin(np.linalg.norm(ground[:, [0, 2]] - centre[[0, 2]], axis=1))
-                under = ground[[near], 1]
-            height = hi[1] - lo[1]
-            if lo[1] > under.max() + tol or lo[1] < under.min() - 0.25 * height - tol:
-                bad.append((t, lo[1] - under.max()))
-        if bad:
-            t, gap = bad[0]
-            yield (f"<{prim.GetPath()}>", f"off the ground on {len(bad)} of {len(frames)} "
-                   f"checked frames (at {t:g} its bottom is {gap:+.3f} m from the ground)",
-                   "place it with the terrain's height under its footprint")
+            lo, hi = np.array(extent[0], dtype=np.float64), np.array(extent[1], np.float64)
+            corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                for z in (lo[2], hi[2])])
+            xf = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(
+                Usd.TimeCode(t)))
+            placed = (corners @ xf)[:, :3]
+            lows.append(placed.min(axis=0))
+            spans.append(placed.max(axis=0))
+        if not lows:
+            continue
+        lows, spans = np.array(lows), np.array(spans)
+        lo, hi = lows.min(axis=0), spans.max(axis=0)
+        under = ground[(ground[:, 0] >= lo[0]) & (ground[:, 0] <= hi[0]) &
+                       (ground[:, 2] >= lo[2]) & (ground[:, 2] <= hi[2]), 1]
+        if not len(under):
+            centre = 0.5 * (lo + hi)
+            under = ground[[np.argmin(np.linalg.norm(ground[:, [0, 2]] - centre[[0, 2]],
+                                                     axis=1))], 1]
+        height = spans[:, 1] - lows[:, 1]
+        floating = lows[:, 1] > under.max() + tol
+        sunk = lows[:, 1] < under.min() - 0.25 * height - tol
+        bad = np.flatnonzero(floating | sunk)
+        if len(bad):
+            first = bad[0]
+            yield (f"<{prim.GetPath()}>", f"off the ground on {len(bad)} of {len(lows)} frames "
+                   f"(at {frames[first]:g} its bottom is {lows[first, 1] - under.max():+.3f} m "
+                   f"from the ground)", "place it with the terrain's height under its footprint")
 
 
 @rule("WORLD.002", Severity.WARNING)

@@ -55,37 +55,39 @@ def _time_codes(stage: Usd.Stage) -> str:
     return f"time range {start:g}..{max(end, start + 1):g} at {fps:g} fps"
 
 
-def _mesh_extents(stage: Usd.Stage) -> str:
+def _author_extents(stage: Usd.Stage, schema, times_of, extent_at) -> int:
+    """Author every `schema` prim's extent on the default time and on each of `times_of(prim)`
+    with `extent_at(boundable, time)`; returns how many prims."""
     count = 0
     for prim in stage.Traverse():
-        if not prim.IsA(UsdGeom.Mesh):
+        if not prim.IsA(schema):
             continue
-        mesh = UsdGeom.Mesh(prim)
-        points = mesh.GetPointsAttr()
-        extent = mesh.CreateExtentAttr()
-        times = points.GetTimeSamples()
-        if points.HasAuthoredValue() and points.Get() is not None:
-            extent.Set(UsdGeom.PointBased.ComputeExtent(points.Get()))
-        for t in times:
-            extent.Set(UsdGeom.PointBased.ComputeExtent(points.Get(t)), t)
+        boundable = UsdGeom.Boundable(prim)
+        attr = boundable.CreateExtentAttr()
+        for t in [Usd.TimeCode.Default()] + [Usd.TimeCode(f) for f in times_of(prim)]:
+            value = extent_at(boundable, t)
+            if value is not None:
+                attr.Set(value, t)
         count += 1
+    return count
+
+
+def _mesh_extents(stage: Usd.Stage) -> str:
+    def extent_at(boundable, t):
+        points = UsdGeom.Mesh(boundable.GetPrim()).GetPointsAttr().Get(t)
+        return UsdGeom.PointBased.ComputeExtent(points) if points is not None else None
+
+    count = _author_extents(stage, UsdGeom.Mesh,
+                            lambda p: UsdGeom.Mesh(p).GetPointsAttr().GetTimeSamples(),
+                            extent_at)
     return f"extents of {count} meshes"
 
 
 def _skel_extents(stage: Usd.Stage) -> str:
     from pipeline.validators.skel import _animated_frames
 
-    count = 0
-    for prim in stage.Traverse():
-        if not prim.IsA(UsdSkel.Root):
-            continue
-        root = UsdGeom.Boundable(prim)
-        attr = root.CreateExtentAttr()
-        frames = _animated_frames(prim)
-        for frame in frames or [Usd.TimeCode.Default()]:
-            t = Usd.TimeCode(frame)
-            attr.Set(UsdGeom.Boundable.ComputeExtentFromPlugins(root, t), t)
-        count += 1
+    count = _author_extents(stage, UsdSkel.Root, _animated_frames,
+                            UsdGeom.Boundable.ComputeExtentFromPlugins)
     return f"extents of {count} SkelRoots"
 
 

@@ -17,6 +17,7 @@ log = logging.getLogger(__name__)
 class UVConfig:
     resolution: int = 1024         # texels the charts are packed for (match texture.resolution)
     padding: int = 4               # texels between charts
+    max_chart_cost: float = 0.5    # xatlas chart growth limit: lower = more, flatter charts
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,8 @@ def uv(ctx, cfg: UVConfig) -> None:
         ctx.summary = "no UVs for a Catmull-Clark cage (it keeps its displayColor)"
         return
     tris = mesh.triangles()
-    packed = atlas(mesh.points, tris, resolution=cfg.resolution, padding=cfg.padding)
+    packed = atlas(mesh.points, tris, resolution=cfg.resolution, padding=cfg.padding,
+                   max_cost=cfg.max_chart_cost)
     values = packed["uv"]
     indices = packed["indices"].reshape(-1)
     stats = {"charts": packed["charts"], "utilization": packed["utilization"],

@@ -26,14 +26,24 @@ class Raster:
 
 def _texels(uv_corners: np.ndarray, res: int):
     """Yield (triangle, row, col, barycentric) for every texel centre inside a triangle,
-    chunk by chunk; each triangle visits only its own bounding box."""
-    px = uv_corners.copy()
+    chunk by chunk; each triangle visits only its own bounding box. Barycentrics are affine
+    in the pixel position, so each triangle's coefficients are computed once."""
+    px = uv_corners.astype(np.float64).copy()
     px[..., 0] = px[..., 0] * res - 0.5
     px[..., 1] = (1.0 - px[..., 1]) * res - 0.5           # pixel rows
     lo = np.clip(np.floor(px.min(axis=1)).astype(np.int64), 0, res - 1)     # (t, 2) col, row
     hi = np.clip(np.ceil(px.max(axis=1)).astype(np.int64), 0, res - 1)
+    a, v0, v1 = px[:, 0], px[:, 1] - px[:, 0], px[:, 2] - px[:, 0]
+    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
+    ok = np.abs(den) > 1e-14
+    inv = np.where(ok, 1.0 / np.where(ok, den, 1.0), 0.0)
+    # w1 = (dx * v1y - v1x * dy) / den, w2 = (v0x * dy - dx * v0y) / den, d = p - a
+    coef = np.stack([v1[:, 1] * inv, -v1[:, 0] * inv, -v0[:, 1] * inv, v0[:, 0] * inv], 1)
+    offset = np.stack([-(a[:, 0] * coef[:, 0] + a[:, 1] * coef[:, 1]),
+                       -(a[:, 0] * coef[:, 2] + a[:, 1] * coef[:, 3])], 1)
+    coef, offset = coef.astype(np.float32), offset.astype(np.float32)
     span = hi - lo + 1
-    counts = span[:, 0] * span[:, 1]
+    counts = np.where(ok, span[:, 0] * span[:, 1], 0)
     chunk = max(1, int(4_000_000 // max(int(counts.mean()) if len(counts) else 1, 1)))
     for start in range(0, len(px), chunk):
         ids = np.arange(start, min(start + chunk, len(px)))
@@ -43,19 +53,16 @@ def _texels(uv_corners: np.ndarray, res: int):
         width = np.repeat(span[ids, 0], n)
         col = np.repeat(lo[ids, 0], n) + local % width
         row = np.repeat(lo[ids, 1], n) + local // width
-        a, b, c = px[tri, 0], px[tri, 1], px[tri, 2]
-        v0, v1 = b - a, c - a
-        v2x, v2y = col - a[:, 0], row - a[:, 1]
-        den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
-        ok = np.abs(den) > 1e-14
-        den = np.where(ok, den, 1.0)
-        w1 = (v2x * v1[:, 1] - v1[:, 0] * v2y) / den
-        w2 = (v0[:, 0] * v2y - v2x * v0[:, 1]) / den
+        x, y = col.astype(np.float32), row.astype(np.float32)
+        c = coef[tri]
+        o = offset[tri]
+        w1 = c[:, 0] * x + c[:, 1] * y + o[:, 0]
+        w2 = c[:, 2] * x + c[:, 3] * y + o[:, 1]
         w0 = 1.0 - w1 - w2
-        eps = -1e-7
-        inside = ok & (w0 >= eps) & (w1 >= eps) & (w2 >= eps)
+        eps = -1e-5
+        inside = (w0 >= eps) & (w1 >= eps) & (w2 >= eps)
         yield (tri[inside], row[inside], col[inside],
-               np.stack([w0[inside], w1[inside], w2[inside]], axis=1))
+               np.stack([w0[inside], w1[inside], w2[inside]], axis=1).astype(np.float64))
 
 
 def rasterize(uv_corners: np.ndarray, res: int) -> Raster:

@@ -295,14 +295,15 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams = GaitParams(),
     for leg in legs:
         plan.targets[leg.foot] = np.repeat(skeleton.positions[leg.foot][None], n_frames, 0)
     roles = skeleton.roles
+    share = chain_shares(skeleton)
     for j, r in enumerate(roles):
         if "spine" in r and skeleton.parents[j] >= 0:
-            plan.add(j, [1.0, 0.0, 0.0], np.radians(1.2) * np.sin(2 * angle))   # breathing
+            plan.add(j, [1.0, 0.0, 0.0], share["spine"](1.5) * np.sin(2 * angle))  # breathing
         if "neck" in r:
-            plan.add(j, [0.0, 1.0, 0.0], np.radians(12.0) * np.sin(angle))      # look around
-            plan.add(j, [1.0, 0.0, 0.0], np.radians(4.0) * np.sin(2 * angle + 1.0))
+            plan.add(j, [0.0, 1.0, 0.0], share["neck"](25.0) * np.sin(angle))  # look around
+            plan.add(j, [1.0, 0.0, 0.0], share["neck"](6.0) * np.sin(2 * angle + 1.0))
         if "tail" in r:
-            plan.add(j, [0.0, 1.0, 0.0], np.radians(5.0) * np.sin(angle + 0.3 * j))
+            plan.add(j, [0.0, 1.0, 0.0], share["tail"](20.0) * np.sin(angle + 0.3 * j))
     if not any("neck" in r for r in roles):   # no neck: the head itself looks around
         for j in _first_of_role(skeleton, "head"):
             plan.add(j, [0.0, 1.0, 0.0], np.radians(12.0) * np.sin(angle))
@@ -310,6 +311,19 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams = GaitParams(),
     clip.root_motion, clip.speed = np.zeros(3), 0.0
     clip.stance = {leg.foot: np.ones(n_frames, dtype=bool) for leg in legs}
     return clip
+
+
+def chain_shares(skeleton: Skeleton) -> dict:
+    """role -> f(total degrees) -> radians per joint: a sway spread over a chain's joints, so
+    a 20-joint tail or neck bends as far in all as a 3-joint one (rotations accumulate down
+    a chain)."""
+    def share(role: str):
+        joints = sum(1 for r in skeleton.roles if role in r)
+        chains = max(len(_first_of_role(skeleton, role)), 1)
+        per_chain = max(joints / chains, 1.0)
+        return lambda degrees: np.radians(degrees) / per_chain
+
+    return {role: share(role) for role in ("spine", "neck", "tail")}
 
 
 def _first_of_role(skeleton: Skeleton, role: str) -> list[int]:
@@ -321,16 +335,19 @@ def _first_of_role(skeleton: Skeleton, role: str) -> list[int]:
 def _secondary(skeleton: Skeleton, plan: _Plan, legs, phases, angle, amplitude: float) -> None:
     """Tails and necks follow with a phase lag, heads steady themselves, arms counter-swing."""
     roles, parents = skeleton.roles, skeleton.parents
+    share = chain_shares(skeleton)
     depth = np.zeros(len(parents), dtype=np.int64)
     for j in range(len(parents)):
         depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
     for j, r in enumerate(roles):
         if "tail" in r:
             lag = 0.5 * depth[j]
-            plan.add(j, [0.0, 1.0, 0.0], amplitude * np.radians(6.0) * np.sin(angle - lag))
-            plan.add(j, [1.0, 0.0, 0.0], amplitude * np.radians(3.0) * np.sin(2 * angle - lag))
+            plan.add(j, [0.0, 1.0, 0.0], amplitude * share["tail"](30.0) * np.sin(angle - lag))
+            plan.add(j, [1.0, 0.0, 0.0], amplitude * share["tail"](12.0)
+                     * np.sin(2 * angle - lag))
         elif "neck" in r:
-            plan.add(j, [1.0, 0.0, 0.0], amplitude * np.radians(2.0) * np.sin(2 * angle - 0.8))
+            plan.add(j, [1.0, 0.0, 0.0], amplitude * share["neck"](6.0)
+                     * np.sin(2 * angle - 0.8))
     plan.steady.update(_first_of_role(skeleton, "head"))
     left = [p for leg, p in zip(legs, phases, strict=True) if leg.side == "L" and leg.pair == 0]
     phase = left[0] if left else 0.0

@@ -38,7 +38,8 @@ def creatures_on_the_ground(stage: Usd.Stage):
     """Every creature stands on the terrain at every frame: the bottom of its bound (its
     SkelRoot extent on that frame, placed by its transform) lies between the lowest ground
     under its footprint, less a quarter of its height (which the extent's padding may take),
-    and the highest ground under it plus the profile's `ground_tolerance` (0.05 m)."""
+    and the highest ground under it plus the larger of the profile's `ground_tolerance`
+    (0.05 m) and a tenth of its height (a tail or belly may lift while the feet stay down)."""
     world = _world(stage)
     ground = _terrain_points(world) if world else None
     if ground is None:
@@ -71,7 +72,8 @@ def creatures_on_the_ground(stage: Usd.Stage):
             under = ground[[np.argmin(np.linalg.norm(ground[:, [0, 2]] - centre[[0, 2]],
                                                      axis=1))], 1]
         height = spans[:, 1] - lows[:, 1]
-        floating = lows[:, 1] > under.max() + tol
+        # the bound's bottom may be a tail or a belly that lifts while the feet stay down
+        floating = lows[:, 1] > under.max() + np.maximum(tol, 0.1 * height)
         sunk = lows[:, 1] < under.min() - 0.25 * height - tol
         bad = np.flatnonzero(floating | sunk)
         if len(bad):

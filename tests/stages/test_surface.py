@@ -189,3 +189,14 @@ def test_package_writes_a_valid_usdz(built, cli, tmp_path):
         for info in z.infolist():
             data_start = info.header_offset + 30 + len(info.filename) + len(info.extra)
             assert data_start % 64 == 0, info.filename
+
+
+def test_write_tx_adds_mipmapped_textures(tmp_path):
+    import OpenImageIO as oiio
+
+    genome = load_genome(EXAMPLES / "lizard.toml")
+    overrides = SURFACE[:2] + ["uv.resolution=64", "texture.resolution=64",
+                               'texture.looks=["hippo"]', "texture.write_tx=true"]
+    list(run_iter(genome, load_pipeline_config(None, overrides), tmp_path))
+    tx = tmp_path / "creatures" / "lizard" / "textures" / "lizard_hippo_basecolor.tx"
+    assert oiio.ImageBuf(str(tx)).nmiplevels == 7        # 64, 32, ..., 1

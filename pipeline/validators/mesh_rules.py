@@ -9,9 +9,18 @@ from pipeline.validators.base import Severity, options, rule
 
 
 def meshes(stage: Usd.Stage):
+    """Every mesh, instance proxies included, but each instanced mesh once: 200 instances of
+    a creature share one prototype, so its mesh is reported at the first proxy only."""
+    seen = set()
     for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
-        if prim.IsA(UsdGeom.Mesh):
-            yield UsdGeom.Mesh(prim)
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        if prim.IsInstanceProxy():
+            source = prim.GetPrimInPrototype().GetPath()
+            if source in seen:
+                continue
+            seen.add(source)
+        yield UsdGeom.Mesh(prim)
 
 
 def _topology(mesh: UsdGeom.Mesh, time=None):

@@ -152,9 +152,18 @@ def skel_root_extent(stage: Usd.Stage):
     """
     from pxr import UsdGeom
 
+    shared = set()
     for prim in _prims(stage):
         if not prim.IsA(UsdSkel.Root):
             continue
+        if prim.IsInstance() and not _local_extent(prim):
+            # instances of one prototype with the same variant selections resolve the same
+            # extent from the asset: check it once
+            key = (str(prim.GetPrototype().GetPath()),
+                   tuple(sorted(prim.GetVariantSets().GetAllVariantSelections().items())))
+            if key in shared:
+                continue
+            shared.add(key)
         root = UsdGeom.Boundable(prim)
         attr = root.GetExtentAttr()
         site = f"<{prim.GetPath()}>"
@@ -188,6 +197,12 @@ def skel_root_extent(stage: Usd.Stage):
             yield (site, f"the extent does not hold the skinned creature on {len(stale)} of "
                    f"{max(len(frames), 1)} frames",
                    "run `bestiary fix SKEL.006 PATH`")
+
+
+def _local_extent(prim: Usd.Prim) -> bool:
+    """Does the prim's own (instance root) spec in the root layer author an extent?"""
+    spec = prim.GetStage().GetRootLayer().GetPrimAtPath(prim.GetPath())
+    return bool(spec and "extent" in spec.attributes)
 
 
 def _animated_frames(root: Usd.Prim) -> list[float]:

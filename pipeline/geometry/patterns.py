@@ -51,18 +51,23 @@ class Noise:
         return total / norm
 
 
-def worley(points: np.ndarray, rng: np.random.Generator, cell: float,
-           lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distances (n,), (n,) to the nearest and second-nearest of jittered feature points, one
-    per cell of size `cell` metres over the box lo..hi, in cell units."""
-    from scipy.spatial import cKDTree
+class Worley:
+    """Distances to the nearest and second-nearest of jittered feature points, one per cell
+    of size `cell` metres over the box lo..hi (drawn once, so chunks of samples agree)."""
 
-    counts = np.maximum(np.ceil((hi - lo) / cell).astype(int) + 2, 1)
-    grid = np.stack(np.meshgrid(*[np.arange(c) for c in counts], indexing="ij"), -1)
-    grid = grid.reshape(-1, 3)
-    features = lo - cell + (grid + rng.random(grid.shape)) * cell
-    d, _ = cKDTree(features).query(points, k=2)
-    return d[:, 0] / cell, d[:, 1] / cell
+    def __init__(self, rng: np.random.Generator, cell: float, lo: np.ndarray, hi: np.ndarray):
+        from scipy.spatial import cKDTree
+
+        counts = np.maximum(np.ceil((hi - lo) / cell).astype(int) + 2, 1)
+        grid = np.stack(np.meshgrid(*[np.arange(c) for c in counts], indexing="ij"), -1)
+        grid = grid.reshape(-1, 3)
+        self.cell = cell
+        self.tree = cKDTree(lo - cell + (grid + rng.random(grid.shape)) * cell)
+
+    def __call__(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """F1, F2 (n,), (n,) in cell units."""
+        d, _ = self.tree.query(points, k=2)
+        return d[:, 0] / self.cell, d[:, 1] / self.cell
 
 
 @dataclass(frozen=True)
@@ -78,40 +83,49 @@ class SurfaceSample:
     limb: np.ndarray
 
 
-def pattern(preset: str, s: SurfaceSample, rng: np.random.Generator, scale: float,
-            vertex_field: np.ndarray | None = None) -> np.ndarray:
-    """(n,) in [0, 1]: 1 where the pattern colour shows. `scale` is the body's size in
-    metres (features scale with it); `vertex_field` is reaction-diffusion interpolated to
-    the samples."""
-    noise = Noise(rng)
-    p = s.points / scale
-    if preset in ("tiger", "zebra"):
-        freq = 9.0 if preset == "tiger" else 14.0
-        warp = noise.fbm(p * 4.0, 3) * (1.6 if preset == "tiger" else 0.8)
-        wave = np.sin(2 * np.pi * (s.axial / scale * freq + warp))
-        width = 0.35 if preset == "tiger" else 0.05
-        stripes = _smooth(width - 0.12, width + 0.12, wave)
-        if preset == "tiger":   # stripes break up towards the belly
-            stripes *= _smooth(-0.7, -0.2, s.up + 0.3 * (noise.fbm(p * 6.0, 2) - 0.5))
-        return stripes
-    lo, hi = s.points.min(axis=0), s.points.max(axis=0)
-    if preset == "leopard":
-        f1, _ = worley(s.points, rng, 0.09 * scale, lo, hi)
-        f1 = f1 + 0.15 * (noise.fbm(p * 10.0, 2) - 0.5)
-        ring = _smooth(0.18, 0.24, f1) * (1 - _smooth(0.34, 0.42, f1))
-        centre = 0.35 * (1 - _smooth(0.05, 0.16, f1))
-        return np.clip(ring + centre, 0, 1)
-    if preset == "giraffe":
-        f1, f2 = worley(s.points, rng, 0.16 * scale, lo, hi)
-        edge = f2 - f1 + 0.08 * (noise.fbm(p * 8.0, 2) - 0.5)
-        return _smooth(0.06, 0.12, edge)          # 1 in the patches, 0 on the pale webs
-    if preset == "hippo":
-        return noise.fbm(p * 3.0, 5)
-    if preset == "reaction_diffusion":
+class Pattern:
+    """One look's pattern: its noise tables and feature points are drawn once from `rng`,
+    so any chunk of samples can be evaluated on its own and they all agree. `scale` is the
+    body's size in metres (features scale with it); lo, hi (3,) bound the body."""
+
+    def __init__(self, preset: str, rng: np.random.Generator, scale: float, lo: np.ndarray,
+                 hi: np.ndarray):
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r} (known: {', '.join(PRESETS)})")
+        self.preset, self.scale = preset, scale
+        self.noise = Noise(rng)
+        self.grain = Noise(rng)
+        cell = {"leopard": 0.09, "giraffe": 0.16}.get(preset)
+        self.worley = Worley(rng, cell * scale, lo, hi) if cell else None
+
+    def value(self, s: SurfaceSample, vertex_field: np.ndarray | None = None) -> np.ndarray:
+        """(n,) in [0, 1]: 1 where the pattern colour shows; `vertex_field` is the
+        reaction-diffusion field interpolated to the samples."""
+        preset, noise, p = self.preset, self.noise, s.points / self.scale
+        if preset in ("tiger", "zebra"):
+            freq = 9.0 if preset == "tiger" else 14.0
+            warp = noise.fbm(p * 4.0, 3) * (1.6 if preset == "tiger" else 0.8)
+            wave = np.sin(2 * np.pi * (s.axial / self.scale * freq + warp))
+            width = 0.35 if preset == "tiger" else 0.05
+            stripes = _smooth(width - 0.12, width + 0.12, wave)
+            if preset == "tiger":   # stripes break up towards the belly
+                stripes *= _smooth(-0.7, -0.2, s.up + 0.3 * (noise.fbm(p * 6.0, 2) - 0.5))
+            return stripes
+        if preset == "leopard":
+            f1, _ = self.worley(s.points)
+            f1 = f1 + 0.15 * (noise.fbm(p * 10.0, 2) - 0.5)
+            ring = _smooth(0.18, 0.24, f1) * (1 - _smooth(0.34, 0.42, f1))
+            centre = 0.35 * (1 - _smooth(0.05, 0.16, f1))
+            return np.clip(ring + centre, 0, 1)
+        if preset == "giraffe":
+            f1, f2 = self.worley(s.points)
+            edge = f2 - f1 + 0.08 * (noise.fbm(p * 8.0, 2) - 0.5)
+            return _smooth(0.06, 0.12, edge)          # 1 in the patches, 0 on the pale webs
+        if preset == "hippo":
+            return noise.fbm(p * 3.0, 5)
         if vertex_field is None:
             raise ValueError("reaction_diffusion needs the mesh's vertex field")
         return _smooth(0.2, 0.35, vertex_field)
-    raise ValueError(f"unknown preset {preset!r} (known: {', '.join(PRESETS)})")
 
 
 def _smooth(a: float, b: float, x: np.ndarray) -> np.ndarray:

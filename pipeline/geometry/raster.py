@@ -62,7 +62,7 @@ def _texels(uv_corners: np.ndarray, res: int):
         eps = -1e-5
         inside = (w0 >= eps) & (w1 >= eps) & (w2 >= eps)
         yield (tri[inside], row[inside], col[inside],
-               np.stack([w0[inside], w1[inside], w2[inside]], axis=1).astype(np.float64))
+               np.stack([w0[inside], w1[inside], w2[inside]], axis=1))
 
 
 def rasterize(uv_corners: np.ndarray, res: int) -> Raster:
@@ -70,7 +70,7 @@ def rasterize(uv_corners: np.ndarray, res: int) -> Raster:
     whose centre lies inside (or on an edge of) a triangle takes that triangle (a later one
     wins on shared edges). Memory is bounded by processing triangles in chunks."""
     tri_out = np.full((res, res), -1, dtype=np.int64)
-    bary_out = np.zeros((res, res, 3))
+    bary_out = np.zeros((res, res, 3), dtype=np.float32)
     for tri, row, col, bary in _texels(uv_corners, res):
         tri_out[row, col] = tri
         bary_out[row, col] = bary

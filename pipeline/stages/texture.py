@@ -18,6 +18,9 @@ from pipeline.errors import ConfigError
 from pipeline.registry import register_stage
 
 
+TEXEL_CHUNK = 1 << 20   # texels evaluated at once
+
+
 @dataclass(frozen=True, kw_only=True)
 class TextureConfig:
     resolution: int = 1024                       # texels per side (power of two, <= 4096)
@@ -86,33 +89,24 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
                rng: np.random.Generator) -> dict:
     """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}."""
     from pipeline.geometry.mesh import vertex_normals
-    from pipeline.geometry.patterns import Noise, SurfaceSample, coat, pattern, to_srgb
+    from pipeline.geometry.patterns import Pattern, SurfaceSample, coat, to_srgb
     from pipeline.geometry.raster import push_pull, rasterize, tangent_normals
 
     res = cfg.resolution
     tris = mesh.triangles()
     raster = rasterize(atlas.corners(), res)
     mask = raster.covered
-    tri = raster.triangle[mask]
-    bary = raster.barycentric[mask]                                   # (k, 3)
-    corners = tris[tri]                                               # (k, 3) vertex ids
+    texels = np.flatnonzero(mask.ravel())                             # covered, row-major
     normals_v = vertex_normals(mesh.points, tris)
     axial_v, limb_v = body_coordinates(mesh.points, skeleton)
-
-    def lerp(values):
-        return np.einsum("kc,kc...->k...", bary, values[corners])
-
-    normals = lerp(normals_v)
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    sample = SurfaceSample(points=lerp(mesh.points), normals=normals, axial=lerp(axial_v),
-                           up=normals[:, 1], limb=lerp(limb_v))
-    scale = float(np.linalg.norm(np.ptp(mesh.points, axis=0)))
+    lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+    scale = float(np.linalg.norm(hi - lo))
     out = {}
     base_seed = int(rng.integers(2**63))
     for look in cfg.looks:
         # each look draws from its own stream, so adding or dropping a look changes no other
         look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
-        field = None
+        field_v = None
         if look == "reaction_diffusion":
             from pipeline.geometry.mesh_checks import polygon_edges
             from pipeline.geometry.patterns import gray_scott
@@ -120,19 +114,34 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
 
             adjacency = mesh_adjacency(len(mesh.points),
                                        polygon_edges(mesh.face_counts, mesh.face_indices))
-            field = lerp(gray_scott(adjacency, len(mesh.points), look_rng, steps=cfg.rd_steps))
-        value = pattern(look, sample, look_rng, scale, field)
-        colour, height, rough = coat(look, value, sample, palette, Noise(look_rng), scale)
-        base = np.zeros((res, res, 3))
-        base[mask] = to_srgb(colour)
-        h = np.zeros((res, res))
-        h[mask] = height
-        r = np.zeros((res, res))
-        r[mask] = rough
-        base, h, r = push_pull(base, mask), push_pull(h, mask), push_pull(r, mask)
-        normal = tangent_normals(h, cfg.normal_strength * res / 1024.0)
+            field_v = gray_scott(adjacency, len(mesh.points), look_rng, steps=cfg.rd_steps)
+        coat_pattern = Pattern(look, look_rng, scale, lo, hi)
+        base = np.zeros((res * res, 3), dtype=np.float32)
+        height = np.zeros(res * res, dtype=np.float32)
+        rough = np.zeros(res * res, dtype=np.float32)
+        # texels in chunks, so memory stays bounded at 4096^2
+        for start in range(0, len(texels), TEXEL_CHUNK):
+            ids = texels[start:start + TEXEL_CHUNK]
+            tri = raster.triangle.ravel()[ids]
+            bary = raster.barycentric.reshape(-1, 3)[ids]
+            corners = tris[tri]
+
+            def lerp(values, bary=bary, corners=corners):
+                return np.einsum("kc,kc...->k...", bary, values[corners])
+
+            normals = lerp(normals_v)
+            normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+            sample = SurfaceSample(points=lerp(mesh.points), normals=normals,
+                                   axial=lerp(axial_v), up=normals[:, 1], limb=lerp(limb_v))
+            value = coat_pattern.value(sample, lerp(field_v) if field_v is not None else None)
+            colour, h, r = coat(look, value, sample, palette, coat_pattern.grain, scale)
+            base[ids], height[ids], rough[ids] = to_srgb(colour), h, r
+        base = push_pull(base.reshape(res, res, 3), mask)
+        height = push_pull(height.reshape(res, res), mask)
+        rough = push_pull(rough.reshape(res, res), mask)
+        normal = tangent_normals(height, cfg.normal_strength * res / 1024.0)
         out[look] = {"basecolor": (base, "sRGB"), "normal": (0.5 * normal + 0.5, "Raw"),
-                     "roughness": (r, "Raw")}
+                     "roughness": (rough, "Raw")}
     return out
 
 

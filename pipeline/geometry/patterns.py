@@ -15,31 +15,33 @@ PRESETS = ("tiger", "zebra", "leopard", "giraffe", "hippo", "reaction_diffusion"
 
 
 class Noise:
-    """Seeded 3D value noise with smooth (quintic) interpolation, and its fBm."""
+    """Seeded 3D value noise with smooth (quintic) interpolation, and its fBm. Lattice
+    values come from Perlin's permutation hashing (period 256 noise units)."""
 
     def __init__(self, rng: np.random.Generator):
-        self.table = rng.random(4096)
-        self.perm = rng.permutation(4096)
-
-    def _hash(self, i, j, k):
-        h = self.perm[(i * 73856093 ^ j * 19349663 ^ k * 83492791) & 4095]
-        return self.table[h]
+        self.table = rng.random(256).astype(np.float32)
+        self.perm = np.tile(rng.permutation(256), 3)        # indices stay below 768
 
     def value(self, p: np.ndarray) -> np.ndarray:
         """(n,) in [0, 1] at points (n, 3) in noise units."""
-        base = np.floor(p).astype(np.int64)
-        f = p - base
+        base = np.floor(p)
+        f = (p - base).astype(np.float32)
         w = f * f * f * (f * (f * 6 - 15) + 10)
-        out = np.zeros(len(p))
-        for dx in (0, 1):
-            wx = w[:, 0] if dx else 1 - w[:, 0]
-            for dy in (0, 1):
-                wy = w[:, 1] if dy else 1 - w[:, 1]
-                for dz in (0, 1):
-                    wz = w[:, 2] if dz else 1 - w[:, 2]
-                    out += wx * wy * wz * self._hash(base[:, 0] + dx, base[:, 1] + dy,
-                                                     base[:, 2] + dz)
-        return out
+        i = base.astype(np.int64) & 255
+        perm, table = self.perm, self.table
+        a = perm[i[:, 0]] + i[:, 1]
+        b = perm[i[:, 0] + 1] + i[:, 1]
+        out = None
+        for ya, yb in ((a, b), (a + 1, b + 1)):
+            za, zb = perm[ya] + i[:, 2], perm[yb] + i[:, 2]
+            plane = None
+            for dz in (0, 1):
+                lo = table[perm[za + dz]]
+                hi = table[perm[zb + dz]]
+                row = lo + w[:, 0] * (hi - lo)                 # along x
+                plane = row if plane is None else plane + w[:, 2] * (row - plane)
+            out = plane if out is None else out + w[:, 1] * (plane - out)
+        return out.astype(np.float64)
 
     def fbm(self, p: np.ndarray, octaves: int = 4) -> np.ndarray:
         """(n,) fractal sum of octaves, in [0, 1]."""

@@ -89,27 +89,25 @@ def push_pull(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Fill the texels outside `mask` (res, res) from their covered neighbourhood at every
     scale (a mip pyramid averaged over covered texels, then pulled back down), so that
     bilinear and mipmapped lookups never pick up black across a seam. `res` must be a power
-    of two. Covered texels keep their values."""
-    image = np.asarray(image, dtype=np.float64)
-    squeeze = image.ndim == 2
-    if squeeze:
-        image = image[..., None]
-    levels = [(image * mask[..., None], mask.astype(np.float64))]
+    of two. Covered texels keep their values. Works one channel at a time in float32, so a
+    4096^2 map needs about 3 full-size planes of memory."""
+    image = np.asarray(image, dtype=np.float32)
+    if image.ndim == 3:
+        return np.stack([push_pull(image[..., c], mask) for c in range(image.shape[2])], -1)
+    weight = mask.astype(np.float32)
+    levels = [(np.where(mask, image, 0.0).astype(np.float32), weight)]
     while levels[-1][1].shape[0] > 1:
         colour, weight = levels[-1]
         h = colour.shape[0] // 2
-        colour = colour.reshape(h, 2, h, 2, -1).sum(axis=(1, 3))
-        weight = weight.reshape(h, 2, h, 2).sum(axis=(1, 3))
-        levels.append((colour, weight))
-    colour, weight = levels[-1]
-    filled = colour / np.maximum(weight, 1e-12)[..., None]
-    for colour, weight in reversed(levels[:-1]):
+        levels.append((colour.reshape(h, 2, h, 2).sum(axis=(1, 3)),
+                       weight.reshape(h, 2, h, 2).sum(axis=(1, 3))))
+    colour, weight = levels.pop()
+    filled = colour / np.maximum(weight, 1e-12)
+    while levels:
+        colour, weight = levels.pop()
         up = np.repeat(np.repeat(filled, 2, axis=0), 2, axis=1)
-        have = weight > 0
-        mean = colour / np.maximum(weight, 1e-12)[..., None]
-        filled = np.where(have[..., None], mean, up)
-    out = np.where(mask[..., None], image, filled)
-    return out[..., 0] if squeeze else out
+        filled = np.where(weight > 0, colour / np.maximum(weight, 1e-12), up)
+    return np.where(mask, image, filled)
 
 
 def tangent_normals(height: np.ndarray, strength: float) -> np.ndarray:

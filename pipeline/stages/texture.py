@@ -17,7 +17,6 @@ import numpy as np
 from pipeline.errors import ConfigError
 from pipeline.registry import register_stage
 
-
 TEXEL_CHUNK = 1 << 20   # texels evaluated at once
 
 

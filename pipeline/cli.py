@@ -45,6 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--no-cache", action="store_true", help="recompute every stage")
     build.add_argument("--cache-dir", type=Path, default=Path(".cache/bestiary"),
                        help="stage cache folder (default: .cache/bestiary)")
+    executor_options(build)
 
     rand = sub.add_parser("random", help="write random body-plan genomes",
                           description="Write N random body plans within Parsley's limits.")
@@ -96,8 +97,7 @@ def _parser() -> argparse.ArgumentParser:
     world.add_argument("config", type=Path, metavar="WORLD_TOML")
     world.add_argument("-o", "--out", type=Path, default=Path("out"),
                        help="output root (default: out)")
-    world.add_argument("--jobs", type=int, default=1,
-                       help="parallel species builds (accepted; builds run serially for now)")
+    executor_options(world)
     world.add_argument("--set", dest="overrides", action="append", default=[],
                        metavar="STAGE.KEY=VALUE", help="override a creature pipeline key")
     world.add_argument("--no-cache", action="store_true", help="recompute every stage")
@@ -112,6 +112,21 @@ def _parser() -> argparse.ArgumentParser:
     explain = sub.add_parser("explain", help="explain a validation rule code")
     explain.add_argument("code")
     return parser
+
+
+def executor_options(parser) -> None:
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="parallel creature builds (a local process pool, or the workers "
+                             "of a Dask LocalCluster with --executor dask)")
+    parser.add_argument("--executor", choices=("inline", "processes", "dask"),
+                        help="where builds run: inline (this process), processes (a local "
+                             "pool of --jobs), dask (a LocalCluster of --jobs workers, or the "
+                             "cluster at --scheduler); default: processes when --jobs > 1")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                        help="a running Dask scheduler to send the builds to")
+    parser.add_argument("--retries", type=int, default=2,
+                        help="times a build is retried when its worker dies or it crashes "
+                             "outside the pipeline (default 2)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -148,6 +163,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 # ----------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
+    from pipeline.executor import Progress, choose, run_builds
     from pipeline.genome.formats import load_genome
     from pipeline.runner import StageCache, load_pipeline_config, run_iter
 
@@ -166,14 +182,30 @@ def cmd_build(args) -> int:
         seen.setdefault(genome.name, genome.path)
     if problems:
         raise InputError(problems)
-    cache = None if args.no_cache else StageCache(args.cache_dir)
-    total = len(pipeline.stages)
+    spec = choose(args.executor, args.jobs, args.scheduler, args.retries)
+    if spec.kind == "inline":
+        cache = None if args.no_cache else StageCache(args.cache_dir)
+        total = len(pipeline.stages)
+        for genome in genomes:
+            for index, result in enumerate(run_iter(genome, pipeline, args.out, cache), 1):
+                state = "cached" if result.cached else f"{result.seconds:6.2f} s"
+                sys.stderr.write(f"[{index}/{total}] {genome.name} {result.name:<9} {state}  "
+                                 f"{result.summary}\n")
+            sys.stdout.write(f"{args.out / 'creatures' / genome.name / (genome.name + '.usda')}"
+                             f"\n")
+        return 0
+    # in parallel: a line per finished creature; stdout lists the assets in genome order
+    progress, built, failed = Progress(len(genomes)), {}, []
+    for outcome in run_builds(genomes, pipeline, args.out,
+                              None if args.no_cache else args.cache_dir, spec):
+        progress.update(outcome)
+        (failed.append(f"{outcome.name}: {outcome.error}") if outcome.error
+         else built.__setitem__(outcome.name, outcome.asset))
     for genome in genomes:
-        for index, result in enumerate(run_iter(genome, pipeline, args.out, cache), start=1):
-            state = "cached" if result.cached else f"{result.seconds:6.2f} s"
-            sys.stderr.write(f"[{index}/{total}] {genome.name} {result.name:<9} {state}  "
-                             f"{result.summary}\n")
-        sys.stdout.write(f"{args.out / 'creatures' / genome.name / (genome.name + '.usda')}\n")
+        if genome.name in built:
+            sys.stdout.write(f"{built[genome.name]}\n")
+    if failed:
+        raise StageError(failed)
     return 0
 
 
@@ -300,12 +332,12 @@ def cmd_fix(args) -> int:
 
 
 def cmd_world(args) -> int:
+    from pipeline.executor import choose
     from pipeline.world import build_world
 
-    if args.jobs < 1:
-        raise InputError(f"--jobs: {args.jobs} is less than 1")
+    spec = choose(args.executor, args.jobs, args.scheduler, args.retries)
     path = build_world(args.config, args.out, cache_dir=None if args.no_cache else
-                       args.cache_dir, overrides=args.overrides)
+                       args.cache_dir, overrides=args.overrides, executor=spec)
     sys.stdout.write(f"{path}\n")
     return 0
 

@@ -14,11 +14,11 @@ import numpy as np
 
 from pipeline import __version__
 from pipeline.config import read_document, schema_problems
-from pipeline.errors import ConfigError, InputError, ValidationFailed
+from pipeline.errors import ConfigError, InputError, StageError, ValidationFailed
 from pipeline.genome.bodyplan import random_bodyplan
 from pipeline.genome.formats import check_genome, load_genome
 from pipeline.geometry.terrain import fbm_heightfield, poisson_disk
-from pipeline.runner import StageCache, load_pipeline_config, run_iter
+from pipeline.runner import load_pipeline_config
 
 DEFAULTS = {"seconds": 10.0, "fps": 24.0,
             "terrain": {"resolution": 129, "size": 60.0, "height": 3.0},
@@ -49,8 +49,10 @@ def load_world_config(path: Path) -> dict:
 
 
 def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
-                overrides: list[str] = ()) -> Path:
-    """Build every species, the terrain and the population; return world.usda's path."""
+                overrides: list[str] = (), executor=None) -> Path:
+    """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
+    the terrain and the population; return world.usda's path."""
+    from pipeline.executor import ExecutorSpec, Progress, run_builds
     from pipeline.usd.world import ground_offsets, write_terrain, write_world
     from pipeline.validators import Severity, check_file
 
@@ -68,13 +70,19 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     for i in range(cfg["species"]["random"]):
         plan = random_bodyplan(rng, f"{cfg['name']}_species{i:02d}")
         genomes.append(check_genome(plan, f"<{config_path} random species {i}>"))
-    cache = StageCache(cache_dir) if cache_dir else None
-    assets = {}
-    for index, genome in enumerate(genomes, start=1):
-        for _ in run_iter(genome, pipeline, out, cache):  # runs the stages; files land at the end
-            pass
-        sys.stderr.write(f"[species {index}/{len(genomes)}] {genome.name} built\n")
-        assets[genome.name] = out / "creatures" / genome.name / f"{genome.name}.usda"
+    assets, failed = {}, []
+    progress = Progress(len(genomes))
+    for outcome in run_builds(genomes, pipeline, out, cache_dir, executor or ExecutorSpec()):
+        progress.update(outcome)
+        if outcome.error:
+            failed.append(f"species {outcome.name}: {outcome.error}")
+        else:
+            assets[outcome.name] = outcome.asset
+    if failed:
+        # the species that did build stay cached: a rerun continues from here
+        raise StageError(failed + [f"{len(assets)} of {len(genomes)} species built and "
+                                   f"cached; no world was written"])
+    assets = {genome.name: assets[genome.name] for genome in genomes}   # config order
 
     terrain_cfg = cfg["terrain"]
     field = fbm_heightfield(rng, terrain_cfg["resolution"], terrain_cfg["size"],

@@ -1,0 +1,264 @@
+"""Run independent creature builds in-process, on a local process pool, or on Dask.
+
+One interface: `run_builds(genomes, pipeline, out, cache_dir, executor)` yields a
+BuildOutcome per genome as each finishes, in completion order. Every back end runs the same
+deterministic `build_creature`, so the files are byte-identical whichever runs them.
+
+A build that fails with a pipeline error (bad input, a stage that cannot make its output) is
+reported at once: running it again would fail again. A worker that dies or a task that
+raises anything else is retried up to `retries` times, then reported by name; the other
+builds go on, and what finished stays in the stage cache, so a rerun continues where the
+failure stopped.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pipeline.errors import InputError, PipelineError
+
+KINDS = ("inline", "processes", "dask")
+
+
+@dataclass(frozen=True)
+class ExecutorSpec:
+    """kind: inline | processes | dask. jobs: workers (processes, or a LocalCluster's).
+    scheduler: a Dask scheduler address (tcp://host:port); with it, kind is dask."""
+
+    kind: str = "inline"
+    jobs: int = 1
+    scheduler: str | None = None
+    retries: int = 2
+
+    def __post_init__(self):
+        problems = []
+        if self.kind not in KINDS:
+            problems.append(f"--executor: {self.kind!r} is not one of {', '.join(KINDS)}")
+        if self.jobs < 1:
+            problems.append(f"--jobs: {self.jobs} is less than 1")
+        if self.retries < 0:
+            problems.append(f"--retries: {self.retries} is negative")
+        if self.scheduler is not None and not self.scheduler.startswith(("tcp://", "tls://",
+                                                                          "inproc://")):
+            problems.append(f"--scheduler: {self.scheduler!r} is not a Dask address like "
+                            f"tcp://host:8786")
+        if problems:
+            raise InputError(problems)
+
+
+def choose(kind: str | None, jobs: int, scheduler: str | None, retries: int = 2
+           ) -> ExecutorSpec:
+    """The executor a command line asks for: a scheduler means Dask, --jobs > 1 a process
+    pool, otherwise in-process."""
+    if kind is None:
+        kind = "dask" if scheduler else ("processes" if jobs > 1 else "inline")
+    return ExecutorSpec(kind=kind, jobs=jobs, scheduler=scheduler, retries=retries)
+
+
+@dataclass(frozen=True)
+class BuildOutcome:
+    """name: the creature. asset: its interface file when built. error: one line when it
+    failed, attempts: how many times it ran."""
+
+    name: str
+    asset: Path | None
+    seconds: float
+    error: str = ""
+    attempts: int = 1
+    stages: tuple = field(default=(), compare=False)
+
+
+def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
+    """Build one genome through the pipeline (runs in whichever worker gets it)."""
+    from pipeline.runner import StageCache, run_iter
+
+    started = time.perf_counter()
+    cache = StageCache(cache_dir) if cache_dir else None
+    stages = tuple((r.name, r.seconds, r.cached, r.summary)
+                   for r in run_iter(genome, pipeline, Path(out), cache))
+    return BuildOutcome(genome.name, Path(out) / "creatures" / genome.name /
+                        f"{genome.name}.usda", time.perf_counter() - started, stages=stages)
+
+
+def _inject_fault(name: str) -> None:
+    """Fault injection for the tests: BESTIARY_FAULT="name:marker" kills the worker building
+    `name` the first time (creating `marker`), "name:always" every time."""
+    fault = os.environ.get("BESTIARY_FAULT", "")
+    target, _, marker = fault.partition(":")
+    if target != name:
+        return
+    if marker == "always":
+        os._exit(13)
+    if marker and not Path(marker).exists():
+        Path(marker).write_text("crashed once\n")
+        os._exit(13)
+
+
+def _guarded(genome, pipeline, out, cache_dir) -> BuildOutcome:
+    """build_creature, with pipeline errors returned as outcomes (not retried)."""
+    _inject_fault(genome.name)
+    started = time.perf_counter()
+    try:
+        return build_creature(genome, pipeline, out, cache_dir)
+    except PipelineError as exc:
+        return BuildOutcome(genome.name, None, time.perf_counter() - started,
+                            error=" / ".join(exc.problems))
+
+
+def run_builds(genomes: list, pipeline, out: Path, cache_dir: Path | None,
+               spec: ExecutorSpec) -> Iterator[BuildOutcome]:
+    """Build every genome on the chosen back end; yields outcomes as builds finish."""
+    if spec.kind == "inline":
+        yield from _inline(genomes, pipeline, out, cache_dir, spec)
+    elif spec.kind == "processes":
+        yield from _processes(genomes, pipeline, out, cache_dir, spec)
+    else:
+        yield from _dask(genomes, pipeline, out, cache_dir, spec)
+
+
+def _inline(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
+    for genome in genomes:
+        yield _with_retries(lambda g=genome: _guarded(g, pipeline, out, cache_dir),
+                            genome.name, spec.retries)
+
+
+def _with_retries(call, name: str, retries: int) -> BuildOutcome:
+    error = ""
+    for attempt in range(1, retries + 2):
+        try:
+            outcome = call()
+            return BuildOutcome(outcome.name, outcome.asset, outcome.seconds, outcome.error,
+                                attempt, outcome.stages)
+        except Exception as exc:  # a crash outside the pipeline's own errors: retry
+            error = f"{type(exc).__name__}: {exc}"
+    return BuildOutcome(name, None, 0.0, error=f"failed {retries + 1} times: {error}",
+                        attempts=retries + 1)
+
+
+def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
+    """A shared pool first. A worker that dies breaks the whole pool and every build in
+    flight with it, so the culprit is unknown: the builds left then run each in a pool of
+    its own, where a crash is charged to the build that caused it."""
+    from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    pending = {genome.name: (genome, 0) for genome in genomes}
+    caught: set[str] = set()     # in flight when the shared pool broke: one attempt more
+    args = (pipeline, out, cache_dir)
+    with ProcessPoolExecutor(max_workers=min(spec.jobs, len(pending))) as pool:
+        futures = {pool.submit(_guarded, genome, *args): name
+                   for name, (genome, _) in pending.items()}
+        for future in as_completed(futures):
+            name = futures[future]
+            try:
+                outcome = future.result()
+            except BrokenProcessPool:
+                caught.add(name)               # unknown culprit: rerun it isolated
+                continue
+            except Exception as exc:
+                pending[name] = (pending[name][0], 1)
+                if spec.retries < 1:
+                    del pending[name]
+                    yield _failed(name, 1, exc)
+                continue
+            del pending[name]
+            yield outcome
+
+    def isolated(genome):
+        with ProcessPoolExecutor(max_workers=1) as own:
+            return own.submit(_guarded, genome, *args).result()
+
+    while pending:
+        with ThreadPoolExecutor(max_workers=spec.jobs) as threads:
+            futures = {threads.submit(isolated, genome): name
+                       for name, (genome, _) in pending.items()}
+            for future in as_completed(futures):
+                name = futures[future]
+                genome, tries = pending[name]
+                extra = 1 if name in caught else 0
+                try:
+                    outcome = future.result()
+                except Exception as exc:  # this build's own worker died or it crashed
+                    if tries + 1 > spec.retries:
+                        del pending[name]
+                        yield _failed(name, tries + 1 + extra, exc)
+                    else:
+                        pending[name] = (genome, tries + 1)
+                    continue
+                del pending[name]
+                yield BuildOutcome(outcome.name, outcome.asset, outcome.seconds,
+                                   outcome.error, tries + 1 + extra, outcome.stages)
+
+
+def _failed(name: str, attempts: int, exc: Exception) -> BuildOutcome:
+    return BuildOutcome(name, None, 0.0, attempts=attempts,
+                        error=f"failed {attempts} times: {type(exc).__name__}: {exc}")
+
+
+def _dask(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
+    from pipeline.adapters import require
+
+    distributed = require("distributed", "world", "dist")
+    for noisy in ("distributed", "tornado", "bokeh"):   # keep stderr to our progress lines
+        logging.getLogger(noisy).setLevel(logging.WARNING)
+    cluster = None
+    if spec.scheduler:
+        client = distributed.Client(spec.scheduler)
+    else:
+        cluster = distributed.LocalCluster(n_workers=spec.jobs, threads_per_worker=1,
+                                           processes=True, dashboard_address=None)
+        client = distributed.Client(cluster)
+    try:
+        futures = {client.submit(_guarded, genome, pipeline, out, cache_dir, pure=False,
+                                 retries=spec.retries, key=f"build-{genome.name}"):
+                   genome.name for genome in genomes}
+        for future in distributed.as_completed(futures):
+            name = futures[future]
+            try:
+                outcome = future.result()
+            except Exception as exc:  # retries used up, or the worker kept dying
+                yield BuildOutcome(name, None, 0.0, attempts=spec.retries + 1,
+                                   error=f"failed {spec.retries + 1} times: "
+                                         f"{type(exc).__name__}: {exc}")
+            else:
+                yield outcome
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+class Progress:
+    """A line per finished build (count, rate, ETA) on stderr, or one self-updating line on
+    a terminal."""
+
+    def __init__(self, total: int, stream=None):
+        self.total, self.done, self.started = total, 0, time.perf_counter()
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def update(self, outcome: BuildOutcome) -> None:
+        self.done += 1
+        elapsed = time.perf_counter() - self.started
+        rate = self.done / elapsed * 60.0 if elapsed > 0 else 0.0
+        left = (self.total - self.done) * elapsed / self.done
+        state = f"failed: {outcome.error}" if outcome.error else f"built in {outcome.seconds:.1f} s"
+        retry = f" after {outcome.attempts} attempts" if outcome.attempts > 1 else ""
+        line = (f"[{self.done}/{self.total}] {outcome.name} {state}{retry} "
+                f"({rate:.1f}/min, ETA {int(left // 60)}:{int(left % 60):02d})")
+        if self.tty:
+            end = "\n" if self.done == self.total or outcome.error else ""
+            self.stream.write("\r\x1b[2K" + line + end)
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def failures(outcomes: Iterable[BuildOutcome]) -> list[str]:
+    return [f"{o.name}: {o.error}" for o in outcomes if o.error]

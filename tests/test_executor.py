@@ -1,0 +1,119 @@
+"""Executors: in-process, a process pool and a real Dask LocalCluster give byte-identical
+worlds; crashed workers are retried, and a build that keeps crashing is reported by name
+while the others finish and stay cached."""
+
+import hashlib
+
+import pytest
+from conftest import DATA, EXAMPLES
+
+from pipeline.errors import InputError, StageError
+from pipeline.executor import ExecutorSpec, Progress, choose, run_builds
+from pipeline.genome.formats import load_genome
+from pipeline.runner import load_pipeline_config
+from pipeline.world import build_world
+
+# writing world.usda in memory cannot resolve its relative references yet (expected)
+pytestmark = pytest.mark.usd_diagnostics("*Could not open asset*")
+
+TINY = DATA / "configs" / "valid" / "world_tiny.toml"
+LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=128",
+         "texture.resolution=128", 'texture.looks=["hippo"]']
+
+
+def digest(root):
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def inline_world(tmp_path_factory):
+    out = tmp_path_factory.mktemp("inline")
+    build_world(TINY, out, cache_dir=None, overrides=LIGHT)
+    return digest(out)
+
+
+@pytest.mark.parametrize("spec", [ExecutorSpec("processes", jobs=2),
+                                  ExecutorSpec("dask", jobs=2)], ids=["processes", "dask"])
+def test_every_executor_builds_the_same_world(inline_world, tmp_path, spec):
+    build_world(TINY, tmp_path, cache_dir=None, overrides=LIGHT, executor=spec)
+    assert digest(tmp_path) == inline_world
+
+
+def genomes():
+    return [load_genome(EXAMPLES / "lizard.toml"), load_genome(DATA / "genomes" / "legless.toml")]
+
+
+def test_a_crashed_worker_is_retried(tmp_path, monkeypatch):
+    monkeypatch.setenv("BESTIARY_FAULT", f"snake:{tmp_path / 'crashed'}")
+    outcomes = list(run_builds(genomes(), load_pipeline_config(None, LIGHT), tmp_path / "out",
+                               tmp_path / "cache", ExecutorSpec("processes", jobs=2)))
+    by_name = {o.name: o for o in outcomes}
+    assert not by_name["snake"].error and by_name["snake"].attempts == 2
+    assert by_name["snake"].asset.is_file() and (tmp_path / "crashed").exists()
+
+
+def test_a_build_that_keeps_crashing_is_reported_and_the_rest_stay_cached(tmp_path,
+                                                                        monkeypatch, cli):
+    monkeypatch.setenv("BESTIARY_FAULT", "snake:always")
+    outcomes = list(run_builds(genomes(), load_pipeline_config(None, LIGHT), tmp_path / "out",
+                               tmp_path / "cache", ExecutorSpec("processes", jobs=2,
+                                                                retries=1)))
+    by_name = {o.name: o for o in outcomes}
+    assert by_name["snake"].error.startswith("failed 3 times:")   # shared pool + 2 isolated
+    assert not by_name["lizard"].error and by_name["lizard"].asset.is_file()
+    # a rerun finds lizard in the cache
+    monkeypatch.delenv("BESTIARY_FAULT")
+    again = cli("build", EXAMPLES / "lizard.toml", "-o", tmp_path / "out", "--cache-dir",
+                tmp_path / "cache", *sum((["--set", o] for o in LIGHT), []))
+    assert again.code == 0 and all("cached" in line for line in again.err_lines
+                                   if line.startswith("["))
+
+
+def test_pipeline_errors_are_not_retried(tmp_path):
+    bad = ['mesh.mesher="sweep"']   # parsley extremes cannot be swept: a StageError
+    genome = load_genome(DATA / "genomes" / "tricky" / "parsley_extremes.toml")
+    [outcome] = run_builds([genome], load_pipeline_config(None, bad), tmp_path, None,
+                           ExecutorSpec("inline"))
+    assert outcome.attempts == 1 and "cannot make a sound" in outcome.error
+
+
+def test_choosing_an_executor_and_bad_options():
+    assert choose(None, 1, None).kind == "inline"
+    assert choose(None, 4, None).kind == "processes"
+    assert choose(None, 1, "tcp://farm:8786").kind == "dask"
+    with pytest.raises(InputError) as info:
+        ExecutorSpec("cloud", jobs=0, scheduler="farm:8786")
+    assert info.value.problems == [
+        "--executor: 'cloud' is not one of inline, processes, dask",
+        "--jobs: 0 is less than 1",
+        "--scheduler: 'farm:8786' is not a Dask address like tcp://host:8786"]
+
+
+def test_progress_lines_give_count_rate_and_eta(capsys):
+    from pipeline.executor import BuildOutcome
+
+    progress = Progress(2)
+    progress.update(BuildOutcome("lizard", None, 1.5))
+    progress.update(BuildOutcome("snake", None, 0.0, error="boom", attempts=3))
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("[1/2] lizard built in 1.5 s (") and "ETA" in lines[0]
+    assert lines[1].startswith("[2/2] snake failed: boom after 3 attempts")
+
+
+def test_parallel_cli_build_lists_assets_in_order(cli, tmp_path):
+    result = cli("build", EXAMPLES / "lizard.toml", DATA / "genomes" / "legless.toml",
+                 "--jobs", "2", "-o", tmp_path, "--no-cache",
+                 *sum((["--set", o] for o in LIGHT), []))
+    assert result.code == 0, result.err
+    assert result.out.splitlines() == [str(tmp_path / "creatures/lizard/lizard.usda"),
+                                       str(tmp_path / "creatures/snake/snake.usda")]
+
+
+def test_world_reports_failed_species_and_writes_no_world(tmp_path, monkeypatch):
+    monkeypatch.setenv("BESTIARY_FAULT", "lizard:always")
+    with pytest.raises(StageError) as info:
+        build_world(TINY, tmp_path, cache_dir=tmp_path / "cache", overrides=LIGHT,
+                    executor=ExecutorSpec("processes", jobs=2, retries=0))
+    assert any(p.startswith("species lizard: failed 2 times") for p in info.value.problems)
+    assert not (tmp_path / "world" / "world.usda").exists()

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdUtils
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdSkel, UsdUtils
 
 from pipeline.geometry.mesh import Mesh
 from pipeline.geometry.terrain import Heightfield
@@ -36,6 +36,18 @@ def write_terrain(path: Path, field: Heightfield, provenance: dict) -> None:
     export_stage(stage, path)
 
 
+def _phase_animation(stage: Usd.Stage, species: str, payload: str, offset: float) -> Sdf.Path:
+    """/World/Anims/<species>_p<frames>: the species' run, shifted by `offset` frames."""
+    path = Sdf.Path(f"/World/Anims/{species}_p{int(-offset)}")
+    if not stage.GetPrimAtPath(path):
+        if not stage.GetPrimAtPath("/World/Anims"):
+            UsdGeom.Scope.Define(stage, "/World/Anims")
+        prim = stage.DefinePrim(path)
+        prim.GetReferences().AddReference(payload, Sdf.Path(f"/{species}/Anim"),
+                                          Sdf.LayerOffset(offset))
+    return path
+
+
 def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,
                 fps: float = 24.0, size: float) -> None:
     """world.usda: /World (assembly) with the terrain, /World/Creatures (group) of instanceable
@@ -54,15 +66,32 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
         # typeless, so the creature's SkelRoot type comes through the reference (a local
         # Xform type would win and leave the skins outside any SkelRoot)
         instance = stage.DefinePrim(creatures.GetPath().AppendChild(row["name"]))
+        motion = row.get("motion")
         instance.GetReferences().AddReference(row["asset"])
         instance.SetInstanceable(True)
-        # creatures stand about: the asset's idle, not its in-place run
-        instance.GetVariantSets().SetSelection("animation", "idle")
+        instance.GetVariantSets().SetSelection("animation", "run" if motion else "idle")
+        if motion:
+            # its own phase of the run: a time-shifted reference to the species' run under
+            # /World/Anims, bound on the instance root with the extent to match (conventions
+            # 6.1, 6.4); arcs inside the instance stay identical, so prototypes are shared
+            anim = _phase_animation(stage, row["species"], row["payload"], motion["offset"])
+            UsdSkel.BindingAPI.Apply(instance).CreateAnimationSourceRel().SetTargets([anim])
+            extent = UsdGeom.Boundable(instance).CreateExtentAttr()
+            for time, value in motion["extents"]:
+                extent.Set(value, Usd.TimeCode(time))
         if row.get("look"):   # its own coat: prototypes stay at most species x looks
             instance.GetVariantSets().SetSelection("look", row["look"])
         prim = UsdGeom.Xformable(instance)
-        prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
-        prim.AddRotateYOp().Set(float(row["heading"]))
+        if motion:
+            translate, orient = prim.AddTranslateOp(), prim.AddOrientOp()
+            for f, (t, q) in enumerate(zip(motion["translations"], motion["orientations"],
+                                           strict=True)):
+                time = Usd.TimeCode(1 + f)
+                translate.Set(Gf.Vec3d(*map(float, t)), time)
+                orient.Set(Gf.Quatf(float(q[0]), float(q[1]), float(q[2]), float(q[3])), time)
+        else:
+            prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
+            prim.AddRotateYOp().Set(float(row["heading"]))
         prim.AddScaleOp().Set(Gf.Vec3f(row["scale"], row["scale"], row["scale"]))
     camera = UsdGeom.Camera.Define(stage, "/World/Camera")
     camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.35 * size, 0.75 * size))

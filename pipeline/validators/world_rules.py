@@ -64,23 +64,22 @@ def creatures_on_the_ground(stage: Usd.Stage):
         if not lows:
             continue
         lows, spans = np.array(lows), np.array(spans)
-        lo, hi = lows.min(axis=0), spans.max(axis=0)
-        under = ground[(ground[:, 0] >= lo[0]) & (ground[:, 0] <= hi[0]) &
-                       (ground[:, 2] >= lo[2]) & (ground[:, 2] <= hi[2]), 1]
-        if not len(under):
-            centre = 0.5 * (lo + hi)
-            under = ground[[np.argmin(np.linalg.norm(ground[:, [0, 2]] - centre[[0, 2]],
-                                                     axis=1))], 1]
+        # the ground under each frame's footprint (creatures that run move their footprint)
+        under = [_ground_range(ground, lo, hi) for lo, hi in zip(lows, spans, strict=True)]
+        low_ground = np.array([u[0] for u in under])
+        high_ground = np.array([u[1] for u in under])
         height = spans[:, 1] - lows[:, 1]
         # the bound's bottom may be a tail or a belly that lifts while the feet stay down
-        floating = lows[:, 1] > under.max() + np.maximum(tol, 0.1 * height)
-        sunk = lows[:, 1] < under.min() - 0.25 * height - tol
+        floating = lows[:, 1] > high_ground + np.maximum(tol, 0.1 * height)
+        sunk = lows[:, 1] < low_ground - 0.25 * height - tol
         bad = np.flatnonzero(floating | sunk)
         if len(bad):
             first = bad[0]
+            gap = lows[first, 1] - (high_ground[first] if floating[first] else low_ground[first])
             yield (f"<{prim.GetPath()}>", f"off the ground on {len(bad)} of {len(lows)} frames "
-                   f"(at {frames[first]:g} its bottom is {lows[first, 1] - under.max():+.3f} m "
-                   f"from the ground)", "place it with the terrain's height under its footprint")
+                   f"(at {frames[first]:g} its bottom is {gap:+.3f} m "
+                   f"{'above' if floating[first] else 'below'} the ground)",
+                   "place it with the terrain's height under its footprint")
 
 
 @rule("WORLD.002", Severity.WARNING)
@@ -116,3 +115,16 @@ def creature_references_resolve(stage: Usd.Stage):
             yield (f"<{prim.GetPath()}>", "the creature does not resolve to an asset"
                    + ("" if has_reference else " (no reference)"),
                    "reference ../creatures/<name>/<name>.usda and build it")
+
+
+def _ground_range(ground: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
+    """(lowest, highest) terrain height under the box lo..hi (x, z), or at the nearest
+    terrain point when no terrain point falls inside."""
+    inside = ((ground[:, 0] >= lo[0]) & (ground[:, 0] <= hi[0]) &
+              (ground[:, 2] >= lo[2]) & (ground[:, 2] <= hi[2]))
+    if inside.any():
+        heights = ground[inside, 1]
+        return float(heights.min()), float(heights.max())
+    centre = 0.5 * (lo + hi)
+    near = np.argmin((ground[:, 0] - centre[0]) ** 2 + (ground[:, 2] - centre[2]) ** 2)
+    return float(ground[near, 1]), float(ground[near, 1])

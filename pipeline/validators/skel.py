@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pxr import Tf, Usd, UsdSkel
+from pxr import Tf, Usd, UsdGeom, UsdSkel
 
 from pipeline.validators.base import Severity, options, rule
 
@@ -148,19 +148,25 @@ def binding_api_applied(stage: Usd.Stage):
 def skel_root_extent(stage: Usd.Stage):
     """Every SkelRoot authors an extent, with one up-to-date sample per animated frame (3.10).
 
-    Without it usdview cannot frame the creature and renderers cull it wrongly.
+    Without it usdview cannot frame the creature and renderers cull it wrongly. Every frame
+    must have a sample; whether the samples hold the skinned creature is recomputed on up to
+    25 frames spread over the animation.
     """
-    from pxr import UsdGeom
 
     shared = set()
     for prim in _prims(stage):
         if not prim.IsA(UsdSkel.Root):
             continue
-        if prim.IsInstance() and not _local_extent(prim):
-            # instances of one prototype with the same variant selections resolve the same
-            # extent from the asset: check it once
+        if prim.IsInstance():
+            # instances of one prototype with the same variant selections, animation and
+            # extent resolve the same result: check it once
+            binding = UsdSkel.BindingAPI(prim).GetAnimationSourceRel()
+            extent = UsdGeom.Boundable(prim).GetExtentAttr()
+            local = hash(tuple(str(extent.Get(t)) for t in extent.GetTimeSamples())) \
+                if _local_extent(prim) else None
             key = (str(prim.GetPrototype().GetPath()),
-                   tuple(sorted(prim.GetVariantSets().GetAllVariantSelections().items())))
+                   tuple(sorted(prim.GetVariantSets().GetAllVariantSelections().items())),
+                   tuple(binding.GetTargets()) if binding else (), local)
             if key in shared:
                 continue
             shared.add(key)
@@ -181,7 +187,11 @@ def skel_root_extent(stage: Usd.Stage):
                    f"{len(missing)} of them", "run `bestiary fix SKEL.006 PATH`")
             continue
         stale = []
-        for frame in (frames or [Usd.TimeCode.Default()]):
+        # every frame must have a sample (checked above); bounds are recomputed on at most
+        # 25 frames spread over the animation, which keeps big worlds quick to validate
+        checked = frames if len(frames) <= 25 else \
+            [frames[int(i)] for i in np.linspace(0, len(frames) - 1, 25)]
+        for frame in (checked or [Usd.TimeCode.Default()]):
             try:
                 want = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
             except Tf.ErrorException:
@@ -195,7 +205,7 @@ def skel_root_extent(stage: Usd.Stage):
                 stale.append(frame)
         if stale:
             yield (site, f"the extent does not hold the skinned creature on {len(stale)} of "
-                   f"{max(len(frames), 1)} frames",
+                   f"{max(len(checked), 1)} checked frames",
                    "run `bestiary fix SKEL.006 PATH`")
 
 

@@ -45,9 +45,14 @@ def creatures_on_the_ground(stage: Usd.Stage):
     if ground is None:
         return
     tol = options().ground_tolerance
+    lookup = _GroundLookup(ground)
+    shot = (stage.GetStartTimeCode(), stage.GetEndTimeCode()) \
+        if stage.HasAuthoredTimeCodeRange() else (-np.inf, np.inf)
     for prim in _creatures(world):
         extent_attr = UsdGeom.Boundable(prim).GetExtentAttr()
-        frames = extent_attr.GetTimeSamples() or [Usd.TimeCode.Default()]
+        # the frames the world plays (an instance's clip may run on past the shot)
+        frames = [t for t in extent_attr.GetTimeSamples() if shot[0] <= t <= shot[1]] or \
+            [Usd.TimeCode.Default()]
         lows, spans = [], []
         for t in frames:
             extent = extent_attr.Get(t)
@@ -65,7 +70,7 @@ def creatures_on_the_ground(stage: Usd.Stage):
             continue
         lows, spans = np.array(lows), np.array(spans)
         # the ground under each frame's footprint (creatures that run move their footprint)
-        under = [_ground_range(ground, lo, hi) for lo, hi in zip(lows, spans, strict=True)]
+        under = [lookup.range(lo, hi) for lo, hi in zip(lows, spans, strict=True)]
         low_ground = np.array([u[0] for u in under])
         high_ground = np.array([u[1] for u in under])
         height = spans[:, 1] - lows[:, 1]
@@ -115,6 +120,30 @@ def creature_references_resolve(stage: Usd.Stage):
             yield (f"<{prim.GetPath()}>", "the creature does not resolve to an asset"
                    + ("" if has_reference else " (no reference)"),
                    "reference ../creatures/<name>/<name>.usda and build it")
+
+
+class _GroundLookup:
+    """(lowest, highest) terrain height under an x-z box. A regular grid (bestiary's
+    terrain) is sliced; any other terrain mesh falls back to masking its points."""
+
+    def __init__(self, ground: np.ndarray):
+        self.ground = ground
+        xs, zs = np.unique(ground[:, 0]), np.unique(ground[:, 2])
+        self.grid = None
+        if len(xs) * len(zs) == len(ground):
+            order = np.lexsort((ground[:, 0], ground[:, 2]))
+            self.xs, self.zs = xs, zs
+            self.grid = ground[order, 1].reshape(len(zs), len(xs))
+
+    def range(self, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
+        if self.grid is not None:
+            i0, i1 = np.searchsorted(self.zs, [lo[2], hi[2]])
+            j0, j1 = np.searchsorted(self.xs, [lo[0], hi[0]])
+            i0, j0 = max(i0 - 1, 0), max(j0 - 1, 0)     # include the cells the box touches
+            patch = self.grid[i0:max(i1 + 1, i0 + 1), j0:max(j1 + 1, j0 + 1)]
+            if patch.size:
+                return float(patch.min()), float(patch.max())
+        return _ground_range(self.ground, lo, hi)
 
 
 def _ground_range(ground: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:

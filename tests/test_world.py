@@ -22,6 +22,11 @@ def world(tmp_path_factory):
 
 def test_world_validates_clean_and_references_resolve(world):
     assert check_file(world) == []
+    # the heavy population (every root on every frame) is a crate layer of its own, which
+    # validates on its own too; world.usda stays a small text layer
+    population = world.parent / "population.usdc"
+    assert check_file(population) == []
+    assert world.stat().st_size < 20_000
     stage = Usd.Stage.Open(str(world))
     assert Usd.ModelAPI(stage.GetDefaultPrim()).GetKind() == Kind.Tokens.assembly
     creatures = stage.GetPrimAtPath("/World/Creatures")

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdSkel, UsdUtils
 
+from pipeline.fileio import atomic_path
 from pipeline.geometry.mesh import Mesh
 from pipeline.geometry.terrain import Heightfield
 from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
@@ -50,16 +51,53 @@ def _phase_animation(stage: Usd.Stage, species: str, payload: str, offset: float
 
 def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,
                 fps: float = 24.0, size: float) -> None:
-    """world.usda: /World (assembly) with the terrain, /World/Creatures (group) of instanceable
-    references, a camera and a distant light, and a time range covering the shot."""
-    # The references are relative to world.usda's folder; an in-memory stage cannot resolve
+    """world.usda: /World (assembly) with the terrain, a camera, a distant light and the time
+    range of the shot, sublayering population.usdc: /World/Creatures (group) of instanceable
+    references with their time-sampled paths, and /World/Anims. The population is heavy
+    (every creature's root on every frame), so it goes in a crate file (conventions 1.6)."""
+    # The references are relative to the world folder; an in-memory stage cannot resolve
     # them, so the composition warnings while authoring are expected and swallowed here.
     delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    time_range = (1.0, max(2.0, seconds * fps))
+    population = new_stage()
+    world = UsdGeom.Xform.Define(population, "/World")
+    Usd.ModelAPI(world.GetPrim()).SetKind(Kind.Tokens.assembly)
+    _author_population(population, instances)
+    set_stage_metadata(population, default_prim=world.GetPrim(), provenance=provenance,
+                       time_range=time_range, fps=fps)
+    export_stage(population, path.parent / POPULATION)
+
     stage = new_stage()
     world = UsdGeom.Xform.Define(stage, "/World")
     Usd.ModelAPI(world.GetPrim()).SetKind(Kind.Tokens.assembly)
     terrain = UsdGeom.Xform.Define(stage, "/World/Terrain")
     terrain.GetPrim().GetReferences().AddReference(relative_asset("terrain.usdc").path)
+    camera = UsdGeom.Camera.Define(stage, "/World/Camera")
+    camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.35 * size, 0.75 * size))
+    camera.AddRotateXOp().Set(-25.0)
+    camera.CreateClippingRangeAttr(Gf.Vec2f(0.1, 10.0 * size))
+    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
+    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50.0, 30.0, 0.0))
+    sun.CreateIntensityAttr(3.0)
+    set_stage_metadata(stage, default_prim=world.GetPrim(), provenance=provenance,
+                       time_range=time_range, fps=fps)
+    # the sublayer goes on a detached copy: added on the live stage it would recompose
+    # against a file the in-memory stage cannot find
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.TransferContent(stage.GetRootLayer())
+    layer.subLayerPaths.append(relative_asset(POPULATION).path)
+    with atomic_path(path) as tmp:
+        if not layer.Export(str(tmp)):
+            raise OSError(f"USD could not write {path}")
+    delegate.TakeUncoalescedDiagnostics()
+
+
+POPULATION = "population.usdc"
+
+
+def _author_population(stage: Usd.Stage, instances: list[dict]) -> None:
+    """/World/Creatures: one instanceable reference per creature, its look, and either its
+    running path (time-sampled root, its own phase of the run) or a fixed place (idle)."""
     creatures = UsdGeom.Xform.Define(stage, "/World/Creatures")
     Usd.ModelAPI(creatures.GetPrim()).SetKind(Kind.Tokens.group)
     for row in instances:
@@ -70,6 +108,9 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
         instance.GetReferences().AddReference(row["asset"])
         instance.SetInstanceable(True)
         instance.GetVariantSets().SetSelection("animation", "run" if motion else "idle")
+        if row.get("look"):   # its own coat: prototypes stay at most species x looks
+            instance.GetVariantSets().SetSelection("look", row["look"])
+        prim = UsdGeom.Xformable(instance)
         if motion:
             # its own phase of the run: a time-shifted reference to the species' run under
             # /World/Anims, bound on the instance root with the extent to match (conventions
@@ -79,10 +120,6 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
             extent = UsdGeom.Boundable(instance).CreateExtentAttr()
             for time, value in motion["extents"]:
                 extent.Set(value, Usd.TimeCode(time))
-        if row.get("look"):   # its own coat: prototypes stay at most species x looks
-            instance.GetVariantSets().SetSelection("look", row["look"])
-        prim = UsdGeom.Xformable(instance)
-        if motion:
             translate, orient = prim.AddTranslateOp(), prim.AddOrientOp()
             for f, (t, q) in enumerate(zip(motion["translations"], motion["orientations"],
                                            strict=True)):
@@ -93,17 +130,6 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
             prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
             prim.AddRotateYOp().Set(float(row["heading"]))
         prim.AddScaleOp().Set(Gf.Vec3f(row["scale"], row["scale"], row["scale"]))
-    camera = UsdGeom.Camera.Define(stage, "/World/Camera")
-    camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.35 * size, 0.75 * size))
-    camera.AddRotateXOp().Set(-25.0)
-    camera.CreateClippingRangeAttr(Gf.Vec2f(0.1, 10.0 * size))
-    sun = UsdLux.DistantLight.Define(stage, "/World/Sun")
-    sun.AddRotateXYZOp().Set(Gf.Vec3f(-50.0, 30.0, 0.0))
-    sun.CreateIntensityAttr(3.0)
-    set_stage_metadata(stage, default_prim=world.GetPrim(), provenance=provenance,
-                       time_range=(1.0, max(2.0, seconds * fps)), fps=fps)
-    export_stage(stage, path)
-    delegate.TakeUncoalescedDiagnostics()
 
 
 def ground_offsets(asset_paths: dict[str, Path]) -> dict[str, float]:

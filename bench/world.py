@@ -1,0 +1,79 @@
+"""World benchmark: terrain generation, world composition (excluding species builds) for
+1,000 and 10,000 running creatures, and opening plus a full instance-proxy traversal.
+
+    python -m bench.world [--counts 1000 10000] [--seconds 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import Timer, emit, peak_rss_mb
+from pipeline.genome.formats import load_genome
+from pipeline.runner import load_pipeline_config, run_iter
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    from pxr import Usd
+
+    from pipeline.geometry.terrain import fbm_heightfield, poisson_disk
+    from pipeline.usd.world import ground_offsets, write_terrain, write_world
+    from pipeline.world import _look_names, _run_across
+
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--counts", type=int, nargs="+", default=[1000, 10000])
+    parser.add_argument("--seconds", type=float, default=10.0)
+    args = parser.parse_args()
+    for resolution in (513, 1025):
+        with Timer() as timer:
+            fbm_heightfield(np.random.default_rng(1), resolution, 80.0, 3.0)
+        emit("world.terrain", resolution=resolution, seconds=timer.seconds, erosion=False)
+    frames = int(args.seconds * 24)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        genome = load_genome(REPO / "configs" / "examples" / "lizard.toml")
+        config = load_pipeline_config(None, ["uv.resolution=256", "texture.resolution=256",
+                                             f"animate.min_frames={frames + 48}"])
+        list(run_iter(genome, config, out))
+        assets = {"lizard": out / "creatures" / "lizard" / "lizard.usda"}
+        lows = ground_offsets(assets)
+        looks = _look_names(assets["lizard"])
+        for count in args.counts:
+            rng = np.random.default_rng(2)
+            size = float(np.sqrt(count) * 3.0)
+            field = fbm_heightfield(rng, 513, size, 3.0)
+            spots = poisson_disk(rng, count, size, 1.5)
+            instances = [{"name": f"lizard_{k:05d}", "scale": 1.0, "species": "lizard",
+                          "asset": "../creatures/lizard/lizard.usda",
+                          "position": (float(x), float(field.height_at(np.array(x),
+                                                                       np.array(z))),
+                                       float(z)),
+                          "heading": float(rng.uniform(0, 360)),
+                          "look": looks[k % len(looks)]} for k, (x, z) in enumerate(spots)]
+            world_dir = out / "world"
+            with Timer() as compose:
+                write_terrain(world_dir / "terrain.usdc", field, {"seed": 2})
+                _run_across(instances, field, assets, lows, frames, 24.0, rng, 25.0)
+                write_world(world_dir / "world.usda", instances, {"seed": 2},
+                            seconds=args.seconds, size=size)
+            with Timer() as opened:
+                stage = Usd.Stage.Open(str(world_dir / "world.usda"))
+                prims = sum(1 for _ in stage.Traverse(Usd.TraverseInstanceProxies()))
+            emit("world.compose", instances=len(instances), frames=frames,
+                 compose_seconds=compose.seconds, target_seconds=60.0 if count >= 10000 else None,
+                 open_traverse_seconds=opened.seconds, open_target_seconds=2.0, prims=prims,
+                 prototypes=len(stage.GetPrototypes()),
+                 population_mb=(world_dir / "population.usdc").stat().st_size / 2**20,
+                 world_usda_kb=(world_dir / "world.usda").stat().st_size / 1024,
+                 peak_rss_mb=peak_rss_mb())
+
+
+if __name__ == "__main__":
+    main()

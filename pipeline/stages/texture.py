@@ -27,6 +27,7 @@ class TextureConfig:
     normal_strength: float = 6.0                 # slope of the normal map per unit of height
     write_tx: bool = False                       # also mipmapped .tx for offline renderers
     rd_steps: int = 3000                         # reaction-diffusion iterations on the mesh
+    pattern_scale: float = 1.0                   # feature size: stripes, spots, webs, mottles
 
 
 @dataclass(frozen=True)
@@ -114,7 +115,7 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
             adjacency = mesh_adjacency(len(mesh.points),
                                        polygon_edges(mesh.face_counts, mesh.face_indices))
             field_v = gray_scott(adjacency, len(mesh.points), look_rng, steps=cfg.rd_steps)
-        coat_pattern = Pattern(look, look_rng, scale, lo, hi)
+        coat_pattern = Pattern(look, look_rng, scale * cfg.pattern_scale, lo, hi)
         base = np.zeros((res * res, 3), dtype=np.float32)
         height = np.zeros(res * res, dtype=np.float32)
         rough = np.zeros(res * res, dtype=np.float32)

@@ -200,3 +200,17 @@ def test_write_tx_adds_mipmapped_textures(tmp_path):
     list(run_iter(genome, load_pipeline_config(None, overrides), tmp_path))
     tx = tmp_path / "creatures" / "lizard" / "textures" / "lizard_hippo_basecolor.tx"
     assert oiio.ImageBuf(str(tx)).nmiplevels == 7        # 64, 32, ..., 1
+
+
+def test_pattern_scale_changes_the_feature_size():
+    from pipeline.geometry.patterns import Pattern, SurfaceSample
+
+    points = np.column_stack([np.zeros(400), np.zeros(400), np.linspace(0.0, 1.0, 400)])
+    sample = SurfaceSample(points, np.tile([0.0, 1.0, 0.0], (400, 1)), points[:, 2],
+                           np.ones(400), np.zeros(400))
+    crossings = []
+    for scale in (1.0, 2.0):
+        value = Pattern("zebra", np.random.default_rng(4), scale, points.min(0),
+                        points.max(0)).value(sample)
+        crossings.append(np.count_nonzero(np.diff(value > 0.5)))
+    assert crossings[1] < 0.7 * crossings[0]      # twice the scale: about half the stripes

@@ -57,7 +57,7 @@ def main() -> None:
                                        float(z)),
                           "heading": float(rng.uniform(0, 360)),
                           "look": looks[k % len(looks)]} for k, (x, z) in enumerate(spots)]
-            world_dir = out / "world"
+            world_dir = out / f"world{count}"   # a fresh folder: USD keeps open layers cached
             with Timer() as compose:
                 write_terrain(world_dir / "terrain.usdc", field, {"seed": 2})
                 _run_across(instances, field, assets, lows, frames, 24.0, rng, 25.0)

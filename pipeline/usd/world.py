@@ -100,6 +100,7 @@ def _author_population(stage: Usd.Stage, instances: list[dict]) -> None:
     running path (time-sampled root, its own phase of the run) or a fixed place (idle)."""
     creatures = UsdGeom.Xform.Define(stage, "/World/Creatures")
     Usd.ModelAPI(creatures.GetPrim()).SetKind(Kind.Tokens.group)
+    samples = []   # (attribute path, [(time, value)]): written in one Sdf change block below
     for row in instances:
         # typeless, so the creature's SkelRoot type comes through the reference (a local
         # Xform type would win and leave the skins outside any SkelRoot)
@@ -118,18 +119,26 @@ def _author_population(stage: Usd.Stage, instances: list[dict]) -> None:
             anim = _phase_animation(stage, row["species"], row["payload"], motion["offset"])
             UsdSkel.BindingAPI.Apply(instance).CreateAnimationSourceRel().SetTargets([anim])
             extent = UsdGeom.Boundable(instance).CreateExtentAttr()
-            for time, value in motion["extents"]:
-                extent.Set(value, Usd.TimeCode(time))
+            samples.append((extent.GetPath(), motion["extents"]))
             translate, orient = prim.AddTranslateOp(), prim.AddOrientOp()
-            for f, (t, q) in enumerate(zip(motion["translations"], motion["orientations"],
-                                           strict=True)):
-                time = Usd.TimeCode(1 + f)
-                translate.Set(Gf.Vec3d(*map(float, t)), time)
-                orient.Set(Gf.Quatf(float(q[0]), float(q[1]), float(q[2]), float(q[3])), time)
+            frames = range(1, 1 + len(motion["translations"]))
+            samples.append((translate.GetAttr().GetPath(),
+                            [(f, Gf.Vec3d(*map(float, t)))
+                             for f, t in zip(frames, motion["translations"], strict=True)]))
+            samples.append((orient.GetAttr().GetPath(),
+                            [(f, Gf.Quatf(float(q[0]), float(q[1]), float(q[2]), float(q[3])))
+                             for f, q in zip(frames, motion["orientations"], strict=True)]))
         else:
             prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
             prim.AddRotateYOp().Set(float(row["heading"]))
         prim.AddScaleOp().Set(Gf.Vec3f(row["scale"], row["scale"], row["scale"]))
+    # time samples straight into the layer, one change notification for them all: the Usd
+    # API would recompose after every one (10,000 creatures x ~800 samples)
+    layer = stage.GetEditTarget().GetLayer()
+    with Sdf.ChangeBlock():
+        for path, values in samples:
+            for time, value in values:
+                layer.SetTimeSample(path, time, value)
 
 
 def ground_offsets(asset_paths: dict[str, Path]) -> dict[str, float]:

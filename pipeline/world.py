@@ -1,8 +1,9 @@
-"""`bestiary world`: species built through the creature pipeline, a terrain, and a population
-of instanced creatures standing on it, composed into OUT/world/world.usda.
+"""`bestiary world`: species built through the creature pipeline (on the chosen executor), a
+terrain, and a population of instanced creatures running across it (or standing idle),
+composed into OUT/world/world.usda with the heavy population in population.usdc.
 
-First version: the terrain is fBm without erosion, instances stand still (no locomotion) and
-species build one after another (`--jobs` is accepted but not used yet).
+Still to come: erosion and a splat texture, terrain tiles, props, and foot IK against the
+terrain itself.
 """
 
 from __future__ import annotations

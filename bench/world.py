@@ -23,8 +23,8 @@ def main() -> None:
     from pxr import Usd
 
     from pipeline.geometry.terrain import fbm_heightfield, poisson_disk
-    from pipeline.usd.world import ground_offsets, write_terrain, write_world
-    from pipeline.world import _look_names, _run_across
+    from pipeline.usd.world import species_info, write_terrain, write_world
+    from pipeline.world import _run_across
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -43,8 +43,8 @@ def main() -> None:
                                              f"animate.min_frames={frames + 48}"])
         list(run_iter(genome, config, out))
         assets = {"lizard": out / "creatures" / "lizard" / "lizard.usda"}
-        lows = ground_offsets(assets)
-        looks = _look_names(assets["lizard"])
+        info = {"lizard": species_info(assets["lizard"])}
+        looks = info["lizard"]["looks"]
         for count in args.counts:
             rng = np.random.default_rng(2)
             size = float(np.sqrt(count) * 3.0)
@@ -60,7 +60,7 @@ def main() -> None:
             world_dir = out / f"world{count}"   # a fresh folder: USD keeps open layers cached
             with Timer() as compose:
                 write_terrain(world_dir / "terrain.usdc", field, {"seed": 2})
-                _run_across(instances, field, assets, lows, frames, 24.0, rng, 25.0)
+                _run_across(instances, field, info, frames, 24.0, rng, 25.0)
                 write_world(world_dir / "world.usda", instances, {"seed": 2},
                             seconds=args.seconds, size=size)
             with Timer() as opened:

@@ -17,8 +17,8 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.errors import InputError, PipelineError
@@ -71,7 +71,6 @@ class BuildOutcome:
     seconds: float
     error: str = ""
     attempts: int = 1
-    stages: tuple = field(default=(), compare=False)
 
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
@@ -80,10 +79,10 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
 
     started = time.perf_counter()
     cache = StageCache(cache_dir) if cache_dir else None
-    stages = tuple((r.name, r.seconds, r.cached, r.summary)
-                   for r in run_iter(genome, pipeline, Path(out), cache))
+    for _ in run_iter(genome, pipeline, Path(out), cache):   # each stage as it finishes
+        pass
     return BuildOutcome(genome.name, Path(out) / "creatures" / genome.name /
-                        f"{genome.name}.usda", time.perf_counter() - started, stages=stages)
+                        f"{genome.name}.usda", time.perf_counter() - started)
 
 
 def _inject_fault(name: str) -> None:
@@ -134,7 +133,7 @@ def _with_retries(call, name: str, retries: int) -> BuildOutcome:
         try:
             outcome = call()
             return BuildOutcome(outcome.name, outcome.asset, outcome.seconds, outcome.error,
-                                attempt, outcome.stages)
+                                attempt)
         except Exception as exc:  # a crash outside the pipeline's own errors: retry
             error = f"{type(exc).__name__}: {exc}"
     return BuildOutcome(name, None, 0.0, error=f"failed {retries + 1} times: {error}",
@@ -193,7 +192,7 @@ def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome
                     continue
                 del pending[name]
                 yield BuildOutcome(outcome.name, outcome.asset, outcome.seconds,
-                                   outcome.error, tries + 1 + extra, outcome.stages)
+                                   outcome.error, tries + 1 + extra)
 
 
 def _failed(name: str, attempts: int, exc: Exception) -> BuildOutcome:
@@ -258,7 +257,3 @@ class Progress:
         else:
             self.stream.write(line + "\n")
         self.stream.flush()
-
-
-def failures(outcomes: Iterable[BuildOutcome]) -> list[str]:
-    return [f"{o.name}: {o.error}" for o in outcomes if o.error]

@@ -55,7 +55,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
     the terrain and the population; return world.usda's path."""
     from pipeline.executor import ExecutorSpec, Progress, run_builds
-    from pipeline.usd.world import ground_offsets, write_terrain, write_world
+    from pipeline.usd.world import species_info, write_terrain, write_world
     from pipeline.validators import Severity, check_file
 
     cfg = load_world_config(config_path)
@@ -100,21 +100,21 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
 
     population = cfg["population"]
     spots = poisson_disk(rng, population["count"], terrain_cfg["size"], population["spacing"])
-    lows = ground_offsets(assets)
+    info = {name: species_info(path) for name, path in assets.items()}
     names = sorted(assets)
     instances = []
-    looks = {name: _look_names(path) for name, path in assets.items()}
     for k, (x, z) in enumerate(spots):
         species = names[k % len(names)]
         scale = float(1.0 + rng.uniform(-1, 1) * population["scale_jitter"])
-        look = looks[species][int(rng.integers(len(looks[species])))] if looks[species] else None
+        looks = info[species]["looks"]
+        look = looks[int(rng.integers(len(looks)))] if looks else None
         ground = float(field.height_at(np.array(x), np.array(z)))
         instances.append({"name": f"{species}_{k:04d}", "scale": scale, "species": species,
                           "asset": f"../creatures/{species}/{species}.usda",
-                          "position": (float(x), ground - lows[species] * scale, float(z)),
+                          "position": (float(x), ground - info[species]["low"] * scale, float(z)),
                           "heading": float(rng.uniform(0.0, 360.0)), "look": look})
     if population["motion"] == "run":
-        _run_across(instances, field, assets, lows, frames, cfg["fps"], rng,
+        _run_across(instances, field, info, frames, cfg["fps"], rng,
                     population["slope_limit"])
     world_path = world_dir / "world.usda"
     write_world(world_path, instances, provenance, seconds=cfg["seconds"], fps=cfg["fps"],
@@ -127,39 +127,28 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     return world_path
 
 
-def _look_names(asset: Path) -> list[str]:
-    """The coats a species asset offers (its `look` variant set), from its interface layer."""
-    from pxr import Sdf
-
-    layer = Sdf.Layer.FindOrOpen(str(asset))
-    spec = layer.GetPrimAtPath(layer.defaultPrim and f"/{layer.defaultPrim}") if layer else None
-    variant_set = spec.variantSets.get("look") if spec else None
-    return sorted(variant_set.variants.keys()) if variant_set else []
-
-
-def _run_across(instances: list[dict], field, assets: dict, lows: dict, frames: int,
-                fps: float, rng: np.random.Generator, slope_limit: float) -> None:
+def _run_across(instances: list[dict], field, info: dict, frames: int, fps: float,
+                rng: np.random.Generator, slope_limit: float) -> None:
     """Give every instance a path over the terrain at its species' speed (stride x cycle
     frequency, scaled with the instance, so the feet do not skate), its root on the ground
     and tilted to it on every frame, and a phase offset into its run cycle."""
     from pipeline.geometry.paths import ground_planes, orientations, walk
 
-    clips = {name: _run_clip(path) for name, path in assets.items()}
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
     headings = np.radians([row["heading"] for row in instances])
-    speeds = np.array([clips[row["species"]]["speed"] * row["scale"] for row in instances])
+    speeds = np.array([info[row["species"]]["speed"] * row["scale"] for row in instances])
     paths = walk(field, starts, headings, speeds, frames, fps, rng, slope_limit=slope_limit)
     # pitch and roll to the plane under the feet: sampled over most of the body's footprint
-    box = np.array([clips[row["species"]]["footprint"] for row in instances]) * \
+    box = np.array([info[row["species"]]["footprint"] for row in instances]) * \
         np.array([row["scale"] for row in instances])[:, None]
     normals, ground = ground_planes(field, paths.positions, paths.headings, 0.8 * box[:, 0],
                                     0.8 * box[:, 1], 0.8 * box[:, 2])
     quats = orientations(paths.headings, normals)
     for k, row in enumerate(instances):
-        drop = lows[row["species"]] * row["scale"]
+        drop = info[row["species"]]["low"] * row["scale"]
         placed = paths.positions[k].copy()
         placed[:, 1] = ground[k] - drop
-        clip = clips[row["species"]]
+        clip = info[row["species"]]
         phase = int(rng.integers(max(clip["cycle"], 1)))
         # the run's extents on the instance's own timeline: every sample, `phase` frames on
         extents = [(t - phase, value) for t, value in sorted(clip["extents"].items())]
@@ -167,20 +156,3 @@ def _run_across(instances: list[dict], field, assets: dict, lows: dict, frames: 
         row["motion"] = {"translations": placed, "orientations": quats[k],
                          "offset": -float(phase), "speed": float(speeds[k]),
                          "extents": extents}
-
-
-def _run_clip(asset: Path) -> dict:
-    """The run cycle's speed (m/s) and frames per cycle, from its SkelAnimation."""
-    from pxr import Usd, UsdGeom
-
-    stage = Usd.Stage.Open(str(asset))
-    root = stage.GetDefaultPrim()
-    anim = root.GetChild("Anim")
-    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
-    lo, hi = (np.array(v) for v in UsdGeom.ModelAPI(root).GetExtentsHint()[:2])
-    root.GetVariantSets().GetVariantSet("animation").SetVariantSelection("run")
-    extent = UsdGeom.Boundable(root).GetExtentAttr()
-    return {"speed": float(data.get("speed", 0.0)), "cycle": int(data.get("cycleFrames", 1)),
-            "extents": {int(t): extent.Get(t) for t in extent.GetTimeSamples()},
-            # forward reach, backward reach (negative), half width, metres
-            "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0])))}

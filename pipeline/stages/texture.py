@@ -32,11 +32,10 @@ class TextureConfig:
 
 @dataclass(frozen=True)
 class Look:
-    """A baked coat: files maps "basecolor" | "normal" | "roughness" to paths relative to the
-    creature folder."""
+    """A baked coat, named after its preset: files maps "basecolor" | "normal" | "roughness"
+    to paths relative to the creature folder."""
 
     name: str
-    preset: str
     files: dict
 
 
@@ -67,7 +66,7 @@ def texture(ctx, cfg: TextureConfig) -> None:
             if cfg.write_tx:
                 tx = relative.replace(".png", ".tx")
                 make_tx(ctx.output_path(relative), ctx.output_path(tx))
-        looks.append(Look(name, name, files))
+        looks.append(Look(name, files))
     ctx.artifacts["looks"] = tuple(looks)
     ctx.summary = f"{len(looks)} looks ({', '.join(cfg.looks)}) at {res}x{res}"
 

@@ -141,15 +141,28 @@ def _author_population(stage: Usd.Stage, instances: list[dict]) -> None:
                 layer.SetTimeSample(path, time, value)
 
 
-def ground_offsets(asset_paths: dict[str, Path]) -> dict[str, float]:
-    """The lowest point of each species' skin in bind pose (metres), so feet meet the ground."""
-    offsets = {}
-    for name, path in asset_paths.items():
-        stage = Usd.Stage.Open(str(path))
-        low = np.inf
-        for prim in stage.Traverse():
-            if prim.IsA(UsdGeom.Mesh) and prim.IsActive():
-                points = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
-                low = min(low, float(points[:, 1].min()))
-        offsets[name] = 0.0 if not np.isfinite(low) else low
-    return offsets
+def species_info(asset: Path) -> dict:
+    """What the world needs of a species asset, read in one open: the lowest point of its
+    skin in bind pose (metres, so feet meet the ground), its coats (`look` variants), and
+    its run: speed (m/s), frames per cycle, per-frame extents and footprint (forward reach,
+    backward reach (negative), half width, metres)."""
+    stage = Usd.Stage.Open(str(asset))
+    root = stage.GetDefaultPrim()
+    low = np.inf
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh) and prim.IsActive():
+            points = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+            low = min(low, float(points[:, 1].min()))
+    looks = root.GetVariantSets().GetVariantSet("look")
+    anim = root.GetChild("Anim")
+    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
+    lo, hi = (np.array(v) for v in UsdGeom.ModelAPI(root).GetExtentsHint()[:2])
+    animation = root.GetVariantSets().GetVariantSet("animation")
+    if "run" in animation.GetVariantNames():
+        animation.SetVariantSelection("run")
+    extent = UsdGeom.Boundable(root).GetExtentAttr()
+    return {"low": 0.0 if not np.isfinite(low) else low,
+            "looks": sorted(looks.GetVariantNames()) if looks else [],
+            "speed": float(data.get("speed", 0.0)), "cycle": int(data.get("cycleFrames", 1)),
+            "extents": {int(t): extent.Get(t) for t in extent.GetTimeSamples()},
+            "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0])))}

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from pxr import Tf, Usd, UsdSkel
 
-from pipeline.validators.base import Severity, rule
+from pipeline.validators.base import Severity, prims, rule
 
 
 def _animations(stage: Usd.Stage):
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+    for prim in prims(stage):
         if prim.IsA(UsdSkel.Animation):
             yield UsdSkel.Animation(prim)
 
@@ -17,7 +17,7 @@ def _animations(stage: Usd.Stage):
 def _bindings(stage: Usd.Stage):
     """(skeleton, animation) pairs as UsdSkel resolves them (3.11)."""
     pred = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
-    for prim in stage.Traverse(pred):
+    for prim in prims(stage):
         if not prim.IsA(UsdSkel.Root):
             continue
         cache = UsdSkel.Cache()

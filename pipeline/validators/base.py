@@ -86,9 +86,13 @@ def rule(code: str, severity: Severity):
     return decorate
 
 
-def prim_site(path) -> str:
-    return f"<{path}>"
+def prims(stage):
+    """Every defined, active prim, instance proxies included: what every rule walks."""
+    from pxr import Usd
+
+    return stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
 
 
 def layer_site(stage) -> str:
+    """`@file@` for the stage's root layer."""
     return f"@{stage.GetRootLayer().identifier.rsplit('/', 1)[-1]}@"

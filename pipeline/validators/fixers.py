@@ -11,6 +11,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
 
 from pipeline.errors import InputError
+from pipeline.validators.base import prims
 from pipeline.validators.engine import open_stage
 
 
@@ -38,7 +39,7 @@ def _units(stage: Usd.Stage) -> str:
 
 def _time_codes(stage: Usd.Stage) -> str:
     samples = []
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+    for prim in prims(stage):
         for attr in prim.GetAttributes():
             times = attr.GetTimeSamples()
             if times:

@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
-from pipeline.validators.base import Severity, options, rule
+from pipeline.validators.base import Severity, options, prims, rule
 
 
 def meshes(stage: Usd.Stage):
     """Every mesh, instance proxies included, but each instanced mesh once: 200 instances of
     a creature share one prototype, so its mesh is reported at the first proxy only."""
     seen = set()
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+    for prim in prims(stage):
         if not prim.IsA(UsdGeom.Mesh):
             continue
         if prim.IsInstanceProxy():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from pipeline.validators.base import Severity, rule
+from pipeline.validators.base import Severity, prims, rule
 from pipeline.validators.mesh_rules import meshes
 
 COLOUR_INPUTS = {"diffuseColor", "emissiveColor", "specularColor"}
@@ -83,7 +83,7 @@ def st_in_unit_square(stage: Usd.Stage):
 
 def _texture_uses(stage: Usd.Stage):
     """(texture shader, surface input name) for every UsdUVTexture feeding a surface."""
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+    for prim in prims(stage):
         if not prim.IsA(UsdShade.Shader):
             continue
         shader = UsdShade.Shader(prim)
@@ -95,7 +95,7 @@ def _texture_uses(stage: Usd.Stage):
 
 
 def _textures(stage: Usd.Stage):
-    for prim in stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
+    for prim in prims(stage):
         if prim.IsA(UsdShade.Shader) and UsdShade.Shader(prim).GetShaderId() == "UsdUVTexture":
             yield UsdShade.Shader(prim)
 

@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 from pxr import Tf, Usd, UsdGeom, UsdSkel
 
-from pipeline.validators.base import Severity, options, rule
+from pipeline.validators.base import Severity, options, prims, rule
 
 
 def _skeletons(stage: Usd.Stage):
-    pred = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
-    for prim in stage.Traverse(pred):
+    for prim in prims(stage):
         if prim.IsA(UsdSkel.Skeleton):
             yield UsdSkel.Skeleton(prim)
 
@@ -36,10 +35,6 @@ def bind_rest_sizes(stage: Usd.Stage):
             if count != joints:
                 yield (f"<{attr.GetPath()}>", f"{count} transforms for {joints} joints",
                        "author one transform per joint")
-
-
-def _prims(stage: Usd.Stage):
-    return stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
 
 
 def _bound_joint_count(prim: Usd.Prim) -> int | None:
@@ -71,7 +66,7 @@ def element_size_authored(stage: Usd.Stage):
 
     Without it the value is 1, and the arrays are silently read as one influence per point.
     """
-    for prim in _prims(stage):
+    for prim in prims(stage):
         indices, weights = _influences(prim)
         have = [p for p in (indices, weights) if p and p.HasAuthoredValue()]
         if not have:
@@ -99,7 +94,7 @@ def influences_valid(stage: Usd.Stage):
     USD never renormalises on read, and realtime targets cap influences at 4.
     """
     limit, tolerance = options().max_influences, options().weight_tolerance
-    for prim in _prims(stage):
+    for prim in prims(stage):
         indices, weights = _influences(prim)
         if not (indices and weights and indices.HasAuthoredValue() and
                 weights.HasAuthoredValue()):
@@ -136,7 +131,7 @@ def influences_valid(stage: Usd.Stage):
 def binding_api_applied(stage: Usd.Stage):
     """Every prim with skel:* properties (skel:skeleton, skel:animationSource,
     primvars:skel:*) has SkelBindingAPI applied (3.6)."""
-    for prim in _prims(stage):
+    for prim in prims(stage):
         names = [p.GetName() for p in prim.GetAuthoredProperties()
                  if p.GetName().startswith(("skel:", "primvars:skel:"))]
         if names and not prim.HasAPI(UsdSkel.BindingAPI):
@@ -154,7 +149,7 @@ def skel_root_extent(stage: Usd.Stage):
     """
 
     shared = set()
-    for prim in _prims(stage):
+    for prim in prims(stage):
         if not prim.IsA(UsdSkel.Root):
             continue
         if prim.IsInstance():

@@ -4,11 +4,7 @@ from __future__ import annotations
 
 from pxr import Ar, Kind, Sdf, Usd, UsdGeom, UsdPhysics
 
-from pipeline.validators.base import Severity, options, rule
-
-
-def _root_site(stage: Usd.Stage) -> str:
-    return f"@{stage.GetRootLayer().identifier.rsplit('/', 1)[-1]}@"
+from pipeline.validators.base import Severity, layer_site, options, prims, rule
 
 
 def composition_diagnostics(stage: Usd.Stage):
@@ -31,11 +27,11 @@ def units_authored(stage: Usd.Stage):
     missing = [key for key in ("upAxis", "metersPerUnit", "kilogramsPerUnit")
                if not layer.pseudoRoot.HasInfo(key)]
     if missing:
-        yield (_root_site(stage), f"{len(missing)} of 3 unit keys are not authored: "
+        yield (layer_site(stage), f"{len(missing)} of 3 unit keys are not authored: "
                f"{', '.join(missing)}", "run `bestiary fix STAGE.002 PATH`")
     elif UsdGeom.GetStageMetersPerUnit(stage) != 1.0 or \
             UsdPhysics.GetStageKilogramsPerUnit(stage) != 1.0:
-        yield (_root_site(stage), f"metersPerUnit is {UsdGeom.GetStageMetersPerUnit(stage)} and "
+        yield (layer_site(stage), f"metersPerUnit is {UsdGeom.GetStageMetersPerUnit(stage)} and "
                f"kilogramsPerUnit {UsdPhysics.GetStageKilogramsPerUnit(stage)}; bestiary wants "
                f"1 and 1", "re-export in metres and kilograms")
 
@@ -46,19 +42,15 @@ def default_prim(stage: Usd.Stage):
     layer = stage.GetRootLayer()
     roots = [p.GetName() for p in stage.GetPseudoRoot().GetChildren()]
     if not layer.defaultPrim:
-        yield (_root_site(stage), f"no defaultPrim; the layer has {len(roots)} root prims",
+        yield (layer_site(stage), f"no defaultPrim; the layer has {len(roots)} root prims",
                "set defaultPrim to the asset root")
     elif not stage.GetPrimAtPath(f"/{layer.defaultPrim}"):
-        yield (_root_site(stage), f"defaultPrim {layer.defaultPrim!r} names no prim",
+        yield (layer_site(stage), f"defaultPrim {layer.defaultPrim!r} names no prim",
                "set defaultPrim to an existing root prim")
 
 
-def _prims(stage: Usd.Stage):
-    return stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
-
-
 def _has_time_samples(stage: Usd.Stage) -> bool:
-    for prim in _prims(stage):
+    for prim in prims(stage):
         for attr in prim.GetAttributes():
             if attr.GetNumTimeSamples() > 0:
                 return True
@@ -81,10 +73,10 @@ def time_codes(stage: Usd.Stage):
                                       ("startTimeCode", layer.HasStartTimeCode()),
                                       ("endTimeCode", layer.HasEndTimeCode())) if not has]
     if missing:
-        yield (_root_site(stage), f"the stage has time samples but {len(missing)} of 4 time "
+        yield (layer_site(stage), f"the stage has time samples but {len(missing)} of 4 time "
                f"keys are not authored: {', '.join(missing)}", "run `bestiary fix STAGE.004 PATH`")
     elif not layer.startTimeCode < layer.endTimeCode:
-        yield (_root_site(stage), f"startTimeCode {layer.startTimeCode:g} is not before "
+        yield (layer_site(stage), f"startTimeCode {layer.startTimeCode:g} is not before "
                f"endTimeCode {layer.endTimeCode:g}", "set the range the samples cover")
 
 
@@ -110,7 +102,7 @@ def relative_dependencies(stage: Usd.Stage):
                        "write it as ./name or ../dir/name")
             elif not Ar.GetResolver().Resolve(layer.ComputeAbsolutePath(path)):
                 yield (site, f"asset path {path!r} does not resolve", "fix the path or add it")
-    for prim in _prims(stage):
+    for prim in prims(stage):
         for attr in prim.GetAttributes():
             if attr.GetTypeName() != Sdf.ValueTypeNames.Asset or not attr.HasAuthoredValue():
                 continue
@@ -133,7 +125,7 @@ def kind_hierarchy(stage: Usd.Stage):
     A component under a plain prim drops out of the model hierarchy, so tools that walk
     models (usdview's model picking, LOD and payload tools) never see it.
     """
-    for prim in _prims(stage):
+    for prim in prims(stage):
         kind = Usd.ModelAPI(prim).GetKind()
         if not kind:
             continue
@@ -161,7 +153,7 @@ def typed_prims(stage: Usd.Stage):
 
     Untyped prims are not transformable or boundable, and strict validators reject them.
     """
-    for prim in _prims(stage):
+    for prim in prims(stage):
         if not prim.GetTypeName():
             yield (f"<{prim.GetPath()}>", "the prim has no type",
                    "define it as Xform (or Scope for pure grouping)")

@@ -94,20 +94,3 @@ def all_findings(stage: Usd.Stage, codes: set[str] | None = None):
         for site in sites:
             out.append((error.GetIdentifier(), severity, site, error.GetMessage(), ""))
     return out
-
-
-def stock_findings(stage: Usd.Stage, keywords: list[str] | None = None):
-    """(code, severity, site, message) for the stock validators only (or a keyword subset)."""
-    if keywords:  # by keyword: a positional list is taken as schema types and raises
-        context = UsdValidation.ValidationContext(keywords=list(keywords))
-    else:
-        every = [v for v in UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
-                 if not v.GetMetadata().name.startswith(PREFIX)]
-        context = UsdValidation.ValidationContext(validators=every)
-    out = []
-    for error in context.Validate(stage):
-        sites = [site_text(s) for s in error.GetSites()] or ["<stage>"]
-        severity = _SEVERITY.get(error.GetType(), Severity.FAILURE)
-        for site in sites:
-            out.append((error.GetIdentifier(), severity, site, error.GetMessage()))
-    return out

@@ -1,7 +1,9 @@
-"""World benchmark: terrain generation, world composition (excluding species builds) for
-1,000 and 10,000 running creatures, and opening plus a full instance-proxy traversal.
+"""World benchmark: terrain generation with erosion, props through a PointInstancer, world
+composition (excluding species builds) for 1,000 and 10,000 running creatures, and opening
+plus a full instance-proxy traversal.
 
-    python -m bench.world [--counts 1000 10000] [--seconds 10]
+    python -m bench.world [--counts 1000 10000] [--seconds 10] [--terrain 513 1025]
+                          [--rocks 100000]
 """
 
 from __future__ import annotations
@@ -22,19 +24,37 @@ REPO = Path(__file__).resolve().parent.parent
 def main() -> None:
     from pxr import Usd
 
-    from pipeline.geometry.terrain import fbm_heightfield, poisson_disk
-    from pipeline.usd.world import species_info, write_terrain, write_world
-    from pipeline.world import _run_across
+    from pipeline.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
+    from pipeline.usd.terrain import write_terrain
+    from pipeline.usd.world import species_info, write_world
+    from pipeline.world import _run_across, build_props
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--counts", type=int, nargs="+", default=[1000, 10000])
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--terrain", type=int, nargs="+", default=[513, 1025])
+    parser.add_argument("--rocks", type=int, nargs="+", default=[100_000])
     args = parser.parse_args()
-    for resolution in (513, 1025):
+    for resolution in args.terrain:
         with Timer() as timer:
-            fbm_heightfield(np.random.default_rng(1), resolution, 80.0, 3.0)
-        emit("world.terrain", resolution=resolution, seconds=timer.seconds, erosion=False)
+            field = generate(np.random.default_rng(1), TerrainParams(resolution=resolution))
+        emit("world.terrain", resolution=resolution, seconds=timer.seconds, erosion=True,
+             droplets=int(0.25 * resolution ** 2), peak_rss_mb=peak_rss_mb())
+    with tempfile.TemporaryDirectory() as tmp:
+        for rocks in args.rocks:
+            path = Path(tmp) / f"props{rocks}"
+            path.mkdir()
+            with Timer() as timer:
+                build_props(np.random.default_rng(3), field,
+                            {"rocks": rocks, "rock_shapes": 4, "rock_size": [0.15, 0.8]},
+                            path, {"seed": 3})
+            with Timer() as opened:
+                stage = Usd.Stage.Open(str(path / "props.usdc"))
+                prims = sum(1 for _ in stage.Traverse())
+            emit("world.props", rocks=rocks, seconds=timer.seconds,
+                 open_traverse_seconds=opened.seconds, prims=prims,
+                 props_mb=(path / "props.usdc").stat().st_size / 2**20)
     frames = int(args.seconds * 24)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
@@ -48,8 +68,8 @@ def main() -> None:
         for count in args.counts:
             rng = np.random.default_rng(2)
             size = float(np.sqrt(count) * 3.0)
-            field = fbm_heightfield(rng, 513, size, 3.0)
-            spots = poisson_disk(rng, count, size, 1.5)
+            field = generate(rng, TerrainParams(resolution=513, size=size, droplets=0.05))
+            spots, _ = poisson_disk(rng, np.full(count, 0.75), size)
             instances = [{"name": f"lizard_{k:05d}", "scale": 1.0, "species": "lizard",
                           "asset": "../creatures/lizard/lizard.usda",
                           "position": (float(x), float(field.height_at(np.array(x),
@@ -59,7 +79,8 @@ def main() -> None:
                           "look": looks[k % len(looks)]} for k, (x, z) in enumerate(spots)]
             world_dir = out / f"world{count}"   # a fresh folder: USD keeps open layers cached
             with Timer() as compose:
-                write_terrain(world_dir / "terrain.usdc", field, {"seed": 2})
+                write_terrain(world_dir / "terrain.usdc", tiles(field, 128), {"seed": 2},
+                              colour_map="terrain_color.png", splat_map="terrain_splat.png")
                 _run_across(instances, field, info, frames, 24.0, rng, 25.0)
                 write_world(world_dir / "world.usda", instances, {"seed": 2},
                             seconds=args.seconds, size=size)

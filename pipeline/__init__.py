@@ -3,6 +3,6 @@
 Nothing heavy is imported here; `pipeline.cli` and the stages pull in what they need.
 """
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = ["__version__"]

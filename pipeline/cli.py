@@ -125,8 +125,12 @@ def executor_options(parser) -> None:
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                         help="a running Dask scheduler to send the builds to")
     parser.add_argument("--retries", type=int, default=2,
-                        help="times a build is retried when its worker dies or it crashes "
-                             "outside the pipeline (default 2)")
+                        help="times a build is retried when its worker dies, times out or "
+                             "crashes outside the pipeline (default 2)")
+    parser.add_argument("--timeout", type=float, metavar="SECONDS",
+                        help="stop a build's worker when the build runs longer than this, "
+                             "then retry or report it (default: no limit; in-process builds "
+                             "then run in a worker process)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -182,7 +186,7 @@ def cmd_build(args) -> int:
         seen.setdefault(genome.name, genome.path)
     if problems:
         raise InputError(problems)
-    spec = choose(args.executor, args.jobs, args.scheduler, args.retries)
+    spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
     if spec.kind == "inline":
         cache = None if args.no_cache else StageCache(args.cache_dir)
         total = len(pipeline.stages)
@@ -335,7 +339,7 @@ def cmd_world(args) -> int:
     from pipeline.executor import choose
     from pipeline.world import build_world
 
-    spec = choose(args.executor, args.jobs, args.scheduler, args.retries)
+    spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
     path = build_world(args.config, args.out, cache_dir=None if args.no_cache else
                        args.cache_dir, overrides=args.overrides, executor=spec)
     sys.stdout.write(f"{path}\n")

@@ -5,10 +5,10 @@ BuildOutcome per genome as each finishes, in completion order. Every back end ru
 deterministic `build_creature`, so the files are byte-identical whichever runs them.
 
 A build that fails with a pipeline error (bad input, a stage that cannot make its output) is
-reported at once: running it again would fail again. A worker that dies or a task that
-raises anything else is retried up to `retries` times, then reported by name; the other
-builds go on, and what finished stays in the stage cache, so a rerun continues where the
-failure stopped.
+reported at once: running it again would fail again. A worker that dies, a build that runs
+over `timeout` seconds (its worker process is stopped) or a task that raises anything else
+is retried up to `retries` times, then reported by name; the other builds go on, and what
+finished stays in the stage cache, so a rerun continues where the failure stopped.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -29,12 +30,16 @@ KINDS = ("inline", "processes", "dask")
 @dataclass(frozen=True)
 class ExecutorSpec:
     """kind: inline | processes | dask. jobs: workers (processes, or a LocalCluster's).
-    scheduler: a Dask scheduler address (tcp://host:port); with it, kind is dask."""
+    scheduler: a Dask scheduler address (tcp://host:port); with it, kind is dask.
+    timeout: seconds a build may take before its worker process is stopped (None: no
+    limit). Stopping needs a process of its own, so inline builds with a timeout run in
+    one worker process."""
 
     kind: str = "inline"
     jobs: int = 1
     scheduler: str | None = None
     retries: int = 2
+    timeout: float | None = None
 
     def __post_init__(self):
         problems = []
@@ -44,6 +49,8 @@ class ExecutorSpec:
             problems.append(f"--jobs: {self.jobs} is less than 1")
         if self.retries < 0:
             problems.append(f"--retries: {self.retries} is negative")
+        if self.timeout is not None and not self.timeout > 0:
+            problems.append(f"--timeout: {self.timeout} is not a positive number of seconds")
         if self.scheduler is not None and not self.scheduler.startswith(("tcp://", "tls://",
                                                                           "inproc://")):
             problems.append(f"--scheduler: {self.scheduler!r} is not a Dask address like "
@@ -52,13 +59,14 @@ class ExecutorSpec:
             raise InputError(problems)
 
 
-def choose(kind: str | None, jobs: int, scheduler: str | None, retries: int = 2
-           ) -> ExecutorSpec:
-    """The executor a command line asks for: a scheduler means Dask, --jobs > 1 a process
-    pool, otherwise in-process."""
+def choose(kind: str | None, jobs: int, scheduler: str | None, retries: int = 2,
+           timeout: float | None = None) -> ExecutorSpec:
+    """The executor a command line asks for: a scheduler means Dask, --jobs > 1 (or a
+    timeout, which needs a process to stop) a process pool, otherwise in-process."""
     if kind is None:
-        kind = "dask" if scheduler else ("processes" if jobs > 1 else "inline")
-    return ExecutorSpec(kind=kind, jobs=jobs, scheduler=scheduler, retries=retries)
+        kind = "dask" if scheduler else ("processes" if jobs > 1 or timeout else "inline")
+    return ExecutorSpec(kind=kind, jobs=jobs, scheduler=scheduler, retries=retries,
+                        timeout=timeout)
 
 
 @dataclass(frozen=True)
@@ -94,26 +102,53 @@ def _inject_fault(name: str) -> None:
         return
     if marker == "always":
         os._exit(13)
+    if marker == "hang":
+        time.sleep(3600)
     if marker and not Path(marker).exists():
         Path(marker).write_text("crashed once\n")
         os._exit(13)
 
 
-def _guarded(genome, pipeline, out, cache_dir) -> BuildOutcome:
-    """build_creature, with pipeline errors returned as outcomes (not retried)."""
-    _inject_fault(genome.name)
-    started = time.perf_counter()
+def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None) -> BuildOutcome:
+    """build_creature, with pipeline errors returned as outcomes (not retried). With a
+    timeout, a watchdog stops this worker process when the build runs over: its executor
+    sees a dead worker and retries or reports the build. (Only ever in a worker process:
+    the executors never pass a timeout to an in-process build.)"""
+    watchdog = None
+    if timeout:
+        watchdog = threading.Timer(timeout, _time_out, (genome.name, timeout))
+        watchdog.daemon = True
+        watchdog.start()
     try:
-        return build_creature(genome, pipeline, out, cache_dir)
-    except PipelineError as exc:
-        return BuildOutcome(genome.name, None, time.perf_counter() - started,
-                            error=" / ".join(exc.problems))
+        _inject_fault(genome.name)
+        started = time.perf_counter()
+        try:
+            return build_creature(genome, pipeline, out, cache_dir)
+        except PipelineError as exc:
+            return BuildOutcome(genome.name, None, time.perf_counter() - started,
+                                error=" / ".join(exc.problems))
+    finally:
+        if watchdog is not None:
+            watchdog.cancel()
+
+
+TIMEOUT_EXIT = 14
+
+
+def _time_out(name: str, timeout: float) -> None:
+    sys.stderr.write(f"bestiary: build {name} ran over its {timeout:g} s timeout; "
+                     f"stopping its worker\n")
+    sys.stderr.flush()
+    os._exit(TIMEOUT_EXIT)
 
 
 def run_builds(genomes: list, pipeline, out: Path, cache_dir: Path | None,
                spec: ExecutorSpec) -> Iterator[BuildOutcome]:
     """Build every genome on the chosen back end; yields outcomes as builds finish."""
-    if spec.kind == "inline":
+    if spec.kind == "inline" and spec.timeout:
+        # only a process of its own can be stopped
+        yield from _processes(genomes, pipeline, out, cache_dir, spec)
+    elif spec.kind == "inline":
         yield from _inline(genomes, pipeline, out, cache_dir, spec)
     elif spec.kind == "processes":
         yield from _processes(genomes, pipeline, out, cache_dir, spec)
@@ -149,7 +184,7 @@ def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome
 
     pending = {genome.name: (genome, 0) for genome in genomes}
     caught: set[str] = set()     # in flight when the shared pool broke: one attempt more
-    args = (pipeline, out, cache_dir)
+    args = (pipeline, out, cache_dir, spec.timeout)
     with ProcessPoolExecutor(max_workers=min(spec.jobs, len(pending))) as pool:
         futures = {pool.submit(_guarded, genome, *args): name
                    for name, (genome, _) in pending.items()}
@@ -186,7 +221,7 @@ def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome
                 except Exception as exc:  # this build's own worker died or it crashed
                     if tries + 1 > spec.retries:
                         del pending[name]
-                        yield _failed(name, tries + 1 + extra, exc)
+                        yield _failed(name, tries + 1 + extra, exc, spec.timeout)
                     else:
                         pending[name] = (genome, tries + 1)
                     continue
@@ -195,9 +230,13 @@ def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome
                                    outcome.error, tries + 1 + extra)
 
 
-def _failed(name: str, attempts: int, exc: Exception) -> BuildOutcome:
+def _failed(name: str, attempts: int, exc: Exception, timeout: float | None = None
+            ) -> BuildOutcome:
+    why = f"{type(exc).__name__}: {exc}"
+    if timeout:
+        why += f" (its worker crashed or ran over the {timeout:g} s timeout)"
     return BuildOutcome(name, None, 0.0, attempts=attempts,
-                        error=f"failed {attempts} times: {type(exc).__name__}: {exc}")
+                        error=f"failed {attempts} times: {why}")
 
 
 def _dask(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
@@ -208,23 +247,28 @@ def _dask(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
         logging.getLogger(noisy).setLevel(logging.WARNING)
     cluster = None
     if spec.scheduler:
+        # a running cluster keeps its own distributed.scheduler.allowed-failures for
+        # workers that die (a timeout stops the worker)
         client = distributed.Client(spec.scheduler)
     else:
-        cluster = distributed.LocalCluster(n_workers=spec.jobs, threads_per_worker=1,
-                                           processes=True, dashboard_address=None)
+        import dask
+
+        # a worker that dies (or is stopped by a timeout) counts against the same retries
+        with dask.config.set({"distributed.scheduler.allowed-failures": spec.retries}):
+            cluster = distributed.LocalCluster(n_workers=spec.jobs, threads_per_worker=1,
+                                               processes=True, dashboard_address=None)
         client = distributed.Client(cluster)
     try:
-        futures = {client.submit(_guarded, genome, pipeline, out, cache_dir, pure=False,
-                                 retries=spec.retries, key=f"build-{genome.name}"):
+        futures = {client.submit(_guarded, genome, pipeline, out, cache_dir, spec.timeout,
+                                 pure=False, retries=spec.retries,
+                                 key=f"build-{genome.name}"):
                    genome.name for genome in genomes}
         for future in distributed.as_completed(futures):
             name = futures[future]
             try:
                 outcome = future.result()
             except Exception as exc:  # retries used up, or the worker kept dying
-                yield BuildOutcome(name, None, 0.0, attempts=spec.retries + 1,
-                                   error=f"failed {spec.retries + 1} times: "
-                                         f"{type(exc).__name__}: {exc}")
+                yield _failed(name, spec.retries + 1, exc, spec.timeout)
             else:
                 yield outcome
     finally:

@@ -1,14 +1,18 @@
-"""`bestiary world`: species built through the creature pipeline (on the chosen executor), a
-terrain, and a population of instanced creatures running across it (or standing idle),
-composed into OUT/world/world.usda with the heavy population in population.usdc.
+"""`bestiary world`: species built through the creature pipeline (on the chosen executor), an
+eroded terrain with its splat maps, rocks, and a population of instanced creatures running
+across it (or standing idle), composed into OUT/world/:
 
-Still to come: erosion and a splat texture, terrain tiles, props, and foot IK against the
-terrain itself.
+    world.usda        /World (assembly): camera, sun, time range; refers to the rest
+    terrain.usdc      /Terrain: mesh tiles bound to the baked ground colour
+    terrain_color.png, terrain_splat.png   ground colour (sRGB), grass/dirt/rock/snow (raw)
+    props.usdc        /Props/Rocks: a PointInstancer (when [props] rocks > 0)
+    population.usdc   /World/Creatures and /World/Anims, sublayered by world.usda
 """
 
 from __future__ import annotations
 
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -18,14 +22,18 @@ from pipeline.config import read_document, schema_problems
 from pipeline.errors import ConfigError, InputError, StageError, ValidationFailed
 from pipeline.genome.bodyplan import random_bodyplan
 from pipeline.genome.formats import check_genome, load_genome
-from pipeline.geometry.terrain import fbm_heightfield, poisson_disk
+from pipeline.geometry.terrain import Heightfield, TerrainParams
 from pipeline.runner import load_pipeline_config
 
 DEFAULTS = {"seconds": 10.0, "fps": 24.0,
-            "terrain": {"resolution": 129, "size": 60.0, "height": 3.0},
+            "terrain": {field.name: field.default for field in fields(TerrainParams)}
+            | {"tile": 128, "splat_resolution": 1024},
             "species": {"random": 0, "genomes": []},
-            "population": {"count": 100, "spacing": 1.5, "scale_jitter": 0.15,
-                           "motion": "run", "slope_limit": 25.0}}
+            "population": {"count": 100, "spacing": 1.5, "body_spacing": 1.5,
+                           "scale_jitter": 0.15, "motion": "run", "slope_limit": 25.0,
+                           "altitude": [0.0, 0.9]},
+            "props": {"rocks": 0, "rock_shapes": 4, "rock_size": [0.15, 0.8]}}
+TABLES = ("terrain", "species", "population", "props")
 
 
 def load_world_config(path: Path) -> dict:
@@ -35,8 +43,14 @@ def load_world_config(path: Path) -> dict:
     if problems:
         raise ConfigError(problems)
     cfg = {**DEFAULTS, **{k: v for k, v in doc.items() if not isinstance(v, dict)}}
-    for table in ("terrain", "species", "population"):
+    for table in TABLES:
         cfg[table] = {**DEFAULTS[table], **doc.get(table, {})}
+    ranges = [f"{path}: $.{key}: the first value must not exceed the second"
+              for key, (lo, hi) in (("population.altitude", cfg["population"]["altitude"]),
+                                    ("props.rock_size", cfg["props"]["rock_size"]))
+              if lo > hi]
+    if ranges:
+        raise ConfigError(ranges)
     genomes, missing = [], []
     for i, relative in enumerate(cfg["species"]["genomes"]):
         genome_path = (Path(path).parent / relative).resolve()
@@ -55,7 +69,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
     the terrain and the population; return world.usda's path."""
     from pipeline.executor import ExecutorSpec, Progress, run_builds
-    from pipeline.usd.world import species_info, write_terrain, write_world
+    from pipeline.usd.world import species_info, write_world
     from pipeline.validators import Severity, check_file
 
     cfg = load_world_config(config_path)
@@ -90,49 +104,124 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                                    f"cached; no world was written"])
     assets = {genome.name: assets[genome.name] for genome in genomes}   # config order
 
-    terrain_cfg = cfg["terrain"]
-    field = fbm_heightfield(rng, terrain_cfg["resolution"], terrain_cfg["size"],
-                            terrain_cfg["height"])
     provenance = {"version": __version__, "config_hash": pipeline.hash(),
                   "seed": cfg["seed"], "world": cfg["name"]}
     world_dir = out / "world"
-    write_terrain(world_dir / "terrain.usdc", field, provenance)
-
-    population = cfg["population"]
-    spots = poisson_disk(rng, population["count"], terrain_cfg["size"], population["spacing"])
+    terrain_rng, place_rng, props_rng, motion_rng = rng.spawn(4)
+    field = build_terrain(terrain_rng, cfg["terrain"], world_dir, provenance)
+    rocks = cfg["props"]["rocks"]
+    if rocks:
+        build_props(props_rng, field, cfg["props"], world_dir, provenance)
     info = {name: species_info(path) for name, path in assets.items()}
-    names = sorted(assets)
-    instances = []
-    for k, (x, z) in enumerate(spots):
-        species = names[k % len(names)]
-        scale = float(1.0 + rng.uniform(-1, 1) * population["scale_jitter"])
-        looks = info[species]["looks"]
-        look = looks[int(rng.integers(len(looks)))] if looks else None
-        ground = float(field.height_at(np.array(x), np.array(z)))
-        instances.append({"name": f"{species}_{k:04d}", "scale": scale, "species": species,
-                          "asset": f"../creatures/{species}/{species}.usda",
-                          "position": (float(x), ground - info[species]["low"] * scale, float(z)),
-                          "heading": float(rng.uniform(0.0, 360.0)), "look": look})
-    if population["motion"] == "run":
-        _run_across(instances, field, info, frames, cfg["fps"], rng,
-                    population["slope_limit"])
+    instances = place_population(place_rng, field, info, cfg["population"])
+    if cfg["population"]["motion"] == "run":
+        _run_across(instances, field, info, frames, cfg["fps"], motion_rng,
+                    cfg["population"]["slope_limit"])
     world_path = world_dir / "world.usda"
+    half = 0.5 * field.size
+    tallest = max((float(np.ptp([v[0][1] for v in i["extents"].values()] +
+                                [v[1][1] for v in i["extents"].values()]))
+                   for i in info.values() if i["extents"]), default=2.0)
+    hint = ((-half, float(field.heights.min()), -half),
+            (half, float(field.heights.max()) + 2.0 * tallest, half))
     write_world(world_path, instances, provenance, seconds=cfg["seconds"], fps=cfg["fps"],
-                size=terrain_cfg["size"])
+                size=field.size, props=bool(rocks), extents_hint=hint)
     failing = [f for f in check_file(world_path) if f.severity >= Severity.WARNING]
     if failing:
         raise ValidationFailed([f.line() for f in failing])
-    sys.stderr.write(f"world: {len(instances)} creatures of {len(names)} species on a "
-                     f"{terrain_cfg['resolution']}^2 terrain\n")
+    sys.stderr.write(f"world: {len(instances)} creatures of {len(assets)} species and "
+                     f"{rocks} rocks on a {field.resolution}^2 terrain\n")
     return world_path
 
 
-def _run_across(instances: list[dict], field, info: dict, frames: int, fps: float,
+def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, provenance: dict
+                  ) -> Heightfield:
+    """Generate and erode the heightfield, bake the splat and ground colour maps, and write
+    terrain.usdc as mesh tiles; return the heightfield (the query object for the rest)."""
+    from pipeline.adapters.images import write_png
+    from pipeline.geometry.patterns import to_srgb
+    from pipeline.geometry.terrain import generate, splat_colour, splat_weights, tiles
+    from pipeline.usd.terrain import write_terrain
+
+    params = TerrainParams(**{f.name: table[f.name] for f in fields(TerrainParams)})
+    height_rng, colour_rng = rng.spawn(2)
+    field = generate(height_rng, params)
+    weights = splat_weights(field, table["splat_resolution"])
+    world_dir.mkdir(parents=True, exist_ok=True)
+    write_png(world_dir / SPLAT_MAP, weights, colour_space="Raw", stage="terrain")
+    write_png(world_dir / COLOUR_MAP, to_srgb(splat_colour(colour_rng, weights)),
+              colour_space="sRGB", stage="terrain")
+    write_terrain(world_dir / "terrain.usdc", tiles(field, table["tile"]), provenance,
+                  colour_map=COLOUR_MAP, splat_map=SPLAT_MAP)
+    return field
+
+
+COLOUR_MAP = "terrain_color.png"
+SPLAT_MAP = "terrain_splat.png"
+
+
+def build_props(rng: np.random.Generator, field: Heightfield, table: dict, world_dir: Path,
+                provenance: dict) -> None:
+    """props.usdc: `rocks` rocks drawn from `rock_shapes` seeded meshes."""
+    from pipeline.geometry.props import rock_mesh, scatter_rocks
+    from pipeline.usd.terrain import write_props
+
+    shapes = [rock_mesh(r) for r in rng.spawn(table["rock_shapes"])]
+    scatter = scatter_rocks(rng, field, table["rocks"], len(shapes),
+                            size_range=tuple(table["rock_size"]))
+    write_props(world_dir / "props.usdc", shapes, scatter, provenance)
+
+
+def place_population(rng: np.random.Generator, field: Heightfield, info: dict, table: dict
+                     ) -> list[dict]:
+    """Up to `count` creatures, the species taking turns, by Poisson-disk placement: each
+    keeps `body_spacing` body lengths (at its largest scale) or at least `spacing` metres
+    of room, larger species placed first, on ground within the slope and altitude masks.
+    Each gets its own heading, scale, look and (later) phase."""
+    from pipeline.geometry.terrain import poisson_disk
+
+    names = sorted(info)
+    species = [names[k % len(names)] for k in range(table["count"])]
+    jitter = table["scale_jitter"]
+    length = {name: info[name]["footprint"][0] - info[name]["footprint"][1] for name in names}
+    room = {name: 0.5 * max(table["spacing"], table["body_spacing"] * length[name] * (1 + jitter))
+            for name in names}
+    order = sorted(range(len(species)), key=lambda k: (-room[species[k]], k))
+    span = float(field.heights.max() - field.heights.min()) or 1.0
+    low, high = table["altitude"]
+    cos_limit = np.cos(np.radians(table["slope_limit"]))
+
+    def allowed(x, z):
+        altitude = (field.height_at(x, z) - field.heights.min()) / span
+        return (field.normal_at(x, z)[..., 1] >= cos_limit) & (altitude >= low) & \
+            (altitude <= high)
+
+    spots, chosen = poisson_disk(rng, np.array([room[species[k]] for k in order]),
+                                 field.size, allowed)
+    instances = []
+    for (x, z), k in sorted(zip(spots, (order[c] for c in chosen), strict=True),
+                            key=lambda pair: pair[1]):
+        name = species[k]
+        scale = float(1.0 + rng.uniform(-1, 1) * jitter)
+        looks = info[name]["looks"]
+        look = looks[int(rng.integers(len(looks)))] if looks else None
+        ground = float(field.height_at(np.array(x), np.array(z)))
+        instances.append({"name": f"{name}_{k:04d}", "scale": scale, "species": name,
+                          "spacing": 2.0 * room[name],
+                          "asset": f"../creatures/{name}/{name}.usda",
+                          "position": (float(x), ground - info[name]["low"] * scale, float(z)),
+                          "heading": float(rng.uniform(0.0, 360.0)), "look": look})
+    return instances
+
+
+def _run_across(instances: list[dict], field: Heightfield, info: dict, frames: int, fps: float,
                 rng: np.random.Generator, slope_limit: float) -> None:
     """Give every instance a path over the terrain at its species' speed (stride x cycle
-    frequency, scaled with the instance, so the feet do not skate), its root on the ground
-    and tilted to it on every frame, and a phase offset into its run cycle."""
-    from pipeline.geometry.paths import ground_planes, orientations, walk
+    frequency, scaled with the instance, so the feet do not skate), its body tilted to the
+    plane under its feet, a phase offset into its run cycle, and on every frame the height
+    that puts its lowest foot on the terrain itself (so no foot sinks into a bump and the
+    planted one does not float over a hollow)."""
+    from pipeline.geometry.paths import ground_planes, orientations, rotate, walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
     headings = np.radians([row["heading"] for row in instances])
@@ -145,11 +234,22 @@ def _run_across(instances: list[dict], field, info: dict, frames: int, fps: floa
                                     0.8 * box[:, 1], 0.8 * box[:, 2])
     quats = orientations(paths.headings, normals)
     for k, row in enumerate(instances):
-        drop = info[row["species"]]["low"] * row["scale"]
-        placed = paths.positions[k].copy()
-        placed[:, 1] = ground[k] - drop
         clip = info[row["species"]]
+        scale = row["scale"]
+        placed = paths.positions[k].copy()
+        placed[:, 1] = ground[k] - clip["low"] * scale
         phase = int(rng.integers(max(clip["cycle"], 1)))
+        feet = clip["feet"]
+        if feet.shape[1]:
+            # the instance plays clip frame (f + phase): where would each foot land?
+            local = feet[(np.arange(frames) + phase) % len(feet)] * scale      # (f, feet, 3)
+            offsets = rotate(np.repeat(quats[k][:, None], local.shape[1], axis=1), local)
+            world = placed[:, None] + offsets
+            gap = world[..., 1] - field.height_at(world[..., 0], world[..., 2])
+            # a planted foot joint sits its stance height above the sole (the skin's lowest
+            # point); lift or lower the body so the lowest foot is exactly there
+            clearance = (feet[..., 1].min(axis=0) - clip["low"]) * scale         # (feet,)
+            placed[:, 1] += np.max(clearance[None] - gap, axis=1)
         # the run's extents on the instance's own timeline: every sample, `phase` frames on
         extents = [(t - phase, value) for t, value in sorted(clip["extents"].items())]
         row["payload"] = row["asset"].replace(".usda", "_payload.usdc")

@@ -3,6 +3,7 @@ worlds; crashed workers are retried, and a build that keeps crashing is reported
 while the others finish and stay cached."""
 
 import hashlib
+import time
 
 import pytest
 from conftest import DATA, EXAMPLES
@@ -68,6 +69,29 @@ def test_a_build_that_keeps_crashing_is_reported_and_the_rest_stay_cached(tmp_pa
                 tmp_path / "cache", *sum((["--set", o] for o in LIGHT), []))
     assert again.code == 0 and all("cached" in line for line in again.err_lines
                                    if line.startswith("["))
+
+
+@pytest.mark.parametrize("kind", ["processes", "dask"])
+def test_a_build_that_runs_over_its_timeout_is_stopped_and_reported(tmp_path, monkeypatch,
+                                                                    kind):
+    monkeypatch.setenv("BESTIARY_FAULT", "snake:hang")     # snake sleeps for an hour
+    started = time.perf_counter()
+    outcomes = list(run_builds(genomes(), load_pipeline_config(None, LIGHT), tmp_path / "out",
+                               tmp_path / "cache", ExecutorSpec(kind, jobs=2, retries=0,
+                                                                timeout=12.0)))
+    by_name = {o.name: o for o in outcomes}
+    assert "timeout" in by_name["snake"].error and by_name["snake"].asset is None
+    assert not by_name["lizard"].error and by_name["lizard"].asset.is_file()
+    assert time.perf_counter() - started < 240      # nowhere near the hour
+
+
+def test_an_inline_build_with_a_timeout_runs_in_a_worker_process(tmp_path, monkeypatch):
+    monkeypatch.setenv("BESTIARY_FAULT", "snake:hang")
+    spec = choose(None, 1, None, retries=0, timeout=12.0)
+    assert spec.kind == "processes" and spec.jobs == 1
+    [outcome] = run_builds([genomes()[1]], load_pipeline_config(None, LIGHT), tmp_path, None,
+                           ExecutorSpec("inline", retries=0, timeout=12.0))
+    assert "timeout" in outcome.error       # and this process is still here to see it
 
 
 def test_pipeline_errors_are_not_retried(tmp_path):

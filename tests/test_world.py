@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from conftest import DATA
-from pxr import Kind, Usd, UsdGeom, UsdSkel
+from pxr import Kind, Sdf, Usd, UsdGeom, UsdShade, UsdSkel
 
 from pipeline.errors import ConfigError
 from pipeline.validators import check_file
@@ -47,16 +47,11 @@ def test_world_validates_clean_and_references_resolve(world):
         assert stage.GetPrimAtPath(source).IsA(UsdSkel.Animation)
 
 
-def test_creatures_stand_on_the_terrain(world):
-    stage = Usd.Stage.Open(str(world))
-    ground = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Terrain/Ground"))
-    terrain = np.array(ground.GetPointsAttr().Get())
-    cache = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_])
-    for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
-        box = cache.ComputeWorldBound(prim).ComputeAlignedRange()
-        centre = np.array(box.GetMidpoint())
-        nearest = terrain[np.argmin(np.linalg.norm(terrain[:, [0, 2]] - centre[[0, 2]], axis=1))]
-        assert abs(box.GetMin()[1] - nearest[1]) < 0.6   # on the ground, within the relief
+def ground_points(stage) -> np.ndarray:
+    """(n, 3) the points of every terrain tile (the tiles sit at the origin)."""
+    tiles = [UsdGeom.Mesh(p) for p in stage.GetPrimAtPath("/World/Terrain/Ground").GetChildren()]
+    assert tiles and all(t for t in tiles)
+    return np.concatenate([np.array(t.GetPointsAttr().Get()) for t in tiles])
 
 
 def test_when_world_config_is_bad_then_every_problem_is_located(tmp_path):
@@ -69,8 +64,7 @@ def test_when_world_config_is_bad_then_every_problem_is_located(tmp_path):
 
 
 def terrain_height(stage):
-    ground = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Terrain/Ground"))
-    points = np.array(ground.GetPointsAttr().Get())
+    points = np.unique(ground_points(stage), axis=0)    # tiles share their borders
     xs, zs = np.unique(points[:, 0]), np.unique(points[:, 2])
     grid = points[np.lexsort((points[:, 0], points[:, 2]))][:, 1].reshape(len(zs), len(xs))
 
@@ -106,19 +100,70 @@ def test_creatures_run_at_their_cycle_speed_with_feet_on_the_ground(world):
         query = cache.GetSkelQuery(binding.GetSkeleton())
         names = [j.split("/")[-1] for j in query.GetJointOrder()]
         feet = [i for i, n in enumerate(names) if "foot" in n and "toe" not in n]
-        # at rest a foot joint sits this far above the skin's lowest point (the ground)
+        # at rest each foot joint sits this far above the skin's lowest point (the ground)
         bind = np.array(binding.GetSkeleton().GetBindTransformsAttr().Get())
         body = UsdGeom.Mesh(stage.GetPrimAtPath(prim.GetPath().AppendChild("Body")))
-        rest_gap = (min(bind[i][3][1] for i in feet)
-                    - np.array(body.GetPointsAttr().Get())[:, 1].min()) * scale
+        sole = np.array(body.GetPointsAttr().Get())[:, 1].min()
+        rest_gap = {i: (bind[i][3][1] - sole) * scale for i in feet}
         for t in frames:
             world_xf = np.array(xform.ComputeLocalToWorldTransform(t))
             skel = np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))
-            lowest = min(((skel[i][3] @ world_xf)[:3] for i in feet), key=lambda p: p[1])
-            gap = lowest[1] - height(lowest[0], lowest[2])
-            worst = max(worst, abs(gap - rest_gap))
-    # The cycle's IK plants the feet on a plane; the body is tilted to the plane under its
-    # feet, so on this deliberately bumpy test terrain (1 m of relief over 12 m) the lowest
-    # foot stays within a few centimetres to two decimetres of the ground. (The issue's 2 cm
-    # needs per-instance foot IK against the terrain: not built yet.)
-    assert worst < 0.25, worst
+            # the foot nearest its planted height, measured from the terrain right under it
+            placed = {i: skel[i][3] @ world_xf for i in feet}
+            gap = min(p[1] - height(p[0], p[2]) - rest_gap[i] for i, p in placed.items())
+            worst = max(worst, abs(gap))
+    # every frame: the lowest foot on the terrain itself, not on a plane through it
+    assert worst < 0.02, worst
+
+
+def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):
+    from pipeline.adapters.images import read_image
+
+    stage = Usd.Stage.Open(str(world))
+    tiles = list(stage.GetPrimAtPath("/World/Terrain/Ground").GetChildren())
+    assert len(tiles) == 4    # 33 samples, 16 quads a tile
+    for prim in tiles:
+        mesh = UsdGeom.Mesh(prim)
+        assert mesh.GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.none
+        assert len(mesh.GetNormalsAttr().Get()) == len(mesh.GetPointsAttr().Get())
+        st = UsdGeom.PrimvarsAPI(prim).GetPrimvar("st")
+        assert st.GetInterpolation() == UsdGeom.Tokens.vertex
+        material = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+        assert material.GetPath() == "/World/Terrain/Looks/Ground"
+    colour = UsdShade.Shader(stage.GetPrimAtPath("/World/Terrain/Looks/Ground/BaseColor"))
+    assert colour.GetInput("sourceColorSpace").Get() == "sRGB"
+    assert colour.GetInput("file").Get().resolvedPath
+    splat = read_image(world.parent / "terrain_splat.png")
+    assert splat.shape == (64, 64, 4)
+    assert np.allclose(splat.sum(axis=-1), 1.0, atol=4 / 255)   # 8-bit rounding of 4 weights
+    # rocks: a point instancer whose prototypes sit under an `over` (conventions 6.5)
+    rocks = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Props/Rocks"))
+    positions = np.array(rocks.GetPositionsAttr().Get())
+    assert len(positions) == 40 and len(rocks.GetIdsAttr().Get()) == 40
+    assert stage.GetPrimAtPath("/World/Props/Rocks/Prototypes").GetSpecifier() == \
+        Sdf.SpecifierOver
+    assert max(rocks.GetProtoIndicesAttr().Get()) < len(rocks.GetPrototypesRel().GetTargets())
+    height = terrain_height(stage)
+    below = [p[1] - height(p[0], p[2]) for p in positions]
+    assert max(below) <= 1e-4 and min(below) > -0.2     # bases sunk a little into the ground
+
+
+def test_no_two_creatures_start_closer_than_their_spacing(world):
+    from pipeline.usd.world import species_info
+
+    cfg = load_world_config(TINY)["population"]
+    stage = Usd.Stage.Open(str(world))
+    start = stage.GetStartTimeCode()
+    spots, rooms = [], []
+    for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
+        [arc] = prim.GetPrimStack()[0].referenceList.prependedItems
+        info = species_info(world.parent / arc.assetPath)
+        length = info["footprint"][0] - info["footprint"][1]
+        rooms.append(0.5 * max(cfg["spacing"],
+                               cfg["body_spacing"] * length * (1 + cfg["scale_jitter"])))
+        spots.append(np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(
+            start))[3, [0, 2]])
+    spots, rooms = np.array(spots), np.array(rooms)
+    d = np.linalg.norm(spots[:, None] - spots[None], axis=-1)
+    np.fill_diagonal(d, np.inf)
+    assert (d >= rooms[:, None] + rooms[None] - 1e-6).all()

@@ -11,13 +11,16 @@ from pipeline.adapters import require
 
 def write_png(path: Path, image: np.ndarray, *, colour_space: str, stage: str = "texture"
               ) -> None:
-    """image (res, res[, c]) in [0, 1] -> 8-bit PNG; colour_space "sRGB" or "Raw" (data)."""
+    """image (res, res[, c]) in [0, 1] -> 8-bit PNG; colour_space "sRGB" or "Raw" (data).
+    A fourth channel is stored as it is: OpenImageIO would otherwise take it for
+    premultiplied alpha and divide the others by it (a splat's snow weight is not alpha)."""
     oiio = require("OpenImageIO", stage, "textures")
     pixels = np.clip(np.rint(np.asarray(image) * 255.0), 0, 255).astype(np.uint8)
     if pixels.ndim == 2:
         pixels = pixels[..., None]
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
     spec.attribute("oiio:ColorSpace", colour_space)
+    spec.attribute("oiio:UnassociatedAlpha", 1)
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         raise OSError(f"OpenImageIO cannot write {path}: {oiio.geterror()}")
@@ -38,7 +41,10 @@ def make_tx(source: Path, target: Path, *, stage: str = "texture") -> None:
 
 
 def read_image(path: Path, *, stage: str = "texture") -> np.ndarray:
-    """(h, w, c) float in [0, 1] (tests and benchmarks)."""
+    """(h, w, c) float in [0, 1] (tests and benchmarks), channels as stored (a fourth one
+    is not multiplied into the others)."""
     oiio = require("OpenImageIO", stage, "textures")
-    buf = oiio.ImageBuf(str(path))
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    buf = oiio.ImageBuf(str(path), 0, 0, config)
     return np.asarray(buf.get_pixels(oiio.FLOAT))

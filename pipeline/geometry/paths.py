@@ -24,15 +24,6 @@ class Paths:
     normals: np.ndarray
 
 
-def ground_normals(field: Heightfield, x: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """(..., 3) unit normals of the heightfield at x, z by central differences."""
-    step = field.size / (field.resolution - 1)
-    dx = (field.height_at(x + step, z) - field.height_at(x - step, z)) / (2 * step)
-    dz = (field.height_at(x, z + step) - field.height_at(x, z - step)) / (2 * step)
-    n = np.stack([-dx, np.ones_like(dx), -dz], axis=-1)
-    return n / np.linalg.norm(n, axis=-1, keepdims=True)
-
-
 def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: np.ndarray,
          frames: int, fps: float, rng: np.random.Generator, *, slope_limit: float = 25.0,
          turn_rate: float = 60.0, margin: float = 2.0) -> Paths:
@@ -59,7 +50,7 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
         ahead = pos + 1.5 * speeds[:, None] * np.stack([np.sin(heading), np.cos(heading)], 1)
         outside = np.any(np.abs(ahead) > half, axis=1)
         goal[outside] = np.arctan2(-pos[outside, 0], -pos[outside, 1])   # towards the centre
-        steep = ground_normals(field, ahead[:, 0], ahead[:, 1])[:, 1] < cos_limit
+        steep = field.normal_at(ahead[:, 0], ahead[:, 1])[:, 1] < cos_limit
         steep &= ~outside
         if steep.any():
             # turn towards whichever side is flatter
@@ -68,7 +59,7 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
                 h = heading[steep] + sign * np.radians(60.0)
                 probe = pos[steep] + 1.5 * speeds[steep, None] * np.stack([np.sin(h),
                                                                           np.cos(h)], 1)
-                side.append(ground_normals(field, probe[:, 0], probe[:, 1])[:, 1])
+                side.append(field.normal_at(probe[:, 0], probe[:, 1])[:, 1])
             goal[steep] = heading[steep] + np.where(side[0] >= side[1], 1.0, -1.0) * \
                 np.radians(60.0)
         # near the edge a creature turns three times faster, so it never runs off
@@ -79,7 +70,7 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
         pos = np.clip(pos, -0.5 * field.size, 0.5 * field.size)
     y = field.height_at(out_pos[..., 0], out_pos[..., 1])
     positions = np.stack([out_pos[..., 0], y, out_pos[..., 1]], axis=-1)
-    return Paths(positions, out_heading, ground_normals(field, out_pos[..., 0], out_pos[..., 1]))
+    return Paths(positions, out_heading, field.normal_at(out_pos[..., 0], out_pos[..., 1]))
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -99,6 +90,13 @@ def orientations(headings: np.ndarray, normals: np.ndarray) -> np.ndarray:
     axis = np.divide(axis, sin, out=np.zeros_like(axis), where=sin > 1e-12)
     tilt = np.concatenate([np.cos(0.5 * angle), axis * np.sin(0.5 * angle)], axis=-1)
     return _multiply(tilt, yaw)
+
+
+def rotate(quats: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """(..., 3) vectors rotated by unit quaternions (..., 4) (w, x, y, z)."""
+    w, u = quats[..., :1], quats[..., 1:]
+    t = 2.0 * np.cross(u, vectors)
+    return vectors + w * t + np.cross(u, t)
 
 
 def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:

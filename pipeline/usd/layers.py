@@ -21,17 +21,25 @@ def set_stage_metadata(stage: Usd.Stage, *, default_prim: Usd.Prim, provenance: 
                        fps: float = 24.0) -> None:
     """upAxis, metersPerUnit 1, kilogramsPerUnit 1, defaultPrim, customLayerData["bestiary"]
     and, where the layer has time samples, both rates plus start and end time codes."""
-    UsdGeom.SetStageUpAxis(stage, UP_AXES[up_axis])
-    UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.LinearUnits.meters)
-    UsdPhysics.SetStageKilogramsPerUnit(stage, UsdPhysics.MassUnits.kilograms)
-    stage.SetDefaultPrim(default_prim)
-    layer = stage.GetRootLayer()
+    set_layer_metadata(stage.GetRootLayer(), default_prim=default_prim.GetName(),
+                       provenance=provenance, up_axis=up_axis, time_range=time_range, fps=fps)
+
+
+def set_layer_metadata(layer: Sdf.Layer, *, default_prim: str, provenance: dict,
+                       up_axis: str = "Y", time_range: tuple[float, float] | None = None,
+                       fps: float = 24.0) -> None:
+    """The same metadata written straight into a layer that no stage has open (for layers
+    authored through Sdf alone, where a stage would recompose on every edit)."""
+    root = layer.pseudoRoot
+    root.SetInfo(UsdGeom.Tokens.upAxis, UP_AXES[up_axis])
+    root.SetInfo(UsdGeom.Tokens.metersPerUnit, float(UsdGeom.LinearUnits.meters))
+    root.SetInfo(UsdPhysics.Tokens.kilogramsPerUnit, float(UsdPhysics.MassUnits.kilograms))
+    layer.defaultPrim = default_prim
     layer.customLayerData = {"bestiary": _layer_data(provenance)}
     if time_range is not None:
-        stage.SetTimeCodesPerSecond(fps)
-        stage.SetFramesPerSecond(fps)
-        stage.SetStartTimeCode(time_range[0])
-        stage.SetEndTimeCode(time_range[1])
+        layer.timeCodesPerSecond = fps
+        layer.framesPerSecond = fps
+        layer.startTimeCode, layer.endTimeCode = time_range
 
 
 def _layer_data(provenance: dict) -> dict:

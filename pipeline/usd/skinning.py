@@ -47,7 +47,9 @@ def author_animation(stage: Usd.Stage, path: Sdf.Path, joints: list[str], clip: 
     anim.GetPrim().SetCustomDataByKey("bestiary", {
         "clip": clip.name, "gait": clip.gait, "cycleFrames": int(clip.cycle_frames),
         "rootMotionPerCycle": Gf.Vec3d(*map(float, clip.root_motion)),
-        "speed": float(clip.speed)})
+        "speed": float(clip.speed),
+        # the joints that plant on the ground, for the world's foot placement
+        "stanceJoints": Vt.StringArray([joints[j] for j in sorted(clip.stance)])})
     return anim
 
 

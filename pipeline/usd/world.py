@@ -1,77 +1,51 @@
-"""Author the world: terrain.usdc and world.usda (usd-conventions section 6)."""
+"""Author the world: world.usda and population.usdc (usd-conventions section 6), and read
+what the world needs of each species asset."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdSkel, UsdUtils
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdSkel, UsdUtils, Vt
 
 from pipeline.fileio import atomic_path
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.terrain import Heightfield
-from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
-from pipeline.usd.mesh import author_mesh
-
-
-def terrain_mesh(field: Heightfield) -> Mesh:
-    """The heightfield as a triangle mesh, wound to face up (+Y)."""
-    n = field.resolution
-    coords = (np.arange(n) / (n - 1) - 0.5) * field.size
-    x, z = np.meshgrid(coords, coords)
-    points = np.stack([x.ravel(), field.heights.ravel(), z.ravel()], axis=1)
-    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
-    a = (i * n + j).ravel()
-    quads = np.stack([a, a + n, a + n + 1, a + 1], axis=1)
-    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-    return Mesh.from_triangles(points, tris)
-
-
-def write_terrain(path: Path, field: Heightfield, provenance: dict) -> None:
-    """terrain.usdc: /Terrain (kind component) holding the ground mesh."""
-    stage = new_stage()
-    root = UsdGeom.Xform.Define(stage, "/Terrain")
-    Usd.ModelAPI(root.GetPrim()).SetKind(Kind.Tokens.component)
-    author_mesh(stage, Sdf.Path("/Terrain/Ground"), terrain_mesh(field), (0.32, 0.4, 0.22))
-    set_stage_metadata(stage, default_prim=root.GetPrim(), provenance=provenance)
-    export_stage(stage, path)
-
-
-def _phase_animation(stage: Usd.Stage, species: str, payload: str, offset: float) -> Sdf.Path:
-    """/World/Anims/<species>_p<frames>: the species' run, shifted by `offset` frames."""
-    path = Sdf.Path(f"/World/Anims/{species}_p{int(-offset)}")
-    if not stage.GetPrimAtPath(path):
-        if not stage.GetPrimAtPath("/World/Anims"):
-            UsdGeom.Scope.Define(stage, "/World/Anims")
-        prim = stage.DefinePrim(path)
-        prim.GetReferences().AddReference(payload, Sdf.Path(f"/{species}/Anim"),
-                                          Sdf.LayerOffset(offset))
-    return path
+from pipeline.usd.layers import new_stage, relative_asset, set_layer_metadata, set_stage_metadata
 
 
 def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,
-                fps: float = 24.0, size: float) -> None:
-    """world.usda: /World (assembly) with the terrain, a camera, a distant light and the time
-    range of the shot, sublayering population.usdc: /World/Creatures (group) of instanceable
-    references with their time-sampled paths, and /World/Anims. The population is heavy
-    (every creature's root on every frame), so it goes in a crate file (conventions 1.6)."""
+                fps: float = 24.0, size: float, props: bool = False,
+                extents_hint: tuple[tuple[float, float, float],
+                                   tuple[float, float, float]] | None = None) -> None:
+    """world.usda: /World (assembly, with its extentsHint) referring to terrain.usdc at
+    /World/Terrain and, with `props`, props.usdc at /World/Props; a camera, a distant light
+    and the time range of the shot; and a sublayer, population.usdc: /World/Creatures
+    (group) of instanceable references with their time-sampled paths, and /World/Anims. The
+    population is heavy (every creature's root on every frame), so it is a crate file
+    (conventions 1.6), authored through Sdf alone."""
+    time_range = (1.0, max(2.0, seconds * fps))
+    population = Sdf.Layer.CreateAnonymous(".usdc")
+    _define(population, "/World", "Xform", kind=Kind.Tokens.assembly)
+    _author_population(population, instances)
+    set_layer_metadata(population, default_prim="World", provenance=provenance,
+                       time_range=time_range, fps=fps)
+    with atomic_path(path.parent / POPULATION) as tmp:
+        if not population.Export(str(tmp)):
+            raise OSError(f"USD could not write {path.parent / POPULATION}")
+
     # The references are relative to the world folder; an in-memory stage cannot resolve
     # them, so the composition warnings while authoring are expected and swallowed here.
     delegate = UsdUtils.CoalescingDiagnosticDelegate()
-    time_range = (1.0, max(2.0, seconds * fps))
-    population = new_stage()
-    world = UsdGeom.Xform.Define(population, "/World")
-    Usd.ModelAPI(world.GetPrim()).SetKind(Kind.Tokens.assembly)
-    _author_population(population, instances)
-    set_stage_metadata(population, default_prim=world.GetPrim(), provenance=provenance,
-                       time_range=time_range, fps=fps)
-    export_stage(population, path.parent / POPULATION)
-
     stage = new_stage()
     world = UsdGeom.Xform.Define(stage, "/World")
     Usd.ModelAPI(world.GetPrim()).SetKind(Kind.Tokens.assembly)
+    if extents_hint is not None:
+        UsdGeom.ModelAPI(world.GetPrim()).SetExtentsHint(
+            Vt.Vec3fArray([Gf.Vec3f(*extents_hint[0]), Gf.Vec3f(*extents_hint[1])]))
     terrain = UsdGeom.Xform.Define(stage, "/World/Terrain")
     terrain.GetPrim().GetReferences().AddReference(relative_asset("terrain.usdc").path)
+    if props:
+        scatter = UsdGeom.Xform.Define(stage, "/World/Props")
+        scatter.GetPrim().GetReferences().AddReference(relative_asset(PROPS).path)
     camera = UsdGeom.Camera.Define(stage, "/World/Camera")
     camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.35 * size, 0.75 * size))
     camera.AddRotateXOp().Set(-25.0)
@@ -93,59 +67,101 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
 
 
 POPULATION = "population.usdc"
+PROPS = "props.usdc"
 
 
-def _author_population(stage: Usd.Stage, instances: list[dict]) -> None:
+def _define(layer: Sdf.Layer, path: str, type_name: str = "", *, kind: str | None = None
+            ) -> Sdf.PrimSpec:
+    spec = Sdf.CreatePrimInLayer(layer, path)
+    spec.specifier = Sdf.SpecifierDef
+    spec.typeName = type_name
+    if kind:
+        spec.SetInfo("kind", kind)
+    return spec
+
+
+def _attribute(prim: Sdf.PrimSpec, name: str, type_name, default=None, *,
+               uniform: bool = False) -> Sdf.AttributeSpec:
+    spec = Sdf.AttributeSpec(prim, name, type_name,
+                             Sdf.VariabilityUniform if uniform else Sdf.VariabilityVarying)
+    if default is not None:
+        spec.default = default
+    return spec
+
+
+def _author_population(layer: Sdf.Layer, instances: list[dict]) -> None:
     """/World/Creatures: one instanceable reference per creature, its look, and either its
-    running path (time-sampled root, its own phase of the run) or a fixed place (idle)."""
-    creatures = UsdGeom.Xform.Define(stage, "/World/Creatures")
-    Usd.ModelAPI(creatures.GetPrim()).SetKind(Kind.Tokens.group)
-    samples = []   # (attribute path, [(time, value)]): written in one Sdf change block below
+    running path (time-sampled root, its own phase of the run, its extent to match) or a
+    fixed place (idle). Written as specs: through the Usd API every edit would recompose
+    10,000 instances."""
+    creatures = _define(layer, "/World/Creatures", "Xform", kind=Kind.Tokens.group)
+    anims: dict[tuple[str, int], Sdf.Path] = {}
+    extent_values: dict[str, list] = {}   # one set of Vt values per species, shared
+    samples = []   # (attribute path, times, values): written in one change block below
     for row in instances:
         # typeless, so the creature's SkelRoot type comes through the reference (a local
         # Xform type would win and leave the skins outside any SkelRoot)
-        instance = stage.DefinePrim(creatures.GetPath().AppendChild(row["name"]))
+        spec = Sdf.PrimSpec(creatures, row["name"], Sdf.SpecifierDef)
+        spec.referenceList.Prepend(Sdf.Reference(row["asset"]))
+        spec.instanceable = True
         motion = row.get("motion")
-        instance.GetReferences().AddReference(row["asset"])
-        instance.SetInstanceable(True)
-        instance.GetVariantSets().SetSelection("animation", "run" if motion else "idle")
+        spec.variantSelections["animation"] = "run" if motion else "idle"
         if row.get("look"):   # its own coat: prototypes stay at most species x looks
-            instance.GetVariantSets().SetSelection("look", row["look"])
-        prim = UsdGeom.Xformable(instance)
+            spec.variantSelections["look"] = row["look"]
+        scale = float(row["scale"])
         if motion:
             # its own phase of the run: a time-shifted reference to the species' run under
             # /World/Anims, bound on the instance root with the extent to match (conventions
             # 6.1, 6.4); arcs inside the instance stay identical, so prototypes are shared
-            anim = _phase_animation(stage, row["species"], row["payload"], motion["offset"])
-            UsdSkel.BindingAPI.Apply(instance).CreateAnimationSourceRel().SetTargets([anim])
-            extent = UsdGeom.Boundable(instance).CreateExtentAttr()
-            samples.append((extent.GetPath(), motion["extents"]))
-            translate, orient = prim.AddTranslateOp(), prim.AddOrientOp()
+            phase = int(-motion["offset"])
+            key = (row["species"], phase)
+            if key not in anims:
+                anims[key] = _phase_animation(layer, row["species"], row["payload"], phase)
+            spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
+            rel = Sdf.RelationshipSpec(spec, "skel:animationSource", False)
+            rel.targetPathList.explicitItems = [anims[key]]
+            if row["species"] not in extent_values:
+                extent_values[row["species"]] = [value for _, value in motion["extents"]]
+            extent = _attribute(spec, "extent", Sdf.ValueTypeNames.Float3Array)
+            samples.append((extent.path, [t for t, _ in motion["extents"]],
+                            extent_values[row["species"]]))
+            translate = _attribute(spec, "xformOp:translate", Sdf.ValueTypeNames.Double3)
+            orient = _attribute(spec, "xformOp:orient", Sdf.ValueTypeNames.Quatf)
             frames = range(1, 1 + len(motion["translations"]))
-            samples.append((translate.GetAttr().GetPath(),
-                            [(f, Gf.Vec3d(*map(float, t)))
-                             for f, t in zip(frames, motion["translations"], strict=True)]))
-            samples.append((orient.GetAttr().GetPath(),
-                            [(f, Gf.Quatf(float(q[0]), float(q[1]), float(q[2]), float(q[3])))
-                             for f, q in zip(frames, motion["orientations"], strict=True)]))
+            samples.append((translate.path, frames, Vt.Vec3dArray.FromNumpy(
+                np.ascontiguousarray(motion["translations"], dtype=np.float64))))
+            samples.append((orient.path, frames, Vt.QuatfArray.FromNumpy(np.ascontiguousarray(
+                motion["orientations"][:, [1, 2, 3, 0]], dtype=np.float32))))   # i j k w
+            ops = ["xformOp:translate", "xformOp:orient", "xformOp:scale"]
         else:
-            prim.AddTranslateOp().Set(Gf.Vec3d(*row["position"]))
-            prim.AddRotateYOp().Set(float(row["heading"]))
-        prim.AddScaleOp().Set(Gf.Vec3f(row["scale"], row["scale"], row["scale"]))
-    # time samples straight into the layer, one change notification for them all: the Usd
-    # API would recompose after every one (10,000 creatures x ~800 samples)
-    layer = stage.GetEditTarget().GetLayer()
+            _attribute(spec, "xformOp:translate", Sdf.ValueTypeNames.Double3,
+                       Gf.Vec3d(*row["position"]))
+            _attribute(spec, "xformOp:rotateY", Sdf.ValueTypeNames.Float, float(row["heading"]))
+            ops = ["xformOp:translate", "xformOp:rotateY", "xformOp:scale"]
+        _attribute(spec, "xformOp:scale", Sdf.ValueTypeNames.Float3, Gf.Vec3f(scale, scale, scale))
+        _attribute(spec, "xformOpOrder", Sdf.ValueTypeNames.TokenArray, Vt.TokenArray(ops),
+                   uniform=True)
     with Sdf.ChangeBlock():
-        for path, values in samples:
-            for time, value in values:
+        for path, times, values in samples:
+            for time, value in zip(times, values, strict=True):
                 layer.SetTimeSample(path, time, value)
+
+
+def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int) -> Sdf.Path:
+    """/World/Anims/<species>_p<phase>: the species' run, `phase` frames ahead."""
+    anims = layer.GetPrimAtPath("/World/Anims") or _define(layer, "/World/Anims", "Scope")
+    spec = Sdf.PrimSpec(anims, f"{species}_p{phase}", Sdf.SpecifierDef)
+    spec.referenceList.Prepend(Sdf.Reference(payload, Sdf.Path(f"/{species}/Anim"),
+                                             Sdf.LayerOffset(-float(phase))))
+    return spec.path
 
 
 def species_info(asset: Path) -> dict:
     """What the world needs of a species asset, read in one open: the lowest point of its
     skin in bind pose (metres, so feet meet the ground), its coats (`look` variants), and
-    its run: speed (m/s), frames per cycle, per-frame extents and footprint (forward reach,
-    backward reach (negative), half width, metres)."""
+    its run: speed (m/s), frames per cycle, per-frame extents, footprint (forward reach,
+    backward reach (negative), half width, metres) and `feet`: (frames, feet, 3) the stance
+    joints' skeleton-space positions on every frame of the run (empty without legs)."""
     stage = Usd.Stage.Open(str(asset))
     root = stage.GetDefaultPrim()
     low = np.inf
@@ -157,12 +173,34 @@ def species_info(asset: Path) -> dict:
     anim = root.GetChild("Anim")
     data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
     lo, hi = (np.array(v) for v in UsdGeom.ModelAPI(root).GetExtentsHint()[:2])
-    animation = root.GetVariantSets().GetVariantSet("animation")
-    if "run" in animation.GetVariantNames():
-        animation.SetVariantSelection("run")
+    # the run selected in the session layer only: the asset's own layer stays untouched
+    with Usd.EditContext(stage, stage.GetSessionLayer()):
+        animation = root.GetVariantSets().GetVariantSet("animation")
+        if "run" in animation.GetVariantNames():
+            animation.SetVariantSelection("run")
     extent = UsdGeom.Boundable(root).GetExtentAttr()
+    times = sorted(UsdSkel.Animation(anim).GetTranslationsAttr().GetTimeSamples()) \
+        if anim else []
     return {"low": 0.0 if not np.isfinite(low) else low,
             "looks": sorted(looks.GetVariantNames()) if looks else [],
             "speed": float(data.get("speed", 0.0)), "cycle": int(data.get("cycleFrames", 1)),
             "extents": {int(t): extent.Get(t) for t in extent.GetTimeSamples()},
-            "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0])))}
+            "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0]))),
+            "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times)}
+
+
+def _stance_joint_positions(root: Usd.Prim, joints: list[str], times: list[float]
+                            ) -> np.ndarray:
+    """(len(times), len(joints), 3) skeleton-space positions of `joints` as the root's bound
+    animation poses them."""
+    if not joints or not times or not root.IsA(UsdSkel.Root):
+        return np.zeros((len(times), 0, 3))
+    cache = UsdSkel.Cache()
+    skel_root = UsdSkel.Root(root)
+    cache.Populate(skel_root, Usd.PrimDefaultPredicate)
+    [binding, *_] = cache.ComputeSkelBindings(skel_root, Usd.PrimDefaultPredicate)
+    query = cache.GetSkelQuery(binding.GetSkeleton())
+    order = [str(j) for j in query.GetJointOrder()]
+    index = [order.index(j) for j in joints]
+    return np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[index, 3, :3]
+                     for t in times])

@@ -21,16 +21,18 @@ def _creatures(world: Usd.Prim):
 
 
 def _terrain_points(world: Usd.Prim) -> np.ndarray | None:
+    """(n, 4) homogeneous world-space points of every ground mesh (all the tiles)."""
     terrain = world.GetChild("Terrain")
     if not terrain:
         return None
+    parts = []
     for prim in Usd.PrimRange(terrain, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)):
         if prim.IsA(UsdGeom.Mesh):
             xf = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(
                 Usd.TimeCode.Default()))
             points = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(), dtype=np.float64)
-            return np.c_[points, np.ones(len(points))] @ xf
-    return None
+            parts.append(np.c_[points, np.ones(len(points))] @ xf)
+    return np.concatenate(parts) if parts else None
 
 
 @rule("WORLD.001", Severity.FAILURE)

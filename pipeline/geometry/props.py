@@ -1,0 +1,91 @@
+"""Static props for the world (no pxr): lumpy rock meshes and their scatter over the terrain,
+laid out for a UsdGeom.PointInstancer (one row per rock)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.geometry.mesh import Mesh
+from pipeline.geometry.paths import orientations
+from pipeline.geometry.patterns import Noise
+from pipeline.geometry.terrain import Heightfield
+
+
+def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit sphere: points (n, 3) and outward-wound triangles (m, 3), 20 * 4^s faces."""
+    t = (1.0 + 5 ** 0.5) / 2.0
+    points = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t),
+              (0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    pts = [np.array(p, dtype=np.float64) / np.linalg.norm(p) for p in points]
+    tris = np.array(faces)
+    for _ in range(subdivisions):
+        midpoint: dict[tuple[int, int], int] = {}
+        new = []
+        for a, b, c in tris:
+            ab, bc, ca = (_middle(pts, midpoint, u, v) for u, v in ((a, b), (b, c), (c, a)))
+            new += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        tris = np.array(new)
+    return np.array(pts), tris
+
+
+def _middle(pts: list, midpoint: dict, a: int, b: int) -> int:
+    """The index of the unit-sphere point halfway between a and b, made once per edge."""
+    key = (min(a, b), max(a, b))
+    if key not in midpoint:
+        m = pts[a] + pts[b]
+        pts.append(m / np.linalg.norm(m))
+        midpoint[key] = len(pts) - 1
+    return midpoint[key]
+
+
+def rock_mesh(rng: np.random.Generator, subdivisions: int = 2) -> Mesh:
+    """A closed, outward-wound rock about 1 m across: an icosphere pushed in and out along
+    its normals by seeded fBm (at most 30 %, so it never folds) and squashed to 60 % height.
+    Its base sits at y = 0."""
+    points, tris = icosphere(subdivisions)
+    noise = Noise(rng)
+    bumps = noise.fbm(points * 1.6 + rng.uniform(0, 50, 3), 4)
+    radius = 0.5 * (0.85 + 0.6 * (bumps - 0.5))
+    points = points * radius[:, None] * np.array([1.0, 0.6, 1.0]) * rng.uniform(0.8, 1.2, 3)
+    points[:, 1] -= points[:, 1].min()
+    return Mesh.from_triangles(points, tris)
+
+
+@dataclass(frozen=True)
+class Scatter:
+    """k props: positions (k, 3) metres (the rock's base, sunk into the ground), orientations
+    (k, 4) unit quaternions (w, x, y, z), scales (k,), proto_indices (k,)."""
+
+    positions: np.ndarray
+    orientations: np.ndarray
+    scales: np.ndarray
+    proto_indices: np.ndarray
+
+
+def scatter_rocks(rng: np.random.Generator, field: Heightfield, count: int, prototypes: int,
+                  *, size_range: tuple[float, float] = (0.15, 0.8), sink: float = 0.2,
+                  margin: float = 0.02) -> Scatter:
+    """`count` rocks over the terrain, denser on steep ground (where they would have fallen
+    loose) than on the flat, each turned at random about the ground normal, sized from a
+    log-uniform spread over `size_range` metres, and sunk by `sink` of its height."""
+    half = (0.5 - margin) * field.size
+    chosen = np.zeros((0, 2))
+    while len(chosen) < count:
+        # rejection sampling: keep a candidate with a chance rising from 0.3 on the flat
+        # to 1 on 30-degree slopes
+        candidates = rng.uniform(-half, half, (2 * (count - len(chosen)) + 16, 2))
+        steepness = 1.0 - field.normal_at(candidates[:, 0], candidates[:, 1])[:, 1]
+        keep = rng.random(len(candidates)) < np.clip(0.3 + steepness / 0.134 * 0.7, 0, 1)
+        chosen = np.concatenate([chosen, candidates[keep]])[:count]
+    x, z = chosen[:, 0], chosen[:, 1]
+    scales = np.exp(rng.uniform(np.log(size_range[0]), np.log(size_range[1]), count))
+    normals = field.normal_at(x, z)
+    quats = orientations(rng.uniform(0.0, 2 * np.pi, count), normals)
+    y = field.height_at(x, z) - sink * 0.6 * scales
+    return Scatter(np.stack([x, y, z], axis=1), quats, scales,
+                   rng.integers(0, prototypes, count))

@@ -198,6 +198,10 @@ def place_population(rng: np.random.Generator, field: Heightfield, info: dict, t
 
     spots, chosen = poisson_disk(rng, np.array([room[species[k]] for k in order]),
                                  field.size, allowed)
+    if len(spots) < len(species):
+        sys.stderr.write(f"world: room for {len(spots)} of {len(species)} creatures (spacing, "
+                         f"body_spacing and the slope and altitude masks leave no more); "
+                         f"a larger terrain.size fits more\n")
     instances = []
     for (x, z), k in sorted(zip(spots, (order[c] for c in chosen), strict=True),
                             key=lambda pair: pair[1]):

@@ -167,3 +167,13 @@ def test_no_two_creatures_start_closer_than_their_spacing(world):
     d = np.linalg.norm(spots[:, None] - spots[None], axis=-1)
     np.fill_diagonal(d, np.inf)
     assert (d >= rooms[:, None] + rooms[None] - 1e-6).all()
+
+
+def test_the_ground_check_sees_the_tiles_as_one_grid(world):
+    # tiles repeat their shared borders; WORLD.001 must still slice the terrain as a grid
+    # (masking every point for every frame of every creature is a hundred times slower)
+    from pipeline.validators.world_rules import _GroundLookup, _terrain_points
+
+    stage = Usd.Stage.Open(str(world))
+    lookup = _GroundLookup(_terrain_points(stage.GetDefaultPrim()))
+    assert lookup.grid is not None and lookup.grid.shape == (33, 33)

@@ -129,6 +129,8 @@ class _GroundLookup:
     terrain) is sliced; any other terrain mesh falls back to masking its points."""
 
     def __init__(self, ground: np.ndarray):
+        # tiles repeat their shared border points: one of each, so the grid shows through
+        ground = np.unique(ground[:, :3], axis=0)
         self.ground = ground
         xs, zs = np.unique(ground[:, 0]), np.unique(ground[:, 2])
         self.grid = None

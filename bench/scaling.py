@@ -38,10 +38,29 @@ def body_plan(level: float, name: str) -> dict:
             "leg_type": "mammal", "tail_type": "monkey", "scale": 1.0}
 
 
-def joints_curve(levels, out: Path) -> None:
+def centipede(segments: int) -> dict:
+    """A skeleton genome of `segments` body segments, each with a mirrored three-joint leg:
+    7 joints a segment, past what body plans allow (their limits stop near 400 joints)."""
+    joints = []
+    for k in range(segments):
+        body = f"seg{k:03d}"
+        joints.append({"name": body, "offset": [0.0, 0.35, 0.0] if k == 0 else [0.0, 0.0, 0.11],
+                       "radius": 0.07, "roles": ["spine"], **({"parent": f"seg{k - 1:03d}"}
+                                                             if k else {})})
+        joints += [{"name": f"hip{k:03d}", "parent": body, "offset": [0.1, 0.0, 0.0],
+                    "radius": 0.035, "roles": ["leg"], "mirror": True},
+                   {"name": f"knee{k:03d}", "parent": f"hip{k:03d}", "offset": [0.1, -0.12, 0.0],
+                    "radius": 0.03, "roles": ["leg"]},
+                   {"name": f"foot{k:03d}", "parent": f"knee{k:03d}",
+                    "offset": [0.03, -0.17, 0.0], "radius": 0.025, "roles": ["foot"]}]
+    return {"format": "skeleton", "name": f"centipede{segments}", "seed": 3, "joints": joints}
+
+
+def joints_curve(levels, segments, out: Path) -> None:
     pipeline = load_pipeline_config(None, SKIN_AND_RIG)
-    for level in levels:
-        genome = check_genome(body_plan(level, f"grown{int(level * 100):03d}"), "<scaling>")
+    plans = [body_plan(level, f"grown{int(level * 100):03d}") for level in levels]
+    for doc in plans + [centipede(n) for n in segments]:
+        genome = check_genome(doc, "<scaling>")
         with Timer() as total:
             results = list(run_iter(genome, pipeline, out))
         joints = int(next(r.summary for r in results if r.name == "skeleton").split()[0])
@@ -149,7 +168,8 @@ def main() -> None:
     quick = args.quick
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        joints_curve([0.0, 0.5] if quick else [0.0, 0.25, 0.5, 0.75, 1.0], out / "joints")
+        joints_curve([0.0, 0.5] if quick else [0.0, 0.25, 0.5, 0.75, 1.0],
+                     [] if quick else [72, 143], out / "joints")
         budget_curve([2000, 8000] if quick else [2000, 5000, 10000, 20000, 40000],
                      out / "budget")
         texture_curve([256, 512] if quick else [256, 512, 1024, 2048, 4096], out / "texture")

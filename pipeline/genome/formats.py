@@ -1,6 +1,8 @@
 """Load and check genome files. Every problem is reported at once as `file: $.path: message`.
 
-Formats (the `format` key): `skeleton` (a tree of spheres) and `bodyplan` (Parsley's parameters).
+Formats (the `format` key): `skeleton` (a tree of spheres), `bodyplan` (Parsley's parameters)
+and `assembly` (library parts at a body's sockets; expanded to skeleton rows here, so its
+hash covers the parts' contents as well).
 The JSON Schemas in schemas/genome/ check types and ranges; the checks here cover what a schema
 cannot: unique names, known parents, one root, no cycles, non-zero bones, finite numbers and the
 joint count after mirrors are expanded.
@@ -17,7 +19,7 @@ from pipeline.config import non_finite_problems, read_document, schema_problems,
 from pipeline.errors import GenomeError
 from pipeline.genome.tree import MAX_JOINTS, mirror_rows
 
-FORMATS = ("skeleton", "bodyplan")
+FORMATS = ("skeleton", "bodyplan", "assembly")
 
 
 @dataclass(frozen=True)
@@ -43,13 +45,19 @@ def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:
     """Check an already parsed genome document; raise GenomeError with every problem."""
     fmt = doc.get("format")
     if fmt not in FORMATS:
-        hint = "; assembly genomes are not supported yet" if fmt == "assembly" else ""
-        raise GenomeError(f"{source}: $.format: {fmt!r} is not one of {list(FORMATS)}{hint}")
+        raise GenomeError(f"{source}: $.format: {fmt!r} is not one of {list(FORMATS)}")
     non_finite = non_finite_problems(doc, source)
     flagged = {line.split(": ", 2)[1] for line in non_finite}
     problems = [line for line in schema_problems(doc, f"genome/{fmt}.schema.json", source)
                 if line.split(": ", 2)[1] not in flagged]  # one line per bad number
     problems += non_finite
+    if fmt == "assembly" and not problems:
+        from pipeline.genome.parts import expand_assembly
+
+        rows, _ = expand_assembly(doc, source)      # raises with every located problem
+        doc = {**doc, "joints": rows}
+        problems += [f"{source}: $.attach: the assembled skeleton: {line.split(': ', 2)[2]}"
+                     for line in skeleton_problems(rows, source)]
     if fmt == "skeleton" and not problems:
         problems += skeleton_problems(doc["joints"], source)
     if problems:

@@ -1,4 +1,5 @@
-"""genome stage: expand the checked genome document (skeleton or body plan) into a JointTree."""
+"""genome stage: expand the checked genome document (skeleton, body plan or assembly, whose
+parts were joined when it was loaded) into a JointTree."""
 
 from dataclasses import dataclass
 

@@ -98,7 +98,7 @@ def gated_mutant(parent: GenomeDoc, name: str, seed: int, mcfg: MutationConfig,
         child, edits = mutate(rows, rng, mcfg)
         if not edits:
             continue
-        verdict = gate(child, gcfg, symmetric=mcfg.symmetric)
+        verdict = gate(child, gcfg, symmetric=mcfg.symmetric, parent=rows)
         if verdict.accepted:
             return offspring(name, seed, verdict.rows, [parent],
                              _describe("mutate", seed, edits + verdict.repairs)), rejected
@@ -162,7 +162,7 @@ def cmd_crossover(args) -> int:
         for attempt in range(ATTEMPTS):
             rng = np.random.default_rng([args.seed, i, attempt])
             rows, edits = crossover(genome_rows(first), genome_rows(second), rng)
-            verdict = gate(rows, gcfg)
+            verdict = gate(rows, gcfg, parent=genome_rows(first))
             if verdict.accepted:
                 child = offspring(_name(first.name, f"x{args.seed}_{i}"), args.seed,
                                   verdict.rows, [first, second],
@@ -198,7 +198,7 @@ def cmd_graft(args) -> int:
     if problems:
         raise InputError(problems)
     rows, edits = graft(target_rows, source_rows, joint, at=at, move=args.move)
-    verdict = gate(rows, gcfg)
+    verdict = gate(rows, gcfg, parent=target_rows)
     if not verdict.accepted:
         raise InputError([f"{args.target}: the graft fails the gates: {r}"
                           for r in verdict.reasons])
@@ -277,7 +277,7 @@ def evolve(seed_genome: GenomeDoc, generations: int, size: int, seed: int,
                 first, second = pick(), pick()
                 rows, edits = crossover(genome_rows(first), genome_rows(second),
                                         np.random.default_rng(draw))
-                verdict = gate(rows, gcfg)
+                verdict = gate(rows, gcfg, parent=genome_rows(first))
                 if verdict.accepted and first.key != second.key:
                     children.append(offspring(name, draw, verdict.rows, [first, second],
                                               _describe("crossover", draw, edits)))

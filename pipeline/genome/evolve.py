@@ -43,7 +43,7 @@ class GateConfig:
 
     min_joints: int = 3
     max_joints: int = 512
-    min_radius: float = 0.01
+    min_radius: float = 0.002
     max_radius: float = 2.0
     min_bone: float = 0.02
     max_bone: float = 3.0
@@ -371,9 +371,12 @@ def _free_spot(rows: list[dict], at: str, reach: float, radius: float) -> list[f
 # --- the gates -------------------------------------------------------------------------
 
 
-def gate(rows: list[dict], cfg: GateConfig, *, symmetric: bool = True) -> Verdict:
+def gate(rows: list[dict], cfg: GateConfig, *, symmetric: bool = True,
+         parent: list[dict] | None = None) -> Verdict:
     """Repair what can be repaired (radii and bone lengths into range), then check joint
-    count, interpenetration of non-adjacent parts, mirror symmetry and standing."""
+    count, interpenetration of non-adjacent parts, mirror symmetry and standing. With the
+    `parent`'s rows, standing means *still* standing: an offspring may lean no further past
+    its feet than its parent already did."""
     rows = copy.deepcopy(rows)
     verdict = Verdict(rows)
     for row in rows:
@@ -409,7 +412,13 @@ def gate(rows: list[dict], cfg: GateConfig, *, symmetric: bool = True) -> Verdic
     if symmetric:
         verdict.reasons += _asymmetry(tree, positions)
     if cfg.standing:
-        verdict.reasons += _standing(tree, positions)
+        allowance = 0.0
+        if parent is not None:
+            before = tree_from_rows(mirror_rows(parent))
+            lean = _tipping(before, pose_tree(before)[0])
+            # a parent that leans already may pass a little more of it on (5 % or 5 mm)
+            allowance = 1.05 * lean + 0.005 if lean > 0 else 0.0
+        verdict.reasons += _standing(tree, positions, allowance)
     return verdict
 
 
@@ -457,10 +466,11 @@ def _asymmetry(tree, positions: np.ndarray) -> list[str]:
     return out[:3]
 
 
-def _standing(tree, positions: np.ndarray) -> list[str]:
+def _standing(tree, positions: np.ndarray, allowance: float = 0.0) -> list[str]:
     """A creature with feet stands on them: a foot is among its lowest points (within a
     third of the foot's radius of the lowest sphere bottom) and its centre of mass (sphere
-    volumes) lies over the feet's support (their hull, grown by a foot radius)."""
+    volumes) lies over the feet's support (their hull, grown by a foot radius), or at most
+    `allowance` metres further out."""
     feet = [i for i, roles in enumerate(tree.roles) if "foot" in roles]
     if not feet:
         return []
@@ -471,15 +481,26 @@ def _standing(tree, positions: np.ndarray) -> list[str]:
         lowest = tree.names[int(np.argmin(bottoms))]
         return [f"stands on {lowest!r}, not on its feet ({bottoms[lowest_foot] - ground:.3f} m "
                 f"below the lowest foot)"]
-    planted = [i for i in feet if bottoms[i] - ground <= tree.radii[i] + 0.02]
+    tip = _tipping(tree, positions)
+    if tip > allowance + 1e-6:
+        return [f"would tip over: its centre of mass lies {tip:.3f} m outside the feet it "
+                f"stands on" + (f" ({allowance:.3f} m for its parent)" if allowance else "")]
+    return []
+
+
+def _tipping(tree, positions: np.ndarray) -> float:
+    """How far (metres) the centre of mass lies outside the planted feet's support, grown by
+    their mean radius; 0 when over it (or without feet)."""
+    feet = [i for i, roles in enumerate(tree.roles) if "foot" in roles]
+    if not feet:
+        return 0.0
+    bottoms = positions[:, 1] - tree.radii
+    ground = bottoms.min()
+    planted = [i for i in feet if bottoms[i] - ground <= tree.radii[i] + 0.02] or feet
     volume = tree.radii ** 3
     centre = (positions[:, [0, 2]] * volume[:, None]).sum(0) / volume.sum()
-    support = positions[planted][:, [0, 2]]
     margin = float(np.mean(tree.radii[planted]))
-    if _distance_to_hull(centre, support) > margin:
-        return [f"would tip over: its centre of mass ({centre[0]:.2f}, {centre[1]:.2f}) is "
-                f"outside the feet it stands on"]
-    return []
+    return max(0.0, _distance_to_hull(centre, positions[planted][:, [0, 2]]) - margin)
 
 
 def _distance_to_hull(point: np.ndarray, points: np.ndarray) -> float:

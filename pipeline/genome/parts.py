@@ -161,6 +161,7 @@ def cut_part(rows: list[dict], joint: str, kind: str, name: str, *,
                             "offset": [float(v) for v in row["offset"]],
                             "mirror": bool(row.get("mirror", False))})
         kept = [by_name[n] for n in names if n not in gone]
+        sockets = _pair_sockets(sockets)
     else:
         sockets = []
         kept = [by_name[n] for n in names]
@@ -169,6 +170,27 @@ def cut_part(rows: list[dict], joint: str, kind: str, name: str, *,
     if kind != "body":
         root.pop("mirror", None)     # limbs are stored one-sided; the socket mirrors them
     return Part(name, kind, kept, sockets, Path(f"<{name}>"), [], "")
+
+
+def _pair_sockets(sockets: list[dict]) -> list[dict]:
+    """Sockets that are mirror images of each other (same joint and kind, offsets reflected
+    through x = 0), as a body plan's fanned tails and heads are, become one mirrored socket,
+    named after its left (+x) one, so what is attached there stays symmetric."""
+    out, used = [], set()
+    for i, a in enumerate(sockets):
+        if i in used:
+            continue
+        if a["offset"][0] > 1e-9 and not a["mirror"]:
+            for j, b in enumerate(sockets):
+                if j not in used and j != i and not b["mirror"] and b["joint"] == a["joint"] \
+                        and b["kind"] == a["kind"] and np.allclose(
+                            np.array(b["offset"]) * [-1, 1, 1], a["offset"], atol=1e-6):
+                    used.add(j)
+                    a = dict(a, mirror=True)
+                    break
+        used.add(i)
+        out.append(a)
+    return out
 
 
 # --- assembly ---------------------------------------------------------------------------

@@ -1,5 +1,5 @@
-"""Build benchmark: per-stage times and peak memory of the example creatures, cold versus a
-cached rebuild.
+"""Build benchmark: per-stage times and peak memory of the example creatures and of a 30-joint
+quadruped (a body plan), cold versus a cached rebuild.
 
     python -m bench.build
 """
@@ -16,16 +16,23 @@ from pipeline.runner import StageCache, load_pipeline_config, run_iter
 
 
 def main() -> None:
+    from bench.scaling import body_plan
+    from pipeline.genome.formats import check_genome
+
     pipeline = load_pipeline_config(None)
-    for name in ("lizard", "hydra"):
-        genome = load_genome(CONFIG_DIR / "examples" / f"{name}.toml")
+    genomes = [load_genome(CONFIG_DIR / "examples" / f"{name}.toml")
+               for name in ("lizard", "hydra")]
+    genomes.append(check_genome(body_plan(0.0, "quadruped30"), "<bench>"))
+    for genome in genomes:
+        name = genome.name
         with tempfile.TemporaryDirectory() as tmp:
             cache = StageCache(Path(tmp) / "cache")
             with Timer() as cold:
                 results = list(run_iter(genome, pipeline, Path(tmp) / "a", cache))
             with Timer() as warm:
                 cached = list(run_iter(genome, pipeline, Path(tmp) / "b", cache))
-        emit("build.stages", creature=name,
+        joints = int(next(r.summary for r in results if r.name == "skeleton").split()[0])
+        emit("build.stages", creature=name, joints=joints,
              stages={r.name: round(r.seconds, 4) for r in results},
              cold_seconds=round(cold.seconds, 3), cached_seconds=round(warm.seconds, 3),
              all_cached=all(r.cached for r in cached), peak_rss_mb=round(peak_rss_mb(), 1))

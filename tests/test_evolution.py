@@ -33,8 +33,8 @@ def test_a_mutant_records_its_lineage_in_the_genome_and_the_asset(cli, tmp_path)
     child = load_genome(paths[0])
     assert child.doc["lineage"] == [parent.key]
     assert child.doc["operator"].startswith("mutate seed=")
-    again = cli("mutate", EXAMPLES / "lizard.toml", "--count", 2, "--seed", 4,
-                "-o", tmp_path / "again")
+    cli("mutate", EXAMPLES / "lizard.toml", "--count", 2, "--seed", 4,
+        "-o", tmp_path / "again")
     assert tree_files(tmp_path / "m") == tree_files(tmp_path / "again")   # deterministic
     asset, _ = build(paths[0], tmp_path / "out")
     stage = Usd.Stage.Open(str(asset))

@@ -10,7 +10,14 @@ from conftest import DATA, EXAMPLES
 
 from pipeline.evolution import genome_rows
 from pipeline.genome.evolve import (
-    GateConfig, MutationConfig, collect_garbage, crossover, gate, graft, mutate, subtree,
+    GateConfig,
+    MutationConfig,
+    collect_garbage,
+    crossover,
+    gate,
+    graft,
+    mutate,
+    subtree,
     topological,
 )
 from pipeline.genome.formats import check_genome, load_genome

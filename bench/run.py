@@ -15,9 +15,11 @@ from pathlib import Path
 
 from bench.common import machine
 
-BENCHES = [["bench.build"], ["bench.mesh", "--count", "100", "--jobs", "2"], ["bench.animate"],
+# sized to finish inside 10 minutes on 2 cores; the full sweeps are their own commands
+# (python -m bench.mesh --count 1000, python -m bench.surface --count 100, ...)
+BENCHES = [["bench.build"], ["bench.mesh", "--count", "30", "--jobs", "2"], ["bench.animate"],
            ["bench.surface", "--count", "20"],
-           ["bench.world", "--counts", "1000", "10000", "--terrain", "513", "1025"],
+           ["bench.world", "--counts", "1000", "10000", "--terrain", "513"],
            ["bench.scaling"]]
 QUICK = [["bench.build"], ["bench.scaling", "--quick"]]
 
@@ -33,11 +35,14 @@ def main() -> None:
     rows = []
     for bench in QUICK if args.quick else BENCHES:
         # stderr (progress) passes through; stdout is JSON lines, echoed and kept
+        began = time.perf_counter()
         run = subprocess.run([sys.executable, "-m", *bench], check=True, text=True,
                              stdout=subprocess.PIPE)
         sys.stdout.write(run.stdout)
         sys.stdout.flush()
         rows += [json.loads(line) for line in run.stdout.splitlines() if line.startswith("{")]
+        rows.append({"bench": "run.wall", "module": bench[0],
+                     "seconds": round(time.perf_counter() - began, 1)})
     wall = time.perf_counter() - started
     args.results.write_text(tables(rows, wall))
     sys.stderr.write(f"bench: {len(rows)} results in {wall:.0f} s -> {args.results}\n")

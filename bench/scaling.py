@@ -95,7 +95,8 @@ def texture_curve(sizes, out: Path) -> None:
 def instances_curve(counts, seconds: float, out: Path) -> None:
     from pxr import Usd
 
-    from pipeline.geometry.terrain import TerrainParams, generate, poisson_disk
+    from pipeline.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
+    from pipeline.usd.terrain import write_terrain
     from pipeline.usd.world import species_info, write_world
     from pipeline.world import _run_across
 
@@ -114,6 +115,9 @@ def instances_curve(counts, seconds: float, out: Path) -> None:
                       "heading": float(rng.uniform(0, 360)), "look": "tiger"}
                      for k, (x, z) in enumerate(spots.tolist())]
         world_dir = out / f"world{count}"
+        # the ground too, so the world opens without a missing reference (not timed)
+        write_terrain(world_dir / "terrain.usdc", tiles(field, 128), {"seed": 2},
+                      colour_map="terrain_color.png", splat_map="terrain_splat.png")
         with Timer() as compose:
             _run_across(instances, field, info, frames, 24.0, rng, 25.0)
             write_world(world_dir / "world.usda", instances, {"seed": 2}, seconds=seconds,
@@ -172,11 +176,12 @@ def main() -> None:
                      [] if quick else [72, 143], out / "joints")
         budget_curve([2000, 8000] if quick else [2000, 5000, 10000, 20000, 40000],
                      out / "budget")
-        texture_curve([256, 512] if quick else [256, 512, 1024, 2048, 4096], out / "texture")
-        terrain_curve([129, 257] if quick else [129, 257, 513, 1025, 2049])
+        # (4096^2 textures and 2049^2 terrain: bench.surface and bench.world measure them)
+        texture_curve([256, 512] if quick else [256, 512, 1024, 2048], out / "texture")
+        terrain_curve([129, 257] if quick else [129, 257, 513, 1025])
         instances_curve([100, 1000] if quick else [100, 1000, 10000, 100000],
                         1.0, out / "instances")
-        workers_curve(4 if quick else 8, [1, 2, 4], out / "workers")
+        workers_curve(4, [1, 2, 4], out / "workers")
 
 
 if __name__ == "__main__":

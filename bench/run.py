@@ -18,7 +18,7 @@ from bench.common import machine
 # sized to finish inside 10 minutes on 2 cores; the full sweeps are their own commands
 # (python -m bench.mesh --count 1000, python -m bench.surface --count 100, ...)
 BENCHES = [["bench.build"], ["bench.mesh", "--count", "30", "--jobs", "2"], ["bench.animate"],
-           ["bench.surface", "--count", "20"],
+           ["bench.surface", "--count", "12"],
            ["bench.world", "--counts", "1000", "10000", "--terrain", "513"],
            ["bench.scaling"]]
 QUICK = [["bench.build"], ["bench.scaling", "--quick"]]

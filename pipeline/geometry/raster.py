@@ -89,25 +89,34 @@ def push_pull(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Fill the texels outside `mask` (res, res) from their covered neighbourhood at every
     scale (a mip pyramid averaged over covered texels, then pulled back down), so that
     bilinear and mipmapped lookups never pick up black across a seam. `res` must be a power
-    of two. Covered texels keep their values. Works one channel at a time in float32, so a
-    4096^2 map needs about 3 full-size planes of memory."""
+    of two. Covered texels keep their values. The coverage pyramid is built once; channels
+    go down it one at a time in float32, so a 4096^2 map needs about 3 full-size planes."""
     image = np.asarray(image, dtype=np.float32)
+    weights = [mask.astype(np.float32)]
+    while weights[-1].shape[0] > 1:
+        weights.append(_halve(weights[-1]))
     if image.ndim == 3:
-        return np.stack([push_pull(image[..., c], mask) for c in range(image.shape[2])], -1)
-    weight = mask.astype(np.float32)
-    levels = [(np.where(mask, image, 0.0).astype(np.float32), weight)]
-    while levels[-1][1].shape[0] > 1:
-        colour, weight = levels[-1]
-        h = colour.shape[0] // 2
-        levels.append((colour.reshape(h, 2, h, 2).sum(axis=(1, 3)),
-                       weight.reshape(h, 2, h, 2).sum(axis=(1, 3))))
-    colour, weight = levels.pop()
-    filled = colour / np.maximum(weight, 1e-12)
-    while levels:
-        colour, weight = levels.pop()
+        out = np.empty_like(image)
+        for c in range(image.shape[2]):
+            out[..., c] = _push_pull_plane(image[..., c], mask, weights)
+        return out
+    return _push_pull_plane(image, mask, weights)
+
+
+def _push_pull_plane(plane: np.ndarray, mask: np.ndarray, weights: list) -> np.ndarray:
+    sums = [np.where(mask, plane, 0.0).astype(np.float32)]
+    for _ in weights[1:]:
+        sums.append(_halve(sums[-1]))
+    filled = sums[-1] / np.maximum(weights[-1], 1e-12)
+    for total, weight in zip(reversed(sums[:-1]), reversed(weights[:-1]), strict=True):
         up = np.repeat(np.repeat(filled, 2, axis=0), 2, axis=1)
-        filled = np.where(weight > 0, colour / np.maximum(weight, 1e-12), up)
-    return np.where(mask, image, filled)
+        filled = np.where(weight > 0, total / np.maximum(weight, 1e-12), up)
+    return np.where(mask, plane, filled)
+
+
+def _halve(a: np.ndarray) -> np.ndarray:
+    """Sum each 2 x 2 block of the first two axes (strided adds beat a reshaped sum)."""
+    return a[0::2, 0::2] + a[1::2, 0::2] + a[0::2, 1::2] + a[1::2, 1::2]
 
 
 def tangent_normals(height: np.ndarray, strength: float) -> np.ndarray:

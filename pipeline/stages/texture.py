@@ -115,6 +115,10 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
                                        polygon_edges(mesh.face_counts, mesh.face_indices))
             field_v = gray_scott(adjacency, len(mesh.points), look_rng, steps=cfg.rd_steps)
         coat_pattern = Pattern(look, look_rng, scale * cfg.pattern_scale, lo, hi)
+        # (n, 9): point, normal, axial, limb, reaction-diffusion field
+        attributes = np.concatenate([mesh.points, normals_v, axial_v[:, None], limb_v[:, None],
+                                     (field_v if field_v is not None else
+                                      np.zeros(len(mesh.points)))[:, None]], axis=1)
         base = np.zeros((res * res, 3), dtype=np.float32)
         height = np.zeros(res * res, dtype=np.float32)
         rough = np.zeros(res * res, dtype=np.float32)
@@ -123,16 +127,13 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
             ids = texels[start:start + TEXEL_CHUNK]
             tri = raster.triangle.ravel()[ids]
             bary = raster.barycentric.reshape(-1, 3)[ids]
-            corners = tris[tri]
-
-            def lerp(values, bary=bary, corners=corners):
-                return np.einsum("kc,kc...->k...", bary, values[corners])
-
-            normals = lerp(normals_v)
+            # every per-point attribute interpolated in one gather and one contraction
+            at = np.einsum("kc,kcj->kj", bary, attributes[tris[tri]])
+            normals = at[:, 3:6]
             normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-            sample = SurfaceSample(points=lerp(mesh.points), normals=normals,
-                                   axial=lerp(axial_v), up=normals[:, 1], limb=lerp(limb_v))
-            value = coat_pattern.value(sample, lerp(field_v) if field_v is not None else None)
+            sample = SurfaceSample(points=at[:, :3], normals=normals, axial=at[:, 6],
+                                   up=normals[:, 1], limb=at[:, 7])
+            value = coat_pattern.value(sample, at[:, 8] if field_v is not None else None)
             colour, h, r = coat(look, value, sample, palette, coat_pattern.grain, scale)
             base[ids], height[ids], rough[ids] = to_srgb(colour), h, r
         base = push_pull(base.reshape(res, res, 3), mask)

@@ -18,6 +18,8 @@ class UVConfig:
     resolution: int = 1024         # texels the charts are packed for (match texture.resolution)
     padding: int = 4               # texels between charts
     max_chart_cost: float = 0.5    # xatlas chart growth limit: lower = more, flatter charts
+    chart_iterations: int = 0      # xatlas refinement passes: 0 = grow once (fastest, flattest)
+    pack_divisor: int = 2          # pack on a grid this much coarser (padding scaled with it)
 
 
 @dataclass(frozen=True)
@@ -45,8 +47,11 @@ def uv(ctx, cfg: UVConfig) -> None:
         ctx.summary = "no UVs for a Catmull-Clark cage (it keeps its displayColor)"
         return
     tris = mesh.triangles()
-    packed = atlas(mesh.points, tris, resolution=cfg.resolution, padding=cfg.padding,
-                   max_cost=cfg.max_chart_cost)
+    # packing on a coarser grid keeps the gutters (padding scales too) and halves the time
+    divisor = cfg.pack_divisor
+    packed = atlas(mesh.points, tris, resolution=max(cfg.resolution // divisor, 16),
+                   padding=-(-cfg.padding // divisor), max_cost=cfg.max_chart_cost,
+                   iterations=cfg.chart_iterations)
     values = packed["uv"]
     indices = packed["indices"].reshape(-1)
     stats = {"charts": packed["charts"], "utilization": packed["utilization"],

@@ -153,22 +153,37 @@ def cmd_mutate(args) -> int:
     return 0
 
 
+def gated_crossover(first: GenomeDoc, second: GenomeDoc, name: str, seed: int,
+                    gcfg: GateConfig) -> tuple[GenomeDoc | None, list[str]]:
+    """Draw crossovers of `first` with `second` until one passes the gates (at most
+    ATTEMPTS); returns it (or None) and the reasons the rejected draws failed."""
+    rows1, rows2 = genome_rows(first), genome_rows(second)
+    rejected = []
+    for attempt in range(ATTEMPTS):
+        rows, edits = crossover(rows1, rows2, np.random.default_rng([seed, attempt]))
+        verdict = gate(rows, gcfg, parent=rows1)
+        if verdict.accepted:
+            return offspring(name, seed, verdict.rows, [first, second],
+                             _describe("crossover", seed, edits + verdict.repairs)), rejected
+        rejected += verdict.reasons
+    return None, rejected
+
+
 def cmd_crossover(args) -> int:
+    problems = []
+    if not 1 <= args.count <= 10_000:
+        problems.append(f"--count: {args.count} is outside 1..10000")
+    if args.seed < 0:
+        problems.append(f"--seed: {args.seed} is negative")
+    _check_out(args.out, problems)
+    if problems:
+        raise InputError(problems)
     first, second = load_genome(args.first), load_genome(args.second)
     _, gcfg = load_evolve_config(args.config)
-    children, reasons = [], []
+    children = []
     for i in range(args.count):
-        child = None
-        for attempt in range(ATTEMPTS):
-            rng = np.random.default_rng([args.seed, i, attempt])
-            rows, edits = crossover(genome_rows(first), genome_rows(second), rng)
-            verdict = gate(rows, gcfg, parent=genome_rows(first))
-            if verdict.accepted:
-                child = offspring(_name(first.name, f"x{args.seed}_{i}"), args.seed,
-                                  verdict.rows, [first, second],
-                                  _describe("crossover", args.seed, edits + verdict.repairs))
-                break
-            reasons += verdict.reasons
+        child, reasons = gated_crossover(first, second, _name(first.name, f"x{args.seed}_{i}"),
+                                         args.seed * 100_003 + i, gcfg)
         if child is None:
             raise InputError(f"{args.first}: no crossover with {args.second} passed the gates "
                              f"in {ATTEMPTS} draws (last: {reasons[-1]})")
@@ -275,13 +290,11 @@ def evolve(seed_genome: GenomeDoc, generations: int, size: int, seed: int,
             draw = int(rng.integers(2**31))
             if rng.random() < crossover_rate:
                 first, second = pick(), pick()
-                rows, edits = crossover(genome_rows(first), genome_rows(second),
-                                        np.random.default_rng(draw))
-                verdict = gate(rows, gcfg, parent=genome_rows(first))
-                if verdict.accepted and first.key != second.key:
-                    children.append(offspring(name, draw, verdict.rows, [first, second],
-                                              _describe("crossover", draw, edits)))
-                    continue
+                if first.key != second.key:
+                    child, _ = gated_crossover(first, second, name, draw, gcfg)
+                    if child is not None:
+                        children.append(child)
+                        continue
             child, _ = gated_mutant(pick(), name, draw, mcfg, gcfg)
             if child is not None:
                 children.append(child)

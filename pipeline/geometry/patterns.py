@@ -150,18 +150,58 @@ def gray_scott(adjacency, n: int, rng: np.random.Generator, *, steps: int = 3000
     """(n,) the V concentration of Gray-Scott reaction-diffusion run on the mesh graph
     (row-normalised adjacency (n, n)): spots near feed 0.035 / kill 0.065, stripes and
     labyrinths near 0.037 / 0.06. Seeded by a sprinkle of V."""
+    import scipy.sparse
+
     u = np.ones(n)
     v = np.zeros(n)
     seeds = rng.random(n) < 0.05
     u[seeds], v[seeds] = 0.5, 0.25
     du, dv, dt = 0.16 * 4, 0.08 * 4, 1.0
+    csr = scipy.sparse.csr_matrix(adjacency, dtype=np.float64)
+    product = _sparse_product(csr)
+    lu, lv, uvv, tmp = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     for _ in range(steps):
-        lu = adjacency @ u - u
-        lv = adjacency @ v - v
-        uvv = u * v * v
-        u += dt * (du * lu - uvv + feed * (1 - u))
-        v += dt * (dv * lv + uvv - (feed + kill) * v)
+        # the same arithmetic as u += dt * (du * (A u - u) - u v^2 + feed (1 - u)), in place:
+        # 3000 steps on a small mesh are bound by Python overhead, not by the maths
+        product(u, lu)
+        lu -= u
+        product(v, lv)
+        lv -= v
+        np.multiply(u, v, out=uvv)
+        uvv *= v
+        np.subtract(1.0, u, out=tmp)
+        tmp *= feed
+        lu *= du
+        lu -= uvv
+        lu += tmp
+        lu *= dt
+        np.multiply(v, feed + kill, out=tmp)
+        lv *= dv
+        lv += uvv
+        lv -= tmp
+        lv *= dt
+        u += lu
+        v += lv
     return np.clip(v / max(float(v.max()), 1e-9), 0, 1)
+
+
+def _sparse_product(csr):
+    """out[:] = csr @ x, without SciPy's per-call dispatch (3000 steps of a small mesh spend
+    more in dispatch than in the product). Falls back to the public operator when SciPy's
+    kernel module moves."""
+    try:
+        from scipy.sparse._sparsetools import csr_matvec
+    except ImportError:   # pragma: no cover - a SciPy without the private kernel
+        def product(x, out):
+            out[:] = csr @ x
+        return product
+    rows, cols = csr.shape
+    indptr, indices, data = csr.indptr, csr.indices, csr.data
+
+    def product(x, out):
+        out.fill(0.0)
+        csr_matvec(rows, cols, indptr, indices, data, x, out)
+    return product
 
 
 def coat(preset: str, value: np.ndarray, s: SurfaceSample, palette: dict,

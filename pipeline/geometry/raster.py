@@ -96,7 +96,7 @@ def push_pull(image: np.ndarray, mask: np.ndarray) -> np.ndarray:
     while weights[-1].shape[0] > 1:
         weights.append(_halve(weights[-1]))
     if image.ndim == 3:
-        out = np.empty_like(image)
+        out = np.zeros_like(image)
         for c in range(image.shape[2]):
             out[..., c] = _push_pull_plane(image[..., c], mask, weights)
         return out

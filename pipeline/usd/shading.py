@@ -16,13 +16,18 @@ def author_st(mesh: UsdGeom.Mesh, values: np.ndarray, indices: np.ndarray) -> No
     st.SetIndices(Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, dtype=np.int32)))
 
 
-def author_look(stage: Usd.Stage, path: Sdf.Path, files: dict) -> UsdShade.Material:
+def author_look(stage: Usd.Stage, path: Sdf.Path, files: dict, *,
+                roughness: float = 0.6) -> UsdShade.Material:
     """A Material with a UsdPreviewSurface reading base colour (sRGB), normal (raw, scale
-    (2, 2, 2, 1) and bias (-1, -1, -1, 0)) and roughness (raw) maps through one st reader."""
+    (2, 2, 2, 1) and bias (-1, -1, -1, 0)) and roughness (raw) maps through one st reader.
+    `files` may leave out the normal and roughness maps (the ground has neither); a missing
+    roughness map is the constant `roughness`."""
     material = UsdShade.Material.Define(stage, path)
     surface = UsdShade.Shader.Define(stage, path.AppendChild("Surface"))
     surface.CreateIdAttr("UsdPreviewSurface")
     surface.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
+    if "roughness" not in files:
+        surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(float(roughness))
     material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
     reader = UsdShade.Shader.Define(stage, path.AppendChild("ST"))
     reader.CreateIdAttr("UsdPrimvarReader_float2")
@@ -35,6 +40,8 @@ def author_look(stage: Usd.Stage, path: Sdf.Path, files: dict) -> UsdShade.Mater
             ("Roughness", "roughness", "raw", "roughness", Sdf.ValueTypeNames.Float, "r",
              Sdf.ValueTypeNames.Float))
     for name, kind, space, target, target_type, channel, channel_type in maps:
+        if kind not in files:
+            continue
         tex = UsdShade.Shader.Define(stage, path.AppendChild(name))
         tex.CreateIdAttr("UsdUVTexture")
         tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(relative_asset(files[kind]))

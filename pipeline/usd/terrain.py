@@ -6,15 +6,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdShade, Vt
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, Vt
 
 from pipeline.geometry.mesh import Mesh
 from pipeline.geometry.props import Scatter
 from pipeline.geometry.terrain import Tile
 from pipeline.usd.convert import vec3f_array
-from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
+from pipeline.usd.layers import export_stage, new_stage, set_stage_metadata
 from pipeline.usd.mesh import author_mesh
-from pipeline.usd.shading import bind
+from pipeline.usd.shading import author_look, bind
 
 GROUND_COLOUR = (0.22, 0.33, 0.14)
 ROCK_COLOUR = (0.36, 0.34, 0.31)
@@ -34,7 +34,10 @@ def write_terrain(path: Path, tiles: list[Tile], provenance: dict, *, colour_map
     root.GetPrim().SetCustomDataByKey("bestiary", {"splatMap": splat_map,
                                                     "splatChannels": "grass dirt rock snow"})
     UsdGeom.Scope.Define(stage, "/Terrain/Looks")
-    material = _ground_material(stage, Sdf.Path("/Terrain/Looks/Ground"), colour_map)
+    # UsdPreviewSurface, metallic workflow: the baked ground colour (sRGB), rough, no maps
+    # for normals (the tiles carry their own) or roughness
+    material = author_look(stage, Sdf.Path("/Terrain/Looks/Ground"), {"basecolor": colour_map},
+                           roughness=0.9)
     UsdGeom.Xform.Define(stage, "/Terrain/Ground")
     for tile in tiles:
         mesh = UsdGeom.Mesh.Define(stage, f"/Terrain/Ground/Tile_{tile.row:02d}_{tile.column:02d}")
@@ -58,33 +61,6 @@ def write_terrain(path: Path, tiles: list[Tile], provenance: dict, *, colour_map
         bind(mesh.GetPrim(), material.GetPath())
     set_stage_metadata(stage, default_prim=root.GetPrim(), provenance=provenance)
     export_stage(stage, path)
-
-
-def _ground_material(stage: Usd.Stage, path: Sdf.Path, colour_map: str) -> UsdShade.Material:
-    """UsdPreviewSurface, metallic workflow: diffuseColor from the colour map (sRGB) through
-    an st reader, rough and not metallic."""
-    material = UsdShade.Material.Define(stage, path)
-    surface = UsdShade.Shader.Define(stage, path.AppendChild("Surface"))
-    surface.CreateIdAttr("UsdPreviewSurface")
-    surface.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
-    surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.9)
-    material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
-    reader = UsdShade.Shader.Define(stage, path.AppendChild("ST"))
-    reader.CreateIdAttr("UsdPrimvarReader_float2")
-    reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")
-    reader.CreateOutput("result", Sdf.ValueTypeNames.Float2)
-    tex = UsdShade.Shader.Define(stage, path.AppendChild("BaseColor"))
-    tex.CreateIdAttr("UsdUVTexture")
-    tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(relative_asset(colour_map))
-    tex.CreateInput("sourceColorSpace", Sdf.ValueTypeNames.Token).Set("sRGB")
-    tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")
-    tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(),
-                                                                     "result")
-    tex.CreateOutput("rgb", Sdf.ValueTypeNames.Float3)
-    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        tex.ConnectableAPI(), "rgb")
-    return material
 
 
 def write_props(path: Path, rocks: list[Mesh], scatter: Scatter, provenance: dict) -> None:

@@ -144,8 +144,8 @@ def terrain_curve(resolutions) -> None:
 
 
 def workers_curve(species: int, workers, out: Path) -> None:
-    """The species builds of a world (lizard mutants, light settings) on 1 worker in this
-    process and on process pools of 2 and 4."""
+    """The species builds of a world (lizard mutants, default settings with one look) on 1
+    worker in this process and on process pools of 2 and 4."""
     from pipeline.evolution import gated_mutant
     from pipeline.executor import ExecutorSpec, run_builds
     from pipeline.genome.evolve import GateConfig, MutationConfig
@@ -153,7 +153,8 @@ def workers_curve(species: int, workers, out: Path) -> None:
     lizard = load_genome(CONFIG_DIR / "examples" / "lizard.toml")
     genomes = [gated_mutant(lizard, f"w{k:02d}", k, MutationConfig(), GateConfig())[0]
                for k in range(species)]
-    pipeline = load_pipeline_config(None, LIGHT)
+    # full-size builds (one look): light ones finish before a process pool has started
+    pipeline = load_pipeline_config(None, ['texture.looks=["tiger"]'])
     base = None
     for jobs in workers:
         spec = ExecutorSpec("inline") if jobs == 1 else ExecutorSpec("processes", jobs=jobs)
@@ -182,7 +183,7 @@ def main() -> None:
         terrain_curve([129, 257] if quick else [129, 257, 513, 1025])
         instances_curve([100, 1000] if quick else [100, 1000, 10000, 100000],
                         1.0, out / "instances")
-        workers_curve(4 if quick else 8, [1, 2, 4], out / "workers")
+        workers_curve(4 if quick else 6, [1, 2, 4], out / "workers")
 
 
 if __name__ == "__main__":

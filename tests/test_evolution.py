@@ -150,3 +150,16 @@ def test_bad_evolution_arguments_are_all_reported(cli, tmp_path, argv, message):
     result = cli(*args)
     assert result.code == 2 and result.err_lines == message
     assert not (tmp_path / "o").exists()
+
+
+def test_fitness_is_pluggable_and_a_bad_one_is_refused(cli, tmp_path):
+    default = cli("evolve", EXAMPLES / "lizard.toml", "--generations", 1, "--population", 3,
+                  "--seed", 2, "-o", tmp_path / "a")
+    named = cli("evolve", EXAMPLES / "lizard.toml", "--generations", 1, "--population", 3,
+                "--seed", 2, "--fitness", "pipeline.evolution:variety", "-o", tmp_path / "b")
+    assert default.code == named.code == 0
+    assert tree_files(tmp_path / "a") == tree_files(tmp_path / "b")
+    bad = cli("evolve", EXAMPLES / "lizard.toml", "--fitness", "nowhere:nothing",
+              "-o", tmp_path / "c")
+    assert bad.code == 2 and bad.err_lines[0].startswith("--fitness: cannot load")
+    assert not (tmp_path / "c").exists()

@@ -69,12 +69,13 @@ def rasterize(uv_corners: np.ndarray, res: int) -> Raster:
     """Rasterise triangles given by their corners' uv (t, 3, 2) at res x res texels: a texel
     whose centre lies inside (or on an edge of) a triangle takes that triangle (a later one
     wins on shared edges). Memory is bounded by processing triangles in chunks."""
-    tri_out = np.full((res, res), -1, dtype=np.int64)
-    bary_out = np.zeros((res, res, 3), dtype=np.float32)
+    tri_out = np.full(res * res, -1, dtype=np.int64)
+    bary_out = np.zeros((res * res, 3), dtype=np.float32)
     for tri, row, col, bary in _texels(uv_corners, res):
-        tri_out[row, col] = tri
-        bary_out[row, col] = bary
-    return Raster(tri_out, bary_out)
+        flat = row * res + col            # one flat index beats a (row, col) pair
+        tri_out[flat] = tri
+        bary_out[flat] = bary
+    return Raster(tri_out.reshape(res, res), bary_out.reshape(res, res, 3))
 
 
 def coverage(uv_corners: np.ndarray, res: int) -> np.ndarray:

@@ -17,7 +17,7 @@ log = logging.getLogger(__name__)
 class UVConfig:
     resolution: int = 1024         # texels the charts are packed for (match texture.resolution)
     padding: int = 4               # texels between charts
-    max_chart_cost: float = 0.5    # xatlas chart growth limit: lower = more, flatter charts
+    max_chart_cost: float = 0.4    # xatlas chart growth limit: lower = more, flatter charts
     chart_iterations: int = 0      # xatlas refinement passes: 0 = grow once (fastest, flattest)
     pack_divisor: int = 2          # pack on a grid this much coarser (padding scaled with it)
 

@@ -125,7 +125,8 @@ def _check_out(out: Path, problems: list[str]) -> None:
         problems.append(f"{out}: $: exists and is not a folder")
 
 
-def cmd_mutate(args) -> int:
+def _check_batch(args) -> None:
+    """--count, --seed and -o of mutate and crossover, every problem at once."""
     problems = []
     if not 1 <= args.count <= 10_000:
         problems.append(f"--count: {args.count} is outside 1..10000")
@@ -134,6 +135,10 @@ def cmd_mutate(args) -> int:
     _check_out(args.out, problems)
     if problems:
         raise InputError(problems)
+
+
+def cmd_mutate(args) -> int:
+    _check_batch(args)
     parent = load_genome(args.genome)
     mcfg, gcfg = load_evolve_config(args.config)
     if args.asymmetric:
@@ -170,14 +175,7 @@ def gated_crossover(first: GenomeDoc, second: GenomeDoc, name: str, seed: int,
 
 
 def cmd_crossover(args) -> int:
-    problems = []
-    if not 1 <= args.count <= 10_000:
-        problems.append(f"--count: {args.count} is outside 1..10000")
-    if args.seed < 0:
-        problems.append(f"--seed: {args.seed} is negative")
-    _check_out(args.out, problems)
-    if problems:
-        raise InputError(problems)
+    _check_batch(args)
     first, second = load_genome(args.first), load_genome(args.second)
     _, gcfg = load_evolve_config(args.config)
     children = []

@@ -29,6 +29,7 @@ from pipeline.genome.evolve import (
     gate,
     graft,
     mutate,
+    subtree,
     topological,
 )
 from pipeline.genome.formats import GenomeDoc, check_genome, load_genome
@@ -208,6 +209,9 @@ def cmd_graft(args) -> int:
     if args.move and Path(args.target).resolve() != Path(args.source).resolve():
         problems.append("--move: moving takes a subtree within one genome (give the same "
                         "file twice); copy between genomes")
+    elif args.move and joint is not None and at in subtree(source_rows, joint):
+        problems.append(f"--at: {at!r} is inside the subtree being moved ({joint!r}); pick a "
+                        f"joint outside it")
     if problems:
         raise InputError(problems)
     rows, edits = graft(target_rows, source_rows, joint, at=at, move=args.move)

@@ -74,6 +74,17 @@ def test_crossover_and_graft_commands_write_valid_genomes(cli, tmp_path):
     assert bad.code == 2 and len(bad.err_lines) == 2
     assert "--subtree: no joint is named 'wing'" in bad.err_lines[0]
     assert not (tmp_path / "bad").exists()
+    loop = cli("graft", EXAMPLES / "lizard.toml", EXAMPLES / "lizard.toml", "--subtree", "tail1",
+               "--at", "tail2", "--move", "-o", tmp_path / "bad")
+    assert loop.code == 2 and loop.err_lines == [
+        "--at: 'tail2' is inside the subtree being moved ('tail1'); pick a joint outside it"]
+    moved = cli("graft", EXAMPLES / "lizard.toml", EXAMPLES / "lizard.toml", "--subtree",
+                "tail1", "--at", "chest", "--move", "--name", "moved", "-o", tmp_path)
+    assert moved.code == 0, moved.err
+    before = load_genome(EXAMPLES / "lizard.toml").doc["joints"]
+    after = load_genome(tmp_path / "moved.toml").doc["joints"]
+    rows = {r["name"]: r for r in after}
+    assert len(after) == len(before) and rows["tail1"]["parent"] == "chest"   # moved, not copied
 
 
 def test_the_part_library_saves_lists_and_mutates(cli, tmp_path):

@@ -174,8 +174,11 @@ def evolution_commands(sub) -> None:
     psub = part.add_subparsers(dest="part_command", metavar="ACTION", required=True)
 
     def library_option(p):
-        p.add_argument("--library", type=Path, default=Path("configs/parts"),
-                       help="the library folder (default: configs/parts)")
+        from pipeline.paths import CONFIG_DIR
+
+        p.add_argument("--library", type=Path, default=CONFIG_DIR / "parts",
+                       help="the library folder (default: the starter library, configs/parts, "
+                            "which assemblies use when they name none)")
 
     save = psub.add_parser("save", help="save a genome's subtree as a part")
     save.add_argument("genome", type=Path, metavar="GENOME")

@@ -93,12 +93,8 @@ def texture_curve(sizes, out: Path) -> None:
 
 
 def instances_curve(counts, seconds: float, out: Path) -> None:
-    from pxr import Usd
-
-    from pipeline.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
-    from pipeline.usd.terrain import write_terrain
-    from pipeline.usd.world import species_info, write_world
-    from pipeline.world import _run_across
+    from bench.world import compose_and_open
+    from pipeline.usd.world import species_info
 
     frames = int(seconds * 24)
     pipeline = load_pipeline_config(None, LIGHT + [f"animate.min_frames={frames + 48}"])
@@ -106,31 +102,13 @@ def instances_curve(counts, seconds: float, out: Path) -> None:
     list(run_iter(genome, pipeline, out))
     info = {"lizard": species_info(out / "creatures" / "lizard" / "lizard.usda")}
     for count in counts:
-        rng = np.random.default_rng(2)
-        size = float(np.sqrt(count) * 3.0)
-        field = generate(rng, TerrainParams(resolution=257, size=size, droplets=0.05))
-        spots, _ = poisson_disk(rng, np.full(count, 0.75), size)
-        instances = [{"name": f"lizard_{k:06d}", "scale": 1.0, "species": "lizard",
-                      "asset": "../creatures/lizard/lizard.usda", "position": (x, 0.0, z),
-                      "heading": float(rng.uniform(0, 360)), "look": "tiger"}
-                     for k, (x, z) in enumerate(spots.tolist())]
-        world_dir = out / f"world{count}"
-        # the ground too, so the world opens without a missing reference (not timed)
-        write_terrain(world_dir / "terrain.usdc", tiles(field, 128), {"seed": 2},
-                      colour_map="terrain_color.png", splat_map="terrain_splat.png")
-        with Timer() as compose:
-            _run_across(instances, field, info, frames, 24.0, rng, 25.0)
-            write_world(world_dir / "world.usda", instances, {"seed": 2}, seconds=seconds,
-                        size=size)
-        with Timer() as opened:
-            stage = Usd.Stage.Open(str(world_dir / "world.usda"))
-            prims = sum(1 for _ in stage.Traverse(Usd.TraverseInstanceProxies()))
-        emit("scaling.instances", instances=len(instances), frames=frames,
-             compose_seconds=round(compose.seconds, 3), open_traverse_seconds=round(
-                 opened.seconds, 3), prims=prims,
-             population_mb=round((world_dir / "population.usdc").stat().st_size / 2**20, 1),
+        figures = compose_and_open(info, count, seconds, out, resolution=257,
+                                   looks=["tiger"])
+        emit("scaling.instances", instances=figures["instances"], frames=frames,
+             compose_seconds=round(figures["compose_seconds"], 3),
+             open_traverse_seconds=round(figures["open_traverse_seconds"], 3),
+             prims=figures["prims"], population_mb=round(figures["population_mb"], 1),
              peak_rss_mb=round(peak_rss_mb(), 1))
-        del stage
 
 
 def terrain_curve(resolutions) -> None:

@@ -24,10 +24,9 @@ REPO = Path(__file__).resolve().parent.parent
 def main() -> None:
     from pxr import Usd
 
-    from pipeline.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
-    from pipeline.usd.terrain import write_terrain
-    from pipeline.usd.world import species_info, write_world
-    from pipeline.world import _run_across, build_props
+    from pipeline.geometry.terrain import TerrainParams, generate
+    from pipeline.usd.world import species_info
+    from pipeline.world import build_props
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -66,35 +65,57 @@ def main() -> None:
         info = {"lizard": species_info(assets["lizard"])}
         looks = info["lizard"]["looks"]
         for count in args.counts:
-            rng = np.random.default_rng(2)
-            size = float(np.sqrt(count) * 3.0)
-            field = generate(rng, TerrainParams(resolution=513, size=size, droplets=0.05))
-            spots, _ = poisson_disk(rng, np.full(count, 0.75), size)
-            instances = [{"name": f"lizard_{k:05d}", "scale": 1.0, "species": "lizard",
-                          "asset": "../creatures/lizard/lizard.usda",
-                          "position": (float(x), float(field.height_at(np.array(x),
-                                                                       np.array(z))),
-                                       float(z)),
-                          "heading": float(rng.uniform(0, 360)),
-                          "look": looks[k % len(looks)]} for k, (x, z) in enumerate(spots)]
-            world_dir = out / f"world{count}"   # a fresh folder: USD keeps open layers cached
-            with Timer() as compose:
-                write_terrain(world_dir / "terrain.usdc", tiles(field, 128), {"seed": 2},
-                              colour_map="terrain_color.png", splat_map="terrain_splat.png")
-                _run_across(instances, field, info, frames, 24.0, rng, 25.0)
-                write_world(world_dir / "world.usda", instances, {"seed": 2},
-                            seconds=args.seconds, size=size)
-            with Timer() as opened:
-                stage = Usd.Stage.Open(str(world_dir / "world.usda"))
-                prims = sum(1 for _ in stage.Traverse(Usd.TraverseInstanceProxies()))
-            emit("world.compose", instances=len(instances), frames=frames,
-                 compose_seconds=compose.seconds, target_seconds=60.0 if count >= 10000 else None,
-                 open_traverse_seconds=opened.seconds, open_target_seconds=2.0, prims=prims,
-                 prototypes=len(stage.GetPrototypes()),
-                 population_mb=(world_dir / "population.usdc").stat().st_size / 2**20,
-                 world_usda_kb=(world_dir / "world.usda").stat().st_size / 1024,
-                 peak_rss_mb=peak_rss_mb())
+            figures = compose_and_open(info, count, args.seconds, out, resolution=513,
+                                       looks=looks)
+            emit("world.compose", instances=figures["instances"], frames=frames,
+                 # this figure counts writing the terrain too
+                 compose_seconds=figures["terrain_seconds"] + figures["compose_seconds"],
+                 target_seconds=60.0 if count >= 10000 else None,
+                 open_traverse_seconds=figures["open_traverse_seconds"],
+                 open_target_seconds=2.0, prims=figures["prims"],
+                 prototypes=figures["prototypes"], population_mb=figures["population_mb"],
+                 world_usda_kb=figures["world_usda_kb"], peak_rss_mb=peak_rss_mb())
 
+
+def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resolution: int,
+                     looks: list[str]) -> dict:
+    """Place `count` lizards (info["lizard"], species_info of a built lizard) on a fresh
+    terrain of side 3 sqrt(count) metres, run them across it for `seconds` and write the
+    world into its own folder (USD keeps open layers cached); then open it and traverse
+    every instance proxy. Returns the times (seconds), counts and file sizes (MB, KB)."""
+    from pxr import Usd
+
+    from pipeline.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
+    from pipeline.usd.terrain import write_terrain
+    from pipeline.usd.world import write_world
+    from pipeline.world import _run_across
+
+    frames = int(seconds * 24)
+    rng = np.random.default_rng(2)
+    size = float(np.sqrt(count) * 3.0)
+    field = generate(rng, TerrainParams(resolution=resolution, size=size, droplets=0.05))
+    spots, _ = poisson_disk(rng, np.full(count, 0.75), size)
+    instances = [{"name": f"lizard_{k:06d}", "scale": 1.0, "species": "lizard",
+                  "asset": "../creatures/lizard/lizard.usda",
+                  "position": (x, float(field.height_at(np.array(x), np.array(z))), z),
+                  "heading": float(rng.uniform(0, 360)), "look": looks[k % len(looks)]}
+                 for k, (x, z) in enumerate(spots.tolist())]
+    world_dir = out / f"world{count}"
+    with Timer() as terrain:
+        write_terrain(world_dir / "terrain.usdc", tiles(field, 128), {"seed": 2},
+                      colour_map="terrain_color.png", splat_map="terrain_splat.png")
+    with Timer() as compose:
+        _run_across(instances, field, info, frames, 24.0, rng, 25.0)
+        write_world(world_dir / "world.usda", instances, {"seed": 2}, seconds=seconds,
+                    size=size)
+    with Timer() as opened:
+        stage = Usd.Stage.Open(str(world_dir / "world.usda"))
+        prims = sum(1 for _ in stage.Traverse(Usd.TraverseInstanceProxies()))
+    return {"instances": len(instances), "terrain_seconds": terrain.seconds,
+            "compose_seconds": compose.seconds, "open_traverse_seconds": opened.seconds,
+            "prims": prims, "prototypes": len(stage.GetPrototypes()),
+            "population_mb": (world_dir / "population.usdc").stat().st_size / 2**20,
+            "world_usda_kb": (world_dir / "world.usda").stat().st_size / 1024}
 
 if __name__ == "__main__":
     main()

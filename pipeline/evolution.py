@@ -34,6 +34,7 @@ from pipeline.genome.evolve import (
 )
 from pipeline.genome.formats import GenomeDoc, check_genome, load_genome
 from pipeline.genome.tree import ROLES, mirror_rows, tree_from_rows
+from pipeline.geometry.skeleton import pose_tree
 from pipeline.paths import CONFIG_DIR
 
 ATTEMPTS = 50          # draws per offspring before giving up on the gates
@@ -230,8 +231,6 @@ def descriptor(genome: GenomeDoc) -> np.ndarray:
     """What variety is measured on: size (joints, total bone, mean and largest radius),
     shape (the bound's extent) and make-up (the share of each role)."""
     tree = tree_from_rows(mirror_rows(genome_rows(genome)))
-    from pipeline.geometry.skeleton import pose_tree
-
     positions, _ = pose_tree(tree)
     bones = float(np.linalg.norm(tree.offsets[1:], axis=1).sum())
     roles = [sum(role in r for r in tree.roles) / len(tree) for role in ROLES]
@@ -339,7 +338,6 @@ def cmd_part(args) -> int:
         Part,
         cut_part,
         find_part,
-        load_part,
         read_index,
         save_part,
     )
@@ -384,7 +382,6 @@ def cmd_part(args) -> int:
                         [*part.lineage, doc.key][-LINEAGE_LIMIT:],
                         _describe("mutate", args.seed, edits)[:200])
             sys.stdout.write(f"{save_part(library, made, replace=args.replace)}\n")
-            load_part(Path(library) / f"{made.kind}/{made.name}.toml")   # reads back clean
             return 0
     raise InputError(f"{part.path}: no mutant of {part.name!r} passed the gates in "
                      f"{ATTEMPTS} draws")

@@ -247,7 +247,7 @@ def _run_across(instances: list[dict], field: Heightfield, info: dict, frames: i
         if feet.shape[1]:
             # the instance plays clip frame (f + phase): where would each foot land?
             local = feet[(np.arange(frames) + phase) % len(feet)] * scale      # (f, feet, 3)
-            offsets = rotate(np.repeat(quats[k][:, None], local.shape[1], axis=1), local)
+            offsets = rotate(quats[k][:, None], local)                  # broadcast over feet
             world = placed[:, None] + offsets
             gap = world[..., 1] - field.height_at(world[..., 0], world[..., 2])
             # a planted foot joint sits its stance height above the sole (the skin's lowest

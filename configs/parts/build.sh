@@ -34,6 +34,16 @@ save $S/insect.toml  --joint tail1_1       --kind tail --name tail_cat
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 "$B" evolve $EX/lizard.toml --generations 4 --population 6 --seed 11 -o "$tmp" >/dev/null
-best=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[0]['name'])" "$tmp/lineage.json")
+# the fittest member that kept all its parts (variety also rewards cut-off limbs)
+best=$(python3 - "$tmp" "$EX/lizard.toml" <<'PY'
+import json, sys, tomllib
+from pathlib import Path
+folder, seed = Path(sys.argv[1]), sys.argv[2]
+joints = lambda path: len(tomllib.loads(Path(path).read_text())["joints"])
+whole = [r for r in json.loads((folder / "lineage.json").read_text())
+         if joints(folder / f"{r['name']}.toml") >= joints(seed)]
+print(whole[0]["name"])
+PY
+)
 save "$tmp/$best.toml" --joint pelvis --kind body --name body_evolved
 "$B" part list --library "$L"

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.genome.tree import MAX_JOINTS, mirror_rows, tree_from_rows
+from pipeline.geometry.skeleton import pose_tree
 
 NAME_LIMIT = 64
 
@@ -260,9 +261,10 @@ def crossover(first: list[dict], second: list[dict], rng: np.random.Generator
                            mirror_root=bool(by1[out_root].get("mirror") or
                                             by2[in_root].get("mirror")))
     # the segment goes back where the old one was, keeping file order readable
-    at = next(i for i, row in enumerate(first) if row["name"] == out_root)
-    before = [row for row in kept if first.index(by1[row["name"]]) < at]
-    after = [row for row in kept if first.index(by1[row["name"]]) > at]
+    place_in_file = {row["name"]: k for k, row in enumerate(first)}
+    at = place_in_file[out_root]
+    before = [row for row in kept if place_in_file[row["name"]] < at]
+    after = [row for row in kept if place_in_file[row["name"]] > at]
     note = f"{len(outgoing)} joints of the first for {len(incoming)} of the second ({in_root})"
     return before + incoming + after, [Edit("crossover", out_root, note)]
 
@@ -314,10 +316,8 @@ def graft(target: list[dict], source: list[dict], joint: str, *, at: str | None 
     if at is None:
         parent_roles = set(by_source[by_source[joint]["parent"]].get("roles", [])) \
             if by_source[joint].get("parent") else set()
-        candidates = [row["name"] for row in target]
-        at = max(candidates, key=lambda n: (len(parent_roles & set(
-            next(r for r in target if r["name"] == n).get("roles", []))),
-            n == by_source[joint].get("parent")))
+        at = max(target, key=lambda row: (len(parent_roles & set(row.get("roles", []))),
+                                          row["name"] == by_source[joint].get("parent")))["name"]
     if at not in names:
         raise KeyError(at)
     base = [copy.deepcopy(row) for row in target]
@@ -342,8 +342,6 @@ def _free_spot(rows: list[dict], at: str, reach: float, radius: float) -> list[f
     """The offset (in `at`'s frame) of the freest spot `reach` metres from `at`."""
     expanded = mirror_rows(rows)
     tree = tree_from_rows(expanded)
-    from pipeline.geometry.skeleton import pose_tree
-
     positions, frames = pose_tree(tree)
     index = {name: i for i, name in enumerate(tree.names)}
     where = index.get(at, index.get(f"{at}_L"))
@@ -405,8 +403,6 @@ def gate(rows: list[dict], cfg: GateConfig, *, symmetric: bool = True,
         verdict.reasons.append(f"{count} joints, outside {cfg.min_joints}..{cfg.max_joints}")
         return verdict
     tree = tree_from_rows(expanded)
-    from pipeline.geometry.skeleton import pose_tree
-
     positions, _ = pose_tree(tree)
     verdict.reasons += _interpenetration(tree, positions, cfg.overlap)
     if symmetric:
@@ -422,23 +418,17 @@ def gate(rows: list[dict], cfg: GateConfig, *, symmetric: bool = True,
     return verdict
 
 
-def _hops(parents: np.ndarray) -> np.ndarray:
-    """(n, n) tree distance between joints (edges on the path)."""
+def _within_two_bones(parents: np.ndarray) -> np.ndarray:
+    """(n, n) True where two joints are at most two bones apart: the same joint, parent and
+    child, grandparent and grandchild, or siblings (in a tree, every path that short is one
+    of these)."""
     n = len(parents)
-    depth = np.zeros(n, dtype=np.int64)
-    for i in range(1, n):
-        depth[i] = depth[parents[i]] + 1 if parents[i] >= 0 else 0
-    ancestors = [[i] for i in range(n)]
-    for i in range(n):
-        if parents[i] >= 0:
-            ancestors[i] = [i] + ancestors[parents[i]]
-    out = np.zeros((n, n), dtype=np.int64)
-    for i in range(n):
-        mine = {a: d for d, a in enumerate(ancestors[i])}
-        for j in range(i + 1, n):
-            common = next(a for a in ancestors[j] if a in mine)
-            out[i, j] = out[j, i] = depth[i] + depth[j] - 2 * depth[common]
-    return out
+    parent = np.where(parents >= 0, parents, np.arange(n))      # the root is its own parent
+    grand = parent[parent]
+    i, j = np.arange(n)[:, None], np.arange(n)[None, :]
+    near = (i == j) | (parent[:, None] == j) | (parent[None, :] == i)
+    near |= (grand[:, None] == j) | (grand[None, :] == i)
+    return near | (parent[:, None] == parent[None, :])
 
 
 def _interpenetration(tree, positions: np.ndarray, overlap: float) -> list[str]:
@@ -449,7 +439,7 @@ def _interpenetration(tree, positions: np.ndarray, overlap: float) -> list[str]:
     d = np.linalg.norm(positions[:, None] - positions[None], axis=-1)
     depth = tree.radii[:, None] + tree.radii[None] - d
     limit = overlap * np.minimum(tree.radii[:, None], tree.radii[None])
-    bad = np.argwhere(np.triu((depth > limit) & (_hops(tree.parents) >= 3), 1))
+    bad = np.argwhere(np.triu((depth > limit) & ~_within_two_bones(tree.parents), 1))
     return [f"joints {tree.names[i]!r} and {tree.names[j]!r} interpenetrate "
             f"({depth[i, j]:.3f} m deep) but are not neighbours" for i, j in bad[:3]]
 

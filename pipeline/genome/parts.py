@@ -68,13 +68,18 @@ def kind_of(row: dict) -> str | None:
 
 def load_part(path: Path) -> Part:
     doc = read_document(path, error=GenomeError)
+    _check_part(doc, path)
+    return Part(doc["name"], doc["kind"], doc["joints"], doc.get("sockets", []), Path(path),
+                list(doc.get("lineage", [])), doc.get("operator", ""))
+
+
+def _check_part(doc: dict, path) -> None:
+    """Raise GenomeError with every problem of a part document: its schema, then its tree."""
     problems = schema_problems(doc, "genome/part.schema.json", path)
     if not problems:
         problems += _part_problems(doc, path)
     if problems:
         raise GenomeError(problems)
-    return Part(doc["name"], doc["kind"], doc["joints"], doc.get("sockets", []), Path(path),
-                list(doc.get("lineage", [])), doc.get("operator", ""))
 
 
 def _part_problems(doc: dict, path) -> list[str]:
@@ -122,6 +127,10 @@ def save_part(library: Path, part: Part, *, replace: bool = False) -> Path:
     from pipeline.tomlw import dumps
 
     library = Path(library)
+    # checked as `load_part` will read it, before anything is written
+    doc = part.doc()
+    where = library / f"{part.kind}/{part.name}.toml"
+    _check_part(doc, where)
     library.mkdir(parents=True, exist_ok=True)
     rows = read_index(library) if (library / INDEX).is_file() else []
     if any(r["name"] == part.name for r in rows) and not replace:
@@ -129,7 +138,7 @@ def save_part(library: Path, part: Part, *, replace: bool = False) -> Path:
                          f"pick another --name or pass --replace")
     file = f"{part.kind}/{part.name}.toml"
     (library / part.kind).mkdir(exist_ok=True)
-    write_text_atomic(library / file, f"# bestiary part ({part.kind})\n" + dumps(part.doc()))
+    write_text_atomic(library / file, f"# bestiary part ({part.kind})\n" + dumps(doc))
     rows = [r for r in rows if r["name"] != part.name] + [{
         "name": part.name, "kind": part.kind, "file": file, "joints": len(part.joints),
         "sockets": [s["name"] for s in part.sockets], "hash": part.key}]

@@ -34,12 +34,42 @@ def _quiet_stdout():
         os.close(saved)
 
 
+# Above this many triangles a mesh reaches MeshLab through a binary PLY file: `add_mesh`
+# copies a pymeshlab.Mesh into the MeshSet, so for a moment both copies (and the int32 face
+# array) are alive, about 200 MB at 2M triangles. Loading the file builds the only copy.
+_LOAD_FROM_FILE = 400_000
+
+
 def _meshset(points: np.ndarray, faces: np.ndarray, stage: str):
     ml = require("pymeshlab", stage, "mesh")
     ms = ml.MeshSet()
-    ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
-                        face_matrix=np.asarray(faces, dtype=np.int32)))
+    if len(faces) <= _LOAD_FROM_FILE:
+        ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
+                            face_matrix=np.asarray(faces, dtype=np.int32)))
+        return ms
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="bestiary-") as folder:
+        path = os.path.join(folder, "mesh.ply")
+        _write_ply(path, points, faces)
+        ms.load_new_mesh(path)
     return ms
+
+
+def _write_ply(path: str, points: np.ndarray, faces: np.ndarray) -> None:
+    """A binary little-endian PLY of points (n, 3) float64 and triangles (t, 3)."""
+    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(points)}\n"
+              "property double x\nproperty double y\nproperty double z\n"
+              f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
+              "end_header\n")
+    with open(path, "wb") as out:
+        out.write(header.encode("ascii"))
+        np.asarray(points, dtype="<f8").tofile(out)
+        for lo in range(0, len(faces), 1 << 18):     # in pieces: no full-size record copy
+            part = np.asarray(faces[lo:lo + (1 << 18)])
+            record = np.zeros(len(part), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+            record["n"], record["i"] = 3, part
+            record.tofile(out)
 
 
 def _arrays(ms) -> tuple[np.ndarray, np.ndarray]:
@@ -58,8 +88,17 @@ def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
     ms.meshing_decimation_quadric_edge_collapse(
         targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=True,
         preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True)
-    ms.meshing_remove_unreferenced_vertices()
-    return _arrays(ms)
+    return _compact(*_arrays(ms))
+
+
+def _compact(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop the vertices no triangle uses (collapsed ones), renumbering the triangles."""
+    used = np.zeros(len(points), dtype=bool)
+    used[triangles.ravel()] = True
+    if used.all():
+        return points, triangles
+    remap = np.cumsum(used) - 1
+    return points[used], remap[triangles]
 
 
 def taubin(points: np.ndarray, triangles: np.ndarray, *, steps: int, lambda_: float,
@@ -113,6 +152,14 @@ def untangle(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 3,
     return _arrays(ms)
 
 
+def self_intersecting_face_count(points: np.ndarray, triangles: np.ndarray, *,
+                                 stage: str = "mesh") -> int:
+    """How many triangles cross another one (MeshLab's per-face self-intersection test)."""
+    ms = _meshset(points, triangles, stage)
+    ms.compute_selection_by_self_intersections_per_face()
+    return int(ms.current_mesh().selected_face_number())
+
+
 def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
                      intersections: bool = True, stage: str = "mesh",
                      back_off=(1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0),
@@ -126,7 +173,11 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
     from pipeline.geometry.mesh_checks import check_mesh
 
     def sound(p, t):
-        return check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=intersections).sound
+        # topology, orientation and slivers in numpy; the crossing test, the costly part, in
+        # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own)
+        if not check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound:
+            return False
+        return not intersections or self_intersecting_face_count(p, t, stage=stage) == 0
 
     source_points, source_tris = points, triangles
     if len(triangles) > 4 * target * back_off[-1]:

@@ -95,7 +95,8 @@ def test_an_inline_build_with_a_timeout_runs_in_a_worker_process(tmp_path, monke
 
 
 def test_pipeline_errors_are_not_retried(tmp_path):
-    bad = ['mesh.mesher="sweep"']   # parsley extremes cannot be swept: a StageError
+    # hulls alone cannot part parsley's fanned tails: a StageError
+    bad = ['mesh.mesher="sweep"', 'mesh.sweep_join="hull"']
     genome = load_genome(DATA / "genomes" / "tricky" / "parsley_extremes.toml")
     [outcome] = run_builds([genome], load_pipeline_config(None, bad), tmp_path, None,
                            ExecutorSpec("inline"))

@@ -3,7 +3,9 @@
 `implicit` (the default): the union of round cones blended at the joints, polygonised
 block-sparse with marching cubes, then cleaned up and decimated to a triangle budget with
 pymeshlab. `sweep`: a quad cage of rings along the bones, joined at branch joints by convex
-hulls (pipeline/geometry/sweep.py), delivered as a Catmull-Clark cage or subdivided.
+hulls (pipeline/geometry/sweep.py), delivered as a Catmull-Clark cage or subdivided; where
+hulls cannot join the branches soundly (siblings side by side), the tubes and joint spheres
+are refined and joined by a boolean union (manifold3d) instead.
 
 The result is checked; a skin that is not closed, 2-manifold, one piece, outward and free of
 self-intersections is never passed on: the stage fails naming the joints at fault (or, with
@@ -42,6 +44,8 @@ class MeshConfig:
     ring_vertices: int = 8           # sweep: points per ring
     ring_spacing: float = 1.2        # sweep: rings every this many mean radii
     sweep_subdivisions: int = 0      # sweep: 0 = the Catmull-Clark cage; n = subdivided n times
+    sweep_join: str = "auto"         # sweep: auto (hulls, else a union) | hull | union
+    sweep_union_levels: int = 2      # sweep: Catmull-Clark steps on each piece before a union
     sweep_fallback: str = "none"     # sweep: none | implicit
 
 
@@ -52,10 +56,7 @@ def mesh(ctx, cfg: MeshConfig) -> None:
     mesher = cfg.mesher
     if mesher == "sweep":
         try:
-            result, detail = _sweep(skeleton, cfg)
-            ensure_sound(result, skeleton, "mesh (sweep)", ctx.name,
-                         intersections=cfg.check_self_intersections)
-            proven = True
+            result, detail = _sweep(skeleton, cfg, ctx.name)
         except StageError as exc:
             if cfg.sweep_fallback != "implicit":
                 raise
@@ -70,12 +71,55 @@ def mesh(ctx, cfg: MeshConfig) -> None:
     ctx.summary = f"{mesher}: {len(result.points)} points, {detail}"
 
 
-def _sweep(skeleton, cfg: MeshConfig) -> tuple[Mesh, str]:
-    from pipeline.geometry.sweep import SweepError, SweepParams, sweep_cage
+def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
+    """The hull-joined cage where it is sound with its limit surface (`auto`, `hull`), else
+    (`auto`, `union`) the pieces refined and joined by a boolean union."""
+    from pipeline.geometry.sweep import SweepError, SweepParams, sweep_union
+
+    params = SweepParams(ring_vertices=cfg.ring_vertices, ring_spacing=cfg.ring_spacing)
+    if cfg.sweep_join != "union":
+        try:
+            result, detail = _sweep_hulls(skeleton, cfg, params)
+            ensure_sound(result, skeleton, "mesh (sweep)", name,
+                         intersections=cfg.check_self_intersections)
+            if cfg.sweep_join == "hull" or result.subdivision != "catmullClark" or \
+                    _limit_is_sound(result, cfg.check_self_intersections):
+                return result, detail
+            log.info("%s: the hull cage's limit surface folds; joining by a union instead",
+                     name)
+        except StageError as exc:
+            if cfg.sweep_join == "hull":
+                raise
+            log.info("%s: %s; joining by a union instead", name, exc)
+    try:
+        points, counts, indices = sweep_union(skeleton, params, cfg.sweep_union_levels)
+    except (SweepError, ValueError) as exc:
+        joints = getattr(exc, "joints", [])
+        where = f" near joints {', '.join(joints)}" if joints else ""
+        raise StageError(f"stage 'mesh (sweep)' cannot make a sound skin for {name}: "
+                         f"{exc}{where}; nothing was written. Use mesh.mesher = \"implicit\""
+                         f" for this creature, or mesh.sweep_fallback = \"implicit\"") from None
+    result = Mesh(points, counts, indices)
+    ensure_sound(result, skeleton, "mesh (sweep)", name,
+                 intersections=cfg.check_self_intersections)
+    quads = int(np.sum(counts == 4))
+    return result, (f"{len(counts)} faces ({quads} quads): {cfg.sweep_union_levels} "
+                    f"Catmull-Clark steps on each tube and joint, joined by a union")
+
+
+def _limit_is_sound(cage: Mesh, intersections: bool) -> bool:
+    """Is the cage's Catmull-Clark limit (two steps) sound, so a renderer draws no fold?"""
+    from pipeline.adapters.meshlab import catmull_clark
+
+    points, counts, indices = catmull_clark(cage.points, cage.face_counts, cage.face_indices, 2)
+    return check_mesh(points, counts, indices, intersections=intersections).sound
+
+
+def _sweep_hulls(skeleton, cfg: MeshConfig, params) -> tuple[Mesh, str]:
+    from pipeline.geometry.sweep import SweepError, sweep_cage
 
     try:
-        points, counts, indices = sweep_cage(skeleton, SweepParams(
-            ring_vertices=cfg.ring_vertices, ring_spacing=cfg.ring_spacing))
+        points, counts, indices = sweep_cage(skeleton, params)
     except SweepError as exc:
         where = f" near joints {', '.join(exc.joints)}" if exc.joints else ""
         raise StageError(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "

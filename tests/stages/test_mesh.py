@@ -176,16 +176,77 @@ def test_when_sweep_subdivides_then_it_delivers_a_sound_quad_mesh(skins):
     assert report_of(mesh).sound
 
 
-def test_when_siblings_run_side_by_side_then_sweep_fails_naming_them(skins):
+def quad_area_share(mesh):
+    """Share of the surface in quads; triangulate() fans face f once for each k <= count."""
+    counts = mesh.face_counts
+    face_of_triangle = np.concatenate([np.flatnonzero(counts >= k)
+                                       for k in range(3, int(counts.max()) + 1)])
+    c = mesh.points[mesh.triangles()]
+    area = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    return float(area[counts[face_of_triangle] == 4].sum() / area.sum())
+
+
+HULLS_ONLY = SWEEP_MESHER + ['mesh.sweep_join="hull"']
+UNION = SWEEP_MESHER + ['mesh.sweep_join="union"']
+
+
+def test_when_siblings_run_side_by_side_then_hulls_alone_fail_naming_them(skins):
     # Parsley's fanned tails overlap along their length: no hull can part them
     with pytest.raises(StageError) as info:
-        skins(TRICKY / "parsley_extremes.toml", SWEEP_MESHER)
+        skins(TRICKY / "parsley_extremes.toml", HULLS_ONLY)
     message = str(info.value)
     assert "stage 'mesh (sweep)'" in message and "nothing was written" in message
     assert "near joints" in message and "mesh.sweep_fallback" in message
 
 
-def test_when_sweep_fails_and_fallback_is_implicit_then_the_skin_is_implicit(skins, caplog):
-    art = skins(TRICKY / "parsley_extremes.toml", SWEEP_MESHER + ['mesh.sweep_fallback="implicit"'])
+def test_when_hulls_fail_and_fallback_is_implicit_then_the_skin_is_implicit(skins, caplog):
+    art = skins(TRICKY / "parsley_extremes.toml", HULLS_ONLY + ['mesh.sweep_fallback="implicit"'])
     assert art["mesh"].subdivision == "none" and report_of(art["mesh"]).sound
     assert "implicit mesher instead" in caplog.text
+
+
+@pytest.mark.parametrize("name", ["hand5.toml", "siblings_overlap.toml", "child_inside.toml",
+                                  "single.toml"])
+def test_when_sweep_joins_by_union_then_the_mesh_is_sound_quad_dominant_and_true(skins, name):
+    art = skins(TRICKY / name, UNION)
+    mesh = art["mesh"]
+    assert mesh.subdivision == "none"               # refined already: drawn as it is
+    report = report_of(mesh)
+    assert report.sound, report.problems()
+    assert report.genus == 0
+    assert quad_area_share(mesh) >= 0.75          # quads everywhere but along the seams
+    ratio = report.volume / union_volume(art["skeleton"])
+    assert 0.95 <= ratio <= 1.05, ratio
+
+
+def test_when_sweep_joins_by_union_then_fingers_stay_apart(skins):
+    art = skins(TRICKY / "hand5.toml", UNION)
+    skel, mesh = art["skeleton"], art["mesh"]
+    tree = cKDTree(mesh.points)
+    tips = [i for i, n in enumerate(skel.names) if n.endswith("_3")]
+    for a, b in zip(tips[:-1], tips[1:], strict=True):
+        middle = 0.5 * (skel.positions[a] + skel.positions[b])
+        gap = np.linalg.norm(skel.positions[a] - skel.positions[b]) - skel.radii[a] - skel.radii[b]
+        assert tree.query(middle)[0] > 0.2 * gap
+
+
+def test_when_skeleton_is_mirror_symmetric_then_the_union_sweep_is_too():
+    doc = {"format": "bodyplan", "name": "bug", "leg_pairs": 3, "leg_type": "insect",
+           "arm_pairs": 1, "heads": 2, "tails": 2, "tail_type": "cat"}
+    art = run_artifacts(check_genome(doc, "<test>"), MESH_STAGES, UNION)
+    points = art["mesh"].points
+    distance, _ = cKDTree(points).query(points * [-1.0, 1.0, 1.0])
+    assert distance.max() < 1e-6 * np.linalg.norm(np.ptp(points, axis=0))
+    assert report_of(art["mesh"]).sound
+
+
+@pytest.mark.slow
+def test_when_siblings_run_side_by_side_then_the_sweep_joins_them_by_union(skins):
+    # hulls cannot part parsley's fanned tails; by default the sweep then unites its pieces
+    art = skins(TRICKY / "parsley_extremes.toml", SWEEP_MESHER)
+    mesh = art["mesh"]
+    assert mesh.subdivision == "none"
+    report = report_of(mesh)
+    assert report.sound, report.problems()
+    ratio = report.volume / union_volume(art["skeleton"])
+    assert 0.95 <= ratio <= 1.05, ratio

@@ -1,0 +1,56 @@
+"""Catmull-Clark subdivision (OpenSubdiv's rules) and the union sweep's seam clean-up."""
+
+import math
+
+import numpy as np
+
+from pipeline.geometry.mesh_checks import check_mesh
+from pipeline.geometry.subdivision import catmull_clark
+from pipeline.geometry.sweep import _Builder, _weld_specks, flip_needles
+
+CUBE = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+QUADS = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4],
+                  [1, 5, 7, 3]])
+
+
+def test_a_cube_corner_moves_to_two_ninths_and_the_mesh_stays_sound():
+    points, counts, indices = catmull_clark(CUBE, np.full(6, 4), QUADS.ravel(), 1)
+    # Catmull-Clark's vertex rule, valence 3: (F + 2R) / 3 = (1/3 + 2 * 1/6) / 3 = 2/9
+    np.testing.assert_allclose(points[0], [2 / 9] * 3, atol=1e-12)
+    assert len(counts) == 24 and np.all(counts == 4)
+    report = check_mesh(points, counts, indices)
+    assert report.sound and report.genus == 0
+
+
+def test_subdividing_the_cube_sphere_converges_on_the_sphere():
+    builder = _Builder(8)
+    builder.quad_sphere(np.zeros(3), 1.0)
+    points, counts, indices = catmull_clark(*builder.arrays(), 5)
+    radius = np.linalg.norm(points, axis=1)
+    assert 0.97 < radius.min() and radius.max() < 1.03
+    volume = check_mesh(points, counts, indices, intersections=False).volume
+    assert abs(volume / (4.0 / 3.0 * math.pi) - 1.0) < 0.005
+    mirrored = points * [-1.0, 1.0, 1.0]
+    assert np.abs(np.sort(mirrored, axis=0) - np.sort(points, axis=0)).max() < 1e-12
+
+
+def test_a_needle_is_flipped_away_without_moving_the_surface():
+    # (a, b, c) is a needle: c lies a hair off edge a-b, which it shares with (b, a, d)
+    points = np.array([[0, 0, 0], [2, 0, 0], [1, 1e-13, 0], [1, -1, 0]], dtype=float)
+    tris = np.array([[0, 1, 2], [1, 0, 3]])
+
+    def areas(t):
+        c = points[t]
+        return np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]) / 2
+
+    flipped = flip_needles(points, tris)
+    assert sorted(map(sorted, flipped.tolist())) == [[0, 2, 3], [1, 2, 3]]
+    assert np.linalg.norm(areas(flipped), axis=1).min() > 0.4
+    np.testing.assert_allclose(areas(flipped).sum(axis=0), areas(tris).sum(axis=0), atol=1e-12)
+
+
+def test_specks_of_triangles_are_welded_into_their_neighbours():
+    points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1e-9, 1e-9, 0]], float)
+    tris = np.array([[0, 1, 2], [0, 3, 1]])
+    keep, welded = _weld_specks(points, tris, 1e-6)
+    assert keep.tolist() == [True, False] and welded.tolist() == [[0, 1, 2]]

@@ -160,6 +160,39 @@ def self_intersecting_face_count(points: np.ndarray, triangles: np.ndarray, *,
     return int(ms.current_mesh().selected_face_number())
 
 
+SLAB_TRIANGLES = 500_000      # decimate meshes above this many triangles slab by slab
+
+
+def decimate_in_slabs(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
+                      stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Quadric collapse of a huge mesh in slabs of at most SLAB_TRIANGLES along its longest
+    axis. Each slab keeps its cut edges where they are (MeshLab's boundary preservation), so
+    the slabs weld back together point for point; peak memory follows one slab."""
+    centroids = points[triangles].mean(axis=1)
+    axis = int(np.argmax(np.ptp(points, axis=0)))
+    slabs = -(-len(triangles) // SLAB_TRIANGLES)
+    cuts = np.quantile(centroids[:, axis], np.linspace(0.0, 1.0, slabs + 1)[1:-1])
+    slab_of = np.searchsorted(cuts, centroids[:, axis])
+    del centroids
+    out_points, out_tris, offset = [], [], 0
+    for slab in range(slabs):
+        part = triangles[slab_of == slab]
+        used, local = np.unique(part, return_inverse=True)
+        ms = _meshset(points[used], local.reshape(-1, 3), stage)
+        ms.meshing_decimation_quadric_edge_collapse(
+            targetfacenum=max(int(target_faces * len(part) / len(triangles)), 4),
+            qualitythr=0.5, preservenormal=True, preservetopology=True, optimalplacement=True,
+            planarquadric=True, autoclean=True, preserveboundary=True, boundaryweight=1.0)
+        p, t = _compact(*_arrays(ms))
+        del ms
+        out_points.append(p)
+        out_tris.append(t + offset)
+        offset += len(p)
+    merged = np.concatenate(out_points)
+    _, first, inverse = np.unique(merged, axis=0, return_index=True, return_inverse=True)
+    return merged[first], inverse.reshape(-1)[np.concatenate(out_tris)]
+
+
 def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
                      intersections: bool = True, stage: str = "mesh",
                      back_off=(1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0),
@@ -182,8 +215,14 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
     source_points, source_tris = points, triangles
     if len(triangles) > 4 * target * back_off[-1]:
         # One coarse pass first, so each back-off starts from a smaller mesh; kept only if it
-        # is sound itself.
-        p, t = decimate(points, triangles, int(2 * target * back_off[-1]), stage=stage)
+        # is sound itself (folds relaxed). A huge mesh goes through in slabs, so MeshLab's
+        # collapse heap (about 400 bytes a triangle) never holds all of it at once.
+        coarse = int(2 * target * back_off[-1])
+        p, t = (decimate_in_slabs(points, triangles, coarse, stage=stage)
+                if len(triangles) > SLAB_TRIANGLES else
+                decimate(points, triangles, coarse, stage=stage))
+        if not sound(p, t):
+            p, t = untangle(p, t, stage=stage)
         if sound(p, t):
             source_points, source_tris = p, t
     for factor in back_off:

@@ -17,6 +17,7 @@ import numpy as np
 
 from pipeline.geometry.mesh_checks import polygon_edges
 
+
 def catmull_clark(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
                   iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Subdivide a closed 2-manifold mesh `iterations` times. Returns points (n', 3),

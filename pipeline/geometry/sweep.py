@@ -309,7 +309,7 @@ def _requad(points: np.ndarray, triangles: np.ndarray, source: np.ndarray,
     origin[origin >= len(originals)] = -1                 # a new vertex on a seam
     # each input triangle's global quad id (or -1) and half
     quad_of, tri_first = [], 0
-    for (_, tris), quad, offset in zip(pieces, quads, offsets, strict=False):
+    for (_, tris), quad in zip(pieces, quads, strict=True):
         count = len(tris)
         if quad is None:
             quad_of.append(np.full(count, -1))

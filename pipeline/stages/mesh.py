@@ -109,10 +109,15 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
 
 def _limit_is_sound(cage: Mesh, intersections: bool) -> bool:
     """Is the cage's Catmull-Clark limit (two steps) sound, so a renderer draws no fold?"""
-    from pipeline.adapters.meshlab import catmull_clark
+    from pipeline.adapters.meshlab import catmull_clark, self_intersecting_face_count
+    from pipeline.geometry.mesh_checks import triangulate
 
     points, counts, indices = catmull_clark(cage.points, cage.face_counts, cage.face_indices, 2)
-    return check_mesh(points, counts, indices, intersections=intersections).sound
+    if not check_mesh(points, counts, indices, intersections=False).sound:
+        return False
+    # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
+    return not intersections or self_intersecting_face_count(
+        points, triangulate(counts, indices)) == 0
 
 
 def _sweep_hulls(skeleton, cfg: MeshConfig, params) -> tuple[Mesh, str]:

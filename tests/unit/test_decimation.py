@@ -1,0 +1,20 @@
+"""Decimating a huge mesh slab by slab gives one sound mesh, welded where the slabs met."""
+
+import numpy as np
+
+from pipeline.adapters import meshlab
+from pipeline.geometry.mesh_checks import check_mesh
+from pipeline.geometry.props import icosphere
+
+
+def test_slabs_weld_back_into_one_sound_mesh(monkeypatch):
+    points, tris = icosphere(5)                          # 20480 triangles
+    points = points * [2.0, 1.0, 1.0]                    # longest along x: slabs across it
+    monkeypatch.setattr(meshlab, "SLAB_TRIANGLES", 5000)
+    p, t = meshlab.decimate_in_slabs(points, tris, 2000)
+    report = check_mesh(p, np.full(len(t), 3), t.ravel())
+    assert report.sound, report.problems()
+    assert report.genus == 0 and report.components == 1
+    assert 1800 <= len(t) <= 2600                        # the cut edges are kept, so a little over
+    before = check_mesh(points, np.full(len(tris), 3), tris.ravel(), intersections=False).volume
+    assert abs(report.volume / before - 1.0) < 0.02

@@ -9,6 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.geometry.arrays import unique
+
 
 @dataclass(frozen=True)
 class MeshReport:
@@ -109,9 +111,9 @@ def _labels(n: int, pairs: np.ndarray) -> np.ndarray:
 def component_count(n_vertices: int, counts, indices) -> int:
     """Connected pieces among the vertices faces use."""
     edges = polygon_edges(counts, indices)
-    used = np.unique(np.asarray(indices))
+    used = unique(np.asarray(indices))
     labels = _labels(n_vertices, edges)
-    return int(np.unique(labels[used]).size)
+    return int(unique(labels[used]).size)
 
 
 def signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
@@ -139,7 +141,7 @@ def _nonmanifold_vertices(n: int, triangles: np.ndarray) -> int:
         v = key[:-1][same][:, end]
         pairs.append(np.stack([corner_of(f0, v), corner_of(f1, v)], axis=1))
     labels = _labels(3 * t, np.concatenate(pairs))
-    fans = np.unique(corner_vertex * (3 * t) + labels) // (3 * t)
+    fans = unique(corner_vertex * (3 * t) + labels) // (3 * t)
     return int(np.count_nonzero(np.bincount(fans, minlength=n) > 1))
 
 
@@ -177,7 +179,7 @@ def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.nda
     starts = np.flatnonzero(np.r_[True, cid[1:] != cid[:-1]])
     sizes = np.diff(np.r_[starts, len(cid)])
     keys = []
-    for size in np.unique(sizes[sizes > 1]):
+    for size in unique(sizes[sizes > 1]):
         groups = tri[starts[sizes == size][:, None] + np.arange(size)]   # (g, size)
         i, j = np.triu_indices(size, 1)
         lo_id = np.minimum(groups[:, i], groups[:, j]).ravel()
@@ -185,7 +187,7 @@ def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.nda
         keys.append(lo_id * t + hi_id)
     if not keys:
         return np.zeros(0, dtype=np.int64)
-    unique_keys = np.unique(np.concatenate(keys))
+    unique_keys = unique(np.concatenate(keys))
     pairs = np.stack([unique_keys // t, unique_keys % t], axis=1)
     a, b = pairs[:, 0], pairs[:, 1]
     overlap = np.all((lo[a] <= hi[b]) & (lo[b] <= hi[a]), axis=1)
@@ -195,7 +197,7 @@ def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.nda
     for x, y in ((a, b), (b, a)):
         for e0, e1 in ((0, 1), (1, 2), (2, 0)):
             hit |= _segment_hits_triangle(c[x, e0], c[x, e1], c[y])
-    return np.unique(np.concatenate([a[hit], b[hit]]))
+    return unique(np.concatenate([a[hit], b[hit]]))
 
 
 def _segment_hits_triangle(p0: np.ndarray, p1: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -235,7 +237,7 @@ def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
     area2 = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
     typical = float(np.median(area2)) if len(area2) else 0.0
     degenerate = int(np.count_nonzero(area2 <= 1e-10 * typical))
-    used = np.unique(indices)
+    used = unique(indices)
     components = component_count(len(points), counts, indices)
     euler = len(used) - len(uniq) + len(counts)
     bad = self_intersecting_faces(points, triangles) if intersections else np.zeros(0, int)

@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from pipeline.geometry.arrays import unique
 from pipeline.geometry.fields import (
     blended_sdf,
     metaball_field,
@@ -67,7 +68,7 @@ def choose_spacing(skeleton: Skeleton, cells_per_radius: float, max_points: int,
         if np.prod(cells, axis=1).sum() * per_block <= 4 * max_points:
             lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), spacing)
             blocks, _, _ = _block_pairs(lattice, lo, hi, BLOCK)
-            if np.unique(blocks).size * per_block <= max_points:
+            if unique(blocks).size * per_block <= max_points:
                 return spacing
         spacing *= 1.15
     return spacing
@@ -128,13 +129,13 @@ def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):
     face_label = labels[tris[:, 0]]
     keep = np.ones(len(tris), dtype=bool)
     voids = 0
-    for label in np.unique(face_label):
+    for label in unique(face_label):
         members = face_label == label
         if signed_volume(points, tris[members]) < 0.0:
             keep[members] = False
             voids += 1
     tris = tris[keep]
-    used = np.unique(tris)
+    used = unique(tris)
     remap = np.full(len(points), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return points[used], remap[tris], {**stats, "voids_filled": voids}

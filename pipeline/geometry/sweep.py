@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.geometry.arrays import unique
 from pipeline.geometry.skeleton import Skeleton
 
 
@@ -335,7 +336,7 @@ def _requad(points: np.ndarray, triangles: np.ndarray, source: np.ndarray,
         corners = corner_out[all_quads[qid[tri_ok]]]                 # (k, 4)
         uses = np.all(np.any(triangles[tri_ok][:, :, None] == corners[:, None, :], axis=2),
                       axis=1)
-        bad = np.unique(qid[tri_ok][~uses])
+        bad = unique(qid[tri_ok][~uses])
         whole[bad] = False
         tri_ok = (qid >= 0) & whole[np.maximum(qid, 0)]
     kept_quads = corner_out[all_quads[whole]]

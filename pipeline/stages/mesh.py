@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import StageError
+from pipeline.geometry.arrays import unique
 from pipeline.geometry.faults import fault_points, nearest_joints
 from pipeline.geometry.mesh import Mesh
 from pipeline.geometry.mesh_checks import check_mesh
@@ -183,7 +184,15 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
 def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections: bool) -> None:
     """Raise StageError naming the joints near the faults if the mesh is not sound."""
     report = check_mesh(result.points, result.face_counts, result.face_indices,
-                        intersections=intersections)
+                        intersections=False)
+    if report.sound and intersections:
+        # MeshLab's C++ crossing test proves most skins in a fraction of numpy's time; only a
+        # skin it finds crossings in is searched again here, to name the faces at fault
+        from pipeline.adapters.meshlab import self_intersecting_face_count
+
+        if self_intersecting_face_count(result.points, result.triangles()) == 0:
+            return
+        report = check_mesh(result.points, result.face_counts, result.face_indices)
     if report.sound:
         return
     near = fault_points(result.points, result.face_counts, result.face_indices, report)
@@ -202,7 +211,7 @@ def _small_component_points(result: Mesh) -> np.ndarray:
     from pipeline.geometry.mesh_checks import _labels, polygon_edges
 
     labels = _labels(len(result.points), polygon_edges(result.face_counts, result.face_indices))
-    used = np.unique(result.face_indices)
+    used = unique(result.face_indices)
     ids, counts = np.unique(labels[used], return_counts=True)
     small = ids[np.argsort(counts)][:-1]
     return result.points[used[np.isin(labels[used], small)]]

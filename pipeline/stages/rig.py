@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import StageError
+from pipeline.geometry.arrays import unique
 from pipeline.registry import register_stage
 
 
@@ -53,6 +54,6 @@ def rig(ctx, cfg: RigConfig) -> None:
                              f" for {ctx.name}; this is a bug")
         out.append(Weights(indices, weights, home))
     ctx.artifacts["weights"] = tuple(out)
-    used = len(np.unique(np.concatenate([w.joint_indices[w.joint_weights > 0] for w in out])))
+    used = len(unique(np.concatenate([w.joint_indices[w.joint_weights > 0] for w in out])))
     ctx.summary = (f"{sum(len(w.home) for w in out)} points on {len(out)} LODs, "
                    f"{used}/{len(skeleton)} joints used, <= {cfg.max_influences} influences")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Kind, Usd, UsdGeom, UsdSkel
 
+from pipeline.geometry.arrays import unique
 from pipeline.validators.base import Severity, options, rule
 
 
@@ -132,7 +133,7 @@ class _GroundLookup:
         # tiles repeat their shared border points: one of each, so the grid shows through
         ground = np.unique(ground[:, :3], axis=0)
         self.ground = ground
-        xs, zs = np.unique(ground[:, 0]), np.unique(ground[:, 2])
+        xs, zs = unique(ground[:, 0]), unique(ground[:, 2])
         self.grid = None
         if len(xs) * len(zs) == len(ground):
             order = np.lexsort((ground[:, 0], ground[:, 2]))

@@ -58,3 +58,12 @@ def test_vertex_normals_are_unit_or_zero(coords):
     normals = vertex_normals(np.reshape(coords, (4, 3)), [[0, 1, 2], [0, 2, 3]])
     length = np.linalg.norm(normals, axis=1)
     assert np.all(np.isclose(length, 1.0) | (length == 0.0))
+
+
+def test_unique_matches_numpy_on_integers_floats_and_empty_arrays():
+    from pipeline.geometry.arrays import unique
+
+    rng = np.random.default_rng(3)
+    for values in (rng.integers(0, 50, 1000), rng.normal(size=(30, 3)).round(1),
+                   np.zeros(0, dtype=np.int64), np.array([7, 7, 7])):
+        np.testing.assert_array_equal(unique(values), np.unique(values))

@@ -99,3 +99,17 @@ def test_a_sweep_cage_is_authored_for_subdivision_and_validates_clean(tmp_path):
     assert body.GetExtentAttr().Get() and body.GetDisplayColorAttr().Get()
     assert check_file(folder / f"{genome.name}.usda") == []
     assert check_file(folder / f"{genome.name}_payload.usdc") == []
+
+
+def test_a_union_sweep_is_authored_with_normals_and_validates_clean(tmp_path):
+    genome = load_genome(EXAMPLES / "lizard.toml")
+    config = load_pipeline_config(None, ['mesh.mesher="sweep"', 'mesh.sweep_join="union"'])
+    list(run_iter(genome, config, tmp_path))
+    folder = tmp_path / "creatures" / genome.name
+    stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))
+    body = UsdGeom.Mesh(stage.GetPrimAtPath(f"/{genome.name}/Body"))
+    assert body.GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.none
+    assert len(body.GetNormalsAttr().Get()) == len(body.GetPointsAttr().Get())
+    counts = body.GetFaceVertexCountsAttr().Get()
+    assert sum(1 for c in counts if c == 4) > len(counts) / 2
+    assert check_file(folder / f"{genome.name}.usda") == []

@@ -713,9 +713,11 @@ def _sweep_chain(builder: _Builder, skeleton: Skeleton, chain: _Chain, start: _C
     first = 0 if start is None else 1 + start.absorbed + (start.absorbed > 0)
     stop = len(chain.radii) - (0 if end is None else 1 + end.absorbed + (end.absorbed > 0))
     stations = []
+    girth = _cross_section(chain.centres, chain.radii) / chain.radii
     for k in range(first, stop):
         leaf_end = (k == 0 and start is None) or (k == len(chain.radii) - 1 and end is None)
-        stations.append(_Station(chain.centres[k], float(chain.radii[k]) * cc_limit, None,
+        stations.append(_Station(chain.centres[k], float(chain.radii[k] * girth[k]) * cc_limit,
+                                 None,
                                  not leaf_end and not chain.at_joint[k], int(chain.owner[k])))
     if start is not None:
         centre, radius = start.disc()

@@ -83,11 +83,13 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
             result, detail = _sweep_hulls(skeleton, cfg, params)
             ensure_sound(result, skeleton, "mesh (sweep)", name,
                          intersections=cfg.check_self_intersections)
-            if cfg.sweep_join == "hull" or result.subdivision != "catmullClark" or \
-                    _limit_is_sound(result, cfg.check_self_intersections):
+            if cfg.sweep_join == "hull" or result.subdivision != "catmullClark":
                 return result, detail
-            log.info("%s: the hull cage's limit surface folds; joining by a union instead",
-                     name)
+            trouble = _limit_trouble(result, skeleton, cfg.check_self_intersections)
+            if trouble is None:
+                return result, detail
+            log.info("%s: the hull cage's limit surface %s; joining by a union instead",
+                     name, trouble)
         except StageError as exc:
             if cfg.sweep_join == "hull":
                 raise
@@ -108,17 +110,25 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
                     f"Catmull-Clark steps on each tube and joint, joined by a union")
 
 
-def _limit_is_sound(cage: Mesh, intersections: bool) -> bool:
-    """Is the cage's Catmull-Clark limit (two steps) sound, so a renderer draws no fold?"""
+def _limit_trouble(cage: Mesh, skeleton, intersections: bool) -> str | None:
+    """What is wrong with the cage's Catmull-Clark limit (two steps), the surface a renderer
+    draws: a fold, or a volume more than 5 % off the union of cones and spheres (a hull
+    fills the crotch between branches that part late). None when nothing is."""
     from pipeline.adapters.meshlab import catmull_clark, self_intersecting_face_count
     from pipeline.geometry.mesh_checks import triangulate
+    from pipeline.geometry.skin import union_volume
 
     points, counts, indices = catmull_clark(cage.points, cage.face_counts, cage.face_indices, 2)
-    if not check_mesh(points, counts, indices, intersections=False).sound:
-        return False
+    report = check_mesh(points, counts, indices, intersections=False)
+    if not report.sound:
+        return "is not sound"
     # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
-    return not intersections or self_intersecting_face_count(
-        points, triangulate(counts, indices)) == 0
+    if intersections and self_intersecting_face_count(points, triangulate(counts, indices)):
+        return "folds into itself"
+    ratio = report.volume / union_volume(skeleton, samples=100_000)
+    if not 0.95 <= ratio <= 1.05:
+        return f"holds {ratio:.3f} of the skeleton's volume"
+    return None
 
 
 def _sweep_hulls(skeleton, cfg: MeshConfig, params) -> tuple[Mesh, str]:

@@ -115,13 +115,16 @@ def test_parsley_extremes_mesh_soundly(skins):
 # ---------------------------------------------------------------- the sweep mesher
 
 SWEEP_MESHER = ['mesh.mesher="sweep"']
-SWEEP_SOUND = ["hand5.toml", "child_inside.toml", "single.toml", "snake500.json"]
+SWEEP_SOUND = ["child_inside.toml", "single.toml", "snake500.json"]   # hulls part these
 
 
 def limit_surface(mesh):
-    """Two Catmull-Clark steps: close to the surface a renderer draws from the cage."""
+    """Two Catmull-Clark steps of a cage (close to the surface a renderer draws from it); a
+    mesh with subdivisionScheme none is drawn as it is."""
     from pipeline.adapters.meshlab import catmull_clark
 
+    if mesh.subdivision != "catmullClark":
+        return mesh
     return Mesh(*catmull_clark(mesh.points, mesh.face_counts, mesh.face_indices, 2))
 
 
@@ -142,7 +145,7 @@ def test_when_sweep_meshes_a_tricky_skeleton_then_cage_and_limit_are_sound(skins
 
 
 def test_when_sibling_spheres_overlap_then_sweep_takes_them_into_one_hull(skins):
-    art = skins(TRICKY / "siblings_overlap.toml", SWEEP_MESHER)
+    art = skins(TRICKY / "siblings_overlap.toml", SWEEP_MESHER + ['mesh.sweep_join="hull"'])
     limit = limit_surface(art["mesh"])
     assert report_of(art["mesh"]).sound and report_of(limit).sound
     # the hull fills the crotch between the two overlapping heads: a little over the union
@@ -151,7 +154,7 @@ def test_when_sibling_spheres_overlap_then_sweep_takes_them_into_one_hull(skins)
 
 
 def test_when_sweep_meshes_a_hand_then_fingers_stay_apart(skins):
-    art = skins(TRICKY / "hand5.toml", SWEEP_MESHER)
+    art = skins(TRICKY / "hand5.toml", SWEEP_MESHER)      # the hull cage's fingers cross: a union
     skel, limit = art["skeleton"], limit_surface(art["mesh"])
     tree = cKDTree(limit.points)
     tips = [i for i, n in enumerate(skel.names) if n.endswith("_3")]

@@ -6,6 +6,7 @@ Also the reference volume of the exact (hard) union of the cones and spheres, fo
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -34,10 +35,26 @@ class SkinParams:
     spread: float
 
 
+def primitives_of(skeleton: Skeleton):
+    """The skeleton's round cones, built once per skeleton: spacing, area, skin and volume
+    all ask for them, and building them tests every pair of bones for overlap."""
+    return _cached_primitives(np.asarray(skeleton.positions, dtype=np.float64).tobytes(),
+                              np.asarray(skeleton.radii, dtype=np.float64).tobytes(),
+                              np.asarray(skeleton.parents, dtype=np.int64).tobytes(),
+                              len(skeleton.parents))
+
+
+@lru_cache(maxsize=8)
+def _cached_primitives(positions: bytes, radii: bytes, parents: bytes, n: int):
+    return skeleton_primitives(np.frombuffer(positions).reshape(n, 3).copy(),
+                               np.frombuffer(radii).copy(),
+                               np.frombuffer(parents, dtype=np.int64).copy())
+
+
 def surface_area_estimate(skeleton: Skeleton) -> float:
     """Upper estimate of the skin's area in square metres: the bones' lateral areas plus one
     sphere (overlaps are counted twice, so it errs on the fine side)."""
-    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    prims = primitives_of(skeleton)
     length = np.linalg.norm(prims.b - prims.a, axis=1)
     lateral = np.pi * (prims.ra + prims.rb) * np.sqrt(length**2 + (prims.ra - prims.rb) ** 2)
     return float(lateral.sum() + 4.0 * np.pi * skeleton.radii.max() ** 2)
@@ -49,7 +66,7 @@ def choose_spacing(skeleton: Skeleton, cells_per_radius: float, max_points: int,
     narrowest gap between parts that do not touch (so separate fingers stay separate), grown
     until the blocks the primitives touch hold at most `max_points` lattice points (memory
     stays bounded)."""
-    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    prims = primitives_of(skeleton)
     # Marching cubes leaves about 2.2 triangles per cell of surface; aim for `triangles` so a
     # small creature is not faceted, and decimate from there.
     area = surface_area_estimate(skeleton)
@@ -89,7 +106,7 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, n
         return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK,
                                       lipschitz_cull=False))
 
-    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    prims = primitives_of(skeleton)
     # A primitive only matters within blend (+ a lattice margin) of its own surface; outside
     # that it can neither be the minimum nor add to a smooth union near the surface.
     lo, hi = prims.bounds(params.blend + 3 * h)
@@ -150,7 +167,7 @@ def union_volume(skeleton: Skeleton, samples: int = 2_000_000, seed: int = 0) ->
     """
     from scipy.stats import qmc
 
-    prims = skeleton_primitives(skeleton.positions, skeleton.radii, skeleton.parents)
+    prims = primitives_of(skeleton)
     lo, hi = prims.bounds(0.0)
     neighbours = [np.flatnonzero(np.all((lo <= hi[i]) & (lo[i] <= hi), axis=1))
                   for i in range(len(prims))]

@@ -87,7 +87,7 @@ def test_built_asset_validates_with_zero_findings(built):
 
 def test_a_sweep_cage_is_authored_for_subdivision_and_validates_clean(tmp_path):
     genome = load_genome(EXAMPLES / "lizard.toml")
-    config = load_pipeline_config(None, ['mesh.mesher="sweep"'])
+    config = load_pipeline_config(None, ['mesh.mesher="sweep"', 'mesh.sweep_join="hull"'])
     list(run_iter(genome, config, tmp_path))
     folder = tmp_path / "creatures" / genome.name
     stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))

@@ -105,6 +105,13 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     result = Mesh(points, counts, indices)
     ensure_sound(result, skeleton, "mesh (sweep)", name,
                  intersections=cfg.check_self_intersections)
+    ratio = _volume_ratio(result, skeleton)
+    if not VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
+        raise StageError(f"stage 'mesh (sweep)' cannot make a skin true to the skeleton for "
+                         f"{name}: it holds {ratio:.3f} of the cones' and spheres' volume "
+                         f"(want within 5 %); nothing was written. Use mesh.mesher = "
+                         f"\"implicit\" for this creature, or mesh.sweep_fallback = "
+                         f"\"implicit\"")
     quads = int(np.sum(counts == 4))
     return result, (f"{len(counts)} faces ({quads} quads): {cfg.sweep_union_levels} "
                     f"Catmull-Clark steps on each tube and joint, joined by a union")
@@ -126,9 +133,23 @@ def _limit_trouble(cage: Mesh, skeleton, intersections: bool) -> str | None:
     if intersections and self_intersecting_face_count(points, triangulate(counts, indices)):
         return "folds into itself"
     ratio = report.volume / union_volume(skeleton, samples=100_000)
-    if not 0.95 <= ratio <= 1.05:
+    if not VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
         return f"holds {ratio:.3f} of the skeleton's volume"
     return None
+
+
+# The guarantee is +-5 %; the stage's 100k-sample estimate of the union's volume is good to
+# about half a percent, so it gates a little inside that.
+VOLUME_GATE = (0.955, 1.045)
+
+
+def _volume_ratio(mesh: Mesh, skeleton) -> float:
+    """The mesh's volume over the exact union of the skeleton's cones and spheres."""
+    from pipeline.geometry.mesh_checks import signed_volume
+    from pipeline.geometry.skin import union_volume
+
+    return signed_volume(mesh.points, mesh.triangles()) / union_volume(skeleton,
+                                                                         samples=100_000)
 
 
 def _sweep_hulls(skeleton, cfg: MeshConfig, params) -> tuple[Mesh, str]:

@@ -132,15 +132,16 @@ def _limit_trouble(cage: Mesh, skeleton, intersections: bool) -> str | None:
     # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
     if intersections and self_intersecting_face_count(points, triangulate(counts, indices)):
         return "folds into itself"
-    ratio = report.volume / union_volume(skeleton, samples=100_000)
+    ratio = report.volume / union_volume(skeleton, samples=VOLUME_SAMPLES)
     if not VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
         return f"holds {ratio:.3f} of the skeleton's volume"
     return None
 
 
-# The guarantee is +-5 %; the stage's 100k-sample estimate of the union's volume is good to
-# about half a percent, so it gates a little inside that.
-VOLUME_GATE = (0.955, 1.045)
+# The guarantee: within 5 % of the exact union of cones and spheres, estimated with the same
+# 400k Sobol samples (and seed) as the benchmark, so both judge a skin alike.
+VOLUME_GATE = (0.95, 1.05)
+VOLUME_SAMPLES = 400_000
 
 
 def _volume_ratio(mesh: Mesh, skeleton) -> float:
@@ -148,8 +149,8 @@ def _volume_ratio(mesh: Mesh, skeleton) -> float:
     from pipeline.geometry.mesh_checks import signed_volume
     from pipeline.geometry.skin import union_volume
 
-    return signed_volume(mesh.points, mesh.triangles()) / union_volume(skeleton,
-                                                                         samples=100_000)
+    return signed_volume(mesh.points, mesh.triangles()) / union_volume(
+        skeleton, samples=VOLUME_SAMPLES)
 
 
 def _sweep_hulls(skeleton, cfg: MeshConfig, params) -> tuple[Mesh, str]:

@@ -60,16 +60,12 @@ def _block_pairs(lattice: Lattice, lo: np.ndarray, hi: np.ndarray, block: int):
 
 def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
                field: Callable[[np.ndarray, np.ndarray], np.ndarray], *, block: int = 16,
-               lipschitz_cull: bool = True,
-               prune: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None,
-               ) -> tuple[np.ndarray, np.ndarray, dict]:
+               lipschitz_cull: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
     """Mesh the zero level set of `field(points (n, 3), candidates) -> (n,)`.
 
     lo, hi: (p, 3) support boxes of the primitives; a primitive is passed as a candidate only
     for blocks its box touches. Returns points (v, 3) metres, triangles (t, 3) wound so their
-    normals point outwards (towards positive field), and stats. `prune(centre (3,),
-    candidates, half_diagonal)`, if given, returns the candidates that can change the field
-    anywhere in the block around `centre` (the rest are never evaluated there).
+    normals point outwards (towards positive field), and stats.
     """
     from skimage.measure import marching_cubes
 
@@ -92,10 +88,8 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
         stop = np.minimum(start + block + 1, shape)
         if np.any(stop - start < 2):
             continue
-        centre = lattice.origin + (start + (stop - 1 - start) / 2.0) * h
-        if prune is not None:
-            candidates = prune(centre, candidates, half_diagonal)
         if lipschitz_cull:
+            centre = lattice.origin + (start + (stop - 1 - start) / 2.0) * h
             value = field(centre[None, :], candidates)[0]
             if abs(value) > 1.5 * half_diagonal:  # the surface cannot reach into this block
                 continue

@@ -193,13 +193,7 @@ def _closed_tube(skeleton: Skeleton, chain: _Chain, hull: np.ndarray, n_ring: in
         builder.quad_sphere(merged[0].centre, merged[0].radius / cc_limit)
         return builder.arrays()
     stations = _untangle(merged, skeleton)
-    normal = _reference_normal(stations[0].tangent)
-    rings = []
-    for i, s in enumerate(stations):
-        if i:
-            prev = stations[i - 1]
-            normal = _transport(normal, prev.centre, prev.tangent, s.centre, s.tangent)
-        rings.append(builder.ring(s.centre, s.radius, s.tangent, normal))
+    rings = _rings(builder, stations)
     first, final = stations[0], stations[-1]
     builder.dome(rings[0], first.centre, first.radius, -first.tangent, behind=True)
     builder.dome(rings[-1], final.centre, final.radius, final.tangent, behind=False)
@@ -727,13 +721,7 @@ def _sweep_chain(builder: _Builder, skeleton: Skeleton, chain: _Chain, start: _C
         centre, radius = end.disc()
         stations.append(_Station(centre, radius, -end.direction, False, end.node, cap=True))
     stations = _untangle(stations, skeleton)
-    normal = _reference_normal(stations[0].tangent)
-    rings = []
-    for i, s in enumerate(stations):
-        if i:
-            prev = stations[i - 1]
-            normal = _transport(normal, prev.centre, prev.tangent, s.centre, s.tangent)
-        rings.append(builder.ring(s.centre, s.radius, s.tangent, normal))
+    rings = _rings(builder, stations)
     if start is not None:
         start.ring = rings[0]
     else:
@@ -746,6 +734,18 @@ def _sweep_chain(builder: _Builder, skeleton: Skeleton, chain: _Chain, start: _C
         builder.dome(rings[-1], s.centre, s.radius, s.tangent, behind=False)
     for a, b in zip(rings[:-1], rings[1:], strict=True):
         builder.band(a, b)
+
+
+def _rings(builder: _Builder, stations: list[_Station]) -> list[list[int]]:
+    """One ring per station, its frame carried along by rotation-minimising transport."""
+    normal = _reference_normal(stations[0].tangent)
+    rings = []
+    for i, s in enumerate(stations):
+        if i:
+            prev = stations[i - 1]
+            normal = _transport(normal, prev.centre, prev.tangent, s.centre, s.tangent)
+        rings.append(builder.ring(s.centre, s.radius, s.tangent, normal))
+    return rings
 
 
 def _set_tangents(stations: list[_Station]) -> None:

@@ -34,42 +34,12 @@ def _quiet_stdout():
         os.close(saved)
 
 
-# Above this many triangles a mesh reaches MeshLab through a binary PLY file: `add_mesh`
-# copies a pymeshlab.Mesh into the MeshSet, so for a moment both copies (and the int32 face
-# array) are alive, about 200 MB at 2M triangles. Loading the file builds the only copy.
-_LOAD_FROM_FILE = 400_000
-
-
 def _meshset(points: np.ndarray, faces: np.ndarray, stage: str):
     ml = require("pymeshlab", stage, "mesh")
     ms = ml.MeshSet()
-    if len(faces) <= _LOAD_FROM_FILE:
-        ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
-                            face_matrix=np.asarray(faces, dtype=np.int32)))
-        return ms
-    import tempfile
-
-    with tempfile.TemporaryDirectory(prefix="bestiary-") as folder:
-        path = os.path.join(folder, "mesh.ply")
-        _write_ply(path, points, faces)
-        ms.load_new_mesh(path)
+    ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
+                        face_matrix=np.asarray(faces, dtype=np.int32)))
     return ms
-
-
-def _write_ply(path: str, points: np.ndarray, faces: np.ndarray) -> None:
-    """A binary little-endian PLY of points (n, 3) float64 and triangles (t, 3)."""
-    header = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(points)}\n"
-              "property double x\nproperty double y\nproperty double z\n"
-              f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
-              "end_header\n")
-    with open(path, "wb") as out:
-        out.write(header.encode("ascii"))
-        np.asarray(points, dtype="<f8").tofile(out)
-        for lo in range(0, len(faces), 1 << 18):     # in pieces: no full-size record copy
-            part = np.asarray(faces[lo:lo + (1 << 18)])
-            record = np.zeros(len(part), dtype=[("n", "u1"), ("i", "<i4", (3,))])
-            record["n"], record["i"] = 3, part
-            record.tofile(out)
 
 
 def _arrays(ms) -> tuple[np.ndarray, np.ndarray]:

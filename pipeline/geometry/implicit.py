@@ -5,7 +5,7 @@ its bounding box touches, and (for distance fields) a block whose centre is fart
 surface than its half-diagonal is skipped: the surface cannot cross it. Memory is bounded by
 the blocks near the surface, not by the bounding box of the creature. Each block is meshed
 with scikit-image's topologically consistent marching cubes (Lewiner) and the blocks are
-welded along their shared faces, where both sides interpolate identical values.
+welded along their shared faces by lattice edge.
 """
 
 from __future__ import annotations
@@ -58,14 +58,34 @@ def _block_pairs(lattice: Lattice, lo: np.ndarray, hi: np.ndarray, block: int):
     return np.concatenate(block_ids), np.concatenate(prim_ids), nblocks
 
 
+def _edge_keys(local: np.ndarray, start: np.ndarray, shape: np.ndarray) -> np.ndarray:
+    """One integer per marching-cubes vertex (v, 3), given in a block's index space: the
+    lattice edge it lies on (its lower lattice point and axis 0-2), or for the vertex Lewiner's
+    method adds inside an ambiguous cube, that cube (slot 3). No field value is zero, so an
+    edge vertex has exactly one fractional coordinate. The blocks sharing a face weld by
+    edge, never by position: their candidate primitives differ, so their sums can round
+    differently and the same vertex can land a hair apart (holes, if welded by position)."""
+    base = np.floor(local)
+    fractional = (local != base).sum(axis=1)
+    if np.any((fractional != 1) & (fractional != 3)):
+        raise AssertionError("a marching-cubes vertex lies on a lattice face or point")
+    slot = np.where(fractional == 1, np.argmax(local != base, axis=1), 3)
+    corner = base.astype(np.int64) + start
+    return ((corner[:, 0] * shape[1] + corner[:, 1]) * shape[2] + corner[:, 2]) * 4 + slot
+
+
 def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
                field: Callable[[np.ndarray, np.ndarray], np.ndarray], *, block: int = 16,
-               lipschitz_cull: bool = True) -> tuple[np.ndarray, np.ndarray, dict]:
+               lipschitz_cull: bool = True,
+               prune: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None,
+               ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Mesh the zero level set of `field(points (n, 3), candidates) -> (n,)`.
 
     lo, hi: (p, 3) support boxes of the primitives; a primitive is passed as a candidate only
     for blocks its box touches. Returns points (v, 3) metres, triangles (t, 3) wound so their
-    normals point outwards (towards positive field), and stats.
+    normals point outwards (towards positive field), and stats. `prune(centre (3,),
+    candidates, half_diagonal)`, if given, returns the candidates that can change the field
+    anywhere in the block around `centre` (the rest are never evaluated there).
     """
     from skimage.measure import marching_cubes
 
@@ -77,7 +97,7 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
     h = lattice.spacing
     shape = np.array(lattice.shape)
     half_diagonal = 0.5 * np.sqrt(3.0) * block * h
-    verts, faces, offset = [], [], 0
+    verts, keys, faces, offset = [], [], [], 0
     evaluated = meshed = 0
     for s, e in zip(starts, ends, strict=True):
         bid = int(block_ids[s])
@@ -88,8 +108,10 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
         stop = np.minimum(start + block + 1, shape)
         if np.any(stop - start < 2):
             continue
+        centre = lattice.origin + (start + (stop - 1 - start) / 2.0) * h
+        if prune is not None:
+            candidates = prune(centre, candidates, half_diagonal)
         if lipschitz_cull:
-            centre = lattice.origin + (start + (stop - 1 - start) / 2.0) * h
             value = field(centre[None, :], candidates)[0]
             if abs(value) > 1.5 * half_diagonal:  # the surface cannot reach into this block
                 continue
@@ -105,15 +127,15 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
             continue
         v, f, _, _ = marching_cubes(values, level=0.0, method="lewiner", allow_degenerate=True)
         meshed += 1
-        verts.append(v + start)
+        verts.append(v.astype(np.float64) + start)
+        keys.append(_edge_keys(v, start, shape))
         faces.append(f + offset)
         offset += len(v)
     if not verts:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), {"evaluated": evaluated}
     index_coords = np.concatenate(verts)
     tris = np.concatenate(faces).astype(np.int64)
-    keys = np.round(index_coords * 2.0**20).astype(np.int64)
-    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    _, first, inverse = np.unique(np.concatenate(keys), return_index=True, return_inverse=True)
     tris = inverse.reshape(-1)[tris]
     tris = tris[(tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) &
                 (tris[:, 0] != tris[:, 2])]

@@ -5,7 +5,7 @@ Also the reference volume of the exact (hard) union of the cones and spheres, fo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -112,10 +112,26 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, n
     lo, hi = prims.bounds(params.blend + 3 * h)
     lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), h)
 
-    def field(points, candidates):
-        return blended_sdf(points, prims, candidates, params.blend)
+    # The lattice field is evaluated in float32: twice as fast, and its error (about 1e-7 of
+    # the creature's size) is far below a lattice cell.
+    prims32 = replace(prims, a=prims.a.astype(np.float32), b=prims.b.astype(np.float32),
+                      ra=prims.ra.astype(np.float32), rb=prims.rb.astype(np.float32))
 
-    return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK))
+    def field(points, candidates):
+        return blended_sdf(points.astype(np.float32), prims32, candidates, params.blend)
+
+    # A primitive whose distance anywhere in a block exceeds the nearest one's by more than
+    # the blend can add to a smooth union (k (1 + (n - 1) / 4) for groups of n) changes
+    # neither the hard minimum nor any blended group there: it is not evaluated.
+    largest_group = max((len(g) for g in prims.groups), default=1)
+    margin = params.blend * (1.0 + (largest_group - 1) / 4.0)
+
+    def prune(centre, candidates, half_diagonal):
+        d = round_cone_sdf(centre[None, :], prims.a[candidates], prims.b[candidates],
+                           prims.ra[candidates], prims.rb[candidates])[:, 0]
+        return candidates[d - half_diagonal <= (d + half_diagonal).min() + margin]
+
+    return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK, prune=prune))
 
 
 def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):

@@ -183,7 +183,7 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     blend = cfg.blend_radius or 0.1 * r_min
     spacing = cfg.grid_spacing or choose_spacing(skeleton, cfg.cells_per_radius,
                                                  cfg.max_grid_points, blend,
-                                                 triangles=2 * cfg.triangle_budget,
+                                                 triangles=int(1.25 * cfg.triangle_budget),
                                                  max_triangles=cfg.max_raw_triangles)
     if spacing > 0.75 * r_min:
         log.warning("grid spacing %.4g m is coarse for the thinnest joint (radius %.4g m); "

@@ -54,11 +54,16 @@ def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
     preferring well-shaped triangles."""
     if len(triangles) <= target_faces:
         return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
+    return _compact(*_arrays(_decimated(points, triangles, target_faces, stage)))
+
+
+def _decimated(points: np.ndarray, triangles: np.ndarray, target_faces: int, stage: str):
+    """The MeshSet after a quadric collapse (see `decimate`)."""
     ms = _meshset(points, triangles, stage)
     ms.meshing_decimation_quadric_edge_collapse(
         targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=True,
         preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True)
-    return _compact(*_arrays(ms))
+    return ms
 
 
 def _compact(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -175,12 +180,18 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
     the unchanged input, which the caller must still check)."""
     from pipeline.geometry.mesh_checks import check_mesh
 
-    def sound(p, t):
+    def sound(p, t, ms=None):
         # topology, orientation and slivers in numpy; the crossing test, the costly part, in
-        # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own)
+        # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own), on the
+        # MeshSet that made the mesh when there is one
         if not check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound:
             return False
-        return not intersections or self_intersecting_face_count(p, t, stage=stage) == 0
+        if not intersections:
+            return True
+        if ms is None:
+            return self_intersecting_face_count(p, t, stage=stage) == 0
+        ms.compute_selection_by_self_intersections_per_face()
+        return ms.current_mesh().selected_face_number() == 0
 
     source_points, source_tris = points, triangles
     if len(triangles) > 4 * target * back_off[-1]:
@@ -196,8 +207,14 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
         if sound(p, t):
             source_points, source_tris = p, t
     for factor in back_off:
-        p, t = decimate(source_points, source_tris, int(target * factor), stage=stage)
-        if not sound(p, t):
+        target_faces = int(target * factor)
+        if len(source_tris) <= target_faces:
+            p, t, ms = (np.array(source_points, dtype=np.float64),
+                        np.array(source_tris, dtype=np.int64), None)
+        else:
+            ms = _decimated(source_points, source_tris, target_faces, stage)
+            p, t = _compact(*_arrays(ms))
+        if not sound(p, t, ms):
             p, t = untangle(p, t, stage=stage)
             if not sound(p, t):
                 continue

@@ -7,6 +7,7 @@ Sign: negative inside. Lengths in metres.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -29,6 +30,13 @@ class Primitives:
 
     def __len__(self) -> int:
         return len(self.ra)
+
+    @cached_property
+    def group_members(self) -> tuple[np.ndarray, np.ndarray]:
+        """The groups flattened: (m,) group index and (m,) primitive index of each member."""
+        group_of = np.repeat(np.arange(len(self.groups)), [len(g) for g in self.groups])
+        member = np.concatenate(self.groups) if self.groups else np.zeros(0, dtype=np.int64)
+        return group_of, member
 
     def bounds(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
         """(b, 3) min and max corners of each primitive, grown by `margin`."""
@@ -167,15 +175,19 @@ def blended_sdf(points: np.ndarray, prims: Primitives, candidates: np.ndarray,
     """The skin field at points (n, 3) from the primitives listed in `candidates`: a smooth
     union within each joint group, a hard union across groups. Points far (> blend) from every
     candidate read as at least that far."""
-    local = {int(c): i for i, c in enumerate(candidates)}
     d = round_cone_sdf(points, prims.a[candidates], prims.b[candidates], prims.ra[candidates],
                        prims.rb[candidates])                                    # (c, n)
     field = d.min(axis=0)
-    if blend > 0.0:
-        for group in prims.groups:
-            members = [local[int(g)] for g in group if int(g) in local]
-            if len(members) > 1:
-                field = np.minimum(field, smooth_union(d[members], blend))
+    if blend > 0.0 and len(candidates) > 1:
+        # only the groups with two or more members among the candidates blend anything
+        group_of, member = prims.group_members
+        local = np.full(len(prims), -1)
+        local[candidates] = np.arange(len(candidates))
+        present = local[member] >= 0
+        for group in np.flatnonzero(np.bincount(group_of[present],
+                                                minlength=len(prims.groups)) > 1):
+            members = local[member[present & (group_of == group)]]
+            field = np.minimum(field, smooth_union(d[members], blend))
     return field
 
 

@@ -74,18 +74,29 @@ def _edge_keys(local: np.ndarray, start: np.ndarray, shape: np.ndarray) -> np.nd
     return ((corner[:, 0] * shape[1] + corner[:, 1]) * shape[2] + corner[:, 2]) * 4 + slot
 
 
+# screen(points (m, 3), candidates (c,), half_diagonal) -> (candidates, lower (m,), upper (m,))
+Screen = Callable[[np.ndarray, np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
 def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
                field: Callable[[np.ndarray, np.ndarray], np.ndarray], *, block: int = 16,
-               lipschitz_cull: bool = True,
-               prune: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None,
+               screen: Screen | None = None, sub_block: int = 4,
                ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Mesh the zero level set of `field(points (n, 3), candidates) -> (n,)`.
 
     lo, hi: (p, 3) support boxes of the primitives; a primitive is passed as a candidate only
     for blocks its box touches. Returns points (v, 3) metres, triangles (t, 3) wound so their
-    normals point outwards (towards positive field), and stats. `prune(centre (3,),
-    candidates, half_diagonal)`, if given, returns the candidates that can change the field
-    anywhere in the block around `centre` (the rest are never evaluated there).
+    normals point outwards (towards positive field), and stats.
+
+    `screen(points, candidates, half_diagonal)`, if given, is asked once per block, with the
+    block's centre first in `points` and then its sub-blocks' centres. It returns the
+    candidates that can change the field anywhere within `half_diagonal` of the centre (the
+    rest are never evaluated there), and brackets the field at the points between two
+    1-Lipschitz functions (for distance fields: the nearest distance, and that less the most
+    a smooth union can subtract). Blocks, and then sub-blocks of `sub_block` cells, whose
+    bracket keeps one sign farther than their half-diagonal (plus a cell's diagonal, for a
+    sub-block) are not evaluated: no cube touching them can hold the surface, so marching
+    cubes sees exactly what a full evaluation would show it.
     """
     from skimage.measure import marching_cubes
 
@@ -97,6 +108,17 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
     h = lattice.spacing
     shape = np.array(lattice.shape)
     half_diagonal = 0.5 * np.sqrt(3.0) * block * h
+    # Index offsets of a whole block's lattice points, their sub-block, and the sub-block
+    # centres (in cells from the block's first point); partial blocks at the lattice's far
+    # edge take the leading part.
+    local = np.stack(np.meshgrid(*[np.arange(block + 1)] * 3, indexing="ij"), axis=-1)
+    subs = -(-block // sub_block)
+    sub_of = np.minimum(local // sub_block, subs - 1)
+    sub_of = (sub_of[..., 0] * subs + sub_of[..., 1]) * subs + sub_of[..., 2]
+    sub_centres = (np.stack(np.meshgrid(*[np.arange(subs)] * 3, indexing="ij"), axis=-1)
+                   .reshape(-1, 3) + 0.5) * sub_block
+    # a sub-block point is left out only if every cube it is a corner of keeps one sign
+    sub_reach = (0.5 * np.sqrt(3.0) * sub_block + np.sqrt(3.0)) * h
     verts, keys, faces, offset = [], [], [], 0
     evaluated = meshed = 0
     for s, e in zip(starts, ends, strict=True):
@@ -106,19 +128,28 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
                       bid % nblocks[2]])
         start = b * block
         stop = np.minimum(start + block + 1, shape)
-        if np.any(stop - start < 2):
+        size = tuple(stop - start)
+        if min(size) < 2:
             continue
-        centre = lattice.origin + (start + (stop - 1 - start) / 2.0) * h
-        if prune is not None:
-            candidates = prune(centre, candidates, half_diagonal)
-        if lipschitz_cull:
-            value = field(centre[None, :], candidates)[0]
-            if abs(value) > 1.5 * half_diagonal:  # the surface cannot reach into this block
+        centre = lattice.origin + (start + block / 2.0) * h
+        points = lattice.origin + (start + local[:size[0], :size[1], :size[2]]) * h
+        if screen is None:
+            values = field(points.reshape(-1, 3), candidates).reshape(size)
+            evaluated += values.size
+        else:
+            candidates, lower, upper = screen(
+                np.vstack([centre, lattice.origin + (start + sub_centres) * h]), candidates,
+                half_diagonal)
+            if lower[0] > half_diagonal or upper[0] < -half_diagonal:
+                continue                    # the surface cannot reach into this block
+            outside, inside = lower[1:] > sub_reach, upper[1:] < -sub_reach
+            which = sub_of[:size[0], :size[1], :size[2]]
+            values = np.where(outside[which], h, -h).astype(np.float64)
+            active = ~(outside | inside)[which]
+            if not active.any():
                 continue
-        axes = [lattice.origin[a] + np.arange(start[a], stop[a]) * h for a in range(3)]
-        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        values = field(grid, candidates).reshape(tuple(stop - start))
-        evaluated += values.size
+            values[active] = field(points[active], candidates)
+            evaluated += int(active.sum())
         # Keep vertices off the lattice points: a value of (almost) zero would put a vertex
         # on a corner and leave zero-area triangles. The shift is at most 1e-4 of a cell.
         tiny = np.abs(values) < 1e-4 * h

@@ -125,23 +125,21 @@ def signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
 def _nonmanifold_vertices(n: int, triangles: np.ndarray) -> int:
     """Vertices whose incident triangles do not form one fan (joined through shared edges)."""
     t = len(triangles)
-    corner_vertex = triangles.ravel()
-    # corners at the same vertex in two faces that share an edge through that vertex are joined
-    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    edge_face = np.tile(np.arange(t), 3)
-    key = np.sort(edges, axis=1)
-    order = np.argsort(key[:, 0] * n + key[:, 1], kind="stable")
-    key, edge_face = key[order], edge_face[order]
-    same = np.all(key[1:] == key[:-1], axis=1)
-    f0, f1 = edge_face[:-1][same], edge_face[1:][same]
-    pairs = []
-    corner_of = lambda faces, vertex: faces * 3 + np.argmax(triangles[faces] == vertex[:, None],  # noqa: E731
-                                                             axis=1)
-    for end in (0, 1):
-        v = key[:-1][same][:, end]
-        pairs.append(np.stack([corner_of(f0, v), corner_of(f1, v)], axis=1))
-    labels = _labels(3 * t, np.concatenate(pairs))
-    fans = unique(corner_vertex * (3 * t) + labels) // (3 * t)
+    # half-edge k = 3 f + i runs from corner k (triangle f's corner i) to corner `head[k]`
+    tail_vertex = triangles.ravel()
+    k = np.arange(3 * t)
+    head = k - k % 3 + (k % 3 + 1) % 3
+    head_vertex = tail_vertex[head]
+    key = np.minimum(tail_vertex, head_vertex) * n + np.maximum(tail_vertex, head_vertex)
+    order = np.argsort(key, kind="stable")
+    same = key[order[1:]] == key[order[:-1]]
+    h1, h2 = order[:-1][same], order[1:][same]
+    # two faces sharing an edge join their corners at each of its two vertices
+    aligned = tail_vertex[h1] == tail_vertex[h2]          # misoriented neighbours
+    pairs = np.concatenate([np.stack([h1, np.where(aligned, h2, head[h2])], axis=1),
+                            np.stack([head[h1], np.where(aligned, head[h2], h2)], axis=1)])
+    labels = _labels(3 * t, pairs)
+    fans = unique(tail_vertex * (3 * t) + labels) // (3 * t)
     return int(np.count_nonzero(np.bincount(fans, minlength=n) > 1))
 
 

@@ -103,8 +103,7 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, n
         def field(points, candidates):
             return metaball_field(points, centres[candidates], radii[candidates], params.spread)
 
-        return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK,
-                                      lipschitz_cull=False))
+        return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK))
 
     prims = primitives_of(skeleton)
     # A primitive only matters within blend (+ a lattice margin) of its own surface; outside
@@ -122,16 +121,23 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, n
 
     # A primitive whose distance anywhere in a block exceeds the nearest one's by more than
     # the blend can add to a smooth union (k (1 + (n - 1) / 4) for groups of n) changes
-    # neither the hard minimum nor any blended group there: it is not evaluated.
+    # neither the hard minimum nor any blended group there: it is not evaluated. The field
+    # lies between the nearest cone's distance and that less the most a smooth union of the
+    # largest group can take off, (n - 1) k / 4; both bounds are 1-Lipschitz.
     largest_group = max((len(g) for g in prims.groups), default=1)
-    margin = params.blend * (1.0 + (largest_group - 1) / 4.0)
+    slack = params.blend * (largest_group - 1) / 4.0 if params.blend > 0.0 else 0.0
+    margin = params.blend + slack
 
-    def prune(centre, candidates, half_diagonal):
-        d = round_cone_sdf(centre[None, :], prims.a[candidates], prims.b[candidates],
-                           prims.ra[candidates], prims.rb[candidates])[:, 0]
-        return candidates[d - half_diagonal <= (d + half_diagonal).min() + margin]
+    def screen(points, candidates, half_diagonal):
+        d = round_cone_sdf(points.astype(np.float32), prims32.a[candidates],
+                           prims32.b[candidates], prims32.ra[candidates],
+                           prims32.rb[candidates])                          # (c, m)
+        nearest = d.min(axis=0)
+        at_centre = d[:, 0]
+        keep = at_centre - half_diagonal <= (at_centre + half_diagonal).min() + margin
+        return candidates[keep], nearest - slack, nearest
 
-    return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK, prune=prune))
+    return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK, screen=screen))
 
 
 def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):
@@ -152,9 +158,11 @@ def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):
             keep[members] = False
             voids += 1
     tris = tris[keep]
-    used = unique(tris)
-    remap = np.full(len(points), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
+    used = np.zeros(len(points), dtype=bool)
+    used[tris.ravel()] = True               # welding can leave a point no triangle uses
+    if used.all():
+        return points, tris, {**stats, "voids_filled": voids}
+    remap = np.cumsum(used) - 1
     return points[used], remap[tris], {**stats, "voids_filled": voids}
 
 

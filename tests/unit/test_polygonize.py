@@ -28,3 +28,29 @@ def test_blocks_weld_closed_even_when_their_values_differ_by_rounding(jitter):
     assert report.sound, report.problems()
     assert report.genus == 0 and report.components == 1
     assert report.volume == pytest.approx(4.0 / 3.0 * np.pi, rel=0.01)
+
+
+def test_screened_blocks_give_the_same_mesh_from_fewer_evaluations():
+    """Sub-blocks whose distance bracket keeps one sign are skipped; marching cubes must see
+    exactly what a full evaluation shows it."""
+    centres = np.array([[0.0, 0.0, 0.0], [0.9, 0.2, 0.0], [-0.3, 0.8, 0.4]])
+    radii = np.array([0.6, 0.35, 0.3])
+    lo, hi = centres - radii[:, None] - 0.2, centres + radii[:, None] + 0.2
+    lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), 0.03)
+
+    def distances(points, candidates):
+        return (np.linalg.norm(points[None] - centres[candidates, None], axis=2)
+                - radii[candidates, None])
+
+    def field(points, candidates):
+        return distances(points, candidates).min(axis=0)
+
+    def screen(points, candidates, half_diagonal):
+        nearest = distances(points, candidates).min(axis=0)
+        return candidates, nearest, nearest
+
+    full = polygonize(lattice, lo, hi, field, block=8)
+    screened = polygonize(lattice, lo, hi, field, block=8, screen=screen)
+    np.testing.assert_array_equal(full[0], screened[0])
+    np.testing.assert_array_equal(full[1], screened[1])
+    assert screened[2]["evaluated_points"] < 0.6 * full[2]["evaluated_points"]

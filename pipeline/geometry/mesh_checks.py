@@ -122,8 +122,32 @@ def signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
     return float(np.einsum("ij,ij->i", c[:, 0], np.cross(c[:, 1], c[:, 2])).sum() / 6.0)
 
 
+def inward_shells(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, int]:
+    """Which triangles (t,) bool belong to closed pieces of negative volume, and how many
+    such pieces: the walls of empty pockets where overlapping parts enclose a void. A skin
+    has no inner cavities, so callers drop them (which fills the pocket)."""
+    inward = np.zeros(len(triangles), dtype=bool)
+    if len(triangles) == 0:
+        return inward, 0
+    labels = _labels(len(points), np.concatenate([triangles[:, :2], triangles[:, 1:]]))
+    face_label = labels[triangles[:, 0]]
+    pieces = 0
+    for label in unique(face_label):
+        members = face_label == label
+        if signed_volume(points, triangles[members]) < 0.0:
+            inward |= members
+            pieces += 1
+    return inward, pieces
+
+
 def _nonmanifold_vertices(n: int, triangles: np.ndarray) -> int:
-    """Vertices whose incident triangles do not form one fan (joined through shared edges)."""
+    """How many vertices' incident triangles do not form one fan (joined through shared
+    edges)."""
+    return len(_nonmanifold_vertex_ids(n, triangles))
+
+
+def _nonmanifold_vertex_ids(n: int, triangles: np.ndarray) -> np.ndarray:
+    """The vertices whose incident triangles do not form one fan."""
     t = len(triangles)
     # half-edge k = 3 f + i runs from corner k (triangle f's corner i) to corner `head[k]`
     tail_vertex = triangles.ravel()
@@ -140,7 +164,17 @@ def _nonmanifold_vertices(n: int, triangles: np.ndarray) -> int:
                             np.stack([head[h1], np.where(aligned, head[h2], h2)], axis=1)])
     labels = _labels(3 * t, pairs)
     fans = unique(tail_vertex * (3 * t) + labels) // (3 * t)
-    return int(np.count_nonzero(np.bincount(fans, minlength=n) > 1))
+    return np.flatnonzero(np.bincount(fans, minlength=n) > 1)
+
+
+def nonmanifold_places(n: int, triangles: np.ndarray) -> np.ndarray:
+    """The vertices (of n) where a triangle mesh (t, 3) is not a closed 2-manifold: the ends
+    of edges without exactly two faces, and vertices whose faces form more than one fan."""
+    edges = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
+                                    triangles[:, [2, 0]]]), axis=1)
+    keys, counts = np.unique(edges[:, 0] * n + edges[:, 1], return_counts=True)
+    odd = keys[counts != 2]
+    return unique(np.concatenate([odd // n, odd % n, _nonmanifold_vertex_ids(n, triangles)]))
 
 
 def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:

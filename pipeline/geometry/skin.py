@@ -144,20 +144,10 @@ def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):
     """Remove inward-facing shells: where parts overlap they can enclose an empty pocket,
     whose surface marching cubes returns as a separate piece with negative volume. A skin
     has no inner cavities, so the pockets are filled."""
-    from pipeline.geometry.mesh_checks import _labels, signed_volume
+    from pipeline.geometry.mesh_checks import inward_shells
 
-    if len(tris) == 0:
-        return points, tris, stats
-    labels = _labels(len(points), np.concatenate([tris[:, :2], tris[:, 1:]]))
-    face_label = labels[tris[:, 0]]
-    keep = np.ones(len(tris), dtype=bool)
-    voids = 0
-    for label in unique(face_label):
-        members = face_label == label
-        if signed_volume(points, tris[members]) < 0.0:
-            keep[members] = False
-            voids += 1
-    tris = tris[keep]
+    inward, voids = inward_shells(points, tris)
+    tris = tris[~inward]
     used = np.zeros(len(points), dtype=bool)
     used[tris.ravel()] = True               # welding can leave a point no triangle uses
     if used.all():

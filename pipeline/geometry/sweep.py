@@ -134,7 +134,7 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = SweepParams(), levels:
     face_indices; a polygon mesh to draw as it is (subdivisionScheme none).
     """
     from pipeline.adapters.manifold import union
-    from pipeline.geometry.mesh_checks import triangulate
+    from pipeline.geometry.mesh_checks import inward_shells, triangulate
     from pipeline.geometry.subdivision import catmull_clark
 
     n_ring = params.ring_vertices
@@ -160,6 +160,9 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = SweepParams(), levels:
                        np.concatenate([quad[:, [0, 1, 2]], quad[:, [0, 2, 3]]])))
         quads.append(quad)
     points, triangles, source = union(pieces)
+    # pieces fanned around a joint (tails) can enclose an empty pocket: fill it
+    inward, _ = inward_shells(points, triangles)
+    triangles, source = triangles[~inward], source[~inward]
     keep, triangles = _weld_specks(points, triangles, 1e-4 * float(skeleton.radii.min()))
     source = source[keep]
     triangles = flip_needles(points, triangles)
@@ -205,9 +208,11 @@ def _closed_tube(skeleton: Skeleton, chain: _Chain, hull: np.ndarray, n_ring: in
 def _weld_specks(points: np.ndarray, triangles: np.ndarray, eps: float
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Weld the ends of edges shorter than `eps` metres: where two pieces barely graze, a
-    union leaves specks of triangles a ten-thousandth of a radius across. Returns which
-    triangles remain (t,) bool and the triangles (t', 3) over the same points."""
-    from pipeline.geometry.mesh_checks import _labels
+    union leaves specks of triangles a ten-thousandth of a radius across. A speck whose weld
+    would pinch the surface (an edge of three faces, or two fans at a point) is left as it
+    is. Returns which triangles remain (t,) bool and the triangles (t', 3) over the same
+    points."""
+    from pipeline.geometry.mesh_checks import _labels, nonmanifold_places
 
     edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     short = np.linalg.norm(points[edges[:, 0]] - points[edges[:, 1]], axis=1) < eps
@@ -216,10 +221,19 @@ def _weld_specks(points: np.ndarray, triangles: np.ndarray, eps: float
     labels = _labels(len(points), edges[short])
     first = np.full(int(labels.max()) + 1, len(points), dtype=np.int64)
     np.minimum.at(first, labels, np.arange(len(points)))    # each speck keeps its first point
-    welded = first[labels][triangles]
-    keep = ((welded[:, 0] != welded[:, 1]) & (welded[:, 1] != welded[:, 2])
-            & (welded[:, 0] != welded[:, 2]))
-    return keep, welded[keep]
+    allowed = np.ones(len(first), dtype=bool)
+    before = set(nonmanifold_places(len(points), triangles).tolist())
+    for _ in range(8):
+        target = np.where(allowed[labels], first[labels], np.arange(len(points)))
+        welded = target[triangles]
+        keep = ((welded[:, 0] != welded[:, 1]) & (welded[:, 1] != welded[:, 2])
+                & (welded[:, 0] != welded[:, 2]))
+        pinched = [v for v in nonmanifold_places(len(points), welded[keep]).tolist()
+                   if v not in before]
+        if not pinched:
+            return keep, welded[keep]
+        allowed[labels[pinched]] = False
+    return np.ones(len(triangles), dtype=bool), triangles
 
 
 def flip_needles(points: np.ndarray, triangles: np.ndarray, rounds: int = 4) -> np.ndarray:

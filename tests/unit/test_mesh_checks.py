@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline.geometry.mesh import vertex_normals
-from pipeline.geometry.mesh_checks import check_mesh
+from pipeline.geometry.mesh_checks import check_mesh, inward_shells
 
 CUBE_POINTS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
 CUBE_QUADS = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4],
@@ -67,3 +67,13 @@ def test_unique_matches_numpy_on_integers_floats_and_empty_arrays():
     for values in (rng.integers(0, 50, 1000), rng.normal(size=(30, 3)).round(1),
                    np.zeros(0, dtype=np.int64), np.array([7, 7, 7])):
         np.testing.assert_array_equal(unique(values), np.unique(values))
+
+
+def test_an_inner_inward_shell_is_found_as_a_void():
+    # a unit cube with a small cube inside it, wound inwards: the wall of an empty pocket
+    inner = 0.25 + 0.5 * CUBE_POINTS
+    points = np.concatenate([CUBE_POINTS, inner])
+    faces = np.concatenate([CUBE_QUADS, CUBE_QUADS[:, ::-1] + 8])
+    tris = np.concatenate([faces[:, [0, 1, 2]], faces[:, [0, 2, 3]]])
+    inward, pieces = inward_shells(points, tris)
+    assert pieces == 1 and inward.tolist() == [False] * 6 + [True] * 6 + [False] * 6 + [True] * 6

@@ -54,3 +54,15 @@ def test_specks_of_triangles_are_welded_into_their_neighbours():
     tris = np.array([[0, 1, 2], [0, 3, 1]])
     keep, welded = _weld_specks(points, tris, 1e-6)
     assert keep.tolist() == [True, False] and welded.tolist() == [[0, 1, 2]]
+
+
+def test_a_speck_whose_weld_would_pinch_the_surface_is_left_alone():
+    # a triangular bipyramid: equator points a and b share three neighbours (apexes and c),
+    # so welding the short edge a-b would leave an edge of three faces
+    points = np.array([[0, 0, 1], [0, 0, -1], [1, 0, 0], [1, 1e-9, 0], [-1, 0.5, 0]], float)
+    top, bottom, a, b, c = range(5)
+    tris = np.array([[top, a, b], [top, b, c], [top, c, a],
+                     [bottom, b, a], [bottom, c, b], [bottom, a, c]])
+    assert check_mesh(points, np.full(6, 3), tris.ravel(), intersections=False).sound
+    keep, welded = _weld_specks(points, tris, 1e-6)
+    assert keep.all() and np.array_equal(welded, tris)

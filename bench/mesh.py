@@ -56,7 +56,7 @@ def genome_docs(count: int, seed: int) -> list[dict]:
 
 
 def limit_surface(mesh: Mesh) -> Mesh:
-    from pipeline.adapters.meshlab import catmull_clark
+    from pipeline.geometry.subdivision import catmull_clark
 
     return Mesh(*catmull_clark(mesh.points, mesh.face_counts, mesh.face_indices, 2))
 

@@ -121,6 +121,50 @@ def sweep_cage(skeleton: Skeleton, params: SweepParams = SweepParams()
     return builder.arrays()
 
 
+def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = SweepParams()
+                    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], float, float]:
+    """The cage whose Catmull-Clark limit (two steps, OpenSubdiv's rules) holds `volume` m^3
+    most closely, over the hull spheres' inflation. How far a hull's limit sinks below its
+    cage depends on how many branches it joins and how they part, so no one inflation
+    suits a three-joint blob, a hand and a quadruped alike (their limits hold 0.97, 0.96 and
+    0.95 of the skeleton at 1.19, and a change of 0.08 moves them by 19 %, 8 % and 3.5 %).
+    The volume grows with the inflation, so a secant step from two trials finds it.
+
+    Returns the cage (points, face_counts, face_indices), its inflation and its limit's
+    volume over `volume`. Raises SweepError where even the first trial has no cage."""
+    from dataclasses import replace
+
+    from pipeline.geometry.mesh_checks import signed_volume, triangulate
+    from pipeline.geometry.subdivision import catmull_clark
+
+    trials: dict[float, tuple[float, tuple]] = {}
+
+    def trial(inflation: float) -> float:
+        cage = sweep_cage(skeleton, replace(params, node_inflation=inflation))
+        points, counts, indices = catmull_clark(*cage, 2)
+        ratio = signed_volume(points, triangulate(counts, indices)) / volume
+        trials[inflation] = (ratio, cage)
+        return ratio
+
+    first = params.node_inflation
+    ratio = trial(first)
+    if abs(ratio - 1.0) > 0.01 and len(skeleton.parents) > 1:
+        second = first + (0.08 if ratio < 1.0 else -0.08)
+        try:
+            slope = (trial(second) - ratio) / (second - first)
+            if slope > 1e-3:
+                guess = float(np.clip(first + (1.0 - ratio) / slope, *_INFLATION_RANGE))
+                if min(abs(guess - k) for k in trials) > 1e-3:
+                    trial(guess)
+        except SweepError:      # another inflation can crowd the hulls; keep what worked
+            pass
+    best = min(trials, key=lambda k: abs(trials[k][0] - 1.0))
+    return trials[best][1], best, trials[best][0]
+
+
+_INFLATION_RANGE = (1.05, 1.45)
+
+
 def sweep_union(skeleton: Skeleton, params: SweepParams = SweepParams(), levels: int = 2
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The sweep joined by a boolean union instead of hulls: every chain becomes a closed
@@ -928,7 +972,7 @@ class _Builder:
         pts = self.points_array()[ring]
         # the fan at the pole is an extraordinary vertex; its limit point sits deeper than a
         # regular ring's, so the dome reaches a little further
-        half, reach = math.sqrt(0.5), 1.08
+        half, reach = math.sqrt(0.5), _DOME_REACH
         mid = np.array(self.add_points(centre + (pts - centre) * half * reach
                                        + radius * half * reach * outward))
         pole = self.add_points(centre + radius * reach * outward)[0]
@@ -962,6 +1006,9 @@ class _Builder:
 
 # Cage radius over limit radius of the cube sphere (five Catmull-Clark steps, equal volume).
 _CUBE_SPHERE_LIMIT = 1.1945
+# How much further than its radius a dome's mid ring and pole reach in the cage: the pole is
+# an extraordinary vertex, whose limit sits deeper than a regular ring's.
+_DOME_REACH = 1.10
 
 
 def _cube_sphere() -> tuple[np.ndarray, np.ndarray]:

@@ -23,7 +23,7 @@ from pipeline.errors import StageError
 from pipeline.geometry.arrays import unique
 from pipeline.geometry.faults import fault_points, nearest_joints
 from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.mesh_checks import check_mesh
+from pipeline.geometry.mesh_checks import check_mesh, signed_volume
 from pipeline.registry import register_stage
 
 log = logging.getLogger(__name__)
@@ -75,21 +75,25 @@ def mesh(ctx, cfg: MeshConfig) -> None:
 def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     """The hull-joined cage where it is sound with its limit surface (`auto`, `hull`), else
     (`auto`, `union`) the pieces refined and joined by a boolean union."""
+    from pipeline.geometry.skin import union_volume
     from pipeline.geometry.sweep import SweepError, SweepParams, sweep_union
 
     params = SweepParams(ring_vertices=cfg.ring_vertices, ring_spacing=cfg.ring_spacing)
+    volume = union_volume(skeleton, samples=VOLUME_SAMPLES)
     if cfg.sweep_join != "union":
         try:
-            result, detail = _sweep_hulls(skeleton, cfg, params)
+            result, detail = _sweep_hulls(skeleton, cfg, params, volume)
             ensure_sound(result, skeleton, "mesh (sweep)", name,
                          intersections=cfg.check_self_intersections)
-            if cfg.sweep_join == "hull" or result.subdivision != "catmullClark":
-                return result, detail
-            trouble = _limit_trouble(result, skeleton, cfg.check_self_intersections)
+            trouble = _limit_trouble(result, volume, cfg.check_self_intersections)
             if trouble is None:
                 return result, detail
-            log.info("%s: the hull cage's limit surface %s; joining by a union instead",
-                     name, trouble)
+            if cfg.sweep_join == "hull":
+                raise StageError(f"stage 'mesh (sweep)' cannot make a sound skin for {name}: "
+                                 f"the hull cage's {trouble}; nothing was written. Use "
+                                 f"mesh.sweep_join = \"auto\" to join by a union where hulls "
+                                 f"fail, or mesh.mesher = \"implicit\"")
+            log.info("%s: the hull cage's %s; joining by a union instead", name, trouble)
         except StageError as exc:
             if cfg.sweep_join == "hull":
                 raise
@@ -105,7 +109,7 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     result = Mesh(points, counts, indices)
     ensure_sound(result, skeleton, "mesh (sweep)", name,
                  intersections=cfg.check_self_intersections)
-    ratio = _volume_ratio(result, skeleton)
+    ratio = signed_volume(result.points, result.triangles()) / volume
     if not VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
         raise StageError(f"stage 'mesh (sweep)' cannot make a skin true to the skeleton for "
                          f"{name}: it holds {ratio:.3f} of the cones' and spheres' volume "
@@ -117,24 +121,33 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
                     f"Catmull-Clark steps on each tube and joint, joined by a union")
 
 
-def _limit_trouble(cage: Mesh, skeleton, intersections: bool) -> str | None:
-    """What is wrong with the cage's Catmull-Clark limit (two steps), the surface a renderer
-    draws: a fold, or a volume more than 5 % off the union of cones and spheres (a hull
-    fills the crotch between branches that part late). None when nothing is."""
-    from pipeline.adapters.meshlab import catmull_clark, self_intersecting_face_count
+def _limit_trouble(mesh: Mesh, volume: float, intersections: bool) -> str | None:
+    """What is wrong with the surface a renderer draws from a sound hull-joined mesh: for a
+    cage, its Catmull-Clark limit (two steps by OpenSubdiv's rules, as Hydra draws it) may
+    not be sound or may fold; and any mesh may hold more than 5 % more or less than the
+    union of cones and spheres, `volume` m^3 (a hull fills the crotch between branches that
+    part late). None when nothing is."""
+    from pipeline.adapters.meshlab import self_intersecting_face_count
     from pipeline.geometry.mesh_checks import triangulate
-    from pipeline.geometry.skin import union_volume
+    from pipeline.geometry.subdivision import catmull_clark
 
-    points, counts, indices = catmull_clark(cage.points, cage.face_counts, cage.face_indices, 2)
-    report = check_mesh(points, counts, indices, intersections=False)
-    if not report.sound:
-        return "is not sound"
-    # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
-    if intersections and self_intersecting_face_count(points, triangulate(counts, indices)):
-        return "folds into itself"
-    ratio = report.volume / union_volume(skeleton, samples=VOLUME_SAMPLES)
+    what = "mesh"
+    points, counts, indices = mesh.points, mesh.face_counts, mesh.face_indices
+    if mesh.subdivision == "catmullClark":
+        what = "limit surface"
+        points, counts, indices = catmull_clark(points, counts, indices, 2)
+        report = check_mesh(points, counts, indices, intersections=False)
+        if not report.sound:
+            return f"{what} is not sound ({'; '.join(report.problems())})"
+        # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
+        if intersections and self_intersecting_face_count(points, triangulate(counts, indices)):
+            return f"{what} folds into itself"
+    else:
+        report = check_mesh(points, counts, indices, intersections=False)
+    ratio = report.volume / volume
     if not VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
-        return f"holds {ratio:.3f} of the skeleton's volume"
+        return (f"{what} holds {ratio:.3f} of the cones' and spheres' volume "
+                f"(want within 5 %)")
     return None
 
 
@@ -144,34 +157,27 @@ VOLUME_GATE = (0.95, 1.05)
 VOLUME_SAMPLES = 400_000
 
 
-def _volume_ratio(mesh: Mesh, skeleton) -> float:
-    """The mesh's volume over the exact union of the skeleton's cones and spheres."""
-    from pipeline.geometry.mesh_checks import signed_volume
-    from pipeline.geometry.skin import union_volume
-
-    return signed_volume(mesh.points, mesh.triangles()) / union_volume(
-        skeleton, samples=VOLUME_SAMPLES)
-
-
-def _sweep_hulls(skeleton, cfg: MeshConfig, params) -> tuple[Mesh, str]:
-    from pipeline.geometry.sweep import SweepError, sweep_cage
+def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float) -> tuple[Mesh, str]:
+    """The hull-joined cage, its hull spheres inflated so its limit holds `volume`."""
+    from pipeline.geometry.sweep import SweepError, calibrated_cage
 
     try:
-        points, counts, indices = sweep_cage(skeleton, params)
+        (points, counts, indices), inflation, _ = calibrated_cage(skeleton, volume, params)
     except SweepError as exc:
         where = f" near joints {', '.join(exc.joints)}" if exc.joints else ""
         raise StageError(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "
                          f"nothing was written. Use mesh.mesher = \"implicit\" for this "
                          f"creature, or mesh.sweep_fallback = \"implicit\"") from None
     quads = int(np.sum(counts == 4))
+    made = f"{len(counts)} faces ({quads} quads), hull spheres at {inflation:.3f} x the joints"
     if cfg.sweep_subdivisions == 0:
         return (Mesh(points, counts, indices, subdivision="catmullClark"),
-                f"a Catmull-Clark cage of {len(counts)} faces ({quads} quads)")
+                f"a Catmull-Clark cage of {made}")
     from pipeline.adapters.meshlab import catmull_clark
 
     points, counts, indices = catmull_clark(points, counts, indices, cfg.sweep_subdivisions)
     return (Mesh(points, counts, indices),
-            f"{len(counts)} quads (the cage of {quads} quads subdivided "
+            f"{len(counts)} quads (the cage of {made}, subdivided "
             f"{cfg.sweep_subdivisions} times)")
 
 

@@ -10,6 +10,7 @@ from pipeline.genome.formats import check_genome, load_genome
 from pipeline.geometry.mesh import Mesh
 from pipeline.geometry.mesh_checks import check_mesh
 from pipeline.geometry.skin import union_volume
+from pipeline.geometry.subdivision import catmull_clark
 from pipeline.runner import run_artifacts
 from pipeline.stages.mesh import ensure_sound
 
@@ -119,10 +120,8 @@ SWEEP_SOUND = ["child_inside.toml", "single.toml", "snake500.json"]   # hulls pa
 
 
 def limit_surface(mesh):
-    """Two Catmull-Clark steps of a cage (close to the surface a renderer draws from it); a
-    mesh with subdivisionScheme none is drawn as it is."""
-    from pipeline.adapters.meshlab import catmull_clark
-
+    """Two Catmull-Clark steps of a cage by OpenSubdiv's rules (close to the surface a
+    renderer draws from it); a mesh with subdivisionScheme none is drawn as it is."""
     if mesh.subdivision != "catmullClark":
         return mesh
     return Mesh(*catmull_clark(mesh.points, mesh.face_counts, mesh.face_indices, 2))
@@ -148,9 +147,10 @@ def test_when_sibling_spheres_overlap_then_sweep_takes_them_into_one_hull(skins)
     art = skins(TRICKY / "siblings_overlap.toml", SWEEP_MESHER + ['mesh.sweep_join="hull"'])
     limit = limit_surface(art["mesh"])
     assert report_of(art["mesh"]).sound and report_of(limit).sound
-    # the hull fills the crotch between the two overlapping heads: a little over the union
+    # the hull fills the crotch between the two overlapping heads; the hull spheres'
+    # inflation is calibrated so that the limit still holds the union's volume
     ratio = report_of(limit).volume / union_volume(art["skeleton"])
-    assert 1.0 <= ratio <= 1.08, ratio
+    assert 0.98 <= ratio <= 1.02, ratio
 
 
 def test_when_sweep_meshes_a_hand_then_fingers_stay_apart(skins):
@@ -162,6 +162,27 @@ def test_when_sweep_meshes_a_hand_then_fingers_stay_apart(skins):
         middle = 0.5 * (skel.positions[a] + skel.positions[b])
         gap = np.linalg.norm(skel.positions[a] - skel.positions[b]) - skel.radii[a] - skel.radii[b]
         assert tree.query(middle)[0] > 0.2 * gap
+
+
+def test_when_hull_cages_are_calibrated_then_their_limits_hold_the_skeletons_volume():
+    """One inflation of the hull spheres does not suit every creature (a blob, a hand, a
+    quadruped): each cage is calibrated so its OpenSubdiv limit holds the union's volume."""
+    from pipeline.geometry.sweep import calibrated_cage
+
+    genomes = [load_genome(TRICKY / "child_inside.toml"), load_genome(TRICKY / "hand5.toml"),
+               check_genome({"format": "bodyplan", "name": "quad", "leg_pairs": 2, "tails": 1,
+                             "heads": 1, "neck_length": 3, "torso_length": 4,
+                             "tail_length": 4}, "<test>")]
+    inflations = []
+    for genome in genomes:
+        skeleton = run_artifacts(genome, ("genome", "skeleton"), [])["skeleton"]
+        volume = union_volume(skeleton)
+        cage, inflation, ratio = calibrated_cage(skeleton, volume)
+        limit = Mesh(*catmull_clark(*cage, 2))
+        assert abs(report_of(limit).volume / volume - 1.0) < 0.02
+        assert ratio == pytest.approx(report_of(limit).volume / volume, abs=0.01)
+        inflations.append(inflation)
+    assert max(inflations) - min(inflations) > 0.04       # they did need different ones
 
 
 def test_when_skeleton_is_mirror_symmetric_then_the_sweep_cage_is_too():

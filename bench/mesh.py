@@ -69,7 +69,8 @@ def measure(doc: dict, mesher: str) -> dict:
         art = run_artifacts(genome, STAGES, [f'mesh.mesher="{mesher}"'])
         row["seconds"] = art["results"][2].seconds
         mesh = art["mesh"]
-        surface = limit_surface(mesh) if mesh.subdivision == "catmullClark" else mesh
+        row["cage"] = mesh.subdivision == "catmullClark"     # a sweep joined by hulls
+        surface = limit_surface(mesh) if row["cage"] else mesh
         report = check_mesh(surface.points, surface.face_counts, surface.face_indices)
         row["sound"] = report.sound
         row["problems"] = report.problems()
@@ -153,6 +154,7 @@ def main() -> None:
              volume_ratio_worst=float(worst),
              seconds_median=float(np.median(seconds)),
              seconds_p95=float(np.percentile(seconds, 95)),
+             cage_share=float(np.mean([r.get("cage", False) for r in rows])),
              peak_rss_mb=max(r["peak_rss_mb"] for r in rows))
 
 

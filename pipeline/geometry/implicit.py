@@ -1,11 +1,11 @@
 """Block-sparse marching cubes over a field with compact support.
 
 The lattice is cut into blocks of `block` cells. A primitive is evaluated only in the blocks
-its bounding box touches, and (for distance fields) a block whose centre is farther from the
-surface than its half-diagonal is skipped: the surface cannot cross it. Memory is bounded by
-the blocks near the surface, not by the bounding box of the creature. Each block is meshed
-with scikit-image's topologically consistent marching cubes (Lewiner) and the blocks are
-welded along their shared faces by lattice edge.
+its bounding box touches, and (for distance fields, given a `screen`) only where it can
+change the field; blocks and sub-blocks that a bracket of the field proves the surface
+cannot reach are not evaluated at all. Memory and time follow the surface, not the bounding
+box of the creature. Each block is meshed with scikit-image's topologically consistent
+marching cubes (Lewiner), and the blocks are welded along their shared faces by lattice edge.
 """
 
 from __future__ import annotations

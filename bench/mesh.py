@@ -17,7 +17,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from bench.common import Timer, emit, peak_rss_mb
+from bench.common import Timer, emit, peak_rss_mb, reference_ms
 from pipeline.genome.bodyplan import random_bodyplan
 from pipeline.genome.formats import check_genome
 from pipeline.geometry.mesh import Mesh
@@ -87,7 +87,8 @@ def quadruped(mesher: str) -> None:
 
     quad = check_genome(QUADRUPED, "<quadruped>")
     stage_times, cage_times = [], []
-    for _ in range(7):
+    before = reference_ms()
+    for _ in range(15):
         art = run_artifacts(quad, STAGES, [f'mesh.mesher="{mesher}"'])
         stage_times.append(art["results"][2].seconds)
         if mesher == "sweep":
@@ -96,7 +97,8 @@ def quadruped(mesher: str) -> None:
             cage_times.append(timer.seconds)
     fields = {"joints": len(art["skeleton"]), "faces": len(art["mesh"].face_counts),
               "mesh_stage_seconds_median": float(np.median(stage_times)),
-              "mesh_stage_seconds_min": min(stage_times)}
+              "mesh_stage_seconds_min": min(stage_times),
+              "reference_ms_before_after": [round(before, 1), round(reference_ms(), 1)]}
     if mesher == "sweep":
         fields.update(cage_seconds_median=float(np.median(cage_times)), target_seconds=0.020)
     else:

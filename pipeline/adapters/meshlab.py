@@ -10,6 +10,7 @@ import contextlib
 import logging
 import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -183,18 +184,23 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
     the unchanged input, which the caller must still check)."""
     from pipeline.geometry.mesh_checks import check_mesh
 
+    def crossings(p, t, ms) -> int:
+        if ms is None:
+            return self_intersecting_face_count(p, t, stage=stage)
+        ms.compute_selection_by_self_intersections_per_face()
+        return ms.current_mesh().selected_face_number()
+
     def sound(p, t, ms=None):
         # topology, orientation and slivers in numpy; the crossing test, the costly part, in
         # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own), on the
-        # MeshSet that made the mesh when there is one
-        if not check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound:
-            return False
+        # MeshSet that made the mesh when there is one. MeshLab lets go of the GIL, so the
+        # two run side by side.
         if not intersections:
-            return True
-        if ms is None:
-            return self_intersecting_face_count(p, t, stage=stage) == 0
-        ms.compute_selection_by_self_intersections_per_face()
-        return ms.current_mesh().selected_face_number() == 0
+            return check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            crossing = pool.submit(crossings, p, t, ms)
+            topology = check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False)
+            return topology.sound and crossing.result() == 0
 
     source_points, source_tris = points, triangles
     if len(triangles) > 4 * target * back_off[-1]:

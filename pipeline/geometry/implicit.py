@@ -119,9 +119,12 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
                    .reshape(-1, 3) + 0.5) * sub_block
     # a sub-block point is left out only if every cube it is a corner of keeps one sign
     sub_reach = (0.5 * np.sqrt(3.0) * sub_block + np.sqrt(3.0)) * h
-    verts, keys, faces, offset = [], [], [], 0
-    evaluated = meshed = 0
-    for s, e in zip(starts, ends, strict=True):
+
+    def mesh_block(span: tuple[int, int]):
+        """(points evaluated, mesh) of one block: the mesh is its vertices in lattice index
+        space, their weld keys and its triangles, or None where the surface does not cross
+        the block."""
+        s, e = span
         bid = int(block_ids[s])
         candidates = prim_ids[s:e]
         b = np.array([bid // (nblocks[1] * nblocks[2]), (bid // nblocks[2]) % nblocks[1],
@@ -130,38 +133,48 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
         stop = np.minimum(start + block + 1, shape)
         size = tuple(stop - start)
         if min(size) < 2:
-            continue
+            return 0, None
         centre = lattice.origin + (start + block / 2.0) * h
         points = lattice.origin + (start + local[:size[0], :size[1], :size[2]]) * h
         if screen is None:
             values = field(points.reshape(-1, 3), candidates).reshape(size)
-            evaluated += values.size
+            evaluated = values.size
         else:
             candidates, lower, upper = screen(
                 np.vstack([centre, lattice.origin + (start + sub_centres) * h]), candidates,
                 half_diagonal)
             if lower[0] > half_diagonal or upper[0] < -half_diagonal:
-                continue                    # the surface cannot reach into this block
+                return 0, None              # the surface cannot reach into this block
             outside, inside = lower[1:] > sub_reach, upper[1:] < -sub_reach
             which = sub_of[:size[0], :size[1], :size[2]]
             values = np.where(outside[which], h, -h).astype(np.float64)
             active = ~(outside | inside)[which]
             if not active.any():
-                continue
+                return 0, None
             values[active] = field(points[active], candidates)
-            evaluated += int(active.sum())
+            evaluated = int(active.sum())
         # Keep vertices off the lattice points: a value of (almost) zero would put a vertex
         # on a corner and leave zero-area triangles. The shift is at most 1e-4 of a cell.
         tiny = np.abs(values) < 1e-4 * h
         values[tiny] = np.where(values[tiny] < 0.0, -1e-4 * h, 1e-4 * h)
         if values.min() >= 0.0 or values.max() <= 0.0:
-            continue
+            return evaluated, None
         v, f, _, _ = marching_cubes(values, level=0.0, method="lewiner", allow_degenerate=True)
-        meshed += 1
-        verts.append(v.astype(np.float64) + start)
-        keys.append(_edge_keys(v, start, shape))
+        return evaluated, (v.astype(np.float64) + start, _edge_keys(v, start, shape), f)
+
+    results = [mesh_block(span) for span in zip(starts.tolist(), ends.tolist(), strict=True)]
+    verts, keys, faces, offset = [], [], [], 0
+    evaluated = meshed = 0
+    for count, block_mesh in results:
+        evaluated += count
+        if block_mesh is None:
+            continue
+        v, k, f = block_mesh
+        verts.append(v)
+        keys.append(k)
         faces.append(f + offset)
         offset += len(v)
+        meshed += 1
     if not verts:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), {"evaluated": evaluated}
     index_coords = np.concatenate(verts)

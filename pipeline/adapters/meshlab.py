@@ -50,22 +50,22 @@ def _arrays(ms) -> tuple[np.ndarray, np.ndarray]:
 
 
 def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
-             stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+             stage: str = "mesh", preserve_normals: bool = True
+             ) -> tuple[np.ndarray, np.ndarray]:
     """Quadric edge collapse to about `target_faces`, keeping topology and preferring
-    well-shaped triangles."""
+    well-shaped triangles; `preserve_normals` refuses collapses that flip a face."""
     if len(triangles) <= target_faces:
         return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
-    return _compact(*_arrays(_decimated(points, triangles, target_faces, stage)))
+    return _compact(*_arrays(_decimated(points, triangles, target_faces, stage,
+                                        preserve_normals)))
 
 
-def _decimated(points: np.ndarray, triangles: np.ndarray, target_faces: int, stage: str):
-    """The MeshSet after a quadric collapse (see `decimate`). MeshLab's normal check is off:
-    it costs a third of the collapse time, and every decimated skin is proven sound after
-    (a fold is relaxed or the target backs off); on 41 genomes the triangles' shapes were
-    the same with it and without it (1.2 % under 10 degrees either way)."""
+def _decimated(points: np.ndarray, triangles: np.ndarray, target_faces: int, stage: str,
+               preserve_normals: bool = True):
+    """The MeshSet after a quadric collapse (see `decimate`)."""
     ms = _meshset(points, triangles, stage)
     ms.meshing_decimation_quadric_edge_collapse(
-        targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=False,
+        targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=preserve_normals,
         preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True)
     return ms
 
@@ -202,6 +202,11 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
             topology = check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False)
             return topology.sound and crossing.result() == 0
 
+    # MeshLab's normal check costs a third of a collapse. A light pass (a fifth of the
+    # triangles, as from marching cubes at 1.25x the budget) folds no more without it (41
+    # genomes: 1.2 % of triangles under 10 degrees either way), and the proof below catches
+    # any fold; a deep one needs it, or it folds and backs off to 8x the target.
+    preserve_normals = len(triangles) > 1.5 * target
     source_points, source_tris = points, triangles
     if len(triangles) > 4 * target * back_off[-1]:
         # One coarse pass first, so each back-off starts from a smaller mesh; kept only if it
@@ -221,7 +226,8 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
             p, t, ms = (np.array(source_points, dtype=np.float64),
                         np.array(source_tris, dtype=np.int64), None)
         else:
-            ms = _decimated(source_points, source_tris, target_faces, stage)
+            ms = _decimated(source_points, source_tris, target_faces, stage,
+                            preserve_normals)
             p, t = _compact(*_arrays(ms))
         if not sound(p, t, ms):
             p, t = untangle(p, t, stage=stage)

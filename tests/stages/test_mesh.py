@@ -91,6 +91,15 @@ def test_when_budget_changes_then_triangle_count_follows(skins):
     assert report_of(small["mesh"]).sound
 
 
+def test_when_a_thin_creature_is_decimated_far_then_it_lands_on_its_budget():
+    # 127k marching-cubes triangles to 12k: without MeshLab's normal check such a deep pass
+    # folds, and the proof backs it off to twice the budget
+    genome = load_genome(TRICKY / "many_heads_thin.json")
+    art = run_artifacts(genome, ("genome", "skeleton", "mesh"), [])
+    assert len(art["mesh"].face_counts) <= 1.25 * 12_000
+    assert report_of(art["mesh"]).sound
+
+
 def test_when_a_mesh_is_broken_then_the_stage_names_the_joints_at_fault(skins):
     art = skins(TRICKY / "hand5.toml")
     skel, mesh = art["skeleton"], art["mesh"]

@@ -85,31 +85,32 @@ def test_built_asset_validates_with_zero_findings(built):
     assert check_file(folder / f"{genome.name}_payload.usdc") == []
 
 
-def test_a_sweep_cage_is_authored_for_subdivision_and_validates_clean(tmp_path):
+def _sweep_lizard_body(tmp_path, join: str):
+    """Build the lizard with the sweep joined by `join`: its folder, name, Body mesh and the
+    open stage (which must outlive the mesh schema)."""
     genome = load_genome(EXAMPLES / "lizard.toml")
-    config = load_pipeline_config(None, ['mesh.mesher="sweep"', 'mesh.sweep_join="hull"'])
+    config = load_pipeline_config(None, ['mesh.mesher="sweep"', f'mesh.sweep_join="{join}"'])
     list(run_iter(genome, config, tmp_path))
     folder = tmp_path / "creatures" / genome.name
     stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))
-    body = UsdGeom.Mesh(stage.GetPrimAtPath(f"/{genome.name}/Body"))
+    return folder, genome.name, UsdGeom.Mesh(stage.GetPrimAtPath(f"/{genome.name}/Body")), stage
+
+
+def test_a_sweep_cage_is_authored_for_subdivision_and_validates_clean(tmp_path):
+    folder, name, body, _stage = _sweep_lizard_body(tmp_path, "hull")
     assert body.GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.catmullClark
     assert not body.GetNormalsAttr().HasAuthoredValue()      # conventions: no normals on subdiv
     counts = body.GetFaceVertexCountsAttr().Get()
     assert sum(1 for c in counts if c == 4) > len(counts) / 2
     assert body.GetExtentAttr().Get() and body.GetDisplayColorAttr().Get()
-    assert check_file(folder / f"{genome.name}.usda") == []
-    assert check_file(folder / f"{genome.name}_payload.usdc") == []
+    assert check_file(folder / f"{name}.usda") == []
+    assert check_file(folder / f"{name}_payload.usdc") == []
 
 
 def test_a_union_sweep_is_authored_with_normals_and_validates_clean(tmp_path):
-    genome = load_genome(EXAMPLES / "lizard.toml")
-    config = load_pipeline_config(None, ['mesh.mesher="sweep"', 'mesh.sweep_join="union"'])
-    list(run_iter(genome, config, tmp_path))
-    folder = tmp_path / "creatures" / genome.name
-    stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))
-    body = UsdGeom.Mesh(stage.GetPrimAtPath(f"/{genome.name}/Body"))
+    folder, name, body, _stage = _sweep_lizard_body(tmp_path, "union")
     assert body.GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.none
     assert len(body.GetNormalsAttr().Get()) == len(body.GetPointsAttr().Get())
     counts = body.GetFaceVertexCountsAttr().Get()
     assert sum(1 for c in counts if c == 4) > len(counts) / 2
-    assert check_file(folder / f"{genome.name}.usda") == []
+    assert check_file(folder / f"{name}.usda") == []

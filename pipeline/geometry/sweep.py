@@ -98,11 +98,9 @@ def sweep_cage(skeleton: Skeleton, params: SweepParams = SweepParams()
     Raises SweepError, naming the joints, where no sound cage can be made.
     """
     n_ring = params.ring_vertices
-    if n_ring < 4 or n_ring % 2:
-        raise ValueError(f"ring_vertices must be even and >= 4, not {n_ring}")
+    cc_limit = _ring_limit(n_ring)
     builder = _Builder(n_ring)
     parents = skeleton.parents
-    cc_limit = 3.0 / (2.0 + math.cos(2.0 * math.pi / n_ring))
     if len(parents) == 1:
         builder.sphere(skeleton.positions[0], float(skeleton.radii[0]) * cc_limit)
         return builder.arrays()
@@ -121,8 +119,16 @@ def sweep_cage(skeleton: Skeleton, params: SweepParams = SweepParams()
     return builder.arrays()
 
 
+def _ring_limit(n_ring: int) -> float:
+    """Cage radius over limit radius of a ring of `n_ring` points under Catmull-Clark (a
+    regular polygon's cubic B-spline limit sits at (2 + cos(2 pi / n)) / 3 of it)."""
+    if n_ring < 4 or n_ring % 2:
+        raise ValueError(f"ring_vertices must be even and >= 4, not {n_ring}")
+    return 3.0 / (2.0 + math.cos(2.0 * math.pi / n_ring))
+
+
 def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = SweepParams()
-                    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], float, float]:
+                    ) -> tuple[tuple, tuple, float, float]:
     """The cage whose Catmull-Clark limit (two steps, OpenSubdiv's rules) holds `volume` m^3
     most closely, over the hull spheres' inflation. How far a hull's limit sinks below its
     cage depends on how many branches it joins and how they part, so no one inflation
@@ -130,20 +136,21 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = Swe
     0.95 of the skeleton at 1.19, and a change of 0.08 moves them by 19 %, 8 % and 3.5 %).
     The volume grows with the inflation, so a secant step from two trials finds it.
 
-    Returns the cage (points, face_counts, face_indices), its inflation and its limit's
-    volume over `volume`. Raises SweepError where even the first trial has no cage."""
+    Returns the cage and its two-step limit (each points, face_counts, face_indices), the
+    cage's inflation and its limit's volume over `volume`. Raises SweepError where even the
+    first trial has no cage."""
     from dataclasses import replace
 
     from pipeline.geometry.mesh_checks import signed_volume, triangulate
     from pipeline.geometry.subdivision import catmull_clark
 
-    trials: dict[float, tuple[float, tuple]] = {}
+    trials: dict[float, tuple[float, tuple, tuple]] = {}
 
     def trial(inflation: float) -> float:
         cage = sweep_cage(skeleton, replace(params, node_inflation=inflation))
-        points, counts, indices = catmull_clark(*cage, 2)
-        ratio = signed_volume(points, triangulate(counts, indices)) / volume
-        trials[inflation] = (ratio, cage)
+        limit = catmull_clark(*cage, 2)
+        ratio = signed_volume(limit[0], triangulate(limit[1], limit[2])) / volume
+        trials[inflation] = (ratio, cage, limit)
         return ratio
 
     first = params.node_inflation
@@ -159,7 +166,8 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = Swe
         except SweepError:      # another inflation can crowd the hulls; keep what worked
             pass
     best = min(trials, key=lambda k: abs(trials[k][0] - 1.0))
-    return trials[best][1], best, trials[best][0]
+    ratio, cage, limit = trials[best]
+    return cage, limit, best, ratio
 
 
 _INFLATION_RANGE = (1.05, 1.45)
@@ -182,9 +190,7 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = SweepParams(), levels:
     from pipeline.geometry.subdivision import catmull_clark
 
     n_ring = params.ring_vertices
-    if n_ring < 4 or n_ring % 2:
-        raise ValueError(f"ring_vertices must be even and >= 4, not {n_ring}")
-    cc_limit = 3.0 / (2.0 + math.cos(2.0 * math.pi / n_ring))
+    cc_limit = _ring_limit(n_ring)
     parents = skeleton.parents
     degree = np.bincount(parents[parents >= 0], minlength=len(parents)) + (parents >= 0)
     hull = (_hull_joints(skeleton, degree, max_turn=math.radians(150.0))

@@ -82,10 +82,10 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     volume = union_volume(skeleton, samples=VOLUME_SAMPLES)
     if cfg.sweep_join != "union":
         try:
-            result, detail = _sweep_hulls(skeleton, cfg, params, volume)
+            result, detail, limit = _sweep_hulls(skeleton, cfg, params, volume)
             ensure_sound(result, skeleton, "mesh (sweep)", name,
                          intersections=cfg.check_self_intersections)
-            trouble = _limit_trouble(result, volume, cfg.check_self_intersections)
+            trouble = _limit_trouble(result, limit, volume, cfg.check_self_intersections)
             if trouble is None:
                 return result, detail
             if cfg.sweep_join == "hull":
@@ -109,11 +109,10 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     result = Mesh(points, counts, indices)
     ensure_sound(result, skeleton, "mesh (sweep)", name,
                  intersections=cfg.check_self_intersections)
-    ratio = signed_volume(result.points, result.triangles()) / volume
-    if not VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
+    off = _volume_trouble(signed_volume(result.points, result.triangles()), volume)
+    if off:
         raise StageError(f"stage 'mesh (sweep)' cannot make a skin true to the skeleton for "
-                         f"{name}: it holds {ratio:.3f} of the cones' and spheres' volume "
-                         f"(want within 5 %); nothing was written. Use mesh.mesher = "
+                         f"{name}: it {off}; nothing was written. Use mesh.mesher = "
                          f"\"implicit\" for this creature, or mesh.sweep_fallback = "
                          f"\"implicit\"")
     quads = int(np.sum(counts == 4))
@@ -121,34 +120,35 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
                     f"Catmull-Clark steps on each tube and joint, joined by a union")
 
 
-def _limit_trouble(mesh: Mesh, volume: float, intersections: bool) -> str | None:
+def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: float,
+                   intersections: bool) -> str | None:
     """What is wrong with the surface a renderer draws from a sound hull-joined mesh: for a
-    cage, its Catmull-Clark limit (two steps by OpenSubdiv's rules, as Hydra draws it) may
+    cage, its Catmull-Clark `limit` (two steps by OpenSubdiv's rules, as Hydra draws it) may
     not be sound or may fold; and any mesh may hold more than 5 % more or less than the
     union of cones and spheres, `volume` m^3 (a hull fills the crotch between branches that
     part late). None when nothing is."""
     from pipeline.adapters.meshlab import self_intersecting_face_count
     from pipeline.geometry.mesh_checks import triangulate
-    from pipeline.geometry.subdivision import catmull_clark
 
-    what = "mesh"
-    points, counts, indices = mesh.points, mesh.face_counts, mesh.face_indices
-    if mesh.subdivision == "catmullClark":
-        what = "limit surface"
-        points, counts, indices = catmull_clark(points, counts, indices, 2)
-        report = check_mesh(points, counts, indices, intersections=False)
-        if not report.sound:
-            return f"{what} is not sound ({'; '.join(report.problems())})"
-        # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
-        if intersections and self_intersecting_face_count(points, triangulate(counts, indices)):
-            return f"{what} folds into itself"
-    else:
-        report = check_mesh(points, counts, indices, intersections=False)
-    ratio = report.volume / volume
-    if not VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
-        return (f"{what} holds {ratio:.3f} of the cones' and spheres' volume "
-                f"(want within 5 %)")
-    return None
+    if mesh.subdivision != "catmullClark":     # drawn as it is, and already proven sound
+        off = _volume_trouble(signed_volume(mesh.points, mesh.triangles()), volume)
+        return f"mesh {off}" if off else None
+    report = check_mesh(*limit, intersections=False)
+    if not report.sound:
+        return f"limit surface is not sound ({'; '.join(report.problems())})"
+    # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
+    if intersections and self_intersecting_face_count(limit[0], triangulate(*limit[1:])):
+        return "limit surface folds into itself"
+    off = _volume_trouble(report.volume, volume)
+    return f"limit surface {off}" if off else None
+
+
+def _volume_trouble(mesh_volume: float, volume: float) -> str | None:
+    """How a mesh's volume misses the union's `volume` (both m^3), or None if within 5 %."""
+    ratio = mesh_volume / volume
+    if VOLUME_GATE[0] <= ratio <= VOLUME_GATE[1]:
+        return None
+    return f"holds {ratio:.3f} of the cones' and spheres' volume (want within 5 %)"
 
 
 # The guarantee: within 5 % of the exact union of cones and spheres, estimated with the same
@@ -157,12 +157,16 @@ VOLUME_GATE = (0.95, 1.05)
 VOLUME_SAMPLES = 400_000
 
 
-def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float) -> tuple[Mesh, str]:
-    """The hull-joined cage, its hull spheres inflated so its limit holds `volume`."""
+def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
+                 ) -> tuple[Mesh, str, tuple | None]:
+    """The hull-joined cage, its hull spheres inflated so its limit holds `volume`; also that
+    limit (points, face_counts, face_indices), or None when the cage is delivered
+    subdivided."""
     from pipeline.geometry.sweep import SweepError, calibrated_cage
 
     try:
-        (points, counts, indices), inflation, _ = calibrated_cage(skeleton, volume, params)
+        (points, counts, indices), limit, inflation, _ = calibrated_cage(skeleton, volume,
+                                                                         params)
     except SweepError as exc:
         where = f" near joints {', '.join(exc.joints)}" if exc.joints else ""
         raise StageError(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "
@@ -172,13 +176,13 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float) -> tuple[Mesh
     made = f"{len(counts)} faces ({quads} quads), hull spheres at {inflation:.3f} x the joints"
     if cfg.sweep_subdivisions == 0:
         return (Mesh(points, counts, indices, subdivision="catmullClark"),
-                f"a Catmull-Clark cage of {made}")
+                f"a Catmull-Clark cage of {made}", limit)
     from pipeline.adapters.meshlab import catmull_clark
 
     points, counts, indices = catmull_clark(points, counts, indices, cfg.sweep_subdivisions)
     return (Mesh(points, counts, indices),
             f"{len(counts)} quads (the cage of {made}, subdivided "
-            f"{cfg.sweep_subdivisions} times)")
+            f"{cfg.sweep_subdivisions} times)", None)
 
 
 def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:

@@ -49,18 +49,21 @@ def test_when_skeleton_is_tricky_then_skin_is_sound_genus_0_and_true_to_volume(s
     assert len(art["lods"]) >= 2 or len(art["mesh"].face_counts) < 2000
 
 
-def test_when_hand_is_meshed_then_every_finger_keeps_its_own_tip(skins):
-    art = skins(TRICKY / "hand5.toml")
-    skel, mesh = art["skeleton"], art["mesh"]
+def assert_fingertips_apart(skel, points):
+    """The surface between two neighbouring fingertips passes outside both: the midpoint is
+    outside the skin (farther from it than a fifth of the gap), not inside a web."""
+    tree = cKDTree(points)
     tips = [i for i, n in enumerate(skel.names) if n.endswith("_3")]
-    # the surface between two neighbouring fingertips passes outside both: no web between them
-    tree = cKDTree(mesh.points)
     for a, b in zip(tips[:-1], tips[1:], strict=True):
         middle = 0.5 * (skel.positions[a] + skel.positions[b])
         gap = np.linalg.norm(skel.positions[a] - skel.positions[b]) - skel.radii[a] - skel.radii[b]
         assert gap > 0
-        distance, _ = tree.query(middle)
-        assert distance > 0.2 * gap   # the midpoint is outside the skin, not inside a web
+        assert tree.query(middle)[0] > 0.2 * gap
+
+
+def test_when_hand_is_meshed_then_every_finger_keeps_its_own_tip(skins):
+    art = skins(TRICKY / "hand5.toml")
+    assert_fingertips_apart(art["skeleton"], art["mesh"].points)
 
 
 @pytest.mark.parametrize("doc", [
@@ -164,13 +167,7 @@ def test_when_sibling_spheres_overlap_then_sweep_takes_them_into_one_hull(skins)
 
 def test_when_sweep_meshes_a_hand_then_fingers_stay_apart(skins):
     art = skins(TRICKY / "hand5.toml", SWEEP_MESHER)      # the hull cage's fingers cross: a union
-    skel, limit = art["skeleton"], limit_surface(art["mesh"])
-    tree = cKDTree(limit.points)
-    tips = [i for i, n in enumerate(skel.names) if n.endswith("_3")]
-    for a, b in zip(tips[:-1], tips[1:], strict=True):
-        middle = 0.5 * (skel.positions[a] + skel.positions[b])
-        gap = np.linalg.norm(skel.positions[a] - skel.positions[b]) - skel.radii[a] - skel.radii[b]
-        assert tree.query(middle)[0] > 0.2 * gap
+    assert_fingertips_apart(art["skeleton"], limit_surface(art["mesh"]).points)
 
 
 def test_when_hull_cages_are_calibrated_then_their_limits_hold_the_skeletons_volume():
@@ -186,7 +183,7 @@ def test_when_hull_cages_are_calibrated_then_their_limits_hold_the_skeletons_vol
     for genome in genomes:
         skeleton = run_artifacts(genome, ("genome", "skeleton"), [])["skeleton"]
         volume = union_volume(skeleton)
-        cage, inflation, ratio = calibrated_cage(skeleton, volume)
+        cage, _, inflation, ratio = calibrated_cage(skeleton, volume)
         limit = Mesh(*catmull_clark(*cage, 2))
         assert abs(report_of(limit).volume / volume - 1.0) < 0.02
         assert ratio == pytest.approx(report_of(limit).volume / volume, abs=0.01)
@@ -254,13 +251,7 @@ def test_when_sweep_joins_by_union_then_the_mesh_is_sound_quad_dominant_and_true
 
 def test_when_sweep_joins_by_union_then_fingers_stay_apart(skins):
     art = skins(TRICKY / "hand5.toml", UNION)
-    skel, mesh = art["skeleton"], art["mesh"]
-    tree = cKDTree(mesh.points)
-    tips = [i for i, n in enumerate(skel.names) if n.endswith("_3")]
-    for a, b in zip(tips[:-1], tips[1:], strict=True):
-        middle = 0.5 * (skel.positions[a] + skel.positions[b])
-        gap = np.linalg.norm(skel.positions[a] - skel.positions[b]) - skel.radii[a] - skel.radii[b]
-        assert tree.query(middle)[0] > 0.2 * gap
+    assert_fingertips_apart(art["skeleton"], art["mesh"].points)
 
 
 def test_when_skeleton_is_mirror_symmetric_then_the_union_sweep_is_too():

@@ -10,9 +10,10 @@ import tempfile
 from pathlib import Path
 
 from bench.common import Timer, emit, peak_rss_mb
+from pipeline.cache import StageCache
 from pipeline.genome.formats import load_genome
 from pipeline.paths import CONFIG_DIR
-from pipeline.runner import StageCache, load_pipeline_config, run_iter
+from pipeline.runner import load_pipeline_config, run_iter
 
 
 def main() -> None:

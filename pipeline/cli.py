@@ -42,9 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("-o", "--out", type=Path, default=Path("out"),
                        help="output root (default: out)")
     pipeline_options(build)
-    build.add_argument("--no-cache", action="store_true", help="recompute every stage")
-    build.add_argument("--cache-dir", type=Path, default=Path(".cache/bestiary"),
-                       help="stage cache folder (default: .cache/bestiary)")
+    cache_options(build)
     executor_options(build)
 
     rand = sub.add_parser("random", help="write random body-plan genomes",
@@ -100,10 +98,21 @@ def _parser() -> argparse.ArgumentParser:
     executor_options(world)
     world.add_argument("--set", dest="overrides", action="append", default=[],
                        metavar="STAGE.KEY=VALUE", help="override a creature pipeline key")
-    world.add_argument("--no-cache", action="store_true", help="recompute every stage")
-    world.add_argument("--cache-dir", type=Path, default=Path(".cache/bestiary"),
-                       help="stage cache folder (default: .cache/bestiary)")
+    cache_options(world)
 
+    cache = sub.add_parser("cache", help="show or empty the stage cache",
+                           description="The stage cache holds stage outputs as data (JSON, "
+                           "numpy arrays, the files themselves), each entry checked against "
+                           "its digest on every read and keyed on bestiary's code identity.")
+    csub = cache.add_subparsers(dest="cache_command", metavar="ACTION", required=True)
+    for action, text in (("info", "where the cache is, its size and entries per stage"),
+                         ("clear", "remove every entry")):
+        p = csub.add_parser(action, help=text, description=text)
+        p.add_argument("--cache-dir", type=Path, metavar="DIR",
+                       help="the cache folder (default: $BESTIARY_CACHE_DIR, else the user "
+                            "cache folder)")
+        if action == "info":
+            p.add_argument("--json", action="store_true", help="print JSON")
     sub.add_parser("stages", help="list the registered stages")
     cfg = sub.add_parser("config", help="print the pipeline config")
     cfg.add_argument("--resolved", action="store_true",
@@ -201,6 +210,23 @@ def evolution_commands(sub) -> None:
     library_option(pm)
 
 
+def cache_options(parser) -> None:
+    parser.add_argument("--no-cache", action="store_true", help="recompute every stage")
+    parser.add_argument("--cache-dir", type=Path, metavar="DIR",
+                        help="stage cache folder (default: $BESTIARY_CACHE_DIR, else the "
+                             "user cache folder, ~/.cache/bestiary on Linux); size limit: "
+                             "$BESTIARY_CACHE_MAX_SIZE (default 10G)")
+
+
+def _cache_dir(args) -> Path | None:
+    """The absolute cache folder a build uses (None with --no-cache)."""
+    from pipeline.cache import default_cache_dir
+
+    if getattr(args, "no_cache", False):
+        return None
+    return args.cache_dir.expanduser().resolve() if args.cache_dir else default_cache_dir()
+
+
 def executor_options(parser) -> None:
     parser.add_argument("--jobs", type=int, default=1,
                         help="parallel creature builds (a local process pool, or the workers "
@@ -254,9 +280,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 # ----------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
+    from pipeline.cache import StageCache
     from pipeline.executor import Progress, choose, run_builds
     from pipeline.genome.formats import load_genome
-    from pipeline.runner import StageCache, load_pipeline_config, run_iter
+    from pipeline.runner import load_pipeline_config, run_iter
 
     pipeline = load_pipeline_config(args.config, args.overrides)
     genomes, problems = [], []
@@ -274,8 +301,9 @@ def cmd_build(args) -> int:
     if problems:
         raise InputError(problems)
     spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
+    cache_dir = _cache_dir(args)
     if spec.kind == "inline":
-        cache = None if args.no_cache else StageCache(args.cache_dir)
+        cache = StageCache(cache_dir) if cache_dir else None
         total = len(pipeline.stages)
         for genome in genomes:
             for index, result in enumerate(run_iter(genome, pipeline, args.out, cache), 1):
@@ -287,8 +315,7 @@ def cmd_build(args) -> int:
         return 0
     # in parallel: a line per finished creature; stdout lists the assets in genome order
     progress, built, failed = Progress(len(genomes)), {}, []
-    for outcome in run_builds(genomes, pipeline, args.out,
-                              None if args.no_cache else args.cache_dir, spec):
+    for outcome in run_builds(genomes, pipeline, args.out, cache_dir, spec):
         progress.update(outcome)
         (failed.append(f"{outcome.name}: {outcome.error}") if outcome.error
          else built.__setitem__(outcome.name, outcome.asset))
@@ -340,11 +367,13 @@ def cmd_random(args) -> int:
 
 
 def _usd_files(paths: list[Path]) -> list[Path]:
+    from pipeline.publish import walk_files
+
     files, problems = [], []
     for path in paths:
-        if path.is_dir():
-            found = sorted(p for p in path.rglob("*") if p.suffix in (".usd", ".usda", ".usdc",
-                           ".usdz") and not p.name.startswith("."))
+        if path.is_dir():   # published links are followed; staging and versions are hidden
+            found = [p for p in walk_files(path) if p.suffix in (".usd", ".usda", ".usdc",
+                                                                 ".usdz")]
             if not found:
                 problems.append(f"{path}: $: no USD files in this folder")
             files += found
@@ -427,10 +456,45 @@ def cmd_world(args) -> int:
     from pipeline.world import build_world
 
     spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
-    path = build_world(args.config, args.out, cache_dir=None if args.no_cache else
-                       args.cache_dir, overrides=args.overrides, executor=spec)
+    path = build_world(args.config, args.out, cache_dir=_cache_dir(args),
+                       overrides=args.overrides, executor=spec)
     sys.stdout.write(f"{path}\n")
     return 0
+
+
+def cmd_cache(args) -> int:
+    import json
+
+    from pipeline.cache import StageCache
+
+    cache = StageCache(_cache_dir(args))
+    if args.cache_command == "clear":
+        removed = cache.clear()
+        sys.stdout.write(f"{cache.root}: removed {removed} entries\n")
+        return 0
+    info = cache.info()
+    if args.json:
+        sys.stdout.write(json.dumps(info, indent=2) + "\n")
+        return 0
+    lines = [f"cache:         {info['root']}",
+             f"size:          {_human(info['bytes'])} of {_human(info['max_bytes'])} "
+             f"({info['entries']} entries)",
+             f"code identity: {info['code_identity']}",
+             f"signed:        {'yes (BESTIARY_CACHE_SECRET)' if info['signed'] else 'no'}"]
+    lines += [f"  {stage:<10} {row['entries']:>6} entries  {_human(row['bytes']):>9}"
+              for stage, row in info["stages"].items()]
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+def _human(size: float) -> str:
+    if size < 1024:
+        return f"{size:.0f} B"
+    for unit in ("KB", "MB", "GB"):
+        size /= 1024
+        if size < 1024 or unit == "GB":
+            break
+    return f"{size:.1f} {unit}"
 
 
 def cmd_stages(args) -> int:
@@ -465,7 +529,7 @@ def cmd_explain(args) -> int:
 
 
 COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,
-            "fix": cmd_fix, "package": cmd_package, "world": cmd_world,
+            "fix": cmd_fix, "package": cmd_package, "world": cmd_world, "cache": cmd_cache,
             "stages": cmd_stages, "config": cmd_config, "explain": cmd_explain,
             **{name: (lambda args, name=name: getattr(
                 __import__("pipeline.evolution", fromlist=["x"]), f"cmd_{name}")(args))

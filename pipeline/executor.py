@@ -83,7 +83,8 @@ class BuildOutcome:
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
     """Build one genome through the pipeline (runs in whichever worker gets it)."""
-    from pipeline.runner import StageCache, run_iter
+    from pipeline.cache import StageCache
+    from pipeline.runner import run_iter
 
     started = time.perf_counter()
     cache = StageCache(cache_dir) if cache_dir else None

@@ -15,7 +15,8 @@ from pipeline.errors import PipelineError, PlanError
 
 @dataclass(frozen=True)
 class StageSpec:
-    """A registered stage. `func(ctx, cfg)` reads and writes `ctx.artifacts`."""
+    """A registered stage. `func(ctx, cfg)` reads and writes `ctx.artifacts`. A stage that
+    is not `cacheable` runs every time (validation: it must judge what is published)."""
 
     name: str
     config: type
@@ -23,12 +24,13 @@ class StageSpec:
     provides: tuple[str, ...]
     func: Callable
     origin: str
+    cacheable: bool = True
 
 
 _STAGES: dict[str, StageSpec] = {}
 
 
-def register_stage(*, name: str, config: type, requires=(), provides=()):
+def register_stage(*, name: str, config: type, requires=(), provides=(), cacheable=True):
     """Decorator: register `func(ctx, cfg) -> None` as stage `name`."""
 
     def decorate(func: Callable) -> Callable:
@@ -36,7 +38,8 @@ def register_stage(*, name: str, config: type, requires=(), provides=()):
         if name in _STAGES and _STAGES[name].origin != origin:
             raise PipelineError(f"stage '{name}' is registered twice: by {_STAGES[name].origin} "
                                 f"and by {origin}")
-        _STAGES[name] = StageSpec(name, config, tuple(requires), tuple(provides), func, origin)
+        _STAGES[name] = StageSpec(name, config, tuple(requires), tuple(provides), func, origin,
+                                  cacheable)
         return func
 
     return decorate

@@ -1,18 +1,17 @@
 """Plans a stage list, checks it before any work, and runs it with an on-disk cache.
 
 Each stage's cache key hashes the previous key (so, transitively, the genome and every earlier
-stage's config), the stage's own config and the package version. Changing one stage's config
-recomputes that stage and those after it; an unchanged rerun recomputes nothing. Files a stage
-writes go to a staging folder and are moved into place, one atomic rename each, only after every
-stage (validation included) has passed.
+stage's config), the stage's own config and the code identity (`pipeline.cache.code_identity`:
+bestiary's own source and the libraries that shape the output). Changing one stage's config
+recomputes that stage and those after it; an unchanged rerun recomputes nothing but the
+stages that are never cached (`validate`, which always checks what is about to be published).
+Every file goes to a staging folder; only after every stage has passed is the whole asset
+folder published in one step (`pipeline.publish`).
 """
 
 from __future__ import annotations
 
 import logging
-import os
-import pickle
-import shutil
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -20,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from pipeline import __version__
+from pipeline.cache import Entry, StageCache, code_identity
 from pipeline.config import (
     apply_overrides,
     as_plain,
@@ -30,7 +30,7 @@ from pipeline.config import (
 )
 from pipeline.context import AssetContext, stage_rng
 from pipeline.errors import ConfigError, PipelineError, PlanError, StageError
-from pipeline.fileio import write_bytes_atomic
+from pipeline.publish import Publication
 from pipeline.registry import StageSpec, plan, stages
 from pipeline.stages import BUILTIN_ORDER as DEFAULT_STAGES
 
@@ -90,30 +90,6 @@ def load_pipeline_config(path: Path | None, overrides: list[str] = ()) -> Pipeli
     return PipelineConfig(stages=names, configs=configs, source=source)
 
 
-class StageCache:
-    """Pickled stage outputs under `root/<stage>/<key>.pkl`; a corrupt entry is a miss."""
-
-    def __init__(self, root: Path):
-        self.root = Path(root)
-
-    def _path(self, stage: str, key: str) -> Path:
-        return self.root / stage / f"{key}.pkl"
-
-    def get(self, stage: str, key: str) -> dict | None:
-        path = self._path(stage, key)
-        try:
-            with path.open("rb") as handle:
-                return pickle.load(handle)
-        except FileNotFoundError:
-            return None
-        except Exception as exc:  # truncated or from an incompatible build: recompute
-            log.warning("ignoring unreadable cache entry %s: %s", path, exc)
-            return None
-
-    def put(self, stage: str, key: str, entry: dict) -> None:
-        write_bytes_atomic(self._path(stage, key), pickle.dumps(entry, protocol=5))
-
-
 class _Capture(logging.Handler):
     def __init__(self):
         super().__init__(logging.DEBUG)
@@ -127,7 +103,8 @@ def stage_keys(genome_key: str, pipeline: PipelineConfig) -> list[str]:
     """The cache key of each stage in order; each folds in the one before it."""
     keys, previous = [], genome_key
     for name in pipeline.stages:
-        previous = stable_hash([previous, name, as_plain(pipeline.configs[name]), __version__])
+        previous = stable_hash([previous, name, as_plain(pipeline.configs[name]),
+                                code_identity()])
         keys.append(previous)
     return keys
 
@@ -138,19 +115,13 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
     a StageResult as each stage ends. Files land in `out_root/creatures/<name>/`."""
     specs: list[StageSpec] = plan(pipeline.stages)
     out_dir = Path(out_root) / "creatures" / genome.name
-    staging = out_dir.parent / f".{genome.name}.staging-{os.getpid()}"
-    shutil.rmtree(staging, ignore_errors=True)
-    staging.mkdir(parents=True)
-    ctx = _new_context(genome, pipeline, out_dir, staging)
-    try:
+    with Publication(out_dir) as publication:
+        ctx = _new_context(genome, pipeline, out_dir, publication.staging)
         for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
             yield _run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
-        for relative in ctx.files:
-            target = out_dir / relative
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(staging / relative, target)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        publication.commit()
+    if cache is not None:
+        cache.trim()
 
 
 def _new_context(genome, pipeline: PipelineConfig, out_dir: Path,
@@ -158,7 +129,8 @@ def _new_context(genome, pipeline: PipelineConfig, out_dir: Path,
     """The context one creature build starts from: the genome and its provenance."""
     ctx = AssetContext(name=genome.name, seed=genome.seed, out_dir=out_dir, staging_dir=staging)
     ctx.artifacts["genome_doc"] = genome
-    ctx.provenance = {"version": __version__, "config_hash": pipeline.hash(),
+    ctx.provenance = {"version": __version__, "code": code_identity(),
+                      "config_hash": pipeline.hash(),
                       "genome_hash": genome.key, "seed": genome.seed,
                       "stages": list(pipeline.stages),
                       "lineage": list(genome.doc.get("lineage", [])),
@@ -169,12 +141,13 @@ def _new_context(genome, pipeline: PipelineConfig, out_dir: Path,
 def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
                cache: StageCache | None) -> StageResult:
     started = time.perf_counter()
+    cache = cache if spec.cacheable else None
     entry = cache.get(spec.name, key) if cache else None
     if entry is not None:
-        ctx.artifacts.update(entry["artifacts"])
-        for relative, data in entry["files"].items():
+        ctx.artifacts.update(entry.artifacts)
+        for relative, data in entry.files.items():
             ctx.output_path(relative).write_bytes(data)
-        return StageResult(spec.name, time.perf_counter() - started, True, entry["summary"])
+        return StageResult(spec.name, time.perf_counter() - started, True, entry.summary)
     ctx.rng, ctx.summary = stage_rng(ctx.seed, spec.name), ""
     files_before = list(ctx.files)
     capture = _Capture()
@@ -195,11 +168,10 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
     seconds = time.perf_counter() - started
     if cache:
         new_files = [f for f in ctx.files if f not in files_before]
-        cache.put(spec.name, key, {
-            "artifacts": {p: ctx.artifacts[p] for p in spec.provides},
-            "files": {f: (ctx.staging_dir / f).read_bytes() for f in new_files},
-            "summary": ctx.summary,
-        })
+        cache.put(spec.name, key, Entry(
+            artifacts={p: ctx.artifacts[p] for p in spec.provides},
+            files={f: (ctx.staging_dir / f).read_bytes() for f in new_files},
+            summary=ctx.summary))
     return StageResult(spec.name, seconds, False, ctx.summary, tuple(capture.records))
 
 

@@ -75,9 +75,11 @@ def usd_diagnostics_guard(request):
 
 
 def tree_files(root: Path) -> dict[str, bytes]:
-    """Every file under `root` (relative path -> bytes)."""
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
-            if p.is_file()}
+    """Every published file under `root` (relative path -> bytes), through the published
+    links; staging and version folders are hidden and left out."""
+    from pipeline.publish import walk_files
+
+    return {str(p.relative_to(root)): p.read_bytes() for p in walk_files(root)}
 
 
 # Property tests draw the same examples on every run, so CI never fails by chance; run with

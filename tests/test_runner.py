@@ -3,10 +3,11 @@
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
 
+from pipeline.cache import StageCache
 from pipeline.errors import PlanError, StageError
 from pipeline.genome.formats import load_genome
 from pipeline.registry import plan
-from pipeline.runner import StageCache, load_pipeline_config, run_iter
+from pipeline.runner import load_pipeline_config, run_iter
 
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
 LIGHT_STAGES = ("genome", "skeleton", "asset", "validate")
@@ -24,12 +25,13 @@ def test_when_a_requirement_is_missing_then_the_plan_fails_before_any_work():
         "stage 'asset' needs ['skeleton'] but no earlier stage provides it"]
 
 
-def test_when_rerun_unchanged_then_nothing_is_recomputed(tmp_path):
+def test_when_rerun_unchanged_then_only_validation_runs_again(tmp_path):
     cache = StageCache(tmp_path / "cache")
     first = build(tmp_path / "a", cache)
     second = build(tmp_path / "b", cache)
     assert not any(r.cached for r in first)
-    assert all(r.cached for r in second)
+    assert [(r.name, r.cached) for r in second] == [
+        (name, name != "validate") for name in LIGHT_STAGES]
     assert tree_files(tmp_path / "a") == tree_files(tmp_path / "b")
 
 
@@ -52,10 +54,10 @@ def test_when_built_twice_without_cache_then_files_are_byte_identical(tmp_path):
 def test_when_a_cache_entry_is_corrupt_then_it_is_recomputed(tmp_path):
     cache = StageCache(tmp_path / "cache")
     build(tmp_path / "a", cache)
-    for entry in (tmp_path / "cache" / "skeleton").glob("*.pkl"):
-        entry.write_bytes(b"not a pickle")
+    for entry in (tmp_path / "cache").rglob("skeleton/*/*.entry"):
+        entry.write_bytes(b"not an entry")
     results = build(tmp_path / "b", cache)
-    assert [r.cached for r in results] == [True, False, True, True]
+    assert [r.cached for r in results] == [True, False, True, False]
     assert tree_files(tmp_path / "a") == tree_files(tmp_path / "b")
 
 
@@ -74,9 +76,9 @@ def test_when_a_stage_crashes_then_nothing_is_written_and_no_staging_is_left(tmp
                                            boom, "test"))
     with pytest.raises(StageError, match="stage 'validate' crashed on lizard: RuntimeError"):
         build(tmp_path / "out")
-    leftovers = [p for p in (tmp_path / "out").rglob("*") if p.is_file()]
+    leftovers = [p for p in (tmp_path / "out").rglob("*") if p.is_file() and p.name != "lock"]
     assert leftovers == []
-    assert not any(p.name.startswith(".lizard.staging") for p in (tmp_path / "out").rglob("*"))
+    assert not any("staging" in p.name for p in (tmp_path / "out").rglob("*"))
 
 
 def test_full_default_pipeline_is_deterministic(tmp_path):

@@ -15,7 +15,7 @@ class ValidateConfig:
 
 
 @register_stage(name="validate", config=ValidateConfig, requires=("asset",),
-                provides=("report",))
+                provides=("report",), cacheable=False)
 def validate(ctx, cfg: ValidateConfig) -> None:
     """Run the stock UsdValidation validators and bestiary's rules on the staged interface."""
     from pipeline.validators import Severity, check_file

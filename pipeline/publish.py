@@ -1,0 +1,227 @@
+"""Publishing a folder as one unit: an asset or a world is old or new, never a mix.
+
+A published name (OUT/creatures/lizard, OUT/world) is a relative symbolic link to a complete,
+validated version folder beside it:
+
+    OUT/creatures/lizard -> .lizard.versions/3f2a9c0d1e4b5a69
+    OUT/creatures/.lizard.versions/
+        3f2a9c0d1e4b5a69/          the live version (named by the digest of its files)
+        staging-<host>-<pid>-<n>/  a build in progress
+        lock                       held while a version is swapped in
+
+A build writes everything into its staging folder, validates it there, renames it to its
+version name and then swaps the link with one `os.replace`, which is atomic on every POSIX
+file system, NFS included. A reader that opens the name sees one whole version. A run killed
+at any moment leaves either the old link or the new one, both pointing at complete folders;
+the next publish of that name removes staging folders whose process is gone and versions
+that are no longer live. Hidden folders (`.<name>.versions`) are never validated or listed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import itertools
+import os
+import shutil
+import socket
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+STALE_SECONDS = 24 * 3600    # a staging folder of another host this old is abandoned
+_counter = itertools.count()
+
+
+def versions_dir(target: Path) -> Path:
+    """The hidden folder that holds `target`'s versions and staging folders."""
+    target = Path(target)
+    return target.parent / f".{target.name}.versions"
+
+
+def live_version(target: Path) -> Path | None:
+    """The version folder `target` points at now (None when nothing is published)."""
+    target = Path(target)
+    if target.is_symlink():
+        resolved = target.parent / os.readlink(target)
+        return resolved.resolve() if resolved.is_dir() else None
+    return target.resolve() if target.is_dir() else None
+
+
+@contextlib.contextmanager
+def locked(target: Path) -> Iterator[None]:
+    """Hold `target`'s publish lock (an advisory flock, which NFSv4 honours too)."""
+    folder = versions_dir(target)
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / "lock", "a+b") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _unique() -> str:
+    return f"{socket.gethostname()}-{os.getpid()}-{next(_counter)}"
+
+
+def _owner_gone(name: str, mtime: float) -> bool:
+    """Whether the process that made staging folder `name` (staging-<host>-<pid>-<n>) is
+    gone: dead on this host, or on another host and untouched for a day."""
+    parts = name.split("-")
+    if len(parts) < 4 or not parts[-2].isdigit():
+        return True
+    host, pid = "-".join(parts[1:-2]), int(parts[-2])
+    if host != socket.gethostname():
+        return time.time() - mtime > STALE_SECONDS
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:   # alive, another user's
+        return False
+    return time.time() - mtime > STALE_SECONDS
+
+
+def remove_leftovers(target: Path) -> list[Path]:
+    """Remove the staging folders of dead runs (and the pre-0.4 `.<name>.staging-<pid>`
+    folders beside `target`); returns what was removed."""
+    target = Path(target)
+    removed = []
+    candidates = []
+    folder = versions_dir(target)
+    if folder.is_dir():
+        candidates += [p for p in folder.iterdir() if p.name.startswith("staging-")]
+    if target.parent.is_dir():
+        candidates += [p for p in target.parent.glob(f".{target.name}.staging-*")]
+        candidates += [p for p in target.parent.glob(f".{target.name}.link-*")]
+    for path in candidates:
+        try:
+            mtime = path.lstat().st_mtime
+        except FileNotFoundError:
+            continue
+        legacy = path.name.startswith(f".{target.name}.staging-")
+        if legacy:
+            pid = path.name.rsplit("-", 1)[-1]
+            gone = not pid.isdigit() or _owner_gone(f"staging-{socket.gethostname()}-{pid}-0",
+                                                    mtime)
+        elif path.name.startswith(f".{target.name}.link-"):
+            gone = _owner_gone("staging-" + path.name.split(".link-", 1)[1], mtime)
+        else:
+            gone = _owner_gone(path.name, mtime)
+        if gone:
+            _remove(path)
+            removed.append(path)
+    return removed
+
+
+def _remove(path: Path) -> None:
+    if path.is_symlink() or path.is_file():
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+    else:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+class Publication:
+    """Stage a folder that replaces `target` as one unit.
+
+        with Publication(out / "creatures" / name) as pub:
+            ... write everything under pub.staging, validate it there ...
+            pub.commit()
+
+    Leaving the block without `commit()` (an error, a refusal, Ctrl-C) removes the staging
+    folder and leaves `target` as it was."""
+
+    def __init__(self, target: Path):
+        self.target = Path(target).absolute()
+        self.staging = versions_dir(self.target) / f"staging-{_unique()}"
+        self.version: Path | None = None
+
+    def __enter__(self) -> Publication:
+        remove_leftovers(self.target)
+        self.staging.mkdir(parents=True)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.staging.exists():
+            shutil.rmtree(self.staging, ignore_errors=True)
+
+    def commit(self) -> Path:
+        """Swap the staged folder in; returns the version folder now live."""
+        from pipeline.cache import tree_digest
+
+        digest = tree_digest(self.staging)[:16]
+        folder = versions_dir(self.target)
+        with locked(self.target):
+            live = live_version(self.target)
+            version = folder / digest
+            if version.exists():
+                if version == live and tree_digest(version)[:16] == digest:
+                    shutil.rmtree(self.staging, ignore_errors=True)   # already published
+                    self.version = version
+                    return version
+                if version == live:   # the live copy was changed by hand: publish beside it
+                    version = folder / f"{digest}-{_unique()}"
+                else:
+                    _remove(version)
+            os.rename(self.staging, version)
+            _point(self.target, version)
+            for other in folder.iterdir():   # versions nobody can reach any more
+                if other != version and other.is_dir() and not other.name.startswith("staging-"):
+                    _remove(other)
+        self.version = version
+        return version
+
+
+def _point(target: Path, version: Path) -> None:
+    """Make `target` a relative link to `version`, replacing the old link in one step."""
+    relative = os.path.relpath(version, target.parent)
+    link = target.parent / f".{target.name}.link-{_unique()}"
+    try:
+        os.symlink(relative, link)
+    except OSError as exc:
+        if exc.errno in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP):
+            raise OSError(exc.errno, f"{target.parent} cannot hold symbolic links, which "
+                          f"bestiary publishes through") from exc
+        raise
+    if target.is_dir() and not target.is_symlink():
+        # a folder published before versioning (bestiary < 0.4): move it aside once
+        os.rename(target, versions_dir(target) / f"legacy-{_unique()}")
+    os.replace(link, target)
+
+
+def publish_tree(source: Path, target: Path) -> Path:
+    """Publish a copy of the folder `source` as `target` (hard links where the file system
+    allows, copies elsewhere); returns the live version folder."""
+    with Publication(target) as pub:
+        link_tree(source, pub.staging)
+        return pub.commit()
+
+
+def link_tree(source: Path, destination: Path) -> None:
+    """Recreate the files of `source` under `destination` as hard links (copies across file
+    systems). Safe for immutable published versions: bestiary never edits a file in place."""
+    for folder, _, names in os.walk(source):
+        relative = Path(folder).relative_to(source)
+        (destination / relative).mkdir(parents=True, exist_ok=True)
+        for name in names:
+            src, dst = Path(folder) / name, destination / relative / name
+            try:
+                os.link(src, dst)
+            except OSError:
+                shutil.copy2(src, dst)
+
+
+def walk_files(root: Path) -> Iterator[Path]:
+    """Every file under `root`, following the published links and skipping hidden files and
+    folders (staging and version folders among them), in sorted order."""
+    root = Path(root)
+    for folder, dirs, names in os.walk(root, followlinks=True):
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        for name in sorted(names):
+            if not name.startswith("."):
+                yield Path(folder) / name

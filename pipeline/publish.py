@@ -159,17 +159,15 @@ class Publication:
         with locked(self.target):
             live = live_version(self.target)
             version = folder / digest
-            if version.exists():
-                if version == live and tree_digest(version)[:16] == digest:
-                    shutil.rmtree(self.staging, ignore_errors=True)   # already published
-                    self.version = version
-                    return version
-                if version == live:   # the live copy was changed by hand: publish beside it
+            if version == live and tree_digest(version)[:16] == digest:
+                shutil.rmtree(self.staging, ignore_errors=True)   # already published
+            else:
+                if version == live:   # the live copy was edited by hand: publish beside it
                     version = folder / f"{digest}-{_unique()}"
-                else:
-                    _remove(version)
-            os.rename(self.staging, version)
-            _point(self.target, version)
+                elif version.exists():
+                    _remove(version)   # left by a run killed before its swap
+                os.rename(self.staging, version)
+                _point(self.target, version)
             for other in folder.iterdir():   # versions nobody can reach any more
                 if other != version and other.is_dir() and not other.name.startswith("staging-"):
                     _remove(other)

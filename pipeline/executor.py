@@ -13,6 +13,7 @@ finished stays in the stage cache, so a rerun continues where the failure stoppe
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import sys
@@ -71,14 +72,16 @@ def choose(kind: str | None, jobs: int, scheduler: str | None, retries: int = 2,
 
 @dataclass(frozen=True)
 class BuildOutcome:
-    """name: the creature. asset: its interface file when built. error: one line when it
-    failed, attempts: how many times it ran."""
+    """name: the creature. asset: its interface file when built (under the published
+    name); version: the version folder that build published (what a world pins). error: one
+    line when it failed, attempts: how many times it ran."""
 
     name: str
     asset: Path | None
     seconds: float
     error: str = ""
     attempts: int = 1
+    version: Path | None = None
 
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
@@ -88,10 +91,12 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
 
     started = time.perf_counter()
     cache = StageCache(cache_dir) if cache_dir else None
-    for _ in run_iter(genome, pipeline, Path(out), cache):   # each stage as it finishes
+    published: list[Path] = []
+    for _ in run_iter(genome, pipeline, Path(out), cache, published):   # stage by stage
         pass
     return BuildOutcome(genome.name, Path(out) / "creatures" / genome.name /
-                        f"{genome.name}.usda", time.perf_counter() - started)
+                        f"{genome.name}.usda", time.perf_counter() - started,
+                        version=published[0])
 
 
 def _inject_fault(name: str) -> None:
@@ -168,8 +173,7 @@ def _with_retries(call, name: str, retries: int) -> BuildOutcome:
     for attempt in range(1, retries + 2):
         try:
             outcome = call()
-            return BuildOutcome(outcome.name, outcome.asset, outcome.seconds, outcome.error,
-                                attempt)
+            return dataclasses.replace(outcome, attempts=attempt)
         except Exception as exc:  # a crash outside the pipeline's own errors: retry
             error = f"{type(exc).__name__}: {exc}"
     return BuildOutcome(name, None, 0.0, error=f"failed {retries + 1} times: {error}",
@@ -227,8 +231,7 @@ def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome
                         pending[name] = (genome, tries + 1)
                     continue
                 del pending[name]
-                yield BuildOutcome(outcome.name, outcome.asset, outcome.seconds,
-                                   outcome.error, tries + 1 + extra)
+                yield dataclasses.replace(outcome, attempts=tries + 1 + extra)
 
 
 def _failed(name: str, attempts: int, exc: Exception, timeout: float | None = None

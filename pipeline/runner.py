@@ -110,16 +110,21 @@ def stage_keys(genome_key: str, pipeline: PipelineConfig) -> list[str]:
 
 
 def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
-             cache: StageCache | None = None) -> Iterator[StageResult]:
+             cache: StageCache | None = None, published: list[Path] | None = None
+             ) -> Iterator[StageResult]:
     """Build one creature from a checked genome (`pipeline.genome.formats.GenomeDoc`), yielding
-    a StageResult as each stage ends. Files land in `out_root/creatures/<name>/`."""
+    a StageResult as each stage ends. The asset is published as one unit at
+    `out_root/creatures/<name>/`; the version folder it now points at is appended to
+    `published` (what a world pins)."""
     specs: list[StageSpec] = plan(pipeline.stages)
     out_dir = Path(out_root) / "creatures" / genome.name
     with Publication(out_dir) as publication:
         ctx = _new_context(genome, pipeline, out_dir, publication.staging)
         for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
             yield _run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
-        publication.commit()
+        version = publication.commit()
+    if published is not None:
+        published.append(version)
     if cache is not None:
         cache.trim()
 

@@ -11,19 +11,22 @@ across it (or standing idle), composed into OUT/world/:
 
 from __future__ import annotations
 
-import sys
+import logging
 from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
 from pipeline import __version__
+from pipeline.cache import code_identity
 from pipeline.config import read_document, schema_problems
 from pipeline.errors import ConfigError, InputError, StageError, ValidationFailed
 from pipeline.genome.bodyplan import random_bodyplan
 from pipeline.genome.formats import check_genome, load_genome
 from pipeline.geometry.terrain import Heightfield, TerrainParams
 from pipeline.runner import load_pipeline_config
+
+log = logging.getLogger(__name__)
 
 DEFAULTS = {"seconds": 10.0, "fps": 24.0,
             "terrain": {field.name: field.default for field in fields(TerrainParams)}
@@ -69,7 +72,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
     the terrain and the population; return world.usda's path."""
     from pipeline.executor import ExecutorSpec, Progress, run_builds
-    from pipeline.usd.world import species_info, write_world
+    from pipeline.publish import Publication
     from pipeline.validators import Severity, check_file
 
     cfg = load_world_config(config_path)
@@ -97,22 +100,41 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
         if outcome.error:
             failed.append(f"species {outcome.name}: {outcome.error}")
         else:
-            assets[outcome.name] = outcome.asset
+            assets[outcome.name] = outcome.version
     if failed:
         # the species that did build stay cached: a rerun continues from here
         raise StageError(failed + [f"{len(assets)} of {len(genomes)} species built and "
                                    f"cached; no world was written"])
-    assets = {genome.name: assets[genome.name] for genome in genomes}   # config order
+    versions = {genome.name: assets[genome.name] for genome in genomes}   # config order
+    provenance = {"version": __version__, "code": code_identity(),
+                  "config_hash": pipeline.hash(), "seed": cfg["seed"], "world": cfg["name"]}
+    with Publication(Path(out) / "world") as publication:
+        world_path = compose_world(cfg, rng, versions, publication.staging, provenance, frames)
+        failing = [f for f in check_file(world_path) if f.severity >= Severity.WARNING]
+        if failing:
+            final = str(Path(out) / "world")
+            raise ValidationFailed([f.line().replace(str(publication.staging), final)
+                                    for f in failing])
+        publication.commit()
+    return Path(out) / "world" / "world.usda"
 
-    provenance = {"version": __version__, "config_hash": pipeline.hash(),
-                  "seed": cfg["seed"], "world": cfg["name"]}
-    world_dir = out / "world"
+
+def compose_world(cfg: dict, rng: np.random.Generator, versions: dict[str, Path],
+                  world_dir: Path, provenance: dict, frames: int) -> Path:
+    """Write the whole world into `world_dir` (a staging folder): a pinned copy of each
+    species' published version under creatures/<name>/ (hard links where the file system
+    allows), the terrain, the props, the population and world.usda. Returns world.usda."""
+    from pipeline.usd.world import species_info, write_world
+
+    for name, version in versions.items():
+        pin_creature(version.parent.parent / name, version, world_dir / "creatures" / name)
     terrain_rng, place_rng, props_rng, motion_rng = rng.spawn(4)
     field = build_terrain(terrain_rng, cfg["terrain"], world_dir, provenance)
     rocks = cfg["props"]["rocks"]
     if rocks:
         build_props(props_rng, field, cfg["props"], world_dir, provenance)
-    info = {name: species_info(path) for name, path in assets.items()}
+    info = {name: species_info(world_dir / "creatures" / name / f"{name}.usda")
+            for name in versions}
     instances = place_population(place_rng, field, info, cfg["population"])
     if cfg["population"]["motion"] == "run":
         _run_across(instances, field, info, frames, cfg["fps"], motion_rng,
@@ -126,12 +148,22 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
             (half, float(field.heights.max()) + 2.0 * tallest, half))
     write_world(world_path, instances, provenance, seconds=cfg["seconds"], fps=cfg["fps"],
                 size=field.size, props=bool(rocks), extents_hint=hint)
-    failing = [f for f in check_file(world_path) if f.severity >= Severity.WARNING]
-    if failing:
-        raise ValidationFailed([f.line() for f in failing])
-    sys.stderr.write(f"world: {len(instances)} creatures of {len(assets)} species and "
-                     f"{rocks} rocks on a {field.resolution}^2 terrain\n")
+    log.info("world: %d creatures of %d species and %d rocks on a %d^2 terrain",
+             len(instances), len(versions), rocks, field.resolution)
     return world_path
+
+
+def pin_creature(target: Path, version: Path, destination: Path) -> None:
+    """Copy `version`, the folder that published creature `target` pointed at when this
+    world's build made it, into the world (its own copy: rebuilding or deleting the creature
+    later leaves the world as it was composed)."""
+    from pipeline.publish import link_tree, locked
+
+    with locked(target):     # a concurrent rebuild cannot retire the version meanwhile
+        if not version.is_dir():
+            raise StageError(f"{target}: was rebuilt by another run while this world was "
+                             f"composed; run the world again")
+        link_tree(version, destination)
 
 
 def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, provenance: dict
@@ -199,9 +231,9 @@ def place_population(rng: np.random.Generator, field: Heightfield, info: dict, t
     spots, chosen = poisson_disk(rng, np.array([room[species[k]] for k in order]),
                                  field.size, allowed)
     if len(spots) < len(species):
-        sys.stderr.write(f"world: room for {len(spots)} of {len(species)} creatures (spacing, "
-                         f"body_spacing and the slope and altitude masks leave no more); "
-                         f"a larger terrain.size fits more\n")
+        log.warning("world: room for %d of %d creatures (spacing, body_spacing and the slope "
+                    "and altitude masks leave no more); a larger terrain.size fits more",
+                    len(spots), len(species))
     instances = []
     for (x, z), k in sorted(zip(spots, (order[c] for c in chosen), strict=True),
                             key=lambda pair: pair[1]):
@@ -212,7 +244,7 @@ def place_population(rng: np.random.Generator, field: Heightfield, info: dict, t
         ground = float(field.height_at(np.array(x), np.array(z)))
         instances.append({"name": f"{name}_{k:04d}", "scale": scale, "species": name,
                           "spacing": 2.0 * room[name],
-                          "asset": f"../creatures/{name}/{name}.usda",
+                          "asset": f"./creatures/{name}/{name}.usda",
                           "position": (float(x), ground - info[name]["low"] * scale, float(z)),
                           "heading": float(rng.uniform(0.0, 360.0)), "look": look})
     return instances

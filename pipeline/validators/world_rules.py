@@ -122,7 +122,7 @@ def creature_references_resolve(stage: Usd.Stage):
         if not has_reference or not resolved:
             yield (f"<{prim.GetPath()}>", "the creature does not resolve to an asset"
                    + ("" if has_reference else " (no reference)"),
-                   "reference ../creatures/<name>/<name>.usda and build it")
+                   "reference ./creatures/<name>/<name>.usda (the world's pinned copy) and build it")
 
 
 class _GroundLookup:
@@ -162,3 +162,58 @@ def _ground_range(ground: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[f
     centre = 0.5 * (lo + hi)
     near = np.argmin((ground[:, 0] - centre[0]) ** 2 + (ground[:, 2] - centre[2]) ** 2)
     return float(ground[near, 1]), float(ground[near, 1])
+
+
+@rule("WORLD.004", Severity.FAILURE)
+def clips_cover_the_shot(stage: Usd.Stage):
+    """Every animated creature plays its clip over the whole shot: where the world moves an
+    instance on frames its bound SkelAnimation has no samples for (the clip is shorter than
+    the shot, after the instance's time offset), it holds one pose while it slides. A
+    creature that stands still may hold its pose."""
+    world = _world(stage)
+    if not world or not stage.HasAuthoredTimeCodeRange():
+        return
+    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    frames = np.arange(np.ceil(start), np.floor(end) + 1)
+    for prim in _creatures(world):
+        anim = _bound_animation(prim)
+        if anim is None:
+            continue
+        times = sorted({t for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr())
+                        for t in attr.GetTimeSamples()})
+        covered = (frames >= times[0]) & (frames <= times[-1]) if times else \
+            np.zeros(len(frames), dtype=bool)
+        if covered.all():
+            continue
+        xformable = UsdGeom.Xformable(prim)
+        held = frames[~covered]
+        anchor = times[-1] if times and held[0] > times[-1] else \
+            (times[0] if times else held[0])
+        origin = _position(xformable, anchor)
+        slide = max(float(np.linalg.norm(_position(xformable, t) - origin)) for t in held)
+        if slide > 0.01:
+            span = f"frames {times[0]:g}-{times[-1]:g}" if times else "no frames"
+            yield (f"<{prim.GetPath()}>", f"its clip <{anim.GetPrim().GetPath()}> covers "
+                   f"{span} of the shot {start:g}-{end:g}: on {len(held)} frames it holds "
+                   f"one pose while it moves up to {slide:.2f} m",
+                   "bake the clip for the whole shot (animate.min_frames) or stop the "
+                   "instance where the clip ends")
+
+
+def _bound_animation(prim: Usd.Prim) -> UsdSkel.Animation | None:
+    """The SkelAnimation that drives a creature instance: bound on the instance root, or
+    inside the asset (through instance proxies)."""
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    for candidate in Usd.PrimRange(prim, predicate):
+        if not candidate.HasAPI(UsdSkel.BindingAPI):
+            continue
+        targets = UsdSkel.BindingAPI(candidate).GetAnimationSourceRel().GetForwardedTargets()
+        source = candidate.GetStage().GetPrimAtPath(targets[0]) if targets else None
+        if source and source.IsA(UsdSkel.Animation):
+            return UsdSkel.Animation(source)
+    return None
+
+
+def _position(xformable: UsdGeom.Xformable, time: float) -> np.ndarray:
+    matrix = xformable.ComputeLocalToWorldTransform(Usd.TimeCode(float(time)))
+    return np.array(matrix.ExtractTranslation())

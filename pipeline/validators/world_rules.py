@@ -122,7 +122,8 @@ def creature_references_resolve(stage: Usd.Stage):
         if not has_reference or not resolved:
             yield (f"<{prim.GetPath()}>", "the creature does not resolve to an asset"
                    + ("" if has_reference else " (no reference)"),
-                   "reference ./creatures/<name>/<name>.usda (the world's pinned copy) and build it")
+                   "reference ./creatures/<name>/<name>.usda (the world's pinned copy) and "
+                   "build it")
 
 
 class _GroundLookup:

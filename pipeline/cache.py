@@ -309,7 +309,7 @@ class StageCache:
         path = self._path(stage, key)
         try:
             raw = path.read_bytes()
-        except FileNotFoundError:
+        except (FileNotFoundError, NotADirectoryError):
             return None
         except OSError as exc:
             log.warning("cache: cannot read %s (%s); recomputing", path, exc.strerror)

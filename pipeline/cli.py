@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from pipeline import __version__
-from pipeline.errors import InputError, PipelineError, StageError
+from pipeline.errors import InputError, PipelineError, StageError, environment_problem
 
 log = logging.getLogger("pipeline")
 
@@ -254,7 +254,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # argparse: 2 for usage errors, 0 for --help
         return int(exc.code or 0)
     logging.basicConfig(level=(logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)],
-                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr,
+                        force=True)
     if not args.command:
         parser.print_help(sys.stderr)
         return 2
@@ -270,6 +271,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("interrupted; nothing half-written was left behind\n")
         return 130
+    except OSError as exc:   # a full disk or a read-only folder is the machine's, exit 2
+        problem = environment_problem(exc, getattr(args, "out", None))
+        if problem is None:
+            sys.stderr.write(f"bestiary: internal error: {type(exc).__name__}: {exc}\n")
+            return 3
+        sys.stderr.write(f"{problem.problems[0]}\n")
+        return problem.exit_code
     except Exception as exc:  # a crash is a bug: one line, exit 3; -vv shows the traceback
         sys.stderr.write(f"bestiary: internal error: {type(exc).__name__}: {exc}\n")
         if args.verbose >= 2:
@@ -281,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 # ----------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
     from pipeline.cache import StageCache
-    from pipeline.executor import Progress, choose, run_builds
+    from pipeline.executor import Progress, choose, failure, run_builds
     from pipeline.genome.formats import load_genome
     from pipeline.runner import load_pipeline_config, run_iter
 
@@ -317,13 +325,13 @@ def cmd_build(args) -> int:
     progress, built, failed = Progress(len(genomes)), {}, []
     for outcome in run_builds(genomes, pipeline, args.out, cache_dir, spec):
         progress.update(outcome)
-        (failed.append(f"{outcome.name}: {outcome.error}") if outcome.error
+        (failed.append(outcome) if outcome.error
          else built.__setitem__(outcome.name, outcome.asset))
     for genome in genomes:
         if genome.name in built:
             sys.stdout.write(f"{built[genome.name]}\n")
     if failed:
-        raise StageError(failed)
+        raise failure([f"{o.name}: {o.error}" for o in failed], failed)
     return 0
 
 

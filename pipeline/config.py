@@ -12,6 +12,7 @@ import functools
 import hashlib
 import json
 import math
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -32,14 +33,7 @@ def read_document(path: Path, *, error: type[InputError] = InputError) -> dict[s
     Raises `error` with one located line for an unreadable, empty, non-UTF-8 or unparsable file.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise error(f"{path}: $: no such file") from None
-    except IsADirectoryError:
-        raise error(f"{path}: $: is a folder, not a file") from None
-    except OSError as exc:
-        raise error(f"{path}: $: cannot read: {exc.strerror}") from None
+    raw = read_bounded(path, error=error)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -56,13 +50,71 @@ def read_document(path: Path, *, error: type[InputError] = InputError) -> dict[s
         except json.JSONDecodeError as exc:
             raise error(f"{path}: $: not valid JSON: {exc.msg} (line {exc.lineno}, column "
                         f"{exc.colno})") from None
+        except RecursionError:
+            raise error(_too_deep(path)) from None
         if not isinstance(doc, dict):
             raise error(f"{path}: $: the top level must be an object, not {type(doc).__name__}")
-        return doc
+    else:
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise error(f"{path}: $: not valid TOML: {exc}") from None
+        except RecursionError:
+            raise error(_too_deep(path)) from None
+    if nesting_depth(doc) > MAX_NESTING:   # the schema checks and hashing recurse too
+        raise error(_too_deep(path))
+    return doc
+
+
+def _too_deep(path: Path) -> str:
+    return f"{path}: $: nested too deeply; genomes and configs nest at most {MAX_NESTING} levels"
+
+
+MAX_DOCUMENT_BYTES = 1 << 20   # 1 MiB: a 4096-joint genome is about 600 KB of TOML
+MAX_NESTING = 64               # levels of arrays and tables (the deepest schema needs 5)
+
+
+def read_bounded(path: Path, *, error: type[InputError] = InputError,
+                 limit: int = MAX_DOCUMENT_BYTES) -> bytes:
+    """The bytes of a regular file of at most `limit` bytes. A FIFO, device, socket or folder
+    is refused before it is opened (reading one could block or never end)."""
     try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: $: not valid TOML: {exc}") from None
+        info = path.stat()
+    except FileNotFoundError:
+        raise error(f"{path}: $: no such file") from None
+    except OSError as exc:
+        raise error(f"{path}: $: cannot read: {exc.strerror}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise error(f"{path}: $: is a folder, not a file")
+    if not stat.S_ISREG(info.st_mode):
+        kind = ("a FIFO" if stat.S_ISFIFO(info.st_mode) else "a device"
+                if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "a socket"
+                if stat.S_ISSOCK(info.st_mode) else "not a regular file")
+        raise error(f"{path}: $: is {kind}, not a regular file")
+    if info.st_size > limit:
+        raise error(f"{path}: $: {info.st_size} bytes, over the limit of {limit} bytes "
+                    f"({limit // 1024} KB)")
+    try:
+        with path.open("rb") as handle:
+            raw = handle.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{path}: $: cannot read: {exc.strerror}") from None
+    if len(raw) > limit:   # it grew after the stat
+        raise error(f"{path}: $: over the limit of {limit} bytes ({limit // 1024} KB)")
+    return raw
+
+
+def nesting_depth(doc: Any) -> int:
+    """How deeply arrays and tables nest in a parsed document (iterative: no recursion)."""
+    deepest, stack = 0, [(doc, 1)]
+    while stack:
+        value, depth = stack.pop()
+        children = value.values() if isinstance(value, dict) else value \
+            if isinstance(value, list) else ()
+        if isinstance(value, dict | list):
+            deepest = max(deepest, depth)
+            stack.extend((child, depth + 1) for child in children)
+    return deepest
 
 
 class _DuplicateKey(ValueError):

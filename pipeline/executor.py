@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.errors import InputError, PipelineError
+from pipeline.errors import InputError, PipelineError, environment_problem
 
 KINDS = ("inline", "processes", "dask")
 
@@ -82,6 +82,7 @@ class BuildOutcome:
     error: str = ""
     attempts: int = 1
     version: Path | None = None
+    exit_code: int = 0     # the failure's exit code (2 bad input or environment, 3 a bug)
 
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
@@ -116,7 +117,8 @@ def _inject_fault(name: str) -> None:
 
 
 def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None) -> BuildOutcome:
-    """build_creature, with pipeline errors returned as outcomes (not retried). With a
+    """build_creature, with pipeline errors (and a full disk or read-only folder) returned
+    as outcomes, not retried. With a
     timeout, a watchdog stops this worker process when the build runs over: its executor
     sees a dead worker and retries or reports the build. (Only ever in a worker process:
     the executors never pass a timeout to an in-process build.)"""
@@ -129,10 +131,16 @@ def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None) -> 
         _inject_fault(genome.name)
         started = time.perf_counter()
         try:
-            return build_creature(genome, pipeline, out, cache_dir)
+            try:
+                return build_creature(genome, pipeline, out, cache_dir)
+            except OSError as exc:
+                problem = environment_problem(exc, out)
+                if problem is None:
+                    raise
+                raise problem from exc
         except PipelineError as exc:
             return BuildOutcome(genome.name, None, time.perf_counter() - started,
-                                error=" / ".join(exc.problems))
+                                error=" / ".join(exc.problems), exit_code=exc.exit_code)
     finally:
         if watchdog is not None:
             watchdog.cancel()
@@ -146,6 +154,14 @@ def _time_out(name: str, timeout: float) -> None:
                      f"stopping its worker\n")
     sys.stderr.flush()
     os._exit(TIMEOUT_EXIT)
+
+
+def failure(lines: list[str], outcomes: list[BuildOutcome]) -> PipelineError:
+    """One error for the failed builds, with the exit code of the worst: 3 when any was a
+    bug, else 2 (bad input, a refusal, the environment)."""
+    error = PipelineError(lines)
+    error.exit_code = max((o.exit_code for o in outcomes), default=3) or 3
+    return error
 
 
 def run_builds(genomes: list, pipeline, out: Path, cache_dir: Path | None,
@@ -177,7 +193,7 @@ def _with_retries(call, name: str, retries: int) -> BuildOutcome:
         except Exception as exc:  # a crash outside the pipeline's own errors: retry
             error = f"{type(exc).__name__}: {exc}"
     return BuildOutcome(name, None, 0.0, error=f"failed {retries + 1} times: {error}",
-                        attempts=retries + 1)
+                        attempts=retries + 1, exit_code=3)
 
 
 def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
@@ -239,7 +255,7 @@ def _failed(name: str, attempts: int, exc: Exception, timeout: float | None = No
     why = f"{type(exc).__name__}: {exc}"
     if timeout:
         why += f" (its worker crashed or ran over the {timeout:g} s timeout)"
-    return BuildOutcome(name, None, 0.0, attempts=attempts,
+    return BuildOutcome(name, None, 0.0, attempts=attempts, exit_code=3,
                         error=f"failed {attempts} times: {why}")
 
 

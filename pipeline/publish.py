@@ -143,7 +143,12 @@ class Publication:
 
     def __enter__(self) -> Publication:
         remove_leftovers(self.target)
-        self.staging.mkdir(parents=True)
+        try:
+            self.staging.mkdir(parents=True)
+        except OSError as exc:   # name the file in the way, or the folder asked for
+            blocking = [p for p in self.staging.parents if p.exists() and not p.is_dir()]
+            exc.filename = str(blocking[0] if blocking else self.target)
+            raise
         return self
 
     def __exit__(self, *exc) -> None:
@@ -152,6 +157,13 @@ class Publication:
 
     def commit(self) -> Path:
         """Swap the staged folder in; returns the version folder now live."""
+        try:
+            return self._swap_in()
+        except OSError as exc:   # name what the user asked for, not the hidden version
+            exc.filename = str(self.target)
+            raise
+
+    def _swap_in(self) -> Path:
         from pipeline.cache import tree_digest
 
         digest = tree_digest(self.staging)[:16]

@@ -29,7 +29,13 @@ from pipeline.config import (
     stable_hash,
 )
 from pipeline.context import AssetContext, stage_rng
-from pipeline.errors import ConfigError, PipelineError, PlanError, StageError
+from pipeline.errors import (
+    ConfigError,
+    PipelineError,
+    PlanError,
+    StageError,
+    environment_problem,
+)
 from pipeline.publish import Publication
 from pipeline.registry import StageSpec, plan, stages
 from pipeline.stages import BUILTIN_ORDER as DEFAULT_STAGES
@@ -163,6 +169,9 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
     except PipelineError:
         raise
     except Exception as exc:  # a crash inside a stage is a bug: report it, exit 3
+        problem = environment_problem(exc, ctx.staging_dir)
+        if problem is not None:      # unless the disk is full or the folder read-only
+            raise problem from exc
         raise StageError(f"stage '{spec.name}' crashed on {ctx.name}: "
                          f"{type(exc).__name__}: {exc}") from exc
     finally:

@@ -71,7 +71,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                 overrides: list[str] = (), executor=None) -> Path:
     """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
     the terrain and the population; return world.usda's path."""
-    from pipeline.executor import ExecutorSpec, Progress, run_builds
+    from pipeline.executor import ExecutorSpec, Progress, failure, run_builds
     from pipeline.publish import Publication
     from pipeline.validators import Severity, check_file
 
@@ -98,13 +98,14 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     for outcome in run_builds(genomes, pipeline, out, cache_dir, executor or ExecutorSpec()):
         progress.update(outcome)
         if outcome.error:
-            failed.append(f"species {outcome.name}: {outcome.error}")
+            failed.append(outcome)
         else:
             assets[outcome.name] = outcome.version
     if failed:
         # the species that did build stay cached: a rerun continues from here
-        raise StageError(failed + [f"{len(assets)} of {len(genomes)} species built and "
-                                   f"cached; no world was written"])
+        raise failure([f"species {o.name}: {o.error}" for o in failed] +
+                      [f"{len(assets)} of {len(genomes)} species built and cached; no world "
+                       f"was written"], failed)
     versions = {genome.name: assets[genome.name] for genome in genomes}   # config order
     provenance = {"version": __version__, "code": code_identity(),
                   "config_hash": pipeline.hash(), "seed": cfg["seed"], "world": cfg["name"]}

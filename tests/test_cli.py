@@ -36,13 +36,14 @@ def test_when_built_then_validate_strict_is_clean(cli, tmp_path):
 LIGHT = REPO / "tests" / "data" / "configs" / "valid" / "skeleton_only.toml"
 
 
-def test_cached_rerun_recomputes_nothing(cli, tmp_path):
+def test_cached_rerun_recomputes_nothing_but_validation(cli, tmp_path):
     args = ("build", EXAMPLES / "lizard.toml", "-o", tmp_path / "out", "--cache-dir",
             tmp_path / "cache", "--config", LIGHT)
     cli(*args)
     again = cli(*args)
     assert again.code == 0
-    assert again.err.count("cached") == 4
+    assert again.err.count("cached") == 3
+    assert "validate    " in again.err and "0 findings" in again.err
 
 
 def test_validate_reports_findings_with_exit_1_and_json(cli, usd_data):

@@ -11,5 +11,5 @@ def require(module: str, stage: str, extra: str):
     try:
         return importlib.import_module(module)
     except ImportError as exc:
-        raise MissingDependency(f"stage '{stage}' needs {module}: install bestiary[{extra}] "
-                                f"({exc})") from None
+        raise MissingDependency(f"stage '{stage}' needs {module}, which is not installed: "
+                                f"pip install 'bestiary[{extra}]' ({exc})") from None

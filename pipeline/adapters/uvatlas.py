@@ -6,6 +6,8 @@ import numpy as np
 
 from pipeline.adapters import require
 
+SMALLEST_UNSCALED = 0.05   # metres of bounding-box diagonal
+
 
 def atlas(points: np.ndarray, triangles: np.ndarray, *, resolution: int, padding: int,
           max_cost: float = 0.5, iterations: int = 1, stage: str = "uv") -> dict:
@@ -13,6 +15,12 @@ def atlas(points: np.ndarray, triangles: np.ndarray, *, resolution: int, padding
     (t, 3) into them per triangle corner (so seams split uvs, never points), chart count,
     utilisation (covered share of the atlas) and the atlas size in texels."""
     xatlas = require("xatlas", stage, "uv")
+    points = np.asarray(points, dtype=np.float64)
+    diagonal = float(np.linalg.norm(np.ptp(points, axis=0))) if len(points) else 1.0
+    if 0.0 < diagonal < SMALLEST_UNSCALED:
+        # xatlas's tolerances are absolute: on a creature a few centimetres long they merge
+        # whole charts (and it fails). uvs do not change with scale, so unwrap it enlarged.
+        points = points * (1.0 / diagonal)
     built = xatlas.Atlas()
     built.add_mesh(np.ascontiguousarray(points, dtype=np.float32),
                    np.ascontiguousarray(triangles, dtype=np.uint32))

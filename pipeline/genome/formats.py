@@ -10,6 +10,7 @@ joint count after mirrors are expanded.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,10 +61,45 @@ def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:
                      for line in skeleton_problems(rows, source)]
     if fmt == "skeleton" and not problems:
         problems += skeleton_problems(doc["joints"], source)
+    if not problems:
+        problems += size_problems(doc, source)
     if problems:
         raise GenomeError(sorted(set(problems), key=problems.index))
     return GenomeDoc(path=str(source), format=fmt, name=doc["name"], seed=int(doc.get("seed", 0)),
                      doc=doc, key=stable_hash(["genome", doc]))
+
+
+MIN_LARGEST_RADIUS = 1e-4   # metres: below ~1e-5 m the mesher's lattice finds no surface
+MAX_REACH = 1000.0          # metres from the origin to the farthest joint
+
+
+def size_problems(doc: dict[str, Any], source: Path | str) -> list[str]:
+    """A creature the pipeline can build: its largest sphere at least 0.1 mm, and no joint
+    farther than 1 km from the origin (offsets of 1e308 overflow every later sum)."""
+    if doc["format"] == "bodyplan":
+        from pipeline.genome.bodyplan import expand_bodyplan
+
+        rows, where = expand_bodyplan(doc), "$.scale"
+    else:
+        rows = doc["joints"]
+        where = "$.joints" if doc["format"] == "skeleton" else "$.attach"
+    reach: dict[str, float] = {}
+    problems = []
+    for i, row in enumerate(rows):   # parents come first in checked rows
+        own = math.hypot(*row["offset"])
+        reach[row["name"]] = reach.get(row.get("parent"), 0.0) + own
+        if reach[row["name"]] > MAX_REACH and not problems:
+            at = f"{where}[{i}].offset" if where == "$.joints" else where
+            problems.append(f"{source}: {at}: joint {row['name']!r} lies {reach[row['name']]:.4g}"
+                            f" m from the origin; bestiary builds creatures within "
+                            f"{MAX_REACH:g} m")
+    largest = max(row["radius"] for row in rows)
+    if largest < MIN_LARGEST_RADIUS:
+        scale = f" (scale {doc.get('scale', 1.0):g})" if where == "$.scale" else ""
+        problems.append(f"{source}: {where}: the largest joint radius is {largest:.3g} m"
+                        f"{scale}; bestiary builds creatures whose largest joint is at least "
+                        f"{MIN_LARGEST_RADIUS * 1000:g} mm")
+    return problems
 
 
 def skeleton_problems(rows: list[dict], source: Path | str) -> list[str]:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import StageError
+from pipeline.errors import Refusal, StageError
 from pipeline.geometry.arrays import unique
 from pipeline.geometry.faults import fault_points, nearest_joints
 from pipeline.geometry.mesh import Mesh
@@ -58,7 +58,7 @@ def mesh(ctx, cfg: MeshConfig) -> None:
     if mesher == "sweep":
         try:
             result, detail = _sweep(skeleton, cfg, ctx.name)
-        except StageError as exc:
+        except Refusal as exc:
             if cfg.sweep_fallback != "implicit":
                 raise
             log.warning("%s; meshing %s with the implicit mesher instead", exc, ctx.name)
@@ -89,12 +89,12 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
             if trouble is None:
                 return result, detail
             if cfg.sweep_join == "hull":
-                raise StageError(f"stage 'mesh (sweep)' cannot make a sound skin for {name}: "
+                raise Refusal(f"stage 'mesh (sweep)' cannot make a sound skin for {name}: "
                                  f"the hull cage's {trouble}; nothing was written. Use "
                                  f"mesh.sweep_join = \"auto\" to join by a union where hulls "
                                  f"fail, or mesh.mesher = \"implicit\"")
             log.info("%s: the hull cage's %s; joining by a union instead", name, trouble)
-        except StageError as exc:
+        except Refusal as exc:
             if cfg.sweep_join == "hull":
                 raise
             log.info("%s: %s; joining by a union instead", name, exc)
@@ -103,7 +103,7 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     except (SweepError, ValueError) as exc:
         joints = getattr(exc, "joints", [])
         where = f" near joints {', '.join(joints)}" if joints else ""
-        raise StageError(f"stage 'mesh (sweep)' cannot make a sound skin for {name}: "
+        raise Refusal(f"stage 'mesh (sweep)' cannot make a sound skin for {name}: "
                          f"{exc}{where}; nothing was written. Use mesh.mesher = \"implicit\""
                          f" for this creature, or mesh.sweep_fallback = \"implicit\"") from None
     result = Mesh(points, counts, indices)
@@ -111,7 +111,7 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
                  intersections=cfg.check_self_intersections)
     off = _volume_trouble(signed_volume(result.points, result.triangles()), volume)
     if off:
-        raise StageError(f"stage 'mesh (sweep)' cannot make a skin true to the skeleton for "
+        raise Refusal(f"stage 'mesh (sweep)' cannot make a skin true to the skeleton for "
                          f"{name}: it {off}; nothing was written. Use mesh.mesher = "
                          f"\"implicit\" for this creature, or mesh.sweep_fallback = "
                          f"\"implicit\"")
@@ -169,7 +169,7 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
                                                                          params)
     except SweepError as exc:
         where = f" near joints {', '.join(exc.joints)}" if exc.joints else ""
-        raise StageError(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "
+        raise Refusal(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "
                          f"nothing was written. Use mesh.mesher = \"implicit\" for this "
                          f"creature, or mesh.sweep_fallback = \"implicit\"") from None
     quads = int(np.sum(counts == 4))
@@ -201,9 +201,9 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     spread = cfg.metaball_spread or float(np.median(skeleton.radii))
     points, tris, stats = implicit_skin(skeleton, SkinParams(cfg.field, blend, spacing, spread))
     if len(tris) == 0:
-        raise StageError(f"stage 'mesh' found no surface for this skeleton at grid spacing "
-                         f"{spacing:.4g} m; set mesh.grid_spacing below the smallest radius "
-                         f"({r_min:.4g} m)")
+        raise Refusal(f"stage 'mesh' found no surface for this skeleton at grid spacing "
+                      f"{spacing:.4g} m; set mesh.grid_spacing below the smallest radius "
+                      f"({r_min:.4g} m)")
     raw = len(tris)
     proven = False
     if len(tris) > 1.25 * cfg.triangle_budget:
@@ -224,7 +224,7 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
 
 
 def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections: bool) -> None:
-    """Raise StageError naming the joints near the faults if the mesh is not sound."""
+    """Raise Refusal naming the joints near the faults if the mesh is not sound."""
     report = check_mesh(result.points, result.face_counts, result.face_indices,
                         intersections=False)
     if report.sound and intersections:
@@ -245,8 +245,11 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
     hint = ("Use mesh.mesher = \"implicit\" for this creature, or mesh.sweep_fallback = "
             "\"implicit\"" if "sweep" in stage else
             "Try a smaller mesh.grid_spacing or a larger mesh.triangle_budget")
-    raise StageError(f"stage '{stage}' cannot make a sound skin for {name}: "
-                     f"{'; '.join(report.problems())}{where}; nothing was written. {hint}")
+    # the sweep mesher documents which body plans it declines; the implicit one promises
+    # every skin, so an unsound implicit skin is a bug (exit 3)
+    error = Refusal if "sweep" in stage else StageError
+    raise error(f"stage '{stage}' cannot make a sound skin for {name}: "
+                f"{'; '.join(report.problems())}{where}; nothing was written. {hint}")
 
 
 def _small_component_points(result: Mesh) -> np.ndarray:

@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.errors import InputError, PipelineError, environment_problem
+from pipeline.errors import InputError, PipelineError, StageError, environment_problem
 
 KINDS = ("inline", "processes", "dask")
 
@@ -159,7 +159,7 @@ def _time_out(name: str, timeout: float) -> None:
 def failure(lines: list[str], outcomes: list[BuildOutcome]) -> PipelineError:
     """One error for the failed builds, with the exit code of the worst: 3 when any was a
     bug, else 2 (bad input, a refusal, the environment)."""
-    error = PipelineError(lines)
+    error = StageError(lines)
     error.exit_code = max((o.exit_code for o in outcomes), default=3) or 3
     return error
 

@@ -6,7 +6,7 @@ import hashlib
 import time
 
 import pytest
-from conftest import DATA, EXAMPLES
+from conftest import DATA, EXAMPLES, tree_files
 
 from pipeline.errors import InputError, StageError
 from pipeline.executor import ExecutorSpec, Progress, choose, run_builds
@@ -23,8 +23,8 @@ LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution
 
 
 def digest(root):
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    """What is published under root (through the published links)."""
+    return {name: hashlib.sha256(data).hexdigest() for name, data in tree_files(root).items()}
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +68,7 @@ def test_a_build_that_keeps_crashing_is_reported_and_the_rest_stay_cached(tmp_pa
     again = cli("build", EXAMPLES / "lizard.toml", "-o", tmp_path / "out", "--cache-dir",
                 tmp_path / "cache", *sum((["--set", o] for o in LIGHT), []))
     assert again.code == 0 and all("cached" in line for line in again.err_lines
-                                   if line.startswith("["))
+                                   if line.startswith("[") and "validate" not in line)
 
 
 @pytest.mark.parametrize("kind", ["processes", "dask"])

@@ -17,14 +17,15 @@ OLD, NEW = ['asset.asset_version="1"'], ['asset.asset_version="2"']
 
 # Runs a command in a child process that kills itself with SIGKILL at its Nth file-system
 # change made while writing or publishing (pipeline.fileio and pipeline.publish): a
-# deterministic kill at every moment, the final moves included. Prints how many changes a
-# run that was not killed made.
+# deterministic kill at every moment, the final moves included (KILL_ONLY: only changes to
+# paths that hold this text count). Prints how many changes a run that was not killed made.
 KILLER = textwrap.dedent("""
     import os, shutil, signal, sys
     import pipeline.fileio, pipeline.publish
     from pipeline.cli import main
 
     kill_at, count = int(sys.argv[1]), [0]
+    only = os.environ.get("KILL_ONLY", "")   # count only changes to paths holding this
 
     class Counting:
         def __init__(self, real, names):
@@ -34,6 +35,8 @@ KILLER = textwrap.dedent("""
             if name not in self.names:
                 return value
             def changed(*args, **kwargs):
+                if only and not any(only in str(a) for a in args):
+                    return value(*args, **kwargs)
                 count[0] += 1
                 if count[0] == kill_at:
                     os.kill(os.getpid(), signal.SIGKILL)
@@ -50,8 +53,8 @@ KILLER = textwrap.dedent("""
 """)
 
 
-def killed_run(kill_at: int, *args) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
+def killed_run(kill_at: int, *args, only: str = "") -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(REPO), "KILL_ONLY": only}
     return subprocess.run([sys.executable, "-c", KILLER, str(kill_at), *map(str, args)],
                           capture_output=True, text=True, env=env, timeout=300)
 

@@ -82,16 +82,18 @@ def test_a_world_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_world(tm
     assert old != new
     args = ["world", TINY, "-o", out, "--cache-dir", cache, *[a for o in new_overrides
                                                               for a in ("--set", o)]]
-    probe = killed_run(10**9, *args)
+    probe = killed_run(10**9, *args, only="world")     # the world's own writes and moves
     assert probe.returncode == 0, probe.stderr
     changes = int(probe.stdout.rsplit("changes=", 1)[1])
-    # the world's last moves: its staged files, the version rename, the swap, the clean-up
+    assert changes >= 8     # terrain, splat, colour, props, population, world, rename, swap
+    # every moment of the publication (the version rename, the swap, the clean-up) and a
+    # few while the staged files are written (all alike: only staging has changed)
+    moments = sorted({*range(max(1, changes - 5), changes + 1), 1, changes // 3,
+                      2 * changes // 3})
     seen = set()
-    for kill_at in sorted({changes - k for k in range(min(changes, 6))} | {1, changes // 2}):
-        if kill_at < 1:
-            continue
+    for kill_at in moments:
         build_world(TINY, out, cache_dir=cache, overrides=LIGHT)
-        run = killed_run(kill_at, *args)
+        run = killed_run(kill_at, *args, only="world")
         assert run.returncode == -9, (kill_at, run.stderr[-500:])
         state = tree_files(out / "world")
         assert state in (old, new), f"killed at change {kill_at} of {changes}: a mix"

@@ -73,30 +73,31 @@ def skeleton_primitives(positions: np.ndarray, radii: np.ndarray,
 
 
 def _far_apart(joint: np.ndarray, parents: np.ndarray):
-    """A test: are two primitives' joints at least three bones apart in the tree? Only such
-    parts (two fingers, not a finger and its own palm) count as separate parts."""
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j in range(len(parents)):
-        depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
+    """A test: are primitive i's joint and each of primitives js's joints at least three bones
+    apart in the tree? Only such parts (two fingers, not a finger and its own palm, nor two
+    siblings) count as separate parts. Vectorised over js: a 4,096-spike star has 8 million
+    pairs."""
+    n = len(parents)
+    up = np.append(np.where(parents >= 0, parents, n), n)     # index n: above the root
+    grand = up[up]
 
-    def far(i: int, k: int) -> bool:
-        x, y, steps = int(joint[i]), int(joint[k]), 0
-        while x != y and steps < 3:
-            if depth[x] >= depth[y]:
-                x = int(parents[x])
-            else:
-                y = int(parents[y])
-            steps += 1
-        return x != y or steps >= 3
+    def far(i: int, js: np.ndarray) -> np.ndarray:
+        x, y = int(joint[i]), joint[js]
+        px, py = up[x], up[y]
+        close = ((y == x) | (py == x) | (y == px) | (grand[y] == x) | (y == grand[x])
+                 | ((py == px) & (px != n)))
+        return ~close
 
     return far
 
 
 def overlapping_pairs(a, b, ra, rb, samples: int = 9,
                       far_apart=None) -> tuple[list[tuple[int, int]], float]:
-    """Pairs of round cones whose volumes intersect (tested on spheres sampled along each),
-    and the narrowest gap between two separate parts that do not (inf if none); `far_apart`
-    (i, j) -> bool says which pairs are separate parts."""
+    """Pairs of round cones whose volumes intersect (tested on spheres sampled along each)
+    among the separate parts, and the narrowest gap between two separate parts that do not
+    (inf if none); `far_apart(i, js) -> (len(js),) bool` says which pairs are separate parts
+    (all when None). Work is bounded: only pairs whose boxes lie within the largest radius
+    are measured, in chunks."""
     t = np.linspace(0.0, 1.0, samples)
     centres = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]       # (p, s, 3)
     radii = ra[:, None] + t[None, :] * (rb - ra)[:, None]                  # (p, s)
@@ -109,15 +110,19 @@ def overlapping_pairs(a, b, ra, rb, samples: int = 9,
     pairs, min_gap = [], np.inf
     for i in range(len(a)):
         near = np.all((lo[i + 1:] <= hi[i] + reach) & (lo[i] - reach <= hi[i + 1:]), axis=1)
-        for j in np.flatnonzero(near) + i + 1:
-            gaps = (np.linalg.norm(centres[i][:, None] - centres[j][None], axis=2)
-                    - radii[i][:, None] - radii[j][None])
-            if gaps.min() < -1e-9:
-                pairs.append((i, int(j)))
-            elif far_apart is None or far_apart(i, int(j)):
-                seen = gaps[exposed[i]][:, exposed[j]]
-                if seen.size:
-                    min_gap = min(min_gap, float(seen.min()))
+        js = np.flatnonzero(near) + i + 1
+        if far_apart is not None and len(js):
+            js = js[far_apart(i, js)]
+        for start in range(0, len(js), 512):          # (512, s, s) gaps at a time
+            chunk = js[start:start + 512]
+            gaps = (np.linalg.norm(centres[i][None, :, None] - centres[chunk][:, None], axis=3)
+                    - radii[i][None, :, None] - radii[chunk][:, None, :])
+            overlap = gaps.min(axis=(1, 2)) < -1e-9
+            pairs += [(i, int(j)) for j in chunk[overlap]]
+            seen = np.where(exposed[i][None, :, None] & exposed[chunk][:, None, :], gaps,
+                            np.inf)[~overlap]
+            if seen.size:
+                min_gap = min(min_gap, float(seen.min()))
     return pairs, min_gap
 
 

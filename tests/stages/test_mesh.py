@@ -5,7 +5,7 @@ import pytest
 from conftest import DATA, EXAMPLES
 from scipy.spatial import cKDTree
 
-from pipeline.errors import StageError
+from pipeline.errors import Refusal, StageError
 from pipeline.genome.formats import check_genome, load_genome
 from pipeline.geometry.mesh import Mesh
 from pipeline.geometry.mesh_checks import check_mesh
@@ -221,8 +221,9 @@ UNION = SWEEP_MESHER + ['mesh.sweep_join="union"']
 
 
 def test_when_siblings_run_side_by_side_then_hulls_alone_fail_naming_them(skins):
-    # Parsley's fanned tails overlap along their length: no hull can part them
-    with pytest.raises(StageError) as info:
+    # Parsley's fanned tails overlap along their length: no hull can part them (a refusal
+    # the README documents: exit 2, not a bug)
+    with pytest.raises(Refusal) as info:
         skins(TRICKY / "parsley_extremes.toml", HULLS_ONLY)
     message = str(info.value)
     assert "stage 'mesh (sweep)'" in message and "nothing was written" in message

@@ -6,10 +6,12 @@ import errno
 import os
 import sys
 
+import numpy as np
 import pytest
-from conftest import DATA, EXAMPLES
+from conftest import DATA, EXAMPLES, SWEEP
 
 from pipeline.config import MAX_DOCUMENT_BYTES
+from pipeline.genome.tree import MAX_JOINTS
 
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
 
@@ -139,3 +141,38 @@ def test_an_unwritable_cache_does_not_fail_the_build(cli, tmp_path):
     assert result.code == 0
     assert result.err.count("cannot write to") == 1
     assert (tmp_path / "out" / "creatures" / "lizard" / "lizard.usda").is_file()
+
+
+def _limit_genome(path, shape: str, joints: int):
+    """A skeleton at the schema's joint limit: a chain (each joint on the last) or a star
+    (every joint on the root, pointing every way)."""
+    from pipeline import tomlw
+
+    rng = np.random.default_rng(4096)
+    rows = [{"name": "j0", "offset": [0.0, 0.5, 0.0], "radius": 0.1 if shape == "star" else
+             0.03, "roles": ["spine"]}]
+    directions = rng.normal(size=(joints, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    for i in range(1, joints):
+        offset = [0.0, 0.0, 0.02] if shape == "chain" else [float(v) for v in 0.3 * directions[i]]
+        rows.append({"name": f"j{i}", "parent": "j0" if shape == "star" else f"j{i - 1}",
+                     "offset": offset, "radius": 0.03 if shape == "chain" else 0.01,
+                     "roles": ["spine" if shape == "chain" else "tail"]})
+    path.write_text(tomlw.dumps({"format": "skeleton", "name": f"{shape}{joints}", "seed": 1,
+                                 "joints": rows}))
+    return path
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape, joints", [("star", MAX_JOINTS),
+                                           ("chain", MAX_JOINTS if SWEEP >= 1000 else 512)])
+def test_every_joint_count_the_schema_admits_builds(cli, tmp_path, shape, joints):
+    """A 4,096-joint star hung for over 600 s in the mesher's gap search; a 4,096-joint chain
+    builds in about 3.5 minutes (bench figures in the README), so CI builds a 512-chain."""
+    genome = _limit_genome(tmp_path / f"{shape}.toml", shape, joints)
+    assert genome.stat().st_size < MAX_DOCUMENT_BYTES
+    result = cli("build", genome, "-o", tmp_path / "out", "--no-cache", "--set",
+                 "texture.resolution=64", "--set", "uv.resolution=64", "--set",
+                 "mesh.triangle_budget=3000", "--set", "smooth.lod_budgets=[1000]")
+    assert result.code == 0, result.err
+    assert f"{joints} joints" in result.err and "0 findings" in result.err

@@ -71,11 +71,13 @@ def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:
 
 MIN_LARGEST_RADIUS = 1e-4   # metres: below ~1e-5 m the mesher's lattice finds no surface
 MAX_REACH = 1000.0          # metres from the origin to the farthest joint
+MIN_RADIUS = 1e-9           # metres: any joint (1e-20 m still meshes, 1e-300 m does not)
 
 
 def size_problems(doc: dict[str, Any], source: Path | str) -> list[str]:
-    """A creature the pipeline can build: its largest sphere at least 0.1 mm, and no joint
-    farther than 1 km from the origin (offsets of 1e308 overflow every later sum)."""
+    """A creature the pipeline can build: its largest sphere at least 0.1 mm, none under a
+    nanometre, and no joint farther than 1 km from the origin (offsets of 1e308 overflow
+    every later sum)."""
     if doc["format"] == "bodyplan":
         from pipeline.genome.bodyplan import expand_bodyplan
 
@@ -93,6 +95,9 @@ def size_problems(doc: dict[str, Any], source: Path | str) -> list[str]:
             problems.append(f"{source}: {at}: joint {row['name']!r} lies {reach[row['name']]:.4g}"
                             f" m from the origin; bestiary builds creatures within "
                             f"{MAX_REACH:g} m")
+        if row["radius"] < MIN_RADIUS and where == "$.joints":
+            problems.append(f"{source}: $.joints[{i}].radius: {row['radius']:.3g} m is below "
+                            f"{MIN_RADIUS:g} m; its square would underflow in the mesher")
     largest = max(row["radius"] for row in rows)
     if largest < MIN_LARGEST_RADIUS:
         scale = f" (scale {doc.get('scale', 1.0):g})" if where == "$.scale" else ""

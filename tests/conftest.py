@@ -22,6 +22,19 @@ TRICKY_DIR = DATA / "genomes" / "tricky"
 SWEEP = int(os.environ.get("BESTIARY_SWEEP", "12"))
 
 
+@pytest.fixture(autouse=True, scope="session")
+def private_cache(tmp_path_factory):
+    """Builds that name no cache folder use one of this test run's own, never the user's."""
+    folder = tmp_path_factory.mktemp("user-cache")
+    previous = os.environ.get("BESTIARY_CACHE_DIR")
+    os.environ["BESTIARY_CACHE_DIR"] = str(folder)
+    yield folder
+    if previous is None:
+        os.environ.pop("BESTIARY_CACHE_DIR", None)
+    else:
+        os.environ["BESTIARY_CACHE_DIR"] = previous
+
+
 @pytest.fixture
 def data_dir() -> Path:
     return DATA

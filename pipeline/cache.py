@@ -75,12 +75,15 @@ def allow_artifact_type(cls: type) -> type:
 @functools.cache
 def code_identity() -> str:
     """A 16-hex digest of what made an artifact: every source and data file of the package
-    (and the schemas and configs it reads), the libraries that shape the output, and the
-    Python and machine. Computed once per process (about 10 ms)."""
-    from pipeline.paths import CONFIG_DIR, PACKAGE_DIR, SCHEMA_DIR
+    and the schemas it reads, the libraries that shape the output, and the Python and
+    machine. Computed once per process (about 10 ms). configs/ is left out: its example
+    genomes and world configs are inputs (hashed in their own keys), the part library is
+    hashed into each assembly's key, and validation profiles only shape `validate`, which is
+    never cached; editing configs/world.toml must not rebuild every species."""
+    from pipeline.paths import PACKAGE_DIR, SCHEMA_DIR
 
     digest = hashlib.sha256()
-    for root in (PACKAGE_DIR, SCHEMA_DIR, CONFIG_DIR):
+    for root in (PACKAGE_DIR, SCHEMA_DIR):
         digest.update(tree_digest(root).encode())
     for name in SHAPING_LIBRARIES:
         try:

@@ -186,11 +186,12 @@ def test_editing_a_package_file_changes_the_code_identity_and_touching_does_not(
     assert tree_digest(copy) == tree_digest(copy)
 
 
-def test_a_rebuild_after_a_code_change_recomputes_everything(tmp_path, monkeypatch):
-    cache = StageCache(tmp_path / "cache")
-    build(tmp_path / "a", cache, overrides=())
+def test_a_rebuild_after_a_code_change_recomputes_everything(reference, tmp_path,
+                                                              monkeypatch):
+    _, cache_dir = reference
+    cache = StageCache(copy_cache(cache_dir, tmp_path))
     monkeypatch.setattr("pipeline.runner.code_identity", lambda: "0123456789abcdef")
-    results = build(tmp_path / "b", cache, overrides=())
+    results = build(tmp_path / "b", cache)
     assert not any(r.cached for r in results)
 
 

@@ -107,8 +107,11 @@ def test_random_genomes_all_build_and_validate(tmp_path):
     assert main(["random", "--count", str(count), "--seed", "1", "-o", str(tmp_path / "g")]) == 0
     genomes = sorted((tmp_path / "g").glob("*.toml"))
     assert len(genomes) == count
+    # the body plans are what this checks, not 1024^2 coats: small textures, both cores
     assert main(["build", *map(str, genomes), "-o", str(tmp_path / "out"), "--no-cache",
-                 "--set", "mesh.triangle_budget=3000", "--set", "smooth.lod_budgets=[1000]"]) == 0
+                 "--jobs", "2", "--set", "mesh.triangle_budget=3000", "--set",
+                 "smooth.lod_budgets=[1000]", "--set", "texture.resolution=256", "--set",
+                 "uv.resolution=256"]) == 0
     assert main(["validate", "--strict", str(tmp_path / "out")]) == 0
 
 

@@ -1,5 +1,6 @@
 """Build benchmark: per-stage times and peak memory of the example creatures and of a 30-joint
-quadruped (a body plan), cold versus a cached rebuild.
+quadruped (a body plan), cold versus a cached rebuild (which still validates: `validate` is
+never cached), and the size of the cache entries.
 
     python -m bench.build
 """
@@ -32,11 +33,15 @@ def main() -> None:
                 results = list(run_iter(genome, pipeline, Path(tmp) / "a", cache))
             with Timer() as warm:
                 cached = list(run_iter(genome, pipeline, Path(tmp) / "b", cache))
+            cache_bytes = cache.info()["bytes"]
         joints = int(next(r.summary for r in results if r.name == "skeleton").split()[0])
         emit("build.stages", creature=name, joints=joints,
              stages={r.name: round(r.seconds, 4) for r in results},
              cold_seconds=round(cold.seconds, 3), cached_seconds=round(warm.seconds, 3),
-             all_cached=all(r.cached for r in cached), peak_rss_mb=round(peak_rss_mb(), 1))
+             all_cached=all(r.cached for r in cached if r.name != "validate"),
+             cached_validate_seconds=round(next(r.seconds for r in cached
+                                                if r.name == "validate"), 3),
+             cache_mb=round(cache_bytes / 1e6, 2), peak_rss_mb=round(peak_rss_mb(), 1))
 
 
 if __name__ == "__main__":

@@ -27,6 +27,10 @@ SCHEMA_BASE = "https://bestiary.dev/schemas/"
 
 
 # ----------------------------------------------------------------------------- reading files
+MAX_DOCUMENT_BYTES = 1 << 20   # 1 MiB: a 4096-joint genome is about 600 KB of TOML
+MAX_NESTING = 64               # levels of arrays and tables (the deepest schema needs 5)
+
+
 def read_document(path: Path, *, error: type[InputError] = InputError) -> dict[str, Any]:
     """Parse a TOML or JSON file (by suffix; TOML otherwise) into a dict.
 
@@ -70,10 +74,6 @@ def _too_deep(path: Path) -> str:
     return f"{path}: $: nested too deeply; genomes and configs nest at most {MAX_NESTING} levels"
 
 
-MAX_DOCUMENT_BYTES = 1 << 20   # 1 MiB: a 4096-joint genome is about 600 KB of TOML
-MAX_NESTING = 64               # levels of arrays and tables (the deepest schema needs 5)
-
-
 def read_bounded(path: Path, *, error: type[InputError] = InputError,
                  limit: int = MAX_DOCUMENT_BYTES) -> bytes:
     """The bytes of a regular file of at most `limit` bytes. A FIFO, device, socket or folder
@@ -109,10 +109,9 @@ def nesting_depth(doc: Any) -> int:
     deepest, stack = 0, [(doc, 1)]
     while stack:
         value, depth = stack.pop()
-        children = value.values() if isinstance(value, dict) else value \
-            if isinstance(value, list) else ()
         if isinstance(value, dict | list):
             deepest = max(deepest, depth)
+            children = value.values() if isinstance(value, dict) else value
             stack.extend((child, depth + 1) for child in children)
     return deepest
 

@@ -7,6 +7,7 @@ bestiary (a crashed stage, a rule that raised, a plugin that failed to import).
 """
 
 import errno
+import os
 import shutil
 from pathlib import Path
 
@@ -94,8 +95,6 @@ def _folder_state(where: Path) -> int | None:
             return errno.ENOSPC
     except OSError:
         return None
-    import os
-
     return None if os.access(folder, os.W_OK) else errno.EACCES
 
 

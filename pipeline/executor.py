@@ -117,11 +117,11 @@ def _inject_fault(name: str) -> None:
 
 
 def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None) -> BuildOutcome:
-    """build_creature, with pipeline errors (and a full disk or read-only folder) returned
-    as outcomes, not retried. With a
-    timeout, a watchdog stops this worker process when the build runs over: its executor
-    sees a dead worker and retries or reports the build. (Only ever in a worker process:
-    the executors never pass a timeout to an in-process build.)"""
+    """build_creature, with pipeline errors (a full disk or read-only folder among them)
+    returned as outcomes, not retried. With a timeout, a watchdog stops this worker process
+    when the build runs over: its executor sees a dead worker and retries or reports the
+    build. (Only ever in a worker process: the executors never pass a timeout to an
+    in-process build.)"""
     watchdog = None
     if timeout:
         watchdog = threading.Timer(timeout, _time_out, (genome.name, timeout))

@@ -374,24 +374,44 @@ def cmd_random(args) -> int:
     return 0
 
 
-def _usd_files(paths: list[Path]) -> list[Path]:
+def _usd_files(paths: list[Path]) -> tuple[list[Path], list[tuple[Path, str]]]:
+    """The USD files under `paths` (folders searched through the published links, hidden
+    staging and version folders left out), and (path, problem) for each path that holds
+    none: every input path ends up in the report."""
     from pipeline.publish import walk_files
 
     files, problems = [], []
     for path in paths:
-        if path.is_dir():   # published links are followed; staging and versions are hidden
+        if path.is_dir():
             found = [p for p in walk_files(path) if p.suffix in (".usd", ".usda", ".usdc",
                                                                  ".usdz")]
             if not found:
-                problems.append(f"{path}: $: no USD files in this folder")
+                problems.append((path, f"{path}: $: no USD files in this folder"))
             files += found
         elif path.exists():
             files.append(path)
         else:
-            problems.append(f"{path}: @{path.name}@: no such file")
+            problems.append((path, f"{path}: @{path.name}@: no such file"))
+    return files, problems
+
+
+def _checked_selectors(profile, profile_path, select: list[str], ignore: list[str]) -> None:
+    """Exit 2 naming every --select, --ignore or profile glob that matches no code."""
+    from pipeline.validators.engine import unknown_selectors
+
+    problems = []
+    for key in ("select", "ignore"):
+        from_profile = list(getattr(profile, key))
+        for pattern in unknown_selectors(from_profile):
+            problems.append(f"{profile_path}: $.{key}[{from_profile.index(pattern)}]: "
+                            f"{pattern!r} matches no rule code, ours or stock")
+        own = {"select": select, "ignore": ignore}[key][len(from_profile):]
+        for pattern in unknown_selectors(own):
+            problems.append(f"--{key}: {pattern!r} matches no rule code, ours or stock "
+                            f"(`bestiary explain` lists bestiary's; stock ones look like "
+                            f"\"usdGeomValidators:*\")")
     if problems:
         raise InputError(problems)
-    return files
 
 
 def cmd_validate(args) -> int:
@@ -401,25 +421,32 @@ def cmd_validate(args) -> int:
     profile = load_profile(args.profile) if args.profile else Profile()
     select = list(profile.select) + list(args.select)
     ignore = list(profile.ignore) + list(args.ignore)
-    findings, problems = [], []
-    files = _usd_files(args.paths)
+    _checked_selectors(profile, args.profile, select, ignore)
+    files, missing = _usd_files(args.paths)
+    reports = [report.FileReport(str(path), error=problem) for path, problem in missing]
+    crashed = False
     for path in files:
         try:
-            findings += check_file(path, select=select or None, ignore=ignore or None,
-                                   options=profile.options)
-        except InputError as exc:
-            problems += exc.problems
-    findings.sort()
-    render = {"text": lambda: report.text(files, findings),
-              "json": lambda: report.as_json(files, findings),
-              "junit": lambda: report.junit(files, findings, args.strict),
-              "github": lambda: report.github(files, findings, args.strict)}[args.format]
-    sys.stdout.write(render())
-    for line in problems:
-        sys.stderr.write(line + "\n")
-    if any(f.severity == Severity.ERROR for f in findings):
+            findings = check_file(path, select=select or None, ignore=ignore or None,
+                                  options=profile.options)
+            reports.append(report.FileReport(str(path), findings))
+        except InputError as exc:   # unreadable: an error entry; the rest are still checked
+            reports.append(report.FileReport(str(path), error=" / ".join(exc.problems)))
+        except Exception as exc:  # a bug while checking this file: report it, go on, exit 3
+            crashed = True
+            reports.append(report.FileReport(
+                str(path), error=f"{path}: internal error while checking it: "
+                                 f"{type(exc).__name__}: {exc}"))
+    render = {"text": report.text, "json": report.as_json, "junit": report.junit,
+              "github": report.github}[args.format]
+    sys.stdout.write(render(reports, args.strict))
+    for entry in reports:   # on stderr too, one line each, whatever the format
+        if entry.error:
+            sys.stderr.write(entry.error + "\n")
+    findings = [f for entry in reports for f in entry.findings]
+    if crashed or any(f.severity == Severity.ERROR for f in findings):
         return 3
-    if problems:
+    if any(entry.error for entry in reports):
         return 2
     limit = Severity.WARNING if args.strict else Severity.FAILURE
     return 1 if any(f.severity >= limit for f in findings) else 0

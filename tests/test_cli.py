@@ -53,7 +53,8 @@ def test_validate_reports_findings_with_exit_1_and_json(cli, usd_data):
     assert f"{bad} @no_units.usda@ FAILURE STAGE.002 3 of 3 unit keys" in text.out
     js = cli("validate", "--format", "json", bad)
     assert js.code == 1
-    assert sorted((f["code"], f["at"]) for f in json.loads(js.out)) == [
+    assert sorted((f["code"], f["at"]) for e in json.loads(js.out)["files"]
+                  for f in e["findings"]) == [
         ("STAGE.002", "@no_units.usda@"),
         ("usdGeomValidators:StageMetadataChecker.MissingMetersPerUnitMetadata", "</>"),
         ("usdGeomValidators:StageMetadataChecker.MissingUpAxisMetadata", "</>")]

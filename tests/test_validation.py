@@ -26,7 +26,8 @@ def test_clean_fixtures_have_no_findings(path):
 
 
 # USD itself complains (to the diagnostic delegate) while reading these broken files
-NOISY = {"joint_order", "missing_reference", "no_element_size", "rest_size",
+NOISY = {"joint_order", "missing_reference", "no_element_size", "reference_to_missing_prim",
+         "rest_size",
          "texture_missing_file"}
 
 
@@ -84,10 +85,16 @@ def test_exit_codes_and_strict(cli, tmp_path):
     assert cli("validate", junk).code == 2
 
 
+def findings_of(data: dict) -> list[dict]:
+    """Every finding of a --format json report, in file order."""
+    return [finding for entry in data["files"] for finding in entry["findings"]]
+
+
 def test_json_junit_and_github_formats(cli):
     bad = USD / "bad" / "skin_with_hole.usda"
     data = json.loads(cli("validate", "--format", "json", bad).out)
-    assert [(d["code"], d["at"], d["severity"]) for d in data] == \
+    assert [(e["file"], e["status"]) for e in data["files"]] == [(str(bad), "failed")]
+    assert [(d["code"], d["at"], d["severity"]) for d in findings_of(data)] == \
         [("MESH.002", "</Creature/Body>", "FAILURE")]
     xml = cli("validate", "--format", "junit", bad, USD / "clean" / "creature.usda").out
     suite = ET.fromstring(xml).find("testsuite")
@@ -105,14 +112,14 @@ def test_profiles_select_ignore_and_set_limits(cli, tmp_path):
     profile = tmp_path / "ours.toml"
     profile.write_text('ignore = ["usd*"]\n[options]\nmax_influences = 4\n')
     result = cli("validate", "--profile", profile, "--format", "json", bad)
-    assert [d["code"] for d in json.loads(result.out)] == ["SKEL.005"]
+    assert [d["code"] for d in findings_of(json.loads(result.out))] == ["SKEL.005"]
     only = cli("validate", "--select", "MESH.*", "--format", "json", bad)
-    assert json.loads(only.out) == []
+    assert findings_of(json.loads(only.out)) == []
     tight = tmp_path / "tight.toml"
     tight.write_text("[options]\nmax_influences = 1\n")
     result = cli("validate", "--profile", tight, "--format", "json",
                  USD / "clean" / "creature.usda")
-    assert [d["code"] for d in json.loads(result.out)] == ["SKEL.004"]
+    assert [d["code"] for d in findings_of(json.loads(result.out))] == ["SKEL.004"]
     wrong = tmp_path / "wrong.toml"
     wrong.write_text('select = "SKEL"\nfoo = 1\n[options]\nmax_influences = "four"\n')
     result = cli("validate", "--profile", wrong, bad)

@@ -4,10 +4,12 @@ return sorted findings."""
 from __future__ import annotations
 
 import fnmatch
+import re
 import threading
 from collections.abc import Iterable
 from pathlib import Path
 
+import numpy as np
 from pxr import Sdf, Tf, Usd, UsdUtils
 
 import pipeline.usd  # noqa: F401  (registers CreatureAPI before any stage opens)
@@ -35,28 +37,100 @@ def selected(code: str, select: Iterable[str] | None, ignore: Iterable[str] | No
     return not (ignore and any(fnmatch.fnmatchcase(code, pattern) for pattern in ignore))
 
 
+MAX_TEXT_NESTING = 1000   # ( [ { levels in a .usda; USD's parser crashed at 200,000 (20,000 held)
+MAX_SCREENED_LAYERS = 2000
+
+
+def stable_text(message: str) -> str:
+    """A USD message that reads the same on every run: one line, without C++ namespaces,
+    memory addresses or the anonymous layer it was composed in."""
+    text = " ".join(message.split())
+    text = re.sub(r"\s*\(recomposing stage on stage [^)]*\)", "", text)
+    text = re.sub(r"pxrInternal_v\d+_\d+__pxrReserved__::", "", text)
+    text = re.sub(r"@anon:0x[0-9a-fA-F]+:([^@]*)@", r"@\1@", text)
+    return re.sub(r"\s*<?0x[0-9a-fA-F]{6,}>?", "", text)
+
+
+def text_nesting(data: bytes) -> int:
+    """The deepest nesting of ( [ { in a .usda outside strings, comments and asset paths."""
+    text = _QUOTED.sub(b"", data)
+    codes = np.frombuffer(text, dtype=np.uint8)
+    step = np.isin(codes, _OPEN).astype(np.int32) - np.isin(codes, _CLOSE).astype(np.int32)
+    return int(np.cumsum(step).max(initial=0))
+
+
+_QUOTED = re.compile(rb'"""[\s\S]*?"""|\'\'\'[\s\S]*?\'\'\'|"(?:\\.|[^"\\\n])*"|'
+                     rb"'(?:\\.|[^'\\\n])*'|#[^\n]*|@@@[\s\S]*?@@@|@[^@\n]*@")
+_OPEN, _CLOSE = np.frombuffer(b"([{", np.uint8), np.frombuffer(b")]}", np.uint8)
+_ASSET = re.compile(rb"@([^@\n]+)@")
+
+
+def screen_layers(path: Path) -> None:
+    """Refuse, before USD parses anything, a text layer among `path` and the .usda files it
+    names that nests deeper than USD's parser survives (it crashes the process). Raises
+    InputError naming the layer."""
+    seen: set[Path] = set()
+    pending = [Path(path).resolve()]
+    while pending and len(seen) < MAX_SCREENED_LAYERS:
+        layer = pending.pop()
+        if layer in seen or layer.suffix.lower() not in (".usda", ".usd") or not layer.is_file():
+            continue
+        seen.add(layer)
+        data = layer.read_bytes()
+        if not data.startswith(b"#usda"):
+            continue      # a crate file, parsed without recursion
+        depth = text_nesting(data)
+        if depth > MAX_TEXT_NESTING:
+            shown = path if layer == Path(path).resolve() else layer
+            raise InputError(f"{path}: @{Path(shown).name}@: nested {depth} levels deep; "
+                             f"bestiary opens at most {MAX_TEXT_NESTING} (USD's text parser "
+                             f"crashes on deep nesting), so it was not opened")
+        for match in _ASSET.findall(_STRINGS_AND_COMMENTS.sub(b"", data)):
+            reference = match.decode("utf-8", "replace").split("[", 1)[0]
+            if reference and "://" not in reference:
+                pending.append((layer.parent / reference).resolve())
+
+
+_STRINGS_AND_COMMENTS = re.compile(rb'"""[\s\S]*?"""|"(?:\\.|[^"\\\n])*"|#[^\n]*')
+
+
 def open_stage(path: Path) -> tuple[Usd.Stage, list[str]]:
     """Open `path`, returning the stage and the warnings USD raised while composing it.
-    Raises InputError (exit 2) for a missing or unreadable file."""
+    Raises InputError (exit 2) for a missing, unreadable or pathological file."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: @{path.name}@: no such file")
+    screen_layers(path)
     delegate = UsdUtils.CoalescingDiagnosticDelegate()
     try:
         stage = Usd.Stage.Open(str(path))
     except Tf.ErrorException as exc:
-        text = " ".join(str(exc).split())
-        raise InputError(f"{path}: @{path.name}@: USD cannot open it: {text[:300]}") from None
+        raise InputError(f"{path}: @{path.name}@: USD cannot open it: "
+                         f"{_first_error(exc)}") from None
     if stage is None:
         raise InputError(f"{path}: @{path.name}@: USD cannot open it")
-    messages = [" ".join(d.commentary.split()) for d in delegate.TakeUncoalescedDiagnostics()]
+    messages = unique_in_order(stable_text(d.commentary)
+                               for d in delegate.TakeUncoalescedDiagnostics())
     return stage, messages
+
+
+def _first_error(exc: Exception) -> str:
+    """The first of the errors USD raised, as one stable line."""
+    lines = [line for line in str(exc).splitlines() if line.strip()]
+    first = lines[0] if lines else str(exc)
+    quoted = re.search(r" : '(.*)'\s*$", first)   # "Error in 'F' at line N in file X : 'MSG'"
+    return stable_text(quoted.group(1) if quoted else first)[:300]
+
+
+def unique_in_order(items: Iterable[str]) -> list[str]:
+    return list(dict.fromkeys(items))
 
 
 def check_file(path: Path | str, *, select: Iterable[str] | None = None,
                ignore: Iterable[str] | None = None,
                options: Options | None = None) -> list[Finding]:
-    """Every finding for one USD file, sorted."""
+    """Every finding for one USD file, sorted. Raises InputError (exit 2) for a file that
+    cannot be read, including one USD fails on while the rules walk it (a truncated payload)."""
     if not Sdf.FileFormat.FindByExtension(Path(path).suffix.lstrip(".")):
         raise InputError(f"{path}: @{Path(path).name}@: not a USD file (want .usd, .usda, "
                          f".usdc or .usdz)")
@@ -65,8 +139,67 @@ def check_file(path: Path | str, *, select: Iterable[str] | None = None,
                         f"USD reported while composing: {message}",
                         "fix the asset path or layer it names")
                 for message in diagnostics]
-    findings += check_stage(stage, str(path), select=select, ignore=ignore, options=options)
-    return sorted(f for f in findings if selected(f.code, select, ignore))
+    try:
+        findings += check_stage(stage, str(path), select=select, ignore=ignore,
+                                options=options)
+    except Tf.ErrorException as exc:   # USD failing on the file's data, not a rule's bug
+        raise InputError(f"{path}: @{Path(path).name}@: USD cannot read it: "
+                         f"{_first_error(exc)}") from None
+    return one_per_cause(sorted(f for f in findings if selected(f.code, select, ignore)))
+
+
+_MISSING = re.compile(r"(?:texture|asset path) '([^']+)' does not resolve|"
+                      r"Could not open asset @([^@]+)@|"
+                      r"unresolvable external dependency '([^']+)'")
+_NAMERS = ("TEX.001", "STAGE.005")   # who reports a missing file best, best first
+
+
+def one_per_cause(findings: list[Finding]) -> list[Finding]:
+    """One finding per missing file: the most specific of bestiary's rules that names it
+    (TEX.001 for a texture, else STAGE.005, each with a fix) stands; the other reports of
+    the same file (the other rule, USD's composition error, its diagnostic under STAGE.001,
+    the stock unresolvable-dependency check) are dropped."""
+    def missing(finding: Finding) -> str | None:
+        match = _MISSING.search(finding.message)
+        return Path(next(g for g in match.groups() if g)).name if match else None
+
+    best: dict[str, int] = {}
+    for finding in findings:
+        name = missing(finding)
+        if name and finding.code in _NAMERS:
+            best[name] = min(best.get(name, len(_NAMERS)), _NAMERS.index(finding.code))
+    kept = [f for f in findings
+            if (name := missing(f)) not in best or f.code == _NAMERS[best[name]]]
+    # USD's composition errors reach us twice: as diagnostics (STAGE.001, with a fix) and
+    # through the stock CompositionErrorTest; the first stands
+    diagnosed = [f.message for f in kept if f.code == "STAGE.001"]
+    return [f for f in kept if not (f.code.endswith("CompositionError")
+                                    and any(f.message.rstrip(".") in d for d in diagnosed))]
+
+
+def known_codes() -> tuple[set[str], set[str]]:
+    """(bestiary's rule codes, the stock validators' names) that selectors may name."""
+    from pxr import UsdValidation
+
+    from pipeline.validators.usd_native import PREFIX
+
+    stock = {v.GetMetadata().name
+             for v in UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+             if not v.GetMetadata().name.startswith(PREFIX)}
+    return set(RULES), stock
+
+
+def unknown_selectors(patterns: Iterable[str]) -> list[str]:
+    """The globs that match no code: none of ours, no stock validator and no identifier one
+    could report ("<validator>.<error>")."""
+    ours, stock = known_codes()
+    unknown = []
+    for pattern in patterns:
+        head = pattern.split(".", 1)[0] if ":" in pattern.split(".", 1)[0] else pattern
+        if not (any(fnmatch.fnmatchcase(code, pattern) for code in ours | stock)
+                or any(fnmatch.fnmatchcase(name, head) for name in stock)):
+            unknown.append(pattern)
+    return unknown
 
 
 def check_stage(stage: Usd.Stage, file: str, *, select: Iterable[str] | None = None,

@@ -1,0 +1,155 @@
+"""`bestiary validate` as a CI gate that a report can be trusted from (issue 17): every input
+gets one entry in every format, one bad file never takes the run down, unknown selectors are
+refused, and messages read the same on every run."""
+
+import json
+import re
+from xml.etree import ElementTree as ET
+
+import pytest
+from conftest import DATA, EXAMPLES, REPO
+
+from pipeline.genome.formats import load_genome
+from pipeline.runner import load_pipeline_config, run_iter
+
+# USD's own complaints about the broken files are what these tests feed it
+pytestmark = pytest.mark.usd_diagnostics("Could not open asset", "Failed to open",
+                                         "crate file corrupt", "Expected", "Failed to resolve")
+
+USD = DATA / "usd"
+LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
+# ::command key=value,key=value::data (workflow-command grammar, after escaping)
+GITHUB_LINE = re.compile(r"^::(error|warning|notice) file=[^,:\r\n]+(,title=[^,:\r\n]+)?::"
+                         r"[^\r\n]*$")
+
+
+@pytest.fixture
+def batch(tmp_path):
+    """A clean file, a real creature, one with a truncated payload, a text layer USD cannot
+    parse, one nested so deep that USD's parser crashes the process, and a missing path."""
+    pipeline = load_pipeline_config(LIGHT)
+    list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, tmp_path / "good"))
+    list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, tmp_path / "cut"))
+    payload = tmp_path / "cut" / "creatures" / "lizard" / "lizard_payload.usdc"
+    data = payload.read_bytes()
+    payload.unlink()                               # the published version is immutable:
+    payload.write_bytes(data[:len(data) // 3])     # a new, truncated file in its place
+    junk = tmp_path / "junk.usda"
+    junk.write_text("#usda 1.0\ndef Xform \"A\" (\n")
+    deep = tmp_path / "deep.usda"
+    depth = 200_000
+    deep.write_text("#usda 1.0\n(\n    customLayerData = " + "{ dictionary a = " * depth + "{}"
+                    + "}" * depth + "\n)\n")
+    return {"clean": USD / "clean" / "creature.usda",
+            "good": tmp_path / "good" / "creatures" / "lizard" / "lizard.usda",
+            "truncated": tmp_path / "cut" / "creatures" / "lizard" / "lizard.usda",
+            "junk": junk, "deep": deep, "missing": tmp_path / "missing.usda"}
+
+
+BROKEN = ("truncated", "junk", "deep", "missing")
+
+
+def test_every_input_gets_one_entry_in_every_format(cli, batch):
+    paths = list(batch.values())
+    junit = cli("validate", "--format", "junit", *paths)
+    assert junit.code == 2
+    suite = ET.fromstring(junit.out).find("testsuite")
+    cases = {case.get("name"): case for case in suite.iter("testcase")}
+    assert set(cases) == {str(p) for p in paths}
+    assert suite.get("tests") == "6" and suite.get("errors") == "4"
+    for name in BROKEN:
+        error = cases[str(batch[name])].find("error")
+        assert error is not None and str(batch[name]) in error.text, name
+    for name in ("clean", "good"):
+        assert list(cases[str(batch[name])]) == [], name        # passed: no child element
+
+    report = json.loads(cli("validate", "--format", "json", *paths).out)
+    status = {entry["file"]: entry["status"] for entry in report["files"]}
+    assert status == {**{str(batch[n]): "error" for n in BROKEN},
+                      str(batch["clean"]): "passed", str(batch["good"]): "passed"}
+    assert report["summary"] == {"files": 6, "findings": 0, "passed": 2, "failed": 0,
+                                 "error": 4}
+
+    github = cli("validate", "--format", "github", *paths)
+    lines = github.out.splitlines()
+    annotations, closing = lines[:-1], lines[-1]
+    assert all(GITHUB_LINE.match(line) for line in annotations), annotations
+    files = [re.search(r"file=([^,]+)", line).group(1) for line in annotations]
+    assert sorted(files) == sorted(str(batch[n]).replace(":", "%3A") for n in BROKEN)
+    assert closing.endswith("4 not readable")
+    assert github.code == 2
+    assert len(github.err_lines) == 4          # and one located line each on stderr
+
+
+def test_a_parser_crash_is_one_error_entry_and_the_rest_are_checked(cli, batch):
+    result = cli("validate", "--strict", batch["deep"], batch["good"])
+    assert result.code == 2
+    assert result.err_lines == [f"{batch['deep']}: @deep.usda@: nested 200002 levels deep; "
+                                f"bestiary opens at most 1000 (USD's text parser crashes on "
+                                f"deep nesting), so it was not opened"]
+    assert result.out.startswith("2 files, 0 findings")
+
+
+def test_a_truncated_payload_is_exit_2_not_a_crash(cli, batch):
+    result = cli("validate", batch["truncated"])
+    assert result.code == 2
+    [line] = result.err_lines
+    assert "USD cannot read it: Sdf crate file corrupt, possibly truncated" in line
+    assert "pxrInternal" not in line and "0x" not in line
+
+
+def test_a_layer_that_references_a_deep_layer_is_screened_too(cli, tmp_path):
+    deep = tmp_path / "inner.usda"
+    deep.write_text("#usda 1.0\n(\n    customLayerData = " + "{ dictionary a = " * 5000 + "{}"
+                    + "}" * 5000 + "\n)\n")
+    outer = tmp_path / "outer.usda"
+    outer.write_text('#usda 1.0\n(\n    subLayers = [@./inner.usda@]\n)\n')
+    result = cli("validate", outer)
+    assert result.code == 2 and "@inner.usda@: nested 5002 levels deep" in result.err
+
+
+@pytest.mark.parametrize("option, pattern", [("--select", "STAGEE.*"),
+                                             ("--ignore", "MESH.9*"),
+                                             ("--select", "usdGeomValidatorz:*")])
+def test_a_selector_that_matches_no_code_is_exit_2(cli, option, pattern):
+    result = cli("validate", option, pattern, USD / "clean" / "creature.usda")
+    assert result.code == 2
+    assert result.err_lines == [f"{option}: {pattern!r} matches no rule code, ours or stock "
+                                f"(`bestiary explain` lists bestiary's; stock ones look like "
+                                f"\"usdGeomValidators:*\")"]
+    assert result.out == ""
+
+
+def test_selectors_naming_real_codes_and_stock_identifiers_are_accepted(cli):
+    for pattern in ("SKEL.*", "usdGeomValidators:*",
+                    "usdGeomValidators:StageMetadataChecker.MissingUpAxisMetadata"):
+        assert cli("validate", "--ignore", pattern, USD / "clean" / "creature.usda").code == 0
+
+
+def test_a_profile_glob_that_matches_no_code_is_exit_2(cli, tmp_path):
+    profile = tmp_path / "typo.toml"
+    profile.write_text('select = ["SKEL.*", "SKLE.*"]\nignore = ["WORLD.9*"]\n')
+    result = cli("validate", "--profile", profile, USD / "clean" / "creature.usda")
+    assert result.code == 2
+    assert result.err_lines == [
+        f"{profile}: $.select[1]: 'SKLE.*' matches no rule code, ours or stock",
+        f"{profile}: $.ignore[0]: 'WORLD.9*' matches no rule code, ours or stock"]
+    for shipped in sorted((REPO / "configs" / "validation").glob("*.toml")):
+        assert cli("validate", "--profile", shipped, USD / "clean").code == 0
+
+
+def test_messages_are_the_same_on_every_run(cli):
+    bad = USD / "bad" / "missing_reference.usda"
+    first, second = cli("validate", bad), cli("validate", bad)
+    assert first.out == second.out
+    assert not re.search(r"0x[0-9a-fA-F]{6,}|pxrInternal", first.out)
+
+
+def test_one_missing_asset_is_one_finding(cli):
+    bad = USD / "bad" / "missing_reference.usda"
+    result = cli("validate", "--format", "json", bad)
+    [entry] = json.loads(result.out)["files"]
+    assert [(f["code"], f["message"]) for f in entry["findings"]] == [
+        ("STAGE.005", "asset path './nope.usda' does not resolve")]
+    # ignoring bestiary's rule shows what USD itself says
+    assert cli("validate", "--ignore", "STAGE.005", bad).out.count("nope.usda") >= 2

@@ -556,11 +556,36 @@ def cmd_explain(args) -> int:
     from pipeline.validators.engine import check_stage  # noqa: F401  (registers the rules)
 
     spec = RULES.get(args.code.upper())
-    if spec is None:
-        raise InputError(f"explain: {args.code}: no such rule code (known: "
-                         f"{', '.join(sorted(RULES))})")
-    sys.stdout.write(f"{spec.code} ({spec.severity.name})\n\n{spec.doc}\n")
+    if spec is not None:
+        sys.stdout.write(f"{spec.code} ({spec.severity.name})\n\n{spec.doc}\n")
+        return 0
+    stock = _stock_validator(args.code)   # what `validate` prints for Pixar's validators
+    if stock is None:
+        raise InputError(f"explain: {args.code}: no such rule code (bestiary's: "
+                         f"{', '.join(sorted(RULES))}; stock ones look like "
+                         f"usdGeomValidators:StageMetadataChecker)")
+    meta = stock.GetMetadata()
+    error = args.code.split(".", 1)[1] if "." in args.code.split(":", 1)[-1] else ""
+    lines = [f"{meta.name} (a stock UsdValidation validator"
+             + (f"; error {error}" if error else "") + ")", "", meta.doc.strip()]
+    if meta.GetKeywords():
+        lines += ["", f"keywords: {', '.join(meta.GetKeywords())}"]
+    if meta.GetSchemaTypes():
+        lines += [f"schema types: {', '.join(map(str, meta.GetSchemaTypes()))}"]
+    sys.stdout.write("\n".join(lines) + "\n")
     return 0
+
+
+def _stock_validator(code: str):
+    """The stock validator behind a code `validate` prints ("plugin:Validator.ErrorName" or
+    "plugin:Validator"), or None."""
+    from pxr import UsdValidation
+
+    if ":" not in code:
+        return None
+    name = code.split(":", 1)[0] + ":" + code.split(":", 1)[1].split(".", 1)[0]
+    registry = UsdValidation.ValidationRegistry()
+    return registry.GetOrLoadValidatorByName(name) if registry.HasValidator(name) else None
 
 
 COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,

@@ -19,8 +19,8 @@ pytestmark = pytest.mark.usd_diagnostics("Could not open asset", "Failed to open
 USD = DATA / "usd"
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
 # ::command key=value,key=value::data (workflow-command grammar, after escaping)
-GITHUB_LINE = re.compile(r"^::(error|warning|notice) file=[^,:\r\n]+(,title=[^,:\r\n]+)?::"
-                         r"[^\r\n]*$")
+GITHUB_LINE = re.compile(r"^::(error|warning|notice) file=[^,:\r\n]+(,line=\d+,col=\d+)?"
+                         r"(,title=[^,:\r\n]+)?::[^\r\n]*$")
 
 
 @pytest.fixture
@@ -77,6 +77,8 @@ def test_every_input_gets_one_entry_in_every_format(cli, batch):
     files = [re.search(r"file=([^,]+)", line).group(1) for line in annotations]
     assert sorted(files) == sorted(str(batch[n]).replace(":", "%3A") for n in BROKEN)
     assert closing.endswith("4 not readable")
+    [junk] = [line for line in annotations if "junk.usda" in line]
+    assert ",line=3,col=1," in junk                  # where the parser stopped
     assert github.code == 2
     assert len(github.err_lines) == 4          # and one located line each on stderr
 
@@ -153,3 +155,15 @@ def test_one_missing_asset_is_one_finding(cli):
         ("STAGE.005", "asset path './nope.usda' does not resolve")]
     # ignoring bestiary's rule shows what USD itself says
     assert cli("validate", "--ignore", "STAGE.005", bad).out.count("nope.usda") >= 2
+
+
+def test_explain_covers_the_stock_codes_validate_prints(cli):
+    report = json.loads(cli("validate", "--format", "json", USD / "bad" / "no_units.usda").out)
+    codes = {f["code"] for entry in report["files"] for f in entry["findings"]}
+    stock = sorted(code for code in codes if ":" in code)
+    assert stock
+    for code in stock:
+        result = cli("explain", code)
+        assert result.code == 0, code
+        assert result.out.startswith(code.split(".")[0] + " (a stock UsdValidation validator")
+    assert cli("explain", "usdGeomValidators:NoSuchChecker").code == 2

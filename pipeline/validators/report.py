@@ -8,6 +8,7 @@ never goes green on a file that was not checked.
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 from xml.etree import ElementTree as ET
 
@@ -118,7 +119,10 @@ def github(reports: list[FileReport], strict: bool) -> str:
     lines = []
     for report in reports:
         if report.error:
-            lines.append(f"::error file={_escape_property(report.file)},"
+            # a parser error names its position ("layer.usda:3:1: Expected ...")
+            where = re.search(r"\.usda?:(\d+):(\d+):", report.error)
+            position = f",line={where.group(1)},col={where.group(2)}" if where else ""
+            lines.append(f"::error file={_escape_property(report.file)}{position},"
                          f"title=bestiary.unreadable::{_escape_data(report.error)}")
         for f in report.findings:
             level = "error" if f.severity >= limit else \

@@ -68,6 +68,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="only these codes (repeatable; adds to the profile's)")
     val.add_argument("--ignore", action="append", default=[], metavar="GLOB",
                      help="skip these codes (repeatable; adds to the profile's)")
+    val.add_argument("--variants", choices=("all", "default"), default="all",
+                     help="all (default): also check every other combination of an asset's "
+                          "lod, animation and look variants, each finding naming its "
+                          "selection; default: only the authored selection")
 
     package = sub.add_parser("package", help="package a creature asset as .usdz",
                              description="Write ASSET (a creature's .usda) and everything it "
@@ -428,7 +432,7 @@ def cmd_validate(args) -> int:
     for path in files:
         try:
             findings = check_file(path, select=select or None, ignore=ignore or None,
-                                  options=profile.options)
+                                  options=profile.options, variants=args.variants)
             reports.append(report.FileReport(str(path), findings))
         except InputError as exc:   # unreadable: an error entry; the rest are still checked
             reports.append(report.FileReport(str(path), error=" / ".join(exc.problems)))

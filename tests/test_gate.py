@@ -167,3 +167,28 @@ def test_explain_covers_the_stock_codes_validate_prints(cli):
         assert result.code == 0, code
         assert result.out.startswith(code.split(".")[0] + " (a stock UsdValidation validator")
     assert cli("explain", "usdGeomValidators:NoSuchChecker").code == 2
+
+
+def test_a_bad_lod_extent_is_caught_only_with_variants_on(cli):
+    bad = USD / "bad" / "lod_outside_extent.usda"
+    every = cli("validate", "--strict", bad)
+    assert every.code == 1
+    assert f"{bad} </Creature> {{lod=lod1}} FAILURE SKEL.006" in every.out
+    assert cli("validate", "--strict", "--variants", "default", bad).code == 0
+
+
+def test_every_variant_combination_of_a_built_asset_is_clean(tmp_path):
+    """lod x animation x look of a full lizard: the SkelRoot extents now hold every LOD
+    (before, lod1 and lod2 stuck out by up to a millimetre: 8 SKEL.006 findings)."""
+    from pxr import Usd
+
+    from pipeline.validators import check_file
+    from pipeline.validators.engine import variant_combinations
+
+    pipeline = load_pipeline_config(None, ["mesh.triangle_budget=1500",
+                                           "smooth.lod_budgets=[800, 300]",
+                                           "uv.resolution=64", "texture.resolution=64"])
+    list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, tmp_path))
+    asset = tmp_path / "creatures" / "lizard" / "lizard.usda"
+    assert len(variant_combinations(Usd.Stage.Open(str(asset)))) == 3 * 2 * 2 - 1
+    assert check_file(asset, variants="all") == []

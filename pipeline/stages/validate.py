@@ -11,7 +11,8 @@ from pipeline.registry import register_stage
 
 @dataclass(frozen=True, kw_only=True)
 class ValidateConfig:
-    strict: bool = True   # warnings fail the build too
+    strict: bool = True      # warnings fail the build too
+    variants: str = "all"    # all: every lod x animation x look combination; default: one
 
 
 @register_stage(name="validate", config=ValidateConfig, requires=("asset",),
@@ -21,7 +22,7 @@ def validate(ctx, cfg: ValidateConfig) -> None:
     from pipeline.validators import Severity, check_file
 
     interface = ctx.staging_dir / ctx.artifacts["asset"].interface
-    findings = check_file(interface)
+    findings = check_file(interface, variants=cfg.variants)
     limit = Severity.WARNING if cfg.strict else Severity.FAILURE
     failing = [f for f in findings if f.severity >= limit]
     if failing:

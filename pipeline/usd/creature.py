@@ -86,6 +86,11 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
              look_paths[data.looks[0][0]])
     time_range, clip_extents = None, {}
     if data.clips:
+        # the extents must hold every LOD: the lod variants switch skins under one extent
+        lod_prims = [payload.GetPrimAtPath(root_path.AppendChild(LOD_PRIM[level]))
+                     for level in range(1, len(data.lods))]
+        for prim in lod_prims:
+            prim.SetActive(True)
         binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
         frames = range(1, 1 + data.clips[0].n_frames)
         time_range = (float(frames[0]), float(frames[-1]))
@@ -94,6 +99,8 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
             author_animation(payload, path, list(skeleton.joint_paths), clip)
             binding.CreateAnimationSourceRel().SetTargets([path])
             clip_extents[clip.name] = (path, extents_per_frame(root, frames))
+        for prim in lod_prims:
+            prim.SetActive(False)
         first = data.clips[0].name
         binding.CreateAnimationSourceRel().SetTargets([clip_extents[first][0]])
         extent = root.CreateExtentAttr()
@@ -194,10 +201,11 @@ def _author_skeleton(stage: Usd.Stage, path: Sdf.Path, skeleton: Skeleton) -> Us
 
 
 def _bounds(stage: Usd.Stage, root: UsdSkel.Root, skeleton: Skeleton) -> Vt.Vec3fArray:
-    """The SkelRoot's extent as the boundable plugins compute it from the skin; the joint
-    spheres' bounds for a skeleton-only asset."""
-    meshes = [UsdGeom.Mesh(p) for p in root.GetPrim().GetChildren()
-              if p.IsA(UsdGeom.Mesh) and p.IsActive()]
+    """The SkelRoot's extent as the boundable plugins compute it from the skin, holding every
+    LOD (the lod variants switch skins under it); the joint spheres' bounds for a
+    skeleton-only asset."""
+    meshes = [UsdGeom.Mesh(p) for p in root.GetPrim().GetAllChildren()   # every LOD
+              if p.IsA(UsdGeom.Mesh)]
     if meshes:
         # The plugin bounds the skinned points once meshes are bound to the skeleton; before
         # that it sees only the joints, so fold in the active meshes' own extents.

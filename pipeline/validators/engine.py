@@ -4,6 +4,7 @@ return sorted findings."""
 from __future__ import annotations
 
 import fnmatch
+import itertools
 import re
 import threading
 from collections.abc import Iterable
@@ -126,11 +127,52 @@ def unique_in_order(items: Iterable[str]) -> list[str]:
     return list(dict.fromkeys(items))
 
 
+# the variant sets that change what an asset draws or how it moves (usd-conventions 2.6, 3.5)
+VARIANT_SETS = ("lod", "animation", "look")
+MAX_COMBINATIONS = 64
+
+
+def variant_combinations(stage: Usd.Stage) -> list[dict[str, str]]:
+    """Every combination of the default prim's `lod`, `animation` and `look` selections other
+    than the authored one, as NVIDIA's asset validator walks them (at most 64)."""
+    root = stage.GetDefaultPrim()
+    if not root:
+        return []
+    sets = root.GetVariantSets()
+    names = [name for name in VARIANT_SETS if sets.HasVariantSet(name)]
+    current = {name: sets.GetVariantSet(name).GetVariantSelection() for name in names}
+    choices = [sets.GetVariantSet(name).GetVariantNames() for name in names]
+    combinations = [dict(zip(names, values, strict=True))
+                    for values in itertools.product(*choices)]
+    return [c for c in combinations if c != current][:MAX_COMBINATIONS]
+
+
+def _in_variants(stage: Usd.Stage, file: str, selection: dict[str, str],
+                 seen: set, **checks) -> list[Finding]:
+    """The findings with `selection` made in the session layer that the authored selection
+    does not have, each naming the selection."""
+    root = stage.GetDefaultPrim()
+    session = stage.GetSessionLayer()
+    with Usd.EditContext(stage, session):
+        for name, value in selection.items():
+            root.GetVariantSets().GetVariantSet(name).SetVariantSelection(value)
+    try:
+        found = check_stage(stage, file, **checks)
+    finally:
+        session.Clear()
+    tag = ", ".join(f"{name}={value}" for name, value in selection.items())
+    return [Finding(f.file, f"{f.at} {{{tag}}}", f.code, f.severity, f.message, f.fix)
+            for f in found if (f.code, f.at, f.message) not in seen]
+
+
 def check_file(path: Path | str, *, select: Iterable[str] | None = None,
-               ignore: Iterable[str] | None = None,
-               options: Options | None = None) -> list[Finding]:
-    """Every finding for one USD file, sorted. Raises InputError (exit 2) for a file that
-    cannot be read, including one USD fails on while the rules walk it (a truncated payload)."""
+               ignore: Iterable[str] | None = None, options: Options | None = None,
+               variants: str = "all") -> list[Finding]:
+    """Every finding for one USD file, sorted; with `variants="all"` (the default) also what
+    every other combination of the asset's lod, animation and look variants shows, its `at`
+    naming the selection (`</lizard/Body_lod1> {lod=lod1, animation=run}`). Raises
+    InputError (exit 2) for a file that cannot be read, including one USD fails on while
+    the rules walk it (a truncated payload)."""
     if not Sdf.FileFormat.FindByExtension(Path(path).suffix.lstrip(".")):
         raise InputError(f"{path}: @{Path(path).name}@: not a USD file (want .usd, .usda, "
                          f".usdc or .usdz)")
@@ -139,9 +181,13 @@ def check_file(path: Path | str, *, select: Iterable[str] | None = None,
                         f"USD reported while composing: {message}",
                         "fix the asset path or layer it names")
                 for message in diagnostics]
+    checks = {"select": select, "ignore": ignore, "options": options}
     try:
-        findings += check_stage(stage, str(path), select=select, ignore=ignore,
-                                options=options)
+        findings += check_stage(stage, str(path), **checks)
+        if variants == "all":
+            seen = {(f.code, f.at, f.message) for f in findings}
+            for selection in variant_combinations(stage):
+                findings += _in_variants(stage, str(path), selection, seen, **checks)
     except Tf.ErrorException as exc:   # USD failing on the file's data, not a rule's bug
         raise InputError(f"{path}: @{Path(path).name}@: USD cannot read it: "
                          f"{_first_error(exc)}") from None

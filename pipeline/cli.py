@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -429,7 +430,8 @@ def cmd_validate(args) -> int:
     files, missing = _usd_files(args.paths)
     reports = [report.FileReport(str(path), error=problem) for path, problem in missing]
     crashed = False
-    for path in files:
+    for index, path in enumerate(files, 1):
+        heartbeat = _Heartbeat(f"validate: checking {path} ({index} of {len(files)})")
         try:
             findings = check_file(path, select=select or None, ignore=ignore or None,
                                   options=profile.options, variants=args.variants)
@@ -441,6 +443,8 @@ def cmd_validate(args) -> int:
             reports.append(report.FileReport(
                 str(path), error=f"{path}: internal error while checking it: "
                                  f"{type(exc).__name__}: {exc}"))
+        finally:
+            heartbeat.stop()
     render = {"text": report.text, "json": report.as_json, "junit": report.junit,
               "github": report.github}[args.format]
     sys.stdout.write(render(reports, args.strict))
@@ -454,6 +458,27 @@ def cmd_validate(args) -> int:
         return 2
     limit = Severity.WARNING if args.strict else Severity.FAILURE
     return 1 if any(f.severity >= limit for f in findings) else 0
+
+
+class _Heartbeat:
+    """A line on stderr every few seconds while one long step runs (a world's validation),
+    so a CI log shows it is alive; nothing for a step that ends sooner."""
+
+    def __init__(self, what: str, every: float = 5.0):
+        import threading
+
+        self.what, self.every, self.started = what, every, time.perf_counter()
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._beat, daemon=True)
+        self.thread.start()
+
+    def _beat(self) -> None:
+        while not self.done.wait(self.every):
+            sys.stderr.write(f"{self.what}: {time.perf_counter() - self.started:.0f} s\n")
+            sys.stderr.flush()
+
+    def stop(self) -> None:
+        self.done.set()
 
 
 def cmd_package(args) -> int:

@@ -9,9 +9,27 @@ from pipeline.validators.base import Severity, prims, rule
 
 
 def _animations(stage: Usd.Stage):
+    """Every SkelAnimation whose samples come from a layer spec not seen yet: a world refers
+    to each species' clip from hundreds of instances and time-shifted phases, all reading
+    the same samples, which are checked (and reported) once, at the first prim met."""
+    seen = set()
     for prim in prims(stage):
-        if prim.IsA(UsdSkel.Animation):
-            yield UsdSkel.Animation(prim)
+        if not prim.IsA(UsdSkel.Animation):
+            continue
+        anim = UsdSkel.Animation(prim)
+        key = tuple(_source(attr) for attr in (anim.GetTranslationsAttr(),
+                                               anim.GetRotationsAttr(), anim.GetScalesAttr(),
+                                               anim.GetJointsAttr()))
+        if key in seen and None not in key:
+            continue
+        seen.add(key)
+        yield anim
+
+
+def _source(attr: Usd.Attribute):
+    """(layer, spec path) of the strongest opinion of an attribute, or None."""
+    stack = attr.GetPropertyStack()
+    return (stack[0].layer.identifier, str(stack[0].path)) if stack else None
 
 
 def _bindings(stage: Usd.Stage):

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
@@ -72,8 +75,6 @@ def creature_skin_sound(stage: Usd.Stage):
     Holes and folds show up as dark seams, break volume-based effects and simulation, and
     bake wrongly into textures.
     """
-    from pipeline.geometry.mesh_checks import check_mesh
-
     for mesh in meshes(stage):
         if not is_creature_skin(mesh):
             continue
@@ -84,11 +85,34 @@ def creature_skin_sound(stage: Usd.Stage):
         points, counts, indices = data
         if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
             indices = _flip(counts, indices)
-        report = check_mesh(points, counts, indices,
-                            intersections=options().mesh_intersections)
+        report = _checked(points, counts, indices, options().mesh_intersections)
         if not report.sound:
             yield (f"<{mesh.GetPath()}>", f"the skin is not sound: {'; '.join(report.problems())}",
                    "re-mesh it (bestiary build with mesh.mesher = \"implicit\")")
+
+
+_REPORTS: OrderedDict = OrderedDict()   # digest of a skin -> its MeshReport (most recent last)
+
+
+def _checked(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
+             intersections: bool):
+    """check_mesh, remembered by the skin's content: walking an asset's variant combinations
+    re-validates the same skins (the lod set only switches which are active), and the
+    self-intersection test is most of a validation's time."""
+    from pipeline.geometry.mesh_checks import check_mesh
+
+    digest = hashlib.sha256()
+    for array in (points, counts, indices):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    key = (digest.hexdigest(), intersections)
+    if key in _REPORTS:
+        _REPORTS.move_to_end(key)
+        return _REPORTS[key]
+    report = check_mesh(points, counts, indices, intersections=intersections)
+    _REPORTS[key] = report
+    while len(_REPORTS) > 64:
+        _REPORTS.popitem(last=False)
+    return report
 
 
 def _flip(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:

@@ -86,9 +86,13 @@ def _parser() -> argparse.ArgumentParser:
     fix = sub.add_parser("fix", help="apply a safe repair for one rule code",
                          description="Repair what rule CODE finds in PATH: STAGE.002 and "
                          "STAGE.004 (stage metadata), MESH.004 and SKEL.006 (extents), "
-                         "SKEL.004 (normalise weights). By default the repair goes into a new "
-                         "layer beside PATH that sublayers it; --in-place edits PATH itself. "
-                         "Never run in CI: CI validates, people fix.")
+                         "SKEL.004 (sort, cap at 4 and normalise weights). By default the "
+                         "repair goes into a new layer beside PATH that sublayers it by a "
+                         "relative path (.usda, or .usdc for SKEL.004's per-point arrays); "
+                         "--in-place edits PATH itself. The repair is validated before it is "
+                         "written: when CODE finds nothing, nothing is written (exit 0); when "
+                         "problems remain, nothing is written either (exit 1). Never run in "
+                         "CI: CI validates, people fix.")
     fix.add_argument("code", metavar="CODE")
     fix.add_argument("path", type=Path, metavar="PATH")
     fix.add_argument("--in-place", action="store_true", help="edit PATH's root layer")
@@ -511,7 +515,8 @@ def cmd_fix(args) -> int:
     target, changed = apply_fix(args.code.upper(), args.path, in_place=args.in_place,
                                 out=args.out)
     sys.stderr.write(f"{args.code.upper()}: {changed}\n")
-    sys.stdout.write(f"{target}\n")
+    if target is not None:
+        sys.stdout.write(f"{target}\n")
     return 0
 
 

@@ -4,13 +4,17 @@ refused, and messages read the same on every run."""
 
 import json
 import re
+import shutil
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import pytest
 from conftest import DATA, EXAMPLES, REPO
+from pxr import Sdf, Usd, UsdSkel, Vt
 
 from pipeline.genome.formats import load_genome
 from pipeline.runner import load_pipeline_config, run_iter
+from pipeline.validators import check_file
 
 # USD's own complaints about the broken files are what these tests feed it
 pytestmark = pytest.mark.usd_diagnostics("Could not open asset", "Failed to open",
@@ -192,3 +196,82 @@ def test_every_variant_combination_of_a_built_asset_is_clean(tmp_path):
     asset = tmp_path / "creatures" / "lizard" / "lizard.usda"
     assert len(variant_combinations(Usd.Stage.Open(str(asset)))) == 3 * 2 * 2 - 1
     assert check_file(asset, variants="all") == []
+
+
+FIXABLE = {"SKEL.004": "weights_not_normalised", "MESH.004": "stale_extent",
+           "STAGE.002": "no_units", "SKEL.006": "skel_root_without_extent",
+           "STAGE.004": "no_time_codes"}
+
+
+def _corpus_copy(tmp_path, fixture):
+    for name in (f"{fixture}.usda", "albedo.png", "normal.png", "creature.usda"):
+        if (USD / "bad" / name).exists():
+            shutil.copy(USD / "bad" / name, tmp_path / name)
+    return tmp_path / f"{fixture}.usda"
+
+
+@pytest.mark.parametrize("code", sorted(FIXABLE))
+def test_a_fix_with_nothing_to_fix_changes_nothing_and_says_so(cli, tmp_path, code):
+    clean = tmp_path / "creature.usda"
+    shutil.copy(USD / "clean" / "creature.usda", clean)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    result = cli("fix", code, clean)
+    assert result.code == 0 and result.out == ""
+    assert result.err_lines == [f"{code}: nothing to fix: {code} finds nothing in {clean}; "
+                                f"nothing was written"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    assert clean.read_bytes() == (USD / "clean" / "creature.usda").read_bytes()
+
+
+@pytest.mark.parametrize("code", sorted(FIXABLE))
+def test_a_fix_leaves_its_code_clean_under_the_strict_gate(cli, tmp_path, code):
+    source = _corpus_copy(tmp_path, FIXABLE[code])
+    before = source.read_bytes()
+    suffix = ".usdc" if code == "SKEL.004" else ".usda"
+    elsewhere = tmp_path / "review" / "deeper" / f"fixed{suffix}"
+    for args in ((), ("-o", elsewhere)):
+        result = cli("fix", code, source, *args)
+        assert result.code == 0, result.err
+        fixed = Path(result.out.strip())
+        assert source.read_bytes() == before                  # the original is untouched
+        report = json.loads(cli("validate", "--strict", "--format", "json", "--select", code,
+                                "--select", "STAGE.005", "--select", "STAGE.008",
+                                fixed).out)
+        assert report["summary"]["findings"] == 0, report
+        layer = Sdf.Layer.FindOrOpen(str(fixed))
+        assert all(p.startswith(("./", "../")) for p in layer.subLayerPaths), \
+            list(layer.subLayerPaths)
+
+
+def test_a_fix_that_cannot_repair_everything_writes_nothing(cli, tmp_path):
+    """Joint indices out of range are no weight problem a renormalisation can repair."""
+    source = tmp_path / "creature.usda"
+    stage = Usd.Stage.Open(str(USD / "clean" / "creature.usda"))
+    body = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Creature/Body"))
+    indices = list(body.GetJointIndicesPrimvar().Get())
+    weights = [0.5 * w for w in body.GetJointWeightsPrimvar().Get()]   # sums of 0.5
+    body.GetJointIndicesPrimvar().Set(Vt.IntArray([7] + indices[1:]))  # the skeleton has 2
+    body.GetJointWeightsPrimvar().Set(Vt.FloatArray(weights))
+    stage.GetRootLayer().Export(str(source))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    result = cli("fix", "SKEL.004", source)
+    assert result.code == 1, result.err
+    assert "nothing was written" in result.err and "joint indices outside" in result.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before      # no layer, no scratch
+
+
+def test_a_fix_caps_influences_at_four(cli, tmp_path):
+    source = tmp_path / "six.usda"
+    stage = Usd.Stage.Open(str(USD / "clean" / "creature.usda"))
+    body = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Creature/Body"))
+    weights = body.GetJointWeightsPrimvar()
+    points = len(weights.Get()) // weights.GetElementSize()
+    body.CreateJointIndicesPrimvar(False, 6).Set(Vt.IntArray([0, 1] * 3 * points))
+    body.CreateJointWeightsPrimvar(False, 6).Set(Vt.FloatArray([0.5, 0.2, 0.1, 0.1, 0.05, 0.05]
+                                                               * points))
+    stage.GetRootLayer().Export(str(source))
+    assert any(f.code == "SKEL.004" for f in check_file(source))
+    result = cli("fix", "SKEL.004", source)
+    assert result.code == 0, result.err
+    assert "resized to 4 influences" in result.err
+    assert [f for f in check_file(Path(result.out.strip())) if f.code == "SKEL.004"] == []

@@ -144,7 +144,8 @@ def test_fix_repairs_into_a_new_layer_and_leaves_the_original(cli, tmp_path, cod
     result = cli("fix", code, source)
     assert result.code == 0, result.err
     fixed = Path(result.out.strip())
-    assert fixed == tmp_path / f"{fixture}.fixed.usda"
+    suffix = ".usdc" if code == "SKEL.004" else ".usda"    # per-point arrays: a crate layer
+    assert fixed == tmp_path / f"{fixture}.fixed{suffix}"
     assert source.read_text() == before
     assert [f.code for f in check_file(fixed) if f.code == code] == []
     in_place = cli("fix", code, source, "--in-place")

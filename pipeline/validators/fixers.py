@@ -5,14 +5,15 @@ Fixers never run in CI."""
 
 from __future__ import annotations
 
+import os
+import shutil
 from pathlib import Path
 
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
 
 from pipeline.errors import InputError
-from pipeline.validators.base import prims
-from pipeline.validators.engine import open_stage
+from pipeline.validators.base import options, prims
 
 
 def _units(stage: Usd.Stage) -> str:
@@ -93,7 +94,7 @@ def _skel_extents(stage: Usd.Stage) -> str:
 
 
 def _weights(stage: Usd.Stage) -> str:
-    count = 0
+    count = resized = 0
     for prim in stage.Traverse():
         binding = UsdSkel.BindingAPI(prim)
         weights = binding.GetJointWeightsPrimvar()
@@ -105,51 +106,96 @@ def _weights(stage: Usd.Stage) -> str:
         w = Vt.FloatArray(weights.Get())
         i = Vt.IntArray(indices.Get())
         if len(w) % k or len(i) != len(w):
-            continue
+            raise InputError(f"<{prim.GetPath()}>: {len(i)} joint indices and {len(w)} "
+                             f"weights for elementSize {k}; re-bind the mesh")
         raw = np.asarray(w, dtype=np.float64).reshape(-1, k)
         if np.any(raw.sum(axis=1) <= 0):
             raise InputError(f"<{prim.GetPath()}>: points with no weight at all cannot be "
                              f"normalised safely; re-bind the mesh")
         UsdSkel.SortInfluences(i, w, k)
+        limit = options().max_influences
+        if k > limit:   # keep each point's strongest influences (sorted first), as USD does
+            UsdSkel.ResizeInfluences(i, k, limit)
+            UsdSkel.ResizeInfluences(w, k, limit)
+            k = limit
+            resized += 1
         UsdSkel.NormalizeWeights(w, k)
+        if weights.GetElementSize() != k:
+            weights.SetElementSize(k)
+            indices.SetElementSize(k)
         weights.Set(w)
         indices.Set(i)
         count += 1
-    return f"sorted and normalised the weights of {count} prims"
+    return (f"sorted and normalised the weights of {count} prims"
+            + (f" ({resized} resized to {options().max_influences} influences)"
+               if resized else ""))
 
 
 FIXERS = {"STAGE.002": _units, "STAGE.004": _time_codes, "MESH.004": _mesh_extents,
           "SKEL.006": _skel_extents, "SKEL.004": _weights}
+BINARY = {"SKEL.004"}   # repairs that author per-point arrays: their layer is a crate file
 
 
 def apply_fix(code: str, path: Path, *, in_place: bool = False, out: Path | None = None
-              ) -> tuple[Path, str]:
-    """Repair what `code` finds in `path`; returns the layer written and what changed."""
+              ) -> tuple[Path | None, str]:
+    """Repair what `code` finds in `path`; returns the layer written (None when there was
+    nothing to fix, and nothing was written) and what changed.
+
+    The repair is written to a temporary file beside its target and validated there; only a
+    repair after which `code` finds nothing (and the new layer passes STAGE.005 and
+    STAGE.008: relative paths, big arrays in a crate file) replaces or creates the target.
+    Otherwise ValidationFailed (exit 1) says what is left, and nothing is written."""
+    from pipeline.errors import ValidationFailed
+    from pipeline.fileio import atomic_path
+    from pipeline.validators.engine import check_file
+
     if code not in FIXERS:
         raise InputError(f"fix: {code}: no safe repair for this code (repairable: "
                          f"{', '.join(sorted(FIXERS))})")
     path = Path(path)
-    stage, _ = open_stage(path)
-    if in_place:
-        target = path
-    else:
-        target = out or path.with_name(f"{path.stem}.fixed.usda")
-        if target.resolve() == path.resolve():
-            raise InputError(f"fix: {target}: would overwrite the input; use --in-place")
-        layer = Sdf.Layer.CreateNew(str(target))
-        relative = Path(path).resolve().relative_to(target.resolve().parent) \
-            if target.resolve().parent in path.resolve().parents else None
-        layer.subLayerPaths.append(f"./{relative}" if relative else str(path.resolve()))
-        source = stage.GetRootLayer()
-        if source.defaultPrim:
-            layer.defaultPrim = source.defaultPrim
-        for key in ("upAxis", "metersPerUnit", "kilogramsPerUnit", "timeCodesPerSecond",
-                    "framesPerSecond", "startTimeCode", "endTimeCode"):
-            if source.pseudoRoot.HasInfo(key):
-                layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
-        layer.Save()
-        stage = Usd.Stage.Open(layer)
-    stage.SetEditTarget(stage.GetRootLayer())
-    changed = FIXERS[code](stage)
-    stage.GetRootLayer().Save()
+    if not [f for f in check_file(path, select=[code], variants="default")]:
+        return None, f"nothing to fix: {code} finds nothing in {path}; nothing was written"
+    suffix = ".usdc" if code in BINARY else ".usda"
+    target = path if in_place else Path(out or path.with_name(f"{path.stem}.fixed{suffix}"))
+    if not in_place and target.resolve() == path.resolve():
+        raise InputError(f"fix: {target}: would overwrite the input; use --in-place")
+    with atomic_path(target) as scratch:
+        if in_place:
+            shutil.copyfile(path, scratch)
+            stage = Usd.Stage.Open(str(scratch))
+        else:
+            stage = _overlay(path, scratch, target)
+        stage.SetEditTarget(stage.GetRootLayer())
+        changed = FIXERS[code](stage)
+        stage.GetRootLayer().Save()
+        left = check_file(scratch, select=[code, "STAGE.005", "STAGE.008"], variants="default")
+        if left:
+            first = left[0]
+            raise ValidationFailed(
+                f"fix: {code}: after the repair {len(left)} finding(s) remain in {target} "
+                f"(first: {first.code} {first.at} {first.message}); nothing was written"
+                + ("; big arrays belong in a .usdc: give -o a .usdc path"
+                   if first.code == "STAGE.008" else ""))
+    stale = Sdf.Layer.Find(str(target))   # a layer USD still holds from before the swap
+    if stale is not None:
+        stale.Reload(force=True)
     return target, changed
+
+
+def _overlay(path: Path, scratch: Path, target: Path) -> Usd.Stage:
+    """A new layer at `scratch` (to become `target`) that sublayers `path` by a path relative
+    to `target`'s folder and copies its stage metadata."""
+    source = Sdf.Layer.FindOrOpen(str(path))
+    if source is None:
+        raise InputError(f"{path}: @{path.name}@: USD cannot open it")
+    layer = Sdf.Layer.CreateNew(str(scratch))
+    relative = os.path.relpath(path.resolve(), target.resolve().parent)
+    layer.subLayerPaths.append(relative if relative.startswith("..") else f"./{relative}")
+    if source.defaultPrim:
+        layer.defaultPrim = source.defaultPrim
+    for key in ("upAxis", "metersPerUnit", "kilogramsPerUnit", "timeCodesPerSecond",
+                "framesPerSecond", "startTimeCode", "endTimeCode"):
+        if source.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
+    layer.Save()
+    return Usd.Stage.Open(layer)

@@ -86,7 +86,8 @@ def _parser() -> argparse.ArgumentParser:
     fix = sub.add_parser("fix", help="apply a safe repair for one rule code",
                          description="Repair what rule CODE finds in PATH: STAGE.002 and "
                          "STAGE.004 (stage metadata), MESH.004 and SKEL.006 (extents), "
-                         "SKEL.004 (sort, cap at 4 and normalise weights). By default the "
+                         "SKEL.004 (sort, cap at 4 and normalise weights), SKEL.007 (identity "
+                         "bind transforms), STAGE.009 (kind component). By default the "
                          "repair goes into a new layer beside PATH that sublayers it by a "
                          "relative path (.usda, or .usdc for SKEL.004's per-point arrays); "
                          "--in-place edits PATH itself. The repair is validated before it is "

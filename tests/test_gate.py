@@ -200,7 +200,8 @@ def test_every_variant_combination_of_a_built_asset_is_clean(tmp_path):
 
 FIXABLE = {"SKEL.004": "weights_not_normalised", "MESH.004": "stale_extent",
            "STAGE.002": "no_units", "SKEL.006": "skel_root_without_extent",
-           "STAGE.004": "no_time_codes"}
+           "STAGE.004": "no_time_codes", "SKEL.007": "bind_transform_missing",
+           "STAGE.009": "asset_without_kind"}
 
 
 def _corpus_copy(tmp_path, fixture):

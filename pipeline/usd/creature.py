@@ -64,6 +64,8 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
 
     payload = new_stage()
     root = UsdSkel.Root.Define(payload, root_path)
+    # the payload opens on its own too (a farm validates every layer): it is the same model
+    Usd.ModelAPI(root.GetPrim()).SetKind(Kind.Tokens.component)
     skel_path = root_path.AppendChild("Skel")
     _author_skeleton(payload, skel_path, skeleton)
     for level, lod in enumerate(data.lods):

@@ -97,31 +97,66 @@ def channels_complete(stage: Usd.Stage):
 
 @rule("ANIM.003", Severity.FAILURE)
 def cycle_loops(stage: Usd.Stage):
-    """An animation marked as a cycle (customData bestiary.cycleFrames = n) repeats every n
-    frames: the pose one cycle after any frame equals that frame's."""
+    """An animation marked as a cycle (customData bestiary.cycleFrames = n) loops: it holds
+    a whole number of n-frame cycles, every channel (translations, rotations, scales) repeats
+    every n frames, and played round, its last pose leads into its first no further than
+    one frame leads into the next (a single baked cycle is checked by that step alone).
+
+    A clip that claims to loop but does not pops once per cycle in every player that loops
+    it (a world's instances, a game engine's state machine)."""
     for anim in _animations(stage):
         data = anim.GetPrim().GetCustomDataByKey("bestiary") or {}
         cycle = int(data.get("cycleFrames", 0) or 0)
-        attr = anim.GetRotationsAttr()
-        times = attr.GetTimeSamples()
-        if cycle <= 0 or len(times) <= cycle:
+        times = anim.GetRotationsAttr().GetTimeSamples()
+        if cycle <= 0 or len(times) < 2:
             continue
-        broken = 0
-        worst = 0.0
-        for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr()):
-            for t in times:
-                if t + cycle not in times:
-                    break
-                a = np.asarray(attr.Get(t), dtype=np.float64)
-                b = np.asarray(attr.Get(t + cycle), dtype=np.float64)
-                gap = float(np.abs(a - b).max()) if a.size else 0.0
-                if gap > 1e-4:
-                    broken += 1
-                    worst = max(worst, gap)
+        site = f"<{anim.GetPath()}>"
+        fix = "bake whole cycles, or clear cycleFrames"
+        if len(times) % cycle:
+            yield (site, f"marked a {cycle}-frame cycle but holds {len(times)} frames, "
+                   f"{len(times) / cycle:.3g} cycles: looped, it jumps", fix)
+            continue
+        channels = [_samples(attr, times) for attr in (anim.GetTranslationsAttr(),
+                                                       anim.GetRotationsAttr(),
+                                                       anim.GetScalesAttr())]
+        channels = [c for c in channels if c is not None]
+        broken, worst = 0, 0.0
+        for values in channels:          # (f, j, c): the pose one cycle on is the same
+            gaps = _pose_gap(values[cycle:], values[:-cycle]) if len(values) > cycle else []
+            broken += int(np.count_nonzero(np.asarray(gaps) > 1e-4))
+            worst = max([worst, *gaps])
         if broken:
-            yield (f"<{anim.GetPath()}>", f"marked a {cycle}-frame cycle but {broken} samples "
-                   f"differ from the sample one cycle later (by up to {worst:.3g})",
-                   "bake whole cycles, or clear cycleFrames")
+            yield (site, f"marked a {cycle}-frame cycle but {broken} samples differ from the "
+                   f"sample one cycle later (by up to {worst:.3g})", fix)
+            continue
+        for values in channels:          # played round: last -> first is one more step
+            steps = _pose_gap(values[1:], values[:-1])
+            wrap = float(_pose_gap(values[:1], values[-1:])[0])
+            if wrap > 2.0 * max(steps, default=0.0) + 1e-4:
+                yield (site, f"marked a {cycle}-frame cycle but its last pose does not lead "
+                       f"into its first: the wrap moves {wrap:.3g}, the largest frame step "
+                       f"{max(steps, default=0.0):.3g}", fix)
+                break
+
+
+def _samples(attr: Usd.Attribute, times: list[float]) -> np.ndarray | None:
+    """(f, j, c) float64 samples of an array attribute at `times`, or None when any is
+    missing or ragged (ANIM.002 reports those)."""
+    values = [attr.Get(t) for t in times]
+    if any(v is None for v in values) or len({len(v) for v in values}) != 1:
+        return None
+    return np.array([np.asarray(v, dtype=np.float64).reshape(len(v), -1) for v in values])
+
+
+def _pose_gap(a: np.ndarray, b: np.ndarray) -> list[float]:
+    """Per frame, the largest difference between poses a and b (f, j, c); for quaternions
+    (c = 4) q and -q are one rotation, so per joint the nearer of the two counts."""
+    diff = np.abs(a - b)
+    if a.shape[-1] == 4:
+        flipped = np.abs(a + b)
+        nearer = diff.max(axis=-1) <= flipped.max(axis=-1)
+        diff = np.where(nearer[..., None], diff, flipped)
+    return [float(d.max()) if d.size else 0.0 for d in diff]
 
 
 @rule("ANIM.004", Severity.FAILURE)

@@ -10,7 +10,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
+from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
 
 from pipeline.errors import InputError
 from pipeline.validators.base import options, prims
@@ -131,8 +131,35 @@ def _weights(stage: Usd.Stage) -> str:
                if resized else ""))
 
 
+def _bind_transforms(stage: Usd.Stage) -> str:
+    """Identity geomBindTransform on every skinned mesh without one (inherited counts):
+    what UsdSkel already assumes, so the skinning does not change."""
+    count = 0
+    for prim in stage.Traverse():
+        binding = UsdSkel.BindingAPI(prim)
+        indices = binding.GetJointIndicesPrimvar()
+        if not (prim.IsA(UsdGeom.PointBased) and indices and indices.HasAuthoredValue()):
+            continue
+        inherited = UsdGeom.PrimvarsAPI(prim).FindPrimvarWithInheritance(
+            "skel:geomBindTransform")
+        if inherited and inherited.HasAuthoredValue():
+            continue
+        binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+        count += 1
+    return f"authored an identity geomBindTransform on {count} skinned meshes"
+
+
+def _kind(stage: Usd.Stage) -> str:
+    """kind = component on a default prim that has none and holds no models (with models
+    below it, choosing between group and assembly is the author's call: STAGE.006)."""
+    root = stage.GetDefaultPrim()
+    Usd.ModelAPI(root).SetKind(Kind.Tokens.component)
+    return f"kind = component on <{root.GetPath()}>"
+
+
 FIXERS = {"STAGE.002": _units, "STAGE.004": _time_codes, "MESH.004": _mesh_extents,
-          "SKEL.006": _skel_extents, "SKEL.004": _weights}
+          "SKEL.006": _skel_extents, "SKEL.004": _weights, "SKEL.007": _bind_transforms,
+          "STAGE.009": _kind}
 BINARY = {"SKEL.004"}   # repairs that author per-point arrays: their layer is a crate file
 
 

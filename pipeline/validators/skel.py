@@ -139,6 +139,32 @@ def binding_api_applied(stage: Usd.Stage):
                    f"without SkelBindingAPI", "apply UsdSkel.BindingAPI")
 
 
+@rule("SKEL.007", Severity.FAILURE)
+def bind_transform_authored(stage: Usd.Stage):
+    """Every skinned mesh states its bind transform, primvars:skel:geomBindTransform (on
+    itself or inherited from an ancestor), the mesh-to-world matrix at bind time (3.9).
+
+    Without it UsdSkel assumes identity, but DCC importers do not all agree: a mesh modelled
+    away from the origin then skins offset in some and not in others. bestiary's meshes are
+    authored in skeleton space, so it writes identity explicitly.
+    """
+    for prim in prims(stage):
+        if not prim.IsA(UsdGeom.PointBased):
+            continue
+        binding = UsdSkel.BindingAPI(prim)
+        indices = binding.GetJointIndicesPrimvar()
+        skinned = (indices and indices.HasAuthoredValue()) or \
+            (binding.GetSkeletonRel() and binding.GetSkeletonRel().GetTargets())
+        if not skinned:
+            continue
+        primvar = UsdGeom.PrimvarsAPI(prim).FindPrimvarWithInheritance(
+            "skel:geomBindTransform")
+        if not (primvar and primvar.HasAuthoredValue()):
+            yield (f"<{prim.GetPath()}>", "skinned without primvars:skel:geomBindTransform",
+                   "run `bestiary fix SKEL.007 PATH` (authors identity, which is what "
+                   "UsdSkel assumes)")
+
+
 @rule("SKEL.006", Severity.FAILURE)
 def skel_root_extent(stage: Usd.Stage):
     """Every SkelRoot authors an extent, with one up-to-date sample per animated frame (3.10).

@@ -147,6 +147,24 @@ def kind_hierarchy(stage: Usd.Stage):
                    "put it under a component or clear its kind")
 
 
+@rule("STAGE.009", Severity.FAILURE)
+def asset_has_kind(stage: Usd.Stage):
+    """A layer's default prim, the prim others reference it by, declares a model kind:
+    component for an asset, assembly or group for what gathers assets (2.1).
+
+    Without a kind the asset is not a model: usdview's model picking, payload and LOD tools
+    and a studio's asset browser walk straight past it, and a world that references it loses
+    its model hierarchy below the assembly.
+    """
+    root = stage.GetDefaultPrim()
+    if not root or Usd.ModelAPI(root).GetKind():
+        return
+    if any(Usd.ModelAPI(p).GetKind() for p in Usd.PrimRange(root) if p != root):
+        return   # models below a kindless prim: STAGE.006 names that one cause
+    yield (f"<{root.GetPath()}>", "the default prim has no model kind",
+           "run `bestiary fix STAGE.009 PATH` (kind = component)")
+
+
 @rule("STAGE.007", Severity.WARNING)
 def typed_prims(stage: Usd.Stage):
     """Every defined prim has a type: Xform, Scope, a gprim, a SkelRoot... (2.3).

@@ -178,11 +178,11 @@ def nonmanifold_places(n: int, triangles: np.ndarray) -> np.ndarray:
 
 
 def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Indices of triangles that cross a triangle they share no vertex with.
+    """Indices of triangles that cross or touch a triangle they share no vertex with.
 
     Broad phase: a uniform grid over triangle bounding boxes. Narrow phase: each edge of one
-    triangle against the other triangle (Moller-Trumbore), both ways; coplanar touching is not
-    counted.
+    triangle against the other triangle (Moller-Trumbore), both ways, edges and corners
+    included; coplanar contact is not counted.
     """
     t = len(triangles)
     if t < 2:
@@ -233,7 +233,11 @@ def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.nda
 
 
 def _segment_hits_triangle(p0: np.ndarray, p1: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """(k,) whether segment p0-p1 (k, 3) crosses triangle tri (k, 3, 3) strictly inside."""
+    """(k,) whether segment p0-p1 (k, 3) meets triangle tri (k, 3, 3), its edges and corners
+    included. Only pairs that share no vertex are tested, and two such triangles of a sound
+    skin never even touch, so a contact is a crossing: counting only strictly inside hits
+    missed every crossing that passes through an edge, as on a mirror plane where a left and a
+    right sphere meet (MeshLab found 172 faces there, this test none)."""
     eps = 1e-12
     d = p1 - p0
     e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
@@ -247,7 +251,57 @@ def _segment_hits_triangle(p0: np.ndarray, p1: np.ndarray, tri: np.ndarray) -> n
     v = np.einsum("ij,ij->i", d, qvec) * inv
     s = np.einsum("ij,ij->i", e2, qvec) * inv
     tol = 1e-9
-    return ok & (u > tol) & (v > tol) & (u + v < 1 - tol) & (s > tol) & (s < 1 - tol)
+    meets = ok & (u >= -tol) & (v >= -tol) & (u + v <= 1 + tol) & (s >= -tol) & (s <= 1 + tol)
+    # a corner of one triangle on a corner of the other is two vertices at one place, not a
+    # crossing (MeshLab agrees); a corner on the other's edge or face still counts
+    at_end = (s <= tol) | (s >= 1 - tol)
+    at_corner = ((u <= tol) & (v <= tol)) | ((u >= 1 - tol) & (v <= tol)) | \
+        ((u <= tol) & (v >= 1 - tol))
+    hits = meets & ~(at_end & at_corner)
+    # a segment in the triangle's plane (an edge lying on the other triangle's edge, as where
+    # two mirrored halves meet) is decided in that plane
+    flat = ~ok & (np.abs(np.einsum("ij,ij->i", tvec, np.cross(e1, e2))) <=
+                  1e-9 * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+                  * np.maximum(np.linalg.norm(d, axis=1), 1e-300))
+    if flat.any():
+        hits[flat] = _coplanar_hits(p0[flat], p1[flat], tri[flat])
+    return hits
+
+
+def _coplanar_hits(p0: np.ndarray, p1: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(k,) whether segment p0-p1 (k, 3), lying in the plane of triangle tri (k, 3, 3),
+    overlaps it along a stretch of positive length (corner-on-corner contact is not)."""
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    drop = np.argmax(np.abs(normal), axis=1)
+    keep = np.array([[1, 2], [0, 2], [0, 1]])[drop]                          # (k, 2)
+    rows = np.arange(len(p0))[:, None]
+    a, b = p0[rows, keep], p1[rows, keep]                                    # (k, 2)
+    corners = tri[rows[:, :, None], np.arange(3)[None, :, None], keep[:, None, :]]  # (k, 3, 2)
+    scale = np.maximum(np.linalg.norm(b - a, axis=1), 1e-300)
+    tol = 1e-9 * scale
+
+    def cross2(o, p, q):
+        return (p[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - \
+            (p[..., 1] - o[..., 1]) * (q[..., 0] - o[..., 0])
+
+    # clip the segment's parameter range [0, 1] against the triangle's three half-planes
+    lo, hi = np.zeros(len(a)), np.ones(len(a))
+    area = cross2(corners[:, 0], corners[:, 1], corners[:, 2])
+    sign = np.where(area >= 0, 1.0, -1.0)
+    for i in range(3):
+        c0, c1 = corners[:, i], corners[:, (i + 1) % 3]
+        fa = sign * cross2(c0, c1, a) / np.maximum(np.linalg.norm(c1 - c0, axis=1), 1e-300)
+        fb = sign * cross2(c0, c1, b) / np.maximum(np.linalg.norm(c1 - c0, axis=1), 1e-300)
+        # inside where f >= -tol; f(t) = fa + t (fb - fa)
+        slope = fb - fa
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (-tol - fa) / slope
+        rising, falling = slope > 0, slope < 0
+        lo = np.where(rising, np.maximum(lo, t), lo)
+        hi = np.where(falling, np.minimum(hi, t), hi)
+        outside = (slope == 0) & (fa < -tol)
+        hi = np.where(outside, -1.0, hi)
+    return (hi - lo) * scale > 1e-6 * scale
 
 
 def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,

@@ -15,7 +15,7 @@ self-intersections is never passed on: the stage fails naming the joints at faul
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -232,9 +232,12 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
         # skin it finds crossings in is searched again here, to name the faces at fault
         from pipeline.adapters.meshlab import self_intersecting_face_count
 
-        if self_intersecting_face_count(result.points, result.triangles()) == 0:
+        crossing = self_intersecting_face_count(result.points, result.triangles())
+        if crossing == 0:
             return
         report = check_mesh(result.points, result.face_counts, result.face_indices)
+        if report.sound:   # MeshLab sees crossings the numpy search could not place
+            report = replace(report, self_intersections=crossing)
     if report.sound:
         return
     near = fault_points(result.points, result.face_counts, result.face_indices, report)

@@ -275,3 +275,23 @@ def test_when_siblings_run_side_by_side_then_the_sweep_joins_them_by_union(skins
     assert report.sound, report.problems()
     ratio = report.volume / union_volume(art["skeleton"])
     assert 0.95 <= ratio <= 1.05, ratio
+
+
+def test_when_meshlab_sees_crossings_the_numpy_search_misses_the_skin_is_refused(
+        skins, monkeypatch):
+    """The stage once trusted the numpy search over MeshLab's count: a skin MeshLab found
+    crossings in, which the numpy search could not place, was passed as sound."""
+    import pipeline.geometry.mesh_checks as mesh_checks
+
+    art = skins(TRICKY / "hand5.toml")
+    mesh = art["mesh"]
+    points = mesh.points.copy()
+    centre = points.mean(axis=0)
+    tip = int(np.argmax(np.linalg.norm(points - centre, axis=1)))
+    points[tip] = centre - 1.5 * (points[tip] - centre)     # through the body and out
+    pierced = Mesh(points, mesh.face_counts, mesh.face_indices)
+    monkeypatch.setattr(mesh_checks, "self_intersecting_faces",
+                        lambda p, t: np.zeros(0, dtype=np.int64))   # a numpy miss
+    with pytest.raises(StageError) as info:
+        ensure_sound(pierced, art["skeleton"], "mesh (implicit)", "hand5", intersections=True)
+    assert "self-intersecting" in str(info.value)

@@ -1,0 +1,87 @@
+"""The numpy self-intersection test that `validate` uses (it must not import pymeshlab),
+against MeshLab's on symmetric and random meshes (issue 17)."""
+
+import numpy as np
+import pytest
+from conftest import EXAMPLES
+
+from pipeline.genome.formats import load_genome
+from pipeline.geometry.mesh import Mesh
+from pipeline.geometry.mesh_checks import check_mesh, self_intersecting_faces
+from pipeline.runner import run_artifacts
+
+pymeshlab = pytest.importorskip("pymeshlab")
+
+
+def meshlab_faces(points: np.ndarray, triangles: np.ndarray) -> set[int]:
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(points, triangles))
+    ms.compute_selection_by_self_intersections_per_face()
+    return set(np.flatnonzero(ms.current_mesh().face_selection_array()).tolist())
+
+
+def icosphere(subdiv: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    ms = pymeshlab.MeshSet()
+    ms.create_sphere(subdiv=subdiv)
+    return ms.current_mesh().vertex_matrix(), ms.current_mesh().face_matrix()
+
+
+def pair(points, triangles, moved):
+    return np.vstack([points, moved]), np.vstack([triangles, triangles + len(points)])
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_two_spheres_meeting_on_a_mirror_plane_are_found(axis):
+    """Offset along an axis, the spheres meet on a plane of symmetry where the crossings pass
+    through shared edges and corners: the strict test found none of MeshLab's 168-172."""
+    points, triangles = icosphere()
+    offset = np.zeros(3)
+    offset[axis] = 1.0
+    both = pair(points, triangles, points + offset)
+    ours = set(self_intersecting_faces(*both).tolist())
+    theirs = meshlab_faces(*both)
+    assert len(theirs) > 150
+    assert ours <= theirs and len(ours) >= 0.8 * len(theirs)
+    # where the two differ it is corners meeting corners, which MeshLab takes both ways
+    report = check_mesh(both[0], np.full(len(both[1]), 3), both[1].ravel())
+    assert not report.sound and report.self_intersections == len(ours)
+
+
+def test_the_two_tests_agree_face_for_face_on_random_overlapping_spheres():
+    points, triangles = icosphere()
+    rng = np.random.default_rng(17)
+    for _ in range(12):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        w, x, y, z = q
+        rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        moved = points @ rotation.T * rng.uniform(0.5, 1.2) + rng.uniform(-1.5, 1.5, 3)
+        both = pair(points, triangles, moved)
+        assert set(self_intersecting_faces(*both).tolist()) == meshlab_faces(*both)
+
+
+def test_a_creature_skin_and_its_mirror_image_overlapping():
+    """A lizard's skin, mirrored through its own mirror plane and nudged along x: MESH.002's
+    test finds what MeshLab finds."""
+    mesh: Mesh = run_artifacts(load_genome(EXAMPLES / "lizard.toml"),
+                               ("genome", "skeleton", "mesh"),
+                               ["mesh.triangle_budget=3000"])["mesh"]
+    triangles = mesh.triangles()
+    mirrored = mesh.points * np.array([-1.0, 1.0, 1.0]) + np.array([0.03, 0.0, 0.0])
+    both = pair(mesh.points, triangles, mirrored)
+    both = (both[0], np.vstack([triangles, triangles[:, ::-1] + len(mesh.points)]))
+    ours = set(self_intersecting_faces(*both).tolist())
+    assert ours and ours == meshlab_faces(*both)
+
+
+def test_cubes_sharing_face_planes_are_found_where_meshlab_sees_none():
+    """Two unit cubes offset by half a side: every crossing is coplanar or edge on face, a
+    case MeshLab's test passes over; the numpy test decides such pairs in their plane."""
+    ms = pymeshlab.MeshSet()
+    ms.create_cube()
+    points, triangles = ms.current_mesh().vertex_matrix(), ms.current_mesh().face_matrix()
+    both = pair(points, triangles, points + np.array([0.5, 0.0, 0.0]))
+    assert meshlab_faces(*both) == set()
+    assert len(self_intersecting_faces(*both)) > 0

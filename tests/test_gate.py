@@ -276,3 +276,26 @@ def test_a_fix_caps_influences_at_four(cli, tmp_path):
     assert result.code == 0, result.err
     assert "resized to 4 influences" in result.err
     assert [f for f in check_file(Path(result.out.strip())) if f.code == "SKEL.004"] == []
+
+
+def _fixtures_of(code: str) -> list[str]:
+    expected = json.loads((USD / "bad" / "expected.json").read_text())
+    return sorted(name for name, case in expected.items()
+                  if any(found == code for found, _ in case["findings"]))
+
+
+@pytest.mark.parametrize("code, fixture", [(code, name) for code in sorted(FIXABLE)
+                                           for name in _fixtures_of(code)])
+def test_every_fixer_on_every_corpus_file_of_its_code(cli, tmp_path, code, fixture):
+    """After `fix`, strict validation of that code passes on what it wrote (every variant),
+    or the fix exits non-zero and writes nothing; the original is never touched."""
+    source = _corpus_copy(tmp_path, fixture)
+    before = source.read_bytes()
+    result = cli("fix", code, source)
+    assert source.read_bytes() == before
+    if result.code != 0:
+        assert result.code == 1 and "nothing was written" in result.err
+        return
+    fixed = Path(result.out.strip())
+    remaining = [f for f in check_file(fixed) if f.code == code]
+    assert remaining == [], remaining

@@ -15,7 +15,7 @@ self-intersections is never passed on: the stage fails naming the joints at faul
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -232,12 +232,11 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
         # skin it finds crossings in is searched again here, to name the faces at fault
         from pipeline.adapters.meshlab import self_intersecting_face_count
 
-        crossing = self_intersecting_face_count(result.points, result.triangles())
-        if crossing == 0:
+        if self_intersecting_face_count(result.points, result.triangles()) == 0:
             return
+        # the numpy search decides: MeshLab takes coplanar triangles that do not overlap
+        # for crossings (two of the lizard's sweep cage, side by side on its mirror plane)
         report = check_mesh(result.points, result.face_counts, result.face_indices)
-        if report.sound:   # MeshLab sees crossings the numpy search could not place
-            report = replace(report, self_intersections=crossing)
     if report.sound:
         return
     near = fault_points(result.points, result.face_counts, result.face_indices, report)

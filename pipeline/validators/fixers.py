@@ -86,10 +86,30 @@ def _mesh_extents(stage: Usd.Stage) -> str:
 
 
 def _skel_extents(stage: Usd.Stage) -> str:
+    """Per-frame SkelRoot extents that hold the skin in every `lod` variant (the union of
+    what the boundable plugin computes in each), so every variant combination is clean."""
     from pipeline.validators.skel import _animated_frames
 
-    count = _author_extents(stage, UsdSkel.Root, _animated_frames,
-                            UsdGeom.Boundable.ComputeExtentFromPlugins)
+    def extent_at(boundable, t):
+        prim = boundable.GetPrim()
+        lods = prim.GetVariantSets().GetVariantSet("lod") \
+            if prim.GetVariantSets().HasVariantSet("lod") else None
+        if lods is None:
+            return UsdGeom.Boundable.ComputeExtentFromPlugins(boundable, t)
+        boxes, session = [], stage.GetSessionLayer()
+        for level in lods.GetVariantNames():
+            with Usd.EditContext(stage, session):
+                lods.SetVariantSelection(level)
+            box = UsdGeom.Boundable.ComputeExtentFromPlugins(UsdGeom.Boundable(prim), t)
+            if box:
+                boxes.append(np.array(box))
+        session.Clear()
+        if not boxes:
+            return None
+        return Vt.Vec3fArray([Gf.Vec3f(*map(float, np.min([b[0] for b in boxes], axis=0))),
+                              Gf.Vec3f(*map(float, np.max([b[1] for b in boxes], axis=0)))])
+
+    count = _author_extents(stage, UsdSkel.Root, _animated_frames, extent_at)
     return f"extents of {count} SkelRoots"
 
 
@@ -180,7 +200,7 @@ def apply_fix(code: str, path: Path, *, in_place: bool = False, out: Path | None
         raise InputError(f"fix: {code}: no safe repair for this code (repairable: "
                          f"{', '.join(sorted(FIXERS))})")
     path = Path(path)
-    if not [f for f in check_file(path, select=[code], variants="default")]:
+    if not check_file(path, select=[code]):   # every variant, as validate checks
         return None, f"nothing to fix: {code} finds nothing in {path}; nothing was written"
     suffix = ".usdc" if code in BINARY else ".usda"
     target = path if in_place else Path(out or path.with_name(f"{path.stem}.fixed{suffix}"))
@@ -195,7 +215,7 @@ def apply_fix(code: str, path: Path, *, in_place: bool = False, out: Path | None
         stage.SetEditTarget(stage.GetRootLayer())
         changed = FIXERS[code](stage)
         stage.GetRootLayer().Save()
-        left = check_file(scratch, select=[code, "STAGE.005", "STAGE.008"], variants="default")
+        left = check_file(scratch, select=[code, "STAGE.005", "STAGE.008"])   # every variant
         if left:
             first = left[0]
             raise ValidationFailed(

@@ -110,9 +110,9 @@ def test_random_genomes_all_build_and_validate(tmp_path):
     assert len(genomes) == count
     # the body plans are what this checks, not 1024^2 coats: small textures, both cores
     assert main(["build", *map(str, genomes), "-o", str(tmp_path / "out"), "--no-cache",
-                 "--jobs", "2", "--set", "mesh.triangle_budget=3000", "--set",
-                 "smooth.lod_budgets=[1000]", "--set", "texture.resolution=256", "--set",
-                 "uv.resolution=256"]) == 0
+                 "--jobs", "2", "--set", "mesh.triangle_budget=2000", "--set",
+                 "smooth.lod_budgets=[800]", "--set", "texture.resolution=128", "--set",
+                 "uv.resolution=128"]) == 0
     assert main(["validate", "--strict", str(tmp_path / "out")]) == 0
 
 

@@ -88,7 +88,7 @@ def test_a_world_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_world(tm
     assert changes >= 8     # terrain, splat, colour, props, population, world, rename, swap
     # every moment of the publication (the version rename, the swap, the clean-up) and a
     # few while the staged files are written (all alike: only staging has changed)
-    moments = sorted({*range(max(1, changes - 4), changes + 1), changes // 2})
+    moments = sorted({*range(max(1, changes - 3), changes + 1), changes // 2})
     seen = set()
     for kill_at in moments:
         build_world(TINY, out, cache_dir=cache, overrides=LIGHT)

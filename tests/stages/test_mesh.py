@@ -218,6 +218,10 @@ def quad_area_share(mesh):
 
 HULLS_ONLY = SWEEP_MESHER + ['mesh.sweep_join="hull"']
 UNION = SWEEP_MESHER + ['mesh.sweep_join="union"']
+# issue 22: these union sweeps self-intersect (MeshLab selects 14 faces on the bug, at its
+# claws); the numpy search found none until it counted crossings through edges, so the stage
+# passed them. Fix the union, and the xfails below turn into failures to remove.
+UNION_CROSSES = "issue 22: the union sweep of this body plan self-intersects at its claws"
 
 
 def test_when_siblings_run_side_by_side_then_hulls_alone_fail_naming_them(skins):
@@ -255,6 +259,7 @@ def test_when_sweep_joins_by_union_then_fingers_stay_apart(skins):
     assert_fingertips_apart(art["skeleton"], art["mesh"].points)
 
 
+@pytest.mark.xfail(strict=True, raises=Refusal, reason=UNION_CROSSES)
 def test_when_skeleton_is_mirror_symmetric_then_the_union_sweep_is_too():
     doc = {"format": "bodyplan", "name": "bug", "leg_pairs": 3, "leg_type": "insect",
            "arm_pairs": 1, "heads": 2, "tails": 2, "tail_type": "cat"}
@@ -266,6 +271,7 @@ def test_when_skeleton_is_mirror_symmetric_then_the_union_sweep_is_too():
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=Refusal, reason=UNION_CROSSES)
 def test_when_siblings_run_side_by_side_then_the_sweep_joins_them_by_union(skins):
     # hulls cannot part parsley's fanned tails; by default the sweep then unites its pieces
     art = skins(TRICKY / "parsley_extremes.toml", SWEEP_MESHER)

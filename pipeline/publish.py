@@ -68,7 +68,8 @@ def _unique() -> str:
 
 def _owner_gone(name: str, mtime: float) -> bool:
     """Whether the process that made staging folder `name` (staging-<host>-<pid>-<n>) is
-    gone: dead on this host, or on another host and untouched for a day."""
+    gone: dead on this host, or untouched for a day (another host's, or a pid this host has
+    since reused)."""
     parts = name.split("-")
     if len(parts) < 4 or not parts[-2].isdigit():
         return True

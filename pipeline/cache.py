@@ -165,18 +165,18 @@ def _allowed_type(name: str) -> type:
 
 def encode(value: Any, arrays: list[np.ndarray]) -> Any:
     """`value` as JSON-ready data; arrays (and numpy scalars) are appended to `arrays`."""
+    if isinstance(value, np.ndarray | np.generic):   # first: np.float64 is also a float
+        array = np.asarray(value)
+        if array.dtype.hasobject:
+            raise UnsupportedArtifact(f"an object array ({array.dtype}) cannot be cached")
+        arrays.append(array)
+        return {"$array": len(arrays) - 1, "scalar": isinstance(value, np.generic)}
     if value is None or isinstance(value, bool | str):
         return value
     if isinstance(value, enum.Enum):
         return {"$enum": _type_name(type(value)), "value": encode(value.value, arrays)}
     if isinstance(value, int | float):
         return value
-    if isinstance(value, np.ndarray | np.generic):
-        array = np.asarray(value)
-        if array.dtype.hasobject:
-            raise UnsupportedArtifact(f"an object array ({array.dtype}) cannot be cached")
-        arrays.append(array)
-        return {"$array": len(arrays) - 1, "scalar": isinstance(value, np.generic)}
     if isinstance(value, tuple):
         return {"$tuple": [encode(v, arrays) for v in value]}
     if isinstance(value, list):
@@ -249,7 +249,7 @@ def pack(entry: Entry, stage: str, key: str) -> bytes:
         archive.writestr("artifacts.json", json.dumps(artifacts))
         for index, array in enumerate(arrays):
             raw = io.BytesIO()
-            np.lib.format.write_array(raw, np.ascontiguousarray(array), allow_pickle=False)
+            np.lib.format.write_array(raw, array, allow_pickle=False)   # keeps 0-d as 0-d
             archive.writestr(f"arrays/{index}.npy", raw.getvalue())
         for relative, data in entry.files.items():
             archive.writestr(f"files/{relative}", data)
@@ -402,12 +402,8 @@ class StageCache:
         if not self.root.is_dir():
             return 0
         for child in self.root.iterdir():
-            if child.is_dir() and (child.name.startswith("v") or child.name in _STAGE_DIRS):
+            # this format's folder, and the stage folders of pickles that format 1 left
+            if child.is_dir() and (child == self.entries_dir or any(child.glob("*.pkl"))):
                 removed += sum(1 for p in child.rglob("*") if p.is_file())
                 shutil.rmtree(child)
         return removed
-
-
-# the stage folders of the format-1 (pickle) cache, which `clear` removes too
-_STAGE_DIRS = {"genome", "skeleton", "mesh", "smooth", "uv", "texture", "rig", "animate",
-               "asset", "validate"}

@@ -526,8 +526,20 @@ def cmd_world(args) -> int:
     from pipeline.world import build_world
 
     spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
-    path = build_world(args.config, args.out, cache_dir=_cache_dir(args),
-                       overrides=args.overrides, executor=spec)
+    # the world's own lines (what it holds, what did not fit) on stderr as plain text
+    world_log = logging.getLogger("pipeline.world")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    world_log.addHandler(handler)
+    world_log.propagate, level = False, world_log.level
+    world_log.setLevel(min(logging.INFO, logging.getLogger().level))
+    try:
+        path = build_world(args.config, args.out, cache_dir=_cache_dir(args),
+                           overrides=args.overrides, executor=spec)
+    finally:
+        world_log.removeHandler(handler)
+        world_log.propagate = True
+        world_log.setLevel(level)
     sys.stdout.write(f"{path}\n")
     return 0
 

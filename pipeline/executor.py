@@ -93,8 +93,14 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
     started = time.perf_counter()
     cache = StageCache(cache_dir) if cache_dir else None
     published: list[Path] = []
-    for _ in run_iter(genome, pipeline, Path(out), cache, published):   # stage by stage
-        pass
+    try:
+        for _ in run_iter(genome, pipeline, Path(out), cache, published):   # stage by stage
+            pass
+    except OSError as exc:   # a full disk or read-only folder is reported, not retried
+        problem = environment_problem(exc, out)
+        if problem is None:
+            raise
+        raise problem from exc
     return BuildOutcome(genome.name, Path(out) / "creatures" / genome.name /
                         f"{genome.name}.usda", time.perf_counter() - started,
                         version=published[0])
@@ -131,13 +137,7 @@ def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None) -> 
         _inject_fault(genome.name)
         started = time.perf_counter()
         try:
-            try:
-                return build_creature(genome, pipeline, out, cache_dir)
-            except OSError as exc:
-                problem = environment_problem(exc, out)
-                if problem is None:
-                    raise
-                raise problem from exc
+            return build_creature(genome, pipeline, out, cache_dir)
         except PipelineError as exc:
             return BuildOutcome(genome.name, None, time.perf_counter() - started,
                                 error=" / ".join(exc.problems), exit_code=exc.exit_code)

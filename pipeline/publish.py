@@ -40,6 +40,13 @@ def versions_dir(target: Path) -> Path:
     return target.parent / f".{target.name}.versions"
 
 
+def published_name(version: Path) -> Path:
+    """The published name a version folder belongs to (the inverse of versions_dir)."""
+    version = Path(version)
+    return version.parent.parent / version.parent.name.removeprefix(".").removesuffix(
+        ".versions")
+
+
 def live_version(target: Path) -> Path | None:
     """The version folder `target` points at now (None when nothing is published)."""
     target = Path(target)
@@ -66,54 +73,55 @@ def _unique() -> str:
     return f"{socket.gethostname()}-{os.getpid()}-{next(_counter)}"
 
 
-def _owner_gone(name: str, mtime: float) -> bool:
-    """Whether the process that made staging folder `name` (staging-<host>-<pid>-<n>) is
-    gone: dead on this host, or untouched for a day (another host's, or a pid this host has
-    since reused)."""
-    parts = name.split("-")
-    if len(parts) < 4 or not parts[-2].isdigit():
+def _owner(suffix: str) -> tuple[str, int] | None:
+    """(host, pid) from the `<host>-<pid>-<n>` that `_unique` made, or None."""
+    head, _, _count = suffix.rpartition("-")
+    host, _, pid = head.rpartition("-")
+    return (host, int(pid)) if host and pid.isdigit() else None
+
+
+def _gone(owner: tuple[str, int] | None, mtime: float) -> bool:
+    """Whether the process that made a leftover is gone: dead on this host, or the leftover
+    untouched for a day (another host's, or a pid this host has since reused)."""
+    if owner is None:
         return True
-    host, pid = "-".join(parts[1:-2]), int(parts[-2])
-    if host != socket.gethostname():
-        return time.time() - mtime > STALE_SECONDS
-    if pid == os.getpid():
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except PermissionError:   # alive, another user's
-        return False
+    host, pid = owner
+    if host == socket.gethostname() and pid != os.getpid():
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        except PermissionError:   # alive, another user's
+            pass
+    elif host == socket.gethostname():
+        return False              # this very process
     return time.time() - mtime > STALE_SECONDS
 
 
 def remove_leftovers(target: Path) -> list[Path]:
-    """Remove the staging folders of dead runs (and the pre-0.4 `.<name>.staging-<pid>`
-    folders beside `target`); returns what was removed."""
+    """Remove what dead runs left of `target`: staging folders, half-made links, and the
+    pre-0.4 `.<name>.staging-<pid>` folders beside it; returns what was removed."""
     target = Path(target)
-    removed = []
-    candidates = []
     folder = versions_dir(target)
-    if folder.is_dir():
-        candidates += [p for p in folder.iterdir() if p.name.startswith("staging-")]
+    legacy = f".{target.name}.staging-"
+    link = f".{target.name}.link-"
+    candidates = [p for p in folder.iterdir() if p.name.startswith("staging-")] \
+        if folder.is_dir() else []
     if target.parent.is_dir():
-        candidates += [p for p in target.parent.glob(f".{target.name}.staging-*")]
-        candidates += [p for p in target.parent.glob(f".{target.name}.link-*")]
+        candidates += [p for p in target.parent.iterdir()
+                       if p.name.startswith((legacy, link))]
+    removed = []
     for path in candidates:
         try:
             mtime = path.lstat().st_mtime
         except FileNotFoundError:
             continue
-        legacy = path.name.startswith(f".{target.name}.staging-")
-        if legacy:
-            pid = path.name.rsplit("-", 1)[-1]
-            gone = not pid.isdigit() or _owner_gone(f"staging-{socket.gethostname()}-{pid}-0",
-                                                    mtime)
-        elif path.name.startswith(f".{target.name}.link-"):
-            gone = _owner_gone("staging-" + path.name.split(".link-", 1)[1], mtime)
+        if path.name.startswith(legacy):      # .<name>.staging-<pid>, this host's
+            pid = path.name.removeprefix(legacy)
+            owner = (socket.gethostname(), int(pid)) if pid.isdigit() else None
         else:
-            gone = _owner_gone(path.name, mtime)
-        if gone:
+            owner = _owner(path.name.removeprefix("staging-").removeprefix(link))
+        if _gone(owner, mtime):
             _remove(path)
             removed.append(path)
     return removed

@@ -128,7 +128,7 @@ def compose_world(cfg: dict, rng: np.random.Generator, versions: dict[str, Path]
     from pipeline.usd.world import species_info, write_world
 
     for name, version in versions.items():
-        pin_creature(version.parent.parent / name, version, world_dir / "creatures" / name)
+        pin_creature(version, world_dir / "creatures" / name)
     terrain_rng, place_rng, props_rng, motion_rng = rng.spawn(4)
     field = build_terrain(terrain_rng, cfg["terrain"], world_dir, provenance)
     rocks = cfg["props"]["rocks"]
@@ -154,12 +154,13 @@ def compose_world(cfg: dict, rng: np.random.Generator, versions: dict[str, Path]
     return world_path
 
 
-def pin_creature(target: Path, version: Path, destination: Path) -> None:
-    """Copy `version`, the folder that published creature `target` pointed at when this
-    world's build made it, into the world (its own copy: rebuilding or deleting the creature
-    later leaves the world as it was composed)."""
-    from pipeline.publish import link_tree, locked
+def pin_creature(version: Path, destination: Path) -> None:
+    """Copy `version`, the creature version folder this world's build published, into the
+    world (its own copy: rebuilding or deleting the creature later leaves the world as it
+    was composed)."""
+    from pipeline.publish import link_tree, locked, published_name
 
+    target = published_name(version)
     with locked(target):     # a concurrent rebuild cannot retire the version meanwhile
         if not version.is_dir():
             raise StageError(f"{target}: was rebuilt by another run while this world was "

@@ -37,7 +37,7 @@ lint: $(STAMP) ## ruff over the package, tests and benchmarks
 	$(BIN)/ruff check pipeline tests bench
 
 schemas-check: $(STAMP) ## fail when schemas/usd/creature drifts from its generated files
-	$(BIN)/python -m pipeline.usd.schema_gen --check
+	$(BIN)/python -m bestiary.usd.schema_gen --check
 
 bench: $(STAMP) ## run the benchmarks; JSON lines on stdout
 	$(BIN)/python -m bench.run

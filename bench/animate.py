@@ -14,9 +14,9 @@ import numpy as np
 
 from bench.common import Timer, emit
 from bench.mesh import QUADRUPED
-from pipeline.genome.formats import check_genome
-from pipeline.geometry.gait import GaitParams, run_cycle
-from pipeline.runner import run_artifacts
+from bestiary.genome.formats import check_genome
+from bestiary.geometry.gait import GaitParams, run_cycle
+from bestiary.runner import run_artifacts
 
 
 def bake_seconds(skeleton, repeat: int) -> tuple[float, float, int]:
@@ -24,8 +24,8 @@ def bake_seconds(skeleton, repeat: int) -> tuple[float, float, int]:
     authoring of the SkelAnimation (in memory)."""
     from pxr import Sdf
 
-    from pipeline.usd.layers import new_stage
-    from pipeline.usd.skinning import author_animation
+    from bestiary.usd.layers import new_stage
+    from bestiary.usd.skinning import author_animation
 
     params = GaitParams(cycle_frames=24, min_frames=24)
     kernel, total = [], []
@@ -44,7 +44,7 @@ def bake_seconds(skeleton, repeat: int) -> tuple[float, float, int]:
 def seed_method_seconds(skeleton, poses: int = 15) -> float:
     """TerraForm's way: pose the skeleton and mesh it anew for every frame (implicit
     mesher, default budget, no smoothing)."""
-    from pipeline.stages.mesh import MeshConfig, _implicit
+    from bestiary.stages.mesh import MeshConfig, _implicit
 
     clip = run_cycle(skeleton, GaitParams(cycle_frames=poses, min_frames=poses))
     cfg = MeshConfig()

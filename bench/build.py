@@ -11,15 +11,15 @@ import tempfile
 from pathlib import Path
 
 from bench.common import Timer, emit, peak_rss_mb
-from pipeline.cache import StageCache
-from pipeline.genome.formats import load_genome
-from pipeline.paths import CONFIG_DIR
-from pipeline.runner import load_pipeline_config, run_iter
+from bestiary.cache import StageCache
+from bestiary.genome.formats import load_genome
+from bestiary.paths import CONFIG_DIR
+from bestiary.runner import load_pipeline_config, run_iter
 
 
 def main() -> None:
     from bench.scaling import body_plan
-    from pipeline.genome.formats import check_genome
+    from bestiary.genome.formats import check_genome
 
     pipeline = load_pipeline_config(None)
     genomes = [load_genome(CONFIG_DIR / "examples" / f"{name}.toml")

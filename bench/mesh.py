@@ -18,12 +18,12 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from bench.common import Timer, emit, peak_rss_mb, reference_ms
-from pipeline.genome.bodyplan import random_bodyplan
-from pipeline.genome.formats import check_genome
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.mesh_checks import check_mesh
-from pipeline.geometry.skin import union_volume
-from pipeline.runner import run_artifacts
+from bestiary.genome.bodyplan import random_bodyplan
+from bestiary.genome.formats import check_genome
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.skin import union_volume
+from bestiary.runner import run_artifacts
 
 QUADRUPED = {"format": "bodyplan", "name": "quadruped", "heads": 1, "tails": 1, "leg_pairs": 2,
              "arm_pairs": 0, "neck_length": 3, "torso_length": 4, "tail_length": 4}
@@ -56,7 +56,7 @@ def genome_docs(count: int, seed: int) -> list[dict]:
 
 
 def limit_surface(mesh: Mesh) -> Mesh:
-    from pipeline.geometry.subdivision import catmull_clark
+    from bestiary.geometry.subdivision import catmull_clark
 
     return Mesh(*catmull_clark(mesh.points, mesh.face_counts, mesh.face_indices, 2))
 
@@ -83,7 +83,7 @@ def measure(doc: dict, mesher: str) -> dict:
 
 
 def quadruped(mesher: str) -> None:
-    from pipeline.geometry.sweep import sweep_cage
+    from bestiary.geometry.sweep import sweep_cage
 
     quad = check_genome(QUADRUPED, "<quadruped>")
     stage_times, cage_times = [], []
@@ -111,8 +111,8 @@ def finest_memory() -> None:
     smallest radius, bounded only by max_grid_points (a fresh process, so nothing else
     counts)."""
     code = ("from bench.common import peak_rss_mb, emit\n"
-            "from pipeline.genome.formats import load_genome\n"
-            "from pipeline.runner import run_artifacts\n"
+            "from bestiary.genome.formats import load_genome\n"
+            "from bestiary.runner import run_artifacts\n"
             "g = load_genome('tests/data/genomes/tricky/parsley_extremes.toml')\n"
             "a = run_artifacts(g, ('genome', 'skeleton', 'mesh'),"
             " ['mesh.max_raw_triangles=100000000'])\n"

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import Timer, emit, peak_rss_mb
-from pipeline.genome.formats import check_genome, load_genome
-from pipeline.paths import CONFIG_DIR
-from pipeline.runner import load_pipeline_config, run_iter
+from bestiary.genome.formats import check_genome, load_genome
+from bestiary.paths import CONFIG_DIR
+from bestiary.runner import load_pipeline_config, run_iter
 
 SKIN_AND_RIG = ['stages=["genome", "skeleton", "mesh", "smooth", "rig", "animate"]']
 LIGHT = ["uv.resolution=256", "texture.resolution=256", "mesh.triangle_budget=4000",
@@ -94,7 +94,7 @@ def texture_curve(sizes, out: Path) -> None:
 
 def instances_curve(counts, seconds: float, out: Path) -> None:
     from bench.world import compose_and_open
-    from pipeline.usd.world import species_info
+    from bestiary.usd.world import species_info
 
     frames = int(seconds * 24)
     pipeline = load_pipeline_config(None, LIGHT + [f"animate.min_frames={frames + 48}"])
@@ -112,7 +112,7 @@ def instances_curve(counts, seconds: float, out: Path) -> None:
 
 
 def terrain_curve(resolutions) -> None:
-    from pipeline.geometry.terrain import TerrainParams, generate
+    from bestiary.geometry.terrain import TerrainParams, generate
 
     for resolution in resolutions:
         with Timer() as timer:
@@ -124,9 +124,9 @@ def terrain_curve(resolutions) -> None:
 def workers_curve(species: int, workers, out: Path) -> None:
     """The species builds of a world (lizard mutants, default settings with one look) on 1
     worker in this process and on process pools of 2 and 4."""
-    from pipeline.evolution import gated_mutant
-    from pipeline.executor import ExecutorSpec, run_builds
-    from pipeline.genome.evolve import GateConfig, MutationConfig
+    from bestiary.evolution import gated_mutant
+    from bestiary.executor import ExecutorSpec, run_builds
+    from bestiary.genome.evolve import GateConfig, MutationConfig
 
     lizard = load_genome(CONFIG_DIR / "examples" / "lizard.toml")
     genomes = [gated_mutant(lizard, f"w{k:02d}", k, MutationConfig(), GateConfig())[0]

@@ -15,14 +15,14 @@ import numpy as np
 
 from bench.common import Timer, emit
 from bench.mesh import QUADRUPED, genome_docs
-from pipeline.genome.formats import check_genome
-from pipeline.runner import run_artifacts
+from bestiary.genome.formats import check_genome
+from bestiary.runner import run_artifacts
 
 SKIN = ("genome", "skeleton", "mesh", "smooth")
 
 
 def uv_and_bake(repeat: int) -> None:
-    from pipeline.stages.texture import TextureConfig, bake_looks, genome_palette
+    from bestiary.stages.texture import TextureConfig, bake_looks, genome_palette
 
     genome = check_genome(QUADRUPED, "<quadruped>")
     base = run_artifacts(genome, SKIN, ["mesh.triangle_budget=15000", "smooth.lod_budgets=[]"])
@@ -50,8 +50,8 @@ def uv_and_bake(repeat: int) -> None:
 def memory_4096() -> None:
     code = ("from bench.common import emit, peak_rss_mb, Timer\n"
             "from bench.mesh import QUADRUPED\n"
-            "from pipeline.genome.formats import check_genome\n"
-            "from pipeline.runner import run_artifacts\n"
+            "from bestiary.genome.formats import check_genome\n"
+            "from bestiary.runner import run_artifacts\n"
             "g = check_genome(QUADRUPED, 'q')\n"
             "with Timer() as t:\n"
             "    a = run_artifacts(g, ('genome', 'skeleton', 'mesh', 'smooth', 'uv', 'texture'),"

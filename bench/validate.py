@@ -19,18 +19,18 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def mesh_rules_cache_clear() -> None:
-    from pipeline.validators import mesh_rules
+    from bestiary.validators import mesh_rules
 
     mesh_rules._REPORTS.clear()
 
 
 def main() -> None:
-    from pipeline.executor import ExecutorSpec
-    from pipeline.genome.formats import load_genome
-    from pipeline.runner import load_pipeline_config, run_iter
-    from pipeline.validators import check_file
-    from pipeline.validators.engine import variant_combinations
-    from pipeline.world import build_world
+    from bestiary.executor import ExecutorSpec
+    from bestiary.genome.formats import load_genome
+    from bestiary.runner import load_pipeline_config, run_iter
+    from bestiary.validators import check_file
+    from bestiary.validators.engine import variant_combinations
+    from bestiary.world import build_world
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

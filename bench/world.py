@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import Timer, emit, peak_rss_mb
-from pipeline.genome.formats import load_genome
-from pipeline.runner import load_pipeline_config, run_iter
+from bestiary.genome.formats import load_genome
+from bestiary.runner import load_pipeline_config, run_iter
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -24,9 +24,9 @@ REPO = Path(__file__).resolve().parent.parent
 def main() -> None:
     from pxr import Usd
 
-    from pipeline.geometry.terrain import TerrainParams, generate
-    from pipeline.usd.world import species_info
-    from pipeline.world import build_props
+    from bestiary.geometry.terrain import TerrainParams, generate
+    from bestiary.usd.world import species_info
+    from bestiary.world import build_props
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -85,10 +85,10 @@ def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resol
     every instance proxy. Returns the times (seconds), counts and file sizes (MB, KB)."""
     from pxr import Usd
 
-    from pipeline.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
-    from pipeline.usd.terrain import write_terrain
-    from pipeline.usd.world import write_world
-    from pipeline.world import _run_across
+    from bestiary.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
+    from bestiary.usd.terrain import write_terrain
+    from bestiary.usd.world import write_world
+    from bestiary.world import _run_across
 
     frames = int(seconds * 24)
     rng = np.random.default_rng(2)

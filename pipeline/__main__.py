@@ -1,7 +1,7 @@
-"""`python -m pipeline` runs the same CLI as the `bestiary` console script."""
+"""`python -m bestiary` runs the same CLI as the `bestiary` console script."""
 
 import sys
 
-from pipeline.cli import main
+from bestiary.cli import main
 
 sys.exit(main())

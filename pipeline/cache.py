@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import __version__
-from pipeline.fileio import write_bytes_atomic
+from bestiary import __version__
+from bestiary.fileio import write_bytes_atomic
 
 log = logging.getLogger(__name__)
 
@@ -58,10 +58,10 @@ SHAPING_LIBRARIES = ("usd-core", "numpy", "scipy", "scikit-image", "pymeshlab", 
 # the only classes an entry may rebuild ("module:qualname"); plugins add theirs with
 # allow_artifact_type
 ARTIFACT_TYPES = {
-    "pipeline.genome.formats:GenomeDoc", "pipeline.genome.tree:JointTree",
-    "pipeline.geometry.skeleton:Skeleton", "pipeline.geometry.mesh:Mesh",
-    "pipeline.stages.uv:Atlas", "pipeline.stages.texture:Look", "pipeline.stages.rig:Weights",
-    "pipeline.geometry.gait:Clip", "pipeline.usd.creature:CreatureFiles",
+    "bestiary.genome.formats:GenomeDoc", "bestiary.genome.tree:JointTree",
+    "bestiary.geometry.skeleton:Skeleton", "bestiary.geometry.mesh:Mesh",
+    "bestiary.stages.uv:Atlas", "bestiary.stages.texture:Look", "bestiary.stages.rig:Weights",
+    "bestiary.geometry.gait:Clip", "bestiary.usd.creature:CreatureFiles",
 }
 
 
@@ -80,7 +80,7 @@ def code_identity() -> str:
     genomes and world configs are inputs (hashed in their own keys), the part library is
     hashed into each assembly's key, and validation profiles only shape `validate`, which is
     never cached; editing configs/world.toml must not rebuild every species."""
-    from pipeline.paths import PACKAGE_DIR, SCHEMA_DIR
+    from bestiary.paths import PACKAGE_DIR, SCHEMA_DIR
 
     digest = hashlib.sha256()
     for root in (PACKAGE_DIR, SCHEMA_DIR):

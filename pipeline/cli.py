@@ -13,10 +13,10 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from pipeline import __version__
-from pipeline.errors import InputError, PipelineError, StageError, environment_problem
+from bestiary import __version__
+from bestiary.errors import InputError, PipelineError, StageError, environment_problem
 
-log = logging.getLogger("pipeline")
+log = logging.getLogger("bestiary")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -193,7 +193,7 @@ def evolution_commands(sub) -> None:
     psub = part.add_subparsers(dest="part_command", metavar="ACTION", required=True)
 
     def library_option(p):
-        from pipeline.paths import CONFIG_DIR
+        from bestiary.paths import CONFIG_DIR
 
         p.add_argument("--library", type=Path, default=CONFIG_DIR / "parts",
                        help="the library folder (default: the starter library, configs/parts, "
@@ -230,7 +230,7 @@ def cache_options(parser) -> None:
 
 def _cache_dir(args) -> Path | None:
     """The absolute cache folder a build uses (None with --no-cache)."""
-    from pipeline.cache import default_cache_dir
+    from bestiary.cache import default_cache_dir
 
     if getattr(args, "no_cache", False):
         return None
@@ -298,10 +298,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 # ----------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
-    from pipeline.cache import StageCache
-    from pipeline.executor import Progress, choose, failure, run_builds
-    from pipeline.genome.formats import load_genome
-    from pipeline.runner import load_pipeline_config, run_iter
+    from bestiary.cache import StageCache
+    from bestiary.executor import Progress, choose, failure, run_builds
+    from bestiary.genome.formats import load_genome
+    from bestiary.runner import load_pipeline_config, run_iter
 
     pipeline = load_pipeline_config(args.config, args.overrides)
     genomes, problems = [], []
@@ -348,10 +348,10 @@ def cmd_build(args) -> int:
 def cmd_random(args) -> int:
     import numpy as np
 
-    from pipeline import tomlw
-    from pipeline.fileio import write_text_atomic
-    from pipeline.genome.bodyplan import random_bodyplan
-    from pipeline.genome.formats import check_genome
+    from bestiary import tomlw
+    from bestiary.fileio import write_text_atomic
+    from bestiary.genome.bodyplan import random_bodyplan
+    from bestiary.genome.formats import check_genome
 
     problems = []
     if args.count < 1 or args.count > 100_000:
@@ -388,7 +388,7 @@ def _usd_files(paths: list[Path]) -> tuple[list[Path], list[tuple[Path, str]]]:
     """The USD files under `paths` (folders searched through the published links, hidden
     staging and version folders left out), and (path, problem) for each path that holds
     none: every input path ends up in the report."""
-    from pipeline.publish import walk_files
+    from bestiary.publish import walk_files
 
     files, problems = [], []
     for path in paths:
@@ -407,7 +407,7 @@ def _usd_files(paths: list[Path]) -> tuple[list[Path], list[tuple[Path, str]]]:
 
 def _checked_selectors(profile, profile_path, select: list[str], ignore: list[str]) -> None:
     """Exit 2 naming every --select, --ignore or profile glob that matches no code."""
-    from pipeline.validators.engine import unknown_selectors
+    from bestiary.validators.engine import unknown_selectors
 
     problems = []
     for key in ("select", "ignore"):
@@ -425,8 +425,8 @@ def _checked_selectors(profile, profile_path, select: list[str], ignore: list[st
 
 
 def cmd_validate(args) -> int:
-    from pipeline.validators import Severity, check_file, report
-    from pipeline.validators.profile import Profile, load_profile
+    from bestiary.validators import Severity, check_file, report
+    from bestiary.validators.profile import Profile, load_profile
 
     profile = load_profile(args.profile) if args.profile else Profile()
     select = list(profile.select) + list(args.select)
@@ -489,8 +489,8 @@ class _Heartbeat:
 def cmd_package(args) -> int:
     from pxr import Sdf, UsdUtils
 
-    from pipeline.fileio import atomic_path
-    from pipeline.validators import Severity, check_file
+    from bestiary.fileio import atomic_path
+    from bestiary.validators import Severity, check_file
 
     asset = Path(args.asset)
     if not asset.is_file():
@@ -511,7 +511,7 @@ def cmd_package(args) -> int:
 
 
 def cmd_fix(args) -> int:
-    from pipeline.validators.fixers import apply_fix
+    from bestiary.validators.fixers import apply_fix
 
     target, changed = apply_fix(args.code.upper(), args.path, in_place=args.in_place,
                                 out=args.out)
@@ -522,12 +522,12 @@ def cmd_fix(args) -> int:
 
 
 def cmd_world(args) -> int:
-    from pipeline.executor import choose
-    from pipeline.world import build_world
+    from bestiary.executor import choose
+    from bestiary.world import build_world
 
     spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
     # the world's own lines (what it holds, what did not fit) on stderr as plain text
-    world_log = logging.getLogger("pipeline.world")
+    world_log = logging.getLogger("bestiary.world")
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(message)s"))
     world_log.addHandler(handler)
@@ -547,7 +547,7 @@ def cmd_world(args) -> int:
 def cmd_cache(args) -> int:
     import json
 
-    from pipeline.cache import StageCache
+    from bestiary.cache import StageCache
 
     cache = StageCache(_cache_dir(args))
     if args.cache_command == "clear":
@@ -580,7 +580,7 @@ def _human(size: float) -> str:
 
 
 def cmd_stages(args) -> int:
-    from pipeline.registry import stages
+    from bestiary.registry import stages
 
     for spec in stages().values():
         doc = (spec.func.__doc__ or "").strip().splitlines()[0]
@@ -590,8 +590,8 @@ def cmd_stages(args) -> int:
 
 
 def cmd_config(args) -> int:
-    from pipeline import tomlw
-    from pipeline.runner import load_pipeline_config
+    from bestiary import tomlw
+    from bestiary.runner import load_pipeline_config
 
     pipeline = load_pipeline_config(args.config, args.overrides)
     sys.stdout.write(tomlw.dumps(pipeline.resolved()))
@@ -599,8 +599,8 @@ def cmd_config(args) -> int:
 
 
 def cmd_explain(args) -> int:
-    from pipeline.validators.base import RULES
-    from pipeline.validators.engine import check_stage  # noqa: F401  (registers the rules)
+    from bestiary.validators.base import RULES
+    from bestiary.validators.engine import check_stage  # noqa: F401  (registers the rules)
 
     spec = RULES.get(args.code.upper())
     if spec is not None:
@@ -639,5 +639,5 @@ COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,
             "fix": cmd_fix, "package": cmd_package, "world": cmd_world, "cache": cmd_cache,
             "stages": cmd_stages, "config": cmd_config, "explain": cmd_explain,
             **{name: (lambda args, name=name: getattr(
-                __import__("pipeline.evolution", fromlist=["x"]), f"cmd_{name}")(args))
+                __import__("bestiary.evolution", fromlist=["x"]), f"cmd_{name}")(args))
                for name in ("mutate", "crossover", "graft", "evolve", "part")}}

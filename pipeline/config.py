@@ -20,8 +20,8 @@ from typing import Any
 from jsonschema import Draft202012Validator
 from referencing import Registry, Resource
 
-from pipeline.errors import ConfigError, InputError
-from pipeline.paths import SCHEMA_DIR
+from bestiary.errors import ConfigError, InputError
+from bestiary.paths import SCHEMA_DIR
 
 SCHEMA_BASE = "https://bestiary.dev/schemas/"
 

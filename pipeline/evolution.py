@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import tomlw
-from pipeline.config import read_document, schema_problems
-from pipeline.errors import ConfigError, InputError
-from pipeline.fileio import write_text_atomic
-from pipeline.genome.evolve import (
+from bestiary import tomlw
+from bestiary.config import read_document, schema_problems
+from bestiary.errors import ConfigError, InputError
+from bestiary.fileio import write_text_atomic
+from bestiary.genome.evolve import (
     Edit,
     GateConfig,
     MutationConfig,
@@ -32,10 +32,10 @@ from pipeline.genome.evolve import (
     subtree,
     topological,
 )
-from pipeline.genome.formats import GenomeDoc, check_genome, load_genome
-from pipeline.genome.tree import ROLES, mirror_rows, tree_from_rows
-from pipeline.geometry.skeleton import pose_tree
-from pipeline.paths import CONFIG_DIR
+from bestiary.genome.formats import GenomeDoc, check_genome, load_genome
+from bestiary.genome.tree import ROLES, mirror_rows, tree_from_rows
+from bestiary.geometry.skeleton import pose_tree
+from bestiary.paths import CONFIG_DIR
 
 ATTEMPTS = 50          # draws per offspring before giving up on the gates
 LINEAGE_LIMIT = 64     # hashes the genome schema allows
@@ -54,7 +54,7 @@ def load_evolve_config(path: Path | None) -> tuple[MutationConfig, GateConfig]:
 def genome_rows(genome: GenomeDoc) -> list[dict]:
     """The genome as skeleton rows (a body plan is expanded; an assembly already was)."""
     if genome.format == "bodyplan":
-        from pipeline.genome.bodyplan import expand_bodyplan
+        from bestiary.genome.bodyplan import expand_bodyplan
 
         return expand_bodyplan(genome.doc)
     return [dict(row) for row in genome.doc["joints"]]
@@ -334,7 +334,7 @@ def cmd_evolve(args) -> int:
 
 
 def cmd_part(args) -> int:
-    from pipeline.genome.parts import (
+    from bestiary.genome.parts import (
         Part,
         cut_part,
         find_part,

@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from pipeline.errors import InputError, PipelineError, StageError, environment_problem
+from bestiary.errors import InputError, PipelineError, StageError, environment_problem
 
 KINDS = ("inline", "processes", "dask")
 
@@ -87,8 +87,8 @@ class BuildOutcome:
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
     """Build one genome through the pipeline (runs in whichever worker gets it)."""
-    from pipeline.cache import StageCache
-    from pipeline.runner import run_iter
+    from bestiary.cache import StageCache
+    from bestiary.runner import run_iter
 
     started = time.perf_counter()
     cache = StageCache(cache_dir) if cache_dir else None
@@ -260,7 +260,7 @@ def _failed(name: str, attempts: int, exc: Exception, timeout: float | None = No
 
 
 def _dask(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
-    from pipeline.adapters import require
+    from bestiary.adapters import require
 
     distributed = require("distributed", "world", "dist")
     for noisy in ("distributed", "tornado", "bokeh"):   # keep stderr to our progress lines

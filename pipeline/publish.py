@@ -173,7 +173,7 @@ class Publication:
             raise
 
     def _swap_in(self) -> Path:
-        from pipeline.cache import tree_digest
+        from bestiary.cache import tree_digest
 
         digest = tree_digest(self.staging)[:16]
         folder = versions_dir(self.target)

@@ -1,6 +1,6 @@
 """The stage registry: each stage declares its name, config class, `requires` and `provides`.
 
-Built-in stages are listed in `pipeline.stages.BUILTIN_ORDER`; third-party stages come in through
+Built-in stages are listed in `bestiary.stages.BUILTIN_ORDER`; third-party stages come in through
 the `bestiary.stages` entry point group. A duplicate name is an error naming both origins.
 """
 
@@ -10,7 +10,7 @@ import importlib.metadata
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from pipeline.errors import PipelineError, PlanError
+from bestiary.errors import PipelineError, PlanError
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ def register_stage(*, name: str, config: type, requires=(), provides=(), cacheab
 
 def _load_plugins() -> None:
     """Import the built-in stages, then every `bestiary.stages` entry point (once)."""
-    import pipeline.stages  # noqa: F401  (registers the built-ins)
+    import bestiary.stages  # noqa: F401  (registers the built-ins)
 
     for entry in importlib.metadata.entry_points(group="bestiary.stages"):
         try:

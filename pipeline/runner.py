@@ -1,12 +1,12 @@
 """Plans a stage list, checks it before any work, and runs it with an on-disk cache.
 
 Each stage's cache key hashes the previous key (so, transitively, the genome and every earlier
-stage's config), the stage's own config and the code identity (`pipeline.cache.code_identity`:
+stage's config), the stage's own config and the code identity (`bestiary.cache.code_identity`:
 bestiary's own source and the libraries that shape the output). Changing one stage's config
 recomputes that stage and those after it; an unchanged rerun recomputes nothing but the
 stages that are never cached (`validate`, which always checks what is about to be published).
 Every file goes to a staging folder; only after every stage has passed is the whole asset
-folder published in one step (`pipeline.publish`).
+folder published in one step (`bestiary.publish`).
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipeline import __version__
-from pipeline.cache import Entry, StageCache, code_identity
-from pipeline.config import (
+from bestiary import __version__
+from bestiary.cache import Entry, StageCache, code_identity
+from bestiary.config import (
     apply_overrides,
     as_plain,
     dataclass_from_section,
@@ -28,17 +28,17 @@ from pipeline.config import (
     schema_problems,
     stable_hash,
 )
-from pipeline.context import AssetContext, stage_rng
-from pipeline.errors import (
+from bestiary.context import AssetContext, stage_rng
+from bestiary.errors import (
     ConfigError,
     PipelineError,
     PlanError,
     StageError,
     environment_problem,
 )
-from pipeline.publish import Publication
-from pipeline.registry import StageSpec, plan, stages
-from pipeline.stages import BUILTIN_ORDER as DEFAULT_STAGES
+from bestiary.publish import Publication
+from bestiary.registry import StageSpec, plan, stages
+from bestiary.stages import BUILTIN_ORDER as DEFAULT_STAGES
 
 log = logging.getLogger(__name__)
 
@@ -118,7 +118,7 @@ def stage_keys(genome_key: str, pipeline: PipelineConfig) -> list[str]:
 def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
              cache: StageCache | None = None, published: list[Path] | None = None
              ) -> Iterator[StageResult]:
-    """Build one creature from a checked genome (`pipeline.genome.formats.GenomeDoc`), yielding
+    """Build one creature from a checked genome (`bestiary.genome.formats.GenomeDoc`), yielding
     a StageResult as each stage ends. The asset is published as one unit at
     `out_root/creatures/<name>/`; the version folder it now points at is appended to
     `published` (what a world pins)."""
@@ -162,7 +162,7 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
     ctx.rng, ctx.summary = stage_rng(ctx.seed, spec.name), ""
     files_before = list(ctx.files)
     capture = _Capture()
-    package_log = logging.getLogger("pipeline")
+    package_log = logging.getLogger("bestiary")
     package_log.addHandler(capture)
     try:
         spec.func(ctx, cfg)

@@ -17,14 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import __version__
-from pipeline.cache import code_identity
-from pipeline.config import read_document, schema_problems
-from pipeline.errors import ConfigError, InputError, StageError, ValidationFailed
-from pipeline.genome.bodyplan import random_bodyplan
-from pipeline.genome.formats import check_genome, load_genome
-from pipeline.geometry.terrain import Heightfield, TerrainParams
-from pipeline.runner import load_pipeline_config
+from bestiary import __version__
+from bestiary.cache import code_identity
+from bestiary.config import read_document, schema_problems
+from bestiary.errors import ConfigError, InputError, StageError, ValidationFailed
+from bestiary.genome.bodyplan import random_bodyplan
+from bestiary.genome.formats import check_genome, load_genome
+from bestiary.geometry.terrain import Heightfield, TerrainParams
+from bestiary.runner import load_pipeline_config
 
 log = logging.getLogger(__name__)
 
@@ -71,9 +71,9 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                 overrides: list[str] = (), executor=None) -> Path:
     """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
     the terrain and the population; return world.usda's path."""
-    from pipeline.executor import ExecutorSpec, Progress, failure, run_builds
-    from pipeline.publish import Publication
-    from pipeline.validators import Severity, check_file
+    from bestiary.executor import ExecutorSpec, Progress, failure, run_builds
+    from bestiary.publish import Publication
+    from bestiary.validators import Severity, check_file
 
     cfg = load_world_config(config_path)
     frames = int(np.ceil(cfg["seconds"] * cfg["fps"]))
@@ -125,7 +125,7 @@ def compose_world(cfg: dict, rng: np.random.Generator, versions: dict[str, Path]
     """Write the whole world into `world_dir` (a staging folder): a pinned copy of each
     species' published version under creatures/<name>/ (hard links where the file system
     allows), the terrain, the props, the population and world.usda. Returns world.usda."""
-    from pipeline.usd.world import species_info, write_world
+    from bestiary.usd.world import species_info, write_world
 
     for name, version in versions.items():
         pin_creature(version, world_dir / "creatures" / name)
@@ -158,7 +158,7 @@ def pin_creature(version: Path, destination: Path) -> None:
     """Copy `version`, the creature version folder this world's build published, into the
     world (its own copy: rebuilding or deleting the creature later leaves the world as it
     was composed)."""
-    from pipeline.publish import link_tree, locked, published_name
+    from bestiary.publish import link_tree, locked, published_name
 
     target = published_name(version)
     with locked(target):     # a concurrent rebuild cannot retire the version meanwhile
@@ -172,10 +172,10 @@ def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, proven
                   ) -> Heightfield:
     """Generate and erode the heightfield, bake the splat and ground colour maps, and write
     terrain.usdc as mesh tiles; return the heightfield (the query object for the rest)."""
-    from pipeline.adapters.images import write_png
-    from pipeline.geometry.patterns import to_srgb
-    from pipeline.geometry.terrain import generate, splat_colour, splat_weights, tiles
-    from pipeline.usd.terrain import write_terrain
+    from bestiary.adapters.images import write_png
+    from bestiary.geometry.patterns import to_srgb
+    from bestiary.geometry.terrain import generate, splat_colour, splat_weights, tiles
+    from bestiary.usd.terrain import write_terrain
 
     params = TerrainParams(**{f.name: table[f.name] for f in fields(TerrainParams)})
     height_rng, colour_rng = rng.spawn(2)
@@ -197,8 +197,8 @@ SPLAT_MAP = "terrain_splat.png"
 def build_props(rng: np.random.Generator, field: Heightfield, table: dict, world_dir: Path,
                 provenance: dict) -> None:
     """props.usdc: `rocks` rocks drawn from `rock_shapes` seeded meshes."""
-    from pipeline.geometry.props import rock_mesh, scatter_rocks
-    from pipeline.usd.terrain import write_props
+    from bestiary.geometry.props import rock_mesh, scatter_rocks
+    from bestiary.usd.terrain import write_props
 
     shapes = [rock_mesh(r) for r in rng.spawn(table["rock_shapes"])]
     scatter = scatter_rocks(rng, field, table["rocks"], len(shapes),
@@ -212,7 +212,7 @@ def place_population(rng: np.random.Generator, field: Heightfield, info: dict, t
     keeps `body_spacing` body lengths (at its largest scale) or at least `spacing` metres
     of room, larger species placed first, on ground within the slope and altitude masks.
     Each gets its own heading, scale, look and (later) phase."""
-    from pipeline.geometry.terrain import poisson_disk
+    from bestiary.geometry.terrain import poisson_disk
 
     names = sorted(info)
     species = [names[k % len(names)] for k in range(table["count"])]
@@ -259,7 +259,7 @@ def _run_across(instances: list[dict], field: Heightfield, info: dict, frames: i
     plane under its feet, a phase offset into its run cycle, and on every frame the height
     that puts its lowest foot on the terrain itself (so no foot sinks into a bump and the
     planted one does not float over a hollow)."""
-    from pipeline.geometry.paths import ground_planes, orientations, rotate, walk
+    from bestiary.geometry.paths import ground_planes, orientations, rotate, walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
     headings = np.radians([row["heading"] for row in instances])

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from pxr import UsdUtils
 
-from pipeline.cli import main
+from bestiary.cli import main
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data"
@@ -90,7 +90,7 @@ def usd_diagnostics_guard(request):
 def tree_files(root: Path) -> dict[str, bytes]:
     """Every published file under `root` (relative path -> bytes), through the published
     links; staging and version folders are hidden and left out."""
-    from pipeline.publish import walk_files
+    from bestiary.publish import walk_files
 
     return {str(p.relative_to(root)): p.read_bytes() for p in walk_files(root)}
 

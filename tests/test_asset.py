@@ -4,10 +4,10 @@ import pytest
 from conftest import EXAMPLES
 from pxr import Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel
 
-from pipeline.genome.formats import load_genome
-from pipeline.runner import load_pipeline_config, run_iter
-from pipeline.stages import BUILTIN_ORDER
-from pipeline.validators import check_file
+from bestiary.genome.formats import load_genome
+from bestiary.runner import load_pipeline_config, run_iter
+from bestiary.stages import BUILTIN_ORDER
+from bestiary.validators import check_file
 
 
 @pytest.fixture(scope="module", params=["lizard", "hydra"])

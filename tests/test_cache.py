@@ -13,10 +13,10 @@ import pytest
 from conftest import EXAMPLES, tree_files
 from pxr import Sdf
 
-import pipeline.cache as cache_module
-from pipeline.cache import Entry, StageCache, code_identity, pack, tree_digest
-from pipeline.genome.formats import load_genome
-from pipeline.runner import load_pipeline_config, run_iter, stage_keys
+import bestiary.cache as cache_module
+from bestiary.cache import Entry, StageCache, code_identity, pack, tree_digest
+from bestiary.genome.formats import load_genome
+from bestiary.runner import load_pipeline_config, run_iter, stage_keys
 
 # the whole pipeline at test size: every entry type (arrays, dataclasses, PNGs, USD layers)
 FULL = ["mesh.triangle_budget=1500", "smooth.lod_budgets=[600]", "uv.resolution=64",
@@ -142,7 +142,7 @@ def test_a_signed_cache_refuses_entries_made_without_its_secret(reference, tmp_p
 def test_validation_always_judges_what_is_published(reference, tmp_path):
     """A well-signed asset entry whose layer is broken (what a stale or hostile entry could
     hold) is caught by the validate stage, which never comes from the cache."""
-    from pipeline.errors import ValidationFailed
+    from bestiary.errors import ValidationFailed
 
     _, cache_dir = reference
     cache_dir = copy_cache(cache_dir, tmp_path)
@@ -165,13 +165,13 @@ def test_keys_change_with_the_code_identity(monkeypatch):
     pipeline = load_pipeline_config(None, FULL)
     key = load_genome(EXAMPLES / "lizard.toml").key
     before = stage_keys(key, pipeline)
-    monkeypatch.setattr("pipeline.runner.code_identity", lambda: "edited-source")
+    monkeypatch.setattr("bestiary.runner.code_identity", lambda: "edited-source")
     after = stage_keys(key, pipeline)
     assert not set(before) & set(after)
 
 
 def test_editing_a_package_file_changes_the_code_identity_and_touching_does_not(tmp_path):
-    from pipeline.paths import PACKAGE_DIR
+    from bestiary.paths import PACKAGE_DIR
 
     copy = tmp_path / "pipeline"
     shutil.copytree(PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
@@ -190,7 +190,7 @@ def test_a_rebuild_after_a_code_change_recomputes_everything(reference, tmp_path
                                                               monkeypatch):
     _, cache_dir = reference
     cache = StageCache(copy_cache(cache_dir, tmp_path))
-    monkeypatch.setattr("pipeline.runner.code_identity", lambda: "0123456789abcdef")
+    monkeypatch.setattr("bestiary.runner.code_identity", lambda: "0123456789abcdef")
     results = build(tmp_path / "b", cache)
     assert not any(r.cached for r in results)
 

@@ -5,8 +5,8 @@ import json
 import pytest
 from conftest import EXAMPLES, REPO, SWEEP, tree_files
 
-from pipeline.cli import main
-from pipeline.stages import BUILTIN_ORDER
+from bestiary.cli import main
+from bestiary.stages import BUILTIN_ORDER
 
 
 def test_help_and_version_exit_0(cli):
@@ -120,6 +120,6 @@ def test_python_dash_m_pipeline_works():
     import subprocess
     import sys
 
-    result = subprocess.run([sys.executable, "-m", "pipeline", "--version"], capture_output=True,
+    result = subprocess.run([sys.executable, "-m", "bestiary", "--version"], capture_output=True,
                             text=True, check=False)
     assert result.returncode == 0 and result.stdout.startswith("bestiary ")

@@ -9,9 +9,9 @@ import pytest
 from conftest import EXAMPLES, tree_files
 from pxr import Usd, UsdGeom, UsdSkel
 
-from pipeline.genome.formats import load_genome
-from pipeline.runner import load_pipeline_config, run_iter
-from pipeline.validators import check_file
+from bestiary.genome.formats import load_genome
+from bestiary.runner import load_pipeline_config, run_iter
+from bestiary.validators import check_file
 
 LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=256",
          "texture.resolution=256", 'texture.looks=["hippo"]']
@@ -167,7 +167,7 @@ def test_fitness_is_pluggable_and_a_bad_one_is_refused(cli, tmp_path):
     default = cli("evolve", EXAMPLES / "lizard.toml", "--generations", 1, "--population", 3,
                   "--seed", 2, "-o", tmp_path / "a")
     named = cli("evolve", EXAMPLES / "lizard.toml", "--generations", 1, "--population", 3,
-                "--seed", 2, "--fitness", "pipeline.evolution:variety", "-o", tmp_path / "b")
+                "--seed", 2, "--fitness", "bestiary.evolution:variety", "-o", tmp_path / "b")
     assert default.code == named.code == 0
     assert tree_files(tmp_path / "a") == tree_files(tmp_path / "b")
     bad = cli("evolve", EXAMPLES / "lizard.toml", "--fitness", "nowhere:nothing",

@@ -8,11 +8,11 @@ import time
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
 
-from pipeline.errors import InputError, StageError
-from pipeline.executor import ExecutorSpec, Progress, choose, run_builds
-from pipeline.genome.formats import load_genome
-from pipeline.runner import load_pipeline_config
-from pipeline.world import build_world
+from bestiary.errors import InputError, StageError
+from bestiary.executor import ExecutorSpec, Progress, choose, run_builds
+from bestiary.genome.formats import load_genome
+from bestiary.runner import load_pipeline_config
+from bestiary.world import build_world
 
 # writing world.usda in memory cannot resolve its relative references yet (expected)
 pytestmark = pytest.mark.usd_diagnostics("*Could not open asset*")
@@ -116,7 +116,7 @@ def test_choosing_an_executor_and_bad_options():
 
 
 def test_progress_lines_give_count_rate_and_eta(capsys):
-    from pipeline.executor import BuildOutcome
+    from bestiary.executor import BuildOutcome
 
     progress = Progress(2)
     progress.update(BuildOutcome("lizard", None, 1.5))

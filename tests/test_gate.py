@@ -12,9 +12,9 @@ import pytest
 from conftest import DATA, EXAMPLES, REPO
 from pxr import Sdf, Usd, UsdSkel, Vt
 
-from pipeline.genome.formats import load_genome
-from pipeline.runner import load_pipeline_config, run_iter
-from pipeline.validators import check_file
+from bestiary.genome.formats import load_genome
+from bestiary.runner import load_pipeline_config, run_iter
+from bestiary.validators import check_file
 
 # USD's own complaints about the broken files are what these tests feed it
 pytestmark = pytest.mark.usd_diagnostics("Could not open asset", "Failed to open",
@@ -186,8 +186,8 @@ def test_every_variant_combination_of_a_built_asset_is_clean(tmp_path):
     (before, lod1 and lod2 stuck out by up to a millimetre: 8 SKEL.006 findings)."""
     from pxr import Usd
 
-    from pipeline.validators import check_file
-    from pipeline.validators.engine import variant_combinations
+    from bestiary.validators import check_file
+    from bestiary.validators.engine import variant_combinations
 
     pipeline = load_pipeline_config(None, ["mesh.triangle_budget=1500",
                                            "smooth.lod_budgets=[800, 300]",

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import DATA, EXAMPLES, SWEEP
 
-from pipeline.config import MAX_DOCUMENT_BYTES
-from pipeline.genome.tree import MAX_JOINTS
+from bestiary.config import MAX_DOCUMENT_BYTES
+from bestiary.genome.tree import MAX_JOINTS
 
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
 
@@ -102,7 +102,7 @@ def test_a_full_disk_or_read_only_folder_is_exit_2_and_leaves_the_old_asset(
     assert cli("build", EXAMPLES / "lizard.toml", "-o", out, "--config", LIGHT,
                "--no-cache").code == 0
     before = (out / "creatures" / "lizard" / "lizard.usda").read_bytes()
-    import pipeline.publish as publish
+    import bestiary.publish as publish
 
     def refuse(src, dst):
         raise OSError(code, os.strerror(code), str(dst))
@@ -118,7 +118,7 @@ def test_a_full_disk_or_read_only_folder_is_exit_2_and_leaves_the_old_asset(
 
 
 def test_a_full_disk_inside_a_stage_is_exit_2(cli, tmp_path, monkeypatch):
-    import pipeline.fileio as fileio
+    import bestiary.fileio as fileio
 
     real = fileio.os.replace
 
@@ -146,7 +146,7 @@ def test_an_unwritable_cache_does_not_fail_the_build(cli, tmp_path):
 def _limit_genome(path, shape: str, joints: int):
     """A skeleton at the schema's joint limit: a chain (each joint on the last) or a star
     (every joint on the root, pointing every way)."""
-    from pipeline import tomlw
+    from bestiary import tomlw
 
     rng = np.random.default_rng(4096)
     rows = [{"name": "j0", "offset": [0.0, 0.5, 0.0], "radius": 0.1 if shape == "star" else

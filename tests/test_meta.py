@@ -6,9 +6,9 @@ import json
 import pytest
 from conftest import EXAMPLES, REPO
 
-from pipeline.config import read_document, schema, schema_problems
-from pipeline.genome.formats import load_genome
-from pipeline.registry import stages
+from bestiary.config import read_document, schema, schema_problems
+from bestiary.genome.formats import load_genome
+from bestiary.registry import stages
 
 TYPES = {"number": (float, int), "integer": (int,), "boolean": (bool,), "string": (str,)}
 

@@ -8,21 +8,21 @@ import textwrap
 import pytest
 from conftest import DATA, EXAMPLES, REPO, tree_files
 
-from pipeline.genome.formats import load_genome
-from pipeline.publish import Publication, live_version, versions_dir, walk_files
-from pipeline.runner import load_pipeline_config, run_iter
+from bestiary.genome.formats import load_genome
+from bestiary.publish import Publication, live_version, versions_dir, walk_files
+from bestiary.runner import load_pipeline_config, run_iter
 
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
 OLD, NEW = ['asset.asset_version="1"'], ['asset.asset_version="2"']
 
 # Runs a command in a child process that kills itself with SIGKILL at its Nth file-system
-# change made while writing or publishing (pipeline.fileio and pipeline.publish): a
+# change made while writing or publishing (bestiary.fileio and bestiary.publish): a
 # deterministic kill at every moment, the final moves included (KILL_ONLY: only changes to
 # paths that hold this text count). Prints how many changes a run that was not killed made.
 KILLER = textwrap.dedent("""
     import os, shutil, signal, sys
-    import pipeline.fileio, pipeline.publish
-    from pipeline.cli import main
+    import bestiary.fileio, bestiary.publish
+    from bestiary.cli import main
 
     kill_at, count = int(sys.argv[1]), [0]
     only = os.environ.get("KILL_ONLY", "")   # count only changes to paths holding this
@@ -44,9 +44,9 @@ KILLER = textwrap.dedent("""
             return changed
 
     CHANGES = {"rename", "replace", "symlink", "link", "unlink", "rmdir", "chmod"}
-    for module in (pipeline.fileio, pipeline.publish):
+    for module in (bestiary.fileio, bestiary.publish):
         module.os = Counting(os, CHANGES)
-    pipeline.publish.shutil = Counting(shutil, {"rmtree", "copy2"})
+    bestiary.publish.shutil = Counting(shutil, {"rmtree", "copy2"})
     code = main(sys.argv[2:])
     print(f"changes={count[0]}")
     sys.exit(code)

@@ -3,11 +3,11 @@
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
 
-from pipeline.cache import StageCache
-from pipeline.errors import PlanError, StageError
-from pipeline.genome.formats import load_genome
-from pipeline.registry import plan
-from pipeline.runner import load_pipeline_config, run_iter
+from bestiary.cache import StageCache
+from bestiary.errors import PlanError, StageError
+from bestiary.genome.formats import load_genome
+from bestiary.registry import plan
+from bestiary.runner import load_pipeline_config, run_iter
 
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
 LIGHT_STAGES = ("genome", "skeleton", "asset", "validate")
@@ -63,8 +63,8 @@ def test_when_a_cache_entry_is_corrupt_then_it_is_recomputed(tmp_path):
 
 def test_when_a_stage_crashes_then_nothing_is_written_and_no_staging_is_left(tmp_path,
                                                                              monkeypatch):
-    import pipeline.registry as registry
-    from pipeline.registry import stages
+    import bestiary.registry as registry
+    from bestiary.registry import stages
 
     spec = stages()["validate"]
 

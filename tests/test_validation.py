@@ -11,9 +11,9 @@ from xml.etree import ElementTree as ET
 import pytest
 from conftest import DATA, REPO
 
-from pipeline.validators import check_file
-from pipeline.validators.base import RULES, Options
-from pipeline.validators.engine import check_stage  # noqa: F401  (registers every rule)
+from bestiary.validators import check_file
+from bestiary.validators.base import RULES, Options
+from bestiary.validators.engine import check_stage  # noqa: F401  (registers every rule)
 
 USD = DATA / "usd"
 EXPECTED = json.loads((USD / "bad" / "expected.json").read_text())
@@ -159,7 +159,7 @@ def test_fix_refuses_what_is_not_safe(cli, tmp_path):
 
 
 def test_validation_needs_only_pxr_and_numpy():
-    code = ("import sys; from pipeline.validators import check_file; "
+    code = ("import sys; from bestiary.validators import check_file; "
             f"check_file({str(USD / 'clean' / 'textured.usda')!r}); "
             "print([m for m in ('pymeshlab', 'xatlas', 'OpenImageIO', 'skimage', 'dask')"
             " if m in sys.modules])")

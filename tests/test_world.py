@@ -5,9 +5,9 @@ import pytest
 from conftest import DATA
 from pxr import Kind, Sdf, Usd, UsdGeom, UsdShade, UsdSkel
 
-from pipeline.errors import ConfigError
-from pipeline.validators import check_file
-from pipeline.world import build_world, load_world_config
+from bestiary.errors import ConfigError
+from bestiary.validators import check_file
+from bestiary.world import build_world, load_world_config
 
 TINY = DATA / "configs" / "valid" / "world_tiny.toml"
 LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=256",
@@ -117,7 +117,7 @@ def test_creatures_run_at_their_cycle_speed_with_feet_on_the_ground(world):
 
 
 def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):
-    from pipeline.adapters.images import read_image
+    from bestiary.adapters.images import read_image
 
     stage = Usd.Stage.Open(str(world))
     tiles = list(stage.GetPrimAtPath("/World/Terrain/Ground").GetChildren())
@@ -149,7 +149,7 @@ def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):
 
 
 def test_no_two_creatures_start_closer_than_their_spacing(world):
-    from pipeline.usd.world import species_info
+    from bestiary.usd.world import species_info
 
     cfg = load_world_config(TINY)["population"]
     stage = Usd.Stage.Open(str(world))
@@ -172,7 +172,7 @@ def test_no_two_creatures_start_closer_than_their_spacing(world):
 def test_the_ground_check_sees_the_tiles_as_one_grid(world):
     # tiles repeat their shared borders; WORLD.001 must still slice the terrain as a grid
     # (masking every point for every frame of every creature is a hundred times slower)
-    from pipeline.validators.world_rules import _GroundLookup, _terrain_points
+    from bestiary.validators.world_rules import _GroundLookup, _terrain_points
 
     stage = Usd.Stage.Open(str(world))
     lookup = _GroundLookup(_terrain_points(stage.GetDefaultPrim()))

@@ -8,11 +8,11 @@ from conftest import DATA, EXAMPLES, tree_files
 from pxr import Sdf
 from test_publish import killed_run
 
-from pipeline.genome.formats import load_genome
-from pipeline.publish import live_version, versions_dir
-from pipeline.runner import load_pipeline_config, run_iter
-from pipeline.validators import check_file
-from pipeline.world import build_world
+from bestiary.genome.formats import load_genome
+from bestiary.publish import live_version, versions_dir
+from bestiary.runner import load_pipeline_config, run_iter
+from bestiary.validators import check_file
+from bestiary.world import build_world
 
 TINY = DATA / "configs" / "valid" / "world_tiny.toml"
 LIGHT = ["mesh.triangle_budget=1500", "smooth.lod_budgets=[600]", "uv.resolution=64",

@@ -3,7 +3,7 @@
 
 import importlib
 
-from pipeline.errors import MissingDependency
+from bestiary.errors import MissingDependency
 
 
 def require(module: str, stage: str, extra: str):

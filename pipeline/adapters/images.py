@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.adapters import require
+from bestiary.adapters import require
 
 
 def write_png(path: Path, image: np.ndarray, *, colour_space: str, stage: str = "texture"

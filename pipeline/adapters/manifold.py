@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.adapters import require
+from bestiary.adapters import require
 
 
 def union(pieces: list[tuple[np.ndarray, np.ndarray]], *, stage: str = "mesh"

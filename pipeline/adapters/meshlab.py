@@ -14,7 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from pipeline.adapters import require
+from bestiary.adapters import require
 
 log = logging.getLogger(__name__)
 
@@ -182,7 +182,7 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
 
     Returns points, triangles and whether the returned mesh was proven sound here (False for
     the unchanged input, which the caller must still check)."""
-    from pipeline.geometry.mesh_checks import check_mesh
+    from bestiary.geometry.mesh_checks import check_mesh
 
     def crossings(p, t, ms) -> int:
         if ms is None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.adapters import require
+from bestiary.adapters import require
 
 SMALLEST_UNSCALED = 0.05   # metres of bounding-box diagonal
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.genome.tree import MAX_JOINTS, mirror_rows, tree_from_rows
-from pipeline.geometry.skeleton import pose_tree
+from bestiary.genome.tree import MAX_JOINTS, mirror_rows, tree_from_rows
+from bestiary.geometry.skeleton import pose_tree
 
 NAME_LIMIT = 64
 

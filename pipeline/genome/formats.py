@@ -16,9 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pipeline.config import non_finite_problems, read_document, schema_problems, stable_hash
-from pipeline.errors import GenomeError
-from pipeline.genome.tree import MAX_JOINTS, mirror_rows
+from bestiary.config import non_finite_problems, read_document, schema_problems, stable_hash
+from bestiary.errors import GenomeError
+from bestiary.genome.tree import MAX_JOINTS, mirror_rows
 
 FORMATS = ("skeleton", "bodyplan", "assembly")
 
@@ -53,7 +53,7 @@ def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:
                 if line.split(": ", 2)[1] not in flagged]  # one line per bad number
     problems += non_finite
     if fmt == "assembly" and not problems:
-        from pipeline.genome.parts import expand_assembly
+        from bestiary.genome.parts import expand_assembly
 
         rows, _ = expand_assembly(doc, source)      # raises with every located problem
         doc = {**doc, "joints": rows}
@@ -79,7 +79,7 @@ def size_problems(doc: dict[str, Any], source: Path | str) -> list[str]:
     nanometre, and no joint farther than 1 km from the origin (offsets of 1e308 overflow
     every later sum)."""
     if doc["format"] == "bodyplan":
-        from pipeline.genome.bodyplan import expand_bodyplan
+        from bestiary.genome.bodyplan import expand_bodyplan
 
         rows, where = expand_bodyplan(doc), "$.scale"
     else:

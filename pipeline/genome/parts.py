@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import read_document, schema_problems, stable_hash
-from pipeline.errors import GenomeError, InputError
-from pipeline.genome.evolve import subtree
+from bestiary.config import read_document, schema_problems, stable_hash
+from bestiary.errors import GenomeError, InputError
+from bestiary.genome.evolve import subtree
 
 KINDS = ("body", "head", "arm", "leg", "tail")
 INDEX = "index.toml"
@@ -83,7 +83,7 @@ def _check_part(doc: dict, path) -> None:
 
 
 def _part_problems(doc: dict, path) -> list[str]:
-    from pipeline.genome.formats import skeleton_problems
+    from bestiary.genome.formats import skeleton_problems
 
     problems = skeleton_problems(doc["joints"], path)
     names = {row["name"] for row in doc["joints"]}
@@ -123,8 +123,8 @@ def find_part(library: Path, name: str) -> Part:
 
 def save_part(library: Path, part: Part, *, replace: bool = False) -> Path:
     """Write the part's file and add it to the index (atomically, sorted by kind and name)."""
-    from pipeline.fileio import write_text_atomic
-    from pipeline.tomlw import dumps
+    from bestiary.fileio import write_text_atomic
+    from bestiary.tomlw import dumps
 
     library = Path(library)
     # checked as `load_part` will read it, before anything is written
@@ -211,7 +211,7 @@ def expand_assembly(doc: dict, source: Path | str) -> tuple[list[dict], list[Par
     path."""
     library = Path(doc.get("library", "")) if doc.get("library") else None
     base = Path(source).parent if Path(str(source)).exists() else Path.cwd()
-    from pipeline.paths import CONFIG_DIR
+    from bestiary.paths import CONFIG_DIR
 
     library = (base / library).resolve() if library else CONFIG_DIR / "parts"
     problems: list[str] = []

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.geometry.mesh_checks import MeshReport, polygon_edges
-from pipeline.geometry.skeleton import Skeleton
+from bestiary.geometry.mesh_checks import MeshReport, polygon_edges
+from bestiary.geometry.skeleton import Skeleton
 
 
 def nearest_joints(skeleton: Skeleton, points: np.ndarray, most: int = 4) -> list[str]:
@@ -29,7 +29,7 @@ def fault_points(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
     bad_edges = key[per_edge[inverse.reshape(-1)] != 2]
     found = [points[bad_edges.ravel()]]
     if len(report.bad_faces):
-        from pipeline.geometry.mesh_checks import triangulate
+        from bestiary.geometry.mesh_checks import triangulate
 
         tris = triangulate(counts, indices)
         found.append(points[tris[report.bad_faces].ravel()])

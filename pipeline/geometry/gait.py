@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.geometry.skeleton import Skeleton
+from bestiary.geometry.skeleton import Skeleton
 
 GRAVITY = 9.81   # m/s^2
 

@@ -34,7 +34,7 @@ class Mesh:
 
     def triangles(self) -> np.ndarray:
         """(t, 3) triangles (polygons fanned)."""
-        from pipeline.geometry.mesh_checks import triangulate
+        from bestiary.geometry.mesh_checks import triangulate
 
         return triangulate(self.face_counts, self.face_indices)
 

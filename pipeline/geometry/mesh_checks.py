@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.geometry.arrays import unique
+from bestiary.geometry.arrays import unique
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.geometry.terrain import Heightfield
+from bestiary.geometry.terrain import Heightfield
 
 
 @dataclass(frozen=True)

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.paths import orientations
-from pipeline.geometry.patterns import Noise
-from pipeline.geometry.terrain import Heightfield
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.paths import orientations
+from bestiary.geometry.patterns import Noise
+from bestiary.geometry.terrain import Heightfield
 
 
 def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.genome.tree import JointTree
+from bestiary.genome.tree import JointTree
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,15 +10,15 @@ from functools import lru_cache
 
 import numpy as np
 
-from pipeline.geometry.arrays import unique
-from pipeline.geometry.fields import (
+from bestiary.geometry.arrays import unique
+from bestiary.geometry.fields import (
     blended_sdf,
     metaball_field,
     round_cone_sdf,
     skeleton_primitives,
 )
-from pipeline.geometry.implicit import _block_pairs, make_lattice, polygonize
-from pipeline.geometry.skeleton import Skeleton
+from bestiary.geometry.implicit import _block_pairs, make_lattice, polygonize
+from bestiary.geometry.skeleton import Skeleton
 
 BLOCK = 16
 
@@ -144,7 +144,7 @@ def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):
     """Remove inward-facing shells: where parts overlap they can enclose an empty pocket,
     whose surface marching cubes returns as a separate piece with negative volume. A skin
     has no inner cavities, so the pockets are filled."""
-    from pipeline.geometry.mesh_checks import inward_shells
+    from bestiary.geometry.mesh_checks import inward_shells
 
     inward, voids = inward_shells(points, tris)
     tris = tris[~inward]

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.geometry.mesh_checks import polygon_edges
+from bestiary.geometry.mesh_checks import polygon_edges
 
 
 def catmull_clark(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,

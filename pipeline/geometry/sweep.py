@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.geometry.arrays import unique
-from pipeline.geometry.skeleton import Skeleton
+from bestiary.geometry.arrays import unique
+from bestiary.geometry.skeleton import Skeleton
 
 
 class SweepError(ValueError):
@@ -141,8 +141,8 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = Swe
     first trial has no cage."""
     from dataclasses import replace
 
-    from pipeline.geometry.mesh_checks import signed_volume, triangulate
-    from pipeline.geometry.subdivision import catmull_clark
+    from bestiary.geometry.mesh_checks import signed_volume, triangulate
+    from bestiary.geometry.subdivision import catmull_clark
 
     trials: dict[float, tuple[float, tuple, tuple]] = {}
 
@@ -185,9 +185,9 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = SweepParams(), levels:
     Returns points (n, 3), face_counts (f,) (quads, with triangles along the seams) and
     face_indices; a polygon mesh to draw as it is (subdivisionScheme none).
     """
-    from pipeline.adapters.manifold import union
-    from pipeline.geometry.mesh_checks import inward_shells, triangulate
-    from pipeline.geometry.subdivision import catmull_clark
+    from bestiary.adapters.manifold import union
+    from bestiary.geometry.mesh_checks import inward_shells, triangulate
+    from bestiary.geometry.subdivision import catmull_clark
 
     n_ring = params.ring_vertices
     cc_limit = _ring_limit(n_ring)
@@ -262,7 +262,7 @@ def _weld_specks(points: np.ndarray, triangles: np.ndarray, eps: float
     would pinch the surface (an edge of three faces, or two fans at a point) is left as it
     is. Returns which triangles remain (t,) bool and the triangles (t', 3) over the same
     points."""
-    from pipeline.geometry.mesh_checks import _labels, nonmanifold_places
+    from bestiary.geometry.mesh_checks import _labels, nonmanifold_places
 
     edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     short = np.linalg.norm(points[edges[:, 0]] - points[edges[:, 1]], axis=1) < eps

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.geometry.patterns import Noise
+from bestiary.geometry.patterns import Noise
 
 
 @dataclass(frozen=True, eq=False)

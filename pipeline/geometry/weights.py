@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
-from pipeline.geometry.fields import round_cone_sdf
-from pipeline.geometry.skeleton import Skeleton
+from bestiary.geometry.fields import round_cone_sdf
+from bestiary.geometry.skeleton import Skeleton
 
 CANDIDATES = 8   # nearest joints kept per point before the limb mask
 

@@ -1,6 +1,6 @@
 """The built-in stages, in their default order. Importing this package registers them."""
 
-from pipeline.stages import (  # noqa: F401
+from bestiary.stages import (  # noqa: F401
     animate,
     asset,
     genome,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pipeline.registry import register_stage
+from bestiary.registry import register_stage
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -29,7 +29,7 @@ class AnimateConfig:
                 provides=("animations",))
 def animate(ctx, cfg: AnimateConfig) -> None:
     """Bake the run cycle (and the idle) as joint-local transforms on every frame."""
-    from pipeline.geometry.gait import GaitParams, idle_cycle, run_cycle
+    from bestiary.geometry.gait import GaitParams, idle_cycle, run_cycle
 
     skeleton = ctx.artifacts["skeleton"]
     params = GaitParams(fps=cfg.fps, cycle_frames=cfg.cycle_frames, gait=cfg.gait,

@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass
 
-from pipeline.registry import register_stage
+from bestiary.registry import register_stage
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -14,7 +14,7 @@ class AssetConfig:
 @register_stage(name="asset", config=AssetConfig, requires=("skeleton",), provides=("asset",))
 def asset(ctx, cfg: AssetConfig) -> None:
     """Write <name>.usda (interface) and <name>_payload.usdc (contents) to the staging folder."""
-    from pipeline.usd.creature import CreatureData, creature_files, write_creature
+    from bestiary.usd.creature import CreatureData, creature_files, write_creature
 
     names = creature_files(ctx.name)
     for relative in (names.payload, names.interface):

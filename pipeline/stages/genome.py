@@ -3,9 +3,9 @@ parts were joined when it was loaded) into a JointTree."""
 
 from dataclasses import dataclass
 
-from pipeline.genome.bodyplan import expand_bodyplan
-from pipeline.genome.tree import mirror_rows, tree_from_rows
-from pipeline.registry import register_stage
+from bestiary.genome.bodyplan import expand_bodyplan
+from bestiary.genome.tree import mirror_rows, tree_from_rows
+from bestiary.registry import register_stage
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -19,12 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import Refusal, StageError
-from pipeline.geometry.arrays import unique
-from pipeline.geometry.faults import fault_points, nearest_joints
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.mesh_checks import check_mesh, signed_volume
-from pipeline.registry import register_stage
+from bestiary.errors import Refusal, StageError
+from bestiary.geometry.arrays import unique
+from bestiary.geometry.faults import fault_points, nearest_joints
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.mesh_checks import check_mesh, signed_volume
+from bestiary.registry import register_stage
 
 log = logging.getLogger(__name__)
 
@@ -75,8 +75,8 @@ def mesh(ctx, cfg: MeshConfig) -> None:
 def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     """The hull-joined cage where it is sound with its limit surface (`auto`, `hull`), else
     (`auto`, `union`) the pieces refined and joined by a boolean union."""
-    from pipeline.geometry.skin import union_volume
-    from pipeline.geometry.sweep import SweepError, SweepParams, sweep_union
+    from bestiary.geometry.skin import union_volume
+    from bestiary.geometry.sweep import SweepError, SweepParams, sweep_union
 
     params = SweepParams(ring_vertices=cfg.ring_vertices, ring_spacing=cfg.ring_spacing)
     volume = union_volume(skeleton, samples=VOLUME_SAMPLES)
@@ -127,8 +127,8 @@ def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: float,
     not be sound or may fold; and any mesh may hold more than 5 % more or less than the
     union of cones and spheres, `volume` m^3 (a hull fills the crotch between branches that
     part late). None when nothing is."""
-    from pipeline.adapters.meshlab import self_intersecting_face_count
-    from pipeline.geometry.mesh_checks import triangulate
+    from bestiary.adapters.meshlab import self_intersecting_face_count
+    from bestiary.geometry.mesh_checks import triangulate
 
     if mesh.subdivision != "catmullClark":     # drawn as it is, and already proven sound
         off = _volume_trouble(signed_volume(mesh.points, mesh.triangles()), volume)
@@ -162,7 +162,7 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
     """The hull-joined cage, its hull spheres inflated so its limit holds `volume`; also that
     limit (points, face_counts, face_indices), or None when the cage is delivered
     subdivided."""
-    from pipeline.geometry.sweep import SweepError, calibrated_cage
+    from bestiary.geometry.sweep import SweepError, calibrated_cage
 
     try:
         (points, counts, indices), limit, inflation, _ = calibrated_cage(skeleton, volume,
@@ -177,7 +177,7 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
     if cfg.sweep_subdivisions == 0:
         return (Mesh(points, counts, indices, subdivision="catmullClark"),
                 f"a Catmull-Clark cage of {made}", limit)
-    from pipeline.adapters.meshlab import catmull_clark
+    from bestiary.adapters.meshlab import catmull_clark
 
     points, counts, indices = catmull_clark(points, counts, indices, cfg.sweep_subdivisions)
     return (Mesh(points, counts, indices),
@@ -186,8 +186,8 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
 
 
 def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
-    from pipeline.adapters.meshlab import decimate_soundly, isotropic_remesh
-    from pipeline.geometry.skin import SkinParams, choose_spacing, implicit_skin
+    from bestiary.adapters.meshlab import decimate_soundly, isotropic_remesh
+    from bestiary.geometry.skin import SkinParams, choose_spacing, implicit_skin
 
     r_min = float(skeleton.radii.min())
     blend = cfg.blend_radius or 0.1 * r_min
@@ -230,7 +230,7 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
     if report.sound and intersections:
         # MeshLab's C++ crossing test proves most skins in a fraction of numpy's time; only a
         # skin it finds crossings in is searched again here, to name the faces at fault
-        from pipeline.adapters.meshlab import self_intersecting_face_count
+        from bestiary.adapters.meshlab import self_intersecting_face_count
 
         if self_intersecting_face_count(result.points, result.triangles()) == 0:
             return
@@ -255,7 +255,7 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
 
 
 def _small_component_points(result: Mesh) -> np.ndarray:
-    from pipeline.geometry.mesh_checks import _labels, polygon_edges
+    from bestiary.geometry.mesh_checks import _labels, polygon_edges
 
     labels = _labels(len(result.points), polygon_edges(result.face_counts, result.face_indices))
     used = unique(result.face_indices)

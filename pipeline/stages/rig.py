@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import StageError
-from pipeline.geometry.arrays import unique
-from pipeline.registry import register_stage
+from bestiary.errors import StageError
+from bestiary.geometry.arrays import unique
+from bestiary.registry import register_stage
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -37,8 +37,8 @@ class Weights:
                 provides=("weights",))
 def rig(ctx, cfg: RigConfig) -> None:
     """Bind every LOD of the skin to the skeleton."""
-    from pipeline.geometry.mesh_checks import polygon_edges
-    from pipeline.geometry.weights import skin_weights
+    from bestiary.geometry.mesh_checks import polygon_edges
+    from bestiary.geometry.weights import skin_weights
 
     skeleton = ctx.artifacts["skeleton"]
     lods = ctx.artifacts.get("lods") or (ctx.artifacts["mesh"],)

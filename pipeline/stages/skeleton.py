@@ -2,8 +2,8 @@
 
 from dataclasses import dataclass
 
-from pipeline.geometry.skeleton import build_skeleton
-from pipeline.registry import register_stage
+from bestiary.geometry.skeleton import build_skeleton
+from bestiary.registry import register_stage
 
 
 @dataclass(frozen=True, kw_only=True)

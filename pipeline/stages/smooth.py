@@ -10,9 +10,9 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.mesh_checks import check_mesh
-from pipeline.registry import register_stage
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.registry import register_stage
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +30,7 @@ class SmoothConfig:
                 provides=("mesh", "lods"))
 def smooth(ctx, cfg: SmoothConfig) -> None:
     """Smooth the skin, subdivide it if asked, and derive LOD meshes by decimation."""
-    from pipeline.adapters.meshlab import decimate_soundly, loop_subdivide, taubin, untangle
+    from bestiary.adapters.meshlab import decimate_soundly, loop_subdivide, taubin, untangle
 
     mesh: Mesh = ctx.artifacts["mesh"]
     if mesh.subdivision == "catmullClark" or not mesh.is_triangles:

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.errors import ConfigError
-from pipeline.registry import register_stage
+from bestiary.errors import ConfigError
+from bestiary.registry import register_stage
 
 TEXEL_CHUNK = 1 << 20   # texels evaluated at once
 
@@ -43,7 +43,7 @@ class Look:
                 provides=("looks",))
 def texture(ctx, cfg: TextureConfig) -> None:
     """Bake every look of the config into maps beside the asset."""
-    from pipeline.adapters.images import make_tx, write_png
+    from bestiary.adapters.images import make_tx, write_png
 
     atlas = ctx.artifacts.get("uv")
     if atlas is None:
@@ -87,9 +87,9 @@ def genome_palette(doc: dict, rng: np.random.Generator) -> dict:
 def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
                rng: np.random.Generator) -> dict:
     """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}."""
-    from pipeline.geometry.mesh import vertex_normals
-    from pipeline.geometry.patterns import Pattern, SurfaceSample, coat, to_srgb
-    from pipeline.geometry.raster import push_pull, rasterize, tangent_normals
+    from bestiary.geometry.mesh import vertex_normals
+    from bestiary.geometry.patterns import Pattern, SurfaceSample, coat, to_srgb
+    from bestiary.geometry.raster import push_pull, rasterize, tangent_normals
 
     res = cfg.resolution
     tris = mesh.triangles()
@@ -107,9 +107,9 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
         look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
         field_v = None
         if look == "reaction_diffusion":
-            from pipeline.geometry.mesh_checks import polygon_edges
-            from pipeline.geometry.patterns import gray_scott
-            from pipeline.geometry.weights import mesh_adjacency
+            from bestiary.geometry.mesh_checks import polygon_edges
+            from bestiary.geometry.patterns import gray_scott
+            from bestiary.geometry.weights import mesh_adjacency
 
             adjacency = mesh_adjacency(len(mesh.points),
                                        polygon_edges(mesh.face_counts, mesh.face_indices))
@@ -148,8 +148,8 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
 def body_coordinates(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarray]:
     """Per point: metres along the body's chains from the root (axial, (n,)) and the position
     along its nearest bone (limb, (n,) in [0, 1])."""
-    from pipeline.geometry.fields import round_cone_sdf
-    from pipeline.geometry.weights import bone_primitives
+    from bestiary.geometry.fields import round_cone_sdf
+    from bestiary.geometry.weights import bone_primitives
 
     a, b, ra, rb, owner, _ = bone_primitives(skeleton)
     d = round_cone_sdf(points, a, b, ra, rb)                          # (prims, n)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.registry import register_stage
+from bestiary.registry import register_stage
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +39,7 @@ class Atlas:
 @register_stage(name="uv", config=UVConfig, requires=("mesh",), provides=("uv",))
 def uv(ctx, cfg: UVConfig) -> None:
     """Unwrap LOD 0 into a padded atlas; a Catmull-Clark cage is left without UVs."""
-    from pipeline.adapters.uvatlas import atlas
+    from bestiary.adapters.uvatlas import atlas
 
     mesh = ctx.artifacts["mesh"]
     if mesh.subdivision != "none" or not mesh.is_triangles:

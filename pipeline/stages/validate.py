@@ -5,8 +5,8 @@ A failure stops the run before anything is moved into the output folder.
 
 from dataclasses import dataclass
 
-from pipeline.errors import ValidationFailed
-from pipeline.registry import register_stage
+from bestiary.errors import ValidationFailed
+from bestiary.registry import register_stage
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -19,7 +19,7 @@ class ValidateConfig:
                 provides=("report",), cacheable=False)
 def validate(ctx, cfg: ValidateConfig) -> None:
     """Run the stock UsdValidation validators and bestiary's rules on the staged interface."""
-    from pipeline.validators import Severity, check_file
+    from bestiary.validators import Severity, check_file
 
     interface = ctx.staging_dir / ctx.artifacts["asset"].interface
     findings = check_file(interface, variants=cfg.variants)

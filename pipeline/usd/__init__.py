@@ -3,6 +3,6 @@ which must happen before any stage opens."""
 
 from pxr import Plug
 
-from pipeline.paths import CREATURE_SCHEMA_DIR
+from bestiary.paths import CREATURE_SCHEMA_DIR
 
 _registered = Plug.Registry().RegisterPlugins(str(CREATURE_SCHEMA_DIR))

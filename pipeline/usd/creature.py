@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 from pxr import Kind, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
-import pipeline.usd  # noqa: F401  (registers CreatureAPI)
-from pipeline.geometry.skeleton import Skeleton
-from pipeline.usd.convert import extent_of, matrix4d_array
-from pipeline.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
-from pipeline.usd.mesh import author_mesh
-from pipeline.usd.shading import author_look, author_st, bind
-from pipeline.usd.skinning import author_animation, bind_mesh, extents_per_frame
+import bestiary.usd  # noqa: F401  (registers CreatureAPI)
+from bestiary.geometry.skeleton import Skeleton
+from bestiary.usd.convert import extent_of, matrix4d_array
+from bestiary.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
+from bestiary.usd.mesh import author_mesh
+from bestiary.usd.shading import author_look, author_st, bind
+from bestiary.usd.skinning import author_animation, bind_mesh, extents_per_frame
 
 
 @dataclass(frozen=True)

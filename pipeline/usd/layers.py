@@ -6,7 +6,7 @@ from pathlib import Path
 
 from pxr import Sdf, Usd, UsdGeom, UsdPhysics, Vt
 
-from pipeline.fileio import atomic_path
+from bestiary.fileio import atomic_path
 
 UP_AXES = {"Y": UsdGeom.Tokens.y, "Z": UsdGeom.Tokens.z}
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
-from pipeline.geometry.mesh import Mesh, vertex_normals
-from pipeline.usd.convert import vec3f_array
+from bestiary.geometry.mesh import Mesh, vertex_normals
+from bestiary.usd.convert import vec3f_array
 
 
 def author_mesh(stage: Usd.Stage, path: Sdf.Path, mesh: Mesh,

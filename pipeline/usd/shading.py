@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt
 
-from pipeline.usd.layers import relative_asset
+from bestiary.usd.layers import relative_asset
 
 
 def author_st(mesh: UsdGeom.Mesh, values: np.ndarray, indices: np.ndarray) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
-from pipeline.geometry.gait import Clip
+from bestiary.geometry.gait import Clip
 
 
 def bind_mesh(mesh: UsdGeom.Mesh, skeleton_path: Sdf.Path, joint_indices: np.ndarray,

@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, Vt
 
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.props import Scatter
-from pipeline.geometry.terrain import Tile
-from pipeline.usd.convert import vec3f_array
-from pipeline.usd.layers import export_stage, new_stage, set_stage_metadata
-from pipeline.usd.mesh import author_mesh
-from pipeline.usd.shading import author_look, bind
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.props import Scatter
+from bestiary.geometry.terrain import Tile
+from bestiary.usd.convert import vec3f_array
+from bestiary.usd.layers import export_stage, new_stage, set_stage_metadata
+from bestiary.usd.mesh import author_mesh
+from bestiary.usd.shading import author_look, bind
 
 GROUND_COLOUR = (0.22, 0.33, 0.14)
 ROCK_COLOUR = (0.36, 0.34, 0.31)

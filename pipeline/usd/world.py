@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdSkel, UsdUtils, Vt
 
-from pipeline.fileio import atomic_path
-from pipeline.usd.layers import new_stage, relative_asset, set_layer_metadata, set_stage_metadata
+from bestiary.fileio import atomic_path
+from bestiary.usd.layers import new_stage, relative_asset, set_layer_metadata, set_stage_metadata
 
 
 def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,

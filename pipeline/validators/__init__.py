@@ -3,7 +3,7 @@
 Imports only pxr and numpy, so a CI job can validate with the base install.
 """
 
-from pipeline.validators.base import Finding, Severity
-from pipeline.validators.engine import check_file, check_stage
+from bestiary.validators.base import Finding, Severity
+from bestiary.validators.engine import check_file, check_stage
 
 __all__ = ["Finding", "Severity", "check_file", "check_stage"]

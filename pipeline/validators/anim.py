@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Tf, Usd, UsdSkel
 
-from pipeline.validators.base import Severity, prims, rule
+from bestiary.validators.base import Severity, prims, rule
 
 
 def _animations(stage: Usd.Stage):

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdUtils
 
-import pipeline.usd  # noqa: F401  (registers CreatureAPI before any stage opens)
-from pipeline.errors import InputError
-from pipeline.validators import (  # noqa: F401  (register the rules)
+import bestiary.usd  # noqa: F401  (registers CreatureAPI before any stage opens)
+from bestiary.errors import InputError
+from bestiary.validators import (  # noqa: F401  (register the rules)
     anim,
     mesh_rules,
     shading,
@@ -23,8 +23,8 @@ from pipeline.validators import (  # noqa: F401  (register the rules)
     stage_rules,
     world_rules,
 )
-from pipeline.validators.base import CURRENT, RULES, Finding, Options, Severity
-from pipeline.validators.usd_native import all_findings
+from bestiary.validators.base import CURRENT, RULES, Finding, Options, Severity
+from bestiary.validators.usd_native import all_findings
 
 _LOCK = threading.Lock()   # one validation at a time sets the rule options
 
@@ -227,7 +227,7 @@ def known_codes() -> tuple[set[str], set[str]]:
     """(bestiary's rule codes, the stock validators' names) that selectors may name."""
     from pxr import UsdValidation
 
-    from pipeline.validators.usd_native import PREFIX
+    from bestiary.validators.usd_native import PREFIX
 
     stock = {v.GetMetadata().name
              for v in UsdValidation.ValidationRegistry().GetOrLoadAllValidators()

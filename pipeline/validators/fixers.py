@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel, Vt
 
-from pipeline.errors import InputError
-from pipeline.validators.base import options, prims
+from bestiary.errors import InputError
+from bestiary.validators.base import options, prims
 
 
 def _units(stage: Usd.Stage) -> str:
@@ -88,7 +88,7 @@ def _mesh_extents(stage: Usd.Stage) -> str:
 def _skel_extents(stage: Usd.Stage) -> str:
     """Per-frame SkelRoot extents that hold the skin in every `lod` variant (the union of
     what the boundable plugin computes in each), so every variant combination is clean."""
-    from pipeline.validators.skel import _animated_frames
+    from bestiary.validators.skel import _animated_frames
 
     def extent_at(boundable, t):
         prim = boundable.GetPrim()
@@ -192,9 +192,9 @@ def apply_fix(code: str, path: Path, *, in_place: bool = False, out: Path | None
     repair after which `code` finds nothing (and the new layer passes STAGE.005 and
     STAGE.008: relative paths, big arrays in a crate file) replaces or creates the target.
     Otherwise ValidationFailed (exit 1) says what is left, and nothing is written."""
-    from pipeline.errors import ValidationFailed
-    from pipeline.fileio import atomic_path
-    from pipeline.validators.engine import check_file
+    from bestiary.errors import ValidationFailed
+    from bestiary.fileio import atomic_path
+    from bestiary.validators.engine import check_file
 
     if code not in FIXERS:
         raise InputError(f"fix: {code}: no safe repair for this code (repairable: "

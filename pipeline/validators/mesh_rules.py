@@ -8,7 +8,7 @@ from collections import OrderedDict
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel
 
-from pipeline.validators.base import Severity, options, prims, rule
+from bestiary.validators.base import Severity, options, prims, rule
 
 
 def meshes(stage: Usd.Stage):
@@ -99,7 +99,7 @@ def _checked(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
     """check_mesh, remembered by the skin's content: walking an asset's variant combinations
     re-validates the same skins (the lod set only switches which are active), and the
     self-intersection test is most of a validation's time."""
-    from pipeline.geometry.mesh_checks import check_mesh
+    from bestiary.geometry.mesh_checks import check_mesh
 
     digest = hashlib.sha256()
     for array in (points, counts, indices):

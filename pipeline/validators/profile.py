@@ -9,8 +9,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pipeline.errors import ConfigError
-from pipeline.validators.base import Options
+from bestiary.errors import ConfigError
+from bestiary.validators.base import Options
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import re
 from dataclasses import dataclass, field
 from xml.etree import ElementTree as ET
 
-from pipeline.validators.base import Finding, Severity
+from bestiary.validators.base import Finding, Severity
 
 
 @dataclass

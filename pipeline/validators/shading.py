@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from pipeline.validators.base import Severity, prims, rule
-from pipeline.validators.mesh_rules import meshes
+from bestiary.validators.base import Severity, prims, rule
+from bestiary.validators.mesh_rules import meshes
 
 COLOUR_INPUTS = {"diffuseColor", "emissiveColor", "specularColor"}
 

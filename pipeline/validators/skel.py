@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Tf, Usd, UsdGeom, UsdSkel
 
-from pipeline.validators.base import Severity, options, prims, rule
+from bestiary.validators.base import Severity, options, prims, rule
 
 
 def _skeletons(stage: Usd.Stage):

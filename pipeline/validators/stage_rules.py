@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pxr import Ar, Kind, Sdf, Usd, UsdGeom, UsdPhysics
 
-from pipeline.validators.base import Severity, layer_site, options, prims, rule
+from bestiary.validators.base import Severity, layer_site, options, prims, rule
 
 
 def composition_diagnostics(stage: Usd.Stage):

@@ -12,7 +12,7 @@ import json
 
 from pxr import Sdf, Usd, UsdValidation
 
-from pipeline.validators.base import RULES, Severity
+from bestiary.validators.base import RULES, Severity
 
 PREFIX = "bestiary:"
 KEYWORD = "Bestiary"

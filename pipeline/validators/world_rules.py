@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pxr import Kind, Usd, UsdGeom, UsdSkel
 
-from pipeline.geometry.arrays import unique
-from pipeline.validators.base import Severity, options, rule
+from bestiary.geometry.arrays import unique
+from bestiary.validators.base import Severity, options, rule
 
 
 def _world(stage: Usd.Stage):

@@ -6,11 +6,11 @@ import pytest
 from conftest import DATA, TRICKY_DIR
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
-from pipeline.genome.formats import check_genome, load_genome
-from pipeline.geometry import gait
-from pipeline.geometry.mesh_checks import signed_volume
-from pipeline.runner import load_pipeline_config, run_artifacts, run_iter
-from pipeline.validators import check_file
+from bestiary.genome.formats import check_genome, load_genome
+from bestiary.geometry import gait
+from bestiary.geometry.mesh_checks import signed_volume
+from bestiary.runner import load_pipeline_config, run_artifacts, run_iter
+from bestiary.validators import check_file
 
 BODIES = {
     "biped": {"format": "bodyplan", "name": "biped", "leg_pairs": 1, "arm_pairs": 1,
@@ -241,8 +241,8 @@ def test_stride_follows_hip_height_and_cycle_frames_can_be_set():
 
 
 def test_hand_weights_stay_on_their_own_finger():
-    from pipeline.geometry.mesh_checks import polygon_edges
-    from pipeline.geometry.weights import skin_weights
+    from bestiary.geometry.mesh_checks import polygon_edges
+    from bestiary.geometry.weights import skin_weights
 
     art = run_artifacts(load_genome(TRICKY_DIR / "hand5.toml"), ("genome", "skeleton", "mesh"))
     skel, mesh = art["skeleton"], art["mesh"]

@@ -5,14 +5,14 @@ import pytest
 from conftest import DATA, EXAMPLES
 from scipy.spatial import cKDTree
 
-from pipeline.errors import Refusal, StageError
-from pipeline.genome.formats import check_genome, load_genome
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.mesh_checks import check_mesh
-from pipeline.geometry.skin import union_volume
-from pipeline.geometry.subdivision import catmull_clark
-from pipeline.runner import run_artifacts
-from pipeline.stages.mesh import ensure_sound
+from bestiary.errors import Refusal, StageError
+from bestiary.genome.formats import check_genome, load_genome
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.skin import union_volume
+from bestiary.geometry.subdivision import catmull_clark
+from bestiary.runner import run_artifacts
+from bestiary.stages.mesh import ensure_sound
 
 TRICKY = DATA / "genomes" / "tricky"
 FAST = ["hand5.toml", "siblings_overlap.toml", "child_inside.toml", "single.toml",
@@ -173,7 +173,7 @@ def test_when_sweep_meshes_a_hand_then_fingers_stay_apart(skins):
 def test_when_hull_cages_are_calibrated_then_their_limits_hold_the_skeletons_volume():
     """One inflation of the hull spheres does not suit every creature (a blob, a hand, a
     quadruped): each cage is calibrated so its OpenSubdiv limit holds the union's volume."""
-    from pipeline.geometry.sweep import calibrated_cage
+    from bestiary.geometry.sweep import calibrated_cage
 
     genomes = [load_genome(TRICKY / "child_inside.toml"), load_genome(TRICKY / "hand5.toml"),
                check_genome({"format": "bodyplan", "name": "quad", "leg_pairs": 2, "tails": 1,
@@ -288,8 +288,8 @@ def test_meshlab_takes_coplanar_neighbours_for_crossings_and_the_numpy_search_de
     """Two triangles of the lizard's sweep cage lie side by side in one plane and do not
     overlap; MeshLab's per-face test selects them, so the stage's proof rests on the numpy
     search, which finds the skin sound."""
-    from pipeline.adapters.meshlab import self_intersecting_face_count
-    from pipeline.geometry.mesh_checks import self_intersecting_faces
+    from bestiary.adapters.meshlab import self_intersecting_face_count
+    from bestiary.geometry.mesh_checks import self_intersecting_faces
 
     art = skins(EXAMPLES / "lizard.toml", ['mesh.mesher="sweep"'])
     mesh = art["mesh"]

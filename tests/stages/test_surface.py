@@ -6,12 +6,12 @@ import pytest
 from conftest import EXAMPLES
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from pipeline.adapters.images import read_image
-from pipeline.genome.formats import load_genome
-from pipeline.geometry.patterns import PRESETS
-from pipeline.geometry.raster import coverage, rasterize
-from pipeline.runner import load_pipeline_config, run_iter
-from pipeline.validators import check_file
+from bestiary.adapters.images import read_image
+from bestiary.genome.formats import load_genome
+from bestiary.geometry.patterns import PRESETS
+from bestiary.geometry.raster import coverage, rasterize
+from bestiary.runner import load_pipeline_config, run_iter
+from bestiary.validators import check_file
 
 RES = 256
 SURFACE = ["mesh.triangle_budget=5000", "smooth.lod_budgets=[2000]", f"uv.resolution={RES}",
@@ -203,7 +203,7 @@ def test_write_tx_adds_mipmapped_textures(tmp_path):
 
 
 def test_pattern_scale_changes_the_feature_size():
-    from pipeline.geometry.patterns import Pattern, SurfaceSample
+    from bestiary.geometry.patterns import Pattern, SurfaceSample
 
     points = np.column_stack([np.zeros(400), np.zeros(400), np.linspace(0.0, 1.0, 400)])
     sample = SurfaceSample(points, np.tile([0.0, 1.0, 0.0], (400, 1)), points[:, 2],

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from pipeline.adapters import meshlab
-from pipeline.geometry.mesh_checks import check_mesh
-from pipeline.geometry.props import icosphere
+from bestiary.adapters import meshlab
+from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.props import icosphere
 
 
 def test_slabs_weld_back_into_one_sound_mesh(monkeypatch):

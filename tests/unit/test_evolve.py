@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from conftest import DATA, EXAMPLES
 
-from pipeline.evolution import genome_rows
-from pipeline.genome.evolve import (
+from bestiary.evolution import genome_rows
+from bestiary.genome.evolve import (
     GateConfig,
     MutationConfig,
     collect_garbage,
@@ -20,8 +20,8 @@ from pipeline.genome.evolve import (
     subtree,
     topological,
 )
-from pipeline.genome.formats import check_genome, load_genome
-from pipeline.genome.tree import mirror_rows
+from bestiary.genome.formats import check_genome, load_genome
+from bestiary.genome.tree import mirror_rows
 
 OFF = dict(radius_probability=0.0, rotation_probability=0.0, length_probability=0.0,
            add_node_probability=0.0, add_connection_probability=0.0,

@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.geometry.mesh import vertex_normals
-from pipeline.geometry.mesh_checks import check_mesh, inward_shells
+from bestiary.geometry.mesh import vertex_normals
+from bestiary.geometry.mesh_checks import check_mesh, inward_shells
 
 CUBE_POINTS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
 CUBE_QUADS = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4],
@@ -61,7 +61,7 @@ def test_vertex_normals_are_unit_or_zero(coords):
 
 
 def test_unique_matches_numpy_on_integers_floats_and_empty_arrays():
-    from pipeline.geometry.arrays import unique
+    from bestiary.geometry.arrays import unique
 
     rng = np.random.default_rng(3)
     for values in (rng.integers(0, 50, 1000), rng.normal(size=(30, 3)).round(1),

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from pipeline.geometry.implicit import make_lattice, polygonize
-from pipeline.geometry.mesh_checks import check_mesh
+from bestiary.geometry.implicit import make_lattice, polygonize
+from bestiary.geometry.mesh_checks import check_mesh
 
 
 def _sphere_field(jitter: float):

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from conftest import EXAMPLES
 
-from pipeline.genome.formats import load_genome
-from pipeline.geometry.mesh import Mesh
-from pipeline.geometry.mesh_checks import check_mesh, self_intersecting_faces
-from pipeline.runner import run_artifacts
+from bestiary.genome.formats import load_genome
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.mesh_checks import check_mesh, self_intersecting_faces
+from bestiary.runner import run_artifacts
 
 pymeshlab = pytest.importorskip("pymeshlab")
 

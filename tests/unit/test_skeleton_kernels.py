@@ -6,16 +6,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pxr import UsdSkel, Vt
 
-from pipeline.genome.bodyplan import (
+from bestiary.genome.bodyplan import (
     HEAD_CLEARANCE,
     HEAD_RADIUS,
     expand_bodyplan,
     min_neck_sections,
     random_bodyplan,
 )
-from pipeline.genome.formats import check_genome
-from pipeline.genome.tree import mirror_rows, tree_from_rows
-from pipeline.geometry.skeleton import build_skeleton, euler_xyz, minimal_rotation
+from bestiary.genome.formats import check_genome
+from bestiary.genome.tree import mirror_rows, tree_from_rows
+from bestiary.geometry.skeleton import build_skeleton, euler_xyz, minimal_rotation
 
 
 def plan(**kw):

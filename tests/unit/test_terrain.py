@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.geometry.mesh_checks import check_mesh
-from pipeline.geometry.props import rock_mesh, scatter_rocks
-from pipeline.geometry.terrain import (
+from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.props import rock_mesh, scatter_rocks
+from bestiary.geometry.terrain import (
     Heightfield,
     TerrainParams,
     generate,

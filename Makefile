@@ -30,7 +30,7 @@ check: $(STAMP) ## build the demo creature and validate it strictly, as CI does
 	$(BIN)/bestiary build configs/examples/lizard.toml -o $(OUT)
 	$(BIN)/bestiary validate --strict $(OUT)/creatures/lizard/lizard.usda
 
-test: $(STAMP) ## run the test suite (slow sweeps at CI size)
+test: lint schemas-check ## lint, the schema check, then the tests (slow sweeps at CI size)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 lint: $(STAMP) ## ruff over the package, tests and benchmarks

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -24,8 +24,6 @@ def _parser() -> argparse.ArgumentParser:
         prog="bestiary",
         description="Grow UsdSkel-rigged creatures from genomes, build worlds, validate USD.")
     parser.add_argument("--version", action="version", version=f"bestiary {__version__}")
-    parser.add_argument("-v", "--verbose", action="count", default=0,
-                        help="-v for INFO logs, -vv for DEBUG and tracebacks")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     def pipeline_options(p):
@@ -130,8 +128,37 @@ def _parser() -> argparse.ArgumentParser:
     pipeline_options(cfg)
     explain = sub.add_parser("explain", help="explain a validation rule code")
     explain.add_argument("code")
+    completion = sub.add_parser(
+        "completion", help="print the shell completion script",
+        description="Print a completion script for SHELL. bash: add "
+                    "`eval \"$(bestiary completion bash)\"` to ~/.bashrc; zsh: the same in "
+                    "~/.zshrc; fish: `bestiary completion fish > "
+                    "~/.config/fish/completions/bestiary.fish`.")
+    completion.add_argument("shell", choices=("bash", "zsh", "fish"))
     evolution_commands(sub)
+    for index, each in enumerate(_every_parser(parser)):
+        common_options(each, top=index == 0)
     return parser
+
+
+def common_options(parser, *, top: bool) -> None:
+    """-v and -q, accepted before or after any subcommand (a subcommand's copy leaves the
+    value alone unless it is given there)."""
+    unset = {} if top else {"default": argparse.SUPPRESS}
+    parser.add_argument("-v", "--verbose", action="count", **({"default": 0} | unset),
+                        help="-v: INFO lines (stage starts, cache hits and misses, paths); "
+                             "-vv: DEBUG and tracebacks")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        **({"default": False} | unset),
+                        help="no progress lines (warnings and errors still show)")
+
+
+def _every_parser(parser):
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in dict.fromkeys(action.choices.values()):   # aliases once
+                yield from _every_parser(child)
 
 
 def evolution_commands(sub) -> None:
@@ -192,12 +219,12 @@ def evolution_commands(sub) -> None:
                                       "tail) with sockets on bodies, in a library folder.")
     psub = part.add_subparsers(dest="part_command", metavar="ACTION", required=True)
 
-    def library_option(p):
-        from bestiary.paths import CONFIG_DIR
-
-        p.add_argument("--library", type=Path, default=CONFIG_DIR / "parts",
-                       help="the library folder (default: the starter library, configs/parts, "
-                            "which assemblies use when they name none)")
+    def library_option(p, writes: bool):
+        p.add_argument("--library", type=Path, metavar="DIR",
+                       help=("the library folder to write into (default: your own, "
+                             "$BESTIARY_PARTS_DIR or the user data folder)" if writes else
+                             "list only this library folder (default: the starter library "
+                             "that ships with bestiary, then your own)"))
 
     save = psub.add_parser("save", help="save a genome's subtree as a part")
     save.add_argument("genome", type=Path, metavar="GENOME")
@@ -208,16 +235,16 @@ def evolution_commands(sub) -> None:
                       help="bodies: a subtree to cut off as a socket (repeatable; default: "
                            "every limb, neck and tail)")
     save.add_argument("--replace", action="store_true", help="replace a part of that name")
-    library_option(save)
+    library_option(save, writes=True)
     listing = psub.add_parser("list", help="list the library's parts")
-    library_option(listing)
+    library_option(listing, writes=False)
     pm = psub.add_parser("mutate", help="mutate one part into a new part")
     pm.add_argument("name", help="the part to mutate")
     pm.add_argument("--seed", type=int, required=True)
     pm.add_argument("--as", dest="new_name", help="the new part's name")
     pm.add_argument("--replace", action="store_true", help="replace a part of that name")
     pm.add_argument("--config", type=Path, metavar="TOML", help="operators and gates")
-    library_option(pm)
+    library_option(pm, writes=True)
 
 
 def cache_options(parser) -> None:
@@ -238,15 +265,22 @@ def _cache_dir(args) -> Path | None:
 
 
 def executor_options(parser) -> None:
-    parser.add_argument("--jobs", type=int, default=1,
+    parser.add_argument("--jobs", type=int, default=None,
                         help="parallel creature builds (a local process pool, or the workers "
-                             "of a Dask LocalCluster with --executor dask)")
+                             "of a Dask LocalCluster with --executor dask); default: "
+                             "$BESTIARY_JOBS, else 1")
     parser.add_argument("--executor", choices=("inline", "processes", "dask"),
                         help="where builds run: inline (this process), processes (a local "
                              "pool of --jobs), dask (a LocalCluster of --jobs workers, or the "
                              "cluster at --scheduler); default: processes when --jobs > 1")
     parser.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                        help="a running Dask scheduler to send the builds to")
+                        default=os.environ.get("DASK_SCHEDULER_ADDRESS") or None,
+                        help="a running Dask scheduler to send the builds to (default: "
+                             "$DASK_SCHEDULER_ADDRESS). Output and cache folders must be on "
+                             "a file system the workers share")
+    parser.add_argument("--worker-wait", type=float, metavar="SECONDS", default=None,
+                        help="with --scheduler: give up (exit 2) when the cluster has had no "
+                             "worker for this long (default: $BESTIARY_WORKER_WAIT, else 60)")
     parser.add_argument("--retries", type=int, default=2,
                         help="times a build is retried when its worker dies, times out or "
                              "crashes outside the pipeline (default 2)")
@@ -256,16 +290,48 @@ def executor_options(parser) -> None:
                              "then run in a worker process)")
 
 
+def _executor_spec(args):
+    """The ExecutorSpec of a build or world command line, its defaults from the environment
+    (BESTIARY_JOBS, DASK_SCHEDULER_ADDRESS, BESTIARY_WORKER_WAIT)."""
+    from bestiary.executor import choose
+
+    problems = []
+
+    def from_env(name: str, value, default):
+        if value is not None:
+            return value
+        text = os.environ.get(name, "").strip()
+        if not text:
+            return default
+        try:
+            return type(default)(text)
+        except ValueError:
+            problems.append(f"{name}: {text!r} is not a {type(default).__name__} "
+                            f"(it sets the default of --{name.split('_', 1)[1].lower()})")
+            return default
+
+    jobs = from_env("BESTIARY_JOBS", args.jobs, 1)
+    wait = from_env("BESTIARY_WORKER_WAIT", args.worker_wait, 60.0)
+    if problems:
+        raise InputError(problems)
+    return choose(args.executor, jobs, args.scheduler, args.retries, args.timeout,
+                  worker_wait=wait)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
+    from bestiary.progress import set_quiet
+
     parser = _parser()
+    _complete(parser)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: 2 for usage errors, 0 for --help
         return int(exc.code or 0)
-    logging.basicConfig(level=(logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)],
-                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr,
-                        force=True)
+    level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s",
+                        stream=sys.stderr, force=True)
+    set_quiet(args.quiet)
     if not args.command:
         parser.print_help(sys.stderr)
         return 2
@@ -299,8 +365,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 # ----------------------------------------------------------------------------- commands
 def cmd_build(args) -> int:
     from bestiary.cache import StageCache
-    from bestiary.executor import Progress, choose, failure, run_builds
+    from bestiary.executor import failure, run_builds
     from bestiary.genome.formats import load_genome
+    from bestiary.progress import Progress
     from bestiary.runner import load_pipeline_config, run_iter
 
     pipeline = load_pipeline_config(args.config, args.overrides)
@@ -318,7 +385,7 @@ def cmd_build(args) -> int:
         seen.setdefault(genome.name, genome.path)
     if problems:
         raise InputError(problems)
-    spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
+    spec = _executor_spec(args)
     cache_dir = _cache_dir(args)
     if spec.kind == "inline":
         cache = StageCache(cache_dir) if cache_dir else None
@@ -333,10 +400,11 @@ def cmd_build(args) -> int:
         return 0
     # in parallel: a line per finished creature; stdout lists the assets in genome order
     progress, built, failed = Progress(len(genomes)), {}, []
-    for outcome in run_builds(genomes, pipeline, args.out, cache_dir, spec):
+    for outcome in run_builds(genomes, pipeline, args.out, cache_dir, spec, progress.note):
         progress.update(outcome)
         (failed.append(outcome) if outcome.error
-         else built.__setitem__(outcome.name, outcome.asset))
+         else built.__setitem__(outcome.name, args.out / "creatures" / outcome.name /
+                                            f"{outcome.name}.usda"))
     for genome in genomes:
         if genome.name in built:
             sys.stdout.write(f"{built[genome.name]}\n")
@@ -347,8 +415,8 @@ def cmd_build(args) -> int:
 
 def cmd_random(args) -> int:
     import numpy as np
+    import tomli_w
 
-    from bestiary import tomlw
     from bestiary.fileio import write_text_atomic
     from bestiary.genome.bodyplan import random_bodyplan
     from bestiary.genome.formats import check_genome
@@ -372,7 +440,7 @@ def cmd_random(args) -> int:
         plan = random_bodyplan(rng, name)
         check_genome(plan, f"<random {name}>")  # an invalid draw is a bug: fail loudly
         target = args.out / f"{name}.toml"
-        text = tomlw.dumps(plan)
+        text = tomli_w.dumps(plan)
         if target.exists() and not args.force and target.read_text(encoding="utf-8") != text:
             problems.append(f"{target}: $: exists with other contents; use --force to replace")
         planned.append((target, text))
@@ -425,6 +493,7 @@ def _checked_selectors(profile, profile_path, select: list[str], ignore: list[st
 
 
 def cmd_validate(args) -> int:
+    from bestiary.progress import Heartbeat
     from bestiary.validators import Severity, check_file, report
     from bestiary.validators.profile import Profile, load_profile
 
@@ -436,7 +505,7 @@ def cmd_validate(args) -> int:
     reports = [report.FileReport(str(path), error=problem) for path, problem in missing]
     crashed = False
     for index, path in enumerate(files, 1):
-        heartbeat = _Heartbeat(f"validate: checking {path} ({index} of {len(files)})")
+        heartbeat = Heartbeat(f"validate: checking {path} ({index} of {len(files)})")
         try:
             findings = check_file(path, select=select or None, ignore=ignore or None,
                                   options=profile.options, variants=args.variants)
@@ -463,27 +532,6 @@ def cmd_validate(args) -> int:
         return 2
     limit = Severity.WARNING if args.strict else Severity.FAILURE
     return 1 if any(f.severity >= limit for f in findings) else 0
-
-
-class _Heartbeat:
-    """A line on stderr every few seconds while one long step runs (a world's validation),
-    so a CI log shows it is alive; nothing for a step that ends sooner."""
-
-    def __init__(self, what: str, every: float = 5.0):
-        import threading
-
-        self.what, self.every, self.started = what, every, time.perf_counter()
-        self.done = threading.Event()
-        self.thread = threading.Thread(target=self._beat, daemon=True)
-        self.thread.start()
-
-    def _beat(self) -> None:
-        while not self.done.wait(self.every):
-            sys.stderr.write(f"{self.what}: {time.perf_counter() - self.started:.0f} s\n")
-            sys.stderr.flush()
-
-    def stop(self) -> None:
-        self.done.set()
 
 
 def cmd_package(args) -> int:
@@ -522,10 +570,9 @@ def cmd_fix(args) -> int:
 
 
 def cmd_world(args) -> int:
-    from bestiary.executor import choose
     from bestiary.world import build_world
 
-    spec = choose(args.executor, args.jobs, args.scheduler, args.retries, args.timeout)
+    spec = _executor_spec(args)
     # the world's own lines (what it holds, what did not fit) on stderr as plain text
     world_log = logging.getLogger("bestiary.world")
     handler = logging.StreamHandler(sys.stderr)
@@ -590,11 +637,28 @@ def cmd_stages(args) -> int:
 
 
 def cmd_config(args) -> int:
-    from bestiary import tomlw
+    import tomli_w
+
     from bestiary.runner import load_pipeline_config
 
     pipeline = load_pipeline_config(args.config, args.overrides)
-    sys.stdout.write(tomlw.dumps(pipeline.resolved()))
+    sys.stdout.write(tomli_w.dumps(pipeline.resolved()))
+    return 0
+
+
+def _complete(parser) -> None:
+    """Answer a shell's completion request (argcomplete; returns at once otherwise)."""
+    if "_ARGCOMPLETE" not in os.environ:
+        return
+    import argcomplete
+
+    argcomplete.autocomplete(parser)
+
+
+def cmd_completion(args) -> int:
+    import argcomplete
+
+    sys.stdout.write(argcomplete.shellcode(["bestiary"], shell=args.shell))
     return 0
 
 
@@ -638,6 +702,7 @@ def _stock_validator(code: str):
 COMMANDS = {"build": cmd_build, "random": cmd_random, "validate": cmd_validate,
             "fix": cmd_fix, "package": cmd_package, "world": cmd_world, "cache": cmd_cache,
             "stages": cmd_stages, "config": cmd_config, "explain": cmd_explain,
+            "completion": cmd_completion,
             **{name: (lambda args, name=name: getattr(
                 __import__("bestiary.evolution", fromlist=["x"]), f"cmd_{name}")(args))
                for name in ("mutate", "crossover", "graft", "evolve", "part")}}

@@ -16,8 +16,8 @@ from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
-from bestiary import tomlw
 from bestiary.config import read_document, schema_problems
 from bestiary.errors import ConfigError, InputError
 from bestiary.fileio import write_text_atomic
@@ -114,7 +114,7 @@ def gated_mutant(parent: GenomeDoc, name: str, seed: int, mcfg: MutationConfig,
 def _write(genome: GenomeDoc, out: Path) -> Path:
     target = out / f"{genome.name}.toml"
     write_text_atomic(target, f"# made by bestiary: {genome.doc['operator'][:90]}\n"
-                              + tomlw.dumps(genome.doc))
+                              + tomli_w.dumps(genome.doc))
     return target
 
 
@@ -337,20 +337,33 @@ def cmd_part(args) -> int:
     from bestiary.genome.parts import (
         Part,
         cut_part,
+        default_libraries,
         find_part,
-        read_index,
+        merged_index,
         save_part,
+        starter_library,
+        user_library,
     )
 
-    library = args.library
+    # reads: --library alone, else the starter library then the user's; writes: --library,
+    # else the user's own folder (never the package)
+    reading = [args.library] if args.library else default_libraries()
+    library = args.library or user_library()
     if args.part_command == "list":
-        rows = read_index(library)
-        width = max((len(r["name"]) for r in rows), default=4)
-        for r in rows:
+        index = merged_index(reading)
+        width = max((len(name) for name in index), default=4)
+        for name, (where, r) in index.items():
             sockets = ", ".join(r.get("sockets", [])) or "-"
-            sys.stdout.write(f"{r['name']:<{width}}  {r['kind']:<5} {r['joints']:>4} joints  "
-                             f"sockets: {sockets}\n")
+            origin = "" if args.library else \
+                f"  ({'starter' if where == starter_library() else where})"
+            sys.stdout.write(f"{name:<{width}}  {r['kind']:<5} {r['joints']:>4} joints  "
+                             f"sockets: {sockets}{origin}\n")
         return 0
+    new = args.name if args.part_command == "save" else args.new_name
+    if not args.library and new and new in merged_index([starter_library()]):
+        flag = "--name" if args.part_command == "save" else "--as"
+        raise InputError(f"{flag}: {new!r} is a starter part (shipped with bestiary); "
+                         f"choose another name")
     if args.part_command == "save":
         genome = load_genome(args.genome)
         rows = genome_rows(genome)
@@ -363,7 +376,7 @@ def cmd_part(args) -> int:
         sys.stdout.write(f"{save_part(library, part, replace=args.replace)}\n")
         return 0
     # mutate: the part as a little genome through the operators, kept to count and ranges
-    part = find_part(library, args.name)
+    part = find_part(reading, args.name)
     mcfg, gcfg = load_evolve_config(args.config)
     limb_gates = GateConfig(**{f.name: getattr(gcfg, f.name) for f in fields(gcfg)}
                             | {"standing": False, "min_joints": 1})

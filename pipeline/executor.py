@@ -19,11 +19,13 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from bestiary.errors import InputError, PipelineError, StageError, environment_problem
+
+log = logging.getLogger(__name__)
 
 KINDS = ("inline", "processes", "dask")
 
@@ -34,13 +36,15 @@ class ExecutorSpec:
     scheduler: a Dask scheduler address (tcp://host:port); with it, kind is dask.
     timeout: seconds a build may take before its worker process is stopped (None: no
     limit). Stopping needs a process of its own, so inline builds with a timeout run in
-    one worker process."""
+    one worker process. worker_wait: seconds a Dask cluster may go without any worker
+    (at the start or after losing them all) before the run gives up with exit 2."""
 
     kind: str = "inline"
     jobs: int = 1
     scheduler: str | None = None
     retries: int = 2
     timeout: float | None = None
+    worker_wait: float = 60.0
 
     def __post_init__(self):
         problems = []
@@ -50,6 +54,9 @@ class ExecutorSpec:
             problems.append(f"--jobs: {self.jobs} is less than 1")
         if self.retries < 0:
             problems.append(f"--retries: {self.retries} is negative")
+        if not self.worker_wait > 0:
+            problems.append(f"--worker-wait: {self.worker_wait} is not a positive number of "
+                            f"seconds")
         if self.timeout is not None and not self.timeout > 0:
             problems.append(f"--timeout: {self.timeout} is not a positive number of seconds")
         if self.scheduler is not None and not self.scheduler.startswith(("tcp://", "tls://",
@@ -61,13 +68,13 @@ class ExecutorSpec:
 
 
 def choose(kind: str | None, jobs: int, scheduler: str | None, retries: int = 2,
-           timeout: float | None = None) -> ExecutorSpec:
+           timeout: float | None = None, worker_wait: float = 60.0) -> ExecutorSpec:
     """The executor a command line asks for: a scheduler means Dask, --jobs > 1 (or a
     timeout, which needs a process to stop) a process pool, otherwise in-process."""
     if kind is None:
         kind = "dask" if scheduler else ("processes" if jobs > 1 or timeout else "inline")
     return ExecutorSpec(kind=kind, jobs=jobs, scheduler=scheduler, retries=retries,
-                        timeout=timeout)
+                        timeout=timeout, worker_wait=worker_wait)
 
 
 @dataclass(frozen=True)
@@ -165,26 +172,33 @@ def failure(lines: list[str], outcomes: list[BuildOutcome]) -> PipelineError:
 
 
 def run_builds(genomes: list, pipeline, out: Path, cache_dir: Path | None,
-               spec: ExecutorSpec) -> Iterator[BuildOutcome]:
-    """Build every genome on the chosen back end; yields outcomes as builds finish."""
+               spec: ExecutorSpec, notify: Callable[[str], None] | None = None
+               ) -> Iterator[BuildOutcome]:
+    """Build every genome on the chosen back end; yields outcomes as builds finish.
+    `notify` gets a line for each event of the run itself: a retry, a lost worker. Paths
+    are made absolute here, before anything reaches a worker: a remote worker resolves a
+    relative path in its own working folder."""
+    out = Path(out).expanduser().resolve()
+    cache_dir = Path(cache_dir).expanduser().resolve() if cache_dir else None
+    notify = notify or (lambda line: log.info("%s", line))
     if spec.kind == "inline" and spec.timeout:
         # only a process of its own can be stopped
-        yield from _processes(genomes, pipeline, out, cache_dir, spec)
+        yield from _processes(genomes, pipeline, out, cache_dir, spec, notify)
     elif spec.kind == "inline":
-        yield from _inline(genomes, pipeline, out, cache_dir, spec)
+        yield from _inline(genomes, pipeline, out, cache_dir, spec, notify)
     elif spec.kind == "processes":
-        yield from _processes(genomes, pipeline, out, cache_dir, spec)
+        yield from _processes(genomes, pipeline, out, cache_dir, spec, notify)
     else:
-        yield from _dask(genomes, pipeline, out, cache_dir, spec)
+        yield from _dask(genomes, pipeline, out, cache_dir, spec, notify)
 
 
-def _inline(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
+def _inline(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[BuildOutcome]:
     for genome in genomes:
         yield _with_retries(lambda g=genome: _guarded(g, pipeline, out, cache_dir),
-                            genome.name, spec.retries)
+                            genome.name, spec.retries, notify)
 
 
-def _with_retries(call, name: str, retries: int) -> BuildOutcome:
+def _with_retries(call, name: str, retries: int, notify) -> BuildOutcome:
     error = ""
     for attempt in range(1, retries + 2):
         try:
@@ -192,11 +206,17 @@ def _with_retries(call, name: str, retries: int) -> BuildOutcome:
             return dataclasses.replace(outcome, attempts=attempt)
         except Exception as exc:  # a crash outside the pipeline's own errors: retry
             error = f"{type(exc).__name__}: {exc}"
+            if attempt <= retries:
+                notify(_retrying(name, attempt, retries, error))
     return BuildOutcome(name, None, 0.0, error=f"failed {retries + 1} times: {error}",
                         attempts=retries + 1, exit_code=3)
 
 
-def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
+def _retrying(name: str, attempt: int, retries: int, why: str) -> str:
+    return f"{name}: attempt {attempt} of {retries + 1} failed ({why}); retrying"
+
+
+def _processes(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[BuildOutcome]:
     """A shared pool first. A worker that dies breaks the whole pool and every build in
     flight with it, so the culprit is unknown: the builds left then run each in a pool of
     its own, where a crash is charged to the build that caused it."""
@@ -215,12 +235,16 @@ def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome
                 outcome = future.result()
             except BrokenProcessPool:
                 caught.add(name)               # unknown culprit: rerun it isolated
+                notify(f"{name}: a worker of the shared pool died while it was in flight; "
+                       f"rerunning it in a process of its own")
                 continue
             except Exception as exc:
                 pending[name] = (pending[name][0], 1)
                 if spec.retries < 1:
                     del pending[name]
                     yield _failed(name, 1, exc)
+                else:
+                    notify(_retrying(name, 1, spec.retries, f"{type(exc).__name__}: {exc}"))
                 continue
             del pending[name]
             yield outcome
@@ -245,6 +269,8 @@ def _processes(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome
                         yield _failed(name, tries + 1 + extra, exc, spec.timeout)
                     else:
                         pending[name] = (genome, tries + 1)
+                        notify(_retrying(name, tries + 1 + extra, spec.retries + extra,
+                                         f"{type(exc).__name__}: {exc}"))
                     continue
                 del pending[name]
                 yield dataclasses.replace(outcome, attempts=tries + 1 + extra)
@@ -259,17 +285,20 @@ def _failed(name: str, attempts: int, exc: Exception, timeout: float | None = No
                         error=f"failed {attempts} times: {why}")
 
 
-def _dask(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
+def _dask(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[BuildOutcome]:
+    """On a LocalCluster of spec.jobs workers, or on the cluster at spec.scheduler. A build
+    whose task raises is resubmitted (and reported) up to spec.retries times; a worker that
+    dies is reported with the builds it held, which the scheduler reruns (its
+    allowed-failures; ours for a LocalCluster). A cluster without workers for
+    spec.worker_wait seconds ends the run with exit 2."""
     from bestiary.adapters import require
 
     distributed = require("distributed", "world", "dist")
     for noisy in ("distributed", "tornado", "bokeh"):   # keep stderr to our progress lines
-        logging.getLogger(noisy).setLevel(logging.WARNING)
+        logging.getLogger(noisy).setLevel(logging.ERROR)
     cluster = None
     if spec.scheduler:
-        # a running cluster keeps its own distributed.scheduler.allowed-failures for
-        # workers that die (a timeout stops the worker)
-        client = distributed.Client(spec.scheduler)
+        client = _connect(distributed, spec)
     else:
         import dask
 
@@ -279,45 +308,136 @@ def _dask(genomes, pipeline, out, cache_dir, spec) -> Iterator[BuildOutcome]:
                                                processes=True, dashboard_address=None)
         client = distributed.Client(cluster)
     try:
-        futures = {client.submit(_guarded, genome, pipeline, out, cache_dir, spec.timeout,
-                                 pure=False, retries=spec.retries,
-                                 key=f"build-{genome.name}"):
-                   genome.name for genome in genomes}
-        for future in distributed.as_completed(futures):
-            name = futures[future]
-            try:
-                outcome = future.result()
-            except Exception as exc:  # retries used up, or the worker kept dying
-                yield _failed(name, spec.retries + 1, exc, spec.timeout)
-            else:
-                yield outcome
+        where = spec.scheduler or "the local cluster"
+        _wait_for_workers(client, where, spec.worker_wait)
+        if spec.scheduler:
+            _check_shared_folders(client, [out] + ([cache_dir] if cache_dir else []))
+        yield from _dask_run(distributed, client, genomes, (pipeline, out, cache_dir,
+                                                            spec.timeout), spec, notify, where)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
 
 
-class Progress:
-    """A line per finished build (count, rate, ETA) on stderr, or one self-updating line on
-    a terminal."""
+def _connect(distributed, spec: ExecutorSpec):
+    try:
+        return distributed.Client(spec.scheduler, timeout=min(spec.worker_wait, 30.0))
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"--scheduler: {spec.scheduler}: no Dask scheduler answered "
+                         f"({type(exc).__name__}: {exc})") from None
 
-    def __init__(self, total: int, stream=None):
-        self.total, self.done, self.started = total, 0, time.perf_counter()
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
 
-    def update(self, outcome: BuildOutcome) -> None:
-        self.done += 1
-        elapsed = time.perf_counter() - self.started
-        rate = self.done / elapsed * 60.0 if elapsed > 0 else 0.0
-        left = (self.total - self.done) * elapsed / self.done
-        state = f"failed: {outcome.error}" if outcome.error else f"built in {outcome.seconds:.1f} s"
-        retry = f" after {outcome.attempts} attempts" if outcome.attempts > 1 else ""
-        line = (f"[{self.done}/{self.total}] {outcome.name} {state}{retry} "
-                f"({rate:.1f}/min, ETA {int(left // 60)}:{int(left % 60):02d})")
-        if self.tty:
-            end = "\n" if self.done == self.total or outcome.error else ""
-            self.stream.write("\r\x1b[2K" + line + end)
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
+def _workers(client) -> set[str]:
+    return set(client.scheduler_info(n_workers=-1).get("workers", {}))
+
+
+def _wait_for_workers(client, where: str, wait: float) -> None:
+    try:
+        client.wait_for_workers(1, timeout=wait)
+    except TimeoutError:
+        raise InputError(f"{where}: the cluster has no workers; waited {wait:g} s "
+                         f"(--worker-wait, $BESTIARY_WORKER_WAIT)") from None
+
+
+def _probe_folders(folders: list[str], token: str) -> list[str]:
+    """On a worker: why each folder is not the client's (missing, another file system, not
+    writable); empty when all are."""
+    import socket
+    import tempfile
+
+    problems = []
+    for folder in folders:
+        probe = Path(folder) / f".bestiary-probe-{token}"
+        try:
+            if probe.read_text() != token:
+                raise FileNotFoundError("the probe holds something else")
+            with tempfile.NamedTemporaryFile(dir=folder, prefix=".bestiary-write-"):
+                pass
+        except OSError as exc:
+            problems.append(f"{folder}: worker on {socket.gethostname()} cannot use this "
+                            f"folder ({exc.strerror or exc}); output and cache folders must "
+                            f"be on a file system the workers share, at the same path")
+    return problems
+
+
+def _check_shared_folders(client, folders: list[Path]) -> None:
+    """Exit 2 naming the folder and the worker when a worker cannot see what this client
+    writes (each folder gets a probe file the workers must read back)."""
+    import secrets
+
+    token = secrets.token_hex(8)
+    probes = []
+    try:
+        for folder in folders:
+            folder.mkdir(parents=True, exist_ok=True)
+            probe = folder / f".bestiary-probe-{token}"
+            probe.write_text(token)
+            probes.append(probe)
+        answers = client.run(_probe_folders, [str(f) for f in folders], token)
+    finally:
+        for probe in probes:
+            probe.unlink(missing_ok=True)
+    problems = [f"{line} [worker {worker}]" for worker, lines in sorted(answers.items())
+                for line in lines]
+    if problems:
+        raise InputError(problems)
+
+
+def _dask_run(distributed, client, genomes, args, spec, notify, where
+              ) -> Iterator[BuildOutcome]:
+    by_name = {genome.name: genome for genome in genomes}
+    attempts = dict.fromkeys(by_name, 1)
+
+    def submit(name: str):
+        return client.submit(_guarded, by_name[name], *args, pure=False,
+                             key=f"build-{name}-{attempts[name]}")
+
+    futures = {submit(name): name for name in by_name}
+    workers, held = _workers(client), {}
+    empty_since = None
+    while futures:
+        try:
+            done, _ = distributed.wait(list(futures), timeout=1.0,
+                                       return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        for future in done:
+            name = futures.pop(future)
+            try:
+                outcome = future.result()
+            except distributed.KilledWorker as exc:   # the scheduler's reruns are used up
+                yield _failed(name, attempts[name], exc, spec.timeout)
+            except Exception as exc:   # the task raised outside the pipeline's errors
+                why = f"{type(exc).__name__}: {exc}"
+                if attempts[name] <= spec.retries:
+                    notify(_retrying(name, attempts[name], spec.retries, why))
+                    attempts[name] += 1
+                    futures[submit(name)] = name
+                else:
+                    yield _failed(name, attempts[name], exc, spec.timeout)
+            else:
+                yield dataclasses.replace(outcome, attempts=attempts[name])
+        now = _workers(client)
+        for lost in sorted(workers - now):
+            names = sorted(held.get(lost, ()))
+            for name in names:
+                attempts[name] += 1
+            notify(f"worker {lost} left {where}" +
+                   (f" while building {', '.join(names)}; the scheduler reruns "
+                    f"{'it' if len(names) == 1 else 'them'}" if names else ""))
+        workers = now
+        keys = {future.key: name for future, name in futures.items()}
+        held = {worker: {keys[k] for k in tasks if k in keys}
+                for worker, tasks in client.processing().items()}
+        if workers or not futures:
+            empty_since = None
+        elif empty_since is None:
+            empty_since = time.monotonic()
+            notify(f"{where} has no workers left; waiting up to {spec.worker_wait:g} s "
+                   f"for one")
+        elif time.monotonic() - empty_since > spec.worker_wait:
+            raise InputError(f"{where}: the cluster lost all its workers and none came "
+                             f"back in {spec.worker_wait:g} s; {len(futures)} of "
+                             f"{len(by_name)} builds unfinished (what finished is cached: "
+                             f"run again when the cluster is back)")

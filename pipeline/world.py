@@ -24,6 +24,7 @@ from bestiary.errors import ConfigError, InputError, StageError, ValidationFaile
 from bestiary.genome.bodyplan import random_bodyplan
 from bestiary.genome.formats import check_genome, load_genome
 from bestiary.geometry.terrain import Heightfield, TerrainParams
+from bestiary.progress import phase
 from bestiary.runner import load_pipeline_config
 
 log = logging.getLogger(__name__)
@@ -71,7 +72,8 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                 overrides: list[str] = (), executor=None) -> Path:
     """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
     the terrain and the population; return world.usda's path."""
-    from bestiary.executor import ExecutorSpec, Progress, failure, run_builds
+    from bestiary.executor import ExecutorSpec, failure, run_builds
+    from bestiary.progress import Heartbeat, Progress
     from bestiary.publish import Publication
     from bestiary.validators import Severity, check_file
 
@@ -95,7 +97,8 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
         genomes.append(check_genome(plan, f"<{config_path} random species {i}>"))
     assets, failed = {}, []
     progress = Progress(len(genomes))
-    for outcome in run_builds(genomes, pipeline, out, cache_dir, executor or ExecutorSpec()):
+    for outcome in run_builds(genomes, pipeline, out, cache_dir, executor or ExecutorSpec(),
+                              progress.note):
         progress.update(outcome)
         if outcome.error:
             failed.append(outcome)
@@ -111,7 +114,10 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                   "config_hash": pipeline.hash(), "seed": cfg["seed"], "world": cfg["name"]}
     with Publication(Path(out) / "world") as publication:
         world_path = compose_world(cfg, rng, versions, publication.staging, provenance, frames)
-        failing = [f for f in check_file(world_path) if f.severity >= Severity.WARNING]
+        with phase("world: validating world.usda"), \
+                Heartbeat("world: still validating world.usda", every=10.0):
+            findings = check_file(world_path)
+        failing = [f for f in findings if f.severity >= Severity.WARNING]
         if failing:
             final = str(Path(out) / "world")
             raise ValidationFailed([f.line().replace(str(publication.staging), final)
@@ -133,13 +139,15 @@ def compose_world(cfg: dict, rng: np.random.Generator, versions: dict[str, Path]
     field = build_terrain(terrain_rng, cfg["terrain"], world_dir, provenance)
     rocks = cfg["props"]["rocks"]
     if rocks:
-        build_props(props_rng, field, cfg["props"], world_dir, provenance)
-    info = {name: species_info(world_dir / "creatures" / name / f"{name}.usda")
-            for name in versions}
-    instances = place_population(place_rng, field, info, cfg["population"])
-    if cfg["population"]["motion"] == "run":
-        _run_across(instances, field, info, frames, cfg["fps"], motion_rng,
-                    cfg["population"]["slope_limit"])
+        with phase(f"world: props ({rocks} rocks)"):
+            build_props(props_rng, field, cfg["props"], world_dir, provenance)
+    with phase(f"world: population ({cfg['population']['count']} creatures)"):
+        info = {name: species_info(world_dir / "creatures" / name / f"{name}.usda")
+                for name in versions}
+        instances = place_population(place_rng, field, info, cfg["population"])
+        if cfg["population"]["motion"] == "run":
+            _run_across(instances, field, info, frames, cfg["fps"], motion_rng,
+                        cfg["population"]["slope_limit"])
     world_path = world_dir / "world.usda"
     half = 0.5 * field.size
     tallest = max((float(np.ptp([v[0][1] for v in i["extents"].values()] +
@@ -147,8 +155,9 @@ def compose_world(cfg: dict, rng: np.random.Generator, versions: dict[str, Path]
                    for i in info.values() if i["extents"]), default=2.0)
     hint = ((-half, float(field.heights.min()), -half),
             (half, float(field.heights.max()) + 2.0 * tallest, half))
-    write_world(world_path, instances, provenance, seconds=cfg["seconds"], fps=cfg["fps"],
-                size=field.size, props=bool(rocks), extents_hint=hint)
+    with phase("world: composing world.usda and population.usdc"):
+        write_world(world_path, instances, provenance, seconds=cfg["seconds"], fps=cfg["fps"],
+                    size=field.size, props=bool(rocks), extents_hint=hint)
     log.info("world: %d creatures of %d species and %d rocks on a %d^2 terrain",
              len(instances), len(versions), rocks, field.resolution)
     return world_path
@@ -179,14 +188,16 @@ def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, proven
 
     params = TerrainParams(**{f.name: table[f.name] for f in fields(TerrainParams)})
     height_rng, colour_rng = rng.spawn(2)
-    field = generate(height_rng, params)
-    weights = splat_weights(field, table["splat_resolution"])
-    world_dir.mkdir(parents=True, exist_ok=True)
-    write_png(world_dir / SPLAT_MAP, weights, colour_space="Raw", stage="terrain")
-    write_png(world_dir / COLOUR_MAP, to_srgb(splat_colour(colour_rng, weights)),
-              colour_space="sRGB", stage="terrain")
-    write_terrain(world_dir / "terrain.usdc", tiles(field, table["tile"]), provenance,
-                  colour_map=COLOUR_MAP, splat_map=SPLAT_MAP)
+    with phase(f"world: terrain {params.resolution}^2 (noise and erosion)") as fraction:
+        field = generate(height_rng, params, progress=fraction)
+    with phase(f"world: splat maps {table['splat_resolution']}^2 and terrain tiles"):
+        weights = splat_weights(field, table["splat_resolution"])
+        world_dir.mkdir(parents=True, exist_ok=True)
+        write_png(world_dir / SPLAT_MAP, weights, colour_space="Raw", stage="terrain")
+        write_png(world_dir / COLOUR_MAP, to_srgb(splat_colour(colour_rng, weights)),
+                  colour_space="sRGB", stage="terrain")
+        write_terrain(world_dir / "terrain.usdc", tiles(field, table["tile"]), provenance,
+                      colour_map=COLOUR_MAP, splat_map=SPLAT_MAP)
     return field
 
 

@@ -24,15 +24,20 @@ SWEEP = int(os.environ.get("BESTIARY_SWEEP", "12"))
 
 @pytest.fixture(autouse=True, scope="session")
 def private_cache(tmp_path_factory):
-    """Builds that name no cache folder use one of this test run's own, never the user's."""
+    """Builds that name no cache folder use one of this test run's own, never the user's;
+    the same for the user's part library. The farm variables are cleared: a test says
+    what it runs on."""
     folder = tmp_path_factory.mktemp("user-cache")
-    previous = os.environ.get("BESTIARY_CACHE_DIR")
-    os.environ["BESTIARY_CACHE_DIR"] = str(folder)
+    settings = {"BESTIARY_CACHE_DIR": str(folder),
+                "BESTIARY_PARTS_DIR": str(tmp_path_factory.mktemp("user-parts")),
+                "BESTIARY_JOBS": None, "DASK_SCHEDULER_ADDRESS": None,
+                "BESTIARY_WORKER_WAIT": None}
+    previous = {name: os.environ.get(name) for name in settings}
+    for name, value in settings.items():
+        os.environ.pop(name, None) if value is None else os.environ.__setitem__(name, value)
     yield folder
-    if previous is None:
-        os.environ.pop("BESTIARY_CACHE_DIR", None)
-    else:
-        os.environ["BESTIARY_CACHE_DIR"] = previous
+    for name, value in previous.items():
+        os.environ.pop(name, None) if value is None else os.environ.__setitem__(name, value)
 
 
 @pytest.fixture

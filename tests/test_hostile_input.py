@@ -146,7 +146,7 @@ def test_an_unwritable_cache_does_not_fail_the_build(cli, tmp_path):
 def _limit_genome(path, shape: str, joints: int):
     """A skeleton at the schema's joint limit: a chain (each joint on the last) or a star
     (every joint on the root, pointing every way)."""
-    from bestiary import tomlw
+    import tomli_w
 
     rng = np.random.default_rng(4096)
     rows = [{"name": "j0", "offset": [0.0, 0.5, 0.0], "radius": 0.1 if shape == "star" else
@@ -158,7 +158,7 @@ def _limit_genome(path, shape: str, joints: int):
         rows.append({"name": f"j{i}", "parent": "j0" if shape == "star" else f"j{i - 1}",
                      "offset": offset, "radius": 0.03 if shape == "chain" else 0.01,
                      "roles": ["spine" if shape == "chain" else "tail"]})
-    path.write_text(tomlw.dumps({"format": "skeleton", "name": f"{shape}{joints}", "seed": 1,
+    path.write_text(tomli_w.dumps({"format": "skeleton", "name": f"{shape}{joints}", "seed": 1,
                                  "joints": rows}))
     return path
 

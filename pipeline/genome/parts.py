@@ -111,20 +111,58 @@ def read_index(library: Path) -> list[dict]:
     return list(doc.get("parts", []))
 
 
-def find_part(library: Path, name: str) -> Part:
-    rows = read_index(library)
-    for row in rows:
-        if row["name"] == name:
-            return load_part(Path(library) / row["file"])
-    names = ", ".join(sorted(r["name"] for r in rows)) or "none"
-    raise InputError(f"{Path(library) / INDEX}: no part named {name!r} (the library has: "
-                     f"{names})")
+def starter_library() -> Path:
+    """The starter part library that ships inside bestiary (read-only in a wheel)."""
+    from bestiary.paths import CONFIG_DIR
+
+    return CONFIG_DIR / "parts"
+
+
+def user_library() -> Path:
+    """Where `part save` and `part mutate` write by default: $BESTIARY_PARTS_DIR, else the
+    user data folder (~/.local/share/bestiary/parts on Linux). Never the package itself."""
+    import os
+
+    import platformdirs
+
+    env = os.environ.get("BESTIARY_PARTS_DIR", "").strip()
+    if env:
+        return Path(env).expanduser().resolve()
+    return platformdirs.user_data_path("bestiary") / "parts"
+
+
+def default_libraries() -> list[Path]:
+    """What an assembly that names no library, and `part list` without --library, read:
+    the starter library, then the user's (when it has an index)."""
+    user = user_library()
+    return [starter_library()] + ([user] if (user / INDEX).is_file() else [])
+
+
+def merged_index(libraries: list[Path]) -> dict[str, tuple[Path, dict]]:
+    """name -> (library, index row) over `libraries`, the first library winning a name."""
+    merged: dict[str, tuple[Path, dict]] = {}
+    for library in libraries:
+        for row in read_index(library):
+            merged.setdefault(row["name"], (Path(library), row))
+    return merged
+
+
+def find_part(libraries: Path | list[Path], name: str) -> Part:
+    libraries = [libraries] if isinstance(libraries, Path | str) else list(libraries)
+    index = merged_index(libraries)
+    if name in index:
+        library, row = index[name]
+        return load_part(library / row["file"])
+    names = ", ".join(sorted(index)) or "none"
+    where = ", ".join(str(Path(library) / INDEX) for library in libraries)
+    raise InputError(f"{where}: no part named {name!r} (the library has: {names})")
 
 
 def save_part(library: Path, part: Part, *, replace: bool = False) -> Path:
     """Write the part's file and add it to the index (atomically, sorted by kind and name)."""
+    from tomli_w import dumps
+
     from bestiary.fileio import write_text_atomic
-    from bestiary.tomlw import dumps
 
     library = Path(library)
     # checked as `load_part` will read it, before anything is written
@@ -211,18 +249,16 @@ def expand_assembly(doc: dict, source: Path | str) -> tuple[list[dict], list[Par
     path."""
     library = Path(doc.get("library", "")) if doc.get("library") else None
     base = Path(source).parent if Path(str(source)).exists() else Path.cwd()
-    from bestiary.paths import CONFIG_DIR
-
-    library = (base / library).resolve() if library else CONFIG_DIR / "parts"
+    libraries = [(base / library).resolve()] if library else default_libraries()
     problems: list[str] = []
 
     index = {}
     try:
-        index = {row["name"]: row for row in read_index(library)}
+        index = merged_index(libraries)
     except InputError as exc:
         problems.append(f"{source}: $.library: {exc.problems[0]}")
-    shown = os.path.relpath(library) if not os.path.relpath(library).startswith("..") \
-        else str(library)
+    shown = " ".join(os.path.relpath(lib) if not os.path.relpath(lib).startswith("..")
+                     else str(lib) for lib in libraries[:1])
 
     def part(name: str, at: str) -> Part | None:
         if name not in index:
@@ -231,7 +267,7 @@ def expand_assembly(doc: dict, source: Path | str) -> tuple[list[dict], list[Par
                                 f"(`bestiary part list --library {shown}` shows them)")
             return None
         try:
-            return load_part(Path(library) / index[name]["file"])
+            return load_part(index[name][0] / index[name][1]["file"])
         except GenomeError as exc:
             problems.extend(exc.problems)
             return None

@@ -9,6 +9,7 @@ Every random choice comes from the seeded Generator passed in.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,9 +87,11 @@ class TerrainParams:
     droplet_steps: int = 40
 
 
-def generate(rng: np.random.Generator, params: TerrainParams) -> Heightfield:
+def generate(rng: np.random.Generator, params: TerrainParams,
+             progress: Callable[[float], None] | None = None) -> Heightfield:
     """The whole terrain: noise, then hydraulic and thermal erosion, scaled so the relief
-    spans `height` metres (the lowest sample at 0)."""
+    spans `height` metres (the lowest sample at 0). `progress` is told the fraction done
+    as the erosion goes (it takes most of the time)."""
     noise_rng, erosion_rng = rng.spawn(2)
     heights = noise_heights(noise_rng, params)
     field = Heightfield(heights=heights, size=float(params.size))
@@ -96,7 +99,7 @@ def generate(rng: np.random.Generator, params: TerrainParams) -> Heightfield:
         before = field.heights
         eroded = hydraulic_erosion(erosion_rng, before, field.cell,
                                    droplets=int(params.droplets * params.resolution ** 2),
-                                   steps=params.droplet_steps)
+                                   steps=params.droplet_steps, progress=progress)
         field = Heightfield(heights=eroded, size=field.size,
                             deposit=np.maximum(eroded - before, 0.0))
     if params.thermal_iterations > 0:
@@ -185,8 +188,8 @@ def thermal_erosion(heights: np.ndarray, cell: float, talus: float, iterations: 
 def hydraulic_erosion(rng: np.random.Generator, heights: np.ndarray, cell: float, *,
                       droplets: int, steps: int = 40, batch: int = 4096, inertia: float = 0.05,
                       capacity: float = 4.0, min_slope: float = 0.01, erode: float = 0.3,
-                      deposit: float = 0.3, evaporate: float = 0.02, gravity: float = 4.0
-                      ) -> np.ndarray:
+                      deposit: float = 0.3, evaporate: float = 0.02, gravity: float = 4.0,
+                      progress: Callable[[float], None] | None = None) -> np.ndarray:
     """Droplet erosion after Beyer (2015), vectorised over batches of droplets: each runs
     downhill with inertia, picks up sediment up to a capacity that grows with its speed,
     water and slope, and drops it where it slows or climbs. Heights (n, n) metres; the work
@@ -196,6 +199,8 @@ def hydraulic_erosion(rng: np.random.Generator, heights: np.ndarray, cell: float
     h = heights / cell
     batch = max(16, min(batch, n * n // 16))
     for start in range(0, droplets, batch):
+        if progress is not None:
+            progress(start / droplets)
         k = min(batch, droplets - start)
         pos = rng.uniform(0.0, n - 1.0, (k, 2))          # (row, column), fractional
         direction = np.zeros((k, 2))

@@ -452,86 +452,19 @@ def cmd_random(args) -> int:
     return 0
 
 
-def _usd_files(paths: list[Path]) -> tuple[list[Path], list[tuple[Path, str]]]:
-    """The USD files under `paths` (folders searched through the published links, hidden
-    staging and version folders left out), and (path, problem) for each path that holds
-    none: every input path ends up in the report."""
-    from bestiary.publish import walk_files
-
-    files, problems = [], []
-    for path in paths:
-        if path.is_dir():
-            found = [p for p in walk_files(path) if p.suffix in (".usd", ".usda", ".usdc",
-                                                                 ".usdz")]
-            if not found:
-                problems.append((path, f"{path}: $: no USD files in this folder"))
-            files += found
-        elif path.exists():
-            files.append(path)
-        else:
-            problems.append((path, f"{path}: @{path.name}@: no such file"))
-    return files, problems
-
-
-def _checked_selectors(profile, profile_path, select: list[str], ignore: list[str]) -> None:
-    """Exit 2 naming every --select, --ignore or profile glob that matches no code."""
-    from bestiary.validators.engine import unknown_selectors
-
-    problems = []
-    for key in ("select", "ignore"):
-        from_profile = list(getattr(profile, key))
-        for pattern in unknown_selectors(from_profile):
-            problems.append(f"{profile_path}: $.{key}[{from_profile.index(pattern)}]: "
-                            f"{pattern!r} matches no rule code, ours or stock")
-        own = {"select": select, "ignore": ignore}[key][len(from_profile):]
-        for pattern in unknown_selectors(own):
-            problems.append(f"--{key}: {pattern!r} matches no rule code, ours or stock "
-                            f"(`bestiary explain` lists bestiary's; stock ones look like "
-                            f"\"usdGeomValidators:*\")")
-    if problems:
-        raise InputError(problems)
-
-
 def cmd_validate(args) -> int:
-    from bestiary.progress import Heartbeat
-    from bestiary.validators import Severity, check_file, report
-    from bestiary.validators.profile import Profile, load_profile
+    from bestiary.api import check_paths, validation_exit_code
+    from bestiary.validators import report
 
-    profile = load_profile(args.profile) if args.profile else Profile()
-    select = list(profile.select) + list(args.select)
-    ignore = list(profile.ignore) + list(args.ignore)
-    _checked_selectors(profile, args.profile, select, ignore)
-    files, missing = _usd_files(args.paths)
-    reports = [report.FileReport(str(path), error=problem) for path, problem in missing]
-    crashed = False
-    for index, path in enumerate(files, 1):
-        heartbeat = Heartbeat(f"validate: checking {path} ({index} of {len(files)})")
-        try:
-            findings = check_file(path, select=select or None, ignore=ignore or None,
-                                  options=profile.options, variants=args.variants)
-            reports.append(report.FileReport(str(path), findings))
-        except InputError as exc:   # unreadable: an error entry; the rest are still checked
-            reports.append(report.FileReport(str(path), error=" / ".join(exc.problems)))
-        except Exception as exc:  # a bug while checking this file: report it, go on, exit 3
-            crashed = True
-            reports.append(report.FileReport(
-                str(path), error=f"{path}: internal error while checking it: "
-                                 f"{type(exc).__name__}: {exc}"))
-        finally:
-            heartbeat.stop()
+    reports, crashed = check_paths(args.paths, profile=args.profile, select=args.select,
+                                   ignore=args.ignore, variants=args.variants, heartbeat=True)
     render = {"text": report.text, "json": report.as_json, "junit": report.junit,
               "github": report.github}[args.format]
     sys.stdout.write(render(reports, args.strict))
     for entry in reports:   # on stderr too, one line each, whatever the format
         if entry.error:
             sys.stderr.write(entry.error + "\n")
-    findings = [f for entry in reports for f in entry.findings]
-    if crashed or any(f.severity == Severity.ERROR for f in findings):
-        return 3
-    if any(entry.error for entry in reports):
-        return 2
-    limit = Severity.WARNING if args.strict else Severity.FAILURE
-    return 1 if any(f.severity >= limit for f in findings) else 0
+    return validation_exit_code(reports, crashed, args.strict)
 
 
 def cmd_package(args) -> int:

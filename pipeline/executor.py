@@ -328,10 +328,6 @@ def _connect(distributed, spec: ExecutorSpec):
                          f"({type(exc).__name__}: {exc})") from None
 
 
-def _workers(client) -> set[str]:
-    return set(client.scheduler_info(n_workers=-1).get("workers", {}))
-
-
 def _wait_for_workers(client, where: str, wait: float) -> None:
     try:
         client.wait_for_workers(1, timeout=wait)
@@ -384,17 +380,32 @@ def _check_shared_folders(client, folders: list[Path]) -> None:
         raise InputError(problems)
 
 
+def _cluster_state(dask_scheduler, keys: list[str]) -> dict:
+    """On the scheduler: its workers, the tasks each holds, and how many times each of
+    `keys` was on a worker that died (TaskState.suspicious)."""
+    tasks = dask_scheduler.tasks
+    return {"workers": sorted(dask_scheduler.workers),
+            "held": {address: sorted(str(t.key) for t in worker.processing)
+                     for address, worker in dask_scheduler.workers.items()},
+            "suspicious": {key: tasks[key].suspicious for key in keys if key in tasks}}
+
+
 def _dask_run(distributed, client, genomes, args, spec, notify, where
               ) -> Iterator[BuildOutcome]:
     by_name = {genome.name: genome for genome in genomes}
-    attempts = dict.fromkeys(by_name, 1)
+    resubmits = dict.fromkeys(by_name, 0)     # ours, after a task raised
+    deaths = dict.fromkeys(by_name, 0)        # the scheduler's, after a worker died
 
     def submit(name: str):
         return client.submit(_guarded, by_name[name], *args, pure=False,
-                             key=f"build-{name}-{attempts[name]}")
+                             key=f"build-{name}-{resubmits[name] + 1}")
+
+    def attempts(name: str) -> int:
+        return 1 + resubmits[name] + deaths[name]
 
     futures = {submit(name): name for name in by_name}
-    workers, held = _workers(client), {}
+    workers: list[str] = []
+    held: dict[str, list[str]] = {}
     empty_since = None
     while futures:
         try:
@@ -402,34 +413,35 @@ def _dask_run(distributed, client, genomes, args, spec, notify, where
                                        return_when="FIRST_COMPLETED")
         except TimeoutError:
             done = set()
+        keys = {str(future.key): name for future, name in futures.items()}
+        state = client.run_on_scheduler(_cluster_state, keys=list(keys))
+        for lost in sorted(set(workers) - set(state["workers"])):
+            names = sorted({keys[k] for k in held.get(lost, ()) if k in keys})
+            notify(f"worker {lost} left {where}" +
+                   (f" holding {', '.join(names)} (running or queued there)" if names else ""))
+        for key, count in state["suspicious"].items():
+            name = keys[key]
+            if count > deaths[name]:
+                deaths[name] = count
+                notify(f"{name}: its worker died during attempt {attempts(name) - 1}; the "
+                       f"scheduler reruns it")
+        workers, held = state["workers"], state["held"]
         for future in done:
             name = futures.pop(future)
             try:
                 outcome = future.result()
             except distributed.KilledWorker as exc:   # the scheduler's reruns are used up
-                yield _failed(name, attempts[name], exc, spec.timeout)
+                yield _failed(name, attempts(name), exc, spec.timeout)
             except Exception as exc:   # the task raised outside the pipeline's errors
                 why = f"{type(exc).__name__}: {exc}"
-                if attempts[name] <= spec.retries:
-                    notify(_retrying(name, attempts[name], spec.retries, why))
-                    attempts[name] += 1
+                if resubmits[name] < spec.retries:
+                    notify(_retrying(name, attempts(name), spec.retries, why))
+                    resubmits[name] += 1
                     futures[submit(name)] = name
                 else:
-                    yield _failed(name, attempts[name], exc, spec.timeout)
+                    yield _failed(name, attempts(name), exc, spec.timeout)
             else:
-                yield dataclasses.replace(outcome, attempts=attempts[name])
-        now = _workers(client)
-        for lost in sorted(workers - now):
-            names = sorted(held.get(lost, ()))
-            for name in names:
-                attempts[name] += 1
-            notify(f"worker {lost} left {where}" +
-                   (f" while building {', '.join(names)}; the scheduler reruns "
-                    f"{'it' if len(names) == 1 else 'them'}" if names else ""))
-        workers = now
-        keys = {future.key: name for future, name in futures.items()}
-        held = {worker: {keys[k] for k in tasks if k in keys}
-                for worker, tasks in client.processing().items()}
+                yield dataclasses.replace(outcome, attempts=attempts(name))
         if workers or not futures:
             empty_since = None
         elif empty_since is None:

@@ -10,8 +10,8 @@ from conftest import DATA, EXAMPLES, tree_files
 
 from bestiary.errors import InputError, StageError
 from bestiary.executor import ExecutorSpec, choose, run_builds
-from bestiary.progress import Progress
 from bestiary.genome.formats import load_genome
+from bestiary.progress import Progress
 from bestiary.runner import load_pipeline_config
 from bestiary.world import build_world
 

@@ -367,7 +367,7 @@ def cmd_build(args) -> int:
     from bestiary.cache import StageCache
     from bestiary.executor import failure, run_builds
     from bestiary.genome.formats import load_genome
-    from bestiary.progress import Progress
+    from bestiary.progress import Progress, say
     from bestiary.runner import load_pipeline_config, run_iter
 
     pipeline = load_pipeline_config(args.config, args.overrides)
@@ -393,8 +393,8 @@ def cmd_build(args) -> int:
         for genome in genomes:
             for index, result in enumerate(run_iter(genome, pipeline, args.out, cache), 1):
                 state = "cached" if result.cached else f"{result.seconds:6.2f} s"
-                sys.stderr.write(f"[{index}/{total}] {genome.name} {result.name:<9} {state}  "
-                                 f"{result.summary}\n")
+                say(f"[{index}/{total}] {genome.name} {result.name:<9} {state}  "
+                    f"{result.summary}")
             sys.stdout.write(f"{args.out / 'creatures' / genome.name / (genome.name + '.usda')}"
                              f"\n")
         return 0
@@ -512,7 +512,8 @@ def cmd_world(args) -> int:
     handler.setFormatter(logging.Formatter("%(message)s"))
     world_log.addHandler(handler)
     world_log.propagate, level = False, world_log.level
-    world_log.setLevel(min(logging.INFO, logging.getLogger().level))
+    world_log.setLevel(logging.WARNING if args.quiet else
+                       min(logging.INFO, logging.getLogger().level))
     try:
         path = build_world(args.config, args.out, cache_dir=_cache_dir(args),
                            overrides=args.overrides, executor=spec)

@@ -56,6 +56,11 @@ class _Line:
             self.stream.flush()
 
 
+def say(text: str, stream=None) -> None:
+    """One plain progress line (a stage of an in-process build), unless -q."""
+    _Line(stream).write(text)
+
+
 class Progress:
     """A line per finished build (count, rate, ETA) on stderr, or one self-updating line on
     a terminal; `note` adds a line about the run itself (a retry, a lost worker)."""

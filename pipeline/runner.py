@@ -129,6 +129,7 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
         for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
             yield _run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
         version = publication.commit()
+    log.info("%s: published %s -> %s", genome.name, out_dir, version)
     if published is not None:
         published.append(version)
     if cache is not None:
@@ -154,6 +155,13 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
     started = time.perf_counter()
     cache = cache if spec.cacheable else None
     entry = cache.get(spec.name, key) if cache else None
+    if entry is not None:
+        how = f"from the cache (hit {key[:12]})"
+    elif cache:
+        how = f"starts (cache miss {key[:12]})"
+    else:
+        how = "starts (not cached)" if spec.cacheable else "starts (never cached)"
+    log.info("%s: %s %s", ctx.name, spec.name, how)
     if entry is not None:
         ctx.artifacts.update(entry.artifacts)
         for relative, data in entry.files.items():

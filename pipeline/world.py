@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from bestiary import __version__
-from bestiary.cache import code_identity
-from bestiary.config import read_document, schema_problems
+from bestiary.cache import Entry, StageCache, code_identity
+from bestiary.config import read_document, schema_problems, stable_hash
 from bestiary.errors import ConfigError, InputError, StageError, ValidationFailed
 from bestiary.genome.bodyplan import random_bodyplan
 from bestiary.genome.formats import check_genome, load_genome
@@ -112,8 +112,10 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     versions = {genome.name: assets[genome.name] for genome in genomes}   # config order
     provenance = {"version": __version__, "code": code_identity(),
                   "config_hash": pipeline.hash(), "seed": cfg["seed"], "world": cfg["name"]}
+    cache = StageCache(cache_dir) if cache_dir else None
     with Publication(Path(out) / "world") as publication:
-        world_path = compose_world(cfg, rng, versions, publication.staging, provenance, frames)
+        world_path = compose_world(cfg, rng, versions, publication.staging, provenance, frames,
+                                   cache=cache)
         with phase("world: validating world.usda"), \
                 Heartbeat("world: still validating world.usda", every=10.0):
             findings = check_file(world_path)
@@ -127,16 +129,18 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
 
 
 def compose_world(cfg: dict, rng: np.random.Generator, versions: dict[str, Path],
-                  world_dir: Path, provenance: dict, frames: int) -> Path:
+                  world_dir: Path, provenance: dict, frames: int, *,
+                  cache: StageCache | None = None) -> Path:
     """Write the whole world into `world_dir` (a staging folder): a pinned copy of each
     species' published version under creatures/<name>/ (hard links where the file system
-    allows), the terrain, the props, the population and world.usda. Returns world.usda."""
+    allows), the terrain, the props, the population and world.usda. Returns world.usda.
+    The terrain (its heightfield, maps and tiles) comes from `cache` when it holds it."""
     from bestiary.usd.world import species_info, write_world
 
     for name, version in versions.items():
         pin_creature(version, world_dir / "creatures" / name)
     terrain_rng, place_rng, props_rng, motion_rng = rng.spawn(4)
-    field = build_terrain(terrain_rng, cfg["terrain"], world_dir, provenance)
+    field = build_terrain(terrain_rng, cfg["terrain"], world_dir, provenance, cache)
     rocks = cfg["props"]["rocks"]
     if rocks:
         with phase(f"world: props ({rocks} rocks)"):
@@ -177,10 +181,34 @@ def pin_creature(version: Path, destination: Path) -> None:
         link_tree(version, destination)
 
 
-def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, provenance: dict
-                  ) -> Heightfield:
+def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, provenance: dict,
+                  cache: StageCache | None = None) -> Heightfield:
     """Generate and erode the heightfield, bake the splat and ground colour maps, and write
-    terrain.usdc as mesh tiles; return the heightfield (the query object for the rest)."""
+    terrain.usdc as mesh tiles; return the heightfield (the query object for the rest).
+    The work is a cache entry like a creature stage's (data and the three files, keyed on
+    the terrain table, the generator's state, the provenance and the code identity): an
+    unchanged world rerun reads it back instead of eroding again."""
+    key = stable_hash(["world-terrain", table, rng.bit_generator.state, provenance,
+                       code_identity()])
+    entry = cache.get("terrain", key) if cache else None
+    log.info("world: terrain %s", f"from the cache (hit {key[:12]})" if entry else
+             f"starts (cache miss {key[:12]})" if cache else "starts (not cached)")
+    if entry is not None:
+        with phase(f"world: terrain {table['resolution']}^2, maps and tiles from the cache"):
+            world_dir.mkdir(parents=True, exist_ok=True)
+            for name, data in entry.files.items():
+                (world_dir / name).write_bytes(data)
+        return entry.artifacts["field"]
+    field = _make_terrain(rng, table, world_dir, provenance)
+    if cache:
+        cache.put("terrain", key, Entry(
+            artifacts={"field": field}, summary="",
+            files={name: (world_dir / name).read_bytes() for name in TERRAIN_FILES}))
+    return field
+
+
+def _make_terrain(rng: np.random.Generator, table: dict, world_dir: Path, provenance: dict
+                  ) -> Heightfield:
     from bestiary.adapters.images import write_png
     from bestiary.geometry.patterns import to_srgb
     from bestiary.geometry.terrain import generate, splat_colour, splat_weights, tiles
@@ -203,6 +231,7 @@ def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, proven
 
 COLOUR_MAP = "terrain_color.png"
 SPLAT_MAP = "terrain_splat.png"
+TERRAIN_FILES = (COLOUR_MAP, SPLAT_MAP, "terrain.usdc")
 
 
 def build_props(rng: np.random.Generator, field: Heightfield, table: dict, world_dir: Path,

@@ -48,7 +48,7 @@ def test_quiet_anywhere_leaves_stderr_empty_and_stdout_the_paths(cli, tmp_path):
 
 
 def test_world_phases_each_print_a_line(cli, tmp_path):
-    world = cli("world", TINY, "-o", tmp_path, *SETS)
+    world = cli("world", TINY, "-o", tmp_path, "--no-cache", *SETS)
     assert world.code == 0, world.err
     done = [line.split(": done in")[0] for line in world.err_lines if ": done in " in line]
     assert done == ["world: terrain 33^2 (noise and erosion)",
@@ -131,3 +131,17 @@ def test_the_public_api_raises_input_error_with_one_line_per_problem(tmp_path):
     missing = bestiary.validate([tmp_path / "nowhere.usda"])
     assert missing.exit_code == 2 and missing.files[0].error.endswith("no such file")
     assert not list(tmp_path.iterdir())
+
+
+def test_an_unchanged_world_rerun_reads_its_terrain_from_the_cache(cli, tmp_path):
+    from conftest import tree_files
+
+    cache = ["--cache-dir", tmp_path / "cache"]
+    first = cli("world", TINY, "-o", tmp_path / "a", *cache, *SETS, "-v")
+    assert first.code == 0, first.err
+    assert "world: terrain starts (cache miss " in first.err
+    again = cli("world", TINY, "-o", tmp_path / "b", *cache, *SETS, "-v")
+    assert again.code == 0, again.err
+    assert "world: terrain from the cache (hit " in again.err
+    assert "world: terrain 33^2, maps and tiles from the cache: done in " in again.err
+    assert tree_files(tmp_path / "a" / "world") == tree_files(tmp_path / "b" / "world")

@@ -72,14 +72,18 @@ def test_a_build_that_keeps_crashing_is_reported_and_the_rest_stay_cached(tmp_pa
                                    if line.startswith("[") and "validate" not in line)
 
 
+# the timeouts need builds far shorter than them: skeleton-only ones take well under 1 s
+QUICK = DATA / "configs" / "valid" / "skeleton_only.toml"
+
+
 @pytest.mark.parametrize("kind", ["processes", "dask"])
 def test_a_build_that_runs_over_its_timeout_is_stopped_and_reported(tmp_path, monkeypatch,
                                                                     kind):
     monkeypatch.setenv("BESTIARY_FAULT", "snake:hang")     # snake sleeps for an hour
     started = time.perf_counter()
-    outcomes = list(run_builds(genomes(), load_pipeline_config(None, LIGHT), tmp_path / "out",
+    outcomes = list(run_builds(genomes(), load_pipeline_config(QUICK), tmp_path / "out",
                                tmp_path / "cache", ExecutorSpec(kind, jobs=2, retries=0,
-                                                                timeout=12.0)))
+                                                                timeout=5.0)))
     by_name = {o.name: o for o in outcomes}
     assert "timeout" in by_name["snake"].error and by_name["snake"].asset is None
     assert not by_name["lizard"].error and by_name["lizard"].asset.is_file()
@@ -88,10 +92,10 @@ def test_a_build_that_runs_over_its_timeout_is_stopped_and_reported(tmp_path, mo
 
 def test_an_inline_build_with_a_timeout_runs_in_a_worker_process(tmp_path, monkeypatch):
     monkeypatch.setenv("BESTIARY_FAULT", "snake:hang")
-    spec = choose(None, 1, None, retries=0, timeout=12.0)
+    spec = choose(None, 1, None, retries=0, timeout=3.0)
     assert spec.kind == "processes" and spec.jobs == 1
-    [outcome] = run_builds([genomes()[1]], load_pipeline_config(None, LIGHT), tmp_path, None,
-                           ExecutorSpec("inline", retries=0, timeout=12.0))
+    [outcome] = run_builds([genomes()[1]], load_pipeline_config(QUICK), tmp_path, None,
+                           ExecutorSpec("inline", retries=0, timeout=3.0))
     assert "timeout" in outcome.error       # and this process is still here to see it
 
 

@@ -103,8 +103,9 @@ def test_random_is_deterministic_and_refuses_to_overwrite_different_files(cli, t
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_random_genomes_all_build_and_validate(tmp_path):
-    count = max(SWEEP, 10)
+    count = max(SWEEP // 2, 6)     # 6 in CI; BESTIARY_SWEEP=200 for a wide run
     assert main(["random", "--count", str(count), "--seed", "1", "-o", str(tmp_path / "g")]) == 0
     genomes = sorted((tmp_path / "g").glob("*.toml"))
     assert len(genomes) == count

@@ -306,8 +306,9 @@ def _executor_spec(args):
         try:
             return type(default)(text)
         except ValueError:
-            problems.append(f"{name}: {text!r} is not a {type(default).__name__} "
-                            f"(it sets the default of --{name.split('_', 1)[1].lower()})")
+            kind = "whole number" if isinstance(default, int) else "number"
+            problems.append(f"{name}: {text!r} is not a {kind} (it sets the default of "
+                            f"--{name.split('_', 1)[1].lower().replace('_', '-')})")
             return default
 
     jobs = from_env("BESTIARY_JOBS", args.jobs, 1)

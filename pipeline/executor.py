@@ -390,6 +390,16 @@ def _cluster_state(dask_scheduler, keys: list[str]) -> dict:
             "suspicious": {key: tasks[key].suspicious for key in keys if key in tasks}}
 
 
+def _state(client, keys: list[str]) -> dict:
+    """_cluster_state from the scheduler; a scheduler that cannot import bestiary still
+    tells its workers (then deaths show only as lost workers)."""
+    try:
+        return client.run_on_scheduler(_cluster_state, keys=keys)
+    except Exception:  # the scheduler's image lacks bestiary: less detail, same run
+        workers = client.scheduler_info(n_workers=-1).get("workers", {})
+        return {"workers": sorted(workers), "held": {}, "suspicious": {}}
+
+
 def _dask_run(distributed, client, genomes, args, spec, notify, where
               ) -> Iterator[BuildOutcome]:
     by_name = {genome.name: genome for genome in genomes}
@@ -414,7 +424,7 @@ def _dask_run(distributed, client, genomes, args, spec, notify, where
         except TimeoutError:
             done = set()
         keys = {str(future.key): name for future, name in futures.items()}
-        state = client.run_on_scheduler(_cluster_state, keys=list(keys))
+        state = _state(client, list(keys))
         for lost in sorted(set(workers) - set(state["workers"])):
             names = sorted({keys[k] for k in held.get(lost, ()) if k in keys})
             notify(f"worker {lost} left {where}" +

@@ -67,8 +67,8 @@ def test_jobs_and_scheduler_come_from_the_environment(cli, tmp_path, monkeypatch
     assert sorted(line.split()[1] for line in built.err_lines) == ["lizard", "snake"]
     monkeypatch.setenv("BESTIARY_JOBS", "many")
     bad = cli("build", LEGLESS, "-o", tmp_path, *SETS)
-    assert (bad.code, bad.err_lines) == (2, ["BESTIARY_JOBS: 'many' is not a int (it sets "
-                                             "the default of --jobs)"])
+    assert (bad.code, bad.err_lines) == (2, ["BESTIARY_JOBS: 'many' is not a whole number "
+                                             "(it sets the default of --jobs)"])
     monkeypatch.delenv("BESTIARY_JOBS")
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "farm:8786")
     wrong = cli("build", LEGLESS, "-o", tmp_path, *SETS)

@@ -76,8 +76,7 @@ def test_validate_unreadable_input_exits_2(cli, tmp_path):
 def test_stages_and_config_resolved(cli):
     listed = cli("stages")
     assert listed.code == 0
-    assert [line.split()[0] for line in listed.out.splitlines()] == [
-        "asset", "genome", "skeleton", "validate"] or "genome" in listed.out
+    assert [line.split()[0] for line in listed.out.splitlines()] == sorted(BUILTIN_ORDER)
     resolved = cli("config", "--resolved", "--set", "skeleton.fill_spacing=0.3")
     assert resolved.code == 0
     assert "fill_spacing = 0.3" in resolved.out

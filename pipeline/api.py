@@ -87,12 +87,13 @@ class ValidationReport:
         return [finding for entry in self.files for finding in entry.findings]
 
 
-def _cache(cache: bool | PathLike):
-    from bestiary.cache import StageCache, default_cache_dir
+def resolve_cache_dir(cache: bool | PathLike | None) -> Path | None:
+    """The absolute cache folder `cache=` names: True the default one, False or None none."""
+    from bestiary.cache import default_cache_dir
 
     if cache is False or cache is None:
         return None
-    return StageCache(default_cache_dir() if cache is True else Path(cache).expanduser())
+    return default_cache_dir() if cache is True else Path(cache).expanduser().resolve()
 
 
 def _genome(genome):
@@ -119,6 +120,7 @@ def build(genome: PathLike | dict | Any, out: PathLike = "out", *,
     overrides: "stage.key=value" strings, as `--set` takes them.
     cache: True for the default stage cache ($BESTIARY_CACHE_DIR or the user cache
     folder), a folder for another, False for none."""
+    from bestiary.cache import StageCache
     from bestiary.publish import walk_files
     from bestiary.runner import load_pipeline_config, run_iter
 
@@ -126,7 +128,9 @@ def build(genome: PathLike | dict | Any, out: PathLike = "out", *,
     pipeline = load_pipeline_config(Path(config) if config else None, list(overrides))
     out = Path(out)
     published: list[Path] = []
-    stages = tuple(run_iter(doc, pipeline, out, _cache(cache), published))
+    cache_dir = resolve_cache_dir(cache)
+    stages = tuple(run_iter(doc, pipeline, out, StageCache(cache_dir) if cache_dir else None,
+                            published))
     folder = out / "creatures" / doc.name
     return BuildResult(name=doc.name, asset=folder / f"{doc.name}.usda",
                        payload=folder / f"{doc.name}_payload.usdc", folder=folder,
@@ -144,18 +148,12 @@ def build_world(config: PathLike, out: PathLike = "out", *, overrides: Sequence[
     jobs > 1 builds species on a local process pool; scheduler ("tcp://host:8786") on a
     Dask cluster whose workers share OUT and the cache folder. overrides apply to every
     species' pipeline."""
-    from bestiary.cache import default_cache_dir
     from bestiary.executor import choose
     from bestiary.publish import live_version, walk_files
     from bestiary.world import build_world as _build_world
 
-    cache_dir = None
-    if cache is True:
-        cache_dir = default_cache_dir()
-    elif cache:
-        cache_dir = Path(cache).expanduser().resolve()
     spec = choose(None, jobs, scheduler, retries, timeout, worker_wait=worker_wait)
-    stage = _build_world(Path(config), Path(out), cache_dir=cache_dir,
+    stage = _build_world(Path(config), Path(out), cache_dir=resolve_cache_dir(cache),
                          overrides=list(overrides), executor=spec)
     folder = stage.parent
     return WorldResult(stage=stage, folder=folder, version=live_version(folder),

@@ -96,6 +96,16 @@ def code_identity() -> str:
     return digest.hexdigest()[:16]
 
 
+def lookup_note(entry, key: str, cache, cacheable: bool = True) -> str:
+    """How a stage's run begins, for the -v line: "from the cache (hit KEY)", "starts
+    (cache miss KEY)", "starts (not cached)" or "starts (never cached)"."""
+    if entry is not None:
+        return f"from the cache (hit {key[:12]})"
+    if cache:
+        return f"starts (cache miss {key[:12]})"
+    return "starts (not cached)" if cacheable else "starts (never cached)"
+
+
 def tree_digest(root: Path) -> str:
     """SHA-256 over the relative paths and bytes of every file under `root` (compiled
     bytecode and hidden files left out); order-independent of the file system."""

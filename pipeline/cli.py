@@ -257,11 +257,9 @@ def cache_options(parser) -> None:
 
 def _cache_dir(args) -> Path | None:
     """The absolute cache folder a build uses (None with --no-cache)."""
-    from bestiary.cache import default_cache_dir
+    from bestiary.api import resolve_cache_dir
 
-    if getattr(args, "no_cache", False):
-        return None
-    return args.cache_dir.expanduser().resolve() if args.cache_dir else default_cache_dir()
+    return None if getattr(args, "no_cache", False) else resolve_cache_dir(args.cache_dir or True)
 
 
 def executor_options(parser) -> None:

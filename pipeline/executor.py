@@ -390,13 +390,24 @@ def _cluster_state(dask_scheduler, keys: list[str]) -> dict:
             "suspicious": {key: tasks[key].suspicious for key in keys if key in tasks}}
 
 
-def _state(client, keys: list[str]) -> dict:
-    """_cluster_state from the scheduler; a scheduler that cannot import bestiary still
-    tells its workers (then deaths show only as lost workers)."""
-    try:
-        return client.run_on_scheduler(_cluster_state, keys=keys)
-    except Exception:  # the scheduler's image lacks bestiary: less detail, same run
-        workers = client.scheduler_info(n_workers=-1).get("workers", {})
+class _ClusterState:
+    """_cluster_state from the scheduler. A scheduler that cannot run it (its image lacks
+    bestiary) is asked once; then its worker list alone is read (deaths show only as lost
+    workers)."""
+
+    def __init__(self, client):
+        self.client, self.detailed = client, True
+
+    def __call__(self, keys: list[str]) -> dict:
+        if self.detailed:
+            try:
+                return self.client.run_on_scheduler(_cluster_state, keys=keys)
+            except Exception as exc:  # less detail, same run
+                self.detailed = False
+                log.warning("the scheduler cannot run bestiary's status query (%s: %s); "
+                            "worker deaths are reported as lost workers only",
+                            type(exc).__name__, exc)
+        workers = self.client.scheduler_info(n_workers=-1).get("workers", {})
         return {"workers": sorted(workers), "held": {}, "suspicious": {}}
 
 
@@ -414,6 +425,7 @@ def _dask_run(distributed, client, genomes, args, spec, notify, where
         return 1 + resubmits[name] + deaths[name]
 
     futures = {submit(name): name for name in by_name}
+    cluster_state = _ClusterState(client)
     workers: list[str] = []
     held: dict[str, list[str]] = {}
     empty_since = None
@@ -424,7 +436,7 @@ def _dask_run(distributed, client, genomes, args, spec, notify, where
         except TimeoutError:
             done = set()
         keys = {str(future.key): name for future, name in futures.items()}
-        state = _state(client, list(keys))
+        state = cluster_state(list(keys))
         for lost in sorted(set(workers) - set(state["workers"])):
             names = sorted({keys[k] for k in held.get(lost, ()) if k in keys})
             notify(f"worker {lost} left {where}" +

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from bestiary import __version__
-from bestiary.cache import Entry, StageCache, code_identity
+from bestiary.cache import Entry, StageCache, code_identity, lookup_note
 from bestiary.config import (
     apply_overrides,
     as_plain,
@@ -155,13 +155,7 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
     started = time.perf_counter()
     cache = cache if spec.cacheable else None
     entry = cache.get(spec.name, key) if cache else None
-    if entry is not None:
-        how = f"from the cache (hit {key[:12]})"
-    elif cache:
-        how = f"starts (cache miss {key[:12]})"
-    else:
-        how = "starts (not cached)" if spec.cacheable else "starts (never cached)"
-    log.info("%s: %s %s", ctx.name, spec.name, how)
+    log.info("%s: %s %s", ctx.name, spec.name, lookup_note(entry, key, cache, spec.cacheable))
     if entry is not None:
         ctx.artifacts.update(entry.artifacts)
         for relative, data in entry.files.items():

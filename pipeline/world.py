@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from bestiary import __version__
-from bestiary.cache import Entry, StageCache, code_identity
+from bestiary.cache import Entry, StageCache, code_identity, lookup_note
 from bestiary.config import read_document, schema_problems, stable_hash
 from bestiary.errors import ConfigError, InputError, StageError, ValidationFailed
 from bestiary.genome.bodyplan import random_bodyplan
@@ -191,8 +191,7 @@ def build_terrain(rng: np.random.Generator, table: dict, world_dir: Path, proven
     key = stable_hash(["world-terrain", table, rng.bit_generator.state, provenance,
                        code_identity()])
     entry = cache.get("terrain", key) if cache else None
-    log.info("world: terrain %s", f"from the cache (hit {key[:12]})" if entry else
-             f"starts (cache miss {key[:12]})" if cache else "starts (not cached)")
+    log.info("world: terrain %s", lookup_note(entry, key, cache))
     if entry is not None:
         with phase(f"world: terrain {table['resolution']}^2, maps and tiles from the cache"):
             world_dir.mkdir(parents=True, exist_ok=True)

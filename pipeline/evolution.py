@@ -359,12 +359,14 @@ def cmd_part(args) -> int:
             sys.stdout.write(f"{name:<{width}}  {r['kind']:<5} {r['joints']:>4} joints  "
                              f"sockets: {sockets}{origin}\n")
         return 0
-    new = args.name if args.part_command == "save" else args.new_name
-    if not args.library and new and new in merged_index([starter_library()]):
-        flag = "--name" if args.part_command == "save" else "--as"
-        raise InputError(f"{flag}: {new!r} is a starter part (shipped with bestiary); "
-                         f"choose another name")
+    def refuse_starter_name(name: str, flag: str) -> None:
+        # the starter library wins a name (it is read first): a copy in yours would be hidden
+        if not args.library and name in merged_index([starter_library()]):
+            raise InputError(f"{flag}: {name!r} is a starter part (shipped with bestiary); "
+                             f"choose another name")
+
     if args.part_command == "save":
+        refuse_starter_name(args.name, "--name")
         genome = load_genome(args.genome)
         rows = genome_rows(genome)
         if args.joint not in {row["name"] for row in rows}:
@@ -383,6 +385,7 @@ def cmd_part(args) -> int:
     doc = check_genome({"format": "skeleton", "name": part.name, "seed": args.seed,
                         "joints": part.joints}, part.path)
     new_name = args.new_name or _name(part.name, f"m{args.seed}")
+    refuse_starter_name(new_name, "--as")
     for attempt in range(ATTEMPTS):
         rng = np.random.default_rng([args.seed, attempt])
         rows, edits = mutate(part.joints, rng, mcfg)

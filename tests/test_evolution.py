@@ -3,6 +3,7 @@ evolved population builds and validates, the part library saves, lists and mutat
 assembly of starter parts builds a symmetric, validating creature."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,3 +175,17 @@ def test_fitness_is_pluggable_and_a_bad_one_is_refused(cli, tmp_path):
               "-o", tmp_path / "c")
     assert bad.code == 2 and bad.err_lines[0].startswith("--fitness: cannot load")
     assert not (tmp_path / "c").exists()
+
+
+def test_a_mutant_whose_default_name_is_a_starter_parts_is_refused(cli, tmp_path,
+                                                                   monkeypatch):
+    # leg_mammal_m3 ships in the starter library: saved into the user's, it would be hidden
+    monkeypatch.setenv("BESTIARY_PARTS_DIR", str(tmp_path / "mine"))
+    result = cli("part", "mutate", "leg_mammal", "--seed", 3)
+    assert (result.code, result.err_lines) == (2, [
+        "--as: 'leg_mammal_m3' is a starter part (shipped with bestiary); choose another "
+        "name"])
+    assert not (tmp_path / "mine").exists()
+    renamed = cli("part", "mutate", "leg_mammal", "--seed", 3, "--as", "leg_mine")
+    assert renamed.code == 0, renamed.err
+    assert Path(renamed.out.strip()) == tmp_path / "mine" / "leg" / "leg_mine.toml"

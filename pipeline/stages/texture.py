@@ -9,7 +9,9 @@ written with OpenImageIO: base colour in sRGB, normal and roughness raw.
 
 from __future__ import annotations
 
+import os
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,17 +58,24 @@ def texture(ctx, cfg: TextureConfig) -> None:
     mesh, skeleton = ctx.artifacts["mesh"], ctx.artifacts["skeleton"]
     palette = genome_palette(ctx.artifacts["genome_doc"].doc, ctx.rng)
     maps = bake_looks(mesh, atlas, skeleton, palette, cfg, ctx.rng)
-    looks = []
+    looks, writes = [], []
     for name, images in maps.items():
         files = {}
         for kind, (image, space) in images.items():
             relative = f"textures/{ctx.name}_{name}_{kind}.png"
-            write_png(ctx.output_path(relative), image, colour_space=space)
+            writes.append((ctx.output_path(relative), image, space))
             files[kind] = relative
-            if cfg.write_tx:
-                tx = relative.replace(".png", ".tx")
-                make_tx(ctx.output_path(relative), ctx.output_path(tx))
         looks.append(Look(name, files))
+
+    def write(job) -> None:
+        path, image, space = job
+        write_png(path, image, colour_space=space)
+        if cfg.write_tx:
+            make_tx(path, path.with_suffix(".tx"))
+
+    # OpenImageIO's encoders release the GIL: the maps compress side by side
+    with ThreadPoolExecutor(max_workers=_threads(len(writes))) as pool:
+        list(pool.map(write, writes))
     ctx.artifacts["looks"] = tuple(looks)
     ctx.summary = f"{len(looks)} looks ({', '.join(cfg.looks)}) at {res}x{res}"
 
@@ -84,9 +93,18 @@ def genome_palette(doc: dict, rng: np.random.Generator) -> dict:
     return {key: tuple(given.get(key, value)) for key, value in drawn.items()}
 
 
+def _threads(jobs: int) -> int:
+    """Threads for `jobs` independent pieces of numpy or OpenImageIO work (both release the
+    GIL): no more than the cores this process may use."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(jobs, cores or 1))
+
+
 def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
                rng: np.random.Generator) -> dict:
-    """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}."""
+    """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}, the looks
+    baked side by side in threads (each from its own seeded stream, so the maps are the
+    same whichever thread bakes them)."""
     from bestiary.geometry.mesh import vertex_normals
     from bestiary.geometry.patterns import Pattern, SurfaceSample, coat, to_srgb
     from bestiary.geometry.raster import push_pull, rasterize, tangent_normals
@@ -100,9 +118,9 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
     axial_v, limb_v = body_coordinates(mesh.points, skeleton)
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     scale = float(np.linalg.norm(hi - lo))
-    out = {}
     base_seed = int(rng.integers(2**63))
-    for look in cfg.looks:
+
+    def bake(look: str) -> dict:
         # each look draws from its own stream, so adding or dropping a look changes no other
         look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
         field_v = None
@@ -140,9 +158,11 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
         height = push_pull(height.reshape(res, res), mask)
         rough = push_pull(rough.reshape(res, res), mask)
         normal = tangent_normals(height, cfg.normal_strength * res / 1024.0)
-        out[look] = {"basecolor": (base, "sRGB"), "normal": (0.5 * normal + 0.5, "Raw"),
-                     "roughness": (rough, "Raw")}
-    return out
+        return {"basecolor": (base, "sRGB"), "normal": (0.5 * normal + 0.5, "Raw"),
+                "roughness": (rough, "Raw")}
+
+    with ThreadPoolExecutor(max_workers=_threads(len(cfg.looks))) as pool:
+        return dict(zip(cfg.looks, pool.map(bake, cfg.looks), strict=True))
 
 
 def body_coordinates(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarray]:

@@ -45,9 +45,11 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     steps = cfg.taubin_steps
     while steps > 0:
         p, t = taubin(points, tris, steps=steps, lambda_=cfg.taubin_lambda, mu=cfg.taubin_mu)
-        if not check_mesh(p, [3] * len(t), t.ravel()).sound:
+        sound = check_mesh(p, [3] * len(t), t.ravel()).sound
+        if not sound:       # relax the folds, then prove it again
             p, t = untangle(p, t, stage="smooth")
-        if check_mesh(p, [3] * len(t), t.ravel()).sound:
+            sound = check_mesh(p, [3] * len(t), t.ravel()).sound
+        if sound:
             points, tris = p, t
             break
         log.warning("Taubin smoothing with %d steps folded the skin; retrying with fewer", steps)

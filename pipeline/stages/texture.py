@@ -17,9 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from bestiary.errors import ConfigError
+from bestiary.geometry.patterns import coat, to_srgb
 from bestiary.registry import register_stage
 
-TEXEL_CHUNK = 1 << 20   # texels evaluated at once
+TEXEL_CHUNK = 1 << 18   # texels evaluated at once (memory stays bounded at 4096^2)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -102,11 +103,12 @@ def _threads(jobs: int) -> int:
 
 def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
                rng: np.random.Generator) -> dict:
-    """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}, the looks
-    baked side by side in threads (each from its own seeded stream, so the maps are the
-    same whichever thread bakes them)."""
+    """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}.
+
+    Every look draws from its own seeded stream and every texel is evaluated on its own, so
+    the work splits freely: chunks of texels run side by side in threads (numpy releases the
+    GIL), each chunk interpolating the surface once for all the looks that share it."""
     from bestiary.geometry.mesh import vertex_normals
-    from bestiary.geometry.patterns import Pattern, SurfaceSample, coat, to_srgb
     from bestiary.geometry.raster import push_pull, rasterize, tangent_normals
 
     res = cfg.resolution
@@ -120,49 +122,78 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, cfg: TextureConfig,
     scale = float(np.linalg.norm(hi - lo))
     base_seed = int(rng.integers(2**63))
 
-    def bake(look: str) -> dict:
-        # each look draws from its own stream, so adding or dropping a look changes no other
-        look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
-        field_v = None
-        if look == "reaction_diffusion":
-            from bestiary.geometry.mesh_checks import polygon_edges
-            from bestiary.geometry.patterns import gray_scott
-            from bestiary.geometry.weights import mesh_adjacency
+    def attributes(field_v: np.ndarray | None) -> np.ndarray:
+        """(n, 9): point, normal, axial, limb, reaction-diffusion field (zeros without)."""
+        field = field_v if field_v is not None else np.zeros(len(mesh.points))
+        return np.concatenate([mesh.points, normals_v, axial_v[:, None], limb_v[:, None],
+                               field[:, None]], axis=1)
 
-            adjacency = mesh_adjacency(len(mesh.points),
-                                       polygon_edges(mesh.face_counts, mesh.face_indices))
-            field_v = gray_scott(adjacency, len(mesh.points), look_rng, steps=cfg.rd_steps)
-        coat_pattern = Pattern(look, look_rng, scale * cfg.pattern_scale, lo, hi)
-        # (n, 9): point, normal, axial, limb, reaction-diffusion field
-        attributes = np.concatenate([mesh.points, normals_v, axial_v[:, None], limb_v[:, None],
-                                     (field_v if field_v is not None else
-                                      np.zeros(len(mesh.points)))[:, None]], axis=1)
-        base = np.zeros((res * res, 3), dtype=np.float32)
-        height = np.zeros(res * res, dtype=np.float32)
-        rough = np.zeros(res * res, dtype=np.float32)
-        # texels in chunks, so memory stays bounded at 4096^2
-        for start in range(0, len(texels), TEXEL_CHUNK):
+    with ThreadPoolExecutor(max_workers=_threads(max(len(cfg.looks), 2))) as pool:
+        looks = list(pool.map(lambda look: _prepare_look(look, base_seed, mesh, cfg, scale,
+                                                         lo, hi), cfg.looks))
+        shared = attributes(None)
+        own = [attributes(field) if field is not None else None for _, _, field in looks]
+        maps = [(np.zeros((res * res, 3), dtype=np.float32), np.zeros(res * res, np.float32),
+                 np.zeros(res * res, np.float32)) for _ in looks]
+
+        def chunk(start: int) -> None:
             ids = texels[start:start + TEXEL_CHUNK]
-            tri = raster.triangle.ravel()[ids]
+            corners = tris[raster.triangle.ravel()[ids]]
             bary = raster.barycentric.reshape(-1, 3)[ids]
-            # every per-point attribute interpolated in one gather and one contraction
-            at = np.einsum("kc,kcj->kj", bary, attributes[tris[tri]])
-            normals = at[:, 3:6]
-            normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-            sample = SurfaceSample(points=at[:, :3], normals=normals, axial=at[:, 6],
-                                   up=normals[:, 1], limb=at[:, 7])
-            value = coat_pattern.value(sample, at[:, 8] if field_v is not None else None)
-            colour, h, r = coat(look, value, sample, palette, coat_pattern.grain, scale)
-            base[ids], height[ids], rough[ids] = to_srgb(colour), h, r
-        base = push_pull(base.reshape(res, res, 3), mask)
-        height = push_pull(height.reshape(res, res), mask)
-        rough = push_pull(rough.reshape(res, res), mask)
-        normal = tangent_normals(height, cfg.normal_strength * res / 1024.0)
-        return {"basecolor": (base, "sRGB"), "normal": (0.5 * normal + 0.5, "Raw"),
-                "roughness": (rough, "Raw")}
+            common = None
+            for (look, pattern, field), values, table in zip(looks, maps, own, strict=True):
+                if table is None:      # every look without a field of its own shares these
+                    common = common or _surface_sample(bary, shared[corners])
+                    sample, at = common
+                else:
+                    sample, at = _surface_sample(bary, table[corners])
+                value = pattern.value(sample, at[:, 8] if field is not None else None)
+                colour, h, r = coat(look, value, sample, palette, pattern.grain, scale)
+                values[0][ids], values[1][ids], values[2][ids] = to_srgb(colour), h, r
 
-    with ThreadPoolExecutor(max_workers=_threads(len(cfg.looks))) as pool:
-        return dict(zip(cfg.looks, pool.map(bake, cfg.looks), strict=True))
+        list(pool.map(chunk, range(0, len(texels), TEXEL_CHUNK)))
+
+        def finish(values) -> dict:
+            base = push_pull(values[0].reshape(res, res, 3), mask)
+            height = push_pull(values[1].reshape(res, res), mask)
+            rough = push_pull(values[2].reshape(res, res), mask)
+            normal = tangent_normals(height, cfg.normal_strength * res / 1024.0)
+            return {"basecolor": (base, "sRGB"), "normal": (0.5 * normal + 0.5, "Raw"),
+                    "roughness": (rough, "Raw")}
+
+        return dict(zip(cfg.looks, pool.map(finish, maps), strict=True))
+
+
+def _prepare_look(look: str, base_seed: int, mesh, cfg: TextureConfig, scale: float,
+                  lo: np.ndarray, hi: np.ndarray):
+    """(look, its Pattern, its per-point reaction-diffusion field or None). Each look draws
+    from its own stream, so adding or dropping a look changes no other."""
+    from bestiary.geometry.patterns import Pattern
+
+    look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
+    field_v = None
+    if look == "reaction_diffusion":
+        from bestiary.geometry.mesh_checks import polygon_edges
+        from bestiary.geometry.patterns import gray_scott
+        from bestiary.geometry.weights import mesh_adjacency
+
+        adjacency = mesh_adjacency(len(mesh.points),
+                                   polygon_edges(mesh.face_counts, mesh.face_indices))
+        field_v = gray_scott(adjacency, len(mesh.points), look_rng, steps=cfg.rd_steps)
+    return look, Pattern(look, look_rng, scale * cfg.pattern_scale, lo, hi), field_v
+
+
+def _surface_sample(bary: np.ndarray, corner_attributes: np.ndarray):
+    """(SurfaceSample, interpolated attributes (k, 9)) of texels with barycentric weights
+    bary (k, 3) over their triangle's corners' attributes (k, 3, 9)."""
+    from bestiary.geometry.patterns import SurfaceSample
+
+    # every per-point attribute interpolated in one contraction
+    at = np.einsum("kc,kcj->kj", bary, corner_attributes)
+    normals = at[:, 3:6]
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    return SurfaceSample(points=at[:, :3], normals=normals, axial=at[:, 6], up=normals[:, 1],
+                         limb=at[:, 7]), at
 
 
 def body_coordinates(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarray]:

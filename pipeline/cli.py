@@ -564,8 +564,9 @@ def cmd_stages(args) -> int:
 
     for spec in stages().values():
         doc = (spec.func.__doc__ or "").strip().splitlines()[0]
+        uses = f" uses {list(spec.uses)}" if spec.uses else ""
         sys.stdout.write(f"{spec.name:<10} requires {list(spec.requires)!s:<14} provides "
-                         f"{list(spec.provides)!s:<14} {doc}\n")
+                         f"{list(spec.provides)!s:<14}{uses}  {doc}\n")
     return 0
 
 

@@ -1,4 +1,7 @@
-"""The stage registry: each stage declares its name, config class, `requires` and `provides`.
+"""The stage registry: each stage declares its name, config class, `requires` (inputs it
+cannot run without), `uses` (inputs it reads when an earlier stage made them) and `provides`.
+A stage reads only what it declares and writes only what it provides (the runner enforces
+both), so the plan check sees every dependency.
 
 Built-in stages are listed in `bestiary.stages.BUILTIN_ORDER`; third-party stages come in through
 the `bestiary.stages` entry point group. A duplicate name is an error naming both origins.
@@ -25,12 +28,19 @@ class StageSpec:
     func: Callable
     origin: str
     cacheable: bool = True
+    uses: tuple[str, ...] = ()
+
+    @property
+    def reads(self) -> frozenset[str]:
+        return frozenset(self.requires + self.uses + self.provides)
 
 
 _STAGES: dict[str, StageSpec] = {}
+INPUTS = ("genome_doc",)   # what the runner holds before the first stage runs
 
 
-def register_stage(*, name: str, config: type, requires=(), provides=(), cacheable=True):
+def register_stage(*, name: str, config: type, requires=(), provides=(), uses=(),
+                   cacheable=True):
     """Decorator: register `func(ctx, cfg) -> None` as stage `name`."""
 
     def decorate(func: Callable) -> Callable:
@@ -39,7 +49,7 @@ def register_stage(*, name: str, config: type, requires=(), provides=(), cacheab
             raise PipelineError(f"stage '{name}' is registered twice: by {_STAGES[name].origin} "
                                 f"and by {origin}")
         _STAGES[name] = StageSpec(name, config, tuple(requires), tuple(provides), func, origin,
-                                  cacheable)
+                                  cacheable, tuple(uses))
         return func
 
     return decorate
@@ -63,20 +73,30 @@ def stages() -> dict[str, StageSpec]:
     return dict(_STAGES)
 
 
-def plan(names: list[str] | tuple[str, ...], available: tuple[str, ...] = ()) -> list[StageSpec]:
+def plan(names: list[str] | tuple[str, ...], available: tuple[str, ...] = INPUTS
+         ) -> list[StageSpec]:
     """Check a stage list before any work: every stage exists, every `requires` is provided
-    earlier (or is in `available`). Raises PlanError listing every problem."""
+    earlier (or is in `available`), and no stage runs before a stage that provides what it
+    `uses`. Raises PlanError listing every problem."""
     registered = stages()
     problems, provided, specs = [], set(available), []
-    for name in names:
+    for index, name in enumerate(names):
         spec = registered.get(name)
         if spec is None:
-            known = ", ".join(sorted(registered))
-            problems.append(f"stage '{name}' is not registered (known: {known})")
+            problems.append(f"stage '{name}' is not registered (known: "
+                            f"{', '.join(sorted(registered))})")
             continue
         missing = [r for r in spec.requires if r not in provided]
         if missing:
             problems.append(f"stage '{name}' needs {missing} but no earlier stage provides it")
+        later = {}      # what the stages after this one provide, and the nearest of them
+        for other in reversed(names[index + 1:]):
+            for item in registered[other].provides if other in registered else ():
+                later[item] = other
+        for item in spec.uses:
+            if item not in provided and item in later:
+                problems.append(f"stage '{name}' uses ['{item}'], which stage '{later[item]}' "
+                                f"provides only after it runs")
         provided.update(spec.provides)
         specs.append(spec)
     if len(set(names)) != len(names):

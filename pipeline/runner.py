@@ -28,7 +28,7 @@ from bestiary.config import (
     schema_problems,
     stable_hash,
 )
-from bestiary.context import AssetContext, stage_rng
+from bestiary.context import AssetContext, DeclaredArtifacts, stage_rng
 from bestiary.errors import (
     ConfigError,
     PipelineError,
@@ -166,6 +166,7 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
     capture = _Capture()
     package_log = logging.getLogger("bestiary")
     package_log.addHandler(capture)
+    store, ctx.artifacts = ctx.artifacts, DeclaredArtifacts(ctx.artifacts, spec)
     try:
         spec.func(ctx, cfg)
     except PipelineError:
@@ -177,6 +178,7 @@ def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
         raise StageError(f"stage '{spec.name}' crashed on {ctx.name}: "
                          f"{type(exc).__name__}: {exc}") from exc
     finally:
+        ctx.artifacts = store
         package_log.removeHandler(capture)
     missing = [p for p in spec.provides if p not in ctx.artifacts]
     if missing:

@@ -1,5 +1,7 @@
 """The runner: plan checks, caching, determinism and atomic output."""
 
+import dataclasses
+
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
 
@@ -23,6 +25,38 @@ def test_when_a_requirement_is_missing_then_the_plan_fails_before_any_work():
         plan(["genome", "asset"])
     assert info.value.problems == [
         "stage 'asset' needs ['skeleton'] but no earlier stage provides it"]
+
+
+def test_when_a_stage_runs_before_an_input_it_uses_then_the_plan_fails():
+    # asset would be written without a skin, mesh coming after it (issue 19)
+    with pytest.raises(PlanError) as info:
+        plan(["genome", "skeleton", "asset", "mesh"])
+    assert info.value.problems == [
+        "stage 'asset' uses ['mesh'], which stage 'mesh' provides only after it runs"]
+
+
+def test_when_a_stage_reads_an_artifact_it_does_not_declare_then_it_is_a_bug(tmp_path):
+    from bestiary.registry import _STAGES, register_stage
+
+    @register_stage(name="sneaky", config=SneakyConfig, requires=("skeleton",),
+                    provides=("sneaked",))
+    def sneaky(ctx, cfg):
+        ctx.artifacts["sneaked"] = ctx.artifacts.get("genome_doc")
+
+    try:
+        pipeline = load_pipeline_config(None, ['stages=["genome", "skeleton", "sneaky"]'])
+        with pytest.raises(StageError) as info:
+            list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, tmp_path))
+    finally:
+        _STAGES.pop("sneaky")
+    assert info.value.problems == [
+        "stage 'sneaky' reads artifact 'genome_doc' without declaring it (requires= or "
+        "uses= of its register_stage)"]
+
+
+@dataclasses.dataclass(frozen=True)
+class SneakyConfig:
+    pass
 
 
 def test_when_rerun_unchanged_then_only_validation_runs_again(tmp_path):

@@ -11,7 +11,8 @@ class AssetConfig:
     asset_version: str = "1"   # assetInfo version
 
 
-@register_stage(name="asset", config=AssetConfig, requires=("skeleton",), provides=("asset",))
+@register_stage(name="asset", config=AssetConfig, requires=("skeleton",), provides=("asset",),
+                uses=("mesh", "lods", "weights", "animations", "uv", "looks"))
 def asset(ctx, cfg: AssetConfig) -> None:
     """Write <name>.usda (interface) and <name>_payload.usdc (contents) to the staging folder."""
     from bestiary.usd.creature import CreatureData, creature_files, write_creature

@@ -13,7 +13,8 @@ class GenomeConfig:
     section_length: float = 0.1  # metres per body-plan section, before the genome's scale
 
 
-@register_stage(name="genome", config=GenomeConfig, requires=(), provides=("genome",))
+@register_stage(name="genome", config=GenomeConfig, requires=("genome_doc",),
+                provides=("genome",))
 def genome(ctx, cfg: GenomeConfig) -> None:
     """Turn the genome document into a parent-first JointTree with mirrors expanded."""
     doc = ctx.artifacts["genome_doc"]

@@ -34,7 +34,7 @@ class Weights:
 
 
 @register_stage(name="rig", config=RigConfig, requires=("skeleton", "mesh"),
-                provides=("weights",))
+                provides=("weights",), uses=("lods",))
 def rig(ctx, cfg: RigConfig) -> None:
     """Bind every LOD of the skin to the skeleton."""
     from bestiary.geometry.mesh_checks import polygon_edges

@@ -42,8 +42,8 @@ class Look:
     files: dict
 
 
-@register_stage(name="texture", config=TextureConfig, requires=("mesh", "uv", "skeleton"),
-                provides=("looks",))
+@register_stage(name="texture", config=TextureConfig,
+                requires=("mesh", "uv", "skeleton", "genome_doc"), provides=("looks",))
 def texture(ctx, cfg: TextureConfig) -> None:
     """Bake every look of the config into maps beside the asset."""
     from bestiary.adapters.images import make_tx, write_png

@@ -185,3 +185,24 @@ def test_assets_from_both_meshers_validate_strict_with_zero_findings(cli, tmp_pa
         checked = cli("validate", "--strict", out)
         assert checked.code == 0, checked.out
         assert checked.out.splitlines()[-1].startswith("6 files, 0 findings")
+
+
+@pytest.mark.usd_diagnostics("*Could not open asset*")
+def test_the_fixture_generator_writes_the_checked_in_fixtures(tmp_path, monkeypatch):
+    """tests/data/usd/make_fixtures.py regenerates every generated fixture byte for byte, and
+    every other checked-in fixture is one it lists as hand-written."""
+    import importlib.util
+
+    source = DATA / "usd" / "make_fixtures.py"
+    spec = importlib.util.spec_from_file_location("make_fixtures", source)
+    generator = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(generator)
+    generator.main(tmp_path)
+    made = {str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file()}
+    checked_in = {str(p.relative_to(DATA / "usd")) for folder in ("clean", "bad")
+                  for p in (DATA / "usd" / folder).rglob("*") if p.is_file()}
+    drifted = sorted(name for name in made
+                     if (tmp_path / name).read_bytes() != (DATA / "usd" / name).read_bytes())
+    assert drifted == []
+    assert checked_in - made == generator.HAND_WRITTEN | {"bad/expected.json"}
+    assert made <= checked_in

@@ -16,6 +16,14 @@ from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, UsdSkel, Vt
 
 HERE = Path(__file__).resolve().parent
 CLEAN, BAD = HERE / "clean", HERE / "bad"
+# Fixtures kept as written by hand (each one defect that is plainer to read as text than as
+# the calls that would make it); the drift test allows exactly these beside the generated
+# files and expected.json.
+HAND_WRITTEN = frozenset({
+    "bad/asset_without_kind.usda", "bad/bind_transform_missing.usda",
+    "bad/cycle_does_not_close.usda", "bad/cycle_not_whole.usda", "bad/cycle_scales_drift.usda",
+    "bad/lod_outside_extent.usda", "bad/no_units.usda", "bad/reference_to_missing_prim.usda",
+    "bad/world_clip_short.usda"})
 
 CUBE_POINTS = [(-0.1, 0.0, -0.1), (0.1, 0.0, -0.1), (0.1, 0.2, -0.1), (-0.1, 0.2, -0.1),
                (-0.1, 0.0, 0.1), (0.1, 0.0, 0.1), (0.1, 0.2, 0.1), (-0.1, 0.2, 0.1)]
@@ -174,7 +182,13 @@ def defect(name: str, build) -> None:
     export(stage, BAD / f"{name}.usda")
 
 
-def main() -> None:
+def main(root: Path = HERE) -> None:
+    """Write the fixtures under `root` (default: beside this file; the drift test writes them
+    elsewhere and compares)."""
+    global CLEAN, BAD
+    CLEAN, BAD = root / "clean", root / "bad"
+    CLEAN.mkdir(parents=True, exist_ok=True)
+    BAD.mkdir(parents=True, exist_ok=True)
     png(CLEAN / "albedo.png", (180, 120, 90))
     png(CLEAN / "normal.png", (128, 128, 255))
     stage = stage_with_metadata()

@@ -65,11 +65,25 @@ def test_charts_never_overlap(built):
 
 
 def test_the_mesh_keeps_its_points_and_topology(built):
-    _, folder, _ = built
-    stage, mesh = body(folder)
+    """UVs are face-varying: unwrapping splits no vertex, so the published Body is the smooth
+    stage's LOD 0 point for point and face for face, still closed and manifold."""
+    from bestiary.runner import run_artifacts
+
+    genome, folder, _ = built
+    smoothed = run_artifacts(genome, ("genome", "skeleton", "mesh", "smooth"),
+                             SURFACE)["mesh"]
+    _, mesh = body(folder)
+    points = np.array(mesh.GetPointsAttr().Get(), dtype=np.float64)
     counts = np.array(mesh.GetFaceVertexCountsAttr().Get())
     indices = np.array(mesh.GetFaceVertexIndicesAttr().Get())
-    assert np.all(counts == 3) and indices.max() < len(mesh.GetPointsAttr().Get())
+    assert points.shape == smoothed.points.shape
+    assert np.allclose(points, smoothed.points, rtol=0, atol=1e-6)    # float32 in the layer
+    assert np.array_equal(counts, smoothed.face_counts)
+    assert np.array_equal(indices, smoothed.face_indices)
+    tris = indices.reshape(-1, 3)
+    edges = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
+    _, uses = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(uses == 2)                     # every edge between exactly two triangles
 
 
 def sample(image, uv):

@@ -55,9 +55,16 @@ def register_stage(*, name: str, config: type, requires=(), provides=(), uses=()
     return decorate
 
 
+_loaded = False
+
+
 def _load_plugins() -> None:
-    """Import the built-in stages, then every `bestiary.stages` entry point (once)."""
-    import bestiary.stages  # noqa: F401  (registers the built-ins)
+    """Import the built-in stages, then every `bestiary.stages` entry point, once per
+    process (a plugin that failed is tried again, and fails the run again)."""
+    global _loaded
+    if _loaded:
+        return
+    import bestiary.stages  # noqa: F401  (registers the built-ins; they import this module)
 
     for entry in importlib.metadata.entry_points(group="bestiary.stages"):
         try:
@@ -65,6 +72,7 @@ def _load_plugins() -> None:
         except Exception as exc:  # a plugin that fails to import fails the run (exit 3)
             raise PipelineError(f"stage plugin {entry.name} ({entry.value}) failed to import: "
                                 f"{type(exc).__name__}: {exc}") from exc
+    _loaded = True
 
 
 def stages() -> dict[str, StageSpec]:

@@ -122,3 +122,32 @@ def test_full_default_pipeline_is_deterministic(tmp_path):
     files = tree_files(tmp_path / "a")
     assert "creatures/lizard/lizard_payload.usdc" in files
     assert files == tree_files(tmp_path / "b")
+
+
+def test_stage_plugins_load_once_and_a_broken_one_fails_every_time(monkeypatch):
+    import importlib.metadata
+
+    from bestiary import registry
+    from bestiary.errors import PipelineError
+
+    calls = []
+    broken = [importlib.metadata.EntryPoint(name="broken", value="no_such_module:stage",
+                                            group="bestiary.stages")]
+
+    def entry_points(group):
+        calls.append(group)
+        return broken
+
+    monkeypatch.setattr(registry, "_loaded", False)
+    monkeypatch.setattr(registry.importlib.metadata, "entry_points", entry_points)
+    for _ in range(2):
+        with pytest.raises(PipelineError) as info:
+            registry.stages()
+        assert info.value.problems == [
+            "stage plugin broken (no_such_module:stage) failed to import: "
+            "ModuleNotFoundError: No module named 'no_such_module'"]
+    assert len(calls) == 2
+    broken.clear()
+    registry.stages()
+    registry.stages()
+    assert len(calls) == 3           # loaded once it succeeded

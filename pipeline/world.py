@@ -298,7 +298,7 @@ def _run_across(instances: list[dict], field: Heightfield, info: dict, frames: i
     plane under its feet, a phase offset into its run cycle, and on every frame the height
     that puts its lowest foot on the terrain itself (so no foot sinks into a bump and the
     planted one does not float over a hollow)."""
-    from bestiary.geometry.paths import ground_planes, orientations, rotate, walk
+    from bestiary.geometry.routes import ground_planes, orientations, rotate, walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
     headings = np.radians([row["heading"] for row in instances])

@@ -18,8 +18,9 @@ REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data"
 EXAMPLES = REPO / "configs" / "examples"
 TRICKY_DIR = DATA / "genomes" / "tricky"
-# Wide sweeps run at this size in CI; set BESTIARY_SWEEP higher for a full run.
-SWEEP = int(os.environ.get("BESTIARY_SWEEP", "12"))
+# Wide checks (many genomes, huge skeletons) run at this size in CI; set BESTIARY_TEST_SIZE
+# higher for a full run.
+TEST_SIZE = int(os.environ.get("BESTIARY_TEST_SIZE", "12"))
 
 
 @pytest.fixture(autouse=True, scope="session")

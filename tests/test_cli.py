@@ -3,7 +3,7 @@
 import json
 
 import pytest
-from conftest import EXAMPLES, REPO, SWEEP, tree_files
+from conftest import EXAMPLES, REPO, TEST_SIZE, tree_files
 
 from bestiary.cli import main
 from bestiary.stages import BUILTIN_ORDER
@@ -104,7 +104,7 @@ def test_random_is_deterministic_and_refuses_to_overwrite_different_files(cli, t
 @pytest.mark.slow
 @pytest.mark.slow
 def test_random_genomes_all_build_and_validate(tmp_path):
-    count = max(SWEEP // 2, 6)     # 6 in CI; BESTIARY_SWEEP=200 for a wide run
+    count = max(TEST_SIZE // 2, 6)     # 6 in CI; BESTIARY_TEST_SIZE=200 for a wide run
     assert main(["random", "--count", str(count), "--seed", "1", "-o", str(tmp_path / "g")]) == 0
     genomes = sorted((tmp_path / "g").glob("*.toml"))
     assert len(genomes) == count

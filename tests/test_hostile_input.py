@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import DATA, EXAMPLES, SWEEP
+from conftest import DATA, EXAMPLES, TEST_SIZE
 
 from bestiary.config import MAX_DOCUMENT_BYTES
 from bestiary.genome.tree import MAX_JOINTS
@@ -165,7 +165,7 @@ def _limit_genome(path, shape: str, joints: int):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("shape, joints", [("star", MAX_JOINTS),
-                                           ("chain", MAX_JOINTS if SWEEP >= 1000 else 512)])
+                                           ("chain", MAX_JOINTS if TEST_SIZE >= 1000 else 512)])
 def test_every_joint_count_the_schema_admits_builds(cli, tmp_path, shape, joints):
     """A 4,096-joint star hung for over 600 s in the mesher's gap search; a 4,096-joint chain
     builds in about 3.5 minutes (bench figures in the README), so CI builds a 512-chain."""

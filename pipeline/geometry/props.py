@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bestiary.geometry.mesh import Mesh
-from bestiary.geometry.paths import orientations
 from bestiary.geometry.patterns import Noise
+from bestiary.geometry.routes import orientations
 from bestiary.geometry.terrain import Heightfield
 
 

@@ -1,4 +1,4 @@
-"""Paths over the terrain: creatures walk forward, turn now and then (seeded), steer away
+"""Routes over the terrain: creatures walk forward, turn now and then (seeded), steer away
 from steep ground and the world's edge, and stand tilted to the ground (no pxr here).
 
 Headings are radians about +Y with 0 facing +Z (the creature's forward), so a heading h

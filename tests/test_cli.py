@@ -123,3 +123,15 @@ def test_python_dash_m_pipeline_works():
     result = subprocess.run([sys.executable, "-m", "bestiary", "--version"], capture_output=True,
                             text=True, check=False)
     assert result.returncode == 0 and result.stdout.startswith("bestiary ")
+
+
+def test_a_missing_mesh_extra_is_exit_2_with_the_install_line(cli, tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "skimage.measure", None)    # import raises ImportError
+    result = cli("build", EXAMPLES / "lizard.toml", "-o", tmp_path, "--no-cache")
+    assert result.code == 2
+    [line] = result.err_lines[-1:]
+    assert line.startswith("stage 'mesh' needs skimage.measure, which is not installed: "
+                           "pip install 'bestiary[mesh]'")
+    assert not (tmp_path / "creatures" / "lizard").exists()

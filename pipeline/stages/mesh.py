@@ -186,8 +186,13 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
 
 
 def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
+    from bestiary.adapters import require
     from bestiary.adapters.meshlab import decimate_soundly, isotropic_remesh
     from bestiary.geometry.skin import SkinParams, choose_spacing, implicit_skin
+
+    # the kernel imports scikit-image's marching cubes itself, as it does numpy and scipy;
+    # a missing extra is said here, as exit 2 with the install line, not as a crash in it
+    require("skimage.measure", "mesh", "mesh")
 
     r_min = float(skeleton.radii.min())
     blend = cfg.blend_radius or 0.1 * r_min

@@ -467,25 +467,14 @@ def cmd_validate(args) -> int:
 
 
 def cmd_package(args) -> int:
-    from pxr import Sdf, UsdUtils
+    from bestiary.usd.package import write_usdz
 
-    from bestiary.fileio import atomic_path
-    from bestiary.validators import Severity, check_file
-
-    asset = Path(args.asset)
-    if not asset.is_file():
-        raise InputError(f"{asset}: @{asset.name}@: no such file")
-    check_file(asset)   # an unreadable asset is exit 2 before anything is written
-    target = args.out or asset.with_suffix(".usdz")
-    with atomic_path(target) as packed:
-        if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(asset.resolve())), str(packed)):
-            raise InputError(f"{asset}: @{asset.name}@: UsdUtils could not package it")
-        findings = check_file(packed)
-        if any(f.severity >= Severity.WARNING for f in findings):
-            for finding in findings:
-                sys.stdout.write(finding.line().replace(str(packed), str(target)) + "\n")
-            raise StageError(f"package: {target}: the package does not validate; nothing "
-                             f"was written")
+    target = args.out or Path(args.asset).with_suffix(".usdz")
+    refused = write_usdz(args.asset, target)
+    if refused:
+        sys.stdout.write("".join(line + "\n" for line in refused))
+        raise StageError(f"package: {target}: the package does not validate; nothing "
+                         f"was written")
     sys.stdout.write(f"{target}\n")
     return 0
 

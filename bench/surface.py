@@ -22,7 +22,8 @@ SKIN = ("genome", "skeleton", "mesh", "smooth")
 
 
 def uv_and_bake(repeat: int) -> None:
-    from bestiary.stages.texture import TextureConfig, bake_looks, genome_palette
+    from bestiary.geometry.coats import bake_looks
+    from bestiary.stages.texture import genome_palette
 
     genome = check_genome(QUADRUPED, "<quadruped>")
     base = run_artifacts(genome, SKIN, ["mesh.triangle_budget=15000", "smooth.lod_budgets=[]"])
@@ -40,8 +41,8 @@ def uv_and_bake(repeat: int) -> None:
         times = []
         for _ in range(max(1, repeat // 2)):
             with Timer() as timer:
-                bake_looks(art["mesh"], art["uv"], art["skeleton"], palette,
-                           TextureConfig(resolution=1024, looks=(look,)), rng)
+                bake_looks(art["mesh"], art["uv"], art["skeleton"], palette, rng,
+                           resolution=1024, looks=(look,))
             times.append(timer.seconds)
         emit("surface.bake", look=look, resolution=1024, maps=3,
              seconds_median=float(np.median(times)), target_seconds=1.0)

@@ -1,0 +1,143 @@
+"""Procedural coats baked over a UV atlas (no pxr, no images here): every covered texel is
+rasterised to its bind-pose surface point, normal and body coordinates, the look's pattern
+(geometry/patterns.py) is evaluated there in 3D, so charts meet without seams, and gutters
+are filled by push-pull so lookups never bleed black.
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from bestiary.geometry.patterns import coat, to_srgb
+
+TEXEL_CHUNK = 1 << 18   # texels evaluated at once (memory stays bounded at 4096^2)
+
+
+def threads_for(jobs: int) -> int:
+    """Threads for `jobs` independent pieces of numpy or OpenImageIO work (both release the
+    GIL): no more than the cores this process may use."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(jobs, cores or 1))
+
+
+def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *,
+               resolution: int, looks: tuple[str, ...], normal_strength: float = 6.0,
+               rd_steps: int = 3000, pattern_scale: float = 1.0) -> dict:
+    """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}: each look's
+    maps, (resolution, resolution[, 3]) float32 in [0, 1], over the atlas (anything with
+    `corners()`, UVs (faces, 3, 2)); see TextureConfig for the keywords.
+
+    Every look draws from its own seeded stream and every texel is evaluated on its own, so
+    the work splits freely: chunks of texels run side by side in threads (numpy releases the
+    GIL), each chunk interpolating the surface once for all the looks that share it."""
+    from bestiary.geometry.mesh import vertex_normals
+    from bestiary.geometry.raster import push_pull, rasterize, tangent_normals
+
+    res = resolution
+    tris = mesh.triangles()
+    raster = rasterize(atlas.corners(), res)
+    mask = raster.covered
+    texels = np.flatnonzero(mask.ravel())                             # covered, row-major
+    normals_v = vertex_normals(mesh.points, tris)
+    axial_v, limb_v = body_coordinates(mesh.points, skeleton)
+    lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
+    scale = float(np.linalg.norm(hi - lo))
+    base_seed = int(rng.integers(2**63))
+
+    def attributes(field_v: np.ndarray | None) -> np.ndarray:
+        """(n, 9): point, normal, axial, limb, reaction-diffusion field (zeros without)."""
+        field = field_v if field_v is not None else np.zeros(len(mesh.points))
+        return np.concatenate([mesh.points, normals_v, axial_v[:, None], limb_v[:, None],
+                               field[:, None]], axis=1)
+
+    with ThreadPoolExecutor(max_workers=threads_for(max(len(looks), 2))) as pool:
+        prepared = list(pool.map(lambda look: _prepare_look(
+            look, base_seed, mesh, rd_steps, scale * pattern_scale, lo, hi), looks))
+        shared = attributes(None)
+        own = [attributes(field) if field is not None else None for _, _, field in prepared]
+        maps = [(np.zeros((res * res, 3), dtype=np.float32), np.zeros(res * res, np.float32),
+                 np.zeros(res * res, np.float32)) for _ in prepared]
+
+        def chunk(start: int) -> None:
+            ids = texels[start:start + TEXEL_CHUNK]
+            corners = tris[raster.triangle.ravel()[ids]]
+            bary = raster.barycentric.reshape(-1, 3)[ids]
+            common = None
+            for (look, pattern, field), values, table in zip(prepared, maps, own, strict=True):
+                if table is None:      # every look without a field of its own shares these
+                    common = common or _surface_sample(bary, shared[corners])
+                    sample, at = common
+                else:
+                    sample, at = _surface_sample(bary, table[corners])
+                value = pattern.value(sample, at[:, 8] if field is not None else None)
+                colour, h, r = coat(look, value, sample, palette, pattern.grain, scale)
+                values[0][ids], values[1][ids], values[2][ids] = to_srgb(colour), h, r
+
+        list(pool.map(chunk, range(0, len(texels), TEXEL_CHUNK)))
+
+        def finish(values) -> dict:
+            base = push_pull(values[0].reshape(res, res, 3), mask)
+            height = push_pull(values[1].reshape(res, res), mask)
+            rough = push_pull(values[2].reshape(res, res), mask)
+            normal = tangent_normals(height, normal_strength * res / 1024.0)
+            return {"basecolor": (base, "sRGB"), "normal": (0.5 * normal + 0.5, "Raw"),
+                    "roughness": (rough, "Raw")}
+
+        return dict(zip(looks, pool.map(finish, maps), strict=True))
+
+
+def _prepare_look(look: str, base_seed: int, mesh, rd_steps: int, feature_scale: float,
+                  lo: np.ndarray, hi: np.ndarray):
+    """(look, its Pattern, its per-point reaction-diffusion field or None). Each look draws
+    from its own stream, so adding or dropping a look changes no other."""
+    from bestiary.geometry.patterns import Pattern
+
+    look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
+    field_v = None
+    if look == "reaction_diffusion":
+        from bestiary.geometry.mesh_checks import polygon_edges
+        from bestiary.geometry.patterns import gray_scott
+        from bestiary.geometry.weights import mesh_adjacency
+
+        adjacency = mesh_adjacency(len(mesh.points),
+                                   polygon_edges(mesh.face_counts, mesh.face_indices))
+        field_v = gray_scott(adjacency, len(mesh.points), look_rng, steps=rd_steps)
+    return look, Pattern(look, look_rng, feature_scale, lo, hi), field_v
+
+
+def _surface_sample(bary: np.ndarray, corner_attributes: np.ndarray):
+    """(SurfaceSample, interpolated attributes (k, 9)) of texels with barycentric weights
+    bary (k, 3) over their triangle's corners' attributes (k, 3, 9)."""
+    from bestiary.geometry.patterns import SurfaceSample
+
+    # every per-point attribute interpolated in one contraction
+    at = np.einsum("kc,kcj->kj", bary, corner_attributes)
+    normals = at[:, 3:6]
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    return SurfaceSample(points=at[:, :3], normals=normals, axial=at[:, 6], up=normals[:, 1],
+                         limb=at[:, 7]), at
+
+
+def body_coordinates(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Per point: metres along the body's chains from the root (axial, (n,)) and the position
+    along its nearest bone (limb, (n,) in [0, 1])."""
+    from bestiary.geometry.fields import round_cone_sdf
+    from bestiary.geometry.weights import bone_primitives
+
+    a, b, ra, rb, owner, _ = bone_primitives(skeleton)
+    d = round_cone_sdf(points, a, b, ra, rb)                          # (prims, n)
+    nearest = np.argmin(d, axis=0)
+    arc = np.zeros(len(skeleton.parents))
+    for j, p in enumerate(skeleton.parents):
+        if p >= 0:
+            arc[j] = arc[p] + np.linalg.norm(skeleton.positions[j] - skeleton.positions[p])
+    start, end = a[nearest], b[nearest]
+    bone = end - start
+    length2 = np.maximum(np.einsum("ij,ij->i", bone, bone), 1e-30)
+    t = np.clip(np.einsum("ij,ij->i", points - start, bone) / length2, 0.0, 1.0)
+    axial = arc[owner[nearest]] + t * np.sqrt(length2)
+    return axial, t

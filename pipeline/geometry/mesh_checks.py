@@ -335,3 +335,14 @@ def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
         misoriented_edges=misoriented, components=components,
         genus=int(components - euler // 2), volume=signed_volume(points, triangles),
         self_intersections=int(len(bad)), degenerate_faces=degenerate, bad_faces=bad)
+
+
+def small_component_points(points: np.ndarray, face_counts: np.ndarray,
+                           face_indices: np.ndarray) -> np.ndarray:
+    """(k, 3) the points of every connected component but the largest (where a skin broke
+    into pieces)."""
+    labels = _labels(len(points), polygon_edges(face_counts, face_indices))
+    used = unique(face_indices)
+    ids, counts = np.unique(labels[used], return_counts=True)
+    small = ids[np.argsort(counts)][:-1]
+    return points[used[np.isin(labels[used], small)]]

@@ -20,10 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from bestiary.errors import Refusal, StageError
-from bestiary.geometry.arrays import unique
 from bestiary.geometry.faults import fault_points, nearest_joints
 from bestiary.geometry.mesh import Mesh
-from bestiary.geometry.mesh_checks import check_mesh, signed_volume
+from bestiary.geometry.mesh_checks import check_mesh, signed_volume, small_component_points
 from bestiary.registry import register_stage
 
 log = logging.getLogger(__name__)
@@ -246,7 +245,7 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
         return
     near = fault_points(result.points, result.face_counts, result.face_indices, report)
     if report.components != 1 and not len(near):
-        near = _small_component_points(result)
+        near = small_component_points(result.points, result.face_counts, result.face_indices)
     joints = nearest_joints(skeleton, near)
     where = f" near joints {', '.join(joints)}" if joints else ""
     hint = ("Use mesh.mesher = \"implicit\" for this creature, or mesh.sweep_fallback = "
@@ -257,13 +256,3 @@ def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections
     error = Refusal if "sweep" in stage else StageError
     raise error(f"stage '{stage}' cannot make a sound skin for {name}: "
                 f"{'; '.join(report.problems())}{where}; nothing was written. {hint}")
-
-
-def _small_component_points(result: Mesh) -> np.ndarray:
-    from bestiary.geometry.mesh_checks import _labels, polygon_edges
-
-    labels = _labels(len(result.points), polygon_edges(result.face_counts, result.face_indices))
-    used = unique(result.face_indices)
-    ids, counts = np.unique(labels[used], return_counts=True)
-    small = ids[np.argsort(counts)][:-1]
-    return result.points[used[np.isin(labels[used], small)]]

@@ -3,7 +3,7 @@
 `implicit` (the default): the union of round cones blended at the joints, polygonised
 block-sparse with marching cubes, then cleaned up and decimated to a triangle budget with
 pymeshlab. `sweep`: a quad cage of rings along the bones, joined at branch joints by convex
-hulls (pipeline/geometry/sweep.py), delivered as a Catmull-Clark cage or subdivided; where
+hulls (pipeline/geometry/sweep/), delivered as a Catmull-Clark cage or subdivided; where
 hulls cannot join the branches soundly (siblings side by side), the tubes and joint spheres
 are refined and joined by a boolean union (manifold3d) instead.
 
@@ -74,6 +74,7 @@ def mesh(ctx, cfg: MeshConfig) -> None:
 def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     """The hull-joined cage where it is sound with its limit surface (`auto`, `hull`), else
     (`auto`, `union`) the pieces refined and joined by a boolean union."""
+    from bestiary.adapters.manifold import union
     from bestiary.geometry.skin import union_volume
     from bestiary.geometry.sweep import SweepError, SweepParams, sweep_union
 
@@ -98,7 +99,8 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
                 raise
             log.info("%s: %s; joining by a union instead", name, exc)
     try:
-        points, counts, indices = sweep_union(skeleton, params, cfg.sweep_union_levels)
+        points, counts, indices = sweep_union(skeleton, params, cfg.sweep_union_levels,
+                                              unite=union)
     except (SweepError, ValueError) as exc:
         joints = getattr(exc, "joints", [])
         where = f" near joints {', '.join(joints)}" if joints else ""

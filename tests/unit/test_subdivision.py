@@ -6,7 +6,8 @@ import numpy as np
 
 from bestiary.geometry.mesh_checks import check_mesh
 from bestiary.geometry.subdivision import catmull_clark
-from bestiary.geometry.sweep import _Builder, _weld_specks, flip_needles
+from bestiary.geometry.sweep.builder import _Builder
+from bestiary.geometry.sweep.union import _weld_specks, flip_needles
 
 CUBE = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
 QUADS = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4],

@@ -71,7 +71,8 @@ def wheel_env(tmp_path_factory):
 
 def test_the_wheel_holds_the_schemas_plugin_configs_and_parts(wheel_env):
     names = set(zipfile.ZipFile(wheel_env[4]).namelist())
-    for needed in ("bestiary/__init__.py", "bestiary/cli.py", "bestiary/api.py",
+    for needed in ("bestiary/__init__.py", "bestiary/cli/__init__.py", "bestiary/api.py",
+                   "bestiary/geometry/sweep/union.py",
                    "bestiary/schemas/genome/skeleton.schema.json",
                    "bestiary/schemas/config/stage/mesh.schema.json",
                    "bestiary/schemas/usd/creature/plugInfo.json",
@@ -81,6 +82,9 @@ def test_the_wheel_holds_the_schemas_plugin_configs_and_parts(wheel_env):
                    "bestiary/configs/examples/lizard.toml", "bestiary/configs/parts/index.toml"):
         assert needed in names, needed
     assert not any(name.startswith("pipeline/") for name in names)
+    # every module of the source tree is in the wheel (pyproject lists the packages by name)
+    for module in (REPO / "pipeline").rglob("*.py"):
+        assert f"bestiary/{module.relative_to(REPO / 'pipeline')}" in names, module
     entry = [n for n in names if n.endswith("entry_points.txt")]
     assert "bestiary = bestiary.cli:main" in zipfile.ZipFile(wheel_env[4]).read(
         entry[0]).decode()

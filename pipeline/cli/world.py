@@ -1,0 +1,51 @@
+"""`bestiary world`."""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+from bestiary.cli.options import (
+    cache_dir_of,
+    cache_options,
+    executor_options,
+    executor_spec,
+)
+
+
+def add_commands(sub) -> dict:
+    """Add this group's subcommands to `sub`; returns {command: function}."""
+    world = sub.add_parser("world", help="build a world: species, terrain and population",
+                           description="Build OUT/world/world.usda from a world config.")
+    world.add_argument("config", type=Path, metavar="WORLD_TOML")
+    world.add_argument("-o", "--out", type=Path, default=Path("out"),
+                       help="output root (default: out)")
+    executor_options(world)
+    world.add_argument("--set", dest="overrides", action="append", default=[],
+                       metavar="STAGE.KEY=VALUE", help="override a creature pipeline key")
+    cache_options(world)
+    return {"world": cmd_world}
+
+
+def cmd_world(args) -> int:
+    from bestiary.world import build_world
+
+    spec = executor_spec(args)
+    # the world's own lines (what it holds, what did not fit) on stderr as plain text
+    world_log = logging.getLogger("bestiary.world")
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    world_log.addHandler(handler)
+    world_log.propagate, level = False, world_log.level
+    world_log.setLevel(logging.WARNING if args.quiet else
+                       min(logging.INFO, logging.getLogger().level))
+    try:
+        path = build_world(args.config, args.out, cache_dir=cache_dir_of(args),
+                           overrides=args.overrides, executor=spec)
+    finally:
+        world_log.removeHandler(handler)
+        world_log.propagate = True
+        world_log.setLevel(level)
+    sys.stdout.write(f"{path}\n")
+    return 0

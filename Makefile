@@ -39,10 +39,13 @@ lint: $(STAMP) ## ruff over the package, tests and benchmarks
 schemas-check: $(STAMP) ## fail when schemas/usd/creature drifts from its generated files
 	$(BIN)/python -m bestiary.usd.schema_gen --check
 
+docs: $(STAMP) ## rewrite the generated tables in docs/ (config keys, rule codes)
+	$(BIN)/python -m bestiary.docgen --write
+
 bench: $(STAMP) ## run the benchmarks; JSON lines on stdout
 	$(BIN)/python -m bench.run
 
 clean: ## remove build outputs and caches (keeps .venv)
 	rm -rf $(OUT) .cache .pytest_cache
 
-.PHONY: help venv world check test lint schemas-check bench clean
+.PHONY: help venv world check test lint schemas-check docs bench clean

@@ -63,3 +63,23 @@ def test_every_schema_has_an_id_and_draft_2020_12():
         doc = json.loads(file.read_text())
         assert doc["$schema"] == "https://json-schema.org/draft/2020-12/schema"
         assert doc["$id"].endswith(str(file.relative_to(REPO / "schemas")))
+
+
+def test_generated_doc_tables_match_the_code():
+    """docs/ tables of config keys and rule codes are what `make docs` writes from the stage
+    schemas and the rules' docstrings."""
+    from bestiary.docgen import stale_files
+
+    assert stale_files(REPO / "docs") == []
+
+
+def test_the_readme_is_one_screen_tour_and_its_links_resolve():
+    import re
+
+    text = (REPO / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    for target in re.findall(r"\]\(([^)#]+)\)", text):
+        assert (REPO / target).exists(), target
+    for page in (REPO / "docs").glob("*.md"):
+        for target in re.findall(r"\]\(([^)#:]+)\)", page.read_text()):
+            assert (page.parent / target).exists(), f"{page.name}: {target}"

@@ -3,8 +3,9 @@ cannot run without), `uses` (inputs it reads when an earlier stage made them) an
 A stage reads only what it declares and writes only what it provides (the runner enforces
 both), so the plan check sees every dependency.
 
-Built-in stages are listed in `bestiary.stages.BUILTIN_ORDER`; third-party stages come in through
-the `bestiary.stages` entry point group. A duplicate name is an error naming both origins.
+Built-in stages are listed in `bestiary.stages.BUILTIN_ORDER`; they and third-party stages
+come in through the `bestiary.stages` entry point group. A duplicate name is an error naming
+both origins.
 """
 
 from __future__ import annotations
@@ -59,13 +60,12 @@ _loaded = False
 
 
 def _load_plugins() -> None:
-    """Import the built-in stages, then every `bestiary.stages` entry point, once per
-    process (a plugin that failed is tried again, and fails the run again)."""
+    """Import every `bestiary.stages` entry point (the built-ins are one, `builtin`, so this
+    module imports no stage), once per process; a plugin that failed is tried again, and
+    fails the run again."""
     global _loaded
     if _loaded:
         return
-    import bestiary.stages  # noqa: F401  (registers the built-ins; they import this module)
-
     for entry in importlib.metadata.entry_points(group="bestiary.stages"):
         try:
             entry.load()

@@ -83,3 +83,35 @@ def test_the_readme_is_one_screen_tour_and_its_links_resolve():
     for page in (REPO / "docs").glob("*.md"):
         for target in re.findall(r"\]\(([^)#:]+)\)", page.read_text()):
             assert (page.parent / target).exists(), f"{page.name}: {target}"
+
+
+def test_the_package_has_no_import_cycles_function_level_imports_included():
+    """No module of bestiary imports, at any level, a module that imports it back."""
+    import ast
+    from collections import defaultdict
+
+    root = REPO / "pipeline"
+    modules = {}
+    for path in root.rglob("*.py"):
+        parts = path.relative_to(root).with_suffix("").parts
+        name = ".".join(("bestiary",) + parts).removesuffix(".__init__")
+        modules[name] = path
+    imports = defaultdict(set)
+    for name, path in modules.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("bestiary"):
+                for alias in node.names:
+                    target = f"{node.module}.{alias.name}"
+                    imports[name].add(target if target in modules else node.module)
+            elif isinstance(node, ast.Import):
+                imports[name].update(a.name for a in node.names if a.name in modules)
+
+    def reaches(start, goal, seen):
+        for nxt in imports[start] & modules.keys():
+            if nxt == goal or (nxt not in seen and not seen.add(nxt) and
+                               reaches(nxt, goal, seen)):
+                return True
+        return False
+
+    cycles = sorted(name for name in modules if reaches(name, name, set()))
+    assert cycles == []

@@ -11,14 +11,14 @@ joint count after mirrors are expanded.
 from __future__ import annotations
 
 import math
-from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from bestiary.config import non_finite_problems, read_document, schema_problems, stable_hash
 from bestiary.errors import GenomeError
-from bestiary.genome.tree import MAX_JOINTS, mirror_rows
+from bestiary.genome.parts import expand_assembly
+from bestiary.genome.tree import skeleton_problems
 
 FORMATS = ("skeleton", "bodyplan", "assembly")
 
@@ -53,8 +53,6 @@ def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:
                 if line.split(": ", 2)[1] not in flagged]  # one line per bad number
     problems += non_finite
     if fmt == "assembly" and not problems:
-        from bestiary.genome.parts import expand_assembly
-
         rows, _ = expand_assembly(doc, source)      # raises with every located problem
         doc = {**doc, "joints": rows}
         problems += [f"{source}: $.attach: the assembled skeleton: {line.split(': ', 2)[2]}"
@@ -104,65 +102,4 @@ def size_problems(doc: dict[str, Any], source: Path | str) -> list[str]:
         problems.append(f"{source}: {where}: the largest joint radius is {largest:.3g} m"
                         f"{scale}; bestiary builds creatures whose largest joint is at least "
                         f"{MIN_LARGEST_RADIUS * 1000:g} mm")
-    return problems
-
-
-def skeleton_problems(rows: list[dict], source: Path | str) -> list[str]:
-    """Semantic checks on schema-valid joint rows."""
-    problems: list[str] = []
-    first_at: dict[str, int] = {}
-    for i, row in enumerate(rows):
-        name = row["name"]
-        if name in first_at:
-            problems.append(f"{source}: $.joints[{i}].name: duplicate joint name {name!r} "
-                            f"(first at $.joints[{first_at[name]}])")
-        else:
-            first_at[name] = i
-    roots = [i for i, row in enumerate(rows) if row.get("parent") is None]
-    for i, row in enumerate(rows):
-        parent = row.get("parent")
-        if parent is not None and parent not in first_at:
-            problems.append(f"{source}: $.joints[{i}].parent: no joint is named {parent!r}")
-        if parent == row["name"]:
-            problems.append(f"{source}: $.joints[{i}].parent: joint {parent!r} is its own parent")
-        if parent is not None and sum(v * v for v in row["offset"]) == 0.0:
-            problems.append(f"{source}: $.joints[{i}].offset: zero-length bone from {parent!r} "
-                            f"to {row['name']!r}; give the joint a non-zero offset")
-    if len(roots) > 1:
-        names = ", ".join(repr(rows[i]["name"]) for i in roots)
-        problems.append(f"{source}: $.joints: {len(roots)} joints have no parent ({names}); "
-                        f"a skeleton has exactly one root")
-    problems += _cycle_problems(rows, first_at, source)
-    if not roots and not problems:
-        problems.append(f"{source}: $.joints: no joint is the root (every joint has a parent)")
-    if not problems:
-        expanded = len(mirror_rows(rows))
-        if expanded > MAX_JOINTS:
-            problems.append(f"{source}: $.joints: {expanded} joints after mirroring; the limit "
-                            f"is {MAX_JOINTS}")
-        counts = Counter(r["name"] for r in mirror_rows(rows))
-        for name in sorted(n for n, count in counts.items() if count > 1):
-            problems.append(f"{source}: $.joints: mirroring makes the name {name!r} twice; "
-                            f"rename the joint that already ends in _L or _R")
-    return problems
-
-
-def _cycle_problems(rows: list[dict], first_at: dict[str, int], source) -> list[str]:
-    """One problem per cycle in the parent links, naming the joints on it."""
-    parent_of = {row["name"]: row.get("parent") for row in rows}
-    state: dict[str, int] = {}  # 1 visiting, 2 done
-    problems = []
-    for start in parent_of:
-        path, name = [], start
-        while name is not None and name in parent_of and state.get(name) is None:
-            state[name] = 1
-            path.append(name)
-            name = parent_of[name]
-        if name is not None and state.get(name) == 1:
-            loop = path[path.index(name):]
-            where = first_at[loop[0]]
-            problems.append(f"{source}: $.joints[{where}].parent: cycle in the joint tree: "
-                            + " -> ".join(loop + [loop[0]]))
-        for visited in path:
-            state[visited] = 2
     return problems

@@ -24,6 +24,7 @@ import numpy as np
 from bestiary.config import read_document, schema_problems, stable_hash
 from bestiary.errors import GenomeError, InputError
 from bestiary.genome.evolve import subtree
+from bestiary.genome.tree import skeleton_problems
 
 KINDS = ("body", "head", "arm", "leg", "tail")
 INDEX = "index.toml"
@@ -83,8 +84,6 @@ def _check_part(doc: dict, path) -> None:
 
 
 def _part_problems(doc: dict, path) -> list[str]:
-    from bestiary.genome.formats import skeleton_problems
-
     problems = skeleton_problems(doc["joints"], path)
     names = {row["name"] for row in doc["joints"]}
     for i, socket in enumerate(doc.get("sockets", [])):

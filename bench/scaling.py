@@ -126,7 +126,7 @@ def workers_curve(species: int, workers, out: Path) -> None:
     worker in this process and on process pools of 2 and 4."""
     from bestiary.evolution import gated_mutant
     from bestiary.executor import ExecutorSpec, run_builds
-    from bestiary.genome.evolve import GateConfig, MutationConfig
+    from bestiary.genome.operators import GateConfig, MutationConfig
 
     lizard = load_genome(CONFIG_DIR / "examples" / "lizard.toml")
     genomes = [gated_mutant(lizard, f"w{k:02d}", k, MutationConfig(), GateConfig())[0]

@@ -1,6 +1,6 @@
 """Evolution's work behind `bestiary mutate | crossover | graft | evolve | part`
 (cli/evolve.py): gated offspring, variety and the evolutionary search, over the operators
-in genome/evolve.py and the library in genome/parts.py.
+in genome/operators.py and the library in genome/parts.py.
 
 Every offspring passes the gates (repaired, or rejected and drawn again), is written as a
 skeleton genome that records its lineage (the parents' genome hashes, oldest first) and the
@@ -17,7 +17,8 @@ import numpy as np
 
 from bestiary.config import read_document, schema_problems
 from bestiary.errors import ConfigError, InputError
-from bestiary.genome.evolve import (
+from bestiary.genome.formats import GenomeDoc, check_genome
+from bestiary.genome.operators import (
     Edit,
     GateConfig,
     MutationConfig,
@@ -25,7 +26,6 @@ from bestiary.genome.evolve import (
     gate,
     mutate,
 )
-from bestiary.genome.formats import GenomeDoc, check_genome
 from bestiary.genome.tree import ROLES, mirror_rows, tree_from_rows
 from bestiary.geometry.skeleton import pose_tree
 from bestiary.paths import CONFIG_DIR

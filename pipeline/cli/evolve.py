@@ -26,7 +26,8 @@ from bestiary.evolution import (
     tidy_rows,
 )
 from bestiary.fileio import write_text_atomic
-from bestiary.genome.evolve import (
+from bestiary.genome.formats import GenomeDoc, check_genome, load_genome
+from bestiary.genome.operators import (
     GateConfig,
     MutationConfig,
     gate,
@@ -35,7 +36,6 @@ from bestiary.genome.evolve import (
     subtree,
     topological,
 )
-from bestiary.genome.formats import GenomeDoc, check_genome, load_genome
 
 
 def add_commands(sub) -> dict:

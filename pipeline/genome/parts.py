@@ -23,7 +23,7 @@ import numpy as np
 
 from bestiary.config import read_document, schema_problems, stable_hash
 from bestiary.errors import GenomeError, InputError
-from bestiary.genome.evolve import subtree
+from bestiary.genome.operators import subtree
 from bestiary.genome.tree import skeleton_problems
 
 KINDS = ("body", "head", "arm", "leg", "tail")

@@ -9,7 +9,8 @@ import pytest
 from conftest import DATA, EXAMPLES
 
 from bestiary.evolution import genome_rows
-from bestiary.genome.evolve import (
+from bestiary.genome.formats import check_genome, load_genome
+from bestiary.genome.operators import (
     GateConfig,
     MutationConfig,
     collect_garbage,
@@ -20,7 +21,6 @@ from bestiary.genome.evolve import (
     subtree,
     topological,
 )
-from bestiary.genome.formats import check_genome, load_genome
 from bestiary.genome.tree import mirror_rows
 
 OFF = dict(radius_probability=0.0, rotation_probability=0.0, length_probability=0.0,

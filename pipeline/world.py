@@ -12,14 +12,14 @@ across it (or standing idle), composed into OUT/world/:
 from __future__ import annotations
 
 import logging
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from bestiary import __version__
 from bestiary.cache import Entry, StageCache, code_identity, lookup_note
-from bestiary.config import read_document, schema_problems, stable_hash
+from bestiary.config import apply_overrides, as_plain, read_document, schema_problems, stable_hash
 from bestiary.errors import ConfigError, InputError, StageError, ValidationFailed
 from bestiary.genome.bodyplan import random_bodyplan
 from bestiary.genome.formats import check_genome, load_genome
@@ -29,23 +29,76 @@ from bestiary.runner import load_pipeline_config
 
 log = logging.getLogger(__name__)
 
+@dataclass(frozen=True, kw_only=True)
+class TerrainConfig(TerrainParams):
+    """[terrain]: the heightfield's shape and erosion (TerrainParams), and its baking."""
+
+    tile: int = 128                  # quads per side of a terrain mesh tile
+    splat_resolution: int = 1024     # texels per side of the splat and ground colour maps
+
+
+@dataclass(frozen=True, kw_only=True)
+class SpeciesConfig:
+    """[species]: which creatures live here."""
+
+    random: int = 0                  # random body plans drawn from the seed
+    genomes: tuple[str, ...] = ()    # genome files, relative to the world config
+
+
+@dataclass(frozen=True, kw_only=True)
+class PopulationConfig:
+    """[population]: how many creatures, where, and how they move."""
+
+    count: int = 100                 # creatures, the species taking turns
+    spacing: float = 1.5             # metres of room each keeps at least
+    body_spacing: float = 1.5        # ...or this many of its body lengths, if more
+    scale_jitter: float = 0.15       # each instance scaled by 1 +- this
+    motion: str = "run"              # run across the terrain, or idle in place
+    slope_limit: float = 25.0        # degrees: no placing, and no running, on steeper ground
+    altitude: tuple[float, float] = (0.0, 0.9)   # the band of relative height they live in
+
+
+@dataclass(frozen=True, kw_only=True)
+class PropsConfig:
+    """[props]: rocks scattered by a PointInstancer."""
+
+    rocks: int = 0                   # how many
+    rock_shapes: int = 4             # seeded rock meshes they are drawn from
+    rock_size: tuple[float, float] = (0.15, 0.8)  # metres, smallest to largest
+
+
+# One source of the world's defaults: these dataclasses (tests/test_world.py checks the
+# schema's defaults against them).
+WORLD_TABLES = {"terrain": TerrainConfig, "species": SpeciesConfig,
+                "population": PopulationConfig, "props": PropsConfig}
 DEFAULTS = {"seconds": 10.0, "fps": 24.0,
-            "terrain": {field.name: field.default for field in fields(TerrainParams)}
-            | {"tile": 128, "splat_resolution": 1024},
-            "species": {"random": 0, "genomes": []},
-            "population": {"count": 100, "spacing": 1.5, "body_spacing": 1.5,
-                           "scale_jitter": 0.15, "motion": "run", "slope_limit": 25.0,
-                           "altitude": [0.0, 0.9]},
-            "props": {"rocks": 0, "rock_shapes": 4, "rock_size": [0.15, 0.8]}}
-TABLES = ("terrain", "species", "population", "props")
+            **{table: as_plain(cls()) for table, cls in WORLD_TABLES.items()}}
+TABLES = tuple(WORLD_TABLES)
+TOP_KEYS = ("name", "seed", "seconds", "fps")
 
 
-def load_world_config(path: Path) -> dict:
-    """Read and check a world config; defaults filled in, genome paths resolved."""
+def world_overrides(overrides: list[str]) -> tuple[list[str], list[str]]:
+    """Split `--set` overrides into the world's own (a world table or a top-level key) and
+    the creature pipeline's (every other stage.key)."""
+    world, creature = [], []
+    for text in overrides:
+        head = text.split("=", 1)[0].split(".", 1)[0].strip()
+        (world if head in TABLES or head in TOP_KEYS else creature).append(text)
+    return world, creature
+
+
+def load_world_config(path: Path, overrides: list[str] = ()) -> dict:
+    """Read and check a world config, then the `--set` overrides of world keys on top;
+    defaults filled in, genome paths resolved."""
     doc = read_document(path, error=ConfigError)
     problems = schema_problems(doc, "config/world.schema.json", path)
     if problems:
         raise ConfigError(problems)
+    if overrides:
+        doc = apply_overrides(doc, list(overrides))
+        problems = schema_problems(doc, "config/world.schema.json", "--set")
+        if problems:
+            raise ConfigError(problems)
     cfg = {**DEFAULTS, **{k: v for k, v in doc.items() if not isinstance(v, dict)}}
     for table in TABLES:
         cfg[table] = {**DEFAULTS[table], **doc.get(table, {})}
@@ -77,12 +130,13 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     from bestiary.publish import Publication
     from bestiary.validators import Severity, check_file
 
-    cfg = load_world_config(config_path)
+    world_keys, creature_keys = world_overrides(list(overrides))
+    cfg = load_world_config(config_path, world_keys)
     frames = int(np.ceil(cfg["seconds"] * cfg["fps"]))
     # clips long enough for the shot plus one cycle of per-instance phase (a user's own
     # animate.min_frames comes later and wins)
     pipeline = load_pipeline_config(None, [f"animate.min_frames={frames + 48}",
-                                           *list(overrides)])
+                                           *creature_keys])
     rng = np.random.default_rng(cfg["seed"])
     genomes, problems = [], []
     for genome_path in cfg["species"]["paths"]:

@@ -177,3 +177,35 @@ def test_the_ground_check_sees_the_tiles_as_one_grid(world):
     stage = Usd.Stage.Open(str(world))
     lookup = _GroundLookup(_terrain_points(stage.GetDefaultPrim()))
     assert lookup.grid is not None and lookup.grid.shape == (33, 33)
+
+
+@pytest.mark.usd_diagnostics("*Could not open asset*")
+def test_set_reaches_world_keys_and_creature_keys_alike(cli, tmp_path):
+    world = cli("world", TINY, "-o", tmp_path, "--set", "terrain.resolution=17",
+                "--set", "population.count=3", "--set", "seconds=1.0",
+                "--set", "texture.resolution=64", "--set", "uv.resolution=64",
+                "--set", "mesh.triangle_budget=2000", "--set", "smooth.lod_budgets=[800]")
+    assert world.code == 0, world.err
+    assert "world: terrain 17^2 (noise and erosion): done in" in world.err
+    assert "world: 3 creatures of 2 species" in world.err
+    bad = cli("world", TINY, "-o", tmp_path / "b", "--set", "terrain.resolution=2")
+    assert bad.code == 2
+    assert bad.err_lines == ["--set: $.terrain.resolution: 2 is less than the minimum of 3"]
+
+
+def test_world_defaults_have_one_source_the_dataclasses():
+    """The world schema's defaults are the config dataclasses' (test_meta does the same for
+    the stage schemas)."""
+    import dataclasses
+
+    from bestiary.config import schema
+    from bestiary.world import WORLD_TABLES
+
+    props = schema("config/world.schema.json")["properties"]
+    for table, cls in WORLD_TABLES.items():
+        fields = {f.name: f.default for f in dataclasses.fields(cls)}
+        schema_table = props[table]["properties"]
+        assert set(schema_table) == set(fields), table
+        for key, default in fields.items():
+            want = list(default) if isinstance(default, tuple) else default
+            assert schema_table[key].get("default") == want, f"{table}.{key}"

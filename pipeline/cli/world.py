@@ -23,7 +23,9 @@ def add_commands(sub) -> dict:
                        help="output root (default: out)")
     executor_options(world)
     world.add_argument("--set", dest="overrides", action="append", default=[],
-                       metavar="STAGE.KEY=VALUE", help="override a creature pipeline key")
+                       metavar="KEY=VALUE", help="override a world key (terrain.resolution=257, "
+                            "population.count=50, seconds=4) or a creature pipeline key "
+                            "(texture.resolution=512); repeatable, checked like the files")
     cache_options(world)
     return {"world": cmd_world}
 

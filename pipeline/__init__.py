@@ -9,7 +9,12 @@ The stable Python API (see the README's "Python API"):
 Nothing heavy is imported by `import bestiary`: the API loads on first use.
 """
 
+import logging as _logging
+
 __version__ = "0.3.0"
+
+# a library logs, the application decides where it goes (the CLI sends it to stderr)
+_logging.getLogger("bestiary").addHandler(_logging.NullHandler())
 
 _API = {"build": "bestiary.api", "build_world": "bestiary.api", "validate": "bestiary.api",
         "BuildResult": "bestiary.api", "WorldResult": "bestiary.api",

@@ -20,7 +20,7 @@ may change between minor versions.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -141,20 +141,25 @@ def build(genome: PathLike | dict | Any, out: PathLike = "out", *,
 def build_world(config: PathLike, out: PathLike = "out", *, overrides: Sequence[str] = (),
                 cache: bool | PathLike = True, jobs: int = 1, scheduler: str | None = None,
                 retries: int = 2, timeout: float | None = None,
-                worker_wait: float = 60.0) -> WorldResult:
+                worker_wait: float = 60.0,
+                progress: Callable[[str], None] | None = None) -> WorldResult:
     """Build the world a world config describes (every species, the terrain, the
     population), validate it and publish OUT/world/ whole.
 
     jobs > 1 builds species on a local process pool; scheduler ("tcp://host:8786") on a
-    Dask cluster whose workers share OUT and the cache folder. overrides apply to every
-    species' pipeline."""
+    Dask cluster whose workers share OUT and the cache folder. overrides are world keys
+    ("terrain.resolution=257") or creature pipeline keys, as `--set` takes them. progress,
+    if given, is called with each progress line (a species built, a world phase done);
+    nothing is printed."""
     from bestiary.executor import choose
+    from bestiary.progress import CallbackSink, reporting
     from bestiary.publish import live_version, walk_files
     from bestiary.world import build_world as _build_world
 
     spec = choose(None, jobs, scheduler, retries, timeout, worker_wait=worker_wait)
-    stage = _build_world(Path(config), Path(out), cache_dir=resolve_cache_dir(cache),
-                         overrides=list(overrides), executor=spec)
+    with reporting(CallbackSink(progress) if progress else None):
+        stage = _build_world(Path(config), Path(out), cache_dir=resolve_cache_dir(cache),
+                             overrides=list(overrides), executor=spec)
     folder = stage.parent
     return WorldResult(stage=stage, folder=folder, version=live_version(folder),
                        files=tuple(sorted(walk_files(folder))))

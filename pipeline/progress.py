@@ -1,52 +1,45 @@
-"""Progress lines on stderr: one self-updating line on a terminal, plain lines otherwise (a
-CI or farm log), nothing at all with `-q`.
+"""Progress lines, for whoever asked for them: library code never writes to stdout or stderr
+on its own. It reports through the sink of the current context (`reporting(sink)`), which
+is nothing by default. The command line installs `StderrSink` (one self-updating line on a
+terminal, plain lines in a CI or farm log; none at all with `-q`); the Python API takes a
+callback (`CallbackSink`).
 
-Three shapes, one switch (`set_quiet`):
+Three shapes:
 - `Progress`: a line per finished build (count, rate, ETA);
 - `phase(what)`: a long step of a world (terrain, erosion, population, props, composition,
   validation): a start line, fraction updates where the step reports them, a done line with
   its time;
 - `Heartbeat`: a line every few seconds while one long call runs that cannot report a
   fraction (validating a world), so a log shows it is alive.
+
+Each of them takes the sink when it is made, so the threads they start report to it too.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 
-_quiet = False
+_SINK: contextvars.ContextVar = contextvars.ContextVar("bestiary_progress_sink",
+                                                       default=None)
 
 
-def set_quiet(quiet: bool) -> None:
-    """`-q`: no progress lines at all (errors still go to stderr)."""
-    global _quiet
-    _quiet = quiet
-
-
-def quiet() -> bool:
-    return _quiet
-
-
-def _is_tty(stream) -> bool:
-    return hasattr(stream, "isatty") and stream.isatty()
-
-
-class _Line:
-    """Writes one progress line: over the previous one on a terminal (`final` ends it with a
-    newline), as a plain line elsewhere."""
+class StderrSink:
+    """Lines on a stream (stderr): over the previous one on a terminal (a line that is not
+    `final` stays open), plain lines elsewhere, where `transient` ones (fraction updates)
+    are left out."""
 
     def __init__(self, stream=None):
         self.stream = stream or sys.stderr
-        self.tty = _is_tty(self.stream)
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.lock = threading.Lock()
 
     def write(self, line: str, *, final: bool = True, transient: bool = False) -> None:
-        """`transient` lines (fraction updates) are shown only on a terminal."""
-        if _quiet or (transient and not self.tty):
+        if transient and not self.tty:
             return
         with self.lock:
             if self.tty:
@@ -54,6 +47,39 @@ class _Line:
             else:
                 self.stream.write(line + "\n")
             self.stream.flush()
+
+
+class CallbackSink:
+    """Every finished line to `callback(line)` (fraction updates left out)."""
+
+    def __init__(self, callback: Callable[[str], None]):
+        self.callback = callback
+
+    def write(self, line: str, *, final: bool = True, transient: bool = False) -> None:
+        if not transient:
+            self.callback(line)
+
+
+@contextlib.contextmanager
+def reporting(sink) -> Iterator[None]:
+    """Progress made inside this block goes to `sink` (None: nowhere)."""
+    token = _SINK.set(sink)
+    try:
+        yield
+    finally:
+        _SINK.reset(token)
+
+
+class _Line:
+    """One progress line's writer: the given stream's, else the current context's sink."""
+
+    def __init__(self, stream=None):
+        self.sink = StderrSink(stream) if stream is not None else _SINK.get()
+        self.tty = getattr(self.sink, "tty", False)
+
+    def write(self, line: str, *, final: bool = True, transient: bool = False) -> None:
+        if self.sink is not None:
+            self.sink.write(line, final=final, transient=transient)
 
 
 def say(text: str, stream=None) -> None:

@@ -117,8 +117,11 @@ def test_the_public_api_builds_validates_and_composes_a_tiny_world(tmp_path):
     report = bestiary.validate(built.asset, strict=True)
     assert isinstance(report, bestiary.ValidationReport)
     assert report.ok and report.exit_code == 0 and report.findings == []
-    world = bestiary.build_world(TINY, tmp_path, overrides=LIGHT, cache=tmp_path / "cache")
+    lines = []
+    world = bestiary.build_world(TINY, tmp_path, overrides=LIGHT, cache=tmp_path / "cache",
+                                 progress=lines.append)
     assert isinstance(world, bestiary.WorldResult)
+    assert "world: validating world.usda ..." in lines and len(lines) >= 12
     assert world.stage == tmp_path / "world" / "world.usda" and world.stage in world.files
     assert bestiary.validate([world.folder], strict=True).ok
 
@@ -145,3 +148,15 @@ def test_an_unchanged_world_rerun_reads_its_terrain_from_the_cache(cli, tmp_path
     assert "world: terrain from the cache (hit " in again.err
     assert "world: terrain 33^2, maps and tiles from the cache: done in " in again.err
     assert tree_files(tmp_path / "a" / "world") == tree_files(tmp_path / "b" / "world")
+
+
+def test_library_calls_print_nothing(tmp_path, capfd, monkeypatch):
+    """Library code reports through a callback or a logger, never on stdout or stderr (the
+    logging set-up earlier CLI tests left behind is an application's, not the library's)."""
+    import logging
+
+    monkeypatch.setattr(logging.root, "handlers", [])
+    bestiary.build(LEGLESS, tmp_path, overrides=LIGHT, cache=False)
+    bestiary.build_world(TINY, tmp_path, overrides=LIGHT, cache=False)
+    bestiary.validate([tmp_path / "world"])
+    assert capfd.readouterr() == ("", "")

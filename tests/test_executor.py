@@ -11,7 +11,7 @@ from conftest import DATA, EXAMPLES, tree_files
 from bestiary.errors import InputError, StageError
 from bestiary.executor import ExecutorSpec, choose, run_builds
 from bestiary.genome.formats import load_genome
-from bestiary.progress import Progress
+from bestiary.progress import Progress, StderrSink, reporting
 from bestiary.runner import load_pipeline_config
 from bestiary.world import build_world
 
@@ -123,7 +123,8 @@ def test_choosing_an_executor_and_bad_options():
 def test_progress_lines_give_count_rate_and_eta(capsys):
     from bestiary.executor import BuildOutcome
 
-    progress = Progress(2)
+    with reporting(StderrSink()):
+        progress = Progress(2)
     progress.update(BuildOutcome("lizard", None, 1.5))
     progress.update(BuildOutcome("snake", None, 0.0, error="boom", attempts=3))
     lines = capsys.readouterr().err.splitlines()

@@ -57,7 +57,7 @@ def _every_parser(parser):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
-    from bestiary.progress import set_quiet
+    from bestiary.progress import StderrSink, reporting
 
     parser, commands = _parser()
     _complete(parser)
@@ -68,12 +68,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = (logging.WARNING, logging.INFO, logging.DEBUG)[min(args.verbose, 2)]
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s",
                         stream=sys.stderr, force=True)
-    set_quiet(args.quiet)
     if not args.command:
         parser.print_help(sys.stderr)
         return 2
     try:
-        return commands[args.command](args)
+        with reporting(None if args.quiet else StderrSink()):
+            return commands[args.command](args)
     except PipelineError as exc:
         for line in exc.problems:
             sys.stderr.write(f"{line}\n")

@@ -113,38 +113,22 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
                         version=published[0])
 
 
-def _inject_fault(name: str) -> None:
-    """Fault injection for the tests: BESTIARY_FAULT="name:marker" kills the worker building
-    `name` the first time (creating `marker`), "name:always" every time."""
-    fault = os.environ.get("BESTIARY_FAULT", "")
-    target, _, marker = fault.partition(":")
-    if target != name:
-        return
-    if marker == "always":
-        os._exit(13)
-    if marker == "hang":
-        time.sleep(3600)
-    if marker and not Path(marker).exists():
-        Path(marker).write_text("crashed once\n")
-        os._exit(13)
-
-
-def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None) -> BuildOutcome:
+def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None,
+             build: Callable | None = None) -> BuildOutcome:
     """build_creature, with pipeline errors (a full disk or read-only folder among them)
     returned as outcomes, not retried. With a timeout, a watchdog stops this worker process
     when the build runs over: its executor sees a dead worker and retries or reports the
     build. (Only ever in a worker process: the executors never pass a timeout to an
-    in-process build.)"""
+    in-process build.) `build` stands in for build_creature (the tests' faulty builds)."""
     watchdog = None
     if timeout:
         watchdog = threading.Timer(timeout, _time_out, (genome.name, timeout))
         watchdog.daemon = True
         watchdog.start()
     try:
-        _inject_fault(genome.name)
         started = time.perf_counter()
         try:
-            return build_creature(genome, pipeline, out, cache_dir)
+            return (build or build_creature)(genome, pipeline, out, cache_dir)
         except PipelineError as exc:
             return BuildOutcome(genome.name, None, time.perf_counter() - started,
                                 error=" / ".join(exc.problems), exit_code=exc.exit_code)
@@ -172,29 +156,33 @@ def failure(lines: list[str], outcomes: list[BuildOutcome]) -> PipelineError:
 
 
 def run_builds(genomes: list, pipeline, out: Path, cache_dir: Path | None,
-               spec: ExecutorSpec, notify: Callable[[str], None] | None = None
-               ) -> Iterator[BuildOutcome]:
+               spec: ExecutorSpec, notify: Callable[[str], None] | None = None,
+               build: Callable | None = None) -> Iterator[BuildOutcome]:
     """Build every genome on the chosen back end; yields outcomes as builds finish.
     `notify` gets a line for each event of the run itself: a retry, a lost worker. Paths
     are made absolute here, before anything reaches a worker: a remote worker resolves a
-    relative path in its own working folder."""
+    relative path in its own working folder. `build(genome, pipeline, out, cache_dir)`
+    replaces build_creature (a module-level function or a partial of one, so that it
+    pickles to a worker: the tests inject faults this way)."""
     out = Path(out).expanduser().resolve()
     cache_dir = Path(cache_dir).expanduser().resolve() if cache_dir else None
     notify = notify or (lambda line: log.info("%s", line))
+    args = (pipeline, out, cache_dir, spec, notify, build)
     if spec.kind == "inline" and spec.timeout:
         # only a process of its own can be stopped
-        yield from _processes(genomes, pipeline, out, cache_dir, spec, notify)
+        yield from _processes(genomes, *args)
     elif spec.kind == "inline":
-        yield from _inline(genomes, pipeline, out, cache_dir, spec, notify)
+        yield from _inline(genomes, *args)
     elif spec.kind == "processes":
-        yield from _processes(genomes, pipeline, out, cache_dir, spec, notify)
+        yield from _processes(genomes, *args)
     else:
-        yield from _dask(genomes, pipeline, out, cache_dir, spec, notify)
+        yield from _dask(genomes, *args)
 
 
-def _inline(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[BuildOutcome]:
+def _inline(genomes, pipeline, out, cache_dir, spec, notify, build
+            ) -> Iterator[BuildOutcome]:
     for genome in genomes:
-        yield _with_retries(lambda g=genome: _guarded(g, pipeline, out, cache_dir),
+        yield _with_retries(lambda g=genome: _guarded(g, pipeline, out, cache_dir, None, build),
                             genome.name, spec.retries, notify)
 
 
@@ -216,7 +204,8 @@ def _retrying(name: str, attempt: int, retries: int, why: str) -> str:
     return f"{name}: attempt {attempt} of {retries + 1} failed ({why}); retrying"
 
 
-def _processes(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[BuildOutcome]:
+def _processes(genomes, pipeline, out, cache_dir, spec, notify, build
+               ) -> Iterator[BuildOutcome]:
     """A shared pool first. A worker that dies breaks the whole pool and every build in
     flight with it, so the culprit is unknown: the builds left then run each in a pool of
     its own, where a crash is charged to the build that caused it."""
@@ -225,7 +214,7 @@ def _processes(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[Buil
 
     pending = {genome.name: (genome, 0) for genome in genomes}
     caught: set[str] = set()     # in flight when the shared pool broke: one attempt more
-    args = (pipeline, out, cache_dir, spec.timeout)
+    args = (pipeline, out, cache_dir, spec.timeout, build)
     with ProcessPoolExecutor(max_workers=min(spec.jobs, len(pending))) as pool:
         futures = {pool.submit(_guarded, genome, *args): name
                    for name, (genome, _) in pending.items()}
@@ -285,7 +274,7 @@ def _failed(name: str, attempts: int, exc: Exception, timeout: float | None = No
                         error=f"failed {attempts} times: {why}")
 
 
-def _dask(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[BuildOutcome]:
+def _dask(genomes, pipeline, out, cache_dir, spec, notify, build) -> Iterator[BuildOutcome]:
     """On a LocalCluster of spec.jobs workers, or on the cluster at spec.scheduler. A build
     whose task raises is resubmitted (and reported) up to spec.retries times; a worker that
     dies is reported with the builds it held, which the scheduler reruns (its
@@ -312,8 +301,9 @@ def _dask(genomes, pipeline, out, cache_dir, spec, notify) -> Iterator[BuildOutc
         _wait_for_workers(client, where, spec.worker_wait)
         if spec.scheduler:
             _check_shared_folders(client, [out] + ([cache_dir] if cache_dir else []))
-        yield from _dask_run(distributed, client, genomes, (pipeline, out, cache_dir,
-                                                            spec.timeout), spec, notify, where)
+        yield from _dask_run(distributed, client, genomes,
+                             (pipeline, out, cache_dir, spec.timeout, build), spec, notify,
+                             where)
     finally:
         client.close()
         if cluster is not None:

@@ -122,9 +122,10 @@ def load_world_config(path: Path, overrides: list[str] = ()) -> dict:
 
 
 def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
-                overrides: list[str] = (), executor=None) -> Path:
-    """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default),
-    the terrain and the population; return world.usda's path."""
+                overrides: list[str] = (), executor=None, build=None) -> Path:
+    """Build every species (on `executor`, an executor.ExecutorSpec; in-process by default;
+    `build` stands in for executor.build_creature, see run_builds), the terrain and the
+    population; return world.usda's path."""
     from bestiary.executor import ExecutorSpec, failure, run_builds
     from bestiary.progress import Heartbeat, Progress
     from bestiary.publish import Publication
@@ -152,7 +153,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     assets, failed = {}, []
     progress = Progress(len(genomes))
     for outcome in run_builds(genomes, pipeline, out, cache_dir, executor or ExecutorSpec(),
-                              progress.note):
+                              progress.note, build):
         progress.update(outcome)
         if outcome.error:
             failed.append(outcome)

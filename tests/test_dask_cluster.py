@@ -11,12 +11,15 @@ import signal
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import pytest
 from conftest import DATA, tree_files
+from faults import crash_once
 
-from bestiary.executor import _probe_folders
+from bestiary.executor import ExecutorSpec, _probe_folders
+from bestiary.progress import CallbackSink, reporting
 from bestiary.world import build_world
 
 pytest.importorskip("distributed")
@@ -46,10 +49,12 @@ class Cluster:
         self.address = json.loads(self.file.read_text())["address"]
 
     def _start(self, cmd, name, env=None):
+        # tests/ on the path of every process, as of a farm image that installs a studio's
+        # own helpers: the faulty builds of tests/faults.py unpickle there
+        env = (env or os.environ.copy()) | {"PYTHONPATH": str(Path(__file__).parent)}
         log = open(self.home / f"{name}.log", "w")
         return subprocess.Popen([str(c) for c in cmd], cwd=self.home, stdout=log,
-                                stderr=subprocess.STDOUT, env=env or os.environ.copy(),
-                                start_new_session=True)
+                                stderr=subprocess.STDOUT, env=env, start_new_session=True)
 
     def add_worker(self, **env) -> None:
         self.procs.append(self._start(
@@ -90,8 +95,8 @@ def test_a_world_with_relative_out_on_a_remote_cluster_matches_the_inline_one(
     client_dir = tmp_path / "client"
     client_dir.mkdir()
     monkeypatch.chdir(client_dir)
-    result = cli("world", TINY, "-o", "out", "--scheduler", cluster.address, "--no-cache",
-                 *SETS)
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", cluster.address)   # no --scheduler
+    result = cli("world", TINY, "-o", "out", "--no-cache", *SETS)
     assert result.code == 0, result.err
     assert result.out.strip() == "out/world/world.usda"
     assert tree_files(client_dir / "out") == inline_world
@@ -99,18 +104,22 @@ def test_a_world_with_relative_out_on_a_remote_cluster_matches_the_inline_one(
 
 
 def test_a_worker_killed_mid_build_is_reported_and_its_build_rerun(
-        cluster, inline_world, cli, tmp_path, monkeypatch):
+        cluster, inline_world, tmp_path, monkeypatch):
     # the worker that starts building tiny_species00 dies at once, the first time only;
-    # its nanny starts a new worker process and the scheduler reruns the build there
-    cluster.add_worker(BESTIARY_FAULT=f"tiny_species00:{tmp_path / 'died'}")
-    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", cluster.address)   # no --scheduler
+    # its nanny starts a new worker process and the scheduler reruns the build there (the
+    # worker imports the faulty build from tests/faults.py)
+    cluster.add_worker()
     monkeypatch.chdir(tmp_path)
-    result = cli("world", TINY, "-o", "out", "--no-cache", *SETS)
-    assert result.code == 0, result.err
+    lines = []
+    with reporting(CallbackSink(lines.append)):
+        build_world(TINY, Path("out"), cache_dir=None, overrides=LIGHT,
+                    executor=ExecutorSpec("dask", scheduler=cluster.address),
+                    build=partial(crash_once, "tiny_species00", str(tmp_path / "died")))
     assert (tmp_path / "died").exists()
+    report = "\n".join(lines)
     assert "] tiny_species00: its worker died during attempt 1; the scheduler reruns it" \
-        in result.err, result.err
-    assert "tiny_species00 built in" in result.err and "after 2 attempts" in result.err
+        in report, report
+    assert "tiny_species00 built in" in report and "after 2 attempts" in report
     assert tree_files(tmp_path / "out") == inline_world
 
 

@@ -4,9 +4,11 @@ while the others finish and stay cached."""
 
 import hashlib
 import time
+from functools import partial
 
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
+from faults import crash_always, crash_once, hang
 
 from bestiary.errors import InputError, StageError
 from bestiary.executor import ExecutorSpec, choose, run_builds
@@ -46,26 +48,24 @@ def genomes():
     return [load_genome(EXAMPLES / "lizard.toml"), load_genome(DATA / "genomes" / "legless.toml")]
 
 
-def test_a_crashed_worker_is_retried(tmp_path, monkeypatch):
-    monkeypatch.setenv("BESTIARY_FAULT", f"snake:{tmp_path / 'crashed'}")
+def test_a_crashed_worker_is_retried(tmp_path):
     outcomes = list(run_builds(genomes(), load_pipeline_config(None, LIGHT), tmp_path / "out",
-                               tmp_path / "cache", ExecutorSpec("processes", jobs=2)))
+                               tmp_path / "cache", ExecutorSpec("processes", jobs=2),
+                               build=partial(crash_once, "snake", str(tmp_path / "crashed"))))
     by_name = {o.name: o for o in outcomes}
     assert not by_name["snake"].error and by_name["snake"].attempts == 2
     assert by_name["snake"].asset.is_file() and (tmp_path / "crashed").exists()
 
 
-def test_a_build_that_keeps_crashing_is_reported_and_the_rest_stay_cached(tmp_path,
-                                                                        monkeypatch, cli):
-    monkeypatch.setenv("BESTIARY_FAULT", "snake:always")
+def test_a_build_that_keeps_crashing_is_reported_and_the_rest_stay_cached(tmp_path, cli):
     outcomes = list(run_builds(genomes(), load_pipeline_config(None, LIGHT), tmp_path / "out",
                                tmp_path / "cache", ExecutorSpec("processes", jobs=2,
-                                                                retries=1)))
+                                                                retries=1),
+                               build=partial(crash_always, "snake")))
     by_name = {o.name: o for o in outcomes}
     assert by_name["snake"].error.startswith("failed 3 times:")   # shared pool + 2 isolated
     assert not by_name["lizard"].error and by_name["lizard"].asset.is_file()
     # a rerun finds lizard in the cache
-    monkeypatch.delenv("BESTIARY_FAULT")
     again = cli("build", EXAMPLES / "lizard.toml", "-o", tmp_path / "out", "--cache-dir",
                 tmp_path / "cache", *sum((["--set", o] for o in LIGHT), []))
     assert again.code == 0 and all("cached" in line for line in again.err_lines
@@ -77,25 +77,24 @@ QUICK = DATA / "configs" / "valid" / "skeleton_only.toml"
 
 
 @pytest.mark.parametrize("kind", ["processes", "dask"])
-def test_a_build_that_runs_over_its_timeout_is_stopped_and_reported(tmp_path, monkeypatch,
-                                                                    kind):
-    monkeypatch.setenv("BESTIARY_FAULT", "snake:hang")     # snake sleeps for an hour
+def test_a_build_that_runs_over_its_timeout_is_stopped_and_reported(tmp_path, kind):
     started = time.perf_counter()
     outcomes = list(run_builds(genomes(), load_pipeline_config(QUICK), tmp_path / "out",
                                tmp_path / "cache", ExecutorSpec(kind, jobs=2, retries=0,
-                                                                timeout=5.0)))
+                                                                timeout=5.0),
+                               build=partial(hang, "snake")))     # snake takes an hour
     by_name = {o.name: o for o in outcomes}
     assert "timeout" in by_name["snake"].error and by_name["snake"].asset is None
     assert not by_name["lizard"].error and by_name["lizard"].asset.is_file()
     assert time.perf_counter() - started < 240      # nowhere near the hour
 
 
-def test_an_inline_build_with_a_timeout_runs_in_a_worker_process(tmp_path, monkeypatch):
-    monkeypatch.setenv("BESTIARY_FAULT", "snake:hang")
+def test_an_inline_build_with_a_timeout_runs_in_a_worker_process(tmp_path):
     spec = choose(None, 1, None, retries=0, timeout=3.0)
     assert spec.kind == "processes" and spec.jobs == 1
     [outcome] = run_builds([genomes()[1]], load_pipeline_config(QUICK), tmp_path, None,
-                           ExecutorSpec("inline", retries=0, timeout=3.0))
+                           ExecutorSpec("inline", retries=0, timeout=3.0),
+                           build=partial(hang, "snake"))
     assert "timeout" in outcome.error       # and this process is still here to see it
 
 
@@ -141,10 +140,10 @@ def test_parallel_cli_build_lists_assets_in_order(cli, tmp_path):
                                        str(tmp_path / "creatures/snake/snake.usda")]
 
 
-def test_world_reports_failed_species_and_writes_no_world(tmp_path, monkeypatch):
-    monkeypatch.setenv("BESTIARY_FAULT", "lizard:always")
+def test_world_reports_failed_species_and_writes_no_world(tmp_path):
     with pytest.raises(StageError) as info:
         build_world(TINY, tmp_path, cache_dir=tmp_path / "cache", overrides=LIGHT,
-                    executor=ExecutorSpec("processes", jobs=2, retries=0))
+                    executor=ExecutorSpec("processes", jobs=2, retries=0),
+                    build=partial(crash_always, "lizard"))
     assert any(p.startswith("species lizard: failed 2 times") for p in info.value.problems)
     assert not (tmp_path / "world" / "world.usda").exists()

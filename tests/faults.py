@@ -1,0 +1,33 @@
+"""Faulty stand-ins for executor.build_creature, injected through run_builds(build=...) and
+build_world(build=...): they pickle to worker processes (module-level functions bound with
+functools.partial), and they fail only for the genome they name."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from bestiary.executor import build_creature
+
+
+def crash_once(target: str, marker: str, genome, pipeline, out, cache_dir):
+    """The worker building `target` dies the first time (leaving `marker`)."""
+    if genome.name == target and not Path(marker).exists():
+        Path(marker).write_text("crashed once\n")
+        os._exit(13)
+    return build_creature(genome, pipeline, out, cache_dir)
+
+
+def crash_always(target: str, genome, pipeline, out, cache_dir):
+    """The worker building `target` dies every time."""
+    if genome.name == target:
+        os._exit(13)
+    return build_creature(genome, pipeline, out, cache_dir)
+
+
+def hang(target: str, genome, pipeline, out, cache_dir):
+    """Building `target` takes an hour."""
+    if genome.name == target:
+        time.sleep(3600)
+    return build_creature(genome, pipeline, out, cache_dir)

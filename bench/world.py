@@ -86,9 +86,9 @@ def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resol
     from pxr import Usd
 
     from bestiary.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
+    from bestiary.stages.world.population import run_across
     from bestiary.usd.terrain import write_terrain
     from bestiary.usd.world import write_world
-    from bestiary.world import _run_across
 
     frames = int(seconds * 24)
     rng = np.random.default_rng(2)
@@ -105,7 +105,7 @@ def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resol
         write_terrain(world_dir / "terrain.usdc", tiles(field, 128), {"seed": 2},
                       colour_map="terrain_color.png", splat_map="terrain_splat.png")
     with Timer() as compose:
-        _run_across(instances, field, info, frames, 24.0, rng, 25.0)
+        run_across(instances, field, info, frames, 24.0, rng, 25.0)
         write_world(world_dir / "world.usda", instances, {"seed": 2}, seconds=seconds,
                     size=size)
     with Timer() as opened:

@@ -51,12 +51,14 @@ class BuildResult:
 @dataclass(frozen=True)
 class WorldResult:
     """A world, published and validated. stage: OUT/world/world.usda; folder: OUT/world;
-    version: its version folder; files: every published file, sorted."""
+    version: its version folder; files: every published file, sorted; stages: what each
+    world stage did (bestiary.stages.world), in order."""
 
     stage: Path
     folder: Path
     version: Path
     files: tuple[Path, ...]
+    stages: tuple[StageResult, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -157,12 +159,13 @@ def build_world(config: PathLike, out: PathLike = "out", *, overrides: Sequence[
     from bestiary.world import build_world as _build_world
 
     spec = choose(None, jobs, scheduler, retries, timeout, worker_wait=worker_wait)
+    results: list[StageResult] = []
     with reporting(CallbackSink(progress) if progress else None):
         stage = _build_world(Path(config), Path(out), cache_dir=resolve_cache_dir(cache),
-                             overrides=list(overrides), executor=spec)
+                             overrides=list(overrides), executor=spec, results=results)
     folder = stage.parent
     return WorldResult(stage=stage, folder=folder, version=live_version(folder),
-                       files=tuple(sorted(walk_files(folder))))
+                       files=tuple(sorted(walk_files(folder))), stages=tuple(results))
 
 
 def validate(paths: PathLike | Iterable[PathLike], *, strict: bool = False,

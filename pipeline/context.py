@@ -19,6 +19,20 @@ def stage_rng(seed: int, stage_name: str) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(stage_name.encode("utf-8"))])
 
 
+@dataclass(frozen=True)
+class Shot:
+    """What a world build starts from besides its species: the world's name and seed, the
+    shot's length (seconds, at fps frames per second; frames = ceil(seconds x fps)) and the
+    provenance every layer records."""
+
+    name: str
+    seed: int
+    seconds: float
+    fps: float
+    frames: int
+    provenance: dict
+
+
 class DeclaredArtifacts(MutableMapping):
     """The artifacts one stage sees while it runs: it reads only what its registration
     declares (requires, uses, provides) and writes only what it provides. Anything else is a
@@ -68,6 +82,9 @@ class AssetContext:
     staging_dir: where stages write files; the runner moves them into `out_dir` only after
     every stage (validation included) has passed.
     artifacts: the in-memory values stages pass on ("genome", "skeleton", "mesh", ...).
+    rng: the stage's own generator (bestiary.context.stage_rng), set before each stage.
+    streams: a world build's named generators (see bestiary.world.STREAMS); empty for a
+    creature.
     """
 
     name: str
@@ -79,6 +96,7 @@ class AssetContext:
     rng: np.random.Generator | None = None
     summary: str = ""
     files: list[str] = field(default_factory=list)
+    streams: dict[str, np.random.Generator] = field(default_factory=dict)
 
     def output_path(self, relative: str) -> Path:
         """A path in the staging folder for a file the stage writes; recorded for the runner."""

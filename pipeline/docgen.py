@@ -5,6 +5,10 @@ A generated table sits between `<!-- generated: NAME -->` and `<!-- end generate
 Markdown file under docs/. The tables:
 - `config`: every pipeline config key, its default and its meaning, from the stage schemas
   (which tests/test_meta.py keeps equal to the stage dataclasses);
+- `world_config`: every world config key, from schemas/config/world.schema.json (which
+  tests/test_meta.py keeps equal to the world stages' dataclasses);
+- `stages`: every built-in stage of both scopes, what it requires, uses and provides, and
+  the first sentence of its docstring (what `bestiary stages` prints);
 - `rules`: every validation rule code, its severity and what it checks, from the rules'
   docstrings (what `bestiary explain CODE` prints).
 
@@ -45,8 +49,45 @@ def config_table() -> str:
         for key, spec in schema(f"config/stage/{stage}.schema.json")["properties"].items():
             rows.append((f"{stage}.{key}", json.dumps(spec.get("default")),
                          spec.get("description", "")))
-    lines = ["| key | default | meaning |", "|---|---|---|"]
-    lines += [f"| `{key}` | `{default}` | {_cell(meaning)} |" for key, default, meaning in rows]
+    return _table(("key", "default", "meaning"),
+                  [(f"`{key}`", f"`{default}`", _cell(meaning)) for key, default, meaning in rows])
+
+
+def world_config_table() -> str:
+    """| key | default | meaning | for every key of the world config, tables flattened."""
+    from bestiary.config import schema
+
+    rows = []
+    for key, spec in schema("config/world.schema.json")["properties"].items():
+        if spec.get("type") == "object":
+            rows += [(f"{key}.{sub}", inner.get("default"), inner.get("description", ""))
+                     for sub, inner in spec["properties"].items()]
+        else:
+            rows.append((key, spec.get("default", "(required)"), spec.get("description", "")))
+    return _table(("key", "default", "meaning"),
+                  [(f"`{k}`", f"`{json.dumps(d)}`" if d != "(required)" else d, _cell(m))
+                   for k, d, m in rows])
+
+
+def stages_table() -> str:
+    """| stage | scope | requires | uses | provides | does | for the built-in stages."""
+    from bestiary.registry import stages
+    from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
+
+    registered = stages()
+    rows = []
+    for name in (*BUILTIN_ORDER, *WORLD_ORDER):
+        spec = registered[name]
+        doc = " ".join((spec.func.__doc__ or "").split()).split(". ")[0].rstrip(".")
+        rows.append((f"`{name}`", spec.scope, ", ".join(spec.requires), ", ".join(spec.uses),
+                     ", ".join(spec.provides) + ("" if spec.cacheable else " (never cached)"),
+                     _cell(doc)))
+    return _table(("stage", "scope", "requires", "uses", "provides", "does"), rows)
+
+
+def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -55,15 +96,13 @@ def rules_table() -> str:
     from bestiary.validators.base import RULES
     from bestiary.validators.engine import check_stage  # noqa: F401  (registers the rules)
 
-    lines = ["| code | severity | checks |", "|---|---|---|"]
-    for code in sorted(RULES):
-        rule = RULES[code]
-        first = rule.doc.split("\n\n")[0]
-        lines.append(f"| `{code}` | {rule.severity.name.lower()} | {_cell(first)} |")
-    return "\n".join(lines) + "\n"
+    return _table(("code", "severity", "checks"),
+                  [(f"`{code}`", RULES[code].severity.name.lower(),
+                    _cell(RULES[code].doc.split("\n\n")[0])) for code in sorted(RULES)])
 
 
-TABLES = {"config": config_table, "rules": rules_table}
+TABLES = {"config": config_table, "world_config": world_config_table, "stages": stages_table,
+          "rules": rules_table}
 
 
 def render(text: str, source: str = "<text>") -> str:

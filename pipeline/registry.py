@@ -1,9 +1,11 @@
 """The stage registry: each stage declares its name, config class, `requires` (inputs it
-cannot run without), `uses` (inputs it reads when an earlier stage made them) and `provides`.
+cannot run without), `uses` (inputs it reads when an earlier stage made them), `provides`
+and its `scope`: a "creature" stage builds one asset, a "world" stage one world.
 A stage reads only what it declares and writes only what it provides (the runner enforces
 both), so the plan check sees every dependency.
 
-Built-in stages are listed in `bestiary.stages.BUILTIN_ORDER`; they and third-party stages
+Built-in stages are listed in `bestiary.stages.BUILTIN_ORDER` (creature) and
+`bestiary.stages.world.WORLD_ORDER` (world); they and third-party stages
 come in through the `bestiary.stages` entry point group. A duplicate name is an error naming
 both origins.
 """
@@ -30,6 +32,7 @@ class StageSpec:
     origin: str
     cacheable: bool = True
     uses: tuple[str, ...] = ()
+    scope: str = "creature"
 
     @property
     def reads(self) -> frozenset[str]:
@@ -37,12 +40,19 @@ class StageSpec:
 
 
 _STAGES: dict[str, StageSpec] = {}
-INPUTS = ("genome_doc",)   # what the runner holds before the first stage runs
+# what each runner holds before the first stage runs: the creature runner the checked genome,
+# the world runner the shot (bestiary.context.Shot) and the built species
+INPUTS = {"creature": ("genome_doc",), "world": ("shot", "species")}
+SCOPES = tuple(INPUTS)
 
 
 def register_stage(*, name: str, config: type, requires=(), provides=(), uses=(),
-                   cacheable=True):
-    """Decorator: register `func(ctx, cfg) -> None` as stage `name`."""
+                   cacheable=True, scope: str = "creature"):
+    """Decorator: register `func(ctx, cfg) -> None` as stage `name` of `scope` ("creature"
+    or "world")."""
+    if scope not in SCOPES:
+        raise PipelineError(f"stage '{name}': scope must be one of {list(SCOPES)}, not "
+                            f"{scope!r}")
 
     def decorate(func: Callable) -> Callable:
         origin = f"{func.__module__}.{func.__qualname__}"
@@ -50,7 +60,7 @@ def register_stage(*, name: str, config: type, requires=(), provides=(), uses=()
             raise PipelineError(f"stage '{name}' is registered twice: by {_STAGES[name].origin} "
                                 f"and by {origin}")
         _STAGES[name] = StageSpec(name, config, tuple(requires), tuple(provides), func, origin,
-                                  cacheable, tuple(uses))
+                                  cacheable, tuple(uses), scope)
         return func
 
     return decorate
@@ -75,23 +85,26 @@ def _load_plugins() -> None:
     _loaded = True
 
 
-def stages() -> dict[str, StageSpec]:
-    """Every registered stage by name."""
+def stages(scope: str | None = None) -> dict[str, StageSpec]:
+    """Every registered stage by name (of one scope, if given)."""
     _load_plugins()
-    return dict(_STAGES)
+    return {name: spec for name, spec in _STAGES.items() if scope in (None, spec.scope)}
 
 
-def plan(names: list[str] | tuple[str, ...], available: tuple[str, ...] = INPUTS
-         ) -> list[StageSpec]:
-    """Check a stage list before any work: every stage exists, every `requires` is provided
-    earlier (or is in `available`), and no stage runs before a stage that provides what it
-    `uses`. Raises PlanError listing every problem."""
-    registered = stages()
-    problems, provided, specs = [], set(available), []
+def plan(names: list[str] | tuple[str, ...], scope: str = "creature") -> list[StageSpec]:
+    """Check a stage list of `scope` before any work: every stage exists and belongs to the
+    scope, every `requires` is provided earlier (or is one of the scope's INPUTS), and no
+    stage runs before a stage that provides what it `uses`. Raises PlanError listing every
+    problem."""
+    everything = stages()
+    registered = {name: spec for name, spec in everything.items() if spec.scope == scope}
+    problems, provided, specs = [], set(INPUTS[scope]), []
     for index, name in enumerate(names):
         spec = registered.get(name)
         if spec is None:
-            problems.append(f"stage '{name}' is not registered (known: "
+            problems.append(f"stage '{name}' is a {everything[name].scope} stage, not a "
+                            f"{scope} stage" if name in everything else
+                            f"stage '{name}' is not registered (known {scope} stages: "
                             f"{', '.join(sorted(registered))})")
             continue
         missing = [r for r in spec.requires if r not in provided]

@@ -127,7 +127,7 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
     with Publication(out_dir) as publication:
         ctx = _new_context(genome, pipeline, out_dir, publication.staging)
         for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
-            yield _run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
+            yield run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
         version = publication.commit()
     log.info("%s: published %s -> %s", genome.name, out_dir, version)
     if published is not None:
@@ -150,7 +150,7 @@ def _new_context(genome, pipeline: PipelineConfig, out_dir: Path,
     return ctx
 
 
-def _run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
+def run_stage(spec: StageSpec, cfg, ctx: AssetContext, key: str,
                cache: StageCache | None) -> StageResult:
     started = time.perf_counter()
     cache = cache if spec.cacheable else None
@@ -210,6 +210,6 @@ def run_artifacts(genome, stage_names: tuple[str, ...], overrides: list[str] = (
         ctx = _new_context(genome, pipeline, Path(tmp), Path(tmp))
         results = []
         for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
-            results.append(_run_stage(spec, pipeline.configs[spec.name], ctx, key, cache))
+            results.append(run_stage(spec, pipeline.configs[spec.name], ctx, key, cache))
         ctx.artifacts["results"] = tuple(results)
         return ctx.artifacts

@@ -6,7 +6,7 @@ import pytest
 from conftest import EXAMPLES, REPO, TEST_SIZE, tree_files
 
 from bestiary.cli import main
-from bestiary.stages import BUILTIN_ORDER
+from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
 
 
 def test_help_and_version_exit_0(cli):
@@ -76,7 +76,14 @@ def test_validate_unreadable_input_exits_2(cli, tmp_path):
 def test_stages_and_config_resolved(cli):
     listed = cli("stages")
     assert listed.code == 0
-    assert [line.split()[0] for line in listed.out.splitlines()] == sorted(BUILTIN_ORDER)
+    lines = listed.out.splitlines()
+    # a heading per scope, then each stage in its default order (a line of what it reads and
+    # makes, a line of what it does)
+    assert lines[0] == "creature stages (bestiary build), in default order:"
+    world = lines.index("world stages (bestiary world), in default order:")
+    assert [line.split()[0] for line in lines[1:world:2]] == list(BUILTIN_ORDER)
+    assert [line.split()[0] for line in lines[world + 1::2]] == list(WORLD_ORDER)
+    assert lines[world + 1].split() == ["terrain", "requires", "shot;", "provides", "terrain;"]
     resolved = cli("config", "--resolved", "--set", "skeleton.fill_spacing=0.3")
     assert resolved.code == 0
     assert "fill_spacing = 0.3" in resolved.out

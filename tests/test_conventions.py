@@ -142,11 +142,11 @@ def test_an_unchanged_world_rerun_reads_its_terrain_from_the_cache(cli, tmp_path
     cache = ["--cache-dir", tmp_path / "cache"]
     first = cli("world", TINY, "-o", tmp_path / "a", *cache, *SETS, "-v")
     assert first.code == 0, first.err
-    assert "world: terrain starts (cache miss " in first.err
+    assert "tiny: terrain starts (cache miss " in first.err
     again = cli("world", TINY, "-o", tmp_path / "b", *cache, *SETS, "-v")
     assert again.code == 0, again.err
-    assert "world: terrain from the cache (hit " in again.err
-    assert "world: terrain 33^2, maps and tiles from the cache: done in " in again.err
+    assert "tiny: terrain from the cache (hit " in again.err
+    assert "world: terrain from the cache (33^2 over 12 m, " in again.err
     assert tree_files(tmp_path / "a" / "world") == tree_files(tmp_path / "b" / "world")
 
 

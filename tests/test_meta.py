@@ -13,7 +13,7 @@ from bestiary.registry import stages
 TYPES = {"number": (float, int), "integer": (int,), "boolean": (bool,), "string": (str,)}
 
 
-@pytest.mark.parametrize("name", sorted(stages()))
+@pytest.mark.parametrize("name", sorted(stages("creature")))
 def test_stage_schema_and_dataclass_are_identical(name):
     spec = stages()[name]
     props = schema(f"config/stage/{name}.schema.json")["properties"]
@@ -35,13 +35,16 @@ def test_stage_is_frozen_keyword_only_and_documented(name):
     params = spec.config.__dataclass_params__
     assert params.frozen
     assert spec.func.__doc__
-    with pytest.raises(TypeError):
-        spec.config(*[f.default for f in dataclasses.fields(spec.config)])  # kw_only
+    defaults = [f.default for f in dataclasses.fields(spec.config)]
+    if defaults:
+        with pytest.raises(TypeError):
+            spec.config(*defaults)  # kw_only
+    assert spec.config.__doc__ or defaults
 
 
 def test_pipeline_schema_lists_every_stage_table():
     props = schema("config/pipeline.schema.json")["properties"]
-    assert set(props) - {"stages"} == set(stages())
+    assert set(props) - {"stages"} == set(stages("creature"))
 
 
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)

@@ -151,7 +151,7 @@ def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):
 def test_no_two_creatures_start_closer_than_their_spacing(world):
     from bestiary.usd.world import species_info
 
-    cfg = load_world_config(TINY)["population"]
+    cfg = load_world_config(TINY).configs["population"]
     stage = Usd.Stage.Open(str(world))
     start = stage.GetStartTimeCode()
     spots, rooms = [], []
@@ -159,8 +159,7 @@ def test_no_two_creatures_start_closer_than_their_spacing(world):
         [arc] = prim.GetPrimStack()[0].referenceList.prependedItems
         info = species_info(world.parent / arc.assetPath)
         length = info["footprint"][0] - info["footprint"][1]
-        rooms.append(0.5 * max(cfg["spacing"],
-                               cfg["body_spacing"] * length * (1 + cfg["scale_jitter"])))
+        rooms.append(0.5 * max(cfg.spacing, cfg.body_spacing * length * (1 + cfg.scale_jitter)))
         spots.append(np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(
             start))[3, [0, 2]])
     spots, rooms = np.array(spots), np.array(rooms)
@@ -191,21 +190,3 @@ def test_set_reaches_world_keys_and_creature_keys_alike(cli, tmp_path):
     bad = cli("world", TINY, "-o", tmp_path / "b", "--set", "terrain.resolution=2")
     assert bad.code == 2
     assert bad.err_lines == ["--set: $.terrain.resolution: 2 is less than the minimum of 3"]
-
-
-def test_world_defaults_have_one_source_the_dataclasses():
-    """The world schema's defaults are the config dataclasses' (test_meta does the same for
-    the stage schemas)."""
-    import dataclasses
-
-    from bestiary.config import schema
-    from bestiary.world import WORLD_TABLES
-
-    props = schema("config/world.schema.json")["properties"]
-    for table, cls in WORLD_TABLES.items():
-        fields = {f.name: f.default for f in dataclasses.fields(cls)}
-        schema_table = props[table]["properties"]
-        assert set(schema_table) == set(fields), table
-        for key, default in fields.items():
-            want = list(default) if isinstance(default, tuple) else default
-            assert schema_table[key].get("default") == want, f"{table}.{key}"

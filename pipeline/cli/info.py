@@ -78,13 +78,25 @@ def _human(size: float) -> str:
 
 
 def cmd_stages(args) -> int:
-    from bestiary.registry import stages
+    from bestiary.registry import SCOPES, stages
+    from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
 
-    for spec in stages().values():
-        doc = (spec.func.__doc__ or "").strip().splitlines()[0]
-        uses = f" uses {list(spec.uses)}" if spec.uses else ""
-        sys.stdout.write(f"{spec.name:<10} requires {list(spec.requires)!s:<14} provides "
-                         f"{list(spec.provides)!s:<14}{uses}  {doc}\n")
+    order = {"creature": BUILTIN_ORDER, "world": WORLD_ORDER}
+    for scope in SCOPES:
+        registered = stages(scope)
+        # the built-ins in their default order, then plugins by name
+        names = [n for n in order[scope] if n in registered] + \
+            sorted(set(registered) - set(order[scope]))
+        command = "bestiary build" if scope == "creature" else "bestiary world"
+        sys.stdout.write(f"{scope} stages ({command}), in default order:\n")
+        for name in names:
+            spec = registered[name]
+            doc = " ".join((spec.func.__doc__ or "").split()).split(". ")[0].rstrip(".")
+            uses = f" uses {', '.join(spec.uses)};" if spec.uses else ""
+            cached = "" if spec.cacheable else " never cached;"
+            sys.stdout.write(f"  {name:<15} requires {', '.join(spec.requires)}; provides "
+                             f"{', '.join(spec.provides)};{uses}{cached}\n"
+                             f"  {'':<15} {doc}\n")
     return 0
 
 

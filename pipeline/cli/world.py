@@ -14,6 +14,9 @@ from bestiary.cli.options import (
 )
 
 
+WORLD_LOGGERS = ("bestiary.world", "bestiary.stages.world")
+
+
 def add_commands(sub) -> dict:
     """Add this group's subcommands to `sub`; returns {command: function}."""
     world = sub.add_parser("world", help="build a world: species, terrain and population",
@@ -35,19 +38,22 @@ def cmd_world(args) -> int:
 
     spec = executor_spec(args)
     # the world's own lines (what it holds, what did not fit) on stderr as plain text
-    world_log = logging.getLogger("bestiary.world")
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(message)s"))
-    world_log.addHandler(handler)
-    world_log.propagate, level = False, world_log.level
-    world_log.setLevel(logging.WARNING if args.quiet else
-                       min(logging.INFO, logging.getLogger().level))
+    level = logging.WARNING if args.quiet else min(logging.INFO, logging.getLogger().level)
+    loggers = [logging.getLogger(name) for name in WORLD_LOGGERS]
+    saved = [(logger.propagate, logger.level) for logger in loggers]
+    for logger in loggers:
+        logger.addHandler(handler)
+        logger.propagate = False
+        logger.setLevel(level)
     try:
         path = build_world(args.config, args.out, cache_dir=cache_dir_of(args),
                            overrides=args.overrides, executor=spec)
     finally:
-        world_log.removeHandler(handler)
-        world_log.propagate = True
-        world_log.setLevel(level)
+        for logger, (propagate, old_level) in zip(loggers, saved, strict=True):
+            logger.removeHandler(handler)
+            logger.propagate = propagate
+            logger.setLevel(old_level)
     sys.stdout.write(f"{path}\n")
     return 0

@@ -1,4 +1,5 @@
-"""The built-in stages, in their default order. Importing this package registers them."""
+"""The built-in stages: the creature stages in BUILTIN_ORDER, the world stages (the `world`
+subpackage) in WORLD_ORDER. Importing this package registers them all."""
 
 from bestiary.stages import (  # noqa: F401
     animate,
@@ -11,7 +12,9 @@ from bestiary.stages import (  # noqa: F401
     texture,
     uv,
     validate,
+    world,
 )
+from bestiary.stages.world import WORLD_ORDER  # noqa: F401
 
 BUILTIN_ORDER = ("genome", "skeleton", "mesh", "smooth", "uv", "texture", "rig", "animate",
                  "asset", "validate")

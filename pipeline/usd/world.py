@@ -13,11 +13,12 @@ from bestiary.usd.layers import new_stage, relative_asset, set_layer_metadata, s
 
 
 def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,
-                fps: float = 24.0, size: float, props: bool = False,
+                fps: float = 24.0, size: float, terrain_layer: str = "terrain.usdc",
+                props_layer: str = "",
                 extents_hint: tuple[tuple[float, float, float],
                                    tuple[float, float, float]] | None = None) -> None:
-    """world.usda: /World (assembly, with its extentsHint) referring to terrain.usdc at
-    /World/Terrain and, with `props`, props.usdc at /World/Props; a camera, a distant light
+    """world.usda: /World (assembly, with its extentsHint) referring to `terrain_layer`
+    at /World/Terrain and, when named, `props_layer` at /World/Props; a camera, a distant light
     and the time range of the shot; and a sublayer, population.usdc: /World/Creatures
     (group) of instanceable references with their time-sampled paths, and /World/Anims. The
     population is heavy (every creature's root on every frame), so it is a crate file
@@ -42,10 +43,10 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
         UsdGeom.ModelAPI(world.GetPrim()).SetExtentsHint(
             Vt.Vec3fArray([Gf.Vec3f(*extents_hint[0]), Gf.Vec3f(*extents_hint[1])]))
     terrain = UsdGeom.Xform.Define(stage, "/World/Terrain")
-    terrain.GetPrim().GetReferences().AddReference(relative_asset("terrain.usdc").path)
-    if props:
+    terrain.GetPrim().GetReferences().AddReference(relative_asset(terrain_layer).path)
+    if props_layer:
         scatter = UsdGeom.Xform.Define(stage, "/World/Props")
-        scatter.GetPrim().GetReferences().AddReference(relative_asset(PROPS).path)
+        scatter.GetPrim().GetReferences().AddReference(relative_asset(props_layer).path)
     camera = UsdGeom.Camera.Define(stage, "/World/Camera")
     camera.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.35 * size, 0.75 * size))
     camera.AddRotateXOp().Set(-25.0)
@@ -67,7 +68,6 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
 
 
 POPULATION = "population.usdc"
-PROPS = "props.usdc"
 
 
 def _define(layer: Sdf.Layer, path: str, type_name: str = "", *, kind: str | None = None
@@ -121,7 +121,9 @@ def _author_population(layer: Sdf.Layer, instances: list[dict]) -> None:
             rel = Sdf.RelationshipSpec(spec, "skel:animationSource", False)
             rel.targetPathList.explicitItems = [anims[key]]
             if row["species"] not in extent_values:
-                extent_values[row["species"]] = [value for _, value in motion["extents"]]
+                extent_values[row["species"]] = [
+                    Vt.Vec3fArray.FromNumpy(np.asarray(value, dtype=np.float32))
+                    for _, value in motion["extents"]]
             extent = _attribute(spec, "extent", Sdf.ValueTypeNames.Float3Array)
             samples.append((extent.path, [t for t, _ in motion["extents"]],
                             extent_values[row["species"]]))
@@ -184,7 +186,8 @@ def species_info(asset: Path) -> dict:
     return {"low": 0.0 if not np.isfinite(low) else low,
             "looks": sorted(looks.GetVariantNames()) if looks else [],
             "speed": float(data.get("speed", 0.0)), "cycle": int(data.get("cycleFrames", 1)),
-            "extents": {int(t): extent.Get(t) for t in extent.GetTimeSamples()},
+            "extents": {int(t): np.array(extent.Get(t), dtype=np.float32)     # (2, 3) m
+                        for t in extent.GetTimeSamples()},
             "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0]))),
             "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times)}
 

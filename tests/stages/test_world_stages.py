@@ -1,0 +1,138 @@
+"""The world stages: registered, planned, cached per stage and reported like creature stages."""
+
+import dataclasses
+
+import pytest
+from conftest import DATA
+
+import bestiary
+from bestiary.config import schema
+from bestiary.errors import ConfigError, PlanError
+from bestiary.registry import plan, stages
+from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
+from bestiary.world import WORLD_TABLES, load_world_config
+
+TINY = DATA / "configs" / "valid" / "world_tiny.toml"
+# composing world.usda in memory cannot resolve its relative references (usd/world.py)
+pytestmark = pytest.mark.usd_diagnostics("*Could not open asset*")
+LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=256",
+         "texture.resolution=256"]
+
+
+def test_the_world_stages_are_registered_with_their_scope():
+    world = stages("world")
+    assert set(world) == set(WORLD_ORDER)
+    assert set(stages("creature")) == set(BUILTIN_ORDER)
+    assert not world["validate_world"].cacheable
+    assert all(world[name].cacheable for name in WORLD_ORDER[:-1])
+    for name, spec in world.items():
+        if name in WORLD_TABLES:     # a stage's table in the world config is its config class
+            assert spec.config is WORLD_TABLES[name]
+    assert plan(WORLD_ORDER, scope="world")
+
+
+def test_the_plan_keeps_the_scopes_apart_and_the_inputs_in_order():
+    with pytest.raises(PlanError) as creature:
+        plan(["genome", "skeleton", "terrain"])
+    assert creature.value.problems == ["stage 'terrain' is a world stage, not a creature stage"]
+    with pytest.raises(PlanError) as world:
+        plan(["population", "terrain", "compose", "validate_world"], scope="world")
+    assert world.value.problems == [
+        "stage 'population' needs ['terrain'] but no earlier stage provides it"]
+    with pytest.raises(PlanError) as uses:     # compose reads props when props has run
+        plan(["terrain", "population", "compose", "props", "validate_world"], scope="world")
+    assert uses.value.problems == [
+        "stage 'compose' uses ['props'], which stage 'props' provides only after it runs"]
+
+
+@pytest.mark.parametrize(("stages_value", "problem"), [
+    ('["terrain", "mesh", "population", "compose", "validate_world"]',
+     "$.stages: stage 'mesh' is a creature stage, not a world stage"),
+    ('["terrain", "population", "compose"]',
+     "$.stages: must end with validate_world (a world is validated before it is published), "
+     "not 'compose'"),
+    ('["terrain", "erode", "population", "compose", "validate_world"]',
+     "$.stages: stage 'erode' is not registered (known world stages: compose, population, "
+     "props, terrain, validate_world)"),
+])
+def test_a_bad_world_stage_list_is_one_line_naming_the_json_path(tmp_path, stages_value,
+                                                                 problem):
+    config = tmp_path / "world.toml"
+    config.write_text(TINY.read_text().replace('seconds = 2.0',
+                                               f'seconds = 2.0\nstages = {stages_value}'))
+    with pytest.raises(ConfigError) as raised:
+        load_world_config(config)
+    assert raised.value.problems == [f"{config}: {problem}"]
+
+
+def test_the_world_schema_is_the_world_stage_dataclasses():
+    """One source of the world's defaults: each table of world.schema.json has exactly the
+    keys and defaults of its dataclass (the stage configs and SpeciesConfig)."""
+    props = schema("config/world.schema.json")["properties"]
+    tables = {key for key, spec in props.items() if spec.get("type") == "object"}
+    assert tables == set(WORLD_TABLES)
+    for table, cls in WORLD_TABLES.items():
+        fields = {f.name: f.default for f in dataclasses.fields(cls)}
+        assert set(props[table]["properties"]) == set(fields), table
+        for key, default in fields.items():
+            want = list(default) if isinstance(default, tuple) else default
+            assert props[table]["properties"][key].get("default") == want, f"{table}.{key}"
+            assert props[table]["properties"][key].get("description"), f"{table}.{key}"
+    assert props["stages"]["default"] == list(WORLD_ORDER)
+
+
+@pytest.fixture(scope="module")
+def worlds(tmp_path_factory):
+    """The tiny world built three times on one cache: cold, unchanged, and with a new
+    population count."""
+    root = tmp_path_factory.mktemp("worlds")
+    cache = root / "cache"
+    return [bestiary.build_world(TINY, root / name, overrides=LIGHT + extra, cache=cache)
+            for name, extra in (("cold", []), ("again", []),
+                                ("fewer", ["population.count=5"]))]
+
+
+def test_each_world_stage_reports_its_time_and_summary(worlds):
+    cold = worlds[0]
+    assert [s.name for s in cold.stages] == list(WORLD_ORDER)
+    assert not any(s.cached for s in cold.stages)
+    by_name = {s.name: s for s in cold.stages}
+    assert by_name["terrain"].summary.startswith("33^2 over 12 m")
+    assert by_name["props"].summary == "40 rocks of 4 shapes"
+    assert by_name["population"].summary == "12 of 12 creatures placed, running"
+    assert by_name["validate_world"].summary == "0 findings"
+    assert all(s.seconds > 0 for s in cold.stages)
+
+
+def test_an_unchanged_world_reads_every_stage_back_but_validation(worlds):
+    cold, again, _ = worlds
+    assert [s.cached for s in again.stages] == [True, True, True, True, False]
+    assert [s.summary for s in again.stages] == [s.summary for s in cold.stages]
+    relative = [p.relative_to(cold.folder) for p in cold.files]
+    assert relative == [p.relative_to(again.folder) for p in again.files]
+    assert all(a.read_bytes() == b.read_bytes() for a, b in zip(cold.files, again.files,
+                                                               strict=True))
+
+
+def test_a_new_population_keeps_the_terrain_and_props_from_the_cache(worlds):
+    fewer = worlds[2]
+    assert {s.name: s.cached for s in fewer.stages} == {
+        "terrain": True, "props": True, "population": False, "compose": False,
+        "validate_world": False}
+    assert {s.name: s.summary for s in fewer.stages}["population"] == \
+        "5 of 5 creatures placed, running"
+    assert bestiary.validate(fewer.stage, strict=True).ok
+
+
+def test_a_world_without_props_has_no_rocks_and_validates(tmp_path):
+    config = tmp_path / "world.toml"
+    genome = (TINY.parent / "../../../../configs/examples/lizard.toml").resolve()
+    config.write_text(TINY.read_text().replace(
+        'seconds = 2.0', 'seconds = 1.0\nstages = ["terrain", "population", "compose", '
+        '"validate_world"]').replace("../../../../configs/examples/lizard.toml",
+                                     str(genome)).replace("random = 1", "random = 0"))
+    world = bestiary.build_world(config, tmp_path / "out", overrides=LIGHT, cache=False)
+    assert [s.name for s in world.stages] == ["terrain", "population", "compose",
+                                              "validate_world"]
+    assert not (world.folder / "props.usdc").exists()
+    assert bestiary.validate(world.stage, strict=True).ok

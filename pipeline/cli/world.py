@@ -13,7 +13,6 @@ from bestiary.cli.options import (
     executor_spec,
 )
 
-
 WORLD_LOGGERS = ("bestiary.world", "bestiary.stages.world")
 
 

@@ -25,7 +25,7 @@ def bake_seconds(skeleton, repeat: int) -> tuple[float, float, int]:
     from pxr import Sdf
 
     from bestiary.usd.layers import new_stage
-    from bestiary.usd.skinning import author_animation
+    from bestiary.usd.skel import author_animation
 
     params = GaitParams(cycle_frames=24, min_frames=24)
     kernel, total = [], []

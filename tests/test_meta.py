@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+from pathlib import Path
 
 import pytest
 from conftest import EXAMPLES, REPO
@@ -88,8 +89,9 @@ def test_the_readme_is_one_screen_tour_and_its_links_resolve():
             assert (page.parent / target).exists(), f"{page.name}: {target}"
 
 
-def test_the_package_has_no_import_cycles_function_level_imports_included():
-    """No module of bestiary imports, at any level, a module that imports it back."""
+def package_imports() -> tuple[dict[str, Path], dict[str, set[str]]]:
+    """Every module of the package (name -> file) and what each imports of bestiary, at any
+    level (function-level imports included), plus the third-party top-level names."""
     import ast
     from collections import defaultdict
 
@@ -106,8 +108,17 @@ def test_the_package_has_no_import_cycles_function_level_imports_included():
                 for alias in node.names:
                     target = f"{node.module}.{alias.name}"
                     imports[name].add(target if target in modules else node.module)
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                imports[name].add(node.module.split(".")[0])
             elif isinstance(node, ast.Import):
-                imports[name].update(a.name for a in node.names if a.name in modules)
+                imports[name].update(a.name if a.name in modules else a.name.split(".")[0]
+                                     for a in node.names)
+    return modules, imports
+
+
+def test_the_package_has_no_import_cycles_function_level_imports_included():
+    """No module of bestiary imports, at any level, a module that imports it back."""
+    modules, imports = package_imports()
 
     def reaches(start, goal, seen):
         for nxt in imports[start] & modules.keys():
@@ -118,3 +129,57 @@ def test_the_package_has_no_import_cycles_function_level_imports_included():
 
     cycles = sorted(name for name in modules if reaches(name, name, set()))
     assert cycles == []
+
+
+# what each layer must never import, at any level (CONTRIBUTING.md, "Layout")
+FORBIDDEN = {
+    # kernels and their policy: numpy and scipy; libraries come in as arguments
+    "bestiary.geometry": ("bestiary.adapters", "bestiary.usd", "bestiary.stages",
+                          "bestiary.cli", "bestiary.runner", "bestiary.world", "pxr",
+                          "pymeshlab", "xatlas", "manifold3d", "OpenImageIO"),
+    # thin adapters: arrays in, a library call, arrays out
+    "bestiary.adapters": ("bestiary.geometry", "bestiary.usd", "bestiary.stages",
+                          "bestiary.cli", "bestiary.runner", "bestiary.world"),
+    # USD authoring: no pipeline, no command line
+    "bestiary.usd": ("bestiary.stages", "bestiary.cli", "bestiary.runner", "bestiary.world",
+                     "bestiary.adapters"),
+}
+
+
+@pytest.mark.parametrize("layer", sorted(FORBIDDEN))
+def test_each_layer_keeps_to_itself(layer):
+    modules, imports = package_imports()
+    leaks = sorted(f"{name} imports {target}" for name in modules
+                   if name == layer or name.startswith(layer + ".")
+                   for target in imports[name]
+                   if any(target == bad or target.startswith(bad + ".")
+                          for bad in FORBIDDEN[layer]))
+    assert leaks == []
+
+
+def test_only_the_command_line_prints():
+    """Library code reports through logging and the progress sink; print() and writes to
+    sys.stdout or sys.stderr belong to bestiary.cli (and the sink that the CLI installs,
+    bestiary.progress.StderrSink)."""
+    import ast
+
+    modules, _ = package_imports()
+    allowed = {
+        "bestiary.cli": "the command line",
+        "bestiary.progress": "StderrSink, the sink the command line installs",
+        "bestiary.docgen": "a developer tool run by `make docs` (python -m)",
+        "bestiary.usd.schema_gen": "a developer tool run by `make schemas-check` (python -m)",
+        "bestiary.executor": "a timed-out worker process's last line before os._exit",
+        "bestiary.adapters.meshlab": "flushes stdout before silencing MeshLab's own prints",
+    }
+    found = []
+    for name, path in modules.items():
+        if any(name == a or name.startswith(a + ".") for a in allowed):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "print":
+                found.append(f"{name}:{node.lineno} print()")
+            if isinstance(node, ast.Attribute) and node.attr in ("stdout", "stderr") and \
+                    getattr(node.value, "id", "") == "sys":
+                found.append(f"{name}:{node.lineno} sys.{node.attr}")
+    assert found == []

@@ -1,4 +1,7 @@
-"""pymeshlab: decimation, Taubin smoothing and subdivision on triangle meshes.
+"""pymeshlab: decimation, Taubin smoothing, remeshing, subdivision, fold relaxation and the
+crossing test on triangle meshes. A thin adapter: each function is one MeshLab filter (or a
+fixed sequence of them); what to do when a result is not sound is the policy of
+bestiary.geometry.decimation and the stages.
 
 Every function takes and returns plain arrays, points (n, 3) float64 and triangles (t, 3)
 int64, and never modifies its inputs.
@@ -10,7 +13,6 @@ import contextlib
 import logging
 import os
 import sys
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -50,24 +52,32 @@ def _arrays(ms) -> tuple[np.ndarray, np.ndarray]:
 
 
 def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
-             stage: str = "mesh", preserve_normals: bool = True
-             ) -> tuple[np.ndarray, np.ndarray]:
+             stage: str = "mesh", preserve_normals: bool = True,
+             preserve_boundary: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Quadric edge collapse to about `target_faces`, keeping topology and preferring
-    well-shaped triangles; `preserve_normals` refuses collapses that flip a face."""
+    well-shaped triangles; `preserve_normals` refuses collapses that flip a face,
+    `preserve_boundary` keeps open edges where they are. Unused vertices are dropped."""
     if len(triangles) <= target_faces:
         return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
-    return _compact(*_arrays(_decimated(points, triangles, target_faces, stage,
-                                        preserve_normals)))
+    p, t, _ = decimate_with_meshset(points, triangles, target_faces, stage=stage,
+                                    preserve_normals=preserve_normals,
+                                    preserve_boundary=preserve_boundary)
+    return p, t
 
 
-def _decimated(points: np.ndarray, triangles: np.ndarray, target_faces: int, stage: str,
-               preserve_normals: bool = True):
-    """The MeshSet after a quadric collapse (see `decimate`)."""
+def decimate_with_meshset(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
+                          stage: str = "mesh", preserve_normals: bool = True,
+                          preserve_boundary: bool = False):
+    """`decimate`, also returning MeshLab's MeshSet holding the result, for a crossing test
+    on it (self_intersecting_face_count(meshset=)) without building it again. The arrays are
+    compacted; the MeshSet's unused vertices do not change which faces cross."""
     ms = _meshset(points, triangles, stage)
+    options = {"preserveboundary": True, "boundaryweight": 1.0} if preserve_boundary else {}
     ms.meshing_decimation_quadric_edge_collapse(
         targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=preserve_normals,
-        preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True)
-    return ms
+        preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True,
+        **options)
+    return (*_compact(*_arrays(ms)), ms)
 
 
 def _compact(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -116,10 +126,11 @@ def isotropic_remesh(points: np.ndarray, triangles: np.ndarray, target_faces: in
     return _arrays(ms)
 
 
-def untangle(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 3,
-             stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
-    """Relax the neighbourhood of self-intersecting faces with a few selected Laplacian steps;
-    decimation leaves such folds in narrow creases. Topology is unchanged."""
+def relax_crossings(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 3,
+                    stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Relax the neighbourhood of self-intersecting faces: up to `rounds` times, select the
+    crossing faces (none: stop), grow the selection twice and take three Laplacian steps
+    on it. Decimation leaves such folds in narrow creases. Topology is unchanged."""
     ms = _meshset(points, triangles, stage)
     for _ in range(rounds):
         ms.compute_selection_by_self_intersections_per_face()
@@ -132,113 +143,13 @@ def untangle(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 3,
 
 
 def self_intersecting_face_count(points: np.ndarray, triangles: np.ndarray, *,
-                                 stage: str = "mesh") -> int:
-    """How many triangles cross another one (MeshLab's per-face self-intersection test)."""
-    ms = _meshset(points, triangles, stage)
+                                 stage: str = "mesh", meshset=None) -> int:
+    """How many triangles cross another one (MeshLab's per-face self-intersection test);
+    `meshset`, the MeshSet a `decimate_with_meshset` returned for exactly these arrays,
+    saves building it again."""
+    ms = meshset if meshset is not None else _meshset(points, triangles, stage)
     ms.compute_selection_by_self_intersections_per_face()
     return int(ms.current_mesh().selected_face_number())
-
-
-SLAB_TRIANGLES = 500_000      # decimate meshes above this many triangles slab by slab
-
-
-def decimate_in_slabs(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
-                      stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
-    """Quadric collapse of a huge mesh in slabs of at most SLAB_TRIANGLES along its longest
-    axis. Each slab keeps its cut edges where they are (MeshLab's boundary preservation), so
-    the slabs weld back together point for point; peak memory follows one slab."""
-    centroids = points[triangles].mean(axis=1)
-    axis = int(np.argmax(np.ptp(points, axis=0)))
-    slabs = -(-len(triangles) // SLAB_TRIANGLES)
-    cuts = np.quantile(centroids[:, axis], np.linspace(0.0, 1.0, slabs + 1)[1:-1])
-    slab_of = np.searchsorted(cuts, centroids[:, axis])
-    del centroids
-    out_points, out_tris, offset = [], [], 0
-    for slab in range(slabs):
-        part = triangles[slab_of == slab]
-        used, local = np.unique(part, return_inverse=True)
-        ms = _meshset(points[used], local.reshape(-1, 3), stage)
-        ms.meshing_decimation_quadric_edge_collapse(
-            targetfacenum=max(int(target_faces * len(part) / len(triangles)), 4),
-            qualitythr=0.5, preservenormal=True, preservetopology=True, optimalplacement=True,
-            planarquadric=True, autoclean=True, preserveboundary=True, boundaryweight=1.0)
-        p, t = _compact(*_arrays(ms))
-        del ms
-        out_points.append(p)
-        out_tris.append(t + offset)
-        offset += len(p)
-    merged = np.concatenate(out_points)
-    _, first, inverse = np.unique(merged, axis=0, return_index=True, return_inverse=True)
-    return merged[first], inverse.reshape(-1)[np.concatenate(out_tris)]
-
-
-def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *,
-                     intersections: bool = True, stage: str = "mesh",
-                     back_off=(1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0),
-                     ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Decimate towards `target` and keep the result only if it is sound; folds are relaxed
-    with `untangle`, and failing that the target backs off (more triangles). The input is
-    returned unchanged when no back-off is sound, so a sound input stays sound.
-
-    Returns points, triangles and whether the returned mesh was proven sound here (False for
-    the unchanged input, which the caller must still check)."""
-    from bestiary.geometry.mesh_checks import check_mesh
-
-    def crossings(p, t, ms) -> int:
-        if ms is None:
-            return self_intersecting_face_count(p, t, stage=stage)
-        ms.compute_selection_by_self_intersections_per_face()
-        return ms.current_mesh().selected_face_number()
-
-    def sound(p, t, ms=None):
-        # topology, orientation and slivers in numpy; the crossing test, the costly part, in
-        # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own), on the
-        # MeshSet that made the mesh when there is one. MeshLab lets go of the GIL, so the
-        # two run side by side.
-        if not intersections:
-            return check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            crossing = pool.submit(crossings, p, t, ms)
-            topology = check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False)
-            return topology.sound and crossing.result() == 0
-
-    # MeshLab's normal check costs a third of a collapse. A light pass (a fifth of the
-    # triangles, as from marching cubes at 1.25x the budget) folds no more without it (41
-    # genomes: 1.2 % of triangles under 10 degrees either way), and the proof below catches
-    # any fold; a deep one needs it, or it folds and backs off to 8x the target.
-    preserve_normals = len(triangles) > 1.5 * target
-    source_points, source_tris = points, triangles
-    if len(triangles) > 4 * target * back_off[-1]:
-        # One coarse pass first, so each back-off starts from a smaller mesh; kept only if it
-        # is sound itself (folds relaxed). A huge mesh goes through in slabs, so MeshLab's
-        # collapse heap (about 400 bytes a triangle) never holds all of it at once.
-        coarse = int(2 * target * back_off[-1])
-        p, t = (decimate_in_slabs(points, triangles, coarse, stage=stage)
-                if len(triangles) > SLAB_TRIANGLES else
-                decimate(points, triangles, coarse, stage=stage))
-        if not sound(p, t):
-            p, t = untangle(p, t, stage=stage)
-        if sound(p, t):
-            source_points, source_tris = p, t
-    for factor in back_off:
-        target_faces = int(target * factor)
-        if len(source_tris) <= target_faces:
-            p, t, ms = (np.array(source_points, dtype=np.float64),
-                        np.array(source_tris, dtype=np.int64), None)
-        else:
-            ms = _decimated(source_points, source_tris, target_faces, stage,
-                            preserve_normals)
-            p, t = _compact(*_arrays(ms))
-        if not sound(p, t, ms):
-            p, t = untangle(p, t, stage=stage)
-            if not sound(p, t):
-                continue
-        if factor > 1.0:
-            log.info("decimation backed off to %d triangles to stay sound", len(t))
-        return p, t, True
-    log.warning("decimating to %d triangles folds the skin; keeping %d",
-                int(target * back_off[-1]), len(triangles))
-    return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64), False
 
 
 def catmull_clark(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,

@@ -187,8 +187,8 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
 
 
 def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
-    from bestiary.adapters import require
-    from bestiary.adapters.meshlab import decimate_soundly, isotropic_remesh
+    from bestiary.adapters import meshlab, require
+    from bestiary.geometry.decimation import decimate_soundly
     from bestiary.geometry.skin import SkinParams, choose_spacing, implicit_skin
 
     # the kernel imports scikit-image's marching cubes itself, as it does numpy and scipy;
@@ -213,15 +213,15 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     raw = len(tris)
     proven = False
     if len(tris) > 1.25 * cfg.triangle_budget:
-        points, tris, proven = decimate_soundly(points, tris, cfg.triangle_budget,
+        points, tris, proven = decimate_soundly(points, tris, cfg.triangle_budget, ops=meshlab,
                                                 intersections=cfg.check_self_intersections)
     elif cfg.cleanup == "quadric":
         # Quadric collapses with a shape-quality threshold remove the marching-cubes slivers;
         # a fifth fewer triangles is enough to clear them.
-        points, tris, proven = decimate_soundly(points, tris, int(0.8 * len(tris)),
+        points, tris, proven = decimate_soundly(points, tris, int(0.8 * len(tris)), ops=meshlab,
                                                 intersections=cfg.check_self_intersections)
     if cfg.cleanup == "isotropic":
-        points, tris = isotropic_remesh(points, tris, target_faces=min(cfg.triangle_budget,
+        points, tris = meshlab.isotropic_remesh(points, tris, target_faces=min(cfg.triangle_budget,
                                                                         len(tris)))
         proven = False
     detail = (f"{len(tris)} triangles (marching cubes {raw} at h={spacing:.4g} m, "

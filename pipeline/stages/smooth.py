@@ -30,7 +30,8 @@ class SmoothConfig:
                 provides=("mesh", "lods"))
 def smooth(ctx, cfg: SmoothConfig) -> None:
     """Smooth the skin, subdivide it if asked, and derive LOD meshes by decimation."""
-    from bestiary.adapters.meshlab import decimate_soundly, loop_subdivide, taubin, untangle
+    from bestiary.adapters import meshlab
+    from bestiary.geometry.decimation import decimate_soundly
 
     mesh: Mesh = ctx.artifacts["mesh"]
     if mesh.subdivision == "catmullClark" or not mesh.is_triangles:
@@ -44,10 +45,11 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     points, tris = mesh.points, mesh.triangles()
     steps = cfg.taubin_steps
     while steps > 0:
-        p, t = taubin(points, tris, steps=steps, lambda_=cfg.taubin_lambda, mu=cfg.taubin_mu)
+        p, t = meshlab.taubin(points, tris, steps=steps, lambda_=cfg.taubin_lambda,
+                              mu=cfg.taubin_mu)
         sound = check_mesh(p, [3] * len(t), t.ravel()).sound
         if not sound:       # relax the folds, then prove it again
-            p, t = untangle(p, t, stage="smooth")
+            p, t = meshlab.relax_crossings(p, t, stage="smooth")
             sound = check_mesh(p, [3] * len(t), t.ravel()).sound
         if sound:
             points, tris = p, t
@@ -55,13 +57,13 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
         log.warning("Taubin smoothing with %d steps folded the skin; retrying with fewer", steps)
         steps //= 2
     if cfg.subdivision_levels:
-        points, tris = loop_subdivide(points, tris, cfg.subdivision_levels)
+        points, tris = meshlab.loop_subdivide(points, tris, cfg.subdivision_levels)
     lods = [Mesh.from_triangles(points, tris)]
     for budget in cfg.lod_budgets:
         if budget >= len(lods[-1].face_counts):
             continue
         p, t, _ = decimate_soundly(lods[-1].points, lods[-1].triangles(), budget,
-                                   stage="smooth")
+                                   ops=meshlab, stage="smooth")
         if len(t) < len(lods[-1].face_counts):
             lods.append(Mesh.from_triangles(p, t))
         else:

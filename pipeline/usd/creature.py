@@ -21,7 +21,7 @@ from bestiary.usd.convert import extent_of, matrix4d_array
 from bestiary.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
 from bestiary.usd.mesh import author_mesh
 from bestiary.usd.shading import author_look, author_st, bind
-from bestiary.usd.skinning import author_animation, bind_mesh, extents_per_frame
+from bestiary.usd.skel import author_animation, bind_mesh, extents_per_frame
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 import numpy as np
 
 from bestiary.adapters import meshlab
+from bestiary.geometry import decimation
 from bestiary.geometry.mesh_checks import check_mesh
 from bestiary.geometry.props import icosphere
 
@@ -10,8 +11,8 @@ from bestiary.geometry.props import icosphere
 def test_slabs_weld_back_into_one_sound_mesh(monkeypatch):
     points, tris = icosphere(5)                          # 20480 triangles
     points = points * [2.0, 1.0, 1.0]                    # longest along x: slabs across it
-    monkeypatch.setattr(meshlab, "SLAB_TRIANGLES", 5000)
-    p, t = meshlab.decimate_in_slabs(points, tris, 2000)
+    monkeypatch.setattr(decimation, "SLAB_TRIANGLES", 5000)
+    p, t = decimation.decimate_in_slabs(points, tris, 2000, ops=meshlab)
     report = check_mesh(p, np.full(len(t), 3), t.ravel())
     assert report.sound, report.problems()
     assert report.genus == 0 and report.components == 1

@@ -1,4 +1,5 @@
-"""Bind skins to the skeleton and author SkelAnimations (usd-conventions 3.4 to 3.10)."""
+"""UsdSkel authoring: bind skin meshes to the skeleton and author SkelAnimations
+(usd-conventions 3.4 to 3.10). (The skin itself, the surface, is geometry/skin.py.)"""
 
 from __future__ import annotations
 

@@ -1,0 +1,127 @@
+"""Sound decimation: the policy around MeshLab's quadric collapse. A decimated skin is kept
+only when it is proven sound (topology, orientation and slivers in numpy, crossings in
+MeshLab's C++); folds are relaxed first, and failing that the target backs off to more
+triangles. A huge mesh is first brought down slab by slab, so memory follows one slab.
+
+The MeshLab calls come in as `ops`, the module bestiary.adapters.meshlab (or anything with
+its functions: decimate, decimate_with_meshset, relax_crossings,
+self_intersecting_face_count), so this module imports no adapter.
+"""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from bestiary.geometry.mesh_checks import check_mesh
+
+log = logging.getLogger(__name__)
+
+SLAB_TRIANGLES = 500_000      # decimate meshes above this many triangles slab by slab
+BACK_OFF = (1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0)   # targets tried, as multiples of the budget
+
+
+def slab_of_triangles(points: np.ndarray, triangles: np.ndarray, slab_triangles: int
+                      ) -> np.ndarray:
+    """(t,) int: the slab of each triangle, cut across the mesh's longest axis at quantiles
+    of the triangle centroids so each slab holds at most about `slab_triangles`."""
+    centroids = points[triangles].mean(axis=1)
+    axis = int(np.argmax(np.ptp(points, axis=0)))
+    slabs = -(-len(triangles) // slab_triangles)
+    cuts = np.quantile(centroids[:, axis], np.linspace(0.0, 1.0, slabs + 1)[1:-1])
+    return np.searchsorted(cuts, centroids[:, axis])
+
+
+def weld(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh from meshes that share boundary points exactly: (points, triangles) pairs
+    concatenated, equal points merged."""
+    out_points, out_tris, offset = [], [], 0
+    for p, t in parts:
+        out_points.append(p)
+        out_tris.append(t + offset)
+        offset += len(p)
+    merged = np.concatenate(out_points)
+    _, first, inverse = np.unique(merged, axis=0, return_index=True, return_inverse=True)
+    return merged[first], inverse.reshape(-1)[np.concatenate(out_tris)]
+
+
+def decimate_in_slabs(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
+                      ops, stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Quadric collapse of a huge mesh in slabs of at most SLAB_TRIANGLES along its longest
+    axis. Each slab keeps its cut edges where they are (MeshLab's boundary preservation), so
+    the slabs weld back together point for point; peak memory follows one slab."""
+    slab_of = slab_of_triangles(points, triangles, SLAB_TRIANGLES)
+    parts = []
+    for slab in range(int(slab_of.max()) + 1):
+        part = triangles[slab_of == slab]
+        used, local = np.unique(part, return_inverse=True)
+        parts.append(ops.decimate(points[used], local.reshape(-1, 3),
+                                  max(int(target_faces * len(part) / len(triangles)), 4),
+                                  stage=stage, preserve_boundary=True))
+    return weld(parts)
+
+
+def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, ops,
+                     intersections: bool = True, stage: str = "mesh",
+                     back_off: tuple[float, ...] = BACK_OFF,
+                     ) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Decimate towards `target` triangles and keep the result only if it is sound; folds
+    are relaxed with ops.relax_crossings, and failing that the target backs off (more
+    triangles). The input is returned unchanged when no back-off is sound, so a sound input
+    stays sound.
+
+    Returns points (n, 3) float64, triangles (t, 3) int64 and whether the returned mesh was
+    proven sound here (False for the unchanged input, which the caller must still check)."""
+
+    def sound(p, t, meshset=None):
+        # topology, orientation and slivers in numpy; the crossing test, the costly part, in
+        # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own), on the
+        # MeshSet that made the mesh when there is one. MeshLab lets go of the GIL, so the
+        # two run side by side.
+        if not intersections:
+            return check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            crossing = pool.submit(ops.self_intersecting_face_count, p, t, stage=stage,
+                                   meshset=meshset)
+            topology = check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False)
+            return topology.sound and crossing.result() == 0
+
+    # MeshLab's normal check costs a third of a collapse. A light pass (a fifth of the
+    # triangles, as from marching cubes at 1.25x the budget) folds no more without it (41
+    # genomes: 1.2 % of triangles under 10 degrees either way), and the proof below catches
+    # any fold; a deep one needs it, or it folds and backs off to 8x the target.
+    preserve_normals = len(triangles) > 1.5 * target
+    source_points, source_tris = points, triangles
+    if len(triangles) > 4 * target * back_off[-1]:
+        # One coarse pass first, so each back-off starts from a smaller mesh; kept only if it
+        # is sound itself (folds relaxed). A huge mesh goes through in slabs, so MeshLab's
+        # collapse heap (about 400 bytes a triangle) never holds all of it at once.
+        coarse = int(2 * target * back_off[-1])
+        p, t = (decimate_in_slabs(points, triangles, coarse, ops=ops, stage=stage)
+                if len(triangles) > SLAB_TRIANGLES else
+                ops.decimate(points, triangles, coarse, stage=stage))
+        if not sound(p, t):
+            p, t = ops.relax_crossings(p, t, stage=stage)
+        if sound(p, t):
+            source_points, source_tris = p, t
+    for factor in back_off:
+        target_faces = int(target * factor)
+        if len(source_tris) <= target_faces:
+            p, t, meshset = (np.array(source_points, dtype=np.float64),
+                             np.array(source_tris, dtype=np.int64), None)
+        else:
+            p, t, meshset = ops.decimate_with_meshset(source_points, source_tris, target_faces,
+                                                      stage=stage,
+                                                      preserve_normals=preserve_normals)
+        if not sound(p, t, meshset):
+            p, t = ops.relax_crossings(p, t, stage=stage)
+            if not sound(p, t):
+                continue
+        if factor > 1.0:
+            log.info("decimation backed off to %d triangles to stay sound", len(t))
+        return p, t, True
+    log.warning("decimating to %d triangles folds the skin; keeping %d",
+                int(target * back_off[-1]), len(triangles))
+    return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64), False

@@ -136,7 +136,7 @@ FORBIDDEN = {
     # kernels and their policy: numpy and scipy; libraries come in as arguments
     "bestiary.geometry": ("bestiary.adapters", "bestiary.usd", "bestiary.stages",
                           "bestiary.cli", "bestiary.runner", "bestiary.world", "pxr",
-                          "pymeshlab", "xatlas", "manifold3d", "OpenImageIO"),
+                          "pymeshlab", "xatlas", "manifold3d", "OpenImageIO", "skimage"),
     # thin adapters: arrays in, a library call, arrays out
     "bestiary.adapters": ("bestiary.geometry", "bestiary.usd", "bestiary.stages",
                           "bestiary.cli", "bestiary.runner", "bestiary.world"),

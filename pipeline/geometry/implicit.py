@@ -80,13 +80,15 @@ Screen = Callable[[np.ndarray, np.ndarray, float], tuple[np.ndarray, np.ndarray,
 
 def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
                field: Callable[[np.ndarray, np.ndarray], np.ndarray], *, block: int = 16,
+               marching_cubes: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
                screen: Screen | None = None, sub_block: int = 4,
                ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Mesh the zero level set of `field(points (n, 3), candidates) -> (n,)`.
 
     lo, hi: (p, 3) support boxes of the primitives; a primitive is passed as a candidate only
     for blocks its box touches. Returns points (v, 3) metres, triangles (t, 3) wound so their
-    normals point outwards (towards positive field), and stats.
+    normals point outwards (towards positive field), and stats. `marching_cubes(values)`
+    contours one block's samples (bestiary.adapters.marching.marching_cubes).
 
     `screen(points, candidates, half_diagonal)`, if given, is asked once per block, with the
     block's centre first in `points` and then its sub-blocks' centres. It returns the
@@ -98,8 +100,6 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
     sub-block) are not evaluated: no cube touching them can hold the surface, so marching
     cubes sees exactly what a full evaluation would show it.
     """
-    from skimage.measure import marching_cubes
-
     block_ids, prim_ids, nblocks = _block_pairs(lattice, lo, hi, block)
     order = np.lexsort((prim_ids, block_ids))
     block_ids, prim_ids = block_ids[order], prim_ids[order]
@@ -159,7 +159,7 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
         values[tiny] = np.where(values[tiny] < 0.0, -1e-4 * h, 1e-4 * h)
         if values.min() >= 0.0 or values.max() <= 0.0:
             return evaluated, None
-        v, f, _, _ = marching_cubes(values, level=0.0, method="lewiner", allow_degenerate=True)
+        v, f = marching_cubes(values)
         return evaluated, (v.astype(np.float64) + start, _edge_keys(v, start, shape), f)
 
     results = [mesh_block(span) for span in zip(starts.tolist(), ends.tolist(), strict=True)]

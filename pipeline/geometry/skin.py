@@ -91,8 +91,10 @@ def choose_spacing(skeleton: Skeleton, cells_per_radius: float, max_points: int,
     return spacing
 
 
-def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Polygonise the creature's field. Returns points (n, 3), triangles (t, 3), stats."""
+def implicit_skin(skeleton: Skeleton, params: SkinParams, *, marching_cubes
+                  ) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Polygonise the creature's field with `marching_cubes` (see implicit.polygonize).
+    Returns points (n, 3) metres, triangles (t, 3), stats."""
     h = params.spacing
     if params.field == "metaball":
         centres, radii = skeleton.spheres[:, :3], skeleton.spheres[:, 3]
@@ -103,7 +105,8 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, n
         def field(points, candidates):
             return metaball_field(points, centres[candidates], radii[candidates], params.spread)
 
-        return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK))
+        return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK,
+                                      marching_cubes=marching_cubes))
 
     prims = primitives_of(skeleton)
     # A primitive only matters within blend (+ a lattice margin) of its own surface; outside
@@ -137,7 +140,8 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams) -> tuple[np.ndarray, n
         keep = at_centre - half_diagonal <= (at_centre + half_diagonal).min() + margin
         return candidates[keep], nearest - slack, nearest
 
-    return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK, screen=screen))
+    return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK, screen=screen,
+                                      marching_cubes=marching_cubes))
 
 
 def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):

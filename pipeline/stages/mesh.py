@@ -187,12 +187,11 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
 
 
 def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
-    from bestiary.adapters import meshlab, require
+    from bestiary.adapters import marching, meshlab, require
     from bestiary.geometry.decimation import decimate_soundly
     from bestiary.geometry.skin import SkinParams, choose_spacing, implicit_skin
 
-    # the kernel imports scikit-image's marching cubes itself, as it does numpy and scipy;
-    # a missing extra is said here, as exit 2 with the install line, not as a crash in it
+    # a missing extra is said here, before any work, as exit 2 with the install line
     require("skimage.measure", "mesh", "mesh")
 
     r_min = float(skeleton.radii.min())
@@ -205,7 +204,8 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
         log.warning("grid spacing %.4g m is coarse for the thinnest joint (radius %.4g m); "
                     "thin parts may lose detail", spacing, r_min)
     spread = cfg.metaball_spread or float(np.median(skeleton.radii))
-    points, tris, stats = implicit_skin(skeleton, SkinParams(cfg.field, blend, spacing, spread))
+    points, tris, stats = implicit_skin(skeleton, SkinParams(cfg.field, blend, spacing, spread),
+                                        marching_cubes=marching.marching_cubes)
     if len(tris) == 0:
         raise Refusal(f"stage 'mesh' found no surface for this skeleton at grid spacing "
                       f"{spacing:.4g} m; set mesh.grid_spacing below the smallest radius "

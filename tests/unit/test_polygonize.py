@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from bestiary.adapters.marching import marching_cubes
 from bestiary.geometry.implicit import make_lattice, polygonize
 from bestiary.geometry.mesh_checks import check_mesh
 
@@ -22,7 +23,8 @@ def _sphere_field(jitter: float):
 def test_blocks_weld_closed_even_when_their_values_differ_by_rounding(jitter):
     lo, hi = np.full((1, 3), -1.2), np.full((1, 3), 1.2)
     lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), 0.05)
-    points, tris, stats = polygonize(lattice, lo, hi, _sphere_field(jitter), block=8)
+    points, tris, stats = polygonize(lattice, lo, hi, _sphere_field(jitter), block=8,
+                                     marching_cubes=marching_cubes)
     assert stats["blocks_meshed"] > 20       # many block seams cross the surface
     report = check_mesh(points, np.full(len(tris), 3), tris.ravel(), intersections=False)
     assert report.sound, report.problems()
@@ -49,8 +51,9 @@ def test_screened_blocks_give_the_same_mesh_from_fewer_evaluations():
         nearest = distances(points, candidates).min(axis=0)
         return candidates, nearest, nearest
 
-    full = polygonize(lattice, lo, hi, field, block=8)
-    screened = polygonize(lattice, lo, hi, field, block=8, screen=screen)
+    full = polygonize(lattice, lo, hi, field, block=8, marching_cubes=marching_cubes)
+    screened = polygonize(lattice, lo, hi, field, block=8, screen=screen,
+                          marching_cubes=marching_cubes)
     np.testing.assert_array_equal(full[0], screened[0])
     np.testing.assert_array_equal(full[1], screened[1])
     assert screened[2]["evaluated_points"] < 0.6 * full[2]["evaluated_points"]

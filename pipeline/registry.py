@@ -104,7 +104,7 @@ def plan(names: list[str] | tuple[str, ...], scope: str = "creature") -> list[St
         if spec is None:
             problems.append(f"stage '{name}' is a {everything[name].scope} stage, not a "
                             f"{scope} stage" if name in everything else
-                            f"stage '{name}' is not registered (known {scope} stages: "
+                            f"stage '{name}' is not registered (known: "
                             f"{', '.join(sorted(registered))})")
             continue
         missing = [r for r in spec.requires if r not in provided]

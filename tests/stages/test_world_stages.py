@@ -52,8 +52,8 @@ def test_the_plan_keeps_the_scopes_apart_and_the_inputs_in_order():
      "$.stages: must end with validate_world (a world is validated before it is published), "
      "not 'compose'"),
     ('["terrain", "erode", "population", "compose", "validate_world"]',
-     "$.stages: stage 'erode' is not registered (known world stages: compose, population, "
-     "props, terrain, validate_world)"),
+     "$.stages: stage 'erode' is not registered (known: compose, population, props, "
+     "terrain, validate_world)"),
 ])
 def test_a_bad_world_stage_list_is_one_line_naming_the_json_path(tmp_path, stages_value,
                                                                  problem):

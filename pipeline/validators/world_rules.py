@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from pxr import Kind, Usd, UsdGeom, UsdSkel
 
@@ -53,29 +55,26 @@ def creatures_on_the_ground(stage: Usd.Stage):
         if stage.HasAuthoredTimeCodeRange() else (-np.inf, np.inf)
     for prim in _creatures(world):
         extent_attr = UsdGeom.Boundable(prim).GetExtentAttr()
+        xformable = UsdGeom.Xformable(prim)
         # the frames the world plays (an instance's clip may run on past the shot)
         frames = [t for t in extent_attr.GetTimeSamples() if shot[0] <= t <= shot[1]] or \
             [Usd.TimeCode.Default()]
-        lows, spans = [], []
-        for t in frames:
-            extent = extent_attr.Get(t)
-            if extent is None:
-                continue
-            lo, hi = np.array(extent[0], dtype=np.float64), np.array(extent[1], np.float64)
-            corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                for z in (lo[2], hi[2])])
-            xf = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(
-                Usd.TimeCode(t)))
-            placed = (corners @ xf)[:, :3]
-            lows.append(placed.min(axis=0))
-            spans.append(placed.max(axis=0))
-        if not lows:
+        extents = [extent_attr.Get(t) for t in frames]
+        kept = [k for k, extent in enumerate(extents) if extent is not None]
+        if not kept:
             continue
-        lows, spans = np.array(lows), np.array(spans)
+        frames = [frames[k] for k in kept]
+        boxes = np.array([extents[k] for k in kept], dtype=np.float64)         # (f, 2, 3)
+        xfs = np.array([xformable.ComputeLocalToWorldTransform(Usd.TimeCode(t))
+                        for t in frames], dtype=np.float64)                    # (f, 4, 4)
+        # the eight corners of each frame's bound, placed by that frame's transform
+        corners = np.ones((len(frames), 8, 4))
+        for c, (x, y, z) in enumerate(CORNERS):
+            corners[:, c, :3] = boxes[:, [x, y, z], [0, 1, 2]]
+        placed = np.einsum("fci,fij->fcj", corners, xfs)[..., :3]
+        lows, spans = placed.min(axis=1), placed.max(axis=1)                   # (f, 3) each
         # the ground under each frame's footprint (creatures that run move their footprint)
-        under = [lookup.range(lo, hi) for lo, hi in zip(lows, spans, strict=True)]
-        low_ground = np.array([u[0] for u in under])
-        high_ground = np.array([u[1] for u in under])
+        low_ground, high_ground = lookup.ranges(lows, spans)
         height = spans[:, 1] - lows[:, 1]
         # the bound's bottom may be a tail or a belly that lifts while the feet stay down
         floating = lows[:, 1] > high_ground + np.maximum(tol, 0.1 * height)
@@ -88,6 +87,10 @@ def creatures_on_the_ground(stage: Usd.Stage):
                    f"(at {frames[first]:g} its bottom is {gap:+.3f} m "
                    f"{'above' if floating[first] else 'below'} the ground)",
                    "place it with the terrain's height under its footprint")
+
+
+# (x, y, z) picks of a box's corners: 0 the low side, 1 the high side
+CORNERS = [(x, y, z) for x in (0, 1) for y in (0, 1) for z in (0, 1)]
 
 
 @rule("WORLD.002", Severity.WARNING)
@@ -131,25 +134,48 @@ class _GroundLookup:
     terrain) is sliced; any other terrain mesh falls back to masking its points."""
 
     def __init__(self, ground: np.ndarray):
-        # tiles repeat their shared border points: one of each, so the grid shows through
-        ground = np.unique(ground[:, :3], axis=0)
-        self.ground = ground
+        # tiles repeat their shared border points: the grid shows through when every
+        # (x, z) of the lattice holds exactly one height
+        ground = np.asarray(ground[:, :3], dtype=np.float64)
         xs, zs = unique(ground[:, 0]), unique(ground[:, 2])
-        self.grid = None
-        if len(xs) * len(zs) == len(ground):
-            order = np.lexsort((ground[:, 0], ground[:, 2]))
-            self.xs, self.zs = xs, zs
-            self.grid = ground[order, 1].reshape(len(zs), len(xs))
+        cell = np.searchsorted(zs, ground[:, 2]) * len(xs) + np.searchsorted(xs, ground[:, 0])
+        self.grid, self._ground = None, ground
+        if unique(cell).size == len(xs) * len(zs):
+            low = np.full(len(xs) * len(zs), np.inf)
+            high = np.full(len(xs) * len(zs), -np.inf)
+            np.minimum.at(low, cell, ground[:, 1])
+            np.maximum.at(high, cell, ground[:, 1])
+            if np.array_equal(low, high):
+                self.xs, self.zs = xs, zs
+                self.grid = low.reshape(len(zs), len(xs))
+
+    @functools.cached_property
+    def ground(self) -> np.ndarray:
+        """(n, 3) the distinct ground points (for a terrain that is not one grid)."""
+        return np.unique(self._ground, axis=0)
 
     def range(self, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
-        if self.grid is not None:
-            i0, i1 = np.searchsorted(self.zs, [lo[2], hi[2]])
-            j0, j1 = np.searchsorted(self.xs, [lo[0], hi[0]])
-            i0, j0 = max(i0 - 1, 0), max(j0 - 1, 0)     # include the cells the box touches
-            patch = self.grid[i0:max(i1 + 1, i0 + 1), j0:max(j1 + 1, j0 + 1)]
-            if patch.size:
-                return float(patch.min()), float(patch.max())
-        return _ground_range(self.ground, lo, hi)
+        """(lowest, highest) ground under one box, lo and hi (3,) with x and z used."""
+        low, high = self.ranges(lo[None], hi[None])
+        return float(low[0]), float(high[0])
+
+    def ranges(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) ground under each of f boxes, lo and hi (f, 3): two (f,) arrays.
+        On the grid, every cell a box touches counts, all boxes at once."""
+        if self.grid is None:
+            pairs = [_ground_range(self.ground, a, b) for a, b in zip(lo, hi, strict=True)]
+            return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+        i0 = np.maximum(np.searchsorted(self.zs, lo[:, 2]) - 1, 0)
+        i1 = np.maximum(np.minimum(np.searchsorted(self.zs, hi[:, 2]), len(self.zs) - 1), i0)
+        j0 = np.maximum(np.searchsorted(self.xs, lo[:, 0]) - 1, 0)
+        j1 = np.maximum(np.minimum(np.searchsorted(self.xs, hi[:, 0]), len(self.xs) - 1), j0)
+        rows = i0[:, None] + np.arange(int((i1 - i0).max()) + 1)              # (f, k)
+        cols = j0[:, None] + np.arange(int((j1 - j0).max()) + 1)              # (f, l)
+        inside = (rows <= i1[:, None])[:, :, None] & (cols <= j1[:, None])[:, None, :]
+        patch = self.grid[np.minimum(rows, len(self.zs) - 1)[:, :, None],
+                          np.minimum(cols, len(self.xs) - 1)[:, None, :]]       # (f, k, l)
+        return (np.where(inside, patch, np.inf).min(axis=(1, 2)),
+                np.where(inside, patch, -np.inf).max(axis=(1, 2)))
 
 
 def _ground_range(ground: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:

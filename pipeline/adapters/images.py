@@ -48,3 +48,16 @@ def read_image(path: Path, *, stage: str = "texture") -> np.ndarray:
     config.attribute("oiio:UnassociatedAlpha", 1)
     buf = oiio.ImageBuf(str(path), 0, 0, config)
     return np.asarray(buf.get_pixels(oiio.FLOAT))
+
+
+def with_caption(image: np.ndarray, text: str, *, height: int = 22, stage: str = "render"
+                 ) -> np.ndarray:
+    """image (h, w, 3) in [0, 1] with a dark strip of `height` pixels on top holding `text`
+    in OpenImageIO's built-in font: (h + height, w, 3)."""
+    oiio = require("OpenImageIO", stage, "textures")
+    strip = oiio.ImageBuf(oiio.ImageSpec(image.shape[1], height, 3, "float"))
+    oiio.ImageBufAlgo.fill(strip, (0.08, 0.08, 0.09))
+    oiio.ImageBufAlgo.render_text(strip, 6, int(height * 0.75), text, int(height * 0.7), "",
+                                  (0.92, 0.92, 0.92))
+    caption = np.asarray(strip.get_pixels(oiio.FLOAT), dtype=np.float32)
+    return np.concatenate([caption[..., :3], np.asarray(image, dtype=np.float32)], axis=0)

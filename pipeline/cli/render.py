@@ -1,0 +1,52 @@
+"""`bestiary render`."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def add_commands(sub) -> dict:
+    """Add this group's subcommands to `sub`; returns {command: function}."""
+    render = sub.add_parser(
+        "render", help="render an asset or a world to PNGs with Mitsuba 3",
+        description="Path-trace pictures of an asset (each look from a 3/4 and a side view, "
+                    "frames across one run cycle) or a world (the terrain and a close view of "
+                    "the crowd at the start, middle and end of the shot), and a contact sheet "
+                    "of them, into DIR. Needs the render extra: pip install 'bestiary[render]'.")
+    render.add_argument("usd", type=Path, metavar="ASSET_OR_WORLD",
+                        help="a creature's <name>.usda or a world.usda")
+    render.add_argument("-o", "--out", type=Path, default=Path("renders"), metavar="DIR",
+                        help="where the pictures go (default: renders)")
+    render.add_argument("--size", type=_positive, default=512, metavar="PIXELS",
+                        help="pixels per side of each picture (default: 512)")
+    render.add_argument("--spp", type=_positive, default=32,
+                        help="samples per pixel: more is smoother and slower (default: 32)")
+    render.add_argument("--frames", type=_count, default=6,
+                        help="pictures across the run cycle of an asset (default: 6)")
+    return {"render": cmd_render}
+
+
+def _positive(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 1 <= value <= 8192:
+        raise argparse.ArgumentTypeError(f"{value} is not between 1 and 8192")
+    return value
+
+
+def _count(text: str) -> int:
+    return 0 if text.strip() == "0" else _positive(text)
+
+
+def cmd_render(args) -> int:
+    from bestiary.render import RenderSettings, render
+
+    pictures = render(args.usd, args.out, RenderSettings(size=args.size, spp=args.spp,
+                                                         frames=args.frames))
+    sys.stdout.write("".join(f"{p.path}\n" for p in pictures))
+    return 0

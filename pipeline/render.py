@@ -1,0 +1,184 @@
+"""`bestiary render`: pictures of an asset or a world with a real renderer (Mitsuba 3, the
+`render` extra), to judge by eye what the pipeline makes.
+
+For an asset: each look from a 3/4 and a side view, frames across one run cycle from the
+side, and a contact sheet of them all. For a world: an overview at the start, middle and
+end of the shot, and a contact sheet. Pictures are 8-bit sRGB PNGs. The USD files are only
+read: variant selections are made in the session layer.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bestiary.errors import InputError
+
+log = logging.getLogger(__name__)
+
+# azimuth from the creature's front (+z) towards its left (+x), and elevation, in degrees
+VIEWS = {"three_quarter": (35.0, 16.0), "side": (90.0, 4.0)}
+WORLD_VIEW = (35.0, 32.0)
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """size: pixels per side; spp: samples per pixel; frames: pictures across the run."""
+
+    size: int = 512
+    spp: int = 32
+    frames: int = 6
+
+
+@dataclass(frozen=True)
+class Picture:
+    """One rendered picture: its file and its caption."""
+
+    path: Path
+    caption: str
+
+
+def render(path: Path, out_dir: Path, settings: RenderSettings = RenderSettings()
+           ) -> list[Picture]:
+    """Render the asset or world at `path` into `out_dir`; the contact sheet comes last."""
+    from pxr import Kind, Usd
+
+    from bestiary.validators.engine import open_stage
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such file")
+    stage, problems = open_stage(path)
+    if problems:
+        raise InputError([f"{path}: @{path.name}@: {p}" for p in problems])
+    root = stage.GetDefaultPrim()
+    if not root:
+        raise InputError(f"{path}: @{path.name}@: no defaultPrim to render")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if Usd.ModelAPI(root).GetKind() == Kind.Tokens.assembly:
+        # a world is named by its file (world.usda -> world), an asset by its root prim
+        name = path.stem
+        pictures = _world_pictures(stage, name, out_dir, settings)
+    else:
+        name = root.GetName()
+        pictures = _asset_pictures(stage, name, out_dir, settings)
+    pictures.append(_contact_sheet(pictures, out_dir / f"{name}_sheet.png"))
+    return pictures
+
+
+def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
+                    ) -> list[Picture]:
+    from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names
+
+    base = {}
+    if "run" in variant_names(stage, "animation"):
+        base["animation"] = "run"
+    if variant_names(stage, "lod"):
+        base["lod"] = variant_names(stage, "lod")[0]
+    looks = variant_names(stage, "look") or [""]
+    cycle = run_cycle_frames(stage)
+    picks = [cycle[int(i)] for i in np.linspace(0, len(cycle) - 1, settings.frames,
+                                                endpoint=False)] if settings.frames else []
+    select_variants(stage, base)
+    # one framing for every picture of the creature: its bound over the frames shown
+    bound, ground = _bound({t: posed_surfaces(stage, t) for t in [cycle[0], *picks]})
+    pictures = []
+    for look in looks:
+        if look:
+            select_variants(stage, {"look": look})
+        surfaces = posed_surfaces(stage, cycle[0])
+        for view, (azimuth, elevation) in VIEWS.items():
+            file = out_dir / f"{name}_{look or 'default'}_{view}.png"
+            _shoot(surfaces, bound, azimuth, elevation, ground, file, settings)
+            pictures.append(Picture(file, f"{name} {look} {view.replace('_', ' ')}"))
+    if looks[0]:
+        select_variants(stage, {"look": looks[0]})
+    for k, frame in enumerate(picks):
+        file = out_dir / f"{name}_run_{k + 1}.png"
+        _shoot(posed_surfaces(stage, frame), bound, *VIEWS["side"], ground, file, settings)
+        pictures.append(Picture(file, f"{name} run {k + 1}/{len(picks)} (frame {frame:g})"))
+    return pictures
+
+
+def _world_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
+                    ) -> list[Picture]:
+    """The whole terrain at the start, middle and end of the shot, and a close view of the
+    crowd (the creatures nearest the middle of them) at each of those times."""
+    from bestiary.usd.posed import posed_surfaces, shot_range
+
+    start, end = shot_range(stage)
+    times = sorted({start, float(round(0.5 * (start + end))), end})
+    posed = {time: posed_surfaces(stage, time) for time in times}
+    bound, _ = _bound({start: posed[start]})
+    pictures = []
+    for time in times:
+        file = out_dir / f"{name}_t{time:g}.png"
+        _shoot(posed[time], bound, *WORLD_VIEW, None, file, settings)
+        pictures.append(Picture(file, f"{name} at frame {time:g}"))
+        creatures = [s.points.mean(axis=0) for s in posed[time]
+                     if s.name.startswith("/World/Creatures/")]
+        if creatures:
+            centres = np.array(creatures)
+            middle = centres[np.argmin(np.linalg.norm(
+                centres - np.median(centres, axis=0), axis=1))]
+            close = np.array([middle - [CLOSE, 0.5, CLOSE], middle + [CLOSE, 1.0, CLOSE]])
+            file = out_dir / f"{name}_t{time:g}_close.png"
+            _shoot(posed[time], close, *VIEWS["three_quarter"], None, file, settings)
+            pictures.append(Picture(file, f"{name} crowd at frame {time:g}"))
+    return pictures
+
+
+CLOSE = 3.0     # metres either side of the crowd's middle in a world's close view
+
+
+def _bound(posed: dict) -> tuple[np.ndarray, float]:
+    """((2, 3) the box holding every surface of `posed` (time -> surfaces), the lowest
+    point's height)."""
+    points = [s.points for surfaces in posed.values() for s in surfaces]
+    if not points:
+        raise InputError("nothing to render: the stage draws no meshes")
+    box = np.array([np.min([p.min(axis=0) for p in points], axis=0),
+                    np.max([p.max(axis=0) for p in points], axis=0)])
+    return box, float(box[0, 1])
+
+
+def _shoot(surfaces: list, bound: np.ndarray, azimuth: float, elevation: float,
+           ground: float | None, file: Path, settings: RenderSettings, fill: float = 0.9
+           ) -> None:
+    """Render `surfaces` (bestiary.usd.posed.Surface) framing `bound` from the view (degrees)
+    and write `file`."""
+    from bestiary.adapters.images import write_png
+    from bestiary.adapters.mitsuba import Camera
+    from bestiary.adapters.mitsuba import render as path_trace
+    from bestiary.geometry.patterns import to_srgb
+    centre = bound.mean(axis=0)
+    radius = 0.5 * float(np.linalg.norm(bound[1] - bound[0])) or 1.0
+    fov = 30.0
+    distance = radius / np.sin(np.radians(0.5 * fov)) / fill
+    a, e = np.radians(azimuth), np.radians(elevation)
+    direction = np.array([np.sin(a) * np.cos(e), np.sin(e), np.cos(a) * np.cos(e)])
+    camera = Camera(origin=tuple(centre + distance * direction), target=tuple(centre), fov=fov)
+    image = path_trace(surfaces, camera,
+                       size=(settings.size, settings.size), spp=settings.spp, ground=ground,
+                       ground_size=400.0 * radius)
+    write_png(file, to_srgb(image), colour_space="sRGB", stage="render")
+    log.info("render: %s", file)
+
+
+def _contact_sheet(pictures: list[Picture], file: Path, columns: int = 4) -> Picture:
+    """Every picture, captioned, on one sheet `columns` wide."""
+    from bestiary.adapters.images import read_image, with_caption, write_png
+
+    tiles = [with_caption(read_image(p.path, stage="render")[..., :3], p.caption)
+             for p in pictures]
+    h, w = tiles[0].shape[:2]
+    rows = -(-len(tiles) // columns)
+    sheet = np.full((rows * h, min(columns, len(tiles)) * w, 3), 0.08, dtype=np.float32)
+    for k, tile in enumerate(tiles):
+        r, c = divmod(k, columns)
+        sheet[r * h:(r + 1) * h, c * w:(c + 1) * w] = tile
+    write_png(file, sheet, colour_space="sRGB", stage="render")
+    return Picture(file, "contact sheet")

@@ -1,0 +1,101 @@
+"""`bestiary render`: pictures of assets and worlds through Mitsuba 3 (the render extra)."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import DATA, EXAMPLES
+
+import bestiary
+from bestiary.adapters.images import read_image, write_png
+
+LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=256",
+         "texture.resolution=256"]
+SMALL = ["--size", "48", "--spp", "4"]
+# composing world.usda in memory cannot resolve its relative references (usd/world.py)
+pytestmark = pytest.mark.usd_diagnostics("*Could not open asset*")
+
+
+@pytest.fixture(scope="module")
+def lizard(tmp_path_factory):
+    return bestiary.build(EXAMPLES / "lizard.toml", tmp_path_factory.mktemp("out"),
+                          overrides=LIGHT, cache=False).asset
+
+
+def mean_gap(a: Path, b: Path) -> float:
+    return float(np.abs(read_image(a) - read_image(b)).mean())
+
+
+def test_an_asset_renders_each_look_both_views_the_run_and_a_sheet(cli, lizard, tmp_path):
+    result = cli("render", lizard, "-o", tmp_path, *SMALL, "--frames", "3")
+    assert result.code == 0, result.err
+    files = [Path(line) for line in result.out.splitlines()]
+    assert [f.name for f in files] == [
+        "lizard_hippo_three_quarter.png", "lizard_hippo_side.png",
+        "lizard_tiger_three_quarter.png", "lizard_tiger_side.png",
+        "lizard_run_1.png", "lizard_run_2.png", "lizard_run_3.png", "lizard_sheet.png"]
+    assert all(read_image(f).shape == (48, 48, 3) for f in files[:-1])
+    # eight pictures captioned four to a row: two rows of a 22-pixel caption over a picture
+    assert read_image(files[-1]).shape == (2 * (22 + 48), 4 * 48, 3)
+    # the coats differ, the views differ, and the legs move between frames of the run
+    assert mean_gap(files[0], files[2]) > 0.003
+    assert mean_gap(files[0], files[1]) > 0.02
+    assert mean_gap(files[4], files[5]) > 0.002
+    # the creature stands out from sky and ground: the middle of the side view is not flat
+    side = read_image(files[1])
+    assert side[16:32, 8:40].std() > 0.03
+
+
+def test_the_ground_texture_is_read_v_up_as_usd_writes_it(tmp_path):
+    """st (0, 0) is the image's bottom-left in USD: a quad whose top edge has v = 1 shows
+    the texture's top row at the top of the picture."""
+    from bestiary.adapters.mitsuba import Camera, render
+    from bestiary.usd.posed import Look, Surface
+
+    texture = np.zeros((16, 16, 3))
+    texture[:8, :, 0] = 1.0              # top half red
+    texture[8:, :, 2] = 1.0              # bottom half blue
+    write_png(tmp_path / "t.png", texture, colour_space="sRGB")
+    quad = Surface("quad", np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float),
+                   np.array([[0, 1, 2], [0, 2, 3]]),
+                   np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float),
+                   Look(colour_map=tmp_path / "t.png"))
+    image = render([quad], Camera((0, 0, 5), (0, 0, 0)), size=(24, 24), spp=4)
+    top, bottom = image[6, 12], image[18, 12]
+    assert top[0] > 5 * top[2] and bottom[2] > 5 * bottom[0]
+
+
+def test_a_world_renders_its_terrain_and_its_crowd(cli, tmp_path):
+    world = bestiary.build_world(DATA / "configs" / "valid" / "world_tiny.toml",
+                                 tmp_path / "out", overrides=LIGHT, cache=tmp_path / "cache")
+    result = cli("render", world.stage, "-o", tmp_path / "pictures", "--size", "32",
+                 "--spp", "2")
+    assert result.code == 0, result.err
+    names = [Path(line).name for line in result.out.splitlines()]
+    assert names == ["world_t1.png", "world_t1_close.png", "world_t24.png",
+                     "world_t24_close.png", "world_t48.png", "world_t48_close.png",
+                     "world_sheet.png"]
+    # the crowd moves over the shot
+    pictures = tmp_path / "pictures"
+    assert mean_gap(pictures / "world_t1_close.png", pictures / "world_t48_close.png") > 0.002
+
+
+def test_bad_input_is_exit_2_naming_the_file_and_writes_nothing(cli, tmp_path):
+    text = tmp_path / "notes.usda"
+    text.write_text("this is not USD\n")
+    out = tmp_path / "pictures"
+    for path in (tmp_path / "nowhere.usda", text):
+        result = cli("render", path, "-o", out)
+        assert result.code == 2
+        assert len(result.err_lines) == 1 and result.err_lines[0].startswith(str(path))
+    assert not out.exists()
+    assert cli("render", text, "--size", "0").code == 2
+
+
+def test_without_the_render_extra_the_command_says_what_to_install(cli, lizard, tmp_path,
+                                                                   monkeypatch):
+    monkeypatch.setitem(sys.modules, "mitsuba", None)      # import mitsuba fails
+    result = cli("render", lizard, "-o", tmp_path, *SMALL)
+    assert result.code == 2
+    assert "pip install 'bestiary[render]'" in result.err

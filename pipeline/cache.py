@@ -108,13 +108,15 @@ def lookup_note(entry, key: str, cache, cacheable: bool = True) -> str:
 
 def tree_digest(root: Path) -> str:
     """SHA-256 over the relative paths and bytes of every file under `root` (compiled
-    bytecode and hidden files left out); order-independent of the file system."""
+    bytecode and hidden files left out, but for thumbnails, `.thumbs`: they are published
+    with an asset); order-independent of the file system."""
     root = Path(root)
     digest = hashlib.sha256()
     if not root.is_dir():
         return digest.hexdigest()
     files = sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts
-                   and not any(part.startswith(".") for part in p.relative_to(root).parts))
+                   and not any(part.startswith(".") and part != ".thumbs"
+                               for part in p.relative_to(root).parts))
     for path in files:
         digest.update(str(path.relative_to(root).as_posix()).encode() + b"\0")
         digest.update(hashlib.sha256(path.read_bytes()).digest())

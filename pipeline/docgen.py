@@ -40,12 +40,12 @@ def _cell(text: str) -> str:
 def config_table() -> str:
     """| key | default | meaning | for `stages` and every key of every built-in stage."""
     from bestiary.config import schema
-    from bestiary.stages import BUILTIN_ORDER
+    from bestiary.stages import BUILTIN_ORDER, OPTIONAL
 
     pipeline = schema("config/pipeline.schema.json")["properties"]
     rows = [("stages", json.dumps(pipeline["stages"].get("default", list(BUILTIN_ORDER))),
              pipeline["stages"].get("description", "stage order; checked before any work"))]
-    for stage in BUILTIN_ORDER:
+    for stage in BUILTIN_ORDER + OPTIONAL:
         for key, spec in schema(f"config/stage/{stage}.schema.json")["properties"].items():
             rows.append((f"{stage}.{key}", json.dumps(spec.get("default")),
                          spec.get("description", "")))
@@ -72,15 +72,16 @@ def world_config_table() -> str:
 def stages_table() -> str:
     """| stage | scope | requires | uses | provides | does | for the built-in stages."""
     from bestiary.registry import stages
-    from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
+    from bestiary.stages import BUILTIN_ORDER, OPTIONAL, WORLD_ORDER
 
     registered = stages()
     rows = []
-    for name in (*BUILTIN_ORDER, *WORLD_ORDER):
+    for name in (*BUILTIN_ORDER, *OPTIONAL, *WORLD_ORDER):
         spec = registered[name]
         doc = " ".join((spec.func.__doc__ or "").split()).split(". ")[0].rstrip(".")
-        rows.append((f"`{name}`", spec.scope, ", ".join(spec.requires), ", ".join(spec.uses),
-                     ", ".join(spec.provides) + ("" if spec.cacheable else " (never cached)"),
+        label = f"`{name}`" + (" (optional)" if name in OPTIONAL else "")
+        made = ", ".join(spec.provides) + ("" if spec.cacheable else " (never cached)")
+        rows.append((label, spec.scope, ", ".join(spec.requires), ", ".join(spec.uses), made,
                      _cell(doc)))
     return _table(("stage", "scope", "requires", "uses", "provides", "does"), rows)
 

@@ -235,12 +235,17 @@ def link_tree(source: Path, destination: Path) -> None:
                 shutil.copy2(src, dst)
 
 
+# hidden folders that are part of what is published: asset browsers' thumbnails
+PUBLISHED_HIDDEN = (".thumbs",)
+
+
 def walk_files(root: Path) -> Iterator[Path]:
     """Every file under `root`, following the published links and skipping hidden files and
-    folders (staging and version folders among them), in sorted order."""
+    folders (staging and version folders among them) but for thumbnails (`.thumbs`), in
+    sorted order."""
     root = Path(root)
     for folder, dirs, names in os.walk(root, followlinks=True):
-        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".") or d in PUBLISHED_HIDDEN)
         for name in sorted(names):
             if not name.startswith("."):
                 yield Path(folder) / name

@@ -69,6 +69,34 @@ def render(path: Path, out_dir: Path, settings: RenderSettings = RenderSettings(
     return pictures
 
 
+# Where asset browsers look for a picture of an asset: Omniverse's convention, a PNG named
+# after the file in .thumbs/256x256/ beside it (lizard.usda -> .thumbs/256x256/lizard.usda.png)
+THUMBNAIL_SIZE = 256
+
+
+def thumbnail_path(asset: str) -> str:
+    """The thumbnail's path relative to the asset's folder, for the file name `asset`."""
+    return f".thumbs/{THUMBNAIL_SIZE}x{THUMBNAIL_SIZE}/{asset}.png"
+
+
+def render_thumbnail(path: Path, file: Path, *, spp: int = 16) -> None:
+    """The asset at `path` in its default look, from the 3/4 view, on the first frame of
+    its run (or its bind pose): a THUMBNAIL_SIZE^2 PNG at `file`."""
+    from pxr import Usd
+
+    from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names
+
+    stage = Usd.Stage.Open(str(path))
+    if "run" in variant_names(stage, "animation"):
+        select_variants(stage, {"animation": "run"})
+    first = run_cycle_frames(stage)[0]
+    surfaces = posed_surfaces(stage, first)
+    bound, ground = _bound({first: surfaces})
+    file.parent.mkdir(parents=True, exist_ok=True)
+    _shoot(surfaces, bound, *VIEWS["three_quarter"], ground, file,
+           RenderSettings(size=THUMBNAIL_SIZE, spp=spp, frames=0))
+
+
 def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
                     ) -> list[Picture]:
     from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names

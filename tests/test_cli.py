@@ -6,7 +6,7 @@ import pytest
 from conftest import EXAMPLES, REPO, TEST_SIZE, tree_files
 
 from bestiary.cli import main
-from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
+from bestiary.stages import BUILTIN_ORDER, OPTIONAL, WORLD_ORDER
 
 
 def test_help_and_version_exit_0(cli):
@@ -79,9 +79,10 @@ def test_stages_and_config_resolved(cli):
     lines = listed.out.splitlines()
     # a heading per scope, then each stage in its default order (a line of what it reads and
     # makes, a line of what it does)
-    assert lines[0] == "creature stages (bestiary build), in default order:"
-    world = lines.index("world stages (bestiary world), in default order:")
-    assert [line.split()[0] for line in lines[1:world:2]] == list(BUILTIN_ORDER)
+    assert lines[0] == "creature stages (bestiary build), in default order, then optional:"
+    world = lines.index("world stages (bestiary world), in default order, then optional:")
+    assert [line.split()[0] for line in lines[1:world:2]] == list(BUILTIN_ORDER + OPTIONAL)
+    assert lines[world - 2].split()[-1] == "optional;"
     assert [line.split()[0] for line in lines[world + 1::2]] == list(WORLD_ORDER)
     assert lines[world + 1].split() == ["terrain", "requires", "shot;", "provides", "terrain;"]
     resolved = cli("config", "--resolved", "--set", "skeleton.fill_spacing=0.3")

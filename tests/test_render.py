@@ -99,3 +99,26 @@ def test_without_the_render_extra_the_command_says_what_to_install(cli, lizard, 
     result = cli("render", lizard, "-o", tmp_path, *SMALL)
     assert result.code == 2
     assert "pip install 'bestiary[render]'" in result.err
+
+
+def test_the_thumbnail_stage_publishes_a_picture_where_asset_browsers_look(tmp_path):
+    from bestiary.stages import BUILTIN_ORDER
+
+    stages = list(BUILTIN_ORDER[:-1]) + ["thumbnail", "validate"]
+    overrides = [*LIGHT, f"stages={stages}".replace("'", '"'), "thumbnail.spp=2"]
+    built = bestiary.build(EXAMPLES / "lizard.toml", tmp_path / "a", overrides=overrides,
+                           cache=tmp_path / "cache")
+    thumb = built.folder / ".thumbs" / "256x256" / "lizard.usda.png"
+    assert thumb in built.files                  # published with the asset, and listed
+    assert read_image(thumb).shape == (256, 256, 3)
+    assert read_image(thumb).std() > 0.05        # a creature on the ground, not a blank
+    assert bestiary.validate(built.asset, strict=True).ok
+    # the same genome and config give the same picture, rendered again or from the cache
+    again = bestiary.build(EXAMPLES / "lizard.toml", tmp_path / "b", overrides=overrides,
+                           cache=False)
+    cached = bestiary.build(EXAMPLES / "lizard.toml", tmp_path / "c", overrides=overrides,
+                            cache=tmp_path / "cache")
+    assert {s.name: s.cached for s in cached.stages}["thumbnail"]
+    for other in (again, cached):
+        assert (other.folder / ".thumbs/256x256/lizard.usda.png").read_bytes() == \
+            thumb.read_bytes()

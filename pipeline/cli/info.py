@@ -79,21 +79,23 @@ def _human(size: float) -> str:
 
 def cmd_stages(args) -> int:
     from bestiary.registry import SCOPES, stages
-    from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
+    from bestiary.stages import BUILTIN_ORDER, OPTIONAL, WORLD_ORDER
 
-    order = {"creature": BUILTIN_ORDER, "world": WORLD_ORDER}
+    order = {"creature": BUILTIN_ORDER + OPTIONAL, "world": WORLD_ORDER}
     for scope in SCOPES:
         registered = stages(scope)
         # the built-ins in their default order, then plugins by name
         names = [n for n in order[scope] if n in registered] + \
             sorted(set(registered) - set(order[scope]))
         command = "bestiary build" if scope == "creature" else "bestiary world"
-        sys.stdout.write(f"{scope} stages ({command}), in default order:\n")
+        sys.stdout.write(f"{scope} stages ({command}), in default order, then optional:\n")
         for name in names:
             spec = registered[name]
             doc = " ".join((spec.func.__doc__ or "").split()).split(". ")[0].rstrip(".")
             uses = f" uses {', '.join(spec.uses)};" if spec.uses else ""
             cached = "" if spec.cacheable else " never cached;"
+            cached += " optional;" if name not in order[scope][:len(
+                BUILTIN_ORDER if scope == "creature" else WORLD_ORDER)] else ""
             sys.stdout.write(f"  {name:<15} requires {', '.join(spec.requires)}; provides "
                              f"{', '.join(spec.provides)};{uses}{cached}\n"
                              f"  {'':<15} {doc}\n")

@@ -1,5 +1,6 @@
-"""The built-in stages: the creature stages in BUILTIN_ORDER, the world stages (the `world`
-subpackage) in WORLD_ORDER. Importing this package registers them all."""
+"""The built-in stages: the creature stages in BUILTIN_ORDER (and OPTIONAL, which a stage
+list may add), the world stages (the `world` subpackage) in WORLD_ORDER. Importing this
+package registers them all."""
 
 from bestiary.stages import (  # noqa: F401
     animate,
@@ -10,6 +11,7 @@ from bestiary.stages import (  # noqa: F401
     skeleton,
     smooth,
     texture,
+    thumbnail,
     uv,
     validate,
     world,
@@ -18,3 +20,4 @@ from bestiary.stages.world import WORLD_ORDER  # noqa: F401
 
 BUILTIN_ORDER = ("genome", "skeleton", "mesh", "smooth", "uv", "texture", "rig", "animate",
                  "asset", "validate")
+OPTIONAL = ("thumbnail",)    # built-in creature stages a stage list may add

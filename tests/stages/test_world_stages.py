@@ -9,7 +9,7 @@ import bestiary
 from bestiary.config import schema
 from bestiary.errors import ConfigError, PlanError
 from bestiary.registry import plan, stages
-from bestiary.stages import BUILTIN_ORDER, WORLD_ORDER
+from bestiary.stages import BUILTIN_ORDER, OPTIONAL, WORLD_ORDER
 from bestiary.world import WORLD_TABLES, load_world_config
 
 TINY = DATA / "configs" / "valid" / "world_tiny.toml"
@@ -22,7 +22,7 @@ LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution
 def test_the_world_stages_are_registered_with_their_scope():
     world = stages("world")
     assert set(world) == set(WORLD_ORDER)
-    assert set(stages("creature")) == set(BUILTIN_ORDER)
+    assert set(stages("creature")) == set(BUILTIN_ORDER + OPTIONAL)
     assert not world["validate_world"].cacheable
     assert all(world[name].cacheable for name in WORLD_ORDER[:-1])
     for name, spec in world.items():

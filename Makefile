@@ -30,7 +30,7 @@ check: $(STAMP) ## build the demo creature and validate it strictly, as CI does
 	$(BIN)/bestiary build configs/examples/lizard.toml -o $(OUT)
 	$(BIN)/bestiary validate --strict $(OUT)/creatures/lizard/lizard.usda
 
-test: lint schemas-check ## lint, the schema check, then the tests (slow sweeps at CI size)
+test: lint schemas-check browser ## lint, the schema check, then the tests (slow sweeps at CI size)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 lint: $(STAMP) ## ruff over the package, tests and benchmarks
@@ -38,6 +38,22 @@ lint: $(STAMP) ## ruff over the package, tests and benchmarks
 
 schemas-check: $(STAMP) ## fail when schemas/usd/creature drifts from its generated files
 	$(BIN)/python -m bestiary.usd.schema_gen --check
+
+browser: ## Debian's chromium, for the gallery's browser test (installed when root has apt-get)
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    export DEBIAN_FRONTEND=noninteractive; \
+	    apt-get install -y -q chromium >/dev/null 2>&1 || \
+	      { apt-get update -q >/dev/null && apt-get install -y -q chromium >/dev/null; }; \
+	  else echo "make browser: no chromium and no root apt-get; the browser test is skipped"; fi; }
+
+GALLERY := $(OUT)/gallery
+gallery: $(STAMP) ## build the examples and 12 random creatures, render docs/gallery/
+	$(BIN)/bestiary random --count 12 --seed 21 --prefix random -o $(GALLERY)/genomes --force -q
+	$(BIN)/bestiary build configs/examples/*.toml $(GALLERY)/genomes/*.toml -o $(GALLERY) \
+	  --jobs $(JOBS) -q >/dev/null
+	$(BIN)/bestiary gallery $(GALLERY) -o $(GALLERY)/page --spp 32 --title "bestiary: the examples and 12 random body plans"
+	rm -rf docs/gallery && cp -rL $(GALLERY)/page docs/gallery
 
 docs: $(STAMP) ## rewrite the generated tables in docs/ (config keys, rule codes)
 	$(BIN)/python -m bestiary.docgen --write
@@ -48,4 +64,4 @@ bench: $(STAMP) ## run the benchmarks; JSON lines on stdout
 clean: ## remove build outputs and caches (keeps .venv)
 	rm -rf $(OUT) .cache .pytest_cache
 
-.PHONY: help venv world check test lint schemas-check docs bench clean
+.PHONY: help venv world check test lint schemas-check browser gallery docs bench clean

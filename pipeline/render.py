@@ -146,13 +146,8 @@ def _world_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
         file = out_dir / f"{name}_t{time:g}.png"
         _shoot(posed[time], bound, *WORLD_VIEW, None, file, settings)
         pictures.append(Picture(file, f"{name} at frame {time:g}"))
-        creatures = [s.points.mean(axis=0) for s in posed[time]
-                     if s.name.startswith("/World/Creatures/")]
-        if creatures:
-            centres = np.array(creatures)
-            middle = centres[np.argmin(np.linalg.norm(
-                centres - np.median(centres, axis=0), axis=1))]
-            close = np.array([middle - [CLOSE, 0.5, CLOSE], middle + [CLOSE, 1.0, CLOSE]])
+        close = _crowd_bound(posed[time])
+        if close is not None:
             file = out_dir / f"{name}_t{time:g}_close.png"
             _shoot(posed[time], close, *VIEWS["three_quarter"], None, file, settings)
             pictures.append(Picture(file, f"{name} crowd at frame {time:g}"))
@@ -160,6 +155,34 @@ def _world_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
 
 
 CLOSE = 3.0     # metres either side of the crowd's middle in a world's close view
+
+
+def _crowd_bound(surfaces: list) -> np.ndarray | None:
+    """(2, 3) a box CLOSE metres around the creature nearest the middle of the crowd, or
+    None for a world without creatures."""
+    centres = np.array([s.points.mean(axis=0) for s in surfaces
+                        if s.name.startswith("/World/Creatures/")])
+    if not len(centres):
+        return None
+    middle = centres[np.argmin(np.linalg.norm(centres - np.median(centres, axis=0), axis=1))]
+    return np.array([middle - [CLOSE, 0.5, CLOSE], middle + [CLOSE, 1.0, CLOSE]])
+
+
+def render_world_view(path: Path, file: Path, *, size: int = 384, spp: int = 8) -> None:
+    """The crowd of the world at `path` (the whole terrain when it has no creatures) in the
+    middle of its shot: a size^2 PNG at `file`."""
+    from pxr import Usd
+
+    from bestiary.usd.posed import posed_surfaces, shot_range
+
+    stage = Usd.Stage.Open(str(path))
+    start, end = shot_range(stage)
+    surfaces = posed_surfaces(stage, float(round(0.5 * (start + end))))
+    close = _crowd_bound(surfaces)
+    bound = close if close is not None else _bound({0: surfaces})[0]
+    file.parent.mkdir(parents=True, exist_ok=True)
+    _shoot(surfaces, bound, *(VIEWS["three_quarter"] if close is not None else WORLD_VIEW),
+           None, file, RenderSettings(size=size, spp=spp, frames=0))
 
 
 def _bound(posed: dict) -> tuple[np.ndarray, float]:

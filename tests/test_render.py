@@ -122,3 +122,35 @@ def test_the_thumbnail_stage_publishes_a_picture_where_asset_browsers_look(tmp_p
     for other in (again, cached):
         assert (other.folder / ".thumbs/256x256/lizard.usda.png").read_bytes() == \
             thumb.read_bytes()
+
+
+def chromium() -> str | None:
+    import shutil
+
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(chromium() is None, reason="no chromium: `make browser` installs Debian's")
+def test_the_gallery_loads_in_a_real_headless_browser(cli, lizard, tmp_path):
+    """`bestiary gallery` over a build and a broken copy: every picture loads in Chromium,
+    and each card shows its figures and findings."""
+    import shutil
+    import subprocess
+
+    broken = tmp_path / "broken" / "creatures" / "lizard"
+    shutil.copytree(lizard.parent.resolve(), broken)
+    text = (broken / "lizard.usda").read_text().replace("    metersPerUnit = 1\n", "")
+    (broken / "lizard.usda").write_text(text)
+    result = cli("gallery", lizard, tmp_path / "broken", "-o", tmp_path / "gallery",
+                 "--spp", "2")
+    assert result.code == 0, result.err
+    index = Path(result.out.strip())
+    assert index == tmp_path / "gallery" / "index.html"
+    dom = subprocess.run([chromium(), "--headless", "--no-sandbox", "--disable-gpu",
+                          "--virtual-time-budget=5000", "--dump-dom", index.as_uri()],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    assert '<body data-images="2" data-loaded="2">' in dom
+    assert dom.count('class="card creature"') == 2
+    assert "2 creatures, 0 worlds" in dom and "faces per LOD" in dom
+    assert "0 findings" in dom                                  # the published lizard
+    assert "STAGE.002" in dom and 'class="bad"' in dom          # the copy without units

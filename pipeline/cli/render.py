@@ -1,4 +1,4 @@
-"""`bestiary render`."""
+"""`bestiary render` and `bestiary gallery`."""
 
 from __future__ import annotations
 
@@ -24,7 +24,22 @@ def add_commands(sub) -> dict:
                         help="samples per pixel: more is smoother and slower (default: 32)")
     render.add_argument("--frames", type=_count, default=6,
                         help="pictures across the run cycle of an asset (default: 6)")
-    return {"render": cmd_render}
+    gallery = sub.add_parser(
+        "gallery", help="write a one-page HTML gallery of built assets and worlds",
+        description="Write DIR/index.html and DIR/img/: a card per creature asset (its "
+                    "thumbnail, from .thumbs/256x256/ when it has one, else rendered now; "
+                    "joints, faces per LOD, looks, run speed, size; its strict validation "
+                    "findings) and per world (its crowd in the middle of the shot, counts, "
+                    "findings) found under each OUT (OUT/creatures/<name>/<name>.usda, "
+                    "OUT/world/world.usda) or given as a .usda file. DIR is published whole; "
+                    "keep it as a CI artifact. Needs the render extra.")
+    gallery.add_argument("roots", nargs="+", type=Path, metavar="OUT_OR_USD")
+    gallery.add_argument("-o", "--out", type=Path, default=Path("gallery"), metavar="DIR",
+                         help="the gallery folder (default: gallery)")
+    gallery.add_argument("--spp", type=_positive, default=8,
+                         help="samples per pixel of pictures rendered now (default: 8)")
+    gallery.add_argument("--title", default="bestiary gallery", help="the page's title")
+    return {"render": cmd_render, "gallery": cmd_gallery}
 
 
 def _positive(text: str) -> int:
@@ -41,6 +56,13 @@ def _positive(text: str) -> int:
 
 def _count(text: str) -> int:
     return 0 if text.strip() == "0" else _positive(text)
+
+
+def cmd_gallery(args) -> int:
+    from bestiary.gallery import write_gallery
+
+    sys.stdout.write(f"{write_gallery(args.roots, args.out, spp=args.spp, title=args.title)}\n")
+    return 0
 
 
 def cmd_render(args) -> int:

@@ -1,0 +1,200 @@
+"""`bestiary gallery`: one HTML page over the assets and worlds of output folders, for a
+person (or a CI artifact) to look at: each creature's thumbnail, its figures (joints,
+triangles per LOD, looks, run speed, bytes) and its strict validation findings; each
+world's overview picture, its counts and its findings.
+
+The page and its pictures are written to one folder, published whole (bestiary.publish):
+`index.html` and `img/*.png`, every path relative, so the folder can be copied or kept as a
+CI artifact as it is.
+"""
+
+from __future__ import annotations
+
+import html
+import logging
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bestiary.errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One card of the gallery: a picture (relative to the page), figures, findings."""
+
+    name: str
+    kind: str                       # "creature" or "world"
+    source: Path
+    picture: str
+    figures: dict[str, str] = field(default_factory=dict)
+    findings: tuple[str, ...] = ()
+
+
+def find_usd(roots: list[Path]) -> tuple[list[Path], list[Path]]:
+    """(assets, worlds) under the output folders `roots`: OUT/creatures/<name>/<name>.usda
+    and OUT/world/world.usda (through the published links); a .usda file given itself is
+    taken as it is."""
+    from pxr import Kind, Usd
+
+    assets, worlds, problems = [], [], []
+    for root in roots:
+        root = Path(root)
+        if root.is_file():
+            stage = Usd.Stage.Open(str(root))
+            prim = stage.GetDefaultPrim() if stage else None
+            is_world = bool(prim) and Usd.ModelAPI(prim).GetKind() == Kind.Tokens.assembly
+            (worlds if is_world else assets).append(root)
+        elif root.is_dir():
+            creatures = root / "creatures"
+            if creatures.is_dir():
+                assets += sorted(p / f"{p.name}.usda" for p in creatures.iterdir()
+                                 if not p.name.startswith(".") and (p / f"{p.name}.usda")
+                                 .is_file())
+            if (root / "world" / "world.usda").is_file():
+                worlds.append(root / "world" / "world.usda")
+        else:
+            problems.append(f"{root}: no such file or folder")
+    if problems:
+        raise InputError(problems)
+    if not assets and not worlds:
+        raise InputError([f"{', '.join(map(str, roots))}: no creature assets "
+                          f"(creatures/<name>/<name>.usda) or worlds (world/world.usda) here"])
+    return assets, worlds
+
+
+def write_gallery(roots: list[Path], out: Path, *, spp: int = 8, world_size: int = 384,
+                  title: str = "bestiary gallery") -> Path:
+    """Write the gallery of everything under `roots` to the folder `out` (published whole);
+    returns its index.html."""
+    from bestiary.publish import Publication
+
+    assets, worlds = find_usd(roots)
+    with Publication(Path(out)) as publication:
+        img = publication.staging / "img"
+        img.mkdir(parents=True)
+        entries = [_creature(path, img, spp) for path in assets] + \
+            [_world(path, img, spp, world_size) for path in worlds]
+        (publication.staging / "index.html").write_text(page(entries, title),
+                                                        encoding="utf-8")
+        publication.commit()
+    return Path(out) / "index.html"
+
+
+def _findings(path: Path) -> tuple[str, ...]:
+    from bestiary.validators import check_file
+
+    return tuple(f"{f.severity.name} {f.code} {f.at} {f.message}"
+                 for f in check_file(path))
+
+
+def _creature(path: Path, img: Path, spp: int) -> Entry:
+    """A creature's card: its published thumbnail (or one rendered now) and its figures."""
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    from bestiary.render import render_thumbnail, thumbnail_path
+
+    stage = Usd.Stage.Open(str(path))
+    root = stage.GetDefaultPrim()
+    name = root.GetName()
+    picture = img / f"creature_{name}.png"
+    published = path.parent / thumbnail_path(path.name)
+    if published.is_file():
+        shutil.copyfile(published, picture)
+    else:
+        render_thumbnail(path, picture, spp=spp)
+    sets = root.GetVariantSets()
+    lods = sets.GetVariantSet("lod").GetVariantNames() if sets.HasVariantSet("lod") else []
+    triangles = []
+    for lod in lods or [""]:
+        if lod:
+            with Usd.EditContext(stage, stage.GetSessionLayer()):
+                sets.GetVariantSet("lod").SetVariantSelection(lod)
+        faces = sum(len(UsdGeom.Mesh(p).GetFaceVertexCountsAttr().Get() or [])
+                    for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+        triangles.append(f"{faces:,}")
+    stage.GetSessionLayer().Clear()
+    skeleton = next((UsdSkel.Skeleton(p) for p in stage.Traverse() if p.IsA(UsdSkel.Skeleton)),
+                    None)
+    anim = root.GetChild("Anim")
+    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
+    looks = sets.GetVariantSet("look").GetVariantNames() if sets.HasVariantSet("look") else []
+    size = sum(p.stat().st_size for p in path.parent.rglob("*") if p.is_file())
+    figures = {
+        "joints": str(len(skeleton.GetJointsAttr().Get() or [])) if skeleton else "0",
+        "faces per LOD": " / ".join(triangles),
+        "looks": ", ".join(looks) or "none",
+        "run": f"{float(data['speed']):.2f} m/s, {int(data.get('cycleFrames', 0))} frames a "
+               f"cycle" if data.get("speed") else "none",
+        "size": f"{size / 1e6:.1f} MB",
+    }
+    return Entry(name, "creature", path, f"img/{picture.name}", figures, _findings(path))
+
+
+def _world(path: Path, img: Path, spp: int, size: int) -> Entry:
+    """A world's card: its crowd in the middle of the shot, its counts."""
+    from pxr import Usd
+
+    from bestiary.render import render_world_view
+
+    picture = img / f"world_{path.parent.name}.png"
+    render_world_view(path, picture, size=size, spp=spp)
+    stage = Usd.Stage.Open(str(path))
+    creatures = stage.GetPrimAtPath("/World/Creatures")
+    instances = list(creatures.GetChildren()) if creatures else []
+    species = {p.GetPrototype().GetPath() for p in instances if p.IsInstance()}
+    figures = {"creatures": str(len(instances)), "prototypes": str(len(species)),
+               "frames": f"{stage.GetStartTimeCode():g} to {stage.GetEndTimeCode():g} at "
+                         f"{stage.GetTimeCodesPerSecond():g} fps"}
+    return Entry(path.parent.name, "world", path, f"img/{picture.name}", figures,
+                 _findings(path))
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def page(entries: list[Entry], title: str) -> str:
+    """The gallery's HTML: a card per entry. A script at the end records in the body's
+    data attributes how many pictures the browser loaded (what the browser test reads)."""
+    cards = []
+    for entry in entries:
+        rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(v)}</td></tr>"
+                       for k, v in entry.figures.items())
+        found = "".join(f"<li>{html.escape(line)}</li>" for line in entry.findings)
+        verdict = ('<p class="clean">0 findings</p>' if not entry.findings else
+                   f'<p class="bad">{len(entry.findings)} findings</p><ul>{found}</ul>')
+        cards.append(
+            f'<section class="card {entry.kind}" id="{html.escape(entry.name)}">'
+            f'<h2>{html.escape(entry.name)} <small>{entry.kind}</small></h2>'
+            f'<img src="{html.escape(entry.picture)}" alt="{html.escape(entry.name)}" '
+            f'width="256" height="256"><table>{rows}</table>{verdict}</section>')
+    summary = ", ".join([_count(sum(e.kind == "creature" for e in entries), "creature"),
+                         _count(sum(e.kind == "world" for e in entries), "world"),
+                         _count(sum(len(e.findings) for e in entries), "validation finding")])
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+<style>
+body {{ font: 14px system-ui, sans-serif; margin: 1.5em; background: #f4f3f0; color: #222; }}
+main {{ display: grid; grid-template-columns: repeat(auto-fill, minmax(280px, 1fr));
+        gap: 1em; }}
+.card {{ background: #fff; border-radius: 6px; padding: 0.8em; box-shadow: 0 1px 3px #0002; }}
+.card h2 {{ font-size: 1.05em; margin: 0 0 0.5em; }} .card small {{ color: #888; }}
+.card img {{ width: 100%; height: auto; border-radius: 4px; background: #ddd; }}
+th {{ text-align: left; padding-right: 0.8em; font-weight: 600; }}
+.clean {{ color: #2a7d2a; }} .bad {{ color: #b02020; font-weight: 600; }}
+</style></head>
+<body><h1>{html.escape(title)}</h1>
+<p>{summary}.</p>
+<main>{"".join(cards)}</main>
+<script>
+window.addEventListener("load", () => {{
+  const images = [...document.images];
+  document.body.dataset.images = images.length;
+  document.body.dataset.loaded = images.filter(i => i.complete && i.naturalWidth > 0).length;
+}});
+</script>
+</body></html>
+"""

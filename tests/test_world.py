@@ -143,6 +143,18 @@ def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):
     assert stage.GetPrimAtPath("/World/Props/Rocks/Prototypes").GetSpecifier() == \
         Sdf.SpecifierOver
     assert max(rocks.GetProtoIndicesAttr().Get()) < len(rocks.GetPrototypesRel().GetTargets())
+    # every rock shape is bound to a rock material (renderers that ignore displayColor, such
+    # as Blender, drew them white)
+    from bestiary.usd.terrain import ROCK_COLOUR
+
+    for target in rocks.GetPrototypesRel().GetTargets():
+        material, _ = UsdShade.MaterialBindingAPI(stage.GetPrimAtPath(target)) \
+            .ComputeBoundMaterial()
+        assert material.GetPath() == "/World/Props/Looks/Rock"
+        surface = material.ComputeSurfaceSource()[0]
+        assert surface.GetIdAttr().Get() == "UsdPreviewSurface"
+        assert np.allclose(surface.GetInput("diffuseColor").Get(), ROCK_COLOUR)
+        assert surface.GetInput("roughness").Get() == pytest.approx(0.85)
     height = terrain_height(stage)
     below = [p[1] - height(p[0], p[2]) for p in positions]
     assert max(below) <= 1e-4 and min(below) > -0.2     # bases sunk a little into the ground

@@ -17,18 +17,24 @@ def author_st(mesh: UsdGeom.Mesh, values: np.ndarray, indices: np.ndarray) -> No
 
 
 def author_look(stage: Usd.Stage, path: Sdf.Path, files: dict, *,
-                roughness: float = 0.6) -> UsdShade.Material:
+                roughness: float = 0.6, colour: tuple[float, float, float] | None = None
+                ) -> UsdShade.Material:
     """A Material with a UsdPreviewSurface reading base colour (sRGB), normal (raw, scale
     (2, 2, 2, 1) and bias (-1, -1, -1, 0)) and roughness (raw) maps through one st reader.
     `files` may leave out the normal and roughness maps (the ground has neither); a missing
-    roughness map is the constant `roughness`."""
+    roughness map is the constant `roughness`, a missing base colour map the constant
+    `colour` (linear RGB). With no maps at all there is no st reader (a rock)."""
     material = UsdShade.Material.Define(stage, path)
     surface = UsdShade.Shader.Define(stage, path.AppendChild("Surface"))
     surface.CreateIdAttr("UsdPreviewSurface")
     surface.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
     if "roughness" not in files:
         surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(float(roughness))
+    if "basecolor" not in files and colour is not None:
+        surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*colour))
     material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    if not files:
+        return material
     reader = UsdShade.Shader.Define(stage, path.AppendChild("ST"))
     reader.CreateIdAttr("UsdPrimvarReader_float2")
     reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("st")

@@ -71,11 +71,16 @@ def write_props(path: Path, rocks: list[Mesh], scatter: Scatter, provenance: dic
     root = UsdGeom.Xform.Define(stage, "/Props")
     Usd.ModelAPI(root.GetPrim()).SetKind(Kind.Tokens.group)
     instancer = UsdGeom.PointInstancer.Define(stage, "/Props/Rocks")
+    # a rock material: renderers that ignore displayColor (Blender) would draw them white
+    UsdGeom.Scope.Define(stage, "/Props/Looks")
+    rock_look = author_look(stage, Sdf.Path("/Props/Looks/Rock"), {}, roughness=0.85,
+                            colour=ROCK_COLOUR)
     prototypes = stage.DefinePrim("/Props/Rocks/Prototypes")
     targets = []
     for k, rock in enumerate(rocks):
         target = prototypes.GetPath().AppendChild(f"Rock_{k}")
         author_mesh(stage, target, rock, ROCK_COLOUR)
+        bind(stage.GetPrimAtPath(target), rock_look.GetPath())
         targets.append(target)
     # DefinePrim on the children turned the `over` into a `def`: reset it (6.5)
     prototypes.SetSpecifier(Sdf.SpecifierOver)

@@ -42,6 +42,7 @@ from bestiary.genome.formats import check_genome, load_genome
 from bestiary.registry import plan, stages
 from bestiary.runner import StageResult, load_pipeline_config, run_stage
 from bestiary.stages.world import WORLD_ORDER
+from bestiary.stages.world.compose import ComposeConfig
 from bestiary.stages.world.population import PopulationConfig
 from bestiary.stages.world.props import PropsConfig
 from bestiary.stages.world.terrain import TerrainConfig
@@ -61,7 +62,8 @@ class SpeciesConfig:
 # One source of the world's defaults: these dataclasses (tests/test_meta.py checks the
 # schema's defaults against them). Every other world stage's table is its config class.
 WORLD_TABLES = {"terrain": TerrainConfig, "species": SpeciesConfig,
-                "population": PopulationConfig, "props": PropsConfig}
+                "population": PopulationConfig, "props": PropsConfig,
+                "compose": ComposeConfig}
 TOP_KEYS = ("name", "seed", "seconds", "fps", "stages")
 SHOT_DEFAULTS = {"seconds": 10.0, "fps": 24.0}
 # The world's random streams, spawned from the seed in this order (fixed: a new stream goes

@@ -14,7 +14,7 @@ from bestiary.usd.layers import new_stage, relative_asset, set_layer_metadata, s
 
 def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,
                 fps: float = 24.0, size: float, terrain_layer: str = "terrain.usdc",
-                props_layer: str = "",
+                props_layer: str = "", instanceable: bool = True,
                 extents_hint: tuple[tuple[float, float, float],
                                    tuple[float, float, float]] | None = None) -> None:
     """world.usda: /World (assembly, with its extentsHint) referring to `terrain_layer`
@@ -26,7 +26,7 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
     time_range = (1.0, max(2.0, seconds * fps))
     population = Sdf.Layer.CreateAnonymous(".usdc")
     _define(population, "/World", "Xform", kind=Kind.Tokens.assembly)
-    _author_population(population, instances)
+    _author_population(population, instances, instanceable)
     set_layer_metadata(population, default_prim="World", provenance=provenance,
                        time_range=time_range, fps=fps)
     with atomic_path(path.parent / POPULATION) as tmp:
@@ -89,7 +89,8 @@ def _attribute(prim: Sdf.PrimSpec, name: str, type_name, default=None, *,
     return spec
 
 
-def _author_population(layer: Sdf.Layer, instances: list[dict]) -> None:
+def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bool = True
+                       ) -> None:
     """/World/Creatures: one instanceable reference per creature, its look, and either its
     running path (time-sampled root, its own phase of the run, its extent to match) or a
     fixed place (idle). Written as specs: through the Usd API every edit would recompose
@@ -103,7 +104,7 @@ def _author_population(layer: Sdf.Layer, instances: list[dict]) -> None:
         # Xform type would win and leave the skins outside any SkelRoot)
         spec = Sdf.PrimSpec(creatures, row["name"], Sdf.SpecifierDef)
         spec.referenceList.Prepend(Sdf.Reference(row["asset"]))
-        spec.instanceable = True
+        spec.instanceable = instanceable
         motion = row.get("motion")
         spec.variantSelections["animation"] = "run" if motion else "idle"
         if row.get("look"):   # its own coat: prototypes stay at most species x looks

@@ -136,3 +136,21 @@ def test_a_world_without_props_has_no_rocks_and_validates(tmp_path):
                                               "validate_world"]
     assert not (world.folder / "props.usdc").exists()
     assert bestiary.validate(world.stage, strict=True).ok
+
+
+def test_without_instancing_every_creature_is_its_own_skelroot_and_still_plays(tmp_path):
+    """compose.instancing = false, for DCCs that cannot animate instanced skeletons: plain
+    references, each creature bound to its own time-shifted run, validating strict."""
+    from pxr import Usd, UsdSkel
+
+    world = bestiary.build_world(TINY, tmp_path, overrides=[*LIGHT, "compose.instancing=false",
+                                                            "population.count=4"],
+                                 cache=tmp_path / "cache")
+    stage = Usd.Stage.Open(str(world.stage))
+    creatures = list(stage.GetPrimAtPath("/World/Creatures").GetChildren())
+    assert len(creatures) == 4 and not any(p.IsInstance() for p in creatures)
+    assert stage.GetPrototypes() == []
+    for prim in creatures:
+        assert prim.IsA(UsdSkel.Root)
+        assert UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
+    assert bestiary.validate(world.stage, strict=True).ok

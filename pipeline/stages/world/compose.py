@@ -21,7 +21,10 @@ WORLD_LAYER = "world.usda"
 
 @dataclass(frozen=True, kw_only=True)
 class ComposeConfig:
-    """No keys yet: the shot's `seconds` and `fps` are the world config's own."""
+    """[compose]: how the population is written (the shot's `seconds` and `fps` are the
+    world config's own)."""
+
+    instancing: bool = True      # instanceable references (false: Blender plays them all)
 
 
 @register_stage(name="compose", config=ComposeConfig,
@@ -45,7 +48,8 @@ def compose(ctx, cfg: ComposeConfig) -> None:
         ctx.output_path(POPULATION)      # written beside world.usda, recorded for the cache
         write_world(ctx.output_path(WORLD_LAYER), instances, shot.provenance,
                     seconds=shot.seconds, fps=shot.fps, size=field.size,
-                    terrain_layer=TERRAIN_LAYER, props_layer=props, extents_hint=hint)
+                    terrain_layer=TERRAIN_LAYER, props_layer=props, extents_hint=hint,
+                    instanceable=cfg.instancing)
     ctx.artifacts["layers"] = (WORLD_LAYER, POPULATION, TERRAIN_LAYER, *([props] if props else []))
     ctx.summary = (f"{len(instances)} creatures of {len(info)} species"
                    f"{' and props' if props else ''} over {shot.frames} frames")

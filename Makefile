@@ -11,6 +11,8 @@ STAMP := $(VENV)/.installed
 OUT ?= out
 JOBS ?= 2
 PYTEST_ARGS ?=
+# pytest-xdist workers for `make test`; each test file runs whole on one of them
+TEST_JOBS ?= 2
 
 help: ## list the targets
 	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
@@ -31,7 +33,7 @@ check: $(STAMP) ## build the demo creature and validate it strictly, as CI does
 	$(BIN)/bestiary validate --strict $(OUT)/creatures/lizard/lizard.usda
 
 test: lint schemas-check browser ## lint, the schema check, then the tests (slow sweeps at CI size)
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -n $(TEST_JOBS) --dist loadfile $(PYTEST_ARGS)
 
 lint: $(STAMP) ## ruff over the package, tests and benchmarks
 	$(BIN)/ruff check pipeline tests bench

@@ -256,3 +256,43 @@ def test_hand_weights_stay_on_their_own_finger():
     near = np.linalg.norm(mesh.points - skel.positions[tip], axis=1) < 1.5 * skel.radii[tip]
     used = {skel.names[x] for x in indices[near][weights[near] > 0]}
     assert used <= {"finger2_2", "finger2_3"}
+
+
+def idle_motion(skeleton, clip) -> dict[str, float]:
+    """How far each part moves over the idle, as fractions of the body's length (the
+    pelvis's sideways sway as a fraction of hip height)."""
+    wp = clip.world_positions                                        # (f, j, 3)
+    length = float(np.ptp(skeleton.positions[:, 2])) or 1.0
+    moved = np.linalg.norm(np.ptp(wp, axis=0), axis=1) / length      # (j,)
+    out = {}
+    for role in ("head", "tail", "arm"):
+        joints = [j for j, r in enumerate(skeleton.roles) if role in r]
+        if joints:
+            out[role] = float(moved[joints].max())
+    legs = gait.find_legs(skeleton)
+    if legs:
+        out["sway"] = float(np.ptp(wp[:, 0, 0])) / gait.hip_height(skeleton, legs)
+    out["any"] = float(moved.max())
+    return out
+
+
+# Below about 2 % of its length a part's motion is a few pixels in a full-frame 512^2
+# picture: not seen, so the creature reads as a statue.
+IDLE_FLOOR = 0.02
+
+
+def test_the_idle_lives_the_head_looks_the_tail_and_arms_sway_the_weight_shifts(creature):
+    _, _, _, artifacts = creature
+    skeleton = artifacts["skeleton"]
+    idle = next(c for c in artifacts["animations"] if c.name == "idle")
+    motion = idle_motion(skeleton, idle)
+    assert motion["any"] > 5 * IDLE_FLOOR                     # every creature moves
+    assert all(value > IDLE_FLOOR for value in motion.values()), motion
+    # the feet stay planted while the weight shifts over them
+    for leg in gait.find_legs(skeleton):
+        foot = idle.world_positions[:, leg.foot]
+        assert np.ptp(foot, axis=0).max() < 1e-3
+    # and it loops: the last frame runs into the first as smoothly as any two frames
+    wp = idle.world_positions
+    steps = np.abs(np.diff(wp, axis=0)).max()
+    assert np.abs(wp[0] - wp[-1]).max() <= 1.5 * steps + 1e-9

@@ -2,8 +2,14 @@
 
 The creature faces +Z with +Y up, so its left is +X. Every length is in "sections" `s`
 (`section_length * scale` metres). The expansion follows the seed:
-- the first leg pair sits at the pelvis; each further pair extends the spine backwards
-  (with no arms, the first pair moves to the chest so a two-pair creature is a quadruped);
+- the spine runs from the pelvis forward to the chest; each leg pair beyond the second
+  extends it backwards (with one pair, or with arms, the second pair's room too);
+- the legs then go where the creature can stand (not in the seed, which hung them all from
+  the pelvis and behind it): the centre of mass, from the volumes of the bones' round cones,
+  must lie inside the polygon of the feet with a margin. The front pair goes to the spine
+  joint nearest ahead of it, the rear pair to the one nearest behind it (with one pair:
+  under it) and the others evenly between, never on a joint that carries arms; what the
+  spine cannot give, the legs take up by raking forward or back (`stand`);
 - mammal legs go nearly straight down with a bend, insect legs slope up, then down;
 - arms hang from shoulder sections at the front of the torso and end in three claws;
 - necks and tails fan out at theta = pi (n + 1) / (tot + 1) in the plane across the body;
@@ -48,11 +54,15 @@ def fan_angle(n: int, total: int) -> float:
     return math.pi * (n + 1) / (total + 1)
 
 
-def neck_direction(n: int, total: int) -> np.ndarray:
-    """Unit direction of neck n: forward and up, fanned sideways when there are several."""
+def neck_direction(n: int, total: int, pitch: float = 0.0) -> np.ndarray:
+    """Unit direction of neck n: forward and up, fanned sideways when there are several,
+    raised `pitch` degrees (the whole fan turns rigidly, so the heads keep their spacing)."""
     theta = fan_angle(n, total)
     spread = 1.1 if total > 1 else 0.0
     d = np.array([spread * math.cos(theta), 0.45 + 0.35 * math.sin(theta), 1.0])
+    a = math.radians(pitch)
+    d = np.array([d[0], d[1] * math.cos(a) + d[2] * math.sin(a),
+                  d[2] * math.cos(a) - d[1] * math.sin(a)])
     return d / np.linalg.norm(d)
 
 
@@ -66,8 +76,22 @@ def min_neck_sections(heads: int) -> int:
     return max(0, math.ceil(reach - 1.4))
 
 
+# necks raised this far (degrees) in turn until the creature can stand on its legs
+NECK_PITCHES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
+
+
 def expand_bodyplan(plan: dict, section_length: float = 0.1) -> list[dict]:
-    """Skeleton genome rows (with `mirror` marks) for a checked body plan document."""
+    """Skeleton genome rows (with `mirror` marks) for a checked body plan document: the
+    first posture, necks raised through NECK_PITCHES, in which it stands (the last one
+    tried when none does)."""
+    for pitch in NECK_PITCHES:
+        rows, standing = _expand(plan, section_length, pitch)
+        if standing:
+            break
+    return rows
+
+
+def _expand(plan: dict, section_length: float, pitch: float) -> tuple[list[dict], bool]:
     heads = plan.get("heads", 1)
     tails = plan.get("tails", 1)
     leg_pairs = plan.get("leg_pairs", 2)
@@ -94,44 +118,141 @@ def expand_bodyplan(plan: dict, section_length: float = 0.1) -> list[dict]:
     chest = out.add("chest", spine[-1], (0, 0.05, SPINE_STEP), 1.2, ("spine",))
     spine.append(chest)
 
-    # Spine extensions backwards, one per extra leg pair.
-    leg_roots = [chest] if legs_at_chest else ["pelvis"]
+    # Spine extensions backwards, one per leg pair beyond the room the torso gives.
     rear, step_back = "pelvis", 3.6 if leg_type == "mammal" else 4.8
-    for pair in range(1 if not legs_at_chest else 0, leg_pairs):
-        if pair == 0:
-            continue
-        if legs_at_chest and pair == 1:
-            leg_roots.append("pelvis")
-            continue
+    back = []
+    for pair in range(2 if legs_at_chest else 1, leg_pairs):
         for k in range(3):
             rear = out.add(f"back{pair}_{k + 1}", rear, (0, 0, -step_back / 3), 1.0, ("spine",))
-        leg_roots.append(rear)
+            back.append(rear)
 
-    for pair, root in enumerate(leg_roots):
-        _leg(out, pair + 1, root, leg_type, height)
     for pair in range(arm_pairs):
         _arm(out, pair + 1, spine[-1 - pair])
     for n in range(heads):
-        _neck_and_head(out, n, heads, chest, neck_len)
+        _neck_and_head(out, n, heads, chest, neck_len, pitch)
     for n in range(tails):
         _tail(out, n, tails, rear, tail_len, tail_type)
-    return out.rows
+    # the spine joints a leg pair may hang from, rear to front: not those with arms
+    free = [*back[::-1], *spine[:len(spine) - arm_pairs]] or [spine[0]]
+    placed, standing = stand(out.rows, free, leg_pairs, leg_type)
+    heights = joint_heights(out.rows)
+    body = list(out.rows)
+
+    def with_legs(placements) -> list[dict]:
+        out.rows = list(body)
+        for pair, (root, rake) in enumerate(placements, 1):
+            # the spine rises a little towards the chest: the legs reach down from there
+            _leg(out, pair, root, leg_type, heights[root] / s, rake)
+        return out.rows
+
+    rows = with_legs(placed)
+    if leg_pairs == 1:
+        # the legs' own mass moves the centre: settle the sole under it
+        z, _ = body_z(body)
+        for _ in range(6):
+            _, com = body_z(rows)
+            root, rake = placed[0]
+            sole = z[root] / s + rake + SOLE_AHEAD[leg_type]
+            rake = float(np.clip(rake + com / s - sole, -MAX_RAKE[leg_type],
+                                 MAX_RAKE[leg_type]))
+            placed = [(root, rake)]
+            rows = with_legs(placed)
+    return rows, standing
 
 
-def _leg(out: _Rows, pair: int, root: str, leg_type: str, height: float) -> None:
-    """One mirrored leg pair hanging from spine joint `root`; the feet end on the ground."""
+STAND_MARGIN = 1.0      # sections the centre of mass keeps inside the feet's polygon
+# sections from the hip ahead to the middle of the sole, unraked (a mammal's toe reaches on)
+SOLE_AHEAD = {"mammal": 0.55, "insect": 0.3}
+MAX_RAKE = {"mammal": 3.0, "insect": 3.0}   # sections a foot may sit ahead or behind its hip
+
+
+def stand(rows: list[dict], free: list[str], pairs: int, leg_type: str
+          ) -> tuple[list[tuple[str, float]], bool]:
+    """(spine joint, rake in sections) for each leg pair, front pair first: feet spread so
+    the body's centre of mass lies STAND_MARGIN inside them, front to back (one pair: under
+    it); and whether the feet reach that. `free` lists the spine joints legs may hang
+    from, rear to front."""
+    s = rows[0]["radius"] / 1.1          # metres per section (the pelvis is 1.1 sections)
+    z, centre = body_z(rows)
+    z_free = np.array([z[name] for name in free]) / s
+    com = centre / s
+    if pairs == 1:
+        targets = np.array([com])
+    else:
+        front = max(com + STAND_MARGIN, z_free.min() + 1e-6)
+        rear = min(com - STAND_MARGIN, front - 2.0 * (pairs - 1))
+        front = max(front, rear + 2.0 * (pairs - 1))     # pairs at least 2 sections apart
+        targets = np.linspace(front, rear, pairs)
+    placed, used = [], set()
+    for target in targets:
+        # the nearest free joint (ahead of it for the front pair, behind for the rear one)
+        order = np.argsort(np.abs(z_free - target))
+        choice = next((int(k) for k in order if free[int(k)] not in used), int(order[0]))
+        used.add(free[choice])
+        # the sole, not the hip, goes to the target
+        rake = float(np.clip(target - z_free[choice] - SOLE_AHEAD[leg_type],
+                             -MAX_RAKE[leg_type], MAX_RAKE[leg_type]))
+        placed.append((free[choice], rake))
+    feet = np.array([z_free[free.index(root)] + rake + SOLE_AHEAD[leg_type]
+                     for root, rake in placed])
+    standing = (abs(feet[0] - com) < 0.15 if pairs == 1 else
+                feet[0] >= com + 0.5 * STAND_MARGIN and feet[-1] <= com - 0.5 * STAND_MARGIN)
+    return placed, bool(standing)
+
+
+def joint_heights(rows: list[dict]) -> dict[str, float]:
+    """The height (y, metres) of every joint of rows in parent-first order."""
+    y: dict[str, float] = {}
+    for row in rows:
+        parent = row.get("parent")
+        y[row["name"]] = (y[parent] if parent else 0.0) + float(row["offset"][1])
+    return y
+
+
+def body_z(rows: list[dict]) -> tuple[dict[str, float], float]:
+    """(z of every joint in metres, the z of the centre of mass of the bones' round cones
+    (frusta), the root's sphere included), for rows in parent-first order; mirrored
+    subtrees count twice (they have a twin)."""
+    z, position, weight = {}, {}, {}
+    masses, centres = [], []
+    for row in rows:
+        offset = np.array(row["offset"], dtype=np.float64)
+        parent = row.get("parent")
+        here = position[parent] + offset if parent else offset
+        position[row["name"]], z[row["name"]] = here, float(here[2])
+        twin = 2.0 if row.get("mirror") or (parent and weight[parent] == 2.0) else 1.0
+        weight[row["name"]] = twin
+        r = row["radius"]
+        if parent is None:
+            masses.append(4.0 / 3.0 * np.pi * r ** 3)
+            centres.append(here[2])
+            continue
+        rp, length = next(q["radius"] for q in rows if q["name"] == parent), \
+            float(np.linalg.norm(offset))
+        volume = np.pi * length * (rp * rp + rp * r + r * r) / 3.0
+        t = (rp * rp + 2 * rp * r + 3 * r * r) / (4 * (rp * rp + rp * r + r * r))
+        masses.append(twin * volume)
+        centres.append(position[parent][2] + t * offset[2])
+    masses, centres = np.array(masses), np.array(centres)
+    return z, float((masses * centres).sum() / masses.sum())
+
+
+def _leg(out: _Rows, pair: int, root: str, leg_type: str, height: float,
+         rake: float = 0.0) -> None:
+    """One mirrored leg pair hanging from spine joint `root`; the feet end on the ground,
+    `rake` sections ahead of where they would stand under the hip (behind when negative)."""
     p = f"leg{pair}"
     if leg_type == "mammal":
         hip = out.add(f"{p}_hip", root, (1.2, -0.4, 0), 0.65, ("leg",), mirror=True)
-        knee = out.add(f"{p}_knee", hip, (0.2, -2.4, 0.5), 0.5, ("leg",))
-        ankle = out.add(f"{p}_ankle", knee, (0, -2.2, -0.7), 0.4, ("leg",))
+        knee = out.add(f"{p}_knee", hip, (0.2, -2.4, 0.5 + 0.5 * rake), 0.5, ("leg",))
+        ankle = out.add(f"{p}_ankle", knee, (0, -2.2, -0.7 + 0.5 * rake), 0.4, ("leg",))
         foot_y = 0.45 - (height - 0.4 - 2.4 - 2.2)      # foot sphere rests on y = 0
         foot = out.add(f"{p}_foot", ankle, (0, foot_y, 0.4), 0.45, ("foot",))
         out.add(f"{p}_toe", foot, (0, -0.1, 0.75), 0.35, ("foot",))
     else:
         hip = out.add(f"{p}_hip", root, (1.2, 0, 0), 0.55, ("leg",), mirror=True)
-        knee = out.add(f"{p}_knee", hip, (2.2, 1.6, 0.3), 0.45, ("leg",))
-        ankle = out.add(f"{p}_ankle", knee, (1.0, -3.6, -0.2), 0.38, ("leg",))
+        knee = out.add(f"{p}_knee", hip, (2.2, 1.6, 0.3 + 0.4 * rake), 0.45, ("leg",))
+        ankle = out.add(f"{p}_ankle", knee, (1.0, -3.6, -0.2 + 0.6 * rake), 0.38, ("leg",))
         foot_y = 0.4 - (height + 1.6 - 3.6)
         out.add(f"{p}_foot", ankle, (0.3, foot_y, 0.2), 0.4, ("foot",))
 
@@ -147,9 +268,11 @@ def _arm(out: _Rows, pair: int, root: str) -> None:
         out.add(f"{p}_claw{c + 1}", hand, (0.5 * (c - 1), -0.35, 0.6), 0.18, ("finger",))
 
 
-def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int) -> None:
-    """Neck n of `total` from the chest, fanned, with a head and snout at its end."""
-    d = neck_direction(n, total)
+def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
+                   pitch: float = 0.0) -> None:
+    """Neck n of `total` from the chest, fanned and raised `pitch` degrees, with a head and
+    snout at its end."""
+    d = neck_direction(n, total, pitch)
     parent = chest
     first = 1.4
     for k in range(sections):

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES, TEST_SIZE
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pxr import UsdSkel, Vt
@@ -13,7 +14,7 @@ from bestiary.genome.bodyplan import (
     min_neck_sections,
     random_bodyplan,
 )
-from bestiary.genome.formats import check_genome
+from bestiary.genome.formats import check_genome, load_genome
 from bestiary.genome.tree import mirror_rows, tree_from_rows
 from bestiary.geometry.skeleton import build_skeleton, euler_xyz, minimal_rotation
 
@@ -152,3 +153,50 @@ def test_any_random_body_plan_expands_to_a_valid_tree(seed):
     assert np.all(skel.radii > 0) and np.all(np.isfinite(skel.positions))
     bones = skel.positions[skel.parents[1:]] - skel.positions[1:]
     assert np.all(np.linalg.norm(bones, axis=1) > 1e-6)
+
+
+def stand_margin(skeleton) -> float:
+    """The margin the centre of mass must keep inside the soles: 2 % of the body's length
+    with two or more leg pairs; a biped's polygon is only its two soles, so a quarter of its
+    smallest foot radius there."""
+    from bestiary.geometry import gait
+
+    legs = gait.find_legs(skeleton)
+    if len(legs) > 2:
+        return 0.02 * float(np.ptp(skeleton.positions[:, 2]))
+    return 0.25 * min(skeleton.radii[j] for j, r in enumerate(skeleton.roles) if "foot" in r)
+
+
+@pytest.mark.slow
+def test_every_random_body_plan_stands_over_its_feet():
+    """Over random body plans within Parsley's limits, the centre of mass of the bones lies
+    inside the polygon of the soles with a margin (the seed hung every leg at the pelvis and
+    behind it: 52 of 200 stood)."""
+    from bestiary.geometry.balance import bone_centre_of_mass, soles, support_depth
+
+    rng = np.random.default_rng(2026)
+    fallen = []
+    for i in range(max(10 * TEST_SIZE, 100)):
+        doc = random_bodyplan(rng, f"r{i}")
+        skel = skeleton_of(doc)
+        if not any("leg" in r for r in skel.roles):
+            continue
+        centre = bone_centre_of_mass(skel)
+        depth = support_depth(soles(skel), centre[[0, 2]])
+        if depth < stand_margin(skel):
+            fallen.append((doc["leg_pairs"], doc["arm_pairs"], doc["heads"], round(depth, 4)))
+    assert fallen == []
+
+
+def test_the_skin_stands_where_the_bones_say():
+    """The centre of mass of the hydra's skin (a closed mesh) lies over its feet too, and
+    within a section of the bones' estimate."""
+    from bestiary.geometry.balance import bone_centre_of_mass, soles, solid_centroid, support_depth
+    from bestiary.runner import run_artifacts
+
+    art = run_artifacts(load_genome(EXAMPLES / "hydra.toml"), ("genome", "skeleton", "mesh"),
+                        ["mesh.triangle_budget=4000"])
+    skel, mesh = art["skeleton"], art["mesh"]
+    centre = solid_centroid(mesh.points, mesh.triangles())
+    assert np.linalg.norm(centre - bone_centre_of_mass(skel)) < 0.1
+    assert support_depth(soles(skel), centre[[0, 2]]) > stand_margin(skel)

@@ -316,19 +316,31 @@ def tail_points(n: int, total: int, sections: int, tail_type: str) -> np.ndarray
     return np.array(points).reshape(-1, 3)
 
 
+TAIL_CLEARANCE = 0.25   # sections a tail's spheres keep above the ground
+
+
 def _tail(out: _Rows, n: int, total: int, root: str, sections: int, tail_type: str) -> None:
-    """Tail n of `total` from the rear-most spine joint, tapering towards its tip."""
+    """Tail n of `total` from the rear-most spine joint, tapering towards its tip. A tail
+    that would reach the ground (a long horse tail, a low curl) trails back along it
+    instead, each segment keeping its length, so the creature never stands on its tail."""
     if sections == 0:
         return
     points = tail_points(n, total, sections, tail_type)
     start = np.array([0.0, 0.1, -0.9])  # leave the pelvis sphere at its rear
-    previous, parent = -start, root
-    for k, point in enumerate(points):
-        here = point + start
-        offset = here - (previous if k else np.zeros(3))
+    base = joint_heights(out.rows)[root] / out.s        # the root's height, sections
+    shape = np.diff(np.vstack([np.zeros(3), points + start]), axis=0)   # segments (k, 3)
+    position, parent = np.zeros(3), root
+    for k, segment in enumerate(shape):
         radius = 0.6 - 0.3 * k / max(sections - 1, 1)
-        parent = out.add(f"tail{n + 1}_{k + 1}", parent, offset, radius, ("tail",))
-        previous = here
+        lowest = radius + TAIL_CLEARANCE - base            # lowest height, from the root
+        if position[1] + segment[1] < lowest:
+            # re-aim the segment backwards along the ground, keeping its length
+            length = float(np.linalg.norm(segment))
+            rise = min(lowest - position[1], length)
+            back = np.sqrt(max(length * length - rise * rise - segment[0] ** 2, 0.0))
+            segment = np.array([segment[0], rise, -back])
+        position = position + segment
+        parent = out.add(f"tail{n + 1}_{k + 1}", parent, segment, radius, ("tail",))
 
 
 # ----------------------------------------------------------------------------- random plans

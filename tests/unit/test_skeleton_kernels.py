@@ -200,3 +200,20 @@ def test_the_skin_stands_where_the_bones_say():
     centre = solid_centroid(mesh.points, mesh.triangles())
     assert np.linalg.norm(centre - bone_centre_of_mass(skel)) < 0.1
     assert support_depth(soles(skel), centre[[0, 2]]) > stand_margin(skel)
+
+
+@pytest.mark.slow
+def test_only_the_feet_touch_the_ground():
+    """Tails (a long horse tail hangs, a cat's curl dips), arms, heads and bellies stay
+    clear of the ground in every random body plan: only legs and feet reach it (139 of 1000
+    plans had a tail through the floor, and a world species stood on its tails)."""
+    rng = np.random.default_rng(3)
+    touching = []
+    for i in range(max(10 * TEST_SIZE, 100)):
+        doc = random_bodyplan(rng, f"r{i}")
+        skel = skeleton_of(doc)
+        section = 0.1 * doc["scale"]
+        bottom = skel.positions[:, 1] - skel.radii
+        touching += [(i, skel.roles[j]) for j in range(len(bottom))
+                     if not {"leg", "foot"} & set(skel.roles[j]) and bottom[j] < 0.2 * section]
+    assert touching == []

@@ -43,7 +43,7 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *
     mask = raster.covered
     texels = np.flatnonzero(mask.ravel())                             # covered, row-major
     normals_v = vertex_normals(mesh.points, tris)
-    axial_v, limb_v = body_coordinates(mesh.points, skeleton)
+    axial_v, limb_v = body_coordinates(mesh.points, skeleton, tris)
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     scale = float(np.linalg.norm(hi - lo))
     base_seed = int(rng.integers(2**63))
@@ -122,9 +122,17 @@ def _surface_sample(bary: np.ndarray, corner_attributes: np.ndarray):
                          limb=at[:, 7]), at
 
 
-def body_coordinates(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarray]:
-    """Per point: metres along the body's chains from the root (axial, (n,)) and the position
-    along its nearest bone (limb, (n,) in [0, 1])."""
+def body_coordinates(points: np.ndarray, skeleton, triangles: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Per point: metres from the root along the body (axial, (n,)) and the position along
+    its nearest bone (limb, (n,) in [0, 1]).
+
+    With the skin's `triangles` (t, 3), axial is the distance over the surface from the
+    point nearest the root joint (Dijkstra on the mesh's edges): one field over the whole
+    skin, continuous across joints and branches, so stripes flow from the body down each
+    limb instead of restarting at every bone. Points the surface does not reach (a skin in
+    pieces), and every point without triangles, take the arc length of their nearest bone
+    from the root instead."""
     from bestiary.geometry.fields import round_cone_sdf
     from bestiary.geometry.weights import bone_primitives
 
@@ -140,4 +148,23 @@ def body_coordinates(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarr
     length2 = np.maximum(np.einsum("ij,ij->i", bone, bone), 1e-30)
     t = np.clip(np.einsum("ij,ij->i", points - start, bone) / length2, 0.0, 1.0)
     axial = arc[owner[nearest]] + t * np.sqrt(length2)
+    if triangles is not None and len(triangles):
+        surface = surface_distance(points, triangles,
+                                   int(np.argmin(np.linalg.norm(points - skeleton.positions[0],
+                                                                axis=1))))
+        reached = np.isfinite(surface)
+        axial = np.where(reached, surface, axial)
     return axial, t
+
+
+def surface_distance(points: np.ndarray, triangles: np.ndarray, source: int) -> np.ndarray:
+    """(n,) metres from point `source` to every point along the mesh's edges (inf where the
+    surface does not reach)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    edges = np.unique(np.sort(edges, axis=1), axis=0)
+    length = np.linalg.norm(points[edges[:, 0]] - points[edges[:, 1]], axis=1)
+    graph = coo_matrix((length, (edges[:, 0], edges[:, 1])), shape=(len(points),) * 2).tocsr()
+    return dijkstra(graph, directed=False, indices=source)

@@ -228,3 +228,28 @@ def test_pattern_scale_changes_the_feature_size():
                         points.max(0)).value(sample)
         crossings.append(np.count_nonzero(np.diff(value > 0.5)))
     assert crossings[1] < 0.7 * crossings[0]      # twice the scale: about half the stripes
+
+
+def test_stripes_flow_as_one_surface_field_across_joints():
+    """The coordinate stripes follow is one field over the skin: across every edge it
+    changes by no more than the edge's length, at joints and branches too (the per-bone
+    arc length it replaced jumped where the nearest bone changed, which cut the tiger's
+    stripes into rings with ragged steps at the shoulders, neck and head)."""
+    from bestiary.geometry.coats import body_coordinates
+    from bestiary.runner import run_artifacts
+
+    art = run_artifacts(load_genome(EXAMPLES / "hydra.toml"), ("genome", "skeleton", "mesh"),
+                        ["mesh.triangle_budget=4000"])
+    mesh, skeleton = art["mesh"], art["skeleton"]
+    tris = mesh.triangles()
+    edges = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]],
+                                              tris[:, [2, 0]]]), axis=1), axis=0)
+    length = np.linalg.norm(mesh.points[edges[:, 0]] - mesh.points[edges[:, 1]], axis=1)
+
+    def worst_step(axial):
+        return float((np.abs(axial[edges[:, 0]] - axial[edges[:, 1]]) / length).max())
+
+    surface, _ = body_coordinates(mesh.points, skeleton, tris)
+    assert np.isfinite(surface).all() and worst_step(surface) <= 1.0 + 1e-9
+    per_bone, _ = body_coordinates(mesh.points, skeleton)
+    assert worst_step(per_bone) > 3.0        # what the stripes used to follow

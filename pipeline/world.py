@@ -36,9 +36,9 @@ from bestiary.config import (
     stable_hash,
 )
 from bestiary.context import AssetContext, Shot
-from bestiary.errors import ConfigError, InputError, PlanError, StageError
+from bestiary.errors import ConfigError, PlanError, StageError
 from bestiary.genome.bodyplan import random_bodyplan
-from bestiary.genome.formats import check_genome, load_genome
+from bestiary.genome.formats import check_genome, load_genomes
 from bestiary.registry import plan, stages
 from bestiary.runner import StageResult, load_pipeline_config, run_stage
 from bestiary.stages.world import WORLD_ORDER
@@ -206,14 +206,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
 def _species_genomes(cfg: WorldConfig, rng: np.random.Generator, config_path: Path) -> list:
     """The world's species as checked genomes: its genome files, then `random` body plans
     drawn from `rng` (every bad file reported at once)."""
-    genomes, problems = [], []
-    for genome_path in cfg.genome_paths:
-        try:
-            genomes.append(load_genome(genome_path))
-        except InputError as exc:
-            problems += exc.problems
-    if problems:
-        raise InputError(problems)
+    genomes = load_genomes(cfg.genome_paths)
     for i in range(cfg.species.random):
         doc = random_bodyplan(rng, f"{cfg.name}_species{i:02d}")
         genomes.append(check_genome(doc, f"<{config_path} random species {i}>"))

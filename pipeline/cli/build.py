@@ -41,17 +41,15 @@ def add_commands(sub) -> dict:
 def cmd_build(args) -> int:
     from bestiary.cache import StageCache
     from bestiary.executor import failure, run_builds
-    from bestiary.genome.formats import load_genome
+    from bestiary.genome.formats import load_genomes
     from bestiary.progress import Progress, say
     from bestiary.runner import load_pipeline_config, run_iter
 
     pipeline = load_pipeline_config(args.config, args.overrides)
-    genomes, problems = [], []
-    for path in args.genomes:
-        try:
-            genomes.append(load_genome(path))
-        except InputError as exc:
-            problems += exc.problems
+    try:
+        genomes, problems = load_genomes(args.genomes), []
+    except InputError as exc:
+        genomes, problems = [], list(exc.problems)
     seen: dict[str, str] = {}
     for genome in genomes:
         if genome.name in seen:

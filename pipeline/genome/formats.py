@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from bestiary.config import non_finite_problems, read_document, schema_problems, stable_hash
-from bestiary.errors import GenomeError
+from bestiary.errors import GenomeError, InputError
 from bestiary.genome.parts import expand_assembly
 from bestiary.genome.tree import skeleton_problems
 
@@ -40,6 +40,20 @@ def load_genome(path: Path | str) -> GenomeDoc:
     path = Path(path)
     doc = read_document(path, error=GenomeError)
     return check_genome(doc, path)
+
+
+
+def load_genomes(paths) -> list[GenomeDoc]:
+    """load_genome for every path; raise one InputError with the problems of all of them."""
+    genomes, problems = [], []
+    for path in paths:
+        try:
+            genomes.append(load_genome(path))
+        except InputError as exc:
+            problems += exc.problems
+    if problems:
+        raise InputError(problems)
+    return genomes
 
 
 def check_genome(doc: dict[str, Any], source: Path | str) -> GenomeDoc:

@@ -213,7 +213,7 @@ def body_z(rows: list[dict]) -> tuple[dict[str, float], float]:
     """(z of every joint in metres, the z of the centre of mass of the bones' round cones
     (frusta), the root's sphere included), for rows in parent-first order; mirrored
     subtrees count twice (they have a twin)."""
-    z, position, weight = {}, {}, {}
+    z, position, weight, radius = {}, {}, {}, {}
     masses, centres = [], []
     for row in rows:
         offset = np.array(row["offset"], dtype=np.float64)
@@ -222,13 +222,12 @@ def body_z(rows: list[dict]) -> tuple[dict[str, float], float]:
         position[row["name"]], z[row["name"]] = here, float(here[2])
         twin = 2.0 if row.get("mirror") or (parent and weight[parent] == 2.0) else 1.0
         weight[row["name"]] = twin
-        r = row["radius"]
+        r = radius[row["name"]] = row["radius"]
         if parent is None:
             masses.append(4.0 / 3.0 * np.pi * r ** 3)
             centres.append(here[2])
             continue
-        rp, length = next(q["radius"] for q in rows if q["name"] == parent), \
-            float(np.linalg.norm(offset))
+        rp, length = radius[parent], float(np.linalg.norm(offset))
         volume = np.pi * length * (rp * rp + rp * r + r * r) / 3.0
         t = (rp * rp + 2 * rp * r + 3 * r * r) / (4 * (rp * rp + rp * r + r * r))
         masses.append(twin * volume)

@@ -154,11 +154,6 @@ class _GroundLookup:
         """(n, 3) the distinct ground points (for a terrain that is not one grid)."""
         return np.unique(self._ground, axis=0)
 
-    def range(self, lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
-        """(lowest, highest) ground under one box, lo and hi (3,) with x and z used."""
-        low, high = self.ranges(lo[None], hi[None])
-        return float(low[0]), float(high[0])
-
     def ranges(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(lowest, highest) ground under each of f boxes, lo and hi (f, 3): two (f,) arrays.
         On the grid, every cell a box touches counts, all boxes at once."""

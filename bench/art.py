@@ -8,8 +8,10 @@
 - idle: over the first `--idle` of them, how far the head, tail and arms move and the body
   sways over the idle, as fractions of the body's length (the sway: of hip height), against
   the 2 % floor of tests/stages/test_animate.py;
-- legs: over those with two or more leg pairs, how many have same-side legs whose joint
-  spheres overlap on some frame of the run, and by how much (sections), the worst first.
+- legs: over those with two or more leg pairs, how many have neighbouring legs on one side
+  that touch (bones sampled as round cones, below mid-thigh) at rest, on some frame of the
+  run or of the idle, by how much (sections), the run's stride in hip heights (2.3 at
+  full length; shorter where the legs would touch), and which gaits the runs use.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     margins, stood, idle = [], 0, {"head": [], "tail": [], "arm": [], "sway": []}
-    clashes = []
+    clashes, strides, gaits = [], [], {}
     for i in range(args.count):
         doc = random_bodyplan(rng, f"r{i}")
         stages = ("genome", "skeleton", "animate") if i < args.idle else ("genome", "skeleton")
@@ -51,8 +53,14 @@ def main() -> None:
             margins.append((depth - need) / length)
             stood += int(depth >= need)
         if "animations" in art and len(legs) > 2:
-            clashes.append(same_side_overlap(skel, legs, art["animations"][0])
-                           / (0.1 * doc["scale"]))
+            run, still = art["animations"][0], art["animations"][1]
+            section = 0.1 * doc["scale"]
+            clashes.append([-gait.leg_clearance(skel, legs, wp) / section
+                            for wp in (skel.positions[None], run.world_positions,
+                                       still.world_positions)])
+            h = gait.hip_height(skel, legs)
+            strides.append(run.root_motion[2] / h)
+            gaits[run.gait] = gaits.get(run.gait, 0) + 1
         if "animations" in art:
             clip = next(c for c in art["animations"] if c.name == "idle")
             moved = np.linalg.norm(np.ptp(clip.world_positions, axis=0), axis=1) / length
@@ -71,23 +79,14 @@ def main() -> None:
          **{f"{part}_min": round(min(v), 4) for part, v in idle.items() if v},
          **{f"{part}_median": round(float(np.median(v)), 4) for part, v in idle.items() if v},
          below_floor=int(sum(x < 0.02 for v in idle.values() for x in v)))
-    emit("art.legs", count=len(clashes), overlapping=int(sum(c > 0 for c in clashes)),
-         worst_sections=round(max(clashes, default=0.0), 3),
-         median_sections=round(float(np.median(clashes)) if clashes else 0.0, 3))
-
-
-def same_side_overlap(skeleton, legs, run) -> float:
-    """The deepest overlap (metres) of two joint spheres of neighbouring legs on one side,
-    over every frame of `run` (0 when they keep apart)."""
-    wp, radii, worst = run.world_positions, skeleton.radii, 0.0
-    for side in ("L", "R"):
-        same = sorted((leg for leg in legs if leg.side == side), key=lambda leg: leg.pair)
-        for a, b in zip(same, same[1:], strict=False):
-            for ja in a.chain[1:]:
-                for jb in b.chain[1:]:
-                    gap = np.linalg.norm(wp[:, ja] - wp[:, jb], axis=1).min()
-                    worst = max(worst, float(radii[ja] + radii[jb] - gap))
-    return worst
+    clashes = np.array(clashes).reshape(-1, 3)
+    emit("art.legs", count=len(clashes),
+         **{f"touching_{when}": int((clashes[:, k] > 0).sum())
+            for k, when in enumerate(("rest", "run", "idle"))},
+         worst_sections=round(float(clashes.max(initial=-np.inf)), 3),
+         stride_per_hip_height_min=round(min(strides, default=0.0), 3),
+         stride_per_hip_height_median=round(float(np.median(strides)) if strides else 0.0, 3),
+         gaits=dict(sorted(gaits.items())))
 
 
 if __name__ == "__main__":

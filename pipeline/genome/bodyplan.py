@@ -164,6 +164,7 @@ STAND_MARGIN = 1.0      # sections the centre of mass keeps inside the feet's po
 # sections from the hip ahead to the middle of the sole, unraked (a mammal's toe reaches on)
 SOLE_AHEAD = {"mammal": 0.55, "insect": 0.3}
 MAX_RAKE = {"mammal": 3.0, "insect": 3.0}   # sections a foot may sit ahead or behind its hip
+HIP_GAP = 2.0           # sections between neighbouring hips on one side, front to back
 
 
 def stand(rows: list[dict], free: list[str], pairs: int, leg_type: str
@@ -179,16 +180,16 @@ def stand(rows: list[dict], free: list[str], pairs: int, leg_type: str
     if pairs == 1:
         targets = np.array([com])
     else:
-        front = max(com + STAND_MARGIN, z_free.min() + 1e-6)
-        rear = min(com - STAND_MARGIN, front - 2.0 * (pairs - 1))
+        # the feet spread over the spine the legs may hang from (a long base, as in
+        # animals, with room for each leg's stride), the centre of mass well inside
+        front = max(com + STAND_MARGIN, z_free.max() + SOLE_AHEAD[leg_type])
+        rear = min(com - STAND_MARGIN, z_free.min() + SOLE_AHEAD[leg_type],
+                   front - 2.0 * (pairs - 1))
         front = max(front, rear + 2.0 * (pairs - 1))     # pairs at least 2 sections apart
         targets = np.linspace(front, rear, pairs)
-    placed, used = [], set()
-    for target in targets:
-        # the nearest free joint (ahead of it for the front pair, behind for the rear one)
-        order = np.argsort(np.abs(z_free - target))
-        choice = next((int(k) for k in order if free[int(k)] not in used), int(order[0]))
-        used.add(free[choice])
+    hips = _hips_apart(z_free, targets - SOLE_AHEAD[leg_type], MAX_RAKE[leg_type])
+    placed = []
+    for target, choice in zip(targets, hips, strict=True):
         # the sole, not the hip, goes to the target
         rake = float(np.clip(target - z_free[choice] - SOLE_AHEAD[leg_type],
                              -MAX_RAKE[leg_type], MAX_RAKE[leg_type]))
@@ -198,6 +199,30 @@ def stand(rows: list[dict], free: list[str], pairs: int, leg_type: str
     standing = (abs(feet[0] - com) < 0.15 if pairs == 1 else
                 feet[0] >= com + 0.5 * STAND_MARGIN and feet[-1] <= com - 0.5 * STAND_MARGIN)
     return placed, bool(standing)
+
+
+def _hips_apart(z_free: np.ndarray, wanted: np.ndarray, max_rake: float) -> list[int]:
+    """Indices into z_free (sections) for hips wanted at z (sections, front pair first):
+    front to back, neighbours at least HIP_GAP apart so their thighs do not web together
+    (any order kept, if the spine is too short for that), nearest to where they are wanted
+    (a rake beyond max_rake costs ten times over). Dynamic programming over the joints."""
+    order = np.argsort(-z_free, kind="stable")          # front to back
+    z = z_free[order]
+    miss = np.abs(z[None, :] - wanted[:, None])         # (pairs, joints)
+    cost_of = miss + 9.0 * np.maximum(miss - max_rake, 0.0)
+    for gap in (HIP_GAP, 1e-9):
+        best = cost_of[0].copy()
+        back = np.full((len(wanted), len(z)), -1)
+        for k in range(1, len(wanted)):
+            options = np.where(z[:, None] - z[None, :] >= gap - 1e-9, best[:, None], np.inf)
+            back[k] = options.argmin(axis=0)
+            best = options.min(axis=0) + cost_of[k]
+        if np.isfinite(best.min()):
+            chosen = [int(best.argmin())]
+            for k in range(len(wanted) - 1, 0, -1):
+                chosen.append(int(back[k][chosen[-1]]))
+            return [int(order[i]) for i in chosen[::-1]]
+    return [int(order[min(k, len(z) - 1)]) for k in range(len(wanted))]
 
 
 def joint_heights(rows: list[dict]) -> dict[str, float]:

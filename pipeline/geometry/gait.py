@@ -10,6 +10,7 @@ the world stage applies) leaves them fixed on the ground.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -20,7 +21,7 @@ from bestiary.geometry.skeleton import Skeleton
 GRAVITY = 9.81   # m/s^2
 
 # duty factor and phase per leg; legs are keyed (pair index front to back, side)
-GAIT_DUTY = {"biped": 0.4, "walk": 0.65, "trot": 0.45, "gallop": 0.3, "tripod": 0.5,
+GAIT_DUTY = {"biped": 0.4, "walk": 0.65, "trot": 0.45, "pace": 0.45, "gallop": 0.3, "tripod": 0.5,
              "metachronal": 0.65, "undulate": 0.0}
 
 
@@ -66,7 +67,7 @@ class Clip:
 class GaitParams:
     fps: float = 24.0
     cycle_frames: int = 0          # 0: from the stride frequency
-    gait: str = "auto"             # auto | walk | trot | gallop (quadrupeds)
+    gait: str = "auto"             # auto | walk | trot | pace | gallop (quadrupeds)
     froude: float = 1.0            # run: Fr = v^2 / (g h)
     step_height: float = 0.12      # swing lift, as a fraction of hip height
     min_frames: int = 72           # clips repeat whole cycles to at least this many frames
@@ -119,7 +120,7 @@ def choose_gait(legs: list[Leg], requested: str, froude: float) -> str:
     if len(legs) <= 2:
         return "biped"
     if len(legs) == 4 and pairs == 2:
-        if requested in ("walk", "trot", "gallop"):
+        if requested in ("walk", "trot", "pace", "gallop"):
             return requested
         return "walk" if froude < 0.5 else "trot" if froude < 2.5 else "gallop"
     if len(legs) == 6 and pairs == 3:
@@ -140,6 +141,8 @@ def leg_phases(legs: list[Leg], gait: str) -> np.ndarray:
     for leg in legs:
         if table is not None and (leg.pair, leg.side) in table:
             out.append(table[(leg.pair, leg.side)])
+        elif gait == "pace":     # each side's legs together, the sides half a cycle apart
+            out.append(0.5 if leg.side == "R" else 0.0)
         elif gait == "tripod":   # L1 R2 L3 together, then R1 L2 R3
             out.append(0.0 if (leg.pair % 2 == 0) == (leg.side == "L") else 0.5)
         else:                    # a wave from the back forward on each side, sides opposed
@@ -233,22 +236,98 @@ def run_cycle(skeleton: Skeleton, params: GaitParams = GaitParams()) -> Clip:
     h = hip_height(skeleton, legs)
     if gait == "undulate":
         return _undulate(skeleton, params, h)
-    duty = GAIT_DUTY[gait]
     speed = math.sqrt(params.froude * GRAVITY * h)
     stride = 2.3 * h * params.froude ** 0.3
     frequency = speed / stride
     bob_amplitude = 0.025 * h
-    stride, crouch = _fit_stride(skeleton, legs, duty, stride, bob_amplitude)
     if params.cycle_frames:
         cycle = int(params.cycle_frames)
     else:
         cycle = max(8, round(params.fps / frequency))
-    period = cycle / params.fps
-    speed = stride / period
+    runs = {name: _RunSearch(skeleton, params, legs, name, cycle, stride, bob_amplitude, h)
+            for name in (gait, "pace")}
+    kept = runs[gait].longest(PACE_BELOW)
+    if kept is None and params.gait == "auto" and gait not in ("biped", "pace"):
+        # Long legs on a short body: pace, as camels and giraffes do, so each side's legs
+        # swing together and keep their spacing, rather than shuffle at a fraction of the
+        # stride
+        paced = runs["pace"].longest(PACE_BELOW)
+        if paced is not None:
+            return runs["pace"].clip(paced)
+        kept, paced = runs[gait].longest(0.0), runs["pace"].longest(0.0)
+        if (paced or 0.0) > (kept or 0.0):
+            return runs["pace"].clip(paced)
+    elif kept is None:
+        kept = runs[gait].longest(0.0)
+    return runs[gait].clip(max(kept or 0.0, 1 / 64))
+
+
+PACE_BELOW = 0.5   # pace when the gait keeps its legs apart only below half its stride
+
+
+class _RunSearch:
+    """The run of one gait at shares of the full stride. Cruse's rule for walking insects:
+    a leg's front end of stance lies behind the back end of the leg ahead's, so the stride
+    is the longest at which neighbouring legs on one side never touch over the cycle. The
+    rhythm stays, so a shorter stride is a slower run."""
+
+    def __init__(self, skeleton, params, legs, gait, cycle, stride, bob_amplitude, h):
+        self.skeleton, self.params, self.legs, self.gait = skeleton, params, legs, gait
+        self.cycle, self.stride, self.bob_amplitude, self.h = cycle, stride, bob_amplitude, h
+        self.duty, self.phases = GAIT_DUTY[gait], leg_phases(legs, gait)
+        # the legs' positions hang on their chains and the spine above them alone
+        self.chains = {j for leg in legs for j in leg.chain}
+        for leg in legs:
+            j = skeleton.parents[leg.hip]
+            while j >= 0:
+                self.chains.add(int(j))
+                j = skeleton.parents[j]
+
+    def _plan(self, share: float, params: GaitParams) -> tuple[_Plan, dict, float]:
+        length, crouch = _fit_stride(self.skeleton, self.legs, self.duty, self.stride * share,
+                                     self.bob_amplitude)
+        return (*_run_plan(self.skeleton, params, self.legs, self.gait, self.phases,
+                           self.duty, self.cycle, length, crouch, self.bob_amplitude, self.h),
+                length)
+
+    def clear(self, share: float) -> bool:
+        """Whether neighbouring legs keep apart over one cycle at this share of stride."""
+        one_cycle = dataclasses.replace(self.params, min_frames=self.cycle)
+        world_p = _pose(self.skeleton, self._plan(share, one_cycle)[0], self.legs,
+                        self.chains)[1]
+        return leg_clearance(self.skeleton, self.legs, world_p) >= 0.0
+
+    def longest(self, floor: float) -> float | None:
+        """The largest share in [floor, 1] that keeps the legs apart (bisected to 1/64),
+        or None when even `floor` does not."""
+        if self.clear(1.0):
+            return 1.0
+        if floor > 0.0 and not self.clear(floor):
+            return None
+        low, high = floor, 1.0
+        while high - low > 1 / 64:   # clearance shrinks with the stride
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if self.clear(mid) else (low, mid)
+        return low if low > 0.0 else None
+
+    def clip(self, share: float) -> Clip:
+        plan, stance, length = self._plan(share, self.params)
+        clip = _bake(self.skeleton, plan, self.legs, "run", self.gait, self.params.fps,
+                     self.cycle)
+        clip.root_motion = np.array([0.0, 0.0, length])
+        clip.speed = length / (self.cycle / self.params.fps)
+        clip.stance = stance
+        return clip
+
+
+def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,
+              phases: np.ndarray, duty: float, cycle: int, stride: float, crouch: float,
+              bob_amplitude: float, h: float) -> tuple[_Plan, dict[int, np.ndarray]]:
+    """(plan, stance) of the run cycle at one stride (metres) and crouch (metres the body
+    is lowered): the feet's IK targets, the bob and roll, and the secondary motion."""
     n_frames = cycle * max(1, math.ceil(params.min_frames / cycle))
     u_body = np.arange(n_frames) / cycle                              # cycles since frame 1
     plan = _Plan()
-    phases = leg_phases(legs, gait)
     lift = params.step_height * h
     stance = {}
     for leg, phase in zip(legs, phases, strict=True):
@@ -274,11 +353,40 @@ def run_cycle(skeleton: Skeleton, params: GaitParams = GaitParams()) -> Clip:
     else:
         plan.add(root, [0.0, 0.0, 1.0], np.radians(2.5) * np.sin(angle))
     _secondary(skeleton, plan, legs, phases, angle, amplitude=1.0)
-    clip = _bake(skeleton, plan, legs, "run", gait, params.fps, cycle)
-    clip.root_motion = np.array([0.0, 0.0, stride])
-    clip.speed = speed
-    clip.stance = stance
-    return clip
+    return plan, stance
+
+
+def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarray) -> float:
+    """The least gap (metres; negative where they overlap) between neighbouring legs on
+    one side over every frame of world_positions (f, j, 3): each leg's bones below the
+    middle of its thigh, sampled as spheres of the interpolated radius (the round cones
+    the skin is made of). inf with fewer than two legs on a side."""
+    radii, worst = skeleton.radii, np.inf
+    samples = {leg.foot: _leg_samples(leg) for leg in legs}
+    for side in ("L", "R"):
+        same = sorted((leg for leg in legs if leg.side == side), key=lambda leg: leg.pair)
+        for a, b in zip(same, same[1:], strict=False):
+            (ia, ja, ta), (ib, jb, tb) = samples[a.foot], samples[b.foot]
+            pa = (1 - ta)[:, None] * world_positions[:, ia] + ta[:, None] * world_positions[:, ja]
+            pb = (1 - tb)[:, None] * world_positions[:, ib] + tb[:, None] * world_positions[:, jb]
+            ra = (1 - ta) * radii[ia] + ta * radii[ja]
+            rb = (1 - tb) * radii[ib] + tb * radii[jb]
+            gaps = np.linalg.norm(pa[:, :, None] - pb[:, None], axis=-1) - \
+                (ra[:, None] + rb[None])
+            worst = min(worst, float(gaps.min()))
+    return worst
+
+
+def _leg_samples(leg: Leg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(from joints, to joints, t): points along a leg's bones from the middle of the first
+    bone (the hips of neighbouring legs may sit close on the body) to the foot."""
+    start, end, t = [], [], []
+    for k, (a, b) in enumerate(zip(leg.chain, leg.chain[1:], strict=False)):
+        ts = np.linspace(0.5, 1.0, 3) if k == 0 else np.linspace(0.25, 1.0, 4)
+        start += [a] * len(ts)
+        end += [b] * len(ts)
+        t += list(ts)
+    return np.array(start), np.array(end), np.array(t)
 
 
 # the idle's rhythms, seconds per cycle (each rounded so a whole number fits the clip)
@@ -489,6 +597,27 @@ def _fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
 def _bake(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str,
           fps: float, cycle: int) -> Clip:
     """Forward kinematics with the plan's sways, steady joints and leg IK, frame-vectorised."""
+    parents = skeleton.parents
+    n_joints = len(parents)
+    world_r, world_p, offsets = _pose(skeleton, plan, legs)
+    n_frames = len(world_p)
+    local_r = world_r.copy()
+    child = np.flatnonzero(parents >= 0)
+    local_r[:, child] = np.swapaxes(world_r[:, parents[child]], -1, -2) @ world_r[:, child]
+    translations = np.broadcast_to(offsets, (n_frames, n_joints, 3)).copy()
+    roots = np.flatnonzero(parents < 0)
+    translations[:, roots] = world_p[:, roots]
+    return Clip(name=name, gait=gait, fps=fps, cycle_frames=cycle,
+                translations=translations, rotations=quaternions(local_r),
+                scales=np.ones((n_joints, 3)), world_positions=world_p,
+                root_motion=np.zeros(3), speed=0.0)
+
+
+def _pose(skeleton: Skeleton, plan: _Plan, legs: list[Leg], joints: set[int] | None = None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(world rotations (f, j, 3, 3), world positions (f, j, 3), rest offsets (j, 3) in the
+    parent's frame) of every joint, or of `joints` alone (a set closed under parents; the
+    others stay zero)."""
     parents, frames, pos = skeleton.parents, skeleton.frames, skeleton.positions
     n_joints = len(parents)
     n_frames = len(plan.root_offset)
@@ -504,6 +633,8 @@ def _bake(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str
     ik: dict[int, np.ndarray] = {}
     by_hip = {leg.hip: leg for leg in legs}
     for j in range(n_joints):
+        if joints is not None and j not in joints:
+            continue
         p = parents[j]
         if p < 0:
             world_r[:, j] = frames[j]
@@ -522,16 +653,7 @@ def _bake(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str
             ik.update(_two_bone(skeleton, by_hip[j], world_r, world_p, plan.targets))
         if j in ik:
             world_r[:, j] = ik[j]
-    local_r = world_r.copy()
-    child = np.flatnonzero(parents >= 0)
-    local_r[:, child] = np.swapaxes(world_r[:, parents[child]], -1, -2) @ world_r[:, child]
-    translations = np.broadcast_to(offsets, (n_frames, n_joints, 3)).copy()
-    roots = np.flatnonzero(parents < 0)
-    translations[:, roots] = world_p[:, roots]
-    return Clip(name=name, gait=gait, fps=fps, cycle_frames=cycle,
-                translations=translations, rotations=quaternions(local_r),
-                scales=np.ones((n_joints, 3)), world_positions=world_p,
-                root_motion=np.zeros(3), speed=0.0)
+    return world_r, world_p, offsets
 
 
 def _two_bone(skeleton: Skeleton, leg: Leg, world_r, world_p, targets) -> dict[int, np.ndarray]:

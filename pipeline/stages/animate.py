@@ -1,10 +1,12 @@
 """animate stage: a run cycle fitted to the creature's legs, and an idle.
 
 The gait follows the leg count (bipeds alternate; quadrupeds walk, trot or gallop by Froude
-number; hexapods use the tripod; more legs a metachronal wave; no legs undulate), stride and
-frequency follow the hip height, and feet are planted by analytic two-bone IK
-(pipeline/geometry/gait.py). Both clips cover the same frames, a whole number of cycles,
-so they loop exactly; the run's root motion per cycle is recorded for the world.
+number; hexapods use the tripod; more legs a metachronal wave; no legs undulate; any of them
+paces where its legs would touch at less than half the stride), stride and frequency follow
+the hip height (the stride no longer than keeps neighbouring legs apart), and feet are
+planted by analytic two-bone IK (pipeline/geometry/gait.py). Both clips cover the same
+frames, a whole number of cycles, so they loop exactly; the run's root motion per cycle is
+recorded for the world.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from bestiary.registry import register_stage
 class AnimateConfig:
     fps: float = 24.0              # frames per second
     cycle_frames: int = 0          # frames per run cycle; 0 = from the stride frequency
-    gait: str = "auto"             # auto | walk | trot | gallop (quadrupeds only)
+    gait: str = "auto"             # auto | walk | trot | pace | gallop (quadrupeds only)
     froude: float = 1.0            # Froude number v^2 / (g h) of the run
     step_height: float = 0.12      # foot lift in swing, as a fraction of hip height
     min_frames: int = 72           # clips repeat whole cycles to at least this many frames

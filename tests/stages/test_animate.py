@@ -1,6 +1,8 @@
 """Rig and run cycle: weights, gaits, planted feet, looping, deformation and the USD layout,
 on a biped, a quadruped, a hexapod, an octopod and a legless creature."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import DATA, TRICKY_DIR
@@ -238,6 +240,64 @@ def test_stride_follows_hip_height_and_cycle_frames_can_be_set():
     assert auto.root_motion[2] <= 2.3 * h + 1e-9
     assert seed.cycle_frames == 15 and seed.n_frames % 15 == 0
     assert seed.speed == pytest.approx(seed.root_motion[2] * 24 / 15)
+
+
+def test_neighbouring_legs_never_touch_at_rest_in_the_run_or_the_idle():
+    # before the stride limit and the spaced hips, 78 of 78 random multi-pair plans had
+    # same-side legs passing through each other in the run
+    from bestiary.genome.bodyplan import random_bodyplan
+
+    rng = np.random.default_rng(3)
+    checked, full = 0, 0
+    for i in range(60):
+        doc = random_bodyplan(rng, f"r{i}")
+        skel = run_artifacts(check_genome(doc, "<random>"), ("genome", "skeleton"))["skeleton"]
+        legs = gait.find_legs(skel)
+        if len(legs) <= 2:
+            continue
+        run, idle = gait.run_cycle(skel), gait.idle_cycle(skel)
+        for pose in (skel.positions[None], run.world_positions, idle.world_positions):
+            assert gait.leg_clearance(skel, legs, pose) >= 0.0, (doc, run.gait)
+        h = gait.hip_height(skel, legs)
+        assert run.root_motion[2] >= 0.5 * h          # a run, not a shuffle
+        full += run.root_motion[2] >= 0.99 * gait._fit_stride(
+            skel, legs, gait.GAIT_DUTY[run.gait], 2.3 * h, 0.025 * h)[0]
+        checked += 1
+    assert checked >= 30 and full >= 0.8 * checked    # most keep their whole stride
+
+
+def test_leg_clearance_sees_legs_that_pass_through_each_other():
+    skel = run_artifacts(genome_of("quadruped"), ("genome", "skeleton"))["skeleton"]
+    legs = gait.find_legs(skel)
+    front = next(leg for leg in legs if leg.side == "L" and leg.pair == 0)
+    hind = next(leg for leg in legs if leg.side == "L" and leg.pair == 1)
+    pose = skel.positions.copy()
+    assert gait.leg_clearance(skel, legs, pose[None]) > 0.0
+    # slide the hind leg's lower joints onto the front leg's
+    pose[list(hind.chain[1:])] = pose[list(front.chain[1:])]
+    assert gait.leg_clearance(skel, legs, pose[None]) < 0.0
+
+
+def test_long_legs_on_a_short_body_pace_rather_than_shuffle():
+    # a trot whose same-side legs would meet keeps under half its stride: it paces instead,
+    # each side's legs together, and keeps its legs apart at the full stride
+    skel = run_artifacts(genome_of("quadruped"), ("genome", "skeleton"))["skeleton"]
+    legs = gait.find_legs(skel)
+    hind = [leg for leg in legs if leg.pair == 1]
+    short = skel.positions.copy()
+    for leg in hind:   # pull the hind legs up under the front ones, two sections behind
+        short[list(leg.chain)] += np.array([0, 0, skel.positions[legs[0].hip][2]
+                                            - skel.positions[leg.hip][2] - 0.2])
+    squat = dataclasses.replace(skel, positions=short)
+    run = gait.run_cycle(squat)
+    assert run.gait == "pace"
+    phase = dict(zip([(leg.pair, leg.side) for leg in legs], gait.leg_phases(legs, "pace"),
+                     strict=True))
+    assert phase[(0, "L")] == phase[(1, "L")] != phase[(0, "R")] == phase[(1, "R")]
+    assert gait.leg_clearance(squat, legs, run.world_positions) >= 0.0
+    trot = gait.run_cycle(squat, gait.GaitParams(gait="trot"))   # asked for: trots, shorter
+    assert trot.gait == "trot" and trot.root_motion[2] < 0.5 * run.root_motion[2]
+    assert gait.leg_clearance(squat, legs, trot.world_positions) >= 0.0
 
 
 def test_hand_weights_stay_on_their_own_finger():

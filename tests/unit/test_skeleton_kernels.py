@@ -125,9 +125,12 @@ def test_tail_types_shape_the_tail(tail_type):
         # curls: the tip turns back on itself, so it is nearer the middle than the length says
         assert np.linalg.norm(tail[-1] - tail[0]) < 0.6 * np.sum(
             np.linalg.norm(np.diff(tail, axis=0), axis=1))
-    monkey = skeleton_of(plan(tails=1, tail_length=10, tail_type="monkey"))
-    cat = skeleton_of(plan(tails=1, tail_length=10, tail_type="cat"))
-    assert monkey.positions[-1, 2] != pytest.approx(cat.positions[-1, 2])
+    tips = []
+    for kind in ("monkey", "cat"):
+        curled = skeleton_of(plan(tails=1, tail_length=10, tail_type=kind))
+        tips.append([p for n, p in zip(curled.names, curled.positions, strict=True)
+                     if n.startswith("tail")][-1])
+    assert tips[0][2] != pytest.approx(tips[1][2])
 
 
 def test_random_body_plans_are_within_limits_and_valid():

@@ -1,6 +1,8 @@
-"""Art measures (issue 21): do random body plans stand, and does their idle live?
+"""Art measures (issue 21): do random body plans stand, and does their idle live? Do the
+creatures of a built world stand on its ground and keep out of each other's way?
 
     python -m bench.art --count 1000
+    python -m bench.art --count 0 --world out/world/world.usda
 
 - standing: the share of random body plans (with legs) whose centre of mass (the bones'
   round cones) lies inside the polygon of the soles with the margin the tests ask (2 % of
@@ -11,7 +13,11 @@
 - legs: over those with two or more leg pairs, how many have neighbouring legs on one side
   that touch (bones sampled as round cones, below mid-thigh) at rest, on some frame of the
   run or of the idle, by how much (sections), the run's stride in hip heights (2.3 at
-  full length; shorter where the legs would touch), and which gaits the runs use.
+  full length; shorter where the legs would touch), and which gaits the runs use;
+- with --world, read back from the published world: the share of planted foot-frames whose
+  foot joint is within 2 cm of its planted height over the terrain right under it, how far
+  planted feet slide (in turns and on the straight, as fractions of the stride), and the
+  pairs of creatures whose footprint rectangles overlap on some frame of the shot.
 """
 
 from __future__ import annotations
@@ -35,7 +41,12 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=200)
     parser.add_argument("--idle", type=int, default=50)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--world", help="a built world.usda to measure")
     args = parser.parse_args()
+    if args.world:
+        world_measures(args.world)
+    if not args.count:
+        return
     rng = np.random.default_rng(args.seed)
     margins, stood, idle = [], 0, {"head": [], "tail": [], "arm": [], "sway": []}
     clashes, strides, gaits = [], [], {}
@@ -87,6 +98,97 @@ def main() -> None:
          stride_per_hip_height_min=round(min(strides, default=0.0), 3),
          stride_per_hip_height_median=round(float(np.median(strides)) if strides else 0.0, 3),
          gaits=dict(sorted(gaits.items())))
+
+
+def world_measures(path: str) -> None:
+    """Feet on the ground, slides and overlaps of the creatures of a published world."""
+    from pathlib import Path
+
+    from pxr import Sdf
+
+    from bestiary.geometry import crowd
+    from bestiary.usd.world import species_info
+
+    world = Path(path)
+    layer = Sdf.Layer.FindOrOpen(str(world.parent / "population.usdc"))
+    height = _terrain_height(world)
+    info: dict = {}
+    centres, headings, boxes = [], [], []
+    gaps, slides, turning = [], [], []
+    for spec in layer.GetPrimAtPath("/World/Creatures").nameChildren:
+        target = spec.relationships["skel:animationSource"].targetPathList.explicitItems[0]
+        species, phase = target.name.rsplit("_p", 1)
+        if species not in info:
+            info[species] = species_info(world.parent / "creatures" / species /
+                                         f"{species}.usda")
+        clip = info[species]
+        attr = spec.attributes
+        times = sorted(layer.ListTimeSamplesForPath(attr["xformOp:translate"].path))
+        moves = np.array([layer.QueryTimeSample(attr["xformOp:translate"].path, t)
+                          for t in times])
+        quats = np.array([_wxyz(layer.QueryTimeSample(attr["xformOp:orient"].path, t))
+                          for t in times])
+        scale = float(attr["xformOp:scale"].default[0])
+        forward = crowd.rotate(quats, np.array([0.0, 0.0, 1.0]))
+        heading = np.arctan2(forward[:, 0], forward[:, 2])
+        centres.append(moves[:, [0, 2]])
+        headings.append(heading)
+        boxes.append(np.array(clip["footprint"]) * scale)
+        if not clip["feet"].shape[1]:
+            continue
+        feet = crowd.feet_in_world(moves, quats, clip["feet"], int(phase), scale)
+        planted = crowd.stance_mask(clip["feet"])[(np.arange(len(times)) + int(phase))
+                                                  % len(clip["feet"])]
+        rest = (clip["feet"][..., 1].min(axis=0) - clip["low"]) * scale
+        ground = height(feet[..., 0], feet[..., 2])
+        gaps.append((feet[..., 1] - ground - rest)[planted])
+        stride = clip["speed"] * scale * clip["cycle"] / 24.0
+        slide = crowd.stance_slides(feet, planted) / stride
+        turn = np.abs(np.diff(np.unwrap(heading))).max() > 1e-4
+        (turning if turn else slides).append(slide)
+    gaps = np.abs(np.concatenate(gaps))
+    pairs, most = crowd.overlapping_pairs(np.stack(centres, 0), np.stack(headings, 0),
+                                          np.array(boxes))
+    turning = np.concatenate(turning) if turning else np.zeros(0)
+    straight = np.concatenate(slides) if slides else np.zeros(0)
+    emit("art.world", creatures=len(centres), foot_frames=len(gaps),
+         within_2cm=round(float((gaps <= 0.02).mean()), 4),
+         gap_p95_cm=round(float(np.percentile(gaps, 95)) * 100, 2),
+         gap_worst_cm=round(float(gaps.max()) * 100, 2),
+         slide_over_5pct_of_stride=round(float((np.concatenate([turning, straight]) > 0.05)
+                                               .mean()), 4),
+         slide_p95_of_stride=round(float(np.percentile(np.concatenate([turning, straight]),
+                                                       95)), 4),
+         slide_p95_turning=round(float(np.percentile(turning, 95)), 4) if len(turning) else 0,
+         slide_p95_straight=round(float(np.percentile(straight, 95)), 4) if len(straight)
+         else 0, overlapping_pairs=len(pairs), most_at_once=most)
+
+
+def _wxyz(q) -> np.ndarray:
+    return np.array([q.GetReal(), *q.GetImaginary()])
+
+
+def _terrain_height(world):
+    """height(x, z): bilinear on the published terrain's grid of points."""
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(world))
+    points = np.concatenate([np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+                             for prim in stage.GetPrimAtPath("/World/Terrain/Ground")
+                             .GetChildren()])
+    points = np.unique(points, axis=0)
+    xs, zs = np.unique(points[:, 0]), np.unique(points[:, 2])
+    grid = points[np.lexsort((points[:, 0], points[:, 2]))][:, 1].reshape(len(zs), len(xs))
+
+    def at(x, z):
+        u = np.clip(np.interp(x, xs, np.arange(len(xs))), 0, len(xs) - 1.000001)
+        v = np.clip(np.interp(z, zs, np.arange(len(zs))), 0, len(zs) - 1.000001)
+        i, j = v.astype(int), u.astype(int)
+        fu, fv = u - j, v - i
+        return ((grid[i, j] * (1 - fu) + grid[i, j + 1] * fu) * (1 - fv)
+                + (grid[i + 1, j] * (1 - fu) + grid[i + 1, j + 1] * fu) * fv)
+
+    return at
 
 
 if __name__ == "__main__":

@@ -111,57 +111,39 @@ def world_measures(path: str) -> None:
 
     world = Path(path)
     layer = Sdf.Layer.FindOrOpen(str(world.parent / "population.usdc"))
-    height = _terrain_height(world)
-    info: dict = {}
-    centres, headings, boxes = [], [], []
-    gaps, slides, turning = [], [], []
+    info, runs = {}, []
     for spec in layer.GetPrimAtPath("/World/Creatures").nameChildren:
         target = spec.relationships["skel:animationSource"].targetPathList.explicitItems[0]
         species, phase = target.name.rsplit("_p", 1)
         if species not in info:
             info[species] = species_info(world.parent / "creatures" / species /
                                          f"{species}.usda")
-        clip = info[species]
         attr = spec.attributes
         times = sorted(layer.ListTimeSamplesForPath(attr["xformOp:translate"].path))
-        moves = np.array([layer.QueryTimeSample(attr["xformOp:translate"].path, t)
-                          for t in times])
-        quats = np.array([_wxyz(layer.QueryTimeSample(attr["xformOp:orient"].path, t))
-                          for t in times])
-        scale = float(attr["xformOp:scale"].default[0])
-        forward = crowd.rotate(quats, np.array([0.0, 0.0, 1.0]))
-        heading = np.arctan2(forward[:, 0], forward[:, 2])
-        centres.append(moves[:, [0, 2]])
-        headings.append(heading)
-        boxes.append(np.array(clip["footprint"]) * scale)
-        if not clip["feet"].shape[1]:
-            continue
-        feet = crowd.feet_in_world(moves, quats, clip["feet"], int(phase), scale)
-        planted = crowd.stance_mask(clip["feet"])[(np.arange(len(times)) + int(phase))
-                                                  % len(clip["feet"])]
-        rest = (clip["feet"][..., 1].min(axis=0) - clip["low"]) * scale
-        ground = height(feet[..., 0], feet[..., 2])
-        gaps.append((feet[..., 1] - ground - rest)[planted])
-        stride = clip["speed"] * scale * clip["cycle"] / 24.0
-        slide = crowd.stance_slides(feet, planted) / stride
-        turn = np.abs(np.diff(np.unwrap(heading))).max() > 1e-4
-        (turning if turn else slides).append(slide)
-    gaps = np.abs(np.concatenate(gaps))
-    pairs, most = crowd.overlapping_pairs(np.stack(centres, 0), np.stack(headings, 0),
-                                          np.array(boxes))
-    turning = np.concatenate(turning) if turning else np.zeros(0)
-    straight = np.concatenate(slides) if slides else np.zeros(0)
-    emit("art.world", creatures=len(centres), foot_frames=len(gaps),
+        runs.append({
+            "species": species, "phase": int(phase),
+            "scale": float(attr["xformOp:scale"].default[0]),
+            "translations": np.array([layer.QueryTimeSample(attr["xformOp:translate"].path, t)
+                                      for t in times]),
+            "orientations": np.array([_wxyz(layer.QueryTimeSample(
+                attr["xformOp:orient"].path, t)) for t in times])})
+    emit_crowd("art.world", crowd.crowd_figures(runs, info, _terrain_height(world), 24.0),
+               len(runs))
+
+
+def emit_crowd(name: str, figures: dict, creatures: int) -> None:
+    gaps, slides = np.abs(figures["gaps"]), figures["slides"]
+    emit(name, creatures=creatures, foot_frames=len(gaps),
          within_2cm=round(float((gaps <= 0.02).mean()), 4),
          gap_p95_cm=round(float(np.percentile(gaps, 95)) * 100, 2),
          gap_worst_cm=round(float(gaps.max()) * 100, 2),
-         slide_over_5pct_of_stride=round(float((np.concatenate([turning, straight]) > 0.05)
-                                               .mean()), 4),
-         slide_p95_of_stride=round(float(np.percentile(np.concatenate([turning, straight]),
-                                                       95)), 4),
-         slide_p95_turning=round(float(np.percentile(turning, 95)), 4) if len(turning) else 0,
-         slide_p95_straight=round(float(np.percentile(straight, 95)), 4) if len(straight)
-         else 0, overlapping_pairs=len(pairs), most_at_once=most)
+         stances=len(slides), slide_over_5pct_of_stride=round(float((slides > 0.05).mean()), 4),
+         slide_p95_of_stride=round(float(np.percentile(slides, 95)), 4),
+         slide_worst_of_stride=round(float(slides.max()), 4),
+         footprints_overlapping=len(figures["pairs"]),
+         footprints_most_at_once=figures["most_at_once"],
+         bodies_touching=len(figures["touching"]), bodies_most_at_once=figures["most_touching"],
+         pop_cm_per_frame2=round(figures["pop"] * 100, 2))
 
 
 def _wxyz(q) -> np.ndarray:

@@ -24,9 +24,10 @@ REPO = Path(__file__).resolve().parent.parent
 def main() -> None:
     from pxr import Usd
 
+    from bestiary.geometry.props import rock_mesh, scatter_rocks
     from bestiary.geometry.terrain import TerrainParams, generate
+    from bestiary.usd.terrain import write_props
     from bestiary.usd.world import species_info
-    from bestiary.world import build_props
 
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -44,10 +45,11 @@ def main() -> None:
         for rocks in args.rocks:
             path = Path(tmp) / f"props{rocks}"
             path.mkdir()
-            with Timer() as timer:
-                build_props(np.random.default_rng(3), field,
-                            {"rocks": rocks, "rock_shapes": 4, "rock_size": [0.15, 0.8]},
-                            path, {"seed": 3})
+            with Timer() as timer:   # what the props stage does
+                rng = np.random.default_rng(3)
+                shapes = [rock_mesh(r) for r in rng.spawn(4)]
+                scatter = scatter_rocks(rng, field, rocks, len(shapes), size_range=(0.15, 0.8))
+                write_props(path / "props.usdc", shapes, scatter, {"seed": 3})
             with Timer() as opened:
                 stage = Usd.Stage.Open(str(path / "props.usdc"))
                 prims = sum(1 for _ in stage.Traverse())

@@ -79,21 +79,32 @@ def terrain_height(stage):
     return at
 
 
-def test_creatures_run_at_their_cycle_speed_with_feet_on_the_ground(world):
+def test_creatures_run_without_skating_with_feet_on_the_ground(world):
+    """Read back from the published world through UsdSkel: planted feet stay put on the
+    ground (stance slides within 5 % of a stride), run at the cycle's speed where they run
+    straight, meet the terrain right under them, and the bodies do not pop."""
+    from bestiary.geometry.crowd import stance_slides
+
     stage = Usd.Stage.Open(str(world))
     height = terrain_height(stage)
     frames = range(int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()) + 1)
-    worst = 0.0
+    gaps, slides = [], []
     for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
         xform = UsdGeom.Xformable(prim)
         [source] = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
         data = stage.GetPrimAtPath(source).GetCustomDataByKey("bestiary")
         scale = xform.GetOrderedXformOps()[-1].Get()[0]
-        places = np.array([np.array(xform.ComputeLocalToWorldTransform(t))[3, [0, 2]]
-                           for t in frames])
-        steps = np.linalg.norm(np.diff(places, axis=0), axis=1)
-        # no skating: the ground speed is the cycle's stride x frequency, scaled
-        assert np.allclose(steps, data["speed"] * scale / 24.0, rtol=0.02), prim.GetPath()
+        matrices = np.array([np.array(xform.ComputeLocalToWorldTransform(t)) for t in frames])
+        facing = matrices[:, 2, [0, 2]]
+        heading = np.unwrap(np.arctan2(facing[:, 0], facing[:, 1]))
+        steps = np.linalg.norm(np.diff(matrices[:, 3, [0, 2]], axis=0), axis=1)
+        # running straight, the ground speed is the cycle's stride x frequency, scaled
+        # (turning, the root swings round the middle of the planted feet)
+        straight = np.abs(np.diff(heading)) < 1e-6
+        assert np.allclose(steps[straight], data["speed"] * scale / 24.0, rtol=0.02), \
+            prim.GetPath()
+        # the body does not pop: its height changes smoothly from frame to frame
+        assert np.abs(np.diff(matrices[:, 3, 1], 2)).max() < 0.03, prim.GetPath()
         cache = UsdSkel.Cache()
         cache.Populate(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
         [binding] = cache.ComputeSkelBindings(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
@@ -104,16 +115,26 @@ def test_creatures_run_at_their_cycle_speed_with_feet_on_the_ground(world):
         bind = np.array(binding.GetSkeleton().GetBindTransformsAttr().Get())
         body = UsdGeom.Mesh(stage.GetPrimAtPath(prim.GetPath().AppendChild("Body")))
         sole = np.array(body.GetPointsAttr().Get())[:, 1].min()
-        rest_gap = {i: (bind[i][3][1] - sole) * scale for i in feet}
-        for t in frames:
-            world_xf = np.array(xform.ComputeLocalToWorldTransform(t))
-            skel = np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))
-            # the foot nearest its planted height, measured from the terrain right under it
-            placed = {i: skel[i][3] @ world_xf for i in feet}
-            gap = min(p[1] - height(p[0], p[2]) - rest_gap[i] for i, p in placed.items())
-            worst = max(worst, abs(gap))
-    # every frame: the lowest foot on the terrain itself, not on a plane through it
-    assert worst < 0.02, worst
+        rest_gap = np.array([(bind[i][3][1] - sole) * scale for i in feet])
+        skel = np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[feet]
+                         for t in frames])                                 # (f, n, 4, 4)
+        local = skel[:, :, 3, :3]
+        planted = local[..., 1] <= local[..., 1].min(axis=0) + 1e-3       # (f, n)
+        placed = np.einsum("fni,fij->fnj", skel[:, :, 3, :], matrices)[..., :3]
+        ground = np.array([[height(x, z) for x, _, z in row] for row in placed])
+        gaps.append((placed[..., 1] - ground - rest_gap)[planted])
+        stride = data["rootMotionPerCycle"][2] * scale
+        slides.append(stance_slides(placed, planted) / stride)
+    gaps, slides = np.abs(np.concatenate(gaps)), np.concatenate(slides)
+    # before the feet-plane fit 56 % of the default world's planted foot-frames were within
+    # 2 cm (the body lifted onto its lowest foot, the others hanging); bench.art --world
+    assert np.mean(gaps <= 0.02) >= 0.75 and gaps.max() < 0.15, (np.mean(gaps <= 0.02),
+                                                                  gaps.max())
+    # before the pivot and the slide-bounded turn rates, 19 % of the default world's
+    # stances slid more than 5 % of a stride
+    # (the default world: 97 %; this one is 12 m across, and a creature that meets its edge
+    # turns three times faster to stay on it, at a price in its feet)
+    assert np.mean(slides <= 0.05) >= 0.9 and slides.max() < 0.5, np.sort(slides)[-5:]
 
 
 def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):

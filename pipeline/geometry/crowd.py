@@ -47,6 +47,71 @@ def stance_slides(world_feet: np.ndarray, planted: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
+def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
+    """What a running crowd shows, for runs (one dict per instance: species, scale, phase
+    (clip frames it is ahead), translations (f, 3), orientations (f, 4) (w, x, y, z)) of
+    species `info` (as the world reads it: feet, low, speed, cycle, footprint) over ground
+    height(x, z) -> y. Returns the planted foot-frames' gaps (metres: the foot joint's
+    height over the terrain right under it, less its planted height over its sole), the
+    stances' slides (fractions of the instance's stride), the overlapping pairs and the
+    most at once (footprint rectangles), and the root's largest vertical step change
+    between frames (metres per frame, the body popping); and the pairs whose bodies touch
+    (their posed body spheres overlap: "bones", "bone_radii") and the most at once."""
+    gaps, slides, centres, headings, boxes, pops = [], [], [], [], [], [0.0]
+    for run in runs:
+        clip, scale, phase = info[run["species"]], run["scale"], run["phase"]
+        moves, quats = run["translations"], run["orientations"]
+        forward = rotate(quats, np.array([0.0, 0.0, 1.0]))
+        centres.append(moves[:, [0, 2]])
+        headings.append(np.arctan2(forward[:, 0], forward[:, 2]))
+        boxes.append(np.array(clip["footprint"]) * scale)
+        if len(moves) > 2:
+            pops.append(float(np.abs(np.diff(moves[:, 1], 2)).max()))
+        if not clip["feet"].shape[1]:
+            continue
+        feet = feet_in_world(moves, quats, clip["feet"], phase, scale)
+        planted = stance_mask(clip["feet"])[(np.arange(len(moves)) + phase)
+                                            % len(clip["feet"])]
+        rest = (clip["feet"][..., 1].min(axis=0) - clip["low"]) * scale
+        gaps.append((feet[..., 1] - height(feet[..., 0], feet[..., 2]) - rest)[planted])
+        stride = clip["speed"] * scale * clip["cycle"] / fps
+        slides.append(stance_slides(feet, planted) / stride)
+    centres, headings, boxes = np.stack(centres), np.stack(headings), np.array(boxes)
+    pairs, most = overlapping_pairs(centres, headings, boxes)
+
+    def touching(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.array([_bodies_touch(runs[i], runs[j], info, f) for i, j in
+                         zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
+
+    touched, most_touching = overlapping_pairs(centres, headings, boxes, confirm=touching)
+    return {"gaps": np.concatenate(gaps) if gaps else np.zeros(0),
+            "slides": np.concatenate(slides) if slides else np.zeros(0),
+            "pairs": pairs, "most_at_once": most, "touching": touched,
+            "most_touching": most_touching, "pop": max(pops)}
+
+
+def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """((s, 3) world centres, (s,) radii) of an instance's body spheres on one shot frame."""
+    bones = clip["bones"]
+    local = bones[(frame + run["phase"]) % len(bones)] * run["scale"]
+    centres = run["translations"][frame] + rotate(run["orientations"][frame], local)
+    return centres, clip["bone_radii"] * run["scale"]
+
+
+def _bodies_touch(a: dict, b: dict, info: dict, frame: int) -> bool:
+    """Whether two instances' body spheres overlap on a shot frame."""
+    pa, ra = body_spheres(a, info[a["species"]], frame)
+    pb, rb = body_spheres(b, info[b["species"]], frame)
+    if not len(ra) or not len(rb):
+        return False
+    tree = cKDTree(pb)
+    near = tree.query_ball_point(pa, ra + rb.max())
+    for i, js in enumerate(near):
+        if js and np.any(np.linalg.norm(pb[js] - pa[i], axis=1) < ra[i] + rb[js]):
+            return True
+    return False
+
+
 def body_boxes(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray
                ) -> np.ndarray:
     """(k, f, 4, 2) corners (x, z) of each body's footprint rectangle on each frame: centres
@@ -61,10 +126,11 @@ def body_boxes(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray
 
 
 def overlapping_pairs(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray,
-                      margin: float = 0.0) -> tuple[set[tuple[int, int]], int]:
+                      margin: float = 0.0, confirm=None) -> tuple[set[tuple[int, int]], int]:
     """(the pairs of instances whose footprint rectangles, grown by `margin` metres, overlap
     on some frame, the most pairs overlapping on one frame). Candidate pairs come from a
-    k-d tree of bounding circles; each is then decided by the separating-axis test."""
+    k-d tree of bounding circles; each is then decided by the separating-axis test, and
+    then, given `confirm(frame, a (m,), b (m,)) -> (m,) bool`, by that."""
     boxes = body_boxes(centres, headings, footprint + np.array([margin, -margin, margin]))
     reach = np.hypot(np.maximum(footprint[:, 0], -footprint[:, 1]), footprint[:, 2]) + margin
     pairs: set[tuple[int, int]] = set()
@@ -78,6 +144,8 @@ def overlapping_pairs(centres: np.ndarray, headings: np.ndarray, footprint: np.n
         close = np.linalg.norm(centres[a, f] - centres[b, f], axis=1) <= reach[a] + reach[b]
         a, b = a[close], b[close]
         hit = _rectangles_overlap(boxes[a, f], boxes[b, f])
+        if confirm is not None and hit.any():
+            hit[hit] = confirm(f, a[hit], b[hit])
         most = max(most, int(hit.sum()))
         pairs.update(zip(a[hit].tolist(), b[hit].tolist(), strict=True))
     return pairs, most

@@ -164,7 +164,8 @@ def species_info(asset: Path) -> dict:
     skin in bind pose (metres, so feet meet the ground), its coats (`look` variants), and
     its run: speed (m/s), frames per cycle, per-frame extents, footprint (forward reach,
     backward reach (negative), half width, metres) and `feet`: (frames, feet, 3) the stance
-    joints' skeleton-space positions on every frame of the run (empty without legs)."""
+    joints' skeleton-space positions on every frame of the run (empty without legs), and
+    the run's posed body spheres (`bones`, `bone_radii`; see _body_spheres)."""
     stage = Usd.Stage.Open(str(asset))
     root = stage.GetDefaultPrim()
     low = np.inf
@@ -190,7 +191,62 @@ def species_info(asset: Path) -> dict:
             "extents": {int(t): np.array(extent.Get(t), dtype=np.float32)     # (2, 3) m
                         for t in extent.GetTimeSamples()},
             "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0]))),
-            "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times)}
+            "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times),
+            **_body_spheres(root, times)}
+
+
+def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
+    """{"bones": (len(times), s, 3) skeleton-space centres of spheres along every bone as
+    the run poses them, "bone_radii": (s,) their radii (metres): how far the skin points
+    weighted mostly to the bone lie from it (the median), so two creatures'
+    spheres meet where their skins do}. Empty for an asset without a bound skin."""
+    empty = {"bones": np.zeros((len(times), 0, 3)), "bone_radii": np.zeros(0)}
+    body = root.GetChild("Body")
+    if not times or not root.IsA(UsdSkel.Root) or not body:
+        return empty
+    cache = UsdSkel.Cache()
+    skel_root = UsdSkel.Root(root)
+    cache.Populate(skel_root, Usd.PrimDefaultPredicate)
+    bindings = cache.ComputeSkelBindings(skel_root, Usd.PrimDefaultPredicate)
+    if not bindings:
+        return empty
+    query = cache.GetSkelQuery(bindings[0].GetSkeleton())
+    topology = query.GetTopology()
+    parents = np.array([topology.GetParent(j) for j in range(topology.GetNumJoints())])
+    binding = UsdSkel.BindingAPI(body)
+    points = np.array(UsdGeom.Mesh(body).GetPointsAttr().Get(), dtype=np.float64)
+    size = binding.GetJointIndicesPrimvar().GetElementSize()
+    indices = np.array(binding.GetJointIndicesPrimvar().Get()).reshape(-1, size)
+    weights = np.array(binding.GetJointWeightsPrimvar().Get()).reshape(-1, size)
+    owner = indices[np.arange(len(indices)), weights.argmax(axis=1)]
+    rest = np.array(query.ComputeJointSkelTransforms(Usd.TimeCode.Default()))[:, 3, :3]
+    posed = np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[:, 3, :3]
+                      for t in times])                                     # (F, j, 3)
+    ends, starts, shares, radii = [], [], [], []
+    for j in range(len(parents)):
+        mine = points[owner == j]
+        if not len(mine):
+            continue
+        a = rest[parents[j]] if parents[j] >= 0 else rest[j]
+        b = rest[j]
+        for share in ((0.0,) if parents[j] < 0 else (0.25, 0.625, 1.0)):
+            centre = a + share * (b - a)
+            radii.append(float(np.median(np.linalg.norm(mine - centre, axis=1))
+                               if parents[j] < 0 else
+                               np.median(_segment_distance(mine, a, b))))
+            starts.append(parents[j] if parents[j] >= 0 else j)
+            ends.append(j)
+            shares.append(share)
+    t = np.array(shares)[None, :, None]
+    centres = (1 - t) * posed[:, starts] + t * posed[:, ends]
+    return {"bones": centres, "bone_radii": np.array(radii)}
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(p,) distances of points (p, 3) from the segment a-b."""
+    d = b - a
+    t = np.clip((points - a) @ d / max(float(d @ d), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[:, None] * d), axis=1)
 
 
 def _stance_joint_positions(root: Usd.Prim, joints: list[str], times: list[float]

@@ -94,6 +94,66 @@ def place_population(rng: np.random.Generator, field: Heightfield, info: dict,
     return instances
 
 
+TURN_SLIDE = 0.03          # share of a stride a planted foot may slide as the body turns
+TURN_RATES = (4.0, 60.0)   # degrees a second: the slowest and fastest turns
+
+
+BODY_CIRCLES = 5   # circles along a body that the creatures steer by
+
+
+def body_circles(clip: dict) -> np.ndarray:
+    """(BODY_CIRCLES, 2) a species' body as circles in a row along its length: each
+    centre's offset ahead of the root and its radius (metres, unscaled), covering every
+    body sphere of the run (bones, bone_radii) seen from above; without spheres, the
+    footprint's."""
+    bones, radii = clip.get("bones"), clip.get("bone_radii")
+    if bones is None or not len(radii):
+        front, back, half = clip["footprint"]
+        bones = np.array([[[0.0, 0.0, front], [0.0, 0.0, back]]])
+        radii = np.array([half, half])
+    z, x = bones[..., 2].ravel(), bones[..., 0].ravel()
+    r = np.tile(radii, len(bones))
+    edges = np.linspace(z.min(), z.max(), BODY_CIRCLES + 1)
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        mid = 0.5 * (lo + hi)
+        inside = (z >= lo - 1e-9) & (z <= hi + 1e-9)
+        out.append((mid, float((np.hypot(x[inside], z[inside] - mid) + r[inside]).max())))
+    return np.array(out)
+
+
+def planted_weights(feet: np.ndarray) -> np.ndarray:
+    """(F, n) how planted each foot of feet (F, n, 3) is: 1 on the ground, falling smoothly
+    to 0.01 once it is a quarter of its lift up (so weights that follow it never jump)."""
+    lift = (feet[..., 1] - feet[..., 1].min(axis=0)) / max(float(np.ptp(feet[..., 1])), 1e-9)
+    return np.clip(1.0 - 4.0 * lift, 0.0, 1.0) ** 2 + 0.01
+
+
+def pivots(feet: np.ndarray) -> np.ndarray:
+    """(F, 2) the weighted middle (x, z) of the planted feet of feet (F, n, 3): what the
+    body turns about."""
+    w = planted_weights(feet)
+    return np.einsum("fn,fnd->fd", w, feet[..., [0, 2]]) / w.sum(axis=1, keepdims=True)
+
+
+def turn_rate(clip: dict, fps: float) -> float:
+    """Degrees a second a species may turn while running: it turns about the middle of its
+    planted feet, so a foot r metres from there slides r x (turn in radians) over a stance;
+    keep that within TURN_SLIDE of a stride for the farthest foot (the scale cancels)."""
+    feet = clip["feet"]
+    if not feet.shape[1] or clip["speed"] <= 0.0:
+        return TURN_RATES[1]
+    from bestiary.geometry.crowd import stance_mask
+
+    planted = stance_mask(feet)
+    stance_seconds = planted.mean(axis=0).max() * clip["cycle"] / fps
+    spread = np.linalg.norm(feet[..., [0, 2]] - pivots(feet)[:, None], axis=-1)
+    reach = float(spread[planted].max())
+    stride = clip["speed"] * clip["cycle"] / fps
+    rate = np.degrees(TURN_SLIDE * stride / max(stance_seconds * reach, 1e-9))
+    return float(np.clip(rate, *TURN_RATES))
+
+
 def run_across(instances: list[dict], field: Heightfield, info: dict, frames: int, fps: float,
                rng: np.random.Generator, slope_limit: float) -> None:
     """Give every instance a path over the terrain at its species' speed (stride x cycle
@@ -101,38 +161,45 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     plane under its feet, a phase offset into its run cycle, and on every frame the height
     that puts its lowest foot on the terrain itself (so no foot sinks into a bump and the
     planted one does not float over a hollow)."""
-    from bestiary.geometry.routes import ground_planes, orientations, rotate, walk
+    from bestiary.geometry.routes import ground_planes, orientations, stand_on, walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
     headings = np.radians([row["heading"] for row in instances])
-    speeds = np.array([info[row["species"]]["speed"] * row["scale"] for row in instances])
-    paths = walk(field, starts, headings, speeds, frames, fps, rng, slope_limit=slope_limit)
+    scales = np.array([row["scale"] for row in instances])
+    speeds = np.array([info[row["species"]]["speed"] for row in instances]) * scales
+    box = np.array([info[row["species"]]["footprint"] for row in instances]) * scales[:, None]
+    circles = {name: body_circles(clip) for name, clip in info.items()}
+    bodies = np.stack([circles[row["species"]] for row in instances]) * scales[:, None, None]
+    turn_rates = np.array([turn_rate(info[row["species"]], fps) for row in instances])
+    phases = [int(rng.integers(max(info[row["species"]]["cycle"], 1))) for row in instances]
+    # each plays clip frame (f + phase): its feet there, and the middle of the planted ones
+    played = [info[row["species"]]["feet"][(np.arange(frames) + phase)
+                                           % max(len(info[row["species"]]["feet"]), 1)]
+              * row["scale"] for row, phase in zip(instances, phases, strict=True)]
+    centres = np.stack([pivots(local) if local.shape[1] else np.zeros((frames, 2))
+                        for local in played])
+    paths = walk(field, starts, headings, speeds, frames, fps, rng, slope_limit=slope_limit,
+                 turn_rate=turn_rates, bodies=bodies, pivots=centres)
     # pitch and roll to the plane under the feet: sampled over most of the body's footprint
-    box = np.array([info[row["species"]]["footprint"] for row in instances]) * \
-        np.array([row["scale"] for row in instances])[:, None]
     normals, ground = ground_planes(field, paths.positions, paths.headings, 0.8 * box[:, 0],
                                     0.8 * box[:, 1], 0.8 * box[:, 2])
     quats = orientations(paths.headings, normals)
     for k, row in enumerate(instances):
         clip = info[row["species"]]
-        scale = row["scale"]
+        scale, phase_frames, feet, local = row["scale"], phases[k], clip["feet"], played[k]
         placed = paths.positions[k].copy()
         placed[:, 1] = ground[k] - clip["low"] * scale
-        phase_frames = int(rng.integers(max(clip["cycle"], 1)))
-        feet = clip["feet"]
+        orientation = quats[k]
         if feet.shape[1]:
-            # the instance plays clip frame (f + phase): where would each foot land?
-            local = feet[(np.arange(frames) + phase_frames) % len(feet)] * scale  # (f, feet, 3)
-            offsets = rotate(quats[k][:, None], local)                  # broadcast over feet
-            world = placed[:, None] + offsets
-            gap = world[..., 1] - field.height_at(world[..., 0], world[..., 2])
             # a planted foot joint sits its stance height above the sole (the skin's lowest
-            # point); lift or lower the body so the lowest foot is exactly there
-            clearance = (feet[..., 1].min(axis=0) - clip["low"]) * scale         # (feet,)
-            placed[:, 1] += np.max(clearance[None] - gap, axis=1)
+            # point)
+            rest = (feet[..., 1].min(axis=0) - clip["low"]) * scale              # (feet,)
+            placed, orientation = stand_on(field, placed, paths.headings[k], local,
+                                           planted_weights(local), rest, normals[k],
+                                           ground[k])
         # the run's extents on the instance's own timeline: every sample, `phase` frames on
         extents = [(t - phase_frames, value) for t, value in sorted(clip["extents"].items())]
         row["payload"] = row["asset"].replace(".usda", "_payload.usdc")
-        row["motion"] = {"translations": placed, "orientations": quats[k],
+        row["motion"] = {"translations": placed, "orientations": orientation,
                          "offset": -float(phase_frames), "speed": float(speeds[k]),
                          "extents": extents}

@@ -76,7 +76,8 @@ def main() -> None:
                  open_traverse_seconds=figures["open_traverse_seconds"],
                  open_target_seconds=2.0, prims=figures["prims"],
                  prototypes=figures["prototypes"], population_mb=figures["population_mb"],
-                 world_usda_kb=figures["world_usda_kb"], peak_rss_mb=peak_rss_mb())
+                 world_usda_kb=figures["world_usda_kb"], paths_planned=figures["planned"],
+                 peak_rss_mb=peak_rss_mb())
 
 
 def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resolution: int,
@@ -107,13 +108,19 @@ def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resol
         write_terrain(world_dir / "terrain.usdc", tiles(field, 128), {"seed": 2},
                       colour_map="terrain_color.png", splat_map="terrain_splat.png")
     with Timer() as compose:
-        run_across(instances, field, info, frames, 24.0, rng, 25.0)
+        # as the population stage does: paths planned around each other up to its
+        # avoid_limit, larger crowds on their own ways
+        from bestiary.stages.world.population import PopulationConfig
+
+        run_across(instances, field, info, frames, 24.0, rng, 25.0,
+                   avoid=len(instances) <= PopulationConfig().avoid_limit)
         write_world(world_dir / "world.usda", instances, {"seed": 2}, seconds=seconds,
                     size=size)
     with Timer() as opened:
         stage = Usd.Stage.Open(str(world_dir / "world.usda"))
         prims = sum(1 for _ in stage.Traverse(Usd.TraverseInstanceProxies()))
     return {"instances": len(instances), "terrain_seconds": terrain.seconds,
+            "planned": len(instances) <= PopulationConfig().avoid_limit,
             "compose_seconds": compose.seconds, "open_traverse_seconds": opened.seconds,
             "prims": prims, "prototypes": len(stage.GetPrototypes()),
             "population_mb": (world_dir / "population.usdc").stat().st_size / 2**20,

@@ -300,13 +300,14 @@ def stand_on(field: Heightfield, positions: np.ndarray, headings: np.ndarray,
              feet: np.ndarray, weights: np.ndarray, rest: np.ndarray,
              normals: np.ndarray, ground: np.ndarray, prior: float = 0.5,
              iterations: int = 3, smooth: float = 1.5) -> tuple[np.ndarray, np.ndarray]:
-    """(root positions (f, 3), orientations (f, 4)) that stand one creature on the terrain
-    along its path: positions (f, 3) (x, z used), headings (f,), its feet (f, n, 3) in
-    skeleton space (scaled, the clip frame each shot frame plays), weights (f, n) of how
-    planted each foot is (1 planted, falling to 0 in mid-swing), rest (n,) the planted foot
-    joints' heights over the sole, and the plane sampled over the footprint (normals (f, 3),
-    ground (f,)) as a prior weighing `prior` (so a biped's two feet, or a frame with every
-    foot in the air, still give a plane).
+    """(root positions (..., f, 3), orientations (..., f, 4)) that stand creatures on the
+    terrain along their paths: positions (..., f, 3) (x, z used), headings (..., f), their
+    feet (..., f, n, 3) in skeleton space (scaled, the clip frame each shot frame plays),
+    weights (..., f, n) of how planted each foot is (1 planted, falling to 0 in mid-swing),
+    rest (..., n) the planted foot joints' heights over the sole, and the plane sampled
+    over the footprint (normals (..., f, 3), ground (..., f)) as a prior weighing `prior`
+    (so a biped's two feet, or a frame with every foot in the air, still give a plane).
+    Leading dimensions are creatures of one species, done at once.
 
     On every frame the body is tilted to the weighted least-squares plane through the
     terrain under its feet and set at the height that puts the weighted feet on it, so all
@@ -315,39 +316,36 @@ def stand_on(field: Heightfield, positions: np.ndarray, headings: np.ndarray,
     body from popping as feet land and lift."""
     from scipy.ndimage import gaussian_filter1d
 
-    f = len(positions)
-    xz = positions[:, [0, 2]]
+    xz = positions[..., [0, 2]]
     quats = orientations(headings, normals)
     forward = np.stack([np.sin(headings), np.cos(headings)], -1)
     right = np.stack([np.cos(headings), -np.sin(headings)], -1)
+    # the prior's four samples: ahead, behind and to both sides, a metre out
+    prior_d = np.stack([forward, -forward, right, -right], axis=-2)          # (..., f, 4, 2)
+    prior_slope = -normals[..., [0, 2]] / normals[..., 1:2]                   # (..., f, 2)
+    prior_h = ground[..., None] + np.einsum("...kd,...d->...k", prior_d, prior_slope)
+    w = np.concatenate([weights, np.full(weights.shape[:-1] + (4,), prior)], axis=-1)
     for _ in range(iterations):
-        offsets = rotate(quats[:, None], feet)                                # (f, n, 3)
-        spots = xz[:, None] + offsets[..., [0, 2]]
-        heights = field.height_at(spots[..., 0], spots[..., 1])               # (f, n)
+        offsets = rotate(quats[..., None, :], feet)                           # (..., f, n, 3)
+        d = offsets[..., [0, 2]]                                              # from the root
+        heights = field.height_at(xz[..., None, 0] + d[..., 0], xz[..., None, 1] + d[..., 1])
         # the plane h = a + g . (p - root): weighted feet, plus the prior's plane
-        d = spots - xz[:, None]
-        prior_d = np.concatenate([forward[:, None], -forward[:, None], right[:, None],
-                                  -right[:, None]], axis=1)                   # (f, 4, 2)
-        prior_slope = -normals[:, [0, 2]] / normals[:, 1:2]                   # (f, 2)
-        prior_h = ground[:, None] + np.einsum("fkd,fd->fk", prior_d, prior_slope)
-        d = np.concatenate([d, prior_d], axis=1)
-        h = np.concatenate([heights, prior_h], axis=1)
-        w = np.concatenate([weights, np.full((f, 4), prior)], axis=1)
-        design = np.concatenate([np.ones(d.shape[:2] + (1,)), d], axis=-1)    # (f, m, 3)
-        normal_eq = np.einsum("fm,fmi,fmj->fij", w, design, design)
-        rhs = np.einsum("fm,fmi,fm->fi", w, design, h)
+        d = np.concatenate([d, prior_d], axis=-2)
+        h = np.concatenate([heights, prior_h], axis=-1)
+        design = np.concatenate([np.ones(d.shape[:-1] + (1,)), d], axis=-1)   # (..., m, 3)
+        normal_eq = np.einsum("...m,...mi,...mj->...ij", w, design, design)
+        rhs = np.einsum("...m,...mi,...m->...i", w, design, h)
         a_g = np.linalg.solve(normal_eq + 1e-9 * np.eye(3), rhs[..., None])[..., 0]
-        plane = np.stack([-a_g[:, 1], np.ones(f), -a_g[:, 2]], -1)
+        plane = np.stack([-a_g[..., 1], np.ones(a_g.shape[:-1]), -a_g[..., 2]], -1)
         plane /= np.linalg.norm(plane, axis=-1, keepdims=True)
         # over a few frames: a foot that lands on a bump eases the body up, not in a jump
-        plane = gaussian_filter1d(plane, smooth, axis=0, mode="nearest")
+        plane = gaussian_filter1d(plane, smooth, axis=-2, mode="nearest")
         quats = orientations(headings, plane / np.linalg.norm(plane, axis=-1, keepdims=True))
-    offsets = rotate(quats[:, None], feet)
-    spots = xz[:, None] + offsets[..., [0, 2]]
-    heights = field.height_at(spots[..., 0], spots[..., 1])
+    offsets = rotate(quats[..., None, :], feet)
+    heights = field.height_at(xz[..., None, 0] + offsets[..., 0],
+                              xz[..., None, 1] + offsets[..., 2])
     # the root's height: weighted feet on the terrain right under them
-    want = heights + rest[None] - offsets[..., 1]                             # (f, n)
-    total = weights.sum(axis=1)
-    y = (weights * want).sum(axis=1) / np.maximum(total, 1e-9)
-    y = gaussian_filter1d(y, smooth, mode="nearest")
-    return np.stack([positions[:, 0], y, positions[:, 2]], -1), quats
+    want = heights + rest[..., None, :] - offsets[..., 1]                     # (..., f, n)
+    y = (weights * want).sum(axis=-1) / np.maximum(weights.sum(axis=-1), 1e-9)
+    y = gaussian_filter1d(y, smooth, axis=-1, mode="nearest")
+    return np.stack([positions[..., 0], y, positions[..., 2]], -1), quats

@@ -27,6 +27,7 @@ class PopulationConfig:
     scale_jitter: float = 0.15       # each instance scaled by 1 +- this
     motion: str = "run"              # run across the terrain, or idle in place
     slope_limit: float = 25.0        # degrees: no placing, and no running, on steeper ground
+    avoid_limit: int = 2000          # plan running paths around each other up to this many
     altitude: tuple[float, float] = (0.0, 0.9)   # the band of relative height they live in
 
 
@@ -41,8 +42,13 @@ def population(ctx, cfg: PopulationConfig) -> None:
     with phase(f"world: population ({cfg.count} creatures)"):
         instances = place_population(ctx.streams["placement"], field, info, cfg)
         if cfg.motion == "run":
+            avoid = len(instances) <= cfg.avoid_limit
+            if not avoid:
+                log.warning("world: %d running creatures are more than population.avoid_limit "
+                            "(%d): their paths are not planned around each other, and some "
+                            "may pass through each other", len(instances), cfg.avoid_limit)
             run_across(instances, field, info, shot.frames, shot.fps, ctx.streams["motion"],
-                       cfg.slope_limit)
+                       cfg.slope_limit, avoid=avoid)
     ctx.artifacts["instances"] = instances
     ctx.summary = (f"{len(instances)} of {cfg.count} creatures placed, "
                    f"{'running' if cfg.motion == 'run' else 'idle'}")
@@ -99,6 +105,7 @@ TURN_RATES = (4.0, 60.0)   # degrees a second: the slowest and fastest turns
 
 
 BODY_CIRCLES = 5   # circles along a body that the creatures steer by
+STAND_CHUNK = 500  # creatures stood on the ground at once (memory: about 100 KB each)
 
 
 def body_circles(clip: dict) -> np.ndarray:
@@ -123,9 +130,12 @@ def body_circles(clip: dict) -> np.ndarray:
 
 
 def planted_weights(feet: np.ndarray) -> np.ndarray:
-    """(F, n) how planted each foot of feet (F, n, 3) is: 1 on the ground, falling smoothly
-    to 0.01 once it is a quarter of its lift up (so weights that follow it never jump)."""
-    lift = (feet[..., 1] - feet[..., 1].min(axis=0)) / max(float(np.ptp(feet[..., 1])), 1e-9)
+    """(..., F, n) how planted each foot of feet (..., F, n, 3) (frames of one or more
+    creatures) is: 1 on the ground, falling smoothly to 0.01 once it is a quarter of its
+    lift up (so weights that follow it never jump)."""
+    y = feet[..., 1]
+    lift = (y - y.min(axis=-2, keepdims=True)) / np.maximum(
+        np.ptp(y, axis=(-2, -1), keepdims=True), 1e-9)
     return np.clip(1.0 - 4.0 * lift, 0.0, 1.0) ** 2 + 0.01
 
 
@@ -155,12 +165,14 @@ def turn_rate(clip: dict, fps: float) -> float:
 
 
 def run_across(instances: list[dict], field: Heightfield, info: dict, frames: int, fps: float,
-               rng: np.random.Generator, slope_limit: float) -> None:
+               rng: np.random.Generator, slope_limit: float, avoid: bool = True) -> None:
     """Give every instance a path over the terrain at its species' speed (stride x cycle
-    frequency, scaled with the instance, so the feet do not skate), its body tilted to the
-    plane under its feet, a phase offset into its run cycle, and on every frame the height
-    that puts its lowest foot on the terrain itself (so no foot sinks into a bump and the
-    planted one does not float over a hollow)."""
+    frequency, scaled with the instance, so the feet do not skate) and a phase offset into
+    its run cycle. Paths turn about the middle of the planted feet, no faster than keeps
+    their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
+    other. On every frame the body stands on the plane through the terrain under its
+    planted feet (routes.stand_on), so they meet the ground as nearly as a rigid body can,
+    without popping as feet land and lift."""
     from bestiary.geometry.routes import ground_planes, orientations, stand_on, walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
@@ -170,36 +182,46 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     box = np.array([info[row["species"]]["footprint"] for row in instances]) * scales[:, None]
     circles = {name: body_circles(clip) for name, clip in info.items()}
     bodies = np.stack([circles[row["species"]] for row in instances]) * scales[:, None, None]
-    turn_rates = np.array([turn_rate(info[row["species"]], fps) for row in instances])
-    phases = [int(rng.integers(max(info[row["species"]]["cycle"], 1))) for row in instances]
-    # each plays clip frame (f + phase): its feet there, and the middle of the planted ones
-    played = [info[row["species"]]["feet"][(np.arange(frames) + phase)
-                                           % max(len(info[row["species"]]["feet"]), 1)]
-              * row["scale"] for row, phase in zip(instances, phases, strict=True)]
-    centres = np.stack([pivots(local) if local.shape[1] else np.zeros((frames, 2))
-                        for local in played])
+    rate_of = {name: turn_rate(clip, fps) for name, clip in info.items()}
+    turn_rates = np.array([rate_of[row["species"]] for row in instances])
+    phases = np.array([int(rng.integers(max(info[row["species"]]["cycle"], 1)))
+                       for row in instances])
+    # each plays clip frame (f + phase): the middle of its planted feet there
+    pivot_of = {name: pivots(clip["feet"]) if clip["feet"].shape[1] else
+                np.zeros((max(len(clip["feet"]), 1), 2)) for name, clip in info.items()}
+    centres = np.stack([pivot_of[row["species"]][(np.arange(frames) + phase)
+                                                 % len(pivot_of[row["species"]])] * row["scale"]
+                        for row, phase in zip(instances, phases, strict=True)])
     paths = walk(field, starts, headings, speeds, frames, fps, rng, slope_limit=slope_limit,
-                 turn_rate=turn_rates, bodies=bodies, pivots=centres)
+                 turn_rate=turn_rates, bodies=bodies if avoid else None, pivots=centres)
     # pitch and roll to the plane under the feet: sampled over most of the body's footprint
     normals, ground = ground_planes(field, paths.positions, paths.headings, 0.8 * box[:, 0],
                                     0.8 * box[:, 1], 0.8 * box[:, 2])
+    placed = paths.positions.copy()
+    placed[..., 1] = ground - np.array([info[row["species"]]["low"] for row in instances]
+                                       )[:, None] * scales[:, None]
     quats = orientations(paths.headings, normals)
+    species = np.array([row["species"] for row in instances])
+    for name, clip in info.items():
+        feet = clip["feet"]
+        mine = np.flatnonzero(species == name)
+        if not feet.shape[1] or not len(mine):
+            continue
+        # a planted foot joint sits its stance height above the sole (the skin's lowest
+        # point); creatures of a species stand on the ground together, a chunk at a time
+        rest = feet[..., 1].min(axis=0) - clip["low"]                            # (feet,)
+        for chunk in np.array_split(mine, max(1, len(mine) // STAND_CHUNK)):
+            frame = (np.arange(frames)[None] + phases[chunk][:, None]) % len(feet)
+            local = feet[frame] * scales[chunk, None, None, None]          # (g, f, feet, 3)
+            placed[chunk], quats[chunk] = stand_on(
+                field, placed[chunk], paths.headings[chunk], local, planted_weights(local),
+                rest[None] * scales[chunk, None], normals[chunk], ground[chunk])
     for k, row in enumerate(instances):
         clip = info[row["species"]]
-        scale, phase_frames, feet, local = row["scale"], phases[k], clip["feet"], played[k]
-        placed = paths.positions[k].copy()
-        placed[:, 1] = ground[k] - clip["low"] * scale
-        orientation = quats[k]
-        if feet.shape[1]:
-            # a planted foot joint sits its stance height above the sole (the skin's lowest
-            # point)
-            rest = (feet[..., 1].min(axis=0) - clip["low"]) * scale              # (feet,)
-            placed, orientation = stand_on(field, placed, paths.headings[k], local,
-                                           planted_weights(local), rest, normals[k],
-                                           ground[k])
+        phase_frames = int(phases[k])
         # the run's extents on the instance's own timeline: every sample, `phase` frames on
         extents = [(t - phase_frames, value) for t, value in sorted(clip["extents"].items())]
         row["payload"] = row["asset"].replace(".usda", "_payload.usdc")
-        row["motion"] = {"translations": placed, "orientations": orientation,
+        row["motion"] = {"translations": placed[k], "orientations": quats[k],
                          "offset": -float(phase_frames), "speed": float(speeds[k]),
                          "extents": extents}

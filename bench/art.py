@@ -143,7 +143,9 @@ def emit_crowd(name: str, figures: dict, creatures: int) -> None:
          footprints_overlapping=len(figures["pairs"]),
          footprints_most_at_once=figures["most_at_once"],
          bodies_touching=len(figures["touching"]), bodies_most_at_once=figures["most_touching"],
-         pop_cm_per_frame2=round(figures["pop"] * 100, 2))
+         pop_cm_per_frame2=round(figures["pop"] * 100, 2),
+         sinking_over_5cm=int((figures["sinks"] > 0.05).sum()),
+         sink_worst_cm=round(float(figures["sinks"].max(initial=0.0)) * 100, 1))
 
 
 def _wxyz(q) -> np.ndarray:

@@ -56,8 +56,10 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
     stances' slides (fractions of the instance's stride), the overlapping pairs and the
     most at once (footprint rectangles), and the root's largest vertical step change
     between frames (metres per frame, the body popping); and the pairs whose bodies touch
-    (their posed body spheres overlap: "bones", "bone_radii") and the most at once."""
-    gaps, slides, centres, headings, boxes, pops = [], [], [], [], [], [0.0]
+    (their posed body spheres overlap: "bones", "bone_radii") and the most at once; and
+    per instance, how deep the spheres of its body, tail, neck and head (not its legs) go
+    into the ground at worst (metres; negative: they stay above it)."""
+    gaps, slides, centres, headings, boxes, pops, sinks = [], [], [], [], [], [0.0], []
     for run in runs:
         clip, scale, phase = info[run["species"]], run["scale"], run["phase"]
         moves, quats = run["translations"], run["orientations"]
@@ -67,6 +69,15 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
         boxes.append(np.array(clip["footprint"]) * scale)
         if len(moves) > 2:
             pops.append(float(np.abs(np.diff(moves[:, 1], 2)).max()))
+        if len(clip.get("bone_radii", ())):
+            # how deep the body's lowest sphere off the legs goes into the ground
+            bones = clip["bones"][(np.arange(len(moves)) + phase) % len(clip["bones"])] * scale
+            spheres = moves[:, None] + rotate(quats[:, None], bones)            # (f, s, 3)
+            body = ~clip["bone_on_leg"]              # the legs stand on the ground
+            if body.any():
+                spheres = spheres[:, body]
+                bottoms = spheres[..., 1] - clip["bone_radii"][body] * scale
+                sinks.append(float((height(spheres[..., 0], spheres[..., 2]) - bottoms).max()))
         if not clip["feet"].shape[1]:
             continue
         feet = feet_in_world(moves, quats, clip["feet"], phase, scale)
@@ -87,7 +98,7 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
     return {"gaps": np.concatenate(gaps) if gaps else np.zeros(0),
             "slides": np.concatenate(slides) if slides else np.zeros(0),
             "pairs": pairs, "most_at_once": most, "touching": touched,
-            "most_touching": most_touching, "pop": max(pops)}
+            "most_touching": most_touching, "pop": max(pops), "sinks": np.array(sinks)}
 
 
 def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndarray]:

@@ -199,8 +199,10 @@ def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
     """{"bones": (len(times), s, 3) skeleton-space centres of spheres along every bone as
     the run poses them, "bone_radii": (s,) their radii (metres): how far the skin points
     weighted mostly to the bone lie from it (the median), so two creatures'
-    spheres meet where their skins do}. Empty for an asset without a bound skin."""
-    empty = {"bones": np.zeros((len(times), 0, 3)), "bone_radii": np.zeros(0)}
+    spheres meet where their skins do, "bone_on_leg": (s,) which are on a leg (by the
+    joint's name)}. Empty for an asset without a bound skin."""
+    empty = {"bones": np.zeros((len(times), 0, 3)), "bone_radii": np.zeros(0),
+             "bone_on_leg": np.zeros(0, dtype=bool)}
     body = root.GetChild("Body")
     if not times or not root.IsA(UsdSkel.Root) or not body:
         return empty
@@ -222,6 +224,7 @@ def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
     rest = np.array(query.ComputeJointSkelTransforms(Usd.TimeCode.Default()))[:, 3, :3]
     posed = np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[:, 3, :3]
                       for t in times])                                     # (F, j, 3)
+    names = [str(j).split("/")[-1] for j in query.GetJointOrder()]
     ends, starts, shares, radii = [], [], [], []
     for j in range(len(parents)):
         mine = points[owner == j]
@@ -239,7 +242,12 @@ def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
             shares.append(share)
     t = np.array(shares)[None, :, None]
     centres = (1 - t) * posed[:, starts] + t * posed[:, ends]
-    return {"bones": centres, "bone_radii": np.array(radii)}
+    # the legs' spheres, which stand on the ground (the body plan's and the parts' names)
+    legs = np.array([any(w in names[j] for w in LEG_WORDS) for j in ends], dtype=bool)
+    return {"bones": centres, "bone_radii": np.array(radii), "bone_on_leg": legs}
+
+
+LEG_WORDS = ("leg", "hip", "knee", "ankle", "foot", "toe", "paw", "hoof")
 
 
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

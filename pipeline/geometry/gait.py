@@ -312,7 +312,7 @@ class _RunSearch:
 
     def clip(self, share: float) -> Clip:
         plan, stance, length = self._plan(share, self.params)
-        clip = _bake(self.skeleton, plan, self.legs, "run", self.gait, self.params.fps,
+        clip = _bake_tails_up(self.skeleton, plan, self.legs, "run", self.gait, self.params.fps,
                      self.cycle)
         clip.root_motion = np.array([0.0, 0.0, length])
         clip.speed = length / (self.cycle / self.params.fps)
@@ -457,7 +457,7 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams = GaitParams(),
         # arms hang loose and drift with the breath, a little out of step side to side
         plan.add(j, [1.0, 0.0, 0.0], np.radians(6.0) * wave(BREATH_SECONDS, 0.8 * side))
         plan.add(j, [0.0, 0.0, 1.0], side * np.radians(3.0) * shift)
-    clip = _bake(skeleton, plan, legs, "idle", "idle", params.fps, n_frames)
+    clip = _bake_tails_up(skeleton, plan, legs, "idle", "idle", params.fps, n_frames)
     clip.root_motion, clip.speed = np.zeros(3), 0.0
     clip.stance = {leg.foot: np.ones(n_frames, dtype=bool) for leg in legs}
     return clip
@@ -592,6 +592,54 @@ def _fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
         if crouch is not None:
             return float(length), max(crouch, 0.0)
     return 0.1 * stride, max_crouch
+
+
+TAIL_ROOM = 0.25   # sections a swaying tail keeps above the ground (less, if it rests lower)
+
+
+def _bake_tails_up(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str,
+                   fps: float, cycle: int) -> Clip:
+    """_bake, with each tail lifted at its root (a steady pitch up) as far as keeps its
+    joints' spheres TAIL_ROOM sections above the ground on every frame, or as high as
+    they rest if that is lower: a hanging tail's sway and the run's crouch would otherwise
+    swing it through the floor."""
+    clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
+    roots = _first_of_role(skeleton, "tail")
+    if not roots or not legs:
+        return clip
+    pos, radii, parents = skeleton.positions, skeleton.radii, skeleton.parents
+    ground = float((pos[:, 1] - radii).min())
+    section = float(radii[int(np.flatnonzero(parents < 0)[0])]) / 1.1   # the pelvis: 1.1
+    chains = {root: [j for j in range(len(parents)) if _descends(parents, j, root)]
+              for root in roots}
+    for _ in range(3):
+        lifts = {}
+        for root, chain in chains.items():
+            floor = np.minimum(pos[chain, 1] - radii[chain], ground + TAIL_ROOM * section)
+            bottoms = clip.world_positions[:, chain, 1] - radii[chain]            # (f, c)
+            short = floor[None] - bottoms
+            f, c = np.unravel_index(short.argmax(), short.shape)
+            if short[f, c] <= 1e-4:
+                continue
+            # the angle at the root that raises that joint by `short`
+            arm = np.linalg.norm(clip.world_positions[f, chain[c], [1, 2]]
+                                 - clip.world_positions[f, root, [1, 2]])
+            lifts[root] = float(np.arctan2(short[f, c], max(arm, 1e-6)))
+        if not lifts:
+            break
+        for root, angle in lifts.items():
+            plan.add(root, [1.0, 0.0, 0.0], np.full(len(plan.root_offset), angle))
+        clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
+    return clip
+
+
+def _descends(parents: np.ndarray, joint: int, root: int) -> bool:
+    """Whether `joint` is `root` or below it."""
+    while joint >= 0:
+        if joint == root:
+            return True
+        joint = int(parents[joint])
+    return False
 
 
 def _bake(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str,

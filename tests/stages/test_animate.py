@@ -242,20 +242,29 @@ def test_stride_follows_hip_height_and_cycle_frames_can_be_set():
     assert seed.speed == pytest.approx(seed.root_motion[2] * 24 / 15)
 
 
-def test_neighbouring_legs_never_touch_at_rest_in_the_run_or_the_idle():
-    # before the stride limit and the spaced hips, 78 of 78 random multi-pair plans had
-    # same-side legs passing through each other in the run
+@pytest.fixture(scope="module")
+def random_clips():
+    """(doc, skeleton, legs, run, idle) of 60 random body plans with legs."""
     from bestiary.genome.bodyplan import random_bodyplan
 
     rng = np.random.default_rng(3)
-    checked, full = 0, 0
+    out = []
     for i in range(60):
         doc = random_bodyplan(rng, f"r{i}")
         skel = run_artifacts(check_genome(doc, "<random>"), ("genome", "skeleton"))["skeleton"]
         legs = gait.find_legs(skel)
+        if legs:
+            out.append((doc, skel, legs, gait.run_cycle(skel), gait.idle_cycle(skel)))
+    return out
+
+
+def test_neighbouring_legs_never_touch_at_rest_in_the_run_or_the_idle(random_clips):
+    # before the stride limit and the spaced hips, 78 of 78 random multi-pair plans had
+    # same-side legs passing through each other in the run
+    checked, full = 0, 0
+    for doc, skel, legs, run, idle in random_clips:
         if len(legs) <= 2:
             continue
-        run, idle = gait.run_cycle(skel), gait.idle_cycle(skel)
         for pose in (skel.positions[None], run.world_positions, idle.world_positions):
             assert gait.leg_clearance(skel, legs, pose) >= 0.0, (doc, run.gait)
         h = gait.hip_height(skel, legs)
@@ -264,6 +273,24 @@ def test_neighbouring_legs_never_touch_at_rest_in_the_run_or_the_idle():
             skel, legs, gait.GAIT_DUTY[run.gait], 2.3 * h, 0.025 * h)[0]
         checked += 1
     assert checked >= 30 and full >= 0.8 * checked    # most keep their whole stride
+
+
+def test_tails_sway_above_the_ground_in_the_run_and_the_idle(random_clips):
+    # before the lift at the tail's root, 22 of 166 clips of random plans swung a tail
+    # through the floor (by up to 1.6 sections)
+    seen = 0
+    for doc, skel, _, run, idle in random_clips:
+        tails = [j for j, r in enumerate(skel.roles) if "tail" in r]
+        if not tails:
+            continue
+        ground = (skel.positions[:, 1] - skel.radii).min()
+        rest = skel.positions[tails, 1] - skel.radii[tails]
+        floor = np.minimum(rest, ground + 0.2 * 0.1 * doc["scale"])
+        for clip in (run, idle):
+            bottoms = clip.world_positions[:, tails, 1] - skel.radii[tails]
+            assert (bottoms >= floor[None] - 1e-6).all(), (doc, clip.name)
+        seen += 1
+    assert seen >= 20
 
 
 def test_leg_clearance_sees_legs_that_pass_through_each_other():

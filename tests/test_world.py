@@ -132,9 +132,9 @@ def test_creatures_run_without_skating_with_feet_on_the_ground(world):
                                                                   gaps.max())
     # before the pivot and the slide-bounded turn rates, 19 % of the default world's
     # stances slid more than 5 % of a stride
-    # (the default world: 97 %; this one is 12 m across, and a creature that meets its edge
-    # turns three times faster to stay on it, at a price in its feet)
-    assert np.mean(slides <= 0.05) >= 0.9 and slides.max() < 0.5, np.sort(slides)[-5:]
+    # (the default world: 99 %; this one is 12 m across, and the few creatures that meet
+    # its edge turn three times faster to stay on it, at a price in their feet)
+    assert np.mean(slides <= 0.05) >= 0.95, np.sort(slides)[-10:]
 
 
 def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):

@@ -54,6 +54,17 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
                                  np.radians(g.uniform(-70.0, 70.0, n_turns))]) for g in gens])
     pivots = np.zeros((k, frames, 2)) if pivots is None else pivots
     steer = _Steering(field, slope_limit, margin, fps, frames)
+    # one that would meet the edge before it could turn round sets off on the nearest
+    # heading that does not (else towards the centre): a sharp turn there would drag its
+    # planted feet
+    headings = np.array(headings, dtype=np.float64)
+    reach = (1.5 * speeds + speeds / np.radians(rates))[:, None, None]   # a turning radius
+    tries = headings[:, None] + PLAN_OFFSETS[None]                              # (k, C)
+    ahead = starts[:, None] + reach * np.stack([np.sin(tries), np.cos(tries)], -1)
+    inside = np.all(np.abs(ahead) <= steer.half, axis=-1)
+    first = inside.argmax(axis=1)
+    headings = np.where(inside.any(axis=1), tries[np.arange(k), first],
+                        np.arctan2(-starts[:, 0], -starts[:, 1]))
     if bodies is None:
         pos, heading = steer.run(starts, headings, speeds, rates, wander, pivots)
     else:
@@ -167,6 +178,12 @@ class _Steering:
         self.half = 0.5 * field.size - margin
         self.cos_limit = np.cos(np.radians(slope_limit))
 
+    @staticmethod
+    def edge_ahead(speeds: np.ndarray, rates: np.ndarray) -> np.ndarray:
+        """(k,) metres ahead to watch for the edge: 1.5 s, and room to turn half round at
+        `rates` degrees a second (a turning circle's diameter)."""
+        return speeds * 1.5 + 2.0 * speeds / np.radians(rates)
+
     def run(self, starts, headings, speeds, rates, wander, pivots
             ) -> tuple[np.ndarray, np.ndarray]:
         """(positions (k, f, 2), headings (k, f)) of k creatures from starts (k, 2) at
@@ -179,9 +196,7 @@ class _Steering:
         goal = heading.copy()
         turn_index = np.zeros(k, dtype=np.int64)
         max_turn = np.radians(rates) / fps
-        # metres ahead to watch for the edge: 1.5 s, and room to turn half round (a turning
-        # circle's diameter)
-        edge_ahead = speeds * 1.5 + 2.0 * speeds / (max_turn * fps)
+        edge_ahead = self.edge_ahead(speeds, rates)
         rows = np.arange(k)
         out_pos = np.zeros((k, frames, 2))
         out_heading = np.zeros((k, frames))

@@ -312,8 +312,8 @@ class _RunSearch:
 
     def clip(self, share: float) -> Clip:
         plan, stance, length = self._plan(share, self.params)
-        clip = _bake_tails_up(self.skeleton, plan, self.legs, "run", self.gait, self.params.fps,
-                     self.cycle)
+        clip = _bake_tails_up(self.skeleton, plan, self.legs, "run", self.gait,
+                              self.params.fps, self.cycle)
         clip.root_motion = np.array([0.0, 0.0, length])
         clip.speed = length / (self.cycle / self.params.fps)
         clip.stance = stance

@@ -87,14 +87,12 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
         gaps.append((feet[..., 1] - height(feet[..., 0], feet[..., 2]) - rest)[planted])
         stride = clip["speed"] * scale * clip["cycle"] / fps
         slides.append(stance_slides(feet, planted) / stride)
-    centres, headings, boxes = np.stack(centres), np.stack(headings), np.array(boxes)
-    pairs, most = overlapping_pairs(centres, headings, boxes)
-
     def touching(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.array([_bodies_touch(runs[i], runs[j], info, f) for i, j in
                          zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
 
-    touched, most_touching = overlapping_pairs(centres, headings, boxes, confirm=touching)
+    pairs, most, touched, most_touching = overlapping_pairs(
+        np.stack(centres), np.stack(headings), np.array(boxes), confirm=touching)
     return {"gaps": np.concatenate(gaps) if gaps else np.zeros(0),
             "slides": np.concatenate(slides) if slides else np.zeros(0),
             "pairs": pairs, "most_at_once": most, "touching": touched,
@@ -137,15 +135,18 @@ def body_boxes(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray
 
 
 def overlapping_pairs(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray,
-                      margin: float = 0.0, confirm=None) -> tuple[set[tuple[int, int]], int]:
+                      margin: float = 0.0, confirm=None
+                      ) -> tuple[set[tuple[int, int]], int, set[tuple[int, int]], int]:
     """(the pairs of instances whose footprint rectangles, grown by `margin` metres, overlap
-    on some frame, the most pairs overlapping on one frame). Candidate pairs come from a
-    k-d tree of bounding circles; each is then decided by the separating-axis test, and
-    then, given `confirm(frame, a (m,), b (m,)) -> (m,) bool`, by that."""
+    on some frame, the most pairs overlapping on one frame, and the same two for the pairs
+    `confirm(frame, a (m,), b (m,)) -> (m,) bool` then confirms; without it, the same
+    again). Candidate pairs come from a k-d tree of bounding circles; each is then decided
+    by the separating-axis test."""
     boxes = body_boxes(centres, headings, footprint + np.array([margin, -margin, margin]))
     reach = np.hypot(np.maximum(footprint[:, 0], -footprint[:, 1]), footprint[:, 2]) + margin
     pairs: set[tuple[int, int]] = set()
-    most = 0
+    confirmed: set[tuple[int, int]] = set()
+    most = most_confirmed = 0
     for f in range(centres.shape[1]):
         tree = cKDTree(centres[:, f])
         near = tree.query_pairs(2.0 * float(reach.max()), output_type="ndarray")
@@ -155,11 +156,13 @@ def overlapping_pairs(centres: np.ndarray, headings: np.ndarray, footprint: np.n
         close = np.linalg.norm(centres[a, f] - centres[b, f], axis=1) <= reach[a] + reach[b]
         a, b = a[close], b[close]
         hit = _rectangles_overlap(boxes[a, f], boxes[b, f])
-        if confirm is not None and hit.any():
-            hit[hit] = confirm(f, a[hit], b[hit])
         most = max(most, int(hit.sum()))
         pairs.update(zip(a[hit].tolist(), b[hit].tolist(), strict=True))
-    return pairs, most
+        if confirm is not None and hit.any():
+            hit[hit] = confirm(f, a[hit], b[hit])
+        most_confirmed = max(most_confirmed, int(hit.sum()))
+        confirmed.update(zip(a[hit].tolist(), b[hit].tolist(), strict=True))
+    return pairs, most, confirmed, most_confirmed
 
 
 def _rectangles_overlap(p: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -80,7 +80,6 @@ PLAN_OFFSETS = np.radians([0.0, -20.0, 20.0, -40.0, 40.0, -60.0, 60.0, -90.0, 90
 # ...each with the creature's own wander, its wander mirrored, and none (straight on): a
 # scale for the times of the turns and for the turns
 PLAN_VARIANTS = np.array([[1.0, 1.0], [1.0, -1.0], [1.0, 0.0]])
-PLAN_STEP = 1     # paths are compared on every PLAN_STEP-th frame, with the way between spare
 PLAN_ROOM = 0.1   # metres two bodies' circles keep apart beyond their radii
 
 
@@ -95,9 +94,7 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
     k = len(starts)
     radii = bodies[..., 1]                                                    # (k, c)
     window = max(1, round(fps))
-    # how far a body moves between the frames compared (half of it each side)
-    spare_room = 0.5 * speeds * (PLAN_STEP - 1) / fps
-    grow = radii.max(axis=1) + 0.5 * PLAN_ROOM + spare_room
+    grow = radii.max(axis=1) + 0.5 * PLAN_ROOM
 
     def walk_candidates(group: np.ndarray, offsets: np.ndarray, variants: np.ndarray):
         """(positions (g, C, f, 2), headings (g, C, f), circles (g, C, f, c, 2), window
@@ -140,11 +137,10 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
                       (mine_high[:, None] >= low[others][None]), axis=-1)    # (C, n, W)
         for n, w in zip(*np.nonzero(meet.any(axis=0)), strict=True):
             j, some = others[n], np.flatnonzero(meet[:, n, w])
-            frames_w = slice(w * window, min((w + 1) * window, frames), PLAN_STEP)
+            frames_w = slice(w * window, min((w + 1) * window, frames))
             apart = mine[some, frames_w][:, :, :, None] - circles[j, frames_w][None, :, None]
             d = np.sqrt(np.einsum("ctabx,ctabx->ctab", apart, apart))
-            gap = d - (radii[i][:, None] + radii[j][None] + PLAN_ROOM + spare_room[i]
-                       + spare_room[j])
+            gap = d - (radii[i][:, None] + radii[j][None] + PLAN_ROOM)
             room[some] = np.minimum(room[some], gap.min(axis=(1, 2, 3)))
         return room
 

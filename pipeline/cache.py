@@ -256,16 +256,22 @@ def pack(entry: Entry, stage: str, key: str) -> bytes:
     arrays: list[np.ndarray] = []
     artifacts = encode(entry.artifacts, arrays)
     buffer = io.BytesIO()
+
+    def member(name: str) -> zipfile.ZipInfo:
+        # a fixed date: by default zipfile stamps each member with the clock, and the same
+        # entry would pack to other bytes a second later
+        return zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as archive:
-        archive.writestr("meta.json", json.dumps({"stage": stage, "key": key,
-                                                  "summary": entry.summary}))
-        archive.writestr("artifacts.json", json.dumps(artifacts))
+        archive.writestr(member("meta.json"), json.dumps({"stage": stage, "key": key,
+                                                          "summary": entry.summary}))
+        archive.writestr(member("artifacts.json"), json.dumps(artifacts))
         for index, array in enumerate(arrays):
             raw = io.BytesIO()
             np.lib.format.write_array(raw, array, allow_pickle=False)   # keeps 0-d as 0-d
-            archive.writestr(f"arrays/{index}.npy", raw.getvalue())
+            archive.writestr(member(f"arrays/{index}.npy"), raw.getvalue())
         for relative, data in entry.files.items():
-            archive.writestr(f"files/{relative}", data)
+            archive.writestr(member(f"files/{relative}"), data)
     return buffer.getvalue()
 
 

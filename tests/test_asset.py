@@ -1,8 +1,9 @@
 """The creature asset: layer metadata, model hierarchy, UsdSkel layout and provenance."""
 
+import numpy as np
 import pytest
 from conftest import EXAMPLES
-from pxr import Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdSkel
+from pxr import Kind, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, UsdSkel, Vt
 
 from bestiary.genome.formats import load_genome
 from bestiary.runner import load_pipeline_config, run_iter
@@ -114,3 +115,43 @@ def test_a_union_sweep_is_authored_with_normals_and_validates_clean(tmp_path):
     counts = body.GetFaceVertexCountsAttr().Get()
     assert sum(1 for c in counts if c == 4) > len(counts) / 2
     assert check_file(folder / f"{name}.usda") == []
+
+
+def test_eyes_are_rigid_meshes_of_their_own_that_follow_their_head(built):
+    folder, genome = built
+    stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))
+    root = stage.GetDefaultPrim()
+    eyes = [p for p in root.GetChildren() if p.GetName().startswith("Eye_")]
+    heads = {"lizard": 1, "hydra": 3}[genome.name]
+    assert len(eyes) == 2 * heads
+    skel = UsdSkel.Skeleton(root.GetChild("Skel"))
+    joints = list(skel.GetJointsAttr().Get())
+    cache = UsdSkel.Cache()
+    cache.Populate(UsdSkel.Root(root), Usd.PrimDefaultPredicate)
+    query = cache.GetSkelQuery(skel)
+    root.GetVariantSets().GetVariantSet("animation").SetVariantSelection("idle")
+    frames = [1.0, 12.0, 30.0]
+    for prim in eyes:
+        binding = UsdSkel.BindingAPI(prim)
+        indices, weights = binding.GetJointIndicesPrimvar(), binding.GetJointWeightsPrimvar()
+        assert indices.GetInterpolation() == weights.GetInterpolation() == "constant"
+        assert indices.GetElementSize() == 1 and list(weights.Get()) == [1.0]
+        head = joints[indices.Get()[0]]
+        assert head.split("/")[-1].startswith("head") and prim.GetName().endswith(("_L", "_R"))
+        material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+        assert material.GetPath() == root.GetPath().AppendPath("Looks/Eye")
+        skinning = cache.GetSkinningQuery(prim)
+        rest = UsdGeom.Mesh(prim).GetPointsAttr().Get()
+        posed = []
+        for frame in frames:
+            xforms = query.ComputeSkinningTransforms(Usd.TimeCode(frame))
+            points = Vt.Vec3fArray(rest)
+            assert skinning.ComputeSkinnedPoints(xforms, points, Usd.TimeCode(frame))
+            world = query.ComputeJointSkelTransforms(Usd.TimeCode(frame))
+            head_at = np.array(world[indices.Get()[0]].ExtractTranslation())
+            posed.append((np.array(points), head_at))
+        # rigid: the same distances to the head on every frame, while the head looks around
+        spans = [np.linalg.norm(p - h, axis=1) for p, h in posed]
+        assert np.allclose(spans[0], spans[1], atol=1e-4)
+        assert np.allclose(spans[0], spans[2], atol=1e-4)
+        assert np.abs(posed[0][0] - posed[2][0]).max() > 1e-3

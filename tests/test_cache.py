@@ -60,7 +60,7 @@ def test_a_planted_pickle_runs_nothing_and_changes_nothing(reference, tmp_path):
     payload = pickle.dumps(Planted(marker))
     cache_dir = copy_cache(cache_dir, tmp_path)
     entries = sorted(cache_dir.rglob("*.entry"))
-    assert len(entries) == 9          # every cached stage (validate is never cached)
+    assert len(entries) == 10         # every cached stage (validate is never cached)
     for entry in entries:
         # even with a digest line that matches, the body is not a zip of data
         entry.write_bytes(StageCache(cache_dir)._digest_line(payload) + payload)
@@ -240,14 +240,14 @@ def test_cache_info_and_clear(reference, tmp_path, cli):
     result = cli("cache", "info", "--cache-dir", cache_dir, "--json")
     assert result.code == 0
     info = json.loads(result.out)
-    assert info["entries"] == 9 and info["bytes"] > 0
+    assert info["entries"] == 10 and info["bytes"] > 0
     assert info["code_identity"] == code_identity()
-    assert set(info["stages"]) == {"genome", "skeleton", "mesh", "smooth", "uv", "texture",
-                                   "rig", "animate", "asset"}
+    assert set(info["stages"]) == {"genome", "skeleton", "mesh", "smooth", "eyes", "uv",
+                                   "texture", "rig", "animate", "asset"}
     text = cli("cache", "info", "--cache-dir", cache_dir)
-    assert "9 entries" in text.out
+    assert "10 entries" in text.out
     cleared = cli("cache", "clear", "--cache-dir", cache_dir)
-    assert cleared.code == 0 and "removed 9 entries" in cleared.out
+    assert cleared.code == 0 and "removed 10 entries" in cleared.out
     assert not list(cache_dir.rglob("*.entry"))
 
 
@@ -260,3 +260,15 @@ def test_entries_round_trip_every_artifact_exactly(reference):
         again = cache_module.unpack(pack(entry, stage, path.stem), stage, path.stem)
         assert hashlib.sha256(pack(again, stage, path.stem)).digest() == \
             hashlib.sha256(pack(entry, stage, path.stem)).digest()
+
+
+def test_an_entry_packs_to_the_same_bytes_a_second_later(monkeypatch):
+    # zipfile stamps members with the clock unless told a date: the entry's bytes (and the
+    # digest over them) must not depend on when it was packed
+    import time as time_module
+
+    entry = cache_module.Entry({"x": np.arange(3)}, {"textures/a.png": b"png"}, "one line")
+    first = pack(entry, "mesh", "k" * 64)
+    later = time_module.time() + 3600.0
+    monkeypatch.setattr(time_module, "time", lambda: later)
+    assert pack(entry, "mesh", "k" * 64) == first

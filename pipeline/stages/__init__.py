@@ -5,6 +5,7 @@ package registers them all."""
 from bestiary.stages import (  # noqa: F401
     animate,
     asset,
+    eyes,
     genome,
     mesh,
     rig,
@@ -18,6 +19,6 @@ from bestiary.stages import (  # noqa: F401
 )
 from bestiary.stages.world import WORLD_ORDER  # noqa: F401
 
-BUILTIN_ORDER = ("genome", "skeleton", "mesh", "smooth", "uv", "texture", "rig", "animate",
-                 "asset", "validate")
+BUILTIN_ORDER = ("genome", "skeleton", "mesh", "smooth", "eyes", "uv", "texture", "rig",
+                 "animate", "asset", "validate")
 OPTIONAL = ("thumbnail",)    # built-in creature stages a stage list may add

@@ -12,7 +12,7 @@ class AssetConfig:
 
 
 @register_stage(name="asset", config=AssetConfig, requires=("skeleton",), provides=("asset",),
-                uses=("mesh", "lods", "weights", "animations", "uv", "looks"))
+                uses=("mesh", "lods", "weights", "animations", "uv", "looks", "eyes"))
 def asset(ctx, cfg: AssetConfig) -> None:
     """Write <name>.usda (interface) and <name>_payload.usdc (contents) to the staging folder."""
     from bestiary.usd.creature import CreatureData, creature_files, write_creature
@@ -27,11 +27,13 @@ def asset(ctx, cfg: AssetConfig) -> None:
     clips = tuple(ctx.artifacts.get("animations", ()))
     atlas = ctx.artifacts.get("uv")
     looks = tuple((look.name, look.files) for look in ctx.artifacts.get("looks", ()))
+    eyes = ctx.artifacts.get("eyes")
     data = CreatureData(skeleton=ctx.artifacts["skeleton"], lods=tuple(lods),
                         display_color=_earthy(hue), weights=weights, clips=clips,
                         fps=clips[0].fps if clips else 24.0,
                         atlas=(atlas.values, atlas.indices) if atlas is not None else None,
-                        looks=looks)
+                        looks=looks, eyes=eyes.eyes if eyes else (),
+                        eye_texture=eyes.texture if eyes else "")
     files = write_creature(ctx.staging_dir, ctx.name, data, ctx.provenance,
                            up_axis=cfg.up_axis, asset_version=cfg.asset_version)
     ctx.artifacts["asset"] = files

@@ -2,8 +2,8 @@
 for one, rendered with Mitsuba 3 (the render extra). Not in the default stage list; add it
 after `asset` and before `validate`:
 
-    bestiary build lizard.toml --set 'stages=["genome", "skeleton", "mesh", "smooth", "uv",
-        "texture", "rig", "animate", "asset", "thumbnail", "validate"]'
+    bestiary build lizard.toml --set 'stages=["genome", "skeleton", "mesh", "smooth", "eyes",
+        "uv", "texture", "rig", "animate", "asset", "thumbnail", "validate"]'
 
 The picture follows Omniverse's convention, `.thumbs/256x256/<name>.usda.png` beside the
 asset, and is published with it (it is part of the version's digest and file list).

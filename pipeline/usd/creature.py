@@ -4,7 +4,8 @@
                          `lod` and `animation` variant sets, payload -> ./<name>_payload.usdc
     <name>_payload.usdc  SkelRoot </Name> (skel:animationSource </Name/Anim>, extent per
                          frame) holding the Skeleton </Name/Skel>, the bound skins </Name/Body>
-                         (and LODs), the run </Name/Anim> and the idle </Name/Idle>
+                         (and LODs), the eyes </Name/Eye_head_L> (rigid, in every LOD, with
+                         </Name/Looks/Eye>), the run </Name/Anim> and the idle </Name/Idle>
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from bestiary.geometry.skeleton import Skeleton
 from bestiary.usd.convert import extent_of, matrix4d_array
 from bestiary.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
 from bestiary.usd.mesh import author_mesh
-from bestiary.usd.shading import author_look, author_st, bind
-from bestiary.usd.skel import author_animation, bind_mesh, extents_per_frame
+from bestiary.usd.shading import author_look, author_st, author_vertex_st, bind
+from bestiary.usd.skel import author_animation, bind_mesh, bind_rigid, extents_per_frame
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,12 @@ class CreatureData:
     fps: float = 24.0
     atlas: tuple | None = None   # LOD 0 st: (values (m, 2), face-vertex indices)
     looks: tuple = ()            # (name, {map kind: path}), the default first
+    eyes: tuple = ()             # geometry.eyes.Eye values, rigidly bound to their heads
+    eye_texture: str = ""        # the iris map, relative to the creature folder
+
+
+EYE_LOOK = "Eye"
+EYE_ROUGHNESS = 0.08             # wet: a sharp highlight
 
 
 LOD_PRIM = ("Body", "Body_lod1", "Body_lod2", "Body_lod3", "Body_lod4")
@@ -78,8 +85,11 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
         if level:
             prim.GetPrim().SetActive(False)
     look_paths = {}
-    if data.looks and data.atlas is not None:
+    if (data.looks and data.atlas is not None) or data.eyes:
         UsdGeom.Scope.Define(payload, root_path.AppendChild("Looks"))
+    if data.eyes:
+        _author_eyes(payload, root_path, skel_path, data)
+    if data.looks and data.atlas is not None:
         for look, maps in data.looks:
             path = root_path.AppendChild("Looks").AppendChild(look.capitalize())
             author_look(payload, path, maps)
@@ -143,6 +153,21 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
                        time_range=time_range, fps=data.fps)
     export_stage(interface, folder / files.interface)
     return files
+
+
+def _author_eyes(stage: Usd.Stage, root_path: Sdf.Path, skel_path: Sdf.Path,
+                 data: CreatureData) -> None:
+    """Each eye a closed mesh of its own beside the skins, bound rigidly to its head joint
+    and to the wet iris material, which every look and LOD shares."""
+    material = root_path.AppendChild("Looks").AppendChild(EYE_LOOK)
+    files = {"basecolor": data.eye_texture} if data.eye_texture else {}
+    author_look(stage, material, files, roughness=EYE_ROUGHNESS, colour=(0.05, 0.03, 0.02))
+    for eye in data.eyes:
+        prim = author_mesh(stage, root_path.AppendChild(eye.name), eye.mesh, (0.05, 0.03, 0.02))
+        bind_rigid(prim, skel_path, eye.joint)
+        if files:
+            author_vertex_st(prim, eye.st)
+        bind(prim.GetPrim(), material)
 
 
 def _author_look_variants(prim: Usd.Prim, look_paths: dict) -> None:

@@ -16,6 +16,13 @@ def author_st(mesh: UsdGeom.Mesh, values: np.ndarray, indices: np.ndarray) -> No
     st.SetIndices(Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, dtype=np.int32)))
 
 
+def author_vertex_st(mesh: UsdGeom.Mesh, values: np.ndarray) -> None:
+    """primvars:st: texCoord2f[], one per point (vertex): for a seamless map (an eye)."""
+    st = UsdGeom.PrimvarsAPI(mesh.GetPrim()).CreatePrimvar(
+        "st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+    st.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(values, dtype=np.float32)))
+
+
 def author_look(stage: Usd.Stage, path: Sdf.Path, files: dict, *,
                 roughness: float = 0.6, colour: tuple[float, float, float] | None = None
                 ) -> UsdShade.Material:

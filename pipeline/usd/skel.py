@@ -27,6 +27,16 @@ def bind_mesh(mesh: UsdGeom.Mesh, skeleton_path: Sdf.Path, joint_indices: np.nda
     binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
 
 
+def bind_rigid(mesh: UsdGeom.Mesh, skeleton_path: Sdf.Path, joint: int) -> None:
+    """SkelBindingAPI on a rigid part (an eye): the whole mesh follows one joint, through
+    constant jointIndices [joint] and jointWeights [1] of elementSize 1 (3.7)."""
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skeleton_path])
+    binding.CreateJointIndicesPrimvar(constant=True, elementSize=1).Set(Vt.IntArray([joint]))
+    binding.CreateJointWeightsPrimvar(constant=True, elementSize=1).Set(Vt.FloatArray([1.0]))
+    binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))
+
+
 def author_animation(stage: Usd.Stage, path: Sdf.Path, joints: list[str], clip: Clip,
                      first_frame: float = 1.0) -> UsdSkel.Animation:
     """A SkelAnimation with joints identical to the Skeleton's and translations, rotations

@@ -1,0 +1,175 @@
+"""Eyes: a pair of eyeballs on every head, and the iris they show (pure numpy).
+
+Each head (a joint with the "head" role whose parent has none) gets a left and a right eye,
+up and out to the side of its gaze, set into the skin so that a little over half of each
+eyeball stands out. The eyeball is an icosphere whose st is a planar projection along its
+own gaze: the middle of the texture (pupil, iris) looks out of the head, and the back half,
+which maps onto the same disc, stays inside the skin. Lengths are metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bestiary.geometry.mesh import Mesh
+from bestiary.geometry.props import icosphere
+from bestiary.geometry.skeleton import Skeleton
+
+# where an eye sits on its head: weights of forward, up and outward in its direction from
+# the head's centre (a little over 45 degrees out to the side, as on most mammals)
+EYE_DIRECTION = (0.62, 0.45, 0.64)
+SHOWS = 0.55          # share of the eyeball's radius that stands out of the skin
+SUBDIVISIONS = 3      # icosphere levels: 1280 triangles an eye
+IRIS_COLOURS = {      # sRGB, from photographs of animal eyes
+    "amber": (0.80, 0.50, 0.12), "gold": (0.78, 0.64, 0.22), "brown": (0.40, 0.22, 0.09),
+    "dark": (0.20, 0.11, 0.05), "green": (0.46, 0.55, 0.20), "blue": (0.52, 0.66, 0.76)}
+IRIS_ODDS = {"amber": 0.25, "gold": 0.15, "brown": 0.3, "dark": 0.2, "green": 0.07, "blue": 0.03}
+PUPILS = ("round", "slit", "bar")      # bar: the horizontal pupil of goats and sheep
+PUPIL_ODDS = (0.6, 0.3, 0.1)
+
+
+@dataclass(frozen=True, eq=False)
+class Eye:
+    """One eyeball, rigidly bound to its head. joint: the head joint's index; name: its prim
+    name ("Eye_head1_L"); mesh: a closed, outward-wound triangle Mesh in bind pose (metres);
+    st: (n, 2) float32, one per point."""
+
+    joint: int
+    name: str
+    mesh: Mesh
+    st: np.ndarray
+
+
+def head_joints(skeleton: Skeleton) -> list[int]:
+    """Indices of the joints that start a head: the "head" role on a joint whose parent has
+    none (a snout or jaw below it is part of the same head)."""
+    out = []
+    for j, roles in enumerate(skeleton.roles):
+        parent = int(skeleton.parents[j])
+        if "head" in roles and (parent < 0 or "head" not in skeleton.roles[parent]):
+            out.append(j)
+    return out
+
+
+def head_frame(skeleton: Skeleton, joint: int) -> np.ndarray:
+    """(3, 3) rows forward, up, left of a head: forward towards its snout (the mean of its
+    "head" children), else along the neck into it, else +Z; up is +Y made square to it."""
+    centre = skeleton.positions[joint]
+    children = [c for c in np.flatnonzero(skeleton.parents == joint)
+                if "head" in skeleton.roles[c]]
+    if children:
+        forward = skeleton.positions[children].mean(axis=0) - centre
+    elif skeleton.parents[joint] >= 0:
+        forward = centre - skeleton.positions[skeleton.parents[joint]]
+    else:
+        forward = np.array([0.0, 0.0, 1.0])
+    forward = _unit(forward, np.array([0.0, 0.0, 1.0]))
+    up = np.array([0.0, 1.0, 0.0]) - forward[1] * forward
+    up = _unit(up, np.array([0.0, 0.0, -1.0]) if forward[1] > 0 else np.array([0.0, 0.0, 1.0]))
+    return np.stack([forward, up, np.cross(up, forward)])
+
+
+def place_eyes(skeleton: Skeleton, skin: Mesh, *, size: float) -> list[Eye]:
+    """Two eyes a head, each of radius `size` x the head joint's radius, centred where the
+    skin along its direction from the head's centre lies, less (1 - SHOWS) of a radius. A
+    head whose skin that ray misses (a skin built without it) keeps the joint's radius."""
+    triangles = skin.triangles()
+    unit_points, unit_triangles = icosphere(SUBDIVISIONS)
+    eyes = []
+    for joint in head_joints(skeleton):
+        forward, up, left = head_frame(skeleton, joint)
+        centre, head_radius = skeleton.positions[joint], float(skeleton.radii[joint])
+        radius = size * head_radius
+        for side, sign in (("L", 1.0), ("R", -1.0)):
+            a, b, c = EYE_DIRECTION
+            gaze = _unit(a * forward + b * up + sign * c * left, forward)
+            reach = ray_exit(centre, gaze, skin.points, triangles)
+            reach = head_radius if reach is None else reach
+            middle = centre + gaze * (reach - (1.0 - SHOWS) * radius)
+            tilt = _unit(up - (up @ gaze) * gaze, forward)     # the texture's v, up the face
+            across = np.cross(tilt, gaze)                       # right-handed: (across, tilt, gaze)
+            basis = np.stack([across, tilt, gaze])             # rows
+            points = middle + radius * (unit_points @ basis)
+            st = (0.5 + 0.5 * unit_points[:, :2]).astype(np.float32)
+            name = f"Eye_{skeleton.names[joint]}_{side}"
+            eyes.append(Eye(joint, name, Mesh.from_triangles(points, unit_triangles), st))
+    return eyes
+
+
+def ray_exit(origin: np.ndarray, direction: np.ndarray, points: np.ndarray,
+             triangles: np.ndarray) -> float | None:
+    """Distance along unit `direction` from `origin` to the nearest triangle it crosses
+    ahead (Moller-Trumbore over all triangles at once), None when it crosses none.
+    points (n, 3), triangles (t, 3)."""
+    v0, v1, v2 = (points[triangles[:, k]] for k in range(3))
+    e1, e2 = v1 - v0, v2 - v0
+    p = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-15
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+    s = origin - v0
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+    return float(t[hit].min()) if hit.any() else None
+
+
+def eye_texture(resolution: int, iris: tuple[float, float, float], pupil: str,
+                rng: np.random.Generator) -> np.ndarray:
+    """(resolution, resolution, 3) sRGB base colour in [0, 1] of the eye's front, seen down
+    its gaze with v up: a pupil (round, a vertical slit or a horizontal bar) in an iris with
+    radial fibres, darker towards the pupil and ringed at its rim (the limbus)."""
+    if pupil not in PUPILS:
+        raise ValueError(f"pupil {pupil!r} is not one of {', '.join(PUPILS)}")
+    texel = 2.0 / resolution
+    axis = (np.arange(resolution) + 0.5) * texel - 1.0
+    x, y = np.meshgrid(axis, axis[::-1])           # row 0 is the top of the image (v = 1)
+    rho, angle = np.hypot(x, y), np.arctan2(y, x)
+    # radial fibres: a few seeded sines around the iris, finer towards the rim
+    fibres = np.zeros_like(rho)
+    for count, weight in ((17, 0.5), (31, 0.3), (53, 0.2)):
+        fibres += weight * np.sin(count * angle + rng.uniform(0, 2 * np.pi)
+                                  + 2.0 * np.sin(3 * angle + rng.uniform(0, 2 * np.pi)))
+    shade = 0.82 + 0.12 * fibres + 0.25 * _step(rho, 0.32, 0.6, texel)
+    colour = np.asarray(iris)[None, None, :] * np.clip(shade, 0.0, 1.2)[..., None]
+    limbus = _step(rho, 0.74, 0.84, texel)                 # 0 inside the iris, 1 beyond
+    colour = colour * (1.0 - 0.85 * limbus[..., None])
+    if pupil == "round":
+        inside = 0.3 - rho
+    elif pupil == "slit":
+        inside = 1.0 - np.hypot(x / 0.1, y / 0.5)
+        inside = inside * 0.1
+    else:
+        inside = (1.0 - np.hypot(x / 0.42, y / 0.13)) * 0.13
+    dark = np.clip(0.5 + inside / texel, 0.0, 1.0)        # antialiased over a texel
+    colour = colour * (1.0 - dark[..., None]) + 0.02 * dark[..., None]
+    return np.clip(colour, 0.0, 1.0).astype(np.float32)
+
+
+def choose_iris(name: str, rng: np.random.Generator) -> tuple[float, float, float]:
+    """The iris colour `name`, or for "auto" one drawn from IRIS_ODDS."""
+    if name == "auto":
+        names = list(IRIS_ODDS)
+        name = names[int(rng.choice(len(names), p=list(IRIS_ODDS.values())))]
+    return IRIS_COLOURS[name]
+
+
+def choose_pupil(name: str, rng: np.random.Generator) -> str:
+    """The pupil shape `name`, or for "auto" one drawn from PUPIL_ODDS."""
+    return PUPILS[int(rng.choice(len(PUPILS), p=PUPIL_ODDS))] if name == "auto" else name
+
+
+def _step(value: np.ndarray, low: float, high: float, texel: float) -> np.ndarray:
+    """A smooth 0 -> 1 ramp from `low` to `high` (at least a texel wide)."""
+    width = max(high - low, texel)
+    t = np.clip((value - low) / width, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-12 else fallback

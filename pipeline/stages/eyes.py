@@ -1,0 +1,59 @@
+"""eyes stage: a pair of eyeballs on every head, and their iris texture.
+
+The eyes are meshes of their own (geometry/eyes.py), set into the smoothed skin and later
+bound rigidly to their head joint, with a wet material of their own (`Looks/Eye`) in every
+look. The iris is one small sRGB PNG, `textures/<name>_eye_basecolor.png`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from bestiary.cache import allow_artifact_type
+from bestiary.geometry.eyes import Eye
+from bestiary.registry import register_stage
+
+allow_artifact_type(Eye)
+
+
+@dataclass(frozen=True, kw_only=True)
+class EyesConfig:
+    size: float = 0.3          # eyeball radius, as a share of the head joint's radius
+    iris: str = "auto"         # auto | amber | gold | brown | dark | green | blue
+    pupil: str = "auto"        # auto | round | slit | bar
+    resolution: int = 128      # iris texture, texels per side
+
+
+@dataclass(frozen=True)
+class EyeSet:
+    """The eyes of one creature: eyes (Eye, ...) and the iris map's path relative to the
+    creature folder ("" when the creature has no head)."""
+
+    eyes: tuple
+    texture: str
+
+
+allow_artifact_type(EyeSet)
+
+
+@register_stage(name="eyes", config=EyesConfig, requires=("skeleton", "mesh"),
+                provides=("eyes",), uses=("lods",))
+def eyes(ctx, cfg: EyesConfig) -> None:
+    """Place two eyes on every head of the finest skin and paint their iris."""
+    from bestiary.adapters.images import write_png
+    from bestiary.geometry.eyes import choose_iris, choose_pupil, eye_texture, place_eyes
+
+    skin = (ctx.artifacts.get("lods") or (ctx.artifacts["mesh"],))[0]
+    # the colours are drawn first, so that they do not depend on the number of heads
+    iris, pupil = choose_iris(cfg.iris, ctx.rng), choose_pupil(cfg.pupil, ctx.rng)
+    placed = tuple(place_eyes(ctx.artifacts["skeleton"], skin, size=cfg.size))
+    if not placed:
+        ctx.artifacts["eyes"] = EyeSet((), "")
+        ctx.summary = "no head: no eyes"
+        return
+    relative = f"textures/{ctx.name}_eye_basecolor.png"
+    write_png(ctx.output_path(relative), eye_texture(cfg.resolution, iris, pupil, ctx.rng),
+              colour_space="sRGB", stage="eyes")
+    ctx.artifacts["eyes"] = EyeSet(placed, relative)
+    ctx.summary = (f"{len(placed)} eyes on {len(placed) // 2} heads, {pupil} pupils, "
+                   f"{cfg.resolution}x{cfg.resolution} iris")

@@ -1,0 +1,106 @@
+"""Eyes (issue 21, readable anatomy): two a head, set into the skin, with a readable iris."""
+
+import numpy as np
+import pytest
+from conftest import EXAMPLES
+
+from bestiary.genome.formats import check_genome, load_genome
+from bestiary.geometry.eyes import (
+    PUPILS,
+    SHOWS,
+    eye_texture,
+    head_frame,
+    head_joints,
+    place_eyes,
+    ray_exit,
+)
+from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.runner import run_artifacts
+
+SKIN = ("genome", "skeleton", "mesh", "smooth")
+
+
+@pytest.fixture(scope="module")
+def lizard():
+    art = run_artifacts(load_genome(EXAMPLES / "lizard.toml"), SKIN)
+    return art["skeleton"], art["lods"][0]
+
+
+@pytest.fixture(scope="module")
+def hydra():
+    doc = {"format": "bodyplan", "name": "three_heads", "heads": 3, "leg_pairs": 2}
+    art = run_artifacts(check_genome(doc, "<test>"), SKIN)
+    return art["skeleton"], art["lods"][0]
+
+
+def test_when_a_creature_has_heads_then_each_gets_a_left_and_a_right_eye(lizard, hydra):
+    for skeleton, skin in (lizard, hydra):
+        heads = head_joints(skeleton)
+        eyes = place_eyes(skeleton, skin, size=0.3)
+        assert len(eyes) == 2 * len(heads)
+        assert sorted(e.joint for e in eyes) == sorted(heads * 2)
+        assert len({e.name for e in eyes}) == len(eyes)
+    assert len(head_joints(hydra[0])) == 3
+
+
+def test_when_eyes_are_placed_then_each_is_a_sound_sphere_standing_out_of_the_skin(lizard):
+    skeleton, skin = lizard
+    triangles = skin.triangles()
+    for eye in place_eyes(skeleton, skin, size=0.3):
+        report = check_mesh(eye.mesh.points, eye.mesh.face_counts, eye.mesh.face_indices)
+        assert report.sound, report.problems()
+        centre = eye.mesh.points.mean(axis=0)
+        radius = np.linalg.norm(eye.mesh.points - centre, axis=1)
+        assert np.allclose(radius, 0.3 * skeleton.radii[eye.joint], rtol=1e-6)
+        # along its gaze the eyeball reaches SHOWS of a radius beyond the skin
+        head = skeleton.positions[eye.joint]
+        gaze = (centre - head) / np.linalg.norm(centre - head)
+        skin_at = ray_exit(head, gaze, skin.points, triangles)
+        outside = np.linalg.norm(centre - head) + radius[0] - skin_at
+        assert outside == pytest.approx(SHOWS * radius[0], rel=1e-6)
+        assert np.all((eye.st >= 0) & (eye.st <= 1))
+
+
+def test_when_a_head_is_symmetric_then_its_eyes_mirror_each_other_and_sit_above_its_middle(
+        lizard):
+    skeleton, skin = lizard
+    left, right = place_eyes(skeleton, skin, size=0.3)
+    assert left.name.endswith("_L") and right.name.endswith("_R")
+    mirrored = right.mesh.points.mean(axis=0) * [-1.0, 1.0, 1.0]
+    assert np.allclose(left.mesh.points.mean(axis=0), mirrored, atol=2e-3)
+    forward, up, side = head_frame(skeleton, left.joint)
+    offset = left.mesh.points.mean(axis=0) - skeleton.positions[left.joint]
+    assert offset @ up > 0 and offset @ forward > 0 and offset @ side > 0   # +X is left
+
+
+def test_when_the_gaze_points_at_the_viewer_then_the_st_middle_is_the_front(lizard):
+    skeleton, skin = lizard
+    eye = place_eyes(skeleton, skin, size=0.3)[0]
+    centre = eye.mesh.points.mean(axis=0)
+    gaze = centre - skeleton.positions[eye.joint]
+    front = np.argmax((eye.mesh.points - centre) @ gaze)
+    assert np.allclose(eye.st[front], 0.5, atol=0.05)
+
+
+@pytest.mark.parametrize("pupil", PUPILS)
+def test_when_the_iris_is_painted_then_the_pupil_is_dark_the_iris_coloured_and_the_rim_dark(
+        pupil):
+    amber = (0.8, 0.5, 0.12)
+    image = eye_texture(128, amber, pupil, np.random.default_rng(3))
+    assert image.shape == (128, 128, 3) and image.dtype == np.float32
+    assert image[64, 64].max() < 0.05                          # the pupil's middle
+    iris = image[64, 64 + 38]                                   # rho 0.6, to the side
+    if pupil == "bar":
+        iris = image[64 - 38, 64]                               # above a horizontal bar
+    assert iris[0] > 0.4 and iris[0] > iris[1] > iris[2]      # amber
+    assert image[64, 64 + 53].max() < 0.25                     # rho 0.83, the limbus
+    if pupil == "slit":
+        assert image[64, 64 + 10].max() > 0.3                  # narrow across
+        assert image[64 - 25, 64].max() < 0.05                 # tall
+    again = eye_texture(128, amber, pupil, np.random.default_rng(3))
+    assert np.array_equal(image, again)
+
+
+def test_when_the_pupil_shape_is_unknown_then_it_is_a_value_error():
+    with pytest.raises(ValueError, match="pupil 'star'"):
+        eye_texture(64, (0.5, 0.5, 0.5), "star", np.random.default_rng(0))

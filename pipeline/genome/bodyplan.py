@@ -27,7 +27,10 @@ import numpy as np
 LEG_HEIGHT = {"mammal": 6.0, "insect": 4.0}  # spine height above the ground, in sections
 SPINE_STEP = 1.2        # sections between spine joints
 HEAD_RADIUS = 1.1       # sections
-SNOUT = (0.0, -0.25, 1.3)
+SNOUT = (0.0, -0.1, 1.45)          # the muzzle, from the head's centre, in sections
+SNOUT_RADIUS = 0.58
+JAW = (0.0, -0.95, 1.1)            # the lower jaw: its tip below the muzzle's makes the mouth
+JAW_RADIUS = 0.34
 HEAD_CLEARANCE = 2.3    # head centres at least this many head radii apart
 
 
@@ -294,8 +297,8 @@ def _arm(out: _Rows, pair: int, root: str) -> None:
 
 def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
                    pitch: float = 0.0) -> None:
-    """Neck n of `total` from the chest, fanned and raised `pitch` degrees, with a head and
-    snout at its end."""
+    """Neck n of `total` from the chest, fanned and raised `pitch` degrees, with a head at
+    its end: a muzzle ahead and a lower jaw below it, whose tips part at the mouth."""
     d = neck_direction(n, total, pitch)
     parent = chest
     first = 1.4
@@ -304,11 +307,19 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
         parent = out.add(f"neck{n + 1}_{k + 1}", parent, step, 0.55, ("neck",))
     head = out.add(f"head{n + 1}", parent, d * (first if sections == 0 else 1.2), HEAD_RADIUS,
                    ("head",))
-    out.add(f"snout{n + 1}", head, SNOUT, 0.6, ("head", "jaw"))
+    out.add(f"snout{n + 1}", head, SNOUT, SNOUT_RADIUS, ("head",))
+    out.add(f"jaw{n + 1}", head, JAW, JAW_RADIUS, ("head", "jaw"))
+
+
+# the spiral's angle from one joint of a curl to the next: its squash and shrinking radius
+# make a joint turn up to 1.5 times that, under 30 degrees
+CURL_STEP = math.radians(19.0)
 
 
 def tail_points(n: int, total: int, sections: int, tail_type: str) -> np.ndarray:
-    """(sections, 3) joint positions of tail n, in sections, relative to its root joint."""
+    """(k, 3) joint positions of tail n, in sections, relative to its root joint: one a
+    section along the straight part, and a curl (monkey, cat) sampled every CURL_STEP at
+    most, so k >= sections."""
     theta = fan_angle(n, total)
     lateral = 0.9 * math.cos(theta) if total > 1 else 0.0
     rise = math.sin(theta) if total > 1 else 1.0
@@ -330,7 +341,10 @@ def tail_points(n: int, total: int, sections: int, tail_type: str) -> np.ndarray
         # curl forwards over the back (+z), cat tails backwards (-z).
         sign = 1.0 if tail_type == "monkey" else -1.0
         a, b, c = 1.2, 0.9, 2.0
-        angles = np.linspace(0.0, 1.6 * math.pi, curl + 1)
+        # walked in steps of at most CURL_STEP, so the curl bends smoothly however few
+        # sections the plan gives it (each step a joint of its own)
+        steps = max(curl, math.ceil(1.6 * math.pi / CURL_STEP))
+        angles = np.linspace(0.0, 1.6 * math.pi, steps + 1)
         radii = a + b * (angles[::-1] / (1.6 * math.pi)) ** (1 / c)
         spiral = np.stack([np.zeros_like(angles), radii * np.sin(angles),
                            -sign * radii * (np.cos(angles) - 1.0) * 0.8 - radii * 0.0], axis=1)
@@ -355,7 +369,7 @@ def _tail(out: _Rows, n: int, total: int, root: str, sections: int, tail_type: s
     shape = np.diff(np.vstack([np.zeros(3), points + start]), axis=0)   # segments (k, 3)
     position, parent = np.zeros(3), root
     for k, segment in enumerate(shape):
-        radius = 0.6 - 0.3 * k / max(sections - 1, 1)
+        radius = 0.6 - 0.3 * k / max(len(shape) - 1, 1)
         lowest = radius + TAIL_CLEARANCE - base            # lowest height, from the root
         if position[1] + segment[1] < lowest:
             # re-aim the segment backwards along the ground, keeping its length

@@ -47,6 +47,7 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     scale = float(np.linalg.norm(hi - lo))
     base_seed = int(rng.integers(2**63))
+    mouths = mouth_bones(skeleton)
 
     def attributes(field_v: np.ndarray | None) -> np.ndarray:
         """(n, 9): point, normal, axial, limb, reaction-diffusion field (zeros without)."""
@@ -67,6 +68,7 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *
             corners = tris[raster.triangle.ravel()[ids]]
             bary = raster.barycentric.reshape(-1, 3)[ids]
             common = None
+            lips = None
             for (look, pattern, field), values, table in zip(prepared, maps, own, strict=True):
                 if table is None:      # every look without a field of its own shares these
                     common = common or _surface_sample(bary, shared[corners])
@@ -75,6 +77,9 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *
                     sample, at = _surface_sample(bary, table[corners])
                 value = pattern.value(sample, at[:, 8] if field is not None else None)
                 colour, h, r = coat(look, value, sample, palette, pattern.grain, scale)
+                if mouths:
+                    lips = mouth_line(sample.points, mouths) if lips is None else lips
+                    colour, h = colour * (1.0 - MOUTH_DARK * lips[:, None]), h * (1.0 - lips)
                 values[0][ids], values[1][ids], values[2][ids] = to_srgb(colour), h, r
 
         list(pool.map(chunk, range(0, len(texels), TEXEL_CHUNK)))
@@ -88,6 +93,52 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *
                     "roughness": (rough, "Raw")}
 
         return dict(zip(looks, pool.map(finish, maps), strict=True))
+
+
+MOUTH_DARK = 0.8      # how much the line where the lips meet darkens the coat
+MOUTH_WIDTH = 0.25    # its width, in radii of the lower jaw's tip
+MOUTH_FROM = 0.35     # it starts this far along the jaw from the head's centre
+
+
+def mouth_bones(skeleton) -> list[tuple[np.ndarray, ...]]:
+    """For every head with a lower jaw (a "jaw" joint beside another "head" child, the
+    muzzle): (head centre (3,), muzzle tip (3,), jaw tip (3,), head radius, muzzle radius,
+    jaw radius), metres."""
+    out = []
+    for j, roles in enumerate(skeleton.roles):
+        head = int(skeleton.parents[j])
+        if "jaw" not in roles or head < 0 or "head" not in skeleton.roles[head]:
+            continue
+        muzzles = [m for m in np.flatnonzero(skeleton.parents == head)
+                   if m != j and "head" in skeleton.roles[m] and "jaw" not in skeleton.roles[m]]
+        if muzzles:
+            m = muzzles[0]
+            out.append((skeleton.positions[head], skeleton.positions[m], skeleton.positions[j],
+                        float(skeleton.radii[head]), float(skeleton.radii[m]),
+                        float(skeleton.radii[j])))
+    return out
+
+
+def mouth_line(points: np.ndarray, mouths: list) -> np.ndarray:
+    """(k,) in [0, 1]: how much each surface point (k, 3) lies on a mouth, the seam where
+    the skin stops being nearer the muzzle's bone and starts being nearer the jaw's (the
+    round cones' distances are equal there), from MOUTH_FROM along the jaw to its tip."""
+    from bestiary.geometry.fields import round_cone_sdf
+
+    line = np.zeros(len(points))
+    for head, muzzle, jaw, r_head, r_muzzle, r_jaw in mouths:
+        bone = jaw - head
+        along = (points - head) @ bone / max(float(bone @ bone), 1e-30)
+        near = along > MOUTH_FROM
+        if not near.any():
+            continue
+        p = points[near]
+        gap = round_cone_sdf(p, head, jaw, r_head, r_jaw) - \
+            round_cone_sdf(p, head, muzzle, r_head, r_muzzle)
+        width = MOUTH_WIDTH * r_jaw
+        fade = np.clip((along[near] - MOUTH_FROM) / 0.15, 0.0, 1.0)     # no hard start
+        line[near] = np.maximum(line[near], fade * np.clip(1.0 - np.abs(gap) / width, 0, 1))
+    return line
 
 
 def _prepare_look(look: str, base_seed: int, mesh, rd_steps: int, feature_scale: float,

@@ -55,10 +55,13 @@ def head_joints(skeleton: Skeleton) -> list[int]:
 
 def head_frame(skeleton: Skeleton, joint: int) -> np.ndarray:
     """(3, 3) rows forward, up, left of a head: forward towards its snout (the mean of its
-    "head" children), else along the neck into it, else +Z; up is +Y made square to it."""
+    "head" children other than a lower jaw), else along the neck into it, else +Z; up is +Y
+    made square to it."""
     centre = skeleton.positions[joint]
     children = [c for c in np.flatnonzero(skeleton.parents == joint)
                 if "head" in skeleton.roles[c]]
+    muzzles = [c for c in children if "jaw" not in skeleton.roles[c]]
+    children = muzzles or children      # a lower jaw hangs below the line of sight
     if children:
         forward = skeleton.positions[children].mean(axis=0) - centre
     elif skeleton.parents[joint] >= 0:

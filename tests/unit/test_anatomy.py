@@ -1,0 +1,90 @@
+"""Readable anatomy of body plans (issue 21): a muzzle and a lower jaw with a mouth between
+them, and curled tails that bend smoothly."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bestiary.genome.bodyplan import expand_bodyplan, tail_points
+from bestiary.genome.formats import check_genome
+from bestiary.geometry.coats import mouth_bones, mouth_line
+from bestiary.runner import run_artifacts
+
+
+def _skeleton(doc: dict):
+    return run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+
+
+def _turns(points: np.ndarray) -> np.ndarray:
+    """Degrees each segment of a polyline (k, 3) turns from the one before it."""
+    segments = np.diff(np.vstack([np.zeros(3), points]), axis=0)
+    unit = segments / np.linalg.norm(segments, axis=1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", unit[1:], unit[:-1]), -1, 1)))
+
+
+@pytest.mark.parametrize("tail_type", ["monkey", "cat"])
+@pytest.mark.parametrize("sections", [2, 3, 5, 9, 20])
+def test_when_a_tail_curls_then_no_joint_turns_more_than_30_degrees(tail_type, sections):
+    # before, the spiral was cut into its plan's sections: 3 curl joints turned 96 degrees
+    # each, a square paperclip in the renders
+    points = tail_points(0, 1, sections, tail_type)
+    straight = max(1, math.ceil(sections / 2))
+    assert len(points) >= sections
+    curl = _turns(points)[straight:]
+    assert curl.max() <= 30.0, curl.round(1)
+
+
+@pytest.mark.parametrize("tail_type", ["horse", "dog"])
+def test_when_a_tail_hangs_or_rises_then_it_keeps_one_joint_a_section(tail_type):
+    assert len(tail_points(0, 1, 7, tail_type)) == 7
+
+
+def test_when_a_curled_tail_has_many_joints_then_it_still_tapers_to_half_its_root():
+    rows = expand_bodyplan({"format": "bodyplan", "name": "cat", "tails": 1,
+                            "tail_type": "cat", "tail_length": 4})
+    radii = [r["radius"] for r in rows if r["name"].startswith("tail1_")]
+    assert len(radii) > 4 and np.all(np.diff(radii) < 0)
+    assert radii[-1] == pytest.approx(0.5 * radii[0])
+
+
+def test_when_a_body_plan_has_heads_then_each_has_a_muzzle_ahead_and_a_jaw_below():
+    skeleton = _skeleton({"format": "bodyplan", "name": "three", "heads": 3})
+    names = list(skeleton.names)
+    mouths = mouth_bones(skeleton)
+    assert len(mouths) == 3
+    for n in (1, 2, 3):
+        head = skeleton.positions[names.index(f"head{n}")]
+        muzzle = skeleton.positions[names.index(f"snout{n}")]
+        jaw = skeleton.positions[names.index(f"jaw{n}")]
+        assert skeleton.roles[names.index(f"jaw{n}")] == ("head", "jaw")
+        assert "jaw" not in skeleton.roles[names.index(f"snout{n}")]
+        forward = (muzzle - head) / np.linalg.norm(muzzle - head)
+        assert (jaw - head) @ forward > 0                     # the jaw reaches forward too
+        assert jaw[1] < muzzle[1] - skeleton.radii[names.index(f"jaw{n}")]   # and hangs below
+
+
+def test_when_a_head_has_a_jaw_then_the_mouth_line_runs_where_muzzle_and_jaw_meet():
+    skeleton = _skeleton({"format": "bodyplan", "name": "one", "heads": 1})
+    (head, muzzle, jaw, r_head, r_muzzle, r_jaw), = mouth_bones(skeleton)
+    # the front, between the two tips, where the lips meet: on the line
+    between = 0.5 * (muzzle + jaw) + np.array([0.0, 0.0, 0.5 * (r_muzzle + r_jaw)])
+    lips = muzzle + (jaw - muzzle) * r_muzzle / (r_muzzle + r_jaw)
+    on = mouth_line(np.array([lips]), mouth_bones(skeleton))
+    assert on[0] > 0.5
+    # the crown, the chin's underside, behind the eyes: off it
+    crown = head + np.array([0.0, r_head, 0.0])
+    chin = jaw - np.array([0.0, r_jaw, 0.0])
+    nape = head - np.array([0.0, 0.0, r_head])
+    assert np.all(mouth_line(np.array([crown, chin, nape]), mouth_bones(skeleton)) == 0.0)
+    assert between[2] > head[2]
+
+
+def test_when_a_genome_has_no_lower_jaw_then_it_gets_no_mouth_line():
+    from conftest import EXAMPLES
+
+    from bestiary.genome.formats import load_genome
+
+    skeleton = run_artifacts(load_genome(EXAMPLES / "lizard.toml"),
+                             ("genome", "skeleton"))["skeleton"]
+    assert mouth_bones(skeleton) == []

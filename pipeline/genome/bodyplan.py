@@ -281,7 +281,9 @@ def _leg(out: _Rows, pair: int, root: str, leg_type: str, height: float,
         knee = out.add(f"{p}_knee", hip, (2.2, 1.6, 0.3 + 0.4 * rake), 0.45, ("leg",))
         ankle = out.add(f"{p}_ankle", knee, (1.0, -3.6, -0.2 + 0.6 * rake), 0.38, ("leg",))
         foot_y = 0.4 - (height + 1.6 - 3.6)
-        out.add(f"{p}_foot", ankle, (0.3, foot_y, 0.2), 0.4, ("foot",))
+        foot = out.add(f"{p}_foot", ankle, (0.3, foot_y, 0.2), 0.4, ("foot",))
+        # the tarsus: a claw ahead and out on the ground, so the foot meets it on a sole
+        out.add(f"{p}_toe", foot, (0.3, -0.15, 0.45), 0.25, ("foot",))
 
 
 def _arm(out: _Rows, pair: int, root: str) -> None:

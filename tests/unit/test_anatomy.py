@@ -88,3 +88,23 @@ def test_when_a_genome_has_no_lower_jaw_then_it_gets_no_mouth_line():
     skeleton = run_artifacts(load_genome(EXAMPLES / "lizard.toml"),
                              ("genome", "skeleton"))["skeleton"]
     assert mouth_bones(skeleton) == []
+
+
+@pytest.mark.parametrize("leg_type", ["mammal", "insect"])
+def test_when_a_body_plan_stands_then_every_foot_meets_the_ground_on_a_sole(leg_type):
+    # two spheres of each foot rest on the ground a foot's radius apart: a sole, not a ball
+    # (insect feet were one ball on a stick)
+    from bestiary.genome.bodyplan import joint_heights
+
+    rows = expand_bodyplan({"format": "bodyplan", "name": "walker", "leg_pairs": 3,
+                            "leg_type": leg_type})
+    heights = joint_heights(rows)
+    by_name = {row["name"]: row for row in rows}
+    for pair in (1, 2, 3):
+        feet = [name for name in by_name
+                if name.startswith(f"leg{pair}_") and "foot" in by_name[name]["roles"]]
+        resting = [name for name in feet
+                   if abs(heights[name] - by_name[name]["radius"]) < 1e-3 * by_name[name]["radius"]]
+        assert len(resting) >= 2, (pair, feet)
+        reach = np.linalg.norm(by_name[resting[-1]]["offset"])
+        assert reach >= 0.5 * by_name[resting[0]]["radius"]

@@ -468,12 +468,33 @@ def chain_shares(skeleton: Skeleton) -> dict:
     a 20-joint tail or neck bends as far in all as a 3-joint one (rotations accumulate down
     a chain)."""
     def share(role: str):
-        joints = sum(1 for r in skeleton.roles if role in r)
+        joints = [j for j, r in enumerate(skeleton.roles) if role in r]
         chains = max(len(_first_of_role(skeleton, role)), 1)
-        per_chain = max(joints / chains, 1.0)
+        if role == "tail":
+            # a curl's joints bend about axes that turn with it, so their sways cancel
+            # rather than add up: only the joints of the straight run count
+            joints = [j for j in joints if not _in_curl(skeleton, j)]
+        per_chain = max(len(joints) / chains, 1.0)
         return lambda degrees: np.radians(degrees) / per_chain
 
     return {role: share(role) for role in ("spine", "neck", "tail")}
+
+
+def _in_curl(skeleton: Skeleton, joint: int) -> bool:
+    """Whether the bone into `joint` turns over 60 degrees from the chain's second bone
+    (the first can leave the body at an angle of its own): a curled tail's spiral."""
+    roles, parents, positions = skeleton.roles, skeleton.parents, skeleton.positions
+    role = next(r for r in ("tail", "neck", "spine") if r in roles[joint])
+    first = joint
+    while parents[first] >= 0 and role in roles[parents[first]] and \
+            parents[parents[first]] >= 0 and role in roles[parents[parents[first]]]:
+        first = parents[first]
+    if parents[joint] < 0 or parents[first] < 0:
+        return False
+    bone = positions[joint] - positions[parents[joint]]
+    start = positions[first] - positions[parents[first]]
+    cos = bone @ start / max(np.linalg.norm(bone) * np.linalg.norm(start), 1e-12)
+    return bool(cos < 0.5)
 
 
 def _first_of_role(skeleton: Skeleton, role: str) -> list[int]:

@@ -383,3 +383,15 @@ def test_the_idle_lives_the_head_looks_the_tail_and_arms_sway_the_weight_shifts(
     wp = idle.world_positions
     steps = np.abs(np.diff(wp, axis=0)).max()
     assert np.abs(wp[0] - wp[-1]).max() <= 1.5 * steps + 1e-9
+
+
+@pytest.mark.parametrize("torso, tail", [(10, 8), (16, 4), (16, 8)])
+def test_a_curled_tail_sways_above_the_floor_in_the_idle(torso, tail):
+    # a curl's joints bend about axes that turn with it, so spreading the sway over all of
+    # them cancelled it out: with smooth curls (a joint every 19 degrees) these monkey
+    # tails moved 1.5-1.9 % of the body's length
+    doc = {"format": "bodyplan", "name": "curl", "leg_pairs": 2, "tails": 1,
+           "tail_type": "monkey", "tail_length": tail, "torso_length": torso}
+    skeleton = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    motion = idle_motion(skeleton, gait.idle_cycle(skeleton))
+    assert motion["tail"] > IDLE_FLOOR, motion

@@ -1,8 +1,9 @@
 """`bestiary render`: pictures of an asset or a world with a real renderer (Mitsuba 3, the
 `render` extra), to judge by eye what the pipeline makes.
 
-For an asset: each look from a 3/4 and a side view, frames across one run cycle from the
-side, and a contact sheet of them all. For a world: an overview at the start, middle and
+For an asset: each look from a 3/4 and a side view, a close view of the first head (framed
+on its eyes) in the default look, frames across one run cycle from the side, and a contact
+sheet of them all. For a world: an overview at the start, middle and
 end of the shot, and a contact sheet. Pictures are 8-bit sRGB PNGs. The USD files are only
 read: variant selections are made in the session layer.
 """
@@ -22,6 +23,7 @@ log = logging.getLogger(__name__)
 # azimuth from the creature's front (+z) towards its left (+x), and elevation, in degrees
 VIEWS = {"three_quarter": (35.0, 16.0), "side": (90.0, 4.0)}
 WORLD_VIEW = (35.0, 32.0)
+HEAD_VIEW = (50.0, 10.0)      # the head's close view: more from the side, nearly level
 
 
 @dataclass(frozen=True)
@@ -124,11 +126,29 @@ def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
             pictures.append(Picture(file, f"{name} {look} {view.replace('_', ' ')}"))
     if looks[0]:
         select_variants(stage, {"look": looks[0]})
+    surfaces = posed_surfaces(stage, cycle[0])
+    head = _head_bound(surfaces)
+    if head is not None:
+        file = out_dir / f"{name}_head.png"
+        _shoot(surfaces, head, *HEAD_VIEW, ground, file, settings)
+        pictures.append(Picture(file, f"{name} head"))
     for k, frame in enumerate(picks):
         file = out_dir / f"{name}_run_{k + 1}.png"
         _shoot(posed_surfaces(stage, frame), bound, *VIEWS["side"], ground, file, settings)
         pictures.append(Picture(file, f"{name} run {k + 1}/{len(picks)} (frame {frame:g})"))
     return pictures
+
+
+def _head_bound(surfaces: list) -> np.ndarray | None:
+    """(2, 3) a box about the first head, from its two eyes (the first two surfaces named
+    Eye_*): centred between them, as wide as 1.8 times their spacing. None without eyes."""
+    eyes = [s for s in surfaces if s.name.rsplit("/", 1)[-1].startswith("Eye_")][:2]
+    if len(eyes) < 2:
+        return None
+    left, right = (e.points.mean(axis=0) for e in eyes)
+    reach = 0.9 * float(np.linalg.norm(left - right))
+    middle = 0.5 * (left + right)
+    return np.array([middle - reach, middle + reach])
 
 
 def _world_pictures(stage, name: str, out_dir: Path, settings: RenderSettings

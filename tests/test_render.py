@@ -33,7 +33,7 @@ def test_an_asset_renders_each_look_both_views_the_run_and_a_sheet(cli, lizard, 
     files = [Path(line) for line in result.out.splitlines()]
     assert [f.name for f in files] == [
         "lizard_hippo_three_quarter.png", "lizard_hippo_side.png",
-        "lizard_tiger_three_quarter.png", "lizard_tiger_side.png",
+        "lizard_tiger_three_quarter.png", "lizard_tiger_side.png", "lizard_head.png",
         "lizard_run_1.png", "lizard_run_2.png", "lizard_run_3.png", "lizard_sheet.png"]
     assert all(read_image(f).shape == (48, 48, 3) for f in files[:-1])
     # eight pictures captioned four to a row: two rows of a 22-pixel caption over a picture
@@ -41,7 +41,9 @@ def test_an_asset_renders_each_look_both_views_the_run_and_a_sheet(cli, lizard, 
     # the coats differ, the views differ, and the legs move between frames of the run
     assert mean_gap(files[0], files[2]) > 0.003
     assert mean_gap(files[0], files[1]) > 0.02
-    assert mean_gap(files[4], files[5]) > 0.002
+    assert mean_gap(files[5], files[6]) > 0.002
+    # the head fills its close view: it differs from the whole creature's 3/4 view
+    assert mean_gap(files[0], files[4]) > 0.02
     # the creature stands out from sky and ground: the middle of the side view is not flat
     side = read_image(files[1])
     assert side[16:32, 8:40].std() > 0.03

@@ -156,7 +156,9 @@ def _pose_gap(a: np.ndarray, b: np.ndarray) -> list[float]:
         flipped = np.abs(a + b)
         nearer = diff.max(axis=-1) <= flipped.max(axis=-1)
         diff = np.where(nearer[..., None], diff, flipped)
-    return [float(d.max()) if d.size else 0.0 for d in diff]
+    if not diff.size:
+        return [0.0] * len(diff)
+    return diff.reshape(len(diff), -1).max(axis=1).tolist()   # one pass, not one per frame
 
 
 @rule("ANIM.004", Severity.FAILURE)

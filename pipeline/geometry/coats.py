@@ -104,18 +104,18 @@ def mouth_bones(skeleton) -> list[tuple[np.ndarray, ...]]:
     """For every head with a lower jaw (a "jaw" joint beside another "head" child, the
     muzzle): (head centre (3,), muzzle tip (3,), jaw tip (3,), head radius, muzzle radius,
     jaw radius), metres."""
+    from bestiary.geometry.skeleton import head_children
+
     out = []
-    for j, roles in enumerate(skeleton.roles):
-        head = int(skeleton.parents[j])
-        if "jaw" not in roles or head < 0 or "head" not in skeleton.roles[head]:
+    for head, roles in enumerate(skeleton.roles):
+        if "head" not in roles:
             continue
-        muzzles = [m for m in np.flatnonzero(skeleton.parents == head)
-                   if m != j and "head" in skeleton.roles[m] and "jaw" not in skeleton.roles[m]]
-        if muzzles:
+        muzzles, jaws = head_children(skeleton, head)
+        for jaw in jaws if muzzles else ():
             m = muzzles[0]
-            out.append((skeleton.positions[head], skeleton.positions[m], skeleton.positions[j],
+            out.append((skeleton.positions[head], skeleton.positions[m], skeleton.positions[jaw],
                         float(skeleton.radii[head]), float(skeleton.radii[m]),
-                        float(skeleton.radii[j])))
+                        float(skeleton.radii[jaw])))
     return out
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from bestiary.geometry.mesh import Mesh
 from bestiary.geometry.props import icosphere
-from bestiary.geometry.skeleton import Skeleton
+from bestiary.geometry.skeleton import Skeleton, first_of_role, head_children
 
 # where an eye sits on its head: weights of forward, up and outward in its direction from
 # the head's centre (a little over 45 degrees out to the side, as on most mammals)
@@ -42,26 +42,13 @@ class Eye:
     st: np.ndarray
 
 
-def head_joints(skeleton: Skeleton) -> list[int]:
-    """Indices of the joints that start a head: the "head" role on a joint whose parent has
-    none (a snout or jaw below it is part of the same head)."""
-    out = []
-    for j, roles in enumerate(skeleton.roles):
-        parent = int(skeleton.parents[j])
-        if "head" in roles and (parent < 0 or "head" not in skeleton.roles[parent]):
-            out.append(j)
-    return out
-
-
 def head_frame(skeleton: Skeleton, joint: int) -> np.ndarray:
     """(3, 3) rows forward, up, left of a head: forward towards its snout (the mean of its
     "head" children other than a lower jaw), else along the neck into it, else +Z; up is +Y
     made square to it."""
     centre = skeleton.positions[joint]
-    children = [c for c in np.flatnonzero(skeleton.parents == joint)
-                if "head" in skeleton.roles[c]]
-    muzzles = [c for c in children if "jaw" not in skeleton.roles[c]]
-    children = muzzles or children      # a lower jaw hangs below the line of sight
+    muzzles, jaws = head_children(skeleton, joint)
+    children = muzzles or jaws          # a lower jaw hangs below the line of sight
     if children:
         forward = skeleton.positions[children].mean(axis=0) - centre
     elif skeleton.parents[joint] >= 0:
@@ -81,7 +68,7 @@ def place_eyes(skeleton: Skeleton, skin: Mesh, *, size: float) -> list[Eye]:
     triangles = skin.triangles()
     unit_points, unit_triangles = icosphere(SUBDIVISIONS)
     eyes = []
-    for joint in head_joints(skeleton):
+    for joint in first_of_role(skeleton, "head"):
         forward, up, left = head_frame(skeleton, joint)
         centre, head_radius = skeleton.positions[joint], float(skeleton.radii[joint])
         radius = size * head_radius
@@ -144,8 +131,7 @@ def eye_texture(resolution: int, iris: tuple[float, float, float], pupil: str,
     if pupil == "round":
         inside = 0.3 - rho
     elif pupil == "slit":
-        inside = 1.0 - np.hypot(x / 0.1, y / 0.5)
-        inside = inside * 0.1
+        inside = (1.0 - np.hypot(x / 0.1, y / 0.5)) * 0.1
     else:
         inside = (1.0 - np.hypot(x / 0.42, y / 0.13)) * 0.13
     dark = np.clip(0.5 + inside / texel, 0.0, 1.0)        # antialiased over a texel

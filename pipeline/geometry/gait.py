@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bestiary.geometry.skeleton import Skeleton
+from bestiary.geometry.skeleton import Skeleton, first_of_role
 
 GRAVITY = 9.81   # m/s^2
 
@@ -449,10 +449,10 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams = GaitParams(),
             plan.add(j, [0.0, 1.0, 0.0], share["tail"](24.0) * wave(TAIL_SECONDS, -lag))
             plan.add(j, [1.0, 0.0, 0.0], share["tail"](8.0) * wave(TAIL_SECONDS / 2, -lag))
     if not any("neck" in r for r in roles):   # no neck: the head itself looks around
-        for j in _first_of_role(skeleton, "head"):
+        for j in first_of_role(skeleton, "head"):
             plan.add(j, [0.0, 1.0, 0.0], np.radians(0.5 * LOOK_DEGREES) * look)
             plan.add(j, [1.0, 0.0, 0.0], np.radians(5.0) * wave(LOOK_SECONDS / 2, 1.0))
-    for j in _first_of_role(skeleton, "arm"):
+    for j in first_of_role(skeleton, "arm"):
         side = 1.0 if skeleton.positions[j][0] >= 0 else -1.0
         # arms hang loose and drift with the breath, a little out of step side to side
         plan.add(j, [1.0, 0.0, 0.0], np.radians(6.0) * wave(BREATH_SECONDS, 0.8 * side))
@@ -469,7 +469,7 @@ def chain_shares(skeleton: Skeleton) -> dict:
     a chain)."""
     def share(role: str):
         joints = [j for j, r in enumerate(skeleton.roles) if role in r]
-        chains = max(len(_first_of_role(skeleton, role)), 1)
+        chains = max(len(first_of_role(skeleton, role)), 1)
         if role == "tail":
             # a curl's joints bend about axes that turn with it, so their sways cancel
             # rather than add up: only the joints of the straight run count
@@ -481,26 +481,19 @@ def chain_shares(skeleton: Skeleton) -> dict:
 
 
 def _in_curl(skeleton: Skeleton, joint: int) -> bool:
-    """Whether the bone into `joint` turns over 60 degrees from the chain's second bone
-    (the first can leave the body at an angle of its own): a curled tail's spiral."""
+    """Whether the bone into tail joint `joint` turns over 60 degrees from its tail's second
+    bone (the first can leave the body at an angle of its own): a curled tail's spiral."""
     roles, parents, positions = skeleton.roles, skeleton.parents, skeleton.positions
-    role = next(r for r in ("tail", "neck", "spine") if r in roles[joint])
-    first = joint
-    while parents[first] >= 0 and role in roles[parents[first]] and \
-            parents[parents[first]] >= 0 and role in roles[parents[parents[first]]]:
-        first = parents[first]
-    if parents[joint] < 0 or parents[first] < 0:
+    chain = [joint]                  # from the joint back to its tail's first joint
+    while parents[chain[-1]] >= 0 and "tail" in roles[parents[chain[-1]]]:
+        chain.append(int(parents[chain[-1]]))
+    reference = chain[-2] if len(chain) > 1 else joint
+    if parents[joint] < 0:
         return False
     bone = positions[joint] - positions[parents[joint]]
-    start = positions[first] - positions[parents[first]]
+    start = positions[reference] - positions[parents[reference]]
     cos = bone @ start / max(np.linalg.norm(bone) * np.linalg.norm(start), 1e-12)
     return bool(cos < 0.5)
-
-
-def _first_of_role(skeleton: Skeleton, role: str) -> list[int]:
-    parents, roles = skeleton.parents, skeleton.roles
-    return [j for j, r in enumerate(roles)
-            if role in r and (parents[j] < 0 or role not in roles[parents[j]])]
 
 
 def _secondary(skeleton: Skeleton, plan: _Plan, legs, phases, angle, amplitude: float) -> None:
@@ -519,10 +512,10 @@ def _secondary(skeleton: Skeleton, plan: _Plan, legs, phases, angle, amplitude: 
         elif "neck" in r:
             plan.add(j, [1.0, 0.0, 0.0], amplitude * share["neck"](6.0)
                      * np.sin(2 * angle - 0.8))
-    plan.steady.update(_first_of_role(skeleton, "head"))
+    plan.steady.update(first_of_role(skeleton, "head"))
     left = [p for leg, p in zip(legs, phases, strict=True) if leg.side == "L" and leg.pair == 0]
     phase = left[0] if left else 0.0
-    for j in _first_of_role(skeleton, "arm"):
+    for j in first_of_role(skeleton, "arm"):
         side = 1.0 if skeleton.positions[j][0] >= 0 else -1.0
         # counter-swing: opposite to the same-side front leg (the right leg is half a cycle on)
         offset = phase + (0.5 if side > 0 else 0.0)
@@ -564,7 +557,7 @@ def _undulate(skeleton: Skeleton, params: GaitParams, h: float) -> Clip:
     # turn the root against the body's mean heading, so the wave does not swing the body
     plan.add(int(np.flatnonzero(parents < 0)[0]), [0.0, 1.0, 0.0],
              -heading[body].mean(axis=0))
-    plan.steady.update(_first_of_role(skeleton, "head"))
+    plan.steady.update(first_of_role(skeleton, "head"))
     clip = _bake(skeleton, plan, [], "run", "undulate", params.fps, cycle)
     # and slide it sideways so the body's centre stays on the line of travel
     plan.root_offset[:, 0] = -clip.world_positions[:, body, 0].mean(axis=1)
@@ -625,7 +618,7 @@ def _bake_tails_up(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, 
     they rest if that is lower: a hanging tail's sway and the run's crouch would otherwise
     swing it through the floor."""
     clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
-    roots = _first_of_role(skeleton, "tail")
+    roots = first_of_role(skeleton, "tail")
     if not roots or not legs:
         return clip
     pos, radii, parents = skeleton.positions, skeleton.radii, skeleton.parents

@@ -92,6 +92,23 @@ def minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.eye(3) + k + k @ k / (1.0 + c)
 
 
+def first_of_role(skeleton: Skeleton, role: str) -> list[int]:
+    """Indices of the joints that start a chain of `role`: the role on a joint whose parent
+    lacks it (a head's snout and jaw belong to the head that starts it)."""
+    parents, roles = skeleton.parents, skeleton.roles
+    return [j for j, r in enumerate(roles)
+            if role in r and (parents[j] < 0 or role not in roles[parents[j]])]
+
+
+def head_children(skeleton: Skeleton, joint: int) -> tuple[list[int], list[int]]:
+    """(muzzles, jaws): the children of `joint` with the "head" role, those without the
+    "jaw" role first (the line of sight runs along them), then the lower jaws."""
+    children = [int(c) for c in np.flatnonzero(skeleton.parents == joint)
+                if "head" in skeleton.roles[c]]
+    jaws = [c for c in children if "jaw" in skeleton.roles[c]]
+    return [c for c in children if c not in jaws], jaws
+
+
 def primary_children(parents: np.ndarray, roles) -> np.ndarray:
     """(n,) index of the child each joint's bone frame aims at, or -1 for a leaf: the first
     child sharing a role with the joint (so a spine aims down the spine, not at a leg)."""

@@ -10,11 +10,11 @@ from bestiary.geometry.eyes import (
     SHOWS,
     eye_texture,
     head_frame,
-    head_joints,
     place_eyes,
     ray_exit,
 )
 from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.skeleton import first_of_role
 from bestiary.runner import run_artifacts
 
 SKIN = ("genome", "skeleton", "mesh", "smooth")
@@ -35,12 +35,12 @@ def hydra():
 
 def test_when_a_creature_has_heads_then_each_gets_a_left_and_a_right_eye(lizard, hydra):
     for skeleton, skin in (lizard, hydra):
-        heads = head_joints(skeleton)
+        heads = first_of_role(skeleton, "head")
         eyes = place_eyes(skeleton, skin, size=0.3)
         assert len(eyes) == 2 * len(heads)
         assert sorted(e.joint for e in eyes) == sorted(heads * 2)
         assert len({e.name for e in eyes}) == len(eyes)
-    assert len(head_joints(hydra[0])) == 3
+    assert len(first_of_role(hydra[0], "head")) == 3
 
 
 def test_when_eyes_are_placed_then_each_is_a_sound_sphere_standing_out_of_the_skin(lizard):

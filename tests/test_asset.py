@@ -155,3 +155,41 @@ def test_eyes_are_rigid_meshes_of_their_own_that_follow_their_head(built):
         assert np.allclose(spans[0], spans[1], atol=1e-4)
         assert np.allclose(spans[0], spans[2], atol=1e-4)
         assert np.abs(posed[0][0] - posed[2][0]).max() > 1e-3
+
+
+def test_a_decimated_union_sweep_is_textured_with_lods_and_every_variant_validates(tmp_path):
+    """issue 22: a union sweep over budget used to ship as one LOD with a displayColor only
+    ("no UVs for a Catmull-Clark cage"). Decimated to a sound triangle skin, it gets what an
+    implicit skin gets: LODs, a UV atlas and both looks, and every variant is clean."""
+    from pxr import UsdShade
+
+    from bestiary.genome.formats import check_genome
+    from bestiary.validators.engine import variant_combinations
+
+    genome = check_genome({"format": "bodyplan", "name": "bug", "leg_pairs": 3,
+                           "leg_type": "insect", "arm_pairs": 1, "heads": 2, "tails": 2,
+                           "tail_type": "cat"}, "<test>")
+    pipeline = load_pipeline_config(None, ['mesh.mesher="sweep"', "mesh.triangle_budget=3000",
+                                           "smooth.lod_budgets=[1200, 500]",
+                                           "uv.resolution=64", "texture.resolution=64"])
+    list(run_iter(genome, pipeline, tmp_path))
+    folder = tmp_path / "creatures" / "bug"
+    asset = folder / "bug.usda"
+    stage = Usd.Stage.Open(str(asset))
+    root = stage.GetDefaultPrim()
+    assert root.GetVariantSets().GetVariantSet("lod").GetVariantNames() == ["lod0", "lod1",
+                                                                            "lod2"]
+    for prim, faces in zip(("Body", "Body_lod1", "Body_lod2"), (3000, 1200, 500), strict=True):
+        body = UsdGeom.Mesh(root.GetChild(prim))
+        assert len(body.GetFaceVertexCountsAttr().Get()) == faces
+        assert set(body.GetFaceVertexCountsAttr().Get()) == {3}
+    body = UsdGeom.Mesh(root.GetChild("Body"))          # the atlas and looks are LOD 0's
+    st = UsdGeom.PrimvarsAPI(body).GetPrimvar("st")
+    assert st.GetInterpolation() == UsdGeom.Tokens.faceVarying
+    assert len(st.GetIndices()) == 3 * 3000
+    material, _ = UsdShade.MaterialBindingAPI(body.GetPrim()).ComputeBoundMaterial()
+    assert material.GetPrim().GetName() == "Tiger"
+    assert sorted(p.name for p in (folder / "textures").glob("bug_*_basecolor.png")) == [
+        "bug_eye_basecolor.png", "bug_hippo_basecolor.png", "bug_tiger_basecolor.png"]
+    assert len(variant_combinations(Usd.Stage.Open(str(asset)))) == 3 * 2 * 2 - 1
+    assert check_file(asset, variants="all") == []

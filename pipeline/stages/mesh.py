@@ -45,7 +45,7 @@ class MeshConfig:
     ring_spacing: float = 1.2        # sweep: rings every this many mean radii
     sweep_subdivisions: int = 0      # sweep: 0 = the Catmull-Clark cage; n = subdivided n times
     sweep_join: str = "auto"         # sweep: auto (hulls, else a union) | hull | union
-    sweep_union_levels: int = 2      # sweep: Catmull-Clark steps on each piece before a union
+    sweep_union_levels: int = 1      # sweep: Catmull-Clark steps on each piece before a union
     sweep_fallback: str = "none"     # sweep: none | implicit
 
 
@@ -107,18 +107,46 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
         raise Refusal(f"stage 'mesh (sweep)' cannot make a sound skin for {name}: "
                          f"{exc}{where}; nothing was written. Use mesh.mesher = \"implicit\""
                          f" for this creature, or mesh.sweep_fallback = \"implicit\"") from None
-    result = Mesh(points, counts, indices)
-    ensure_sound(result, skeleton, "mesh (sweep)", name,
-                 intersections=cfg.check_self_intersections)
+    result, reduced, proven = _union_within_budget(Mesh(points, counts, indices), cfg)
+    if not proven:
+        ensure_sound(result, skeleton, "mesh (sweep)", name,
+                     intersections=cfg.check_self_intersections)
     off = _volume_trouble(signed_volume(result.points, result.triangles()), volume)
     if off:
         raise Refusal(f"stage 'mesh (sweep)' cannot make a skin true to the skeleton for "
                          f"{name}: it {off}; nothing was written. Use mesh.mesher = "
                          f"\"implicit\" for this creature, or mesh.sweep_fallback = "
                          f"\"implicit\"")
-    quads = int(np.sum(counts == 4))
-    return result, (f"{len(counts)} faces ({quads} quads): {cfg.sweep_union_levels} "
-                    f"Catmull-Clark steps on each tube and joint, joined by a union")
+    made = (f"{cfg.sweep_union_levels} Catmull-Clark steps on each tube and joint, joined "
+            f"by a union")
+    if reduced:
+        return result, f"{len(result.face_counts)} triangles ({made}: {reduced})"
+    quads = int(np.sum(result.face_counts == 4))
+    return result, f"{len(result.face_counts)} faces ({quads} quads): {made}"
+
+
+def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
+    """The union as it is (quads, triangles along its seams) when it is within 1.25 x
+    `mesh.triangle_budget` (a quad counts as two triangles) and sound; else a sound triangle
+    mesh decimated to the budget (or by a fifth, as the implicit mesher cleans up), and how
+    it was reduced. Manifold's union can leave a few slivers crossing where pieces graze
+    (the claws of a fan); the collapse clears them and proves its output, as it does for
+    marching cubes. Also whether the mesh returned was proven sound here; the unchanged
+    union comes back unproven when no sound reduction exists, for ensure_sound to judge."""
+    from bestiary.adapters import meshlab
+    from bestiary.geometry.decimation import decimate_soundly
+
+    triangles = union.triangles()
+    if (len(triangles) <= 1.25 * cfg.triangle_budget
+            and proof(union, intersections=cfg.check_self_intersections).sound):
+        return union, "", True
+    target = min(cfg.triangle_budget, int(0.8 * len(triangles)))
+    points, tris, proven = decimate_soundly(union.points, triangles, target, ops=meshlab,
+                                            intersections=cfg.check_self_intersections)
+    if not proven:
+        return union, "", False
+    return (Mesh.from_triangles(points, tris),
+            f"{len(triangles)} triangles as a union, decimated", True)
 
 
 def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: float,
@@ -165,9 +193,17 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
     subdivided."""
     from bestiary.geometry.sweep import SweepError, calibrated_cage
 
+    def screen(cage: tuple) -> str | None:
+        # `auto` gives up on hulls at the first unsound cage (most random body plans); `hull`
+        # calibrates on and names the joints at fault
+        report = proof(Mesh(*cage, subdivision="catmullClark"),
+                       intersections=cfg.check_self_intersections)
+        return None if report.sound else f"the hull cage is not sound " \
+                                         f"({'; '.join(report.problems())})"
+
     try:
-        (points, counts, indices), limit, inflation, _ = calibrated_cage(skeleton, volume,
-                                                                         params)
+        (points, counts, indices), limit, inflation, _ = calibrated_cage(
+            skeleton, volume, params, screen if cfg.sweep_join == "auto" else None)
     except SweepError as exc:
         where = f" near joints {', '.join(exc.joints)}" if exc.joints else ""
         raise Refusal(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "
@@ -229,20 +265,27 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     return Mesh.from_triangles(points, tris), detail, proven
 
 
-def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections: bool) -> None:
-    """Raise Refusal naming the joints near the faults if the mesh is not sound."""
-    report = check_mesh(result.points, result.face_counts, result.face_indices,
-                        intersections=False)
+def proof(mesh: Mesh, *, intersections: bool):
+    """The mesh_checks report on `mesh`: topology, orientation and slivers in numpy, and
+    (with `intersections`) crossings, searched in numpy only where MeshLab's C++ test finds
+    some."""
+    report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices, intersections=False)
     if report.sound and intersections:
         # MeshLab's C++ crossing test proves most skins in a fraction of numpy's time; only a
         # skin it finds crossings in is searched again here, to name the faces at fault
         from bestiary.adapters.meshlab import self_intersecting_face_count
 
-        if self_intersecting_face_count(result.points, result.triangles()) == 0:
-            return
+        if self_intersecting_face_count(mesh.points, mesh.triangles()) == 0:
+            return report
         # the numpy search decides: MeshLab takes coplanar triangles that do not overlap
         # for crossings (two of the lizard's sweep cage, side by side on its mirror plane)
-        report = check_mesh(result.points, result.face_counts, result.face_indices)
+        report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices)
+    return report
+
+
+def ensure_sound(result: Mesh, skeleton, stage: str, name: str, *, intersections: bool) -> None:
+    """Raise Refusal naming the joints near the faults if the mesh is not sound."""
+    report = proof(result, intersections=intersections)
     if report.sound:
         return
     near = fault_points(result.points, result.face_counts, result.face_indices, report)

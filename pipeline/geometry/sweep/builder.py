@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -62,12 +63,14 @@ class _Builder:
             self.add_faces(np.column_stack([ring, np.roll(ring, -1), np.roll(mid, -1), mid]))
             self.add_faces(np.column_stack([mid, np.roll(mid, -1), poles]))
 
-    def quad_sphere(self, centre, radius: float) -> None:
+    def quad_sphere(self, centre, radius: float, levels: int = 5) -> None:
         """A closed all-quad sphere cage (a cube's faces in 2 x 2 quads, pushed onto the
-        sphere), sized so its Catmull-Clark limit holds the sphere's volume (its radius
-        stays within 2 % of `radius`). Mirror-symmetric in every axis."""
+        sphere), sized so that after `levels` Catmull-Clark steps (5: its limit) it holds the
+        sphere's volume (its radius stays within 2 % of `radius`). Mirror-symmetric in
+        every axis."""
         points, quads = _cube_sphere()
-        ids = np.array(self.add_points(centre + radius * _CUBE_SPHERE_LIMIT * points))
+        inflation = _CUBE_SPHERE_LIMIT if levels >= 5 else _cube_sphere_inflation(levels)
+        ids = np.array(self.add_points(centre + radius * inflation * points))
         self.add_faces(ids[quads])
 
     def sphere(self, centre, radius: float) -> None:
@@ -84,6 +87,20 @@ class _Builder:
 
 # Cage radius over limit radius of the cube sphere (five Catmull-Clark steps, equal volume).
 _CUBE_SPHERE_LIMIT = 1.1945
+
+
+@functools.cache
+def _cube_sphere_inflation(levels: int) -> float:
+    """Cage radius over the radius of the ball as large as the cube sphere after `levels`
+    Catmull-Clark steps (one step: 1.169, against 1.1945 for the limit)."""
+    from bestiary.geometry.mesh_checks import signed_volume, triangulate
+    from bestiary.geometry.subdivision import catmull_clark
+
+    points, quads = _cube_sphere()
+    points, counts, indices = catmull_clark(points, np.full(len(quads), 4), quads.ravel(),
+                                            levels)
+    volume = signed_volume(points, triangulate(counts, indices))
+    return 1.0 / (3.0 * volume / (4.0 * math.pi)) ** (1.0 / 3.0)
 
 
 # How much further than its radius a dome's mid ring and pole reach in the cage: the pole is

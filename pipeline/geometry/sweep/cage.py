@@ -3,6 +3,8 @@ skeleton's volume."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from bestiary.geometry.skeleton import Skeleton
@@ -42,7 +44,8 @@ def sweep_cage(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS
     return builder.arrays()
 
 
-def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEFAULT_PARAMS
+def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEFAULT_PARAMS,
+                    screen: Callable[[tuple], str | None] | None = None
                     ) -> tuple[tuple, tuple, float, float]:
     """The cage whose Catmull-Clark limit (two steps, OpenSubdiv's rules) holds `volume` m^3
     most closely, over the hull spheres' inflation. How far a hull's limit sinks below its
@@ -53,7 +56,10 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEF
 
     Returns the cage and its two-step limit (each points, face_counts, face_indices), the
     cage's inflation and its limit's volume over `volume`. Raises SweepError where even the
-    first trial has no cage."""
+    first trial has no cage, or where `screen` (the first cage -> what is wrong with it, or
+    None) finds fault with it: a cage that crosses itself at one inflation all but always
+    does at the others, and most random body plans are joined by a union instead, so the
+    other trials would be wasted."""
     from dataclasses import replace
 
     from bestiary.geometry.mesh_checks import signed_volume, triangulate
@@ -70,6 +76,9 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEF
 
     first = params.node_inflation
     ratio = trial(first)
+    fault = screen(trials[first][1]) if screen is not None else None
+    if fault:
+        raise SweepError(fault, [])
     if abs(ratio - 1.0) > 0.01 and len(skeleton.parents) > 1:
         second = first + (0.08 if ratio < 1.0 else -0.08)
         try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -18,6 +19,23 @@ def _ring_limit(n_ring: int) -> float:
     if n_ring < 4 or n_ring % 2:
         raise ValueError(f"ring_vertices must be even and >= 4, not {n_ring}")
     return 3.0 / (2.0 + math.cos(2.0 * math.pi / n_ring))
+
+
+@functools.cache
+def _ring_inflation(n_ring: int, levels: int) -> float:
+    """Cage radius over the radius of the circle with the area of a ring of `n_ring` points
+    after `levels` Catmull-Clark steps, so a tube refined that far holds its spheres' girth
+    (one step leaves the ring 1.2 % wider than its limit, 2.5 % in volume). Across a
+    uniform tube Catmull-Clark is cubic B-spline subdivision of the ring: new vertex points
+    (p[k-1] + 6 p[k] + p[k+1]) / 8, new edge points (p[k] + p[k+1]) / 2."""
+    _ring_limit(n_ring)                                  # the same check of n_ring
+    ring = np.exp(2j * np.pi * np.arange(n_ring) / n_ring)
+    for _ in range(levels):
+        vertex = (np.roll(ring, 1) + 6.0 * ring + np.roll(ring, -1)) / 8.0
+        ring = np.stack([vertex, 0.5 * (ring + np.roll(ring, -1))], axis=1).ravel()
+    area = 0.5 * float(np.sum(ring.real * np.roll(ring, -1).imag
+                              - np.roll(ring, -1).real * ring.imag))
+    return 1.0 / math.sqrt(area / math.pi)
 
 
 def _cross_section(centres: np.ndarray, radii: np.ndarray) -> np.ndarray:

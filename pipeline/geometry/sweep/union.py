@@ -13,7 +13,13 @@ from bestiary.geometry.skeleton import Skeleton
 from bestiary.geometry.sweep.builder import _Builder
 from bestiary.geometry.sweep.chains import _chains, _hull_joints
 from bestiary.geometry.sweep.model import DEFAULT_PARAMS, SweepParams, _Chain
-from bestiary.geometry.sweep.rings import _cross_section, _ring_limit, _rings, _Station, _untangle
+from bestiary.geometry.sweep.rings import (
+    _cross_section,
+    _ring_inflation,
+    _rings,
+    _Station,
+    _untangle,
+)
 
 
 def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels: int = 2, *,
@@ -34,17 +40,17 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels
     from bestiary.geometry.subdivision import catmull_clark
 
     n_ring = params.ring_vertices
-    cc_limit = _ring_limit(n_ring)
+    inflation = _ring_inflation(n_ring, levels)     # the rings' girth after `levels` steps
     parents = skeleton.parents
     degree = np.bincount(parents[parents >= 0], minlength=len(parents)) + (parents >= 0)
     hull = (_hull_joints(skeleton, degree, max_turn=math.radians(150.0))
             if len(parents) > 1 else np.ones(1, dtype=bool))
     cages = [] if len(parents) == 1 else [
-        _closed_tube(skeleton, chain, hull, n_ring, cc_limit)
+        _closed_tube(skeleton, chain, hull, n_ring, inflation, levels)
         for chain in _chains(skeleton, degree, hull, params.ring_spacing)]
     for joint in np.flatnonzero(hull):
         builder = _Builder(n_ring)
-        builder.quad_sphere(skeleton.positions[joint], float(skeleton.radii[joint]))
+        builder.quad_sphere(skeleton.positions[joint], float(skeleton.radii[joint]), levels)
         cages.append(builder.arrays())
     pieces, quads = [], []
     for points, counts, indices in cages:
@@ -64,8 +70,9 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels
 
 
 def _closed_tube(skeleton: Skeleton, chain: _Chain, hull: np.ndarray, n_ring: int,
-                 cc_limit: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One chain as a closed cage: rings along it and a dome at each end. An end at a hull
+                 inflation: float, levels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One chain as a closed cage to refine `levels` times, its rings `inflation` times the
+    girth they must keep: rings along it and a dome at each end. An end at a hull
     joint starts a little inside that joint's sphere (97 % of its radius), so the sphere
     covers the dome and the two surfaces never coincide."""
     builder = _Builder(n_ring)
@@ -73,7 +80,7 @@ def _closed_tube(skeleton: Skeleton, chain: _Chain, hull: np.ndarray, n_ring: in
     girth = _cross_section(chain.centres, chain.radii) / chain.radii
     stations = []
     for k in range(last + 1):
-        radius = float(chain.radii[k]) * cc_limit * float(girth[k])
+        radius = float(chain.radii[k]) * inflation * float(girth[k])
         end = k in (0, last)
         if end and hull[chain.joints[0] if k == 0 else chain.joints[-1]]:
             radius *= 0.97
@@ -87,7 +94,7 @@ def _closed_tube(skeleton: Skeleton, chain: _Chain, hull: np.ndarray, n_ring: in
         elif station.radius > merged[-1].radius:
             merged[-1] = station
     if len(merged) == 1:        # the whole chain is one sphere
-        builder.quad_sphere(merged[0].centre, merged[0].radius / cc_limit)
+        builder.quad_sphere(merged[0].centre, merged[0].radius / inflation, levels)
         return builder.arrays()
     stations = _untangle(merged, skeleton)
     rings = _rings(builder, stations)

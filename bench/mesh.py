@@ -2,8 +2,10 @@
 over random genomes (body plans from `bestiary random`, plus jittered hand skeletons), and
 the time of a 30-joint quadruped at the default budget.
 
-A sweep skin counts as sound when the cage passes the mesh stage's own check and its limit
-surface (two Catmull-Clark steps) is sound too; its volume is the limit surface's.
+Every skin is judged as published: each LOD after the smooth stage, by MESH.002's check (for a
+Catmull-Clark cage, also its two-step limit) and by MeshLab's crossing test on the triangles a
+renderer draws. The stage's own proof passed every skin it delivered, so a MESH.002 failure
+is a disagreement between the two; a refusal counts as not sound.
 
     python -m bench.mesh [--count N] [--seed S] [--jobs J] [--mesher implicit|sweep|both]
 """
@@ -21,13 +23,13 @@ from bench.common import Timer, emit, peak_rss_mb, reference_ms
 from bestiary.genome.bodyplan import random_bodyplan
 from bestiary.genome.formats import check_genome
 from bestiary.geometry.mesh import Mesh
-from bestiary.geometry.mesh_checks import check_mesh
 from bestiary.geometry.skin import union_volume
 from bestiary.runner import run_artifacts
 
 QUADRUPED = {"format": "bodyplan", "name": "quadruped", "heads": 1, "tails": 1, "leg_pairs": 2,
              "arm_pairs": 0, "neck_length": 3, "torso_length": 4, "tail_length": 4}
-STAGES = ("genome", "skeleton", "mesh")
+STAGES = ("genome", "skeleton", "mesh", "smooth", "uv")
+QUADRUPED_STAGES = ("genome", "skeleton", "mesh")
 
 
 def jittered_hand(rng: np.random.Generator, name: str) -> dict:
@@ -61,20 +63,42 @@ def limit_surface(mesh: Mesh) -> Mesh:
     return Mesh(*catmull_clark(mesh.points, mesh.face_counts, mesh.face_indices, 2))
 
 
+def judge(mesh: Mesh) -> dict:
+    """One published skin (a LOD) judged as `bestiary validate` judges it (MESH.002: the mesh,
+    and its two-step limit when it is a Catmull-Clark cage) and by MeshLab's crossing test
+    on the triangulated surface a renderer draws."""
+    from bestiary.adapters.meshlab import self_intersecting_face_count
+    from bestiary.validators.mesh_rules import skin_report
+
+    report, _ = skin_report(mesh.points, mesh.face_counts, mesh.face_indices, mesh.subdivision,
+                            intersections=True)
+    surface = limit_surface(mesh) if mesh.subdivision == "catmullClark" else mesh
+    crossings = self_intersecting_face_count(surface.points, surface.triangles())
+    return {"mesh_002": report.sound, "problems": report.problems(), "meshlab": crossings,
+            "volume": report.volume, "triangles": len(mesh.triangles())}
+
+
 def measure(doc: dict, mesher: str) -> dict:
-    """One genome through one mesher: sound?, volume ratio, mesh-stage seconds."""
+    """One genome through one mesher, as it is published: every LOD judged by MESH.002 and
+    MeshLab (a skin the stage delivered is one its proof passed, so MESH.002 failing one is a
+    disagreement), LOD 0's volume ratio and triangles, the UV atlas's utilisation, and the
+    mesh stage's seconds. A refusal counts as not sound."""
     genome = check_genome(doc, "<bench>")
     row = {"genome": doc["name"], "mesher": mesher}
     try:
         art = run_artifacts(genome, STAGES, [f'mesh.mesher="{mesher}"'])
         row["seconds"] = art["results"][2].seconds
-        mesh = art["mesh"]
-        row["cage"] = mesh.subdivision == "catmullClark"     # a sweep joined by hulls
-        surface = limit_surface(mesh) if row["cage"] else mesh
-        report = check_mesh(surface.points, surface.face_counts, surface.face_indices)
-        row["sound"] = report.sound
-        row["problems"] = report.problems()
-        row["volume_ratio"] = report.volume / union_volume(art["skeleton"], samples=400_000)
+        lods = [judge(lod) for lod in art["lods"]]
+        row["cage"] = art["mesh"].subdivision == "catmullClark"     # a sweep joined by hulls
+        row["lods"] = len(lods)
+        row["sound"] = all(lod["mesh_002"] and lod["meshlab"] == 0 for lod in lods)
+        row["disagree"] = not all(lod["mesh_002"] for lod in lods)
+        row["meshlab_only"] = sum(lod["mesh_002"] and lod["meshlab"] > 0 for lod in lods)
+        row["problems"] = sorted({p for lod in lods for p in lod["problems"]})
+        row["volume_ratio"] = lods[0]["volume"] / union_volume(art["skeleton"], samples=400_000)
+        row["triangles"] = lods[0]["triangles"]
+        atlas = art.get("uv")
+        row["utilization"] = atlas.stats["utilization"] if atlas is not None else None
     except Exception as exc:  # a failure is a data point here, not a crash
         row.update(sound=False, volume_ratio=float("nan"), seconds=float("nan"),
                    error=str(exc)[:300])
@@ -89,7 +113,7 @@ def quadruped(mesher: str) -> None:
     stage_times, cage_times = [], []
     before = reference_ms()
     for _ in range(15):
-        art = run_artifacts(quad, STAGES, [f'mesh.mesher="{mesher}"'])
+        art = run_artifacts(quad, QUADRUPED_STAGES, [f'mesh.mesher="{mesher}"'])
         stage_times.append(art["results"][2].seconds)
         if mesher == "sweep":
             with Timer() as timer:
@@ -144,13 +168,25 @@ def main() -> None:
         for row in rows:
             if not row["sound"]:
                 emit("mesh.failure", **{k: row[k] for k in ("genome", "mesher")},
-                     reason=row.get("error") or "; ".join(row.get("problems", [])))
+                     reason=row.get("error") or "; ".join(row.get("problems", []))
+                     or f"MeshLab selects crossing faces on {row['meshlab_only']} LODs")
         sound = np.array([r["sound"] for r in rows])
         ratios = np.array([r["volume_ratio"] for r in rows if r["sound"]])
         seconds = np.array([r["seconds"] for r in rows if np.isfinite(r["seconds"])])
         worst = ratios[np.argmax(np.abs(ratios - 1.0))] if len(ratios) else float("nan")
+        delivered = [r for r in rows if "error" not in r]
+        utilization = [r["utilization"] for r in delivered if r["utilization"] is not None]
         emit("mesh.random", mesher=mesher, count=args.count, seed=args.seed,
              sound_share=float(sound.mean()),
+             refused=len(rows) - len(delivered),
+             proof_and_mesh_002_disagree=sum(r["disagree"] for r in delivered),
+             meshlab_flags_mesh_002_passes=sum(r["meshlab_only"] > 0 for r in delivered),
+             triangles_median=float(np.median([r["triangles"] for r in delivered])),
+             triangles_max=max(r["triangles"] for r in delivered),
+             with_uv_share=len(utilization) / max(len(delivered), 1),
+             utilization_median=float(np.median(utilization)) if utilization else None,
+             utilization_min=min(utilization) if utilization else None,
+             lods_min=min(r["lods"] for r in delivered),
              target_sound_share=0.999 if mesher == "implicit" else 0.99,
              volume_ratio_median=float(np.median(ratios)) if len(ratios) else None,
              volume_ratio_worst=float(worst),

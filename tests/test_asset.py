@@ -87,10 +87,11 @@ def test_built_asset_validates_with_zero_findings(built):
 
 
 def _sweep_lizard_body(tmp_path, join: str):
-    """Build the lizard with the sweep joined by `join`: its folder, name, Body mesh and the
-    open stage (which must outlive the mesh schema)."""
+    """Build the lizard with the sweep joined by `join` (a union kept quad-dominant): its
+    folder, name, Body mesh and the open stage (which must outlive the mesh schema)."""
     genome = load_genome(EXAMPLES / "lizard.toml")
-    config = load_pipeline_config(None, ['mesh.mesher="sweep"', f'mesh.sweep_join="{join}"'])
+    config = load_pipeline_config(None, ['mesh.mesher="sweep"', f'mesh.sweep_join="{join}"',
+                                         "mesh.sweep_union_quads=true"])
     list(run_iter(genome, config, tmp_path))
     folder = tmp_path / "creatures" / genome.name
     stage = Usd.Stage.Open(str(folder / f"{genome.name}.usda"))

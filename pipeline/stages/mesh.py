@@ -5,7 +5,9 @@ block-sparse with marching cubes, then cleaned up and decimated to a triangle bu
 pymeshlab. `sweep`: a quad cage of rings along the bones, joined at branch joints by convex
 hulls (pipeline/geometry/sweep/), delivered as a Catmull-Clark cage or subdivided; where
 hulls cannot join the branches soundly (siblings side by side), the tubes and joint spheres
-are refined and joined by a boolean union (manifold3d) instead.
+are refined and joined by a boolean union (manifold3d) instead; a union over the triangle
+budget, or with slivers crossing where its pieces graze, is decimated to a proven-sound
+triangle skin of the budget, which then gets LODs, UVs and looks like an implicit skin.
 
 The result is checked; a skin that is not closed, 2-manifold, one piece, outward and free of
 self-intersections is never passed on: the stage fails naming the joints at fault (or, with
@@ -46,6 +48,7 @@ class MeshConfig:
     sweep_subdivisions: int = 0      # sweep: 0 = the Catmull-Clark cage; n = subdivided n times
     sweep_join: str = "auto"         # sweep: auto (hulls, else a union) | hull | union
     sweep_union_levels: int = 1      # sweep: Catmull-Clark steps on each piece before a union
+    sweep_union_quads: bool = False  # sweep: keep a union within budget quad-dominant (no UVs)
     sweep_fallback: str = "none"     # sweep: none | implicit
 
 
@@ -126,10 +129,11 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
 
 
 def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
-    """The union as it is (quads, triangles along its seams) when it is within 1.25 x
-    `mesh.triangle_budget` (a quad counts as two triangles) and sound; else a sound triangle
-    mesh decimated to the budget (or by a fifth, as the implicit mesher cleans up), and how
-    it was reduced. Manifold's union can leave a few slivers crossing where pieces graze
+    """With `mesh.sweep_union_quads`, the union as it is (quads, triangles along its seams)
+    when it is within 1.25 x `mesh.triangle_budget` (a quad counts as two triangles) and
+    sound. Else a sound triangle mesh decimated to the budget (or by a fifth, as the
+    implicit mesher cleans up), which the later stages give LODs, UVs and looks, and how it
+    was reduced. Manifold's union can leave a few slivers crossing where pieces graze
     (the claws of a fan); the collapse clears them and proves its output, as it does for
     marching cubes. Also whether the mesh returned was proven sound here; the unchanged
     union comes back unproven when no sound reduction exists, for ensure_sound to judge."""
@@ -137,7 +141,7 @@ def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]
     from bestiary.geometry.decimation import decimate_soundly
 
     triangles = union.triangles()
-    if (len(triangles) <= 1.25 * cfg.triangle_budget
+    if (cfg.sweep_union_quads and len(triangles) <= 1.25 * cfg.triangle_budget
             and proof(union, intersections=cfg.check_self_intersections).sound):
         return union, "", True
     target = min(cfg.triangle_budget, int(0.8 * len(triangles)))

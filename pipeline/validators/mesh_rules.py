@@ -85,10 +85,28 @@ def creature_skin_sound(stage: Usd.Stage):
         points, counts, indices = data
         if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
             indices = _flip(counts, indices)
-        report = _checked(points, counts, indices, options().mesh_intersections)
+        scheme = mesh.GetSubdivisionSchemeAttr().Get()
+        report, surface = skin_report(points, counts, indices, scheme,
+                                      intersections=options().mesh_intersections)
         if not report.sound:
-            yield (f"<{mesh.GetPath()}>", f"the skin is not sound: {'; '.join(report.problems())}",
+            yield (f"<{mesh.GetPath()}>", f"{surface} is not sound: {'; '.join(report.problems())}",
                    "re-mesh it (bestiary build with mesh.mesher = \"implicit\")")
+
+
+def skin_report(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, scheme: str, *,
+                intersections: bool):
+    """MESH.002's judgement of a skin (points (n, 3), USD face counts and indices, wound
+    right-handed): the mesh_checks report on the mesh, and for a Catmull-Clark skin also on
+    what a renderer draws from it, its limit (two steps by OpenSubdiv's rules, as the mesh
+    stage proves it). Returns the report and which surface it judged ("the skin" or "the
+    skin's Catmull-Clark limit")."""
+    report = _checked(points, counts, indices, intersections)
+    if not report.sound or scheme != UsdGeom.Tokens.catmullClark:
+        return report, "the skin"
+    from bestiary.geometry.subdivision import catmull_clark
+
+    limit = catmull_clark(points, counts, indices, 2)
+    return _checked(*limit, intersections), "the skin's Catmull-Clark limit"
 
 
 _REPORTS: OrderedDict = OrderedDict()   # digest of a skin -> its MeshReport (most recent last)

@@ -192,9 +192,13 @@ def test_when_hull_cages_are_calibrated_then_their_limits_hold_the_skeletons_vol
 
 
 def test_when_skeleton_is_mirror_symmetric_then_the_sweep_cage_is_too():
+    # (the stage joins this body plan by a union, since its muzzle and jaw part late, and
+    # decimates that: the collapse is not symmetric; the cage and the union are)
+    from bestiary.geometry.sweep import sweep_cage
+
     doc = {"format": "bodyplan", "name": "quad", "leg_pairs": 2, "tails": 1, "heads": 1}
-    art = run_artifacts(check_genome(doc, "<test>"), MESH_STAGES, SWEEP_MESHER)
-    points = art["mesh"].points
+    skeleton = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    points, _, _ = sweep_cage(skeleton)
     distance, _ = cKDTree(points).query(points * [-1.0, 1.0, 1.0])
     assert distance.max() < 1e-9 * np.linalg.norm(np.ptp(points, axis=0))
 
@@ -218,6 +222,7 @@ def quad_area_share(mesh):
 
 HULLS_ONLY = SWEEP_MESHER + ['mesh.sweep_join="hull"']
 UNION = SWEEP_MESHER + ['mesh.sweep_join="union"']
+QUAD_UNION = UNION + ["mesh.sweep_union_quads=true"]
 BUG = {"format": "bodyplan", "name": "bug", "leg_pairs": 3, "leg_type": "insect",
        "arm_pairs": 1, "heads": 2, "tails": 2, "tail_type": "cat"}
 # the third genome of `python -m bench.mesh` (seed 1): four pairs of clawed arms
@@ -245,7 +250,7 @@ def test_when_hulls_fail_and_fallback_is_implicit_then_the_skin_is_implicit(skin
 @pytest.mark.parametrize("name", ["hand5.toml", "siblings_overlap.toml", "child_inside.toml",
                                   "single.toml"])
 def test_when_sweep_joins_by_union_then_the_mesh_is_sound_quad_dominant_and_true(skins, name):
-    art = skins(TRICKY / name, UNION)
+    art = skins(TRICKY / name, QUAD_UNION)
     mesh = art["mesh"]
     assert mesh.subdivision == "none"               # refined already: drawn as it is
     report = report_of(mesh)
@@ -256,6 +261,17 @@ def test_when_sweep_joins_by_union_then_the_mesh_is_sound_quad_dominant_and_true
     assert quad_area_share(mesh) >= 0.6
     ratio = report.volume / union_volume(art["skeleton"])
     assert 0.95 <= ratio <= 1.05, ratio
+
+
+def test_a_union_within_budget_is_still_a_triangle_skin_with_lods_by_default(skins):
+    """issue 22: a quad-dominant union gets no UVs, looks or LODs; unless sweep_union_quads
+    asks for the quads, a small union is cleaned up to triangles like an implicit skin."""
+    art = skins(TRICKY / "hand5.toml", UNION)
+    lods = art["lods"]
+    assert lods[0].is_triangles and len(lods[0].face_counts) < 12_000 and len(lods) >= 2
+    for lod in lods:
+        assert report_of(lod).sound
+    assert not skins(TRICKY / "hand5.toml", QUAD_UNION)["mesh"].is_triangles
 
 
 def test_when_sweep_joins_by_union_then_fingers_stay_apart(skins):

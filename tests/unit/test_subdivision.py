@@ -67,3 +67,35 @@ def test_a_speck_whose_weld_would_pinch_the_surface_is_left_alone():
     assert check_mesh(points, np.full(6, 3), tris.ravel(), intersections=False).sound
     keep, welded = _weld_specks(points, tris, 1e-6)
     assert keep.all() and np.array_equal(welded, tris)
+
+
+def test_pieces_sized_for_one_step_hold_their_volume_after_one_step():
+    """A union refines its pieces once (issue 22); sized for the limit, a sphere held 6.6 %
+    too much after one step and a tube's ring 2.5 %."""
+    from bestiary.geometry.sweep.rings import _ring_inflation
+
+    for levels in (1, 2, 5):
+        builder = _Builder(8)
+        builder.quad_sphere(np.zeros(3), 1.0, levels)
+        volume = check_mesh(*catmull_clark(*builder.arrays(), levels), intersections=False).volume
+        assert abs(volume / (4.0 / 3.0 * math.pi) - 1.0) < 0.002, levels
+    # a uniform tube's ring is cubic B-spline subdivided: one step on 8 points makes 16
+    ring = _ring_inflation(8, 1) * np.exp(2j * np.pi * np.arange(8) / 8)
+    once = np.stack([(np.roll(ring, 1) + 6 * ring + np.roll(ring, -1)) / 8,
+                     (ring + np.roll(ring, -1)) / 2], axis=1).ravel()
+    area = 0.5 * np.sum(once.real * np.roll(once, -1).imag - np.roll(once, -1).real * once.imag)
+    assert abs(area / math.pi - 1.0) < 1e-12
+
+
+def test_the_validator_judges_a_catmull_clark_skin_by_its_limit():
+    """MESH.002 checks what a renderer draws from a cage, as the mesh stage proves it: the
+    two-step limit (16 faces to every quad), not the cage alone."""
+    from bestiary.validators.mesh_rules import skin_report
+
+    report, surface = skin_report(CUBE, np.full(6, 4), QUADS.ravel(), "catmullClark",
+                                  intersections=True)
+    assert surface == "the skin's Catmull-Clark limit" and report.faces == 16 * 6
+    assert report.sound
+    report, surface = skin_report(CUBE, np.full(6, 4), QUADS.ravel(), "none",
+                                  intersections=True)
+    assert surface == "the skin" and report.faces == 6

@@ -178,7 +178,8 @@ def nonmanifold_places(n: int, triangles: np.ndarray) -> np.ndarray:
 
 
 def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Indices of triangles that cross or touch a triangle they share no vertex with.
+    """Indices of triangles that cross or touch a triangle they share no vertex with, or
+    lap over a triangle they share one corner with (a fold in a fan).
 
     Broad phase: a uniform grid over triangle bounding boxes. Narrow phase: each edge of one
     triangle against the other triangle (Moller-Trumbore), both ways, edges and corners
@@ -223,13 +224,47 @@ def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.nda
     pairs = np.stack([unique_keys // t, unique_keys % t], axis=1)
     a, b = pairs[:, 0], pairs[:, 1]
     overlap = np.all((lo[a] <= hi[b]) & (lo[b] <= hi[a]), axis=1)
-    shares = (triangles[a][:, :, None] == triangles[b][:, None, :]).any(axis=(1, 2))
-    a, b = a[overlap & ~shares], b[overlap & ~shares]
+    a, b = a[overlap], b[overlap]
+    same = triangles[a][:, :, None] == triangles[b][:, None, :]       # (k, 3 of a, 3 of b)
+    shared = same.sum(axis=(1, 2))
+    keep = shared == 0
+    one = shared == 1           # two triangles on one edge can only cross lying flat on it
+    if one.any():
+        # Sharing corner v, B (v, b1, b2) meets A's plane only at v when b1 and b2 lie strictly
+        # on one side of it, and then the two cannot cross: most fan neighbours, kept out of
+        # the narrow phase
+        ia = np.flatnonzero(one)
+        ca, cb = c[a[ia]], c[b[ia]]
+        apart = (_free_corners_one_side(cb, ~same[ia].any(axis=1), ca)
+                 | _free_corners_one_side(ca, ~same[ia].any(axis=2), cb))
+        keep[ia[~apart]] = True
+    a, b, same, shared = a[keep], b[keep], same[keep], shared[keep]
+    ca, cb = c[a], c[b]
+    one = shared == 1
+    if one.any():
+        # Two triangles of a fan meet at their shared corner, and a fold laps one over the
+        # other (MeshLab selects those, the edge tests alone do not): pull the shared corner
+        # of each a millionth of the way to its centroid, so the corner no longer counts as a
+        # contact but a fold still crosses.
+        ca, cb = ca.copy(), cb.copy()
+        for corners, side in ((ca, same.any(axis=2)), (cb, same.any(axis=1))):
+            pick = one[:, None] & side                                   # (k, 3)
+            centroid = np.repeat(corners.mean(axis=1, keepdims=True), 3, axis=1)
+            corners[pick] += 1e-6 * (centroid[pick] - corners[pick])
     hit = np.zeros(len(a), dtype=bool)
-    for x, y in ((a, b), (b, a)):
+    for x, y in ((ca, cb), (cb, ca)):
         for e0, e1 in ((0, 1), (1, 2), (2, 0)):
-            hit |= _segment_hits_triangle(c[x, e0], c[x, e1], c[y])
+            hit |= _segment_hits_triangle(x[:, e0], x[:, e1], y)
     return unique(np.concatenate([a[hit], b[hit]]))
+
+
+def _free_corners_one_side(tri: np.ndarray, free: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """(m,) whether the two `free` corners (m, 3) bool of each triangle `tri` (m, 3, 3) lie
+    strictly on one side of the plane of `other` (m, 3, 3), beyond rounding."""
+    normal = np.cross(other[:, 1] - other[:, 0], other[:, 2] - other[:, 0])
+    side = np.einsum("mkj,mj->mk", tri - other[:, :1], normal)[free].reshape(-1, 2)
+    eps = 1e-9 * np.linalg.norm(normal, axis=1) * (np.abs(tri).max(axis=(1, 2)) + 1.0)
+    return (side[:, 0] * side[:, 1] > 0) & (np.abs(side).min(axis=1) > eps)
 
 
 def _segment_hits_triangle(p0: np.ndarray, p1: np.ndarray, tri: np.ndarray) -> np.ndarray:

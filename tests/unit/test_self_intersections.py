@@ -85,3 +85,17 @@ def test_cubes_sharing_face_planes_are_found_where_meshlab_sees_none():
     both = pair(points, triangles, points + np.array([0.5, 0.0, 0.0]))
     assert meshlab_faces(*both) == set()
     assert len(self_intersecting_faces(*both)) > 0
+
+
+def test_a_triangle_lapping_over_a_fan_neighbour_is_a_crossing_but_touching_at_the_corner_is_not():
+    """issue 22: two triangles that share one corner were never tested, so a fold in a fan
+    (MeshLab selected three such faces on a smoothed sweep skin) passed MESH.002."""
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0],
+                       [0.3, 0.3, -0.5], [0.3, 0.3, 0.5],             # through A's middle
+                       [-1.0, 0.0, 0.2], [0.0, -1.0, 0.2]])           # only at the corner
+    lapping = np.array([[0, 1, 2], [0, 3, 4]])
+    assert sorted(self_intersecting_faces(points, lapping).tolist()) == [0, 1]
+    touching = np.array([[0, 1, 2], [0, 5, 6]])
+    assert len(self_intersecting_faces(points, touching)) == 0
+    beside = np.array([[0, 1, 2], [0, 2, 5]])                        # an edge's two faces
+    assert len(self_intersecting_faces(points, beside)) == 0

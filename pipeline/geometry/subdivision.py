@@ -73,3 +73,37 @@ def _step(points, counts, indices):
     quads = np.stack([v_new, e_new, f_new, n + edge_of_corner[previous]], axis=1)
     new_points = np.concatenate([vertex_points, edge_points, face_points])
     return new_points, np.full(len(quads), 4, dtype=np.int64), quads.reshape(-1)
+
+
+def catmull_clark_linear_uv(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
+                            uv: np.ndarray, iterations: int
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Catmull-Clark subdivision of the surface, carrying a faceVarying uv (corners, 2), one
+    per face corner, the way a renderer does under faceVaryingLinearInterpolation "all":
+    linearly within each face (a face point's uv is the mean of its corners', an edge
+    point's the mean of its two ends' within that face). Returns points (n', 3), face_counts
+    (all 4), face_indices and the uv (4 f', 2) of every new face corner: each original face
+    corner becomes the quad (its corner, next edge, face, previous edge), so a refined face's
+    uvs tile its cage face's exactly and both sides of a seam reach the same surface points."""
+    points = np.asarray(points, dtype=np.float64)
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    uv = np.asarray(uv, dtype=np.float64)
+    for _ in range(iterations):
+        uv = _linear_uv_step(counts, uv)
+        points, counts, indices = _step(points, counts, indices)
+    return points, counts, indices, uv
+
+
+def _linear_uv_step(counts: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """(4 corners, 2): the uvs of the quads one Catmull-Clark step makes, in _step's order."""
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    face_of_corner = np.repeat(np.arange(len(counts)), counts)
+    centre = np.add.reduceat(uv, starts, axis=0) / counts[:, None]
+    position = np.arange(len(uv)) - np.repeat(starts, counts)
+    first = np.repeat(starts, counts)
+    nxt = np.where(position + 1 == np.repeat(counts, counts), first, np.arange(len(uv)) + 1)
+    prev = np.where(position == 0, first + np.repeat(counts, counts) - 1, np.arange(len(uv)) - 1)
+    quads = np.stack([uv, 0.5 * (uv + uv[nxt]), centre[face_of_corner], 0.5 * (uv + uv[prev])],
+                     axis=1)
+    return quads.reshape(-1, 2)

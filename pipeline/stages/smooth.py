@@ -1,6 +1,7 @@
 """smooth stage: Taubin smoothing that keeps the volume, optional subdivision, and LODs.
 
-Quad meshes from the sweep mesher pass through unchanged. Smoothing that would break the
+A sweep cage (Catmull-Clark) passes through unchanged, with LODs decimated from its limit
+surface; a quad-dominant union passes through as it is. Smoothing that would break the
 skin's soundness (thin parts can fold) is retried with fewer
 steps and, failing that, skipped with a warning: the stage never passes on a broken mesh.
 """
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 
 from bestiary.geometry.mesh import Mesh
 from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.subdivision import catmull_clark
 from bestiary.registry import register_stage
 
 log = logging.getLogger(__name__)
@@ -34,13 +36,20 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     from bestiary.geometry.decimation import decimate_soundly
 
     mesh: Mesh = ctx.artifacts["mesh"]
-    if mesh.subdivision == "catmullClark" or not mesh.is_triangles:
-        # A sweep cage (or its quad subdivision) is smooth by construction, and triangulating
-        # it for Taubin or decimation would lose the edge loops it is chosen for.
+    if mesh.subdivision == "catmullClark":
+        # A sweep cage is smooth by construction, and triangulating it for Taubin would lose
+        # the edge loops it is chosen for. Its LODs are what it draws, its limit, decimated.
+        lods = _decimated_lods(Mesh(*catmull_clark(mesh.points, mesh.face_counts,
+                                                   mesh.face_indices, 2)),
+                               cfg.lod_budgets, meshlab, decimate_soundly)
+        ctx.artifacts["lods"] = (mesh, *lods)
+        ctx.summary = (f"kept the Catmull-Clark cage as it is ({len(mesh.face_counts)} faces); "
+                       f"LODs from its limit {[len(m.face_counts) for m in lods]}")
+        return
+    if not mesh.is_triangles:
+        # a quad-dominant union (mesh.sweep_union_quads): its quads are why it was kept
         ctx.artifacts["lods"] = (mesh,)
-        kind = "Catmull-Clark cage" if mesh.subdivision == "catmullClark" else "quad mesh"
-        ctx.summary = (f"kept the {kind} as it is "
-                       f"({len(mesh.face_counts)} faces, one LOD)")
+        ctx.summary = f"kept the quad mesh as it is ({len(mesh.face_counts)} faces, one LOD)"
         return
     points, tris = mesh.points, mesh.triangles()
     steps = cfg.taubin_steps
@@ -59,16 +68,26 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     if cfg.subdivision_levels:
         points, tris = meshlab.loop_subdivide(points, tris, cfg.subdivision_levels)
     lods = [Mesh.from_triangles(points, tris)]
-    for budget in cfg.lod_budgets:
-        if budget >= len(lods[-1].face_counts):
-            continue
-        p, t, _ = decimate_soundly(lods[-1].points, lods[-1].triangles(), budget,
-                                   ops=meshlab, stage="smooth")
-        if len(t) < len(lods[-1].face_counts):
-            lods.append(Mesh.from_triangles(p, t))
-        else:
-            log.warning("no sound LOD below %d triangles; dropped", len(t))
+    lods += _decimated_lods(lods[0], cfg.lod_budgets, meshlab, decimate_soundly)
     ctx.artifacts["mesh"] = lods[0]
     ctx.artifacts["lods"] = tuple(lods)
     ctx.summary = (f"{steps} Taubin steps, {len(tris)} triangles, LODs "
                    f"{[len(m.face_counts) for m in lods]}")
+
+
+def _decimated_lods(finest: Mesh, budgets: tuple[int, ...], meshlab, decimate_soundly
+                    ) -> list[Mesh]:
+    """Sound triangle LODs of `finest` (any polygons, fanned), one per budget below the
+    last LOD's triangles, each decimated from the one before."""
+    lods, last = [], finest
+    for budget in budgets:
+        if budget >= len(last.triangles()):
+            continue
+        p, t, _ = decimate_soundly(last.points, last.triangles(), budget, ops=meshlab,
+                                   stage="smooth")
+        if len(t) < len(last.triangles()):
+            last = Mesh.from_triangles(p, t)
+            lods.append(last)
+        else:
+            log.warning("no sound LOD below %d triangles; dropped", len(t))
+    return lods

@@ -43,12 +43,14 @@ def texture(ctx, cfg: TextureConfig) -> None:
     atlas = ctx.artifacts.get("uv")
     if atlas is None:
         ctx.artifacts["looks"] = ()
-        ctx.summary = "no UVs (a Catmull-Clark cage): no textures"
+        ctx.summary = "no UVs (a quad-dominant union): no textures"
         return
     res = cfg.resolution
     if res & (res - 1) or not 64 <= res <= 4096:
         raise ConfigError(f"texture.resolution: {res} is not a power of two in 64..4096")
     mesh, skeleton = ctx.artifacts["mesh"], ctx.artifacts["skeleton"]
+    if mesh.subdivision == "catmullClark":
+        mesh, atlas = _limit_for_baking(mesh, atlas)
     palette = genome_palette(ctx.artifacts["genome_doc"].doc, ctx.rng)
     maps = bake_looks(mesh, atlas, skeleton, palette, ctx.rng, resolution=res, looks=cfg.looks,
                       normal_strength=cfg.normal_strength, rd_steps=cfg.rd_steps,
@@ -73,6 +75,21 @@ def texture(ctx, cfg: TextureConfig) -> None:
         list(pool.map(write, writes))
     ctx.artifacts["looks"] = tuple(looks)
     ctx.summary = f"{len(looks)} looks ({', '.join(cfg.looks)}) at {res}x{res}"
+
+
+def _limit_for_baking(cage, atlas):
+    """A cage's coat is baked on what a renderer draws: the cage refined twice with its st
+    carried linearly in each face (faceVaryingLinearInterpolation "all"), as triangles with
+    their own corner uvs. Returns that Mesh and an Atlas over its triangles."""
+    from bestiary.geometry.mesh import Mesh
+    from bestiary.geometry.polygon_uv import refined_bake_mesh
+    from bestiary.stages.uv import Atlas
+
+    points, triangles, corner_uv = refined_bake_mesh(cage.points, cage.face_counts,
+                                                     cage.face_indices, atlas.values,
+                                                     atlas.indices)
+    return (Mesh.from_triangles(points, triangles),
+            Atlas(corner_uv.reshape(-1, 2), np.arange(3 * len(triangles)), atlas.stats))
 
 
 def genome_palette(doc: dict, rng: np.random.Generator) -> dict:

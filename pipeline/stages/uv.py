@@ -25,7 +25,9 @@ class UVConfig:
 @dataclass(frozen=True)
 class Atlas:
     """st for one mesh: values (m, 2) in [0, 1] and indices (face-vertices,) into them, in the
-    mesh's face-vertex order (faceVarying, indexed). stats: utilisation, charts, stretch."""
+    mesh's face-vertex order (faceVarying, indexed). stats: utilisation, charts, stretch.
+    corners() is for a triangle mesh; a cage's polygons are baked through
+    geometry/polygon_uv.refined_bake_mesh."""
 
     values: np.ndarray
     indices: np.ndarray
@@ -38,14 +40,16 @@ class Atlas:
 
 @register_stage(name="uv", config=UVConfig, requires=("mesh",), provides=("uv",))
 def uv(ctx, cfg: UVConfig) -> None:
-    """Unwrap LOD 0 into a padded atlas; a Catmull-Clark cage is left without UVs."""
+    """Unwrap LOD 0 into a padded atlas; a Catmull-Clark cage through its fanned polygons,
+    each polygon kept whole in one chart (its st is authored for linear interpolation)."""
     from bestiary.adapters.uvatlas import atlas
     from bestiary.geometry.uv_metrics import stretch
 
     mesh = ctx.artifacts["mesh"]
-    if mesh.subdivision != "none" or not mesh.is_triangles:
+    cage = mesh.subdivision == "catmullClark"
+    if not cage and not mesh.is_triangles:
         ctx.artifacts["uv"] = None
-        ctx.summary = "no UVs for a Catmull-Clark cage (it keeps its displayColor)"
+        ctx.summary = "no UVs for a quad-dominant union (it keeps its displayColor)"
         return
     tris = mesh.triangles()
     # packing on a coarser grid keeps the gutters (padding scales too) and halves the time
@@ -57,8 +61,15 @@ def uv(ctx, cfg: UVConfig) -> None:
     indices = packed["indices"].reshape(-1)
     stats = {"charts": packed["charts"], "utilization": packed["utilization"],
              **stretch(mesh.points[tris], values[packed["indices"]])}
+    split = ""
+    if cage:
+        from bestiary.geometry.polygon_uv import polygon_uvs
+
+        values, indices, stats["split_polygons"] = polygon_uvs(
+            mesh.points, mesh.face_counts, mesh.face_indices, values, packed["indices"])
+        split = f", {stats['split_polygons']} polygons re-joined in one chart"
     ctx.artifacts["uv"] = Atlas(values, indices, stats)
-    ctx.summary = (f"{stats['charts']} charts, utilisation {stats['utilization']:.2f}, area "
+    ctx.summary = (f"{stats['charts']} charts{split}, utilisation {stats['utilization']:.2f}, area "
                    f"stretch mean {stats['area_stretch_mean']:.2f} worst "
                    f"{stats['area_stretch_worst']:.2f}, angle stretch mean "
                    f"{stats['angle_stretch_mean']:.2f} worst {stats['angle_stretch_worst']:.2f}")

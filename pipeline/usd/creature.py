@@ -82,6 +82,10 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
             bind_mesh(prim, skel_path, *data.weights[level])
         if level == 0 and data.atlas is not None:
             author_st(prim, *data.atlas)
+            if lod.subdivision == "catmullClark":
+                # st is linear within each face, as the coat was baked (polygon_uv): the
+                # default (cornersPlus1) would smooth it across faces and pull the seams apart
+                prim.CreateFaceVaryingLinearInterpolationAttr(UsdGeom.Tokens.all)
         if level:
             prim.GetPrim().SetActive(False)
     look_paths = {}

@@ -113,11 +113,23 @@ def _surface(prim: Usd.Prim, points: np.ndarray, time: float) -> Surface | None:
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
     if not len(counts) or counts.sum() != len(indices) or len(points) == 0:
         return None
+    uv_values, uv_of_corner = _st(prim, len(points), indices, len(indices), time)
+    if mesh.GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.catmullClark:
+        # draw what Hydra draws: the posed cage refined twice (OpenSubdiv's rules), st
+        # carried linearly within each face (the faceVaryingLinearInterpolation bestiary
+        # authors with it)
+        from bestiary.geometry.subdivision import catmull_clark_linear_uv
+
+        corner_uv = uv_values[uv_of_corner] if uv_values is not None else \
+            np.zeros((len(indices), 2))
+        points, counts, indices, corner_uv = catmull_clark_linear_uv(points, counts, indices,
+                                                                     corner_uv, 2)
+        if uv_values is not None:
+            uv_values, uv_of_corner = corner_uv, np.arange(len(indices))
     corners = _fan_corners(counts)                                    # (t, 3) corner ids
     if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
         corners = corners[:, ::-1]
     point_of_corner = indices
-    uv_values, uv_of_corner = _st(prim, len(points), indices, len(indices), time)
     if uv_values is None:
         triangles = point_of_corner[corners]
         uv = None

@@ -146,7 +146,9 @@ def test_when_sweep_meshes_a_tricky_skeleton_then_cage_and_limit_are_sound(skins
     assert cage.subdivision == "catmullClark"
     # quad-dominant, except where one big hull joint is most of the creature
     assert np.mean(cage.face_counts == 4) >= (0.3 if name == "child_inside.toml" else 0.5)
-    assert art["lods"] == (cage,)                        # smooth keeps the cage as it is
+    assert art["lods"][0] is cage                        # smooth keeps the cage as it is
+    for lod in art["lods"][1:]:                          # and decimates its limit for LODs
+        assert lod.is_triangles and lod.subdivision == "none" and report_of(lod).sound
     for mesh in (cage, limit_surface(cage)):
         report = report_of(mesh)
         assert report.sound, report.problems()

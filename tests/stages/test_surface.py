@@ -253,3 +253,83 @@ def test_stripes_flow_as_one_surface_field_across_joints():
     assert np.isfinite(surface).all() and worst_step(surface) <= 1.0 + 1e-9
     per_bone, _ = body_coordinates(mesh.points, skeleton)
     assert worst_step(per_bone) > 3.0        # what the stripes used to follow
+
+
+CAGE = ['mesh.mesher="sweep"', 'mesh.sweep_join="hull"', f"uv.resolution={RES}",
+        f"texture.resolution={RES}", 'texture.looks=["tiger", "giraffe"]',
+        "smooth.lod_budgets=[2000, 800]"]
+
+
+@pytest.fixture(scope="module")
+def cage_built(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cage")
+    genome = load_genome(EXAMPLES / "lizard.toml")
+    list(run_iter(genome, load_pipeline_config(None, CAGE), out))
+    return out / "creatures" / genome.name
+
+
+def test_a_sweep_cage_has_linear_face_varying_st_looks_and_lods_and_validates(cage_built):
+    """issue 22: a Catmull-Clark sweep cage had one LOD and no UVs ("no UVs for a
+    Catmull-Clark cage"): now its polygons are unwrapped whole, its st is authored linear
+    within each face (as the coat is baked on the limit), and its LODs are its limit,
+    decimated."""
+    stage, mesh = body(cage_built)
+    assert mesh.GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.catmullClark
+    assert mesh.GetFaceVaryingLinearInterpolationAttr().Get() == UsdGeom.Tokens.all
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    assert st.GetInterpolation() == UsdGeom.Tokens.faceVarying and st.IsIndexed()
+    assert len(st.GetIndices()) == len(mesh.GetFaceVertexIndicesAttr().Get())
+    values = np.array(st.Get())
+    assert values.min() >= 0.0 and values.max() <= 1.0
+    material, _ = UsdShade.MaterialBindingAPI(mesh.GetPrim()).ComputeBoundMaterial()
+    assert material.GetPrim().GetName() == "Tiger"
+    root = stage.GetDefaultPrim()
+    for prim, faces in (("Body_lod1", 2000), ("Body_lod2", 800)):
+        lod = UsdGeom.Mesh(root.GetChild(prim))
+        assert lod.GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.none
+        assert list(set(lod.GetFaceVertexCountsAttr().Get())) == [3]
+        assert len(lod.GetFaceVertexCountsAttr().Get()) == faces
+    assert check_file(cage_built / "lizard.usda", variants="all") == []
+
+
+@pytest.mark.parametrize("look", ["tiger", "giraffe"])
+def test_a_sweep_cages_seams_match_on_its_limit_surface(cage_built, look):
+    """Across every cage edge whose two faces lie in different charts, the edge's midpoint
+    (the same limit point from both faces, st being linear in each) reads the same colour
+    from either chart."""
+    _, mesh = body(cage_built)
+    counts = np.array(mesh.GetFaceVertexCountsAttr().Get())
+    indices = np.array(mesh.GetFaceVertexIndicesAttr().Get())
+    st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
+    values, st_index = np.array(st.Get()), np.array(st.GetIndices())
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    edges = {}
+    for face, (start, count) in enumerate(zip(starts, counts, strict=True)):
+        for k in range(count):
+            a, b = start + k, start + (k + 1) % count         # face corners
+            key = (min(indices[a], indices[b]), max(indices[a], indices[b]))
+            edges.setdefault(key, []).append((face, a, b))
+    uv_a, uv_b = [], []
+    for sides in edges.values():
+        if len(sides) != 2:
+            continue
+        halves = []
+        for face, a, b in sides:
+            corner_uv = values[st_index[starts[face]:starts[face] + counts[face]]]
+            mid = 0.5 * (values[st_index[a]] + values[st_index[b]])
+            towards = corner_uv.mean(axis=0) - mid
+            halves.append(mid + towards / max(np.linalg.norm(towards), 1e-12) * 0.5 / RES)
+        (_, a0, b0), (_, a1, b1) = sides
+        if np.allclose(values[st_index[a0]], values[st_index[b1]]) and \
+                np.allclose(values[st_index[b0]], values[st_index[a1]]):
+            continue                                          # not a seam
+        uv_a.append(halves[0])
+        uv_b.append(halves[1])
+    assert len(uv_a) > 20
+    image = read_image(cage_built / "textures" / f"lizard_{look}_basecolor.png")
+    worst = np.abs(sample(image, np.array(uv_a)) - sample(image, np.array(uv_b))).max(axis=1)
+    assert np.median(worst) < 0.03, np.median(worst)
+    assert np.mean(worst < 0.1) > 0.8, np.mean(worst < 0.1)
+    other = np.roll(np.array(uv_b), len(uv_b) // 2, axis=0)
+    unrelated = np.abs(sample(image, np.array(uv_a)) - sample(image, other)).max(axis=1)
+    assert np.mean(unrelated) > 2.0 * np.mean(worst)

@@ -99,3 +99,37 @@ def test_the_validator_judges_a_catmull_clark_skin_by_its_limit():
     report, surface = skin_report(CUBE, np.full(6, 4), QUADS.ravel(), "none",
                                   intersections=True)
     assert surface == "the skin" and report.faces == 6
+
+
+def test_a_polygon_the_atlas_split_over_two_charts_is_kept_whole_in_its_first_chart():
+    from bestiary.geometry.polygon_uv import polygon_uvs
+
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    counts, indices = np.array([4]), np.array([0, 1, 2, 3])
+    # the fan (0 1 2) and (0 2 3) landed in charts at u 0.1 and u 0.6
+    values = np.array([[0.1, 0.1], [0.3, 0.1], [0.3, 0.3], [0.6, 0.1], [0.8, 0.3], [0.6, 0.3]])
+    tri_uv = np.array([[0, 1, 2], [3, 4, 5]])
+    out, corner, split = polygon_uvs(points, counts, indices, values, tri_uv)
+    assert split == 1
+    np.testing.assert_allclose(out[corner], [[0.1, 0.1], [0.3, 0.1], [0.3, 0.3], [0.1, 0.3]])
+    # one chart: kept as it is
+    whole = np.array([[0.1, 0.1], [0.3, 0.1], [0.3, 0.3], [0.1, 0.3]])
+    out, corner, split = polygon_uvs(points, counts, indices, whole, np.array([[0, 1, 2],
+                                                                               [0, 2, 3]]))
+    assert split == 0 and corner.tolist() == [0, 1, 2, 3]
+
+
+def test_a_face_varying_uv_is_carried_linearly_so_refined_faces_tile_their_cage_face():
+    from bestiary.geometry.subdivision import catmull_clark_linear_uv
+
+    uv = np.tile([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], (6, 1))
+    points, counts, indices, fine = catmull_clark_linear_uv(CUBE, np.full(6, 4), QUADS.ravel(),
+                                                            uv, 2)
+    reference = catmull_clark(CUBE, np.full(6, 4), QUADS.ravel(), 2)
+    np.testing.assert_array_equal(indices, reference[2])
+    quads = fine.reshape(-1, 4, 2)
+    d1, d2 = quads[:, 2] - quads[:, 0], quads[:, 3] - quads[:, 1]
+    area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+    np.testing.assert_allclose(area, 1.0 / 16.0)           # sixteen equal quads to a face
+    assert sorted(set(map(tuple, fine.round(6)))) == [(a / 4, b / 4) for a in range(5)
+                                                      for b in range(5)]

@@ -115,7 +115,13 @@ def test_a_union_sweep_is_authored_with_normals_and_validates_clean(tmp_path):
     assert len(body.GetNormalsAttr().Get()) == len(body.GetPointsAttr().Get())
     counts = body.GetFaceVertexCountsAttr().Get()
     assert sum(1 for c in counts if c == 4) > len(counts) / 2
-    assert check_file(folder / f"{name}.usda") == []
+    # issue 22: kept quad-dominant, it is textured and has LODs all the same
+    st = UsdGeom.PrimvarsAPI(body).GetPrimvar("st")
+    assert len(st.GetIndices()) == len(body.GetFaceVertexIndicesAttr().Get())
+    material, _ = UsdShade.MaterialBindingAPI(body.GetPrim()).ComputeBoundMaterial()
+    assert material
+    assert _stage.GetDefaultPrim().GetChild("Body_lod1")
+    assert check_file(folder / f"{name}.usda", variants="all") == []
 
 
 def test_eyes_are_rigid_meshes_of_their_own_that_follow_their_head(built):

@@ -23,9 +23,10 @@ def polygon_uvs(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
     tri_uv (t, 3) the atlas of their triangles (Mesh.triangles() order). A polygon whose
     triangles all fell in one chart keeps their uvs. One that the atlas split over charts
     keeps the chart of its first triangle: its other corners get uvs by that triangle's own
-    map from the surface to the chart (affine, corners projected onto its plane), so each
-    polygon is whole in one chart. Returns values (m', 2), indices (corners,) and how many
-    polygons were split."""
+    map from the surface to the chart (affine, corners projected onto its plane, held inside
+    the unit square), so each polygon is whole in one chart. Those corners reach a little
+    past the chart, into its gutter or a neighbour's texels. Returns values (m', 2),
+    indices (corners,) and how many polygons were split."""
     corners = corners_of_triangles(counts)
     per_corner = np.full(len(indices), -1, dtype=np.int64)
     per_corner[corners[:, 0]] = tri_uv[:, 0]          # fans share their first corner...
@@ -46,7 +47,10 @@ def polygon_uvs(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
     new_values, new_index = [values], len(values)
     for s, face in enumerate(faces.tolist()):
         corner_ids = np.arange(starts[face], starts[face] + counts[face])
-        uv = _affine_uv(tri_points[s], tri_values[s], points[indices[corner_ids]])
+        # a corner carried past the atlas's edge is held at it (UV.003); that polygon's
+        # texels stretch a little there
+        uv = np.clip(_affine_uv(tri_points[s], tri_values[s], points[indices[corner_ids]]),
+                     0.0, 1.0)
         uv[:3] = tri_values[s]                              # the first triangle's own corners
         per_corner[corner_ids] = new_index + np.arange(len(corner_ids))
         new_values.append(uv)

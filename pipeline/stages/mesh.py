@@ -48,7 +48,7 @@ class MeshConfig:
     sweep_subdivisions: int = 0      # sweep: 0 = the Catmull-Clark cage; n = subdivided n times
     sweep_join: str = "auto"         # sweep: auto (hulls, else a union) | hull | union
     sweep_union_levels: int = 1      # sweep: Catmull-Clark steps on each piece before a union
-    sweep_union_quads: bool = False  # sweep: keep a union within budget quad-dominant (no UVs)
+    sweep_union_quads: bool = False  # sweep: keep a union within budget quad-dominant
     sweep_fallback: str = "none"     # sweep: none | implicit
 
 
@@ -132,8 +132,8 @@ def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]
     """With `mesh.sweep_union_quads`, the union as it is (quads, triangles along its seams)
     when it is within 1.25 x `mesh.triangle_budget` (a quad counts as two triangles) and
     sound. Else a sound triangle mesh decimated to the budget (or by a fifth, as the
-    implicit mesher cleans up), which the later stages give LODs, UVs and looks, and how it
-    was reduced. Manifold's union can leave a few slivers crossing where pieces graze
+    implicit mesher cleans up), which the smooth stage treats as an implicit skin, and how
+    it was reduced. Manifold's union can leave a few slivers crossing where pieces graze
     (the claws of a fan); the collapse clears them and proves its output, as it does for
     marching cubes. Also whether the mesh returned was proven sound here; the unchanged
     union comes back unproven when no sound reduction exists, for ensure_sound to judge."""

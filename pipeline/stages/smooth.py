@@ -1,9 +1,9 @@
 """smooth stage: Taubin smoothing that keeps the volume, optional subdivision, and LODs.
 
 A sweep cage (Catmull-Clark) passes through unchanged, with LODs decimated from its limit
-surface; a quad-dominant union passes through as it is. Smoothing that would break the
-skin's soundness (thin parts can fold) is retried with fewer
-steps and, failing that, skipped with a warning: the stage never passes on a broken mesh.
+surface; a quad-dominant union passes through as it is, with decimated LODs. Smoothing that
+would break the skin's soundness (thin parts can fold) is retried with fewer steps and,
+failing that, skipped with a warning: the stage never passes on a broken mesh.
 """
 
 from __future__ import annotations
@@ -47,9 +47,12 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
                        f"LODs from its limit {[len(m.face_counts) for m in lods]}")
         return
     if not mesh.is_triangles:
-        # a quad-dominant union (mesh.sweep_union_quads): its quads are why it was kept
-        ctx.artifacts["lods"] = (mesh,)
-        ctx.summary = f"kept the quad mesh as it is ({len(mesh.face_counts)} faces, one LOD)"
+        # a quad-dominant union (mesh.sweep_union_quads): its quads are why it was kept, so
+        # it is not smoothed; its LODs are decimated triangles
+        lods = _decimated_lods(mesh, cfg.lod_budgets, meshlab, decimate_soundly)
+        ctx.artifacts["lods"] = (mesh, *lods)
+        ctx.summary = (f"kept the quad mesh as it is ({len(mesh.face_counts)} faces); LODs "
+                       f"{[len(m.face_counts) for m in lods]}")
         return
     points, tris = mesh.points, mesh.triangles()
     steps = cfg.taubin_steps

@@ -51,6 +51,8 @@ def texture(ctx, cfg: TextureConfig) -> None:
     mesh, skeleton = ctx.artifacts["mesh"], ctx.artifacts["skeleton"]
     if mesh.subdivision == "catmullClark":
         mesh, atlas = _limit_for_baking(mesh, atlas)
+    elif not mesh.is_triangles:
+        mesh, atlas = _fanned_for_baking(mesh, atlas)
     palette = genome_palette(ctx.artifacts["genome_doc"].doc, ctx.rng)
     maps = bake_looks(mesh, atlas, skeleton, palette, ctx.rng, resolution=res, looks=cfg.looks,
                       normal_strength=cfg.normal_strength, rd_steps=cfg.rd_steps,
@@ -90,6 +92,18 @@ def _limit_for_baking(cage, atlas):
                                                      atlas.indices)
     return (Mesh.from_triangles(points, triangles),
             Atlas(corner_uv.reshape(-1, 2), np.arange(3 * len(triangles)), atlas.stats))
+
+
+def _fanned_for_baking(polygons, atlas):
+    """A polygon mesh drawn as it is (a quad-dominant union) is baked on its fan
+    triangulation, each triangle corner reading its polygon corner's uv."""
+    from bestiary.geometry.mesh import Mesh
+    from bestiary.geometry.polygon_uv import corners_of_triangles
+    from bestiary.stages.uv import Atlas
+
+    corners = corners_of_triangles(polygons.face_counts)
+    return (Mesh.from_triangles(polygons.points, polygons.triangles()),
+            Atlas(atlas.values, atlas.indices[corners].reshape(-1), atlas.stats))
 
 
 def genome_palette(doc: dict, rng: np.random.Generator) -> dict:

@@ -40,17 +40,13 @@ class Atlas:
 
 @register_stage(name="uv", config=UVConfig, requires=("mesh",), provides=("uv",))
 def uv(ctx, cfg: UVConfig) -> None:
-    """Unwrap LOD 0 into a padded atlas; a Catmull-Clark cage through its fanned polygons,
-    each polygon kept whole in one chart (its st is authored for linear interpolation)."""
+    """Unwrap LOD 0 into a padded atlas; a polygon mesh (a Catmull-Clark cage, a
+    quad-dominant union) through its fanned polygons, each kept whole in one chart."""
     from bestiary.adapters.uvatlas import atlas
     from bestiary.geometry.uv_metrics import stretch
 
     mesh = ctx.artifacts["mesh"]
-    cage = mesh.subdivision == "catmullClark"
-    if not cage and not mesh.is_triangles:
-        ctx.artifacts["uv"] = None
-        ctx.summary = "no UVs for a quad-dominant union (it keeps its displayColor)"
-        return
+    polygons = not mesh.is_triangles or mesh.subdivision == "catmullClark"
     tris = mesh.triangles()
     # packing on a coarser grid keeps the gutters (padding scales too) and halves the time
     divisor = cfg.pack_divisor
@@ -62,7 +58,7 @@ def uv(ctx, cfg: UVConfig) -> None:
     stats = {"charts": packed["charts"], "utilization": packed["utilization"],
              **stretch(mesh.points[tris], values[packed["indices"]])}
     split = ""
-    if cage:
+    if polygons:
         from bestiary.geometry.polygon_uv import polygon_uvs
 
         values, indices, stats["split_polygons"] = polygon_uvs(

@@ -44,6 +44,12 @@ def eyes(ctx, cfg: EyesConfig) -> None:
     from bestiary.geometry.eyes import choose_iris, choose_pupil, eye_texture, place_eyes
 
     skin = (ctx.artifacts.get("lods") or (ctx.artifacts["mesh"],))[0]
+    if skin.subdivision == "catmullClark":
+        # set into what is drawn: a cage stands out of its limit surface
+        from bestiary.geometry.mesh import Mesh
+        from bestiary.geometry.subdivision import catmull_clark
+
+        skin = Mesh(*catmull_clark(skin.points, skin.face_counts, skin.face_indices, 2))
     # the colours are drawn first, so that they do not depend on the number of heads
     iris, pupil = choose_iris(cfg.iris, ctx.rng), choose_pupil(cfg.pupil, ctx.rng)
     placed = tuple(place_eyes(ctx.artifacts["skeleton"], skin, size=cfg.size))

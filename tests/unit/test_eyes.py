@@ -104,3 +104,24 @@ def test_when_the_iris_is_painted_then_the_pupil_is_dark_the_iris_coloured_and_t
 def test_when_the_pupil_shape_is_unknown_then_it_is_a_value_error():
     with pytest.raises(ValueError, match="pupil 'star'"):
         eye_texture(64, (0.5, 0.5, 0.5), "star", np.random.default_rng(0))
+
+
+def test_when_the_skin_is_a_catmull_clark_cage_then_the_eyes_stand_out_of_its_limit():
+    """A sweep cage stands out of the surface a renderer draws; eyes set into the cage
+    floated off the limit."""
+    from bestiary.geometry.subdivision import catmull_clark
+
+    art = run_artifacts(load_genome(EXAMPLES / "lizard.toml"), SKIN + ("eyes",),
+                        ['mesh.mesher="sweep"', 'mesh.sweep_join="hull"'])
+    cage, skeleton = art["mesh"], art["skeleton"]
+    assert cage.subdivision == "catmullClark"
+    points, counts, indices = catmull_clark(cage.points, cage.face_counts, cage.face_indices, 2)
+    triangles = np.concatenate([indices.reshape(-1, 4)[:, [0, 1, 2]],
+                                indices.reshape(-1, 4)[:, [0, 2, 3]]])
+    for eye in art["eyes"].eyes:
+        centre = eye.mesh.points.mean(axis=0)
+        radius = np.linalg.norm(eye.mesh.points[0] - centre)
+        head = skeleton.positions[eye.joint]
+        gaze = (centre - head) / np.linalg.norm(centre - head)
+        outside = np.linalg.norm(centre - head) + radius - ray_exit(head, gaze, points, triangles)
+        assert outside == pytest.approx(SHOWS * radius, rel=1e-6)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import DATA, EXAMPLES
+from conftest import DATA, EXAMPLES, TEST_SIZE
 from scipy.spatial import cKDTree
 
 from bestiary.errors import Refusal, StageError
@@ -343,3 +343,28 @@ def test_meshlab_takes_coplanar_neighbours_for_crossings_and_the_numpy_search_de
     assert self_intersecting_face_count(mesh.points, mesh.triangles()) > 0
     assert len(self_intersecting_faces(mesh.points, mesh.triangles())) == 0
     ensure_sound(mesh, art["skeleton"], "mesh (sweep)", "lizard", intersections=True)
+
+
+@pytest.mark.slow
+def test_random_sweep_skins_are_sound_as_published_by_the_stage_mesh_002_and_meshlab():
+    """issue 22's differential check at CI size (`python -m bench.mesh` runs 1000): every
+    LOD the sweep delivers is one the stage's proof passed; MESH.002's check (the limit too,
+    for a cage) and MeshLab's crossing test must pass it as well, within 1.25x the budget
+    (a quad counting as two triangles), and no body plan is refused."""
+    from bestiary.adapters.meshlab import self_intersecting_face_count
+    from bestiary.genome.bodyplan import random_bodyplan
+    from bestiary.validators.mesh_rules import skin_report
+
+    rng = np.random.default_rng(22)
+    for i in range(max(TEST_SIZE // 3, 4)):
+        genome = check_genome(random_bodyplan(rng, f"r{i}"), "<test>")
+        art = run_artifacts(genome, MESH_STAGES, SWEEP_MESHER + [
+            "mesh.triangle_budget=4000", "smooth.lod_budgets=[1500, 600]"])
+        assert len(art["lods"][0].triangles()) <= 1.25 * 4000, genome.name
+        for lod in art["lods"]:
+            report, surface = skin_report(lod.points, lod.face_counts, lod.face_indices,
+                                          lod.subdivision, intersections=True)
+            assert report.sound, (genome.name, surface, report.problems())
+            drawn = limit_surface(lod) if lod.subdivision == "catmullClark" else lod
+            assert self_intersecting_face_count(drawn.points, drawn.triangles()) == 0, \
+                genome.name

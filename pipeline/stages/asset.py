@@ -32,6 +32,7 @@ def asset(ctx, cfg: AssetConfig) -> None:
                         display_color=_earthy(hue), weights=weights, clips=clips,
                         fps=clips[0].fps if clips else 24.0,
                         atlas=(atlas.values, atlas.indices) if atlas is not None else None,
+                        lod_atlases=atlas.lods if atlas is not None else (),
                         looks=looks, eyes=eyes.eyes if eyes else (),
                         eye_texture=eyes.texture if eyes else "")
     files = write_creature(ctx.staging_dir, ctx.name, data, ctx.provenance,

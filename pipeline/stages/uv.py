@@ -32,13 +32,15 @@ class Atlas:
     values: np.ndarray
     indices: np.ndarray
     stats: dict
+    lods: tuple = ()     # ((values, indices), ...) the same atlas on LODs 1.., their own order
 
     def corners(self) -> np.ndarray:
         """(t, 3, 2) uv of each triangle's corners."""
         return self.values[self.indices].reshape(-1, 3, 2)
 
 
-@register_stage(name="uv", config=UVConfig, requires=("mesh",), provides=("uv",))
+@register_stage(name="uv", config=UVConfig, requires=("mesh",), provides=("uv",),
+                uses=("lods",))
 def uv(ctx, cfg: UVConfig) -> None:
     """Unwrap LOD 0 into a padded atlas; a polygon mesh (a Catmull-Clark cage, a
     quad-dominant union) through its fanned polygons, each kept whole in one chart."""
@@ -64,8 +66,30 @@ def uv(ctx, cfg: UVConfig) -> None:
         values, indices, stats["split_polygons"] = polygon_uvs(
             mesh.points, mesh.face_counts, mesh.face_indices, values, packed["indices"])
         split = f", {stats['split_polygons']} polygons re-joined in one chart"
-    ctx.artifacts["uv"] = Atlas(values, indices, stats)
+    lods = tuple(_lod_atlas(mesh, values, indices, lod)
+                 for lod in (ctx.artifacts.get("lods") or (mesh,))[1:])
+    ctx.artifacts["uv"] = Atlas(values, indices, stats, lods)
     ctx.summary = (f"{stats['charts']} charts{split}, utilisation {stats['utilization']:.2f}, area "
                    f"stretch mean {stats['area_stretch_mean']:.2f} worst "
                    f"{stats['area_stretch_worst']:.2f}, angle stretch mean "
                    f"{stats['angle_stretch_mean']:.2f} worst {stats['angle_stretch_worst']:.2f}")
+
+
+def _lod_atlas(finest, values: np.ndarray, indices: np.ndarray, lod) -> tuple:
+    """(values, indices) st for a coarser LOD (triangles) from LOD 0's atlas, taken from the
+    surface the coat was baked on: a cage's limit (refined twice), else LOD 0 itself."""
+    from bestiary.geometry.lod_uv import transfer_uvs
+    from bestiary.geometry.polygon_uv import corners_of_triangles, refined_bake_mesh
+
+    if finest.subdivision == "catmullClark":
+        points, triangles, corner_uv = refined_bake_mesh(
+            finest.points, finest.face_counts, finest.face_indices, values, indices)
+        source_values, source_index = np.unique(corner_uv.reshape(-1, 2), axis=0,
+                                                return_inverse=True)
+        source_index = source_index.reshape(-1, 3)
+    else:
+        points, triangles = finest.points, finest.triangles()
+        source_values = values
+        source_index = indices[corners_of_triangles(finest.face_counts)]
+    return transfer_uvs(points, triangles, source_values, source_index, lod.points,
+                        lod.triangles())

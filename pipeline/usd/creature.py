@@ -37,6 +37,7 @@ class CreatureData:
     clips: tuple = ()       # gait.Clip values: the first is the default animation
     fps: float = 24.0
     atlas: tuple | None = None   # LOD 0 st: (values (m, 2), face-vertex indices)
+    lod_atlases: tuple = ()      # the same for LODs 1.. (their own face-vertex order)
     looks: tuple = ()            # (name, {map kind: path}), the default first
     eyes: tuple = ()             # geometry.eyes.Eye values, rigidly bound to their heads
     eye_texture: str = ""        # the iris map, relative to the creature folder
@@ -80,6 +81,8 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
                            data.display_color)
         if level < len(data.weights):
             bind_mesh(prim, skel_path, *data.weights[level])
+        if 0 < level <= len(data.lod_atlases):
+            author_st(prim, *data.lod_atlases[level - 1])
         if level == 0 and data.atlas is not None:
             author_st(prim, *data.atlas)
             if lod.subdivision == "catmullClark":
@@ -98,8 +101,9 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
             path = root_path.AppendChild("Looks").AppendChild(look.capitalize())
             author_look(payload, path, maps)
             look_paths[look] = path
-        bind(payload.GetPrimAtPath(root_path.AppendChild(LOD_PRIM[0])),
-             look_paths[data.looks[0][0]])
+        for prim_name in _textured_lods(data):
+            bind(payload.GetPrimAtPath(root_path.AppendChild(prim_name)),
+                 look_paths[data.looks[0][0]])
     time_range, clip_extents = None, {}
     if data.clips:
         # the extents must hold every LOD: the lod variants switch skins under one extent
@@ -151,7 +155,7 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
     else:
         root.CreateExtentAttr(bounds)
     _author_lod_variants(prim, len(data.lods))
-    _author_look_variants(prim, look_paths)
+    _author_look_variants(prim, look_paths, _textured_lods(data))
     UsdGeom.ModelAPI(prim).SetExtentsHint(bounds)
     set_stage_metadata(interface, default_prim=prim, provenance=provenance, up_axis=up_axis,
                        time_range=time_range, fps=data.fps)
@@ -174,8 +178,14 @@ def _author_eyes(stage: Usd.Stage, root_path: Sdf.Path, skel_path: Sdf.Path,
         bind(prim.GetPrim(), material)
 
 
-def _author_look_variants(prim: Usd.Prim, look_paths: dict) -> None:
-    """A `look` variant set: each variant binds the skin to its own coat."""
+def _textured_lods(data: CreatureData) -> list[str]:
+    """Names of the skin prims that carry st, LOD 0 first."""
+    return [LOD_PRIM[level] for level in range(len(data.lods))
+            if (level == 0 and data.atlas is not None) or 0 < level <= len(data.lod_atlases)]
+
+
+def _author_look_variants(prim: Usd.Prim, look_paths: dict, skins: list[str]) -> None:
+    """A `look` variant set: each variant binds every textured skin (LOD) to its own coat."""
     if not look_paths:
         return
     vset = prim.GetVariantSets().AddVariantSet("look")
@@ -183,8 +193,8 @@ def _author_look_variants(prim: Usd.Prim, look_paths: dict) -> None:
         vset.AddVariant(name)
         vset.SetVariantSelection(name)
         with vset.GetVariantEditContext():
-            body = prim.GetStage().OverridePrim(prim.GetPath().AppendChild(LOD_PRIM[0]))
-            bind(body, path)
+            for skin in skins:
+                bind(prim.GetStage().OverridePrim(prim.GetPath().AppendChild(skin)), path)
     vset.SetVariantSelection(next(iter(look_paths)))
 
 

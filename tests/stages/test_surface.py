@@ -333,3 +333,45 @@ def test_a_sweep_cages_seams_match_on_its_limit_surface(cage_built, look):
     other = np.roll(np.array(uv_b), len(uv_b) // 2, axis=0)
     unrelated = np.abs(sample(image, np.array(uv_a)) - sample(image, other)).max(axis=1)
     assert np.mean(unrelated) > 2.0 * np.mean(worst)
+
+
+@pytest.mark.parametrize("look", ["tiger", "giraffe"])
+def test_lods_read_the_same_coat_as_lod0_where_they_lie(built, look):
+    """LODs 1.. had no st and fell back to displayColor. Now each carries LOD 0's atlas: at
+    each LOD corner its uv reads (nearly) the colour LOD 0 shows at the nearest point of
+    its surface, and every look variant binds every LOD."""
+    from scipy.spatial import cKDTree
+
+    from bestiary.geometry.lod_uv import _barycentric
+
+    stage, mesh = body(built[1])
+    lod = UsdGeom.Mesh(stage.GetPrimAtPath("/lizard/Body_lod1"))
+    st = UsdGeom.PrimvarsAPI(lod).GetPrimvar("st")
+    assert st.GetInterpolation() == UsdGeom.Tokens.faceVarying and st.IsIndexed()
+    lod_uv = np.array(st.Get())[np.array(st.GetIndices())]                     # (3t, 2)
+    lod_points = np.array(lod.GetPointsAttr().Get())[
+        np.array(lod.GetFaceVertexIndicesAttr().Get())]                        # (3t, 3)
+    assert lod_uv.min() >= 0.0 and lod_uv.max() <= 1.0
+    corners, _, _ = uv_corners(mesh)
+    points0 = np.array(mesh.GetPointsAttr().Get())
+    tris0 = np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
+    # LOD 0's uv at the nearest point of its surface to each LOD corner (inside charts)
+    _, near = cKDTree(points0[tris0].mean(axis=1)).query(lod_points, k=8)
+    weights = _barycentric(points0[tris0[near]], lod_points[:, None, :])      # (3t, 8, 3)
+    inside = np.all(weights > -1e-3, axis=2)
+    take = inside.any(axis=1)
+    pick = np.argmax(inside, axis=1)[take]
+    rows = np.flatnonzero(take)
+    uv0 = np.einsum("pk,pkj->pj", weights[rows, pick], corners[near[rows, pick]])
+    assert take.mean() > 0.8
+    image = read_image(built[1] / "textures" / f"lizard_{look}_basecolor.png")
+    worst = np.abs(sample(image, lod_uv[rows]) - sample(image, uv0)).max(axis=1)
+    assert np.median(worst) < 0.03, np.median(worst)
+    assert np.mean(worst < 0.1) > 0.85, np.mean(worst < 0.1)
+    unrelated = np.abs(sample(image, lod_uv[rows]) - sample(image, np.roll(uv0, 97, axis=0)))
+    assert np.mean(unrelated.max(axis=1)) > 3.0 * np.mean(worst)
+    root = stage.GetDefaultPrim()
+    for name in ("tiger", "giraffe"):
+        root.GetVariantSets().GetVariantSet("look").SetVariantSelection(name)
+        material, _ = UsdShade.MaterialBindingAPI(lod.GetPrim()).ComputeBoundMaterial()
+        assert material.GetPrim().GetName() == name.capitalize()

@@ -1,5 +1,7 @@
 """uv stage: a UV atlas for the skin (LOD 0) with xatlas, charts padded, the mesh's own
-points and topology kept for skinning; reports utilisation, charts and stretch."""
+points and topology kept for skinning, and the same atlas carried onto LODs 1.. (their
+corners at the nearest point of one chart, geometry/lod_uv); reports utilisation, charts
+and stretch."""
 
 from __future__ import annotations
 
@@ -42,8 +44,8 @@ class Atlas:
 @register_stage(name="uv", config=UVConfig, requires=("mesh",), provides=("uv",),
                 uses=("lods",))
 def uv(ctx, cfg: UVConfig) -> None:
-    """Unwrap LOD 0 into a padded atlas; a polygon mesh (a Catmull-Clark cage, a
-    quad-dominant union) through its fanned polygons, each kept whole in one chart."""
+    """Unwrap LOD 0 into a padded atlas and carry it onto the coarser LODs; a polygon mesh
+    (a Catmull-Clark cage, a quad-dominant union) through its fanned polygons."""
     from bestiary.adapters.uvatlas import atlas
     from bestiary.geometry.uv_metrics import stretch
 

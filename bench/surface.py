@@ -23,7 +23,7 @@ SKIN = ("genome", "skeleton", "mesh", "smooth")
 
 def uv_and_bake(repeat: int) -> None:
     from bestiary.geometry.coats import bake_looks
-    from bestiary.stages.texture import genome_palette
+    from bestiary.stages.texture import look_palettes
 
     genome = check_genome(QUADRUPED, "<quadruped>")
     base = run_artifacts(genome, SKIN, ["mesh.triangle_budget=15000", "smooth.lod_budgets=[]"])
@@ -36,12 +36,13 @@ def uv_and_bake(repeat: int) -> None:
          uv_seconds_median=float(np.median(uv_times)), target_seconds=0.300,
          **art["uv"].stats)
     rng = np.random.default_rng(1)
-    palette = genome_palette({}, rng)
-    for look in ("tiger", "leopard", "reaction_diffusion"):
+    looks = ("tiger", "leopard", "reaction_diffusion")
+    palettes = look_palettes({}, looks, rng)
+    for look in looks:
         times = []
         for _ in range(max(1, repeat // 2)):
             with Timer() as timer:
-                bake_looks(art["mesh"], art["uv"], art["skeleton"], palette, rng,
+                bake_looks(art["mesh"], art["uv"], art["skeleton"], palettes, rng,
                            resolution=1024, looks=(look,))
             times.append(timer.seconds)
         emit("surface.bake", look=look, resolution=1024, maps=3,

@@ -24,12 +24,13 @@ def threads_for(jobs: int) -> int:
     return max(1, min(jobs, cores or 1))
 
 
-def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *,
+def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, *,
                resolution: int, looks: tuple[str, ...], normal_strength: float = 6.0,
                rd_steps: int = 3000, pattern_scale: float = 1.0) -> dict:
     """{look: {"basecolor" | "normal" | "roughness": (image, colour space)}}: each look's
     maps, (resolution, resolution[, 3]) float32 in [0, 1], over the atlas (anything with
-    `corners()`, UVs (faces, 3, 2)); see TextureConfig for the keywords.
+    `corners()`, UVs (faces, 3, 2)), each in its own palette ({look: {"base", "pattern",
+    "belly": sRGB}}, texture.look_palettes); see TextureConfig for the keywords.
 
     Every look draws from its own seeded stream and every texel is evaluated on its own, so
     the work splits freely: chunks of texels run side by side in threads (numpy releases the
@@ -76,7 +77,7 @@ def bake_looks(mesh, atlas, skeleton, palette: dict, rng: np.random.Generator, *
                 else:
                     sample, at = _surface_sample(bary, table[corners])
                 value = pattern.value(sample, at[:, 8] if field is not None else None)
-                colour, h, r = coat(look, value, sample, palette, pattern.grain, scale)
+                colour, h, r = coat(look, value, sample, palettes[look], pattern.grain, scale)
                 if mouths:
                     lips = mouth_line(sample.points, mouths) if lips is None else lips
                     colour, h = colour * (1.0 - MOUTH_DARK * lips[:, None]), h * (1.0 - lips)

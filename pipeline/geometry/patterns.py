@@ -107,7 +107,7 @@ class Pattern:
         self.preset, self.scale = preset, scale
         self.noise = Noise(rng)
         self.grain = Noise(rng)
-        cell = {"leopard": 0.09, "giraffe": 0.16}.get(preset)
+        cell = {"leopard": 0.055, "giraffe": 0.10}.get(preset)
         self.worley = Worley(rng, cell * scale, lo, hi) if cell else None
 
     def value(self, s: SurfaceSample, vertex_field: np.ndarray | None = None) -> np.ndarray:
@@ -124,17 +124,20 @@ class Pattern:
                 stripes *= _smooth(-0.7, -0.2, s.up + 0.3 * (noise.fbm(p * 6.0, 2) - 0.5))
             return stripes
         if preset == "leopard":
+            # rosettes: a ring of three to five black spots (the ring broken by noise about
+            # as fine as a spot) around a centre a little darker than the coat
             f1, _ = self.worley(s.points)
             f1 = f1 + 0.15 * (noise.fbm(p * 10.0, 2) - 0.5)
-            ring = _smooth(0.18, 0.24, f1) * (1 - _smooth(0.34, 0.42, f1))
-            centre = 0.35 * (1 - _smooth(0.05, 0.16, f1))
-            return np.clip(ring + centre, 0, 1)
+            ring = _smooth(0.20, 0.27, f1) * (1 - _smooth(0.38, 0.46, f1))
+            broken = _smooth(0.38, 0.52, noise.value(p * 60.0 + 31.0))
+            centre = 0.22 * (1 - _smooth(0.18, 0.24, f1))
+            return np.clip(ring * broken + centre, 0, 1)
         if preset == "giraffe":
             f1, f2 = self.worley(s.points)
             edge = f2 - f1 + 0.08 * (noise.fbm(p * 8.0, 2) - 0.5)
-            return _smooth(0.06, 0.12, edge)          # 1 in the patches, 0 on the pale webs
-        if preset == "hippo":
-            return noise.fbm(p * 3.0, 5)
+            return _smooth(0.03, 0.07, edge)          # 1 in the patches, 0 on the pale webs
+        if preset == "hippo":    # darker blotches over the hide, soft-edged
+            return 0.3 * noise.fbm(p * 12.0, 3) + 0.7 * _smooth(0.45, 0.62, noise.fbm(p * 4.0, 4))
         if vertex_field is None:
             raise ValueError("reaction_diffusion needs the mesh's vertex field")
         return _smooth(0.2, 0.35, vertex_field)
@@ -204,6 +207,47 @@ def _sparse_product(csr):
     return product
 
 
+# Each look's colours within the real animal's, as (hue in turns, saturation, value) ranges
+# of sRGB, from the reference descriptions in docs/surface.md. A colour the genome's palette
+# leaves out is drawn from these, per look and per creature (palette_for).
+ANIMAL_COLOURS = {
+    "tiger": {"base": ((0.050, 0.085), (0.72, 0.90), (0.76, 0.92)),      # rufous orange
+              "pattern": ((0.02, 0.08), (0.30, 0.60), (0.05, 0.12)),     # black-brown
+              "belly": ((0.09, 0.13), (0.03, 0.12), (0.88, 0.97))},      # white, cream
+    "zebra": {"base": ((0.10, 0.14), (0.02, 0.08), (0.88, 0.96)),        # off-white
+              "pattern": ((0.05, 0.10), (0.10, 0.30), (0.04, 0.09)),     # black
+              "belly": ((0.10, 0.14), (0.02, 0.08), (0.88, 0.96))},
+    "leopard": {"base": ((0.090, 0.120), (0.55, 0.72), (0.72, 0.86)),    # golden tawny
+                "pattern": ((0.05, 0.09), (0.40, 0.70), (0.06, 0.14)),   # black-brown rosettes
+                "belly": ((0.10, 0.14), (0.05, 0.15), (0.88, 0.96))},    # cream
+    "giraffe": {"base": ((0.10, 0.13), (0.10, 0.22), (0.85, 0.95)),      # the cream network
+                "pattern": ((0.04, 0.08), (0.60, 0.80), (0.38, 0.55)),   # chestnut patches
+                "belly": ((0.10, 0.13), (0.08, 0.18), (0.85, 0.95))},
+    "hippo": {"base": ((0.00, 0.07), (0.12, 0.28), (0.38, 0.52)),        # grey-brown hide
+              "pattern": ((0.00, 0.06), (0.12, 0.25), (0.24, 0.34)),     # darker mottles
+              "belly": ((0.00, 0.04), (0.18, 0.30), (0.60, 0.72))},      # pinkish underside
+}
+
+
+def palette_for(preset: str, given: dict, rng: np.random.Generator) -> dict:
+    """sRGB 0..1 colours {"base", "pattern", "belly"} for one look: the genome's `given`
+    ones as they are, the rest drawn from the animal's ranges (ANIMAL_COLOURS). A look with
+    no animal (reaction_diffusion) draws an earthy base of one hue, a darker pattern colour
+    and a pale belly. For giraffe, `base` is the network between the patches."""
+    import colorsys
+
+    ranges = ANIMAL_COLOURS.get(preset)
+    if ranges is None:
+        hue = float(rng.uniform(0.03, 0.14))
+        drawn = {"base": (hue, 0.65, 0.8), "pattern": (hue, 0.5, 0.12), "belly": (hue, 0.15, 0.92)}
+    else:
+        drawn = {key: tuple(float(rng.uniform(*bounds)) % 1.0 if k == 0 else
+                            float(rng.uniform(*bounds)) for k, bounds in enumerate(ranges[key]))
+                 for key in ("base", "pattern", "belly")}
+    return {key: tuple(given[key]) if key in given else colorsys.hsv_to_rgb(*drawn[key])
+            for key in ("base", "pattern", "belly")}
+
+
 def coat(preset: str, value: np.ndarray, s: SurfaceSample, palette: dict,
          noise: Noise, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Linear RGB colour (n, 3), height (n,) in [0, 1] and roughness (n,) for a pattern
@@ -211,8 +255,6 @@ def coat(preset: str, value: np.ndarray, s: SurfaceSample, palette: dict,
     base = _linear(np.asarray(palette["base"], dtype=np.float64))
     mark = _linear(np.asarray(palette["pattern"], dtype=np.float64))
     belly = _linear(np.asarray(palette["belly"], dtype=np.float64))
-    if preset == "giraffe":   # pale webs between the patches
-        base, mark = belly, base * 0.6
     colour = base[None] * (1 - value[:, None]) + mark[None] * value[:, None]
     under = _smooth(0.1, 0.7, -s.up)[:, None] * (0.8 if preset != "zebra" else 0.0)
     colour = colour * (1 - under) + belly[None] * under

@@ -53,8 +53,8 @@ def texture(ctx, cfg: TextureConfig) -> None:
         mesh, atlas = _limit_for_baking(mesh, atlas)
     elif not mesh.is_triangles:
         mesh, atlas = _fanned_for_baking(mesh, atlas)
-    palette = genome_palette(ctx.artifacts["genome_doc"].doc, ctx.rng)
-    maps = bake_looks(mesh, atlas, skeleton, palette, ctx.rng, resolution=res, looks=cfg.looks,
+    palettes = look_palettes(ctx.artifacts["genome_doc"].doc, cfg.looks, ctx.rng)
+    maps = bake_looks(mesh, atlas, skeleton, palettes, ctx.rng, resolution=res, looks=cfg.looks,
                       normal_strength=cfg.normal_strength, rd_steps=cfg.rd_steps,
                       pattern_scale=cfg.pattern_scale)
     looks, writes = [], []
@@ -106,14 +106,16 @@ def _fanned_for_baking(polygons, atlas):
             Atlas(atlas.values, atlas.indices[corners].reshape(-1), atlas.stats))
 
 
-def genome_palette(doc: dict, rng: np.random.Generator) -> dict:
-    """The genome's palette (sRGB 0..1), any missing colour drawn from the seed: an earthy
-    base, a darker pattern colour, a pale belly."""
-    import colorsys
+def look_palettes(doc: dict, looks: tuple[str, ...], rng: np.random.Generator) -> dict:
+    """{look: palette}: the genome's `palette` colours where it gives them, the rest drawn
+    from that animal's colour range (patterns.palette_for). Each look draws from a stream
+    of its own (one draw from `rng`, then the look's name), so a look's colours do not
+    depend on which other looks are baked with it."""
+    import zlib
 
-    hue = float(rng.uniform(0.03, 0.14))
-    drawn = {"base": colorsys.hsv_to_rgb(hue, 0.65, 0.8),
-             "pattern": colorsys.hsv_to_rgb(hue, 0.5, 0.12),
-             "belly": colorsys.hsv_to_rgb(hue, 0.15, 0.92)}
+    from bestiary.geometry.patterns import palette_for
+
     given = doc.get("palette", {})
-    return {key: tuple(given.get(key, value)) for key, value in drawn.items()}
+    seed = int(rng.integers(2**63))
+    return {look: palette_for(look, given, np.random.default_rng([seed, zlib.crc32(look.encode())]))
+            for look in looks}

@@ -133,10 +133,12 @@ def test_seams_match_across_charts(built, look):
     difference = np.abs(sample(image, np.array(uv_a)) - sample(image, np.array(uv_b)))
     # the same surface point seen from both charts: nearly the same colour. A texel-sized
     # step can cross a stripe's edge, so a few samples differ more; a real seam (charts
-    # painted from different places) differs everywhere.
+    # painted from different places) differs everywhere. The two samples lie a texel
+    # apart across the seam, so with the animals' contrast (black on orange or white) the
+    # share within 0.1 is 0.76-0.93 (0.81-0.93 with the seed's muted colours).
     worst = difference.max(axis=1)
     assert np.median(worst) < 0.03, np.median(worst)
-    assert np.mean(worst < 0.1) > 0.8, np.mean(worst < 0.1)
+    assert np.mean(worst < 0.1) > 0.7, np.mean(worst < 0.1)
     # and the check can fail: pairing each seam point with another seam's differs far more
     other = np.roll(np.array(uv_b), len(uv_b) // 2, axis=0)
     unrelated = np.abs(sample(image, np.array(uv_a)) - sample(image, other)).max(axis=1)
@@ -329,7 +331,7 @@ def test_a_sweep_cages_seams_match_on_its_limit_surface(cage_built, look):
     image = read_image(cage_built / "textures" / f"lizard_{look}_basecolor.png")
     worst = np.abs(sample(image, np.array(uv_a)) - sample(image, np.array(uv_b))).max(axis=1)
     assert np.median(worst) < 0.03, np.median(worst)
-    assert np.mean(worst < 0.1) > 0.8, np.mean(worst < 0.1)
+    assert np.mean(worst < 0.1) > 0.7, np.mean(worst < 0.1)     # as for LOD 0's seams
     other = np.roll(np.array(uv_b), len(uv_b) // 2, axis=0)
     unrelated = np.abs(sample(image, np.array(uv_a)) - sample(image, other)).max(axis=1)
     assert np.mean(unrelated) > 2.0 * np.mean(worst)
@@ -375,3 +377,55 @@ def test_lods_read_the_same_coat_as_lod0_where_they_lie(built, look):
         root.GetVariantSets().GetVariantSet("look").SetVariantSelection(name)
         material, _ = UsdShade.MaterialBindingAPI(lod.GetPrim()).ComputeBoundMaterial()
         assert material.GetPrim().GetName() == name.capitalize()
+
+
+def _hsv_shares(folder, look):
+    """Shares of LOD 0's covered texels by colour class, and the median saturation and
+    value, of a look's base colour map."""
+    import colorsys
+
+    _, mesh = body(folder)
+    corners, _, _ = uv_corners(mesh)
+    image = read_image(folder / "textures" / f"lizard_{look}_basecolor.png")[..., :3]
+    pixels = image[rasterize(corners, RES).covered][::5]
+    h, s, v = np.array([colorsys.rgb_to_hsv(*p) for p in pixels]).T
+    return {"dark": np.mean(v < 0.15), "pale": np.mean((s < 0.25) & (v > 0.7)),
+            "orange": np.mean((h > 0.04) & (h < 0.10) & (s > 0.6) & (v > 0.6)),
+            "golden": np.mean((h > 0.08) & (h < 0.13) & (s > 0.45) & (v > 0.6)),
+            "chestnut": np.mean((h > 0.02) & (h < 0.09) & (s > 0.5) & (v > 0.25) & (v < 0.6)),
+            "saturation": np.median(s), "value": np.median(v)}
+
+
+# What each look must show (docs/surface.md): issue 21 found a mustard hippo and tiger, and
+# every look in the seed's colours
+RECOGNISABLE = {
+    "tiger": lambda c: c["orange"] > 0.25 and c["dark"] > 0.1 and c["pale"] > 0.1,
+    "zebra": lambda c: c["dark"] > 0.3 and c["pale"] > 0.3 and c["orange"] + c["golden"] == 0,
+    "leopard": lambda c: c["golden"] > 0.35 and c["dark"] > 0.02 and c["orange"] < 0.1,
+    "giraffe": lambda c: c["chestnut"] > 0.3 and c["pale"] > 0.25,
+    "hippo": lambda c: c["saturation"] < 0.3 and c["value"] < 0.55
+    and c["orange"] + c["golden"] == 0,
+}
+
+
+@pytest.mark.parametrize("look", sorted(RECOGNISABLE))
+def test_each_animal_look_is_in_its_animals_colours(built, look):
+    shares = _hsv_shares(built[1], look)
+    assert RECOGNISABLE[look](shares), shares
+
+
+def test_a_genome_palette_colour_wins_over_the_animals_and_the_rest_are_drawn_in_range():
+    import colorsys
+
+    from bestiary.geometry.patterns import ANIMAL_COLOURS, palette_for
+
+    rng = np.random.default_rng(5)
+    for look, ranges in ANIMAL_COLOURS.items():
+        for _ in range(20):
+            palette = palette_for(look, {"belly": (0.1, 0.2, 0.3)}, rng)
+            assert palette["belly"] == (0.1, 0.2, 0.3)
+            for key in ("base", "pattern"):
+                h, s, v = colorsys.rgb_to_hsv(*palette[key])
+                (h0, h1), (s0, s1), (v0, v1) = ranges[key]
+                assert h0 - 1e-9 <= h <= h1 + 1e-9 or h0 - 1e-9 <= h + 1 <= h1 + 1e-9
+                assert s0 - 1e-9 <= s <= s1 + 1e-9 and v0 - 1e-9 <= v <= v1 + 1e-9

@@ -118,7 +118,9 @@ class Pattern:
             freq = 9.0 if preset == "tiger" else 14.0
             warp = noise.fbm(p * 4.0, 3) * (1.6 if preset == "tiger" else 0.8)
             wave = np.sin(2 * np.pi * (s.axial / self.scale * freq + warp))
-            width = 0.35 if preset == "tiger" else 0.05
+            width = 0.05
+            if preset == "tiger":   # broad over the back, tapering to points down the flanks
+                width = 0.3 + 0.55 * (1.0 - _smooth(-0.6, 0.8, s.up))
             stripes = _smooth(width - 0.12, width + 0.12, wave)
             if preset == "tiger":   # stripes break up towards the belly
                 stripes *= _smooth(-0.7, -0.2, s.up + 0.3 * (noise.fbm(p * 6.0, 2) - 0.5))

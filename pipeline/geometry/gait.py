@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bestiary.geometry.rotations import align, axis_angle, quaternions
 from bestiary.geometry.skeleton import Skeleton, first_of_role
 
 GRAVITY = 9.81   # m/s^2
@@ -150,66 +151,11 @@ def leg_phases(legs: list[Leg], gait: str) -> np.ndarray:
     return np.array(out)
 
 
-# ---------------------------------------------------------------- rotations
-
-
-def axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(f, 3, 3) rotations about unit axes (3,) or (f, 3) by angles (f,) radians."""
-    axis = np.broadcast_to(np.asarray(axis, dtype=np.float64), (len(angle), 3))
-    x, y, z = axis.T
-    c, s = np.cos(angle), np.sin(angle)
-    t = 1.0 - c
-    return np.stack([t * x * x + c, t * x * y - s * z, t * x * z + s * y,
-                     t * x * y + s * z, t * y * y + c, t * y * z - s * x,
-                     t * x * z - s * y, t * y * z + s * x, t * z * z + c], -1).reshape(-1, 3, 3)
-
-
-def frame_of(v: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """(f, 3, 3) orthonormal frames with column 0 along v and column 1 towards n (both
-    (f, 3) or (3,))."""
-    v, n = np.broadcast_arrays(np.atleast_2d(v), np.atleast_2d(n))
-    x = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    y = n - np.sum(n * x, axis=-1, keepdims=True) * x
-    y /= np.linalg.norm(y, axis=-1, keepdims=True)
-    return np.stack([x, y, np.cross(x, y)], axis=-1)
-
-
-def align(v_from, n_from, v_to, n_to) -> np.ndarray:
-    """(f, 3, 3) rotations taking direction v_from to v_to with n_from's plane to n_to's."""
-    return frame_of(v_to, n_to) @ np.swapaxes(frame_of(v_from, n_from), -1, -2)
-
-
-def quaternions(rotations: np.ndarray) -> np.ndarray:
-    """(..., 4) unit quaternions (w, x, y, z) of rotation matrices (..., 3, 3)."""
-    m = rotations
-    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    q = np.zeros(m.shape[:-2] + (4,))
-    # Shepperd's method: pick the largest of w, x, y, z to divide by
-    cases = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1).argmax(-1)
-    w = np.sqrt(np.maximum(1.0 + trace, 1e-30)) * 0.5
-    x = np.sqrt(np.maximum(1.0 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], 1e-30)) * 0.5
-    y = np.sqrt(np.maximum(1.0 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2], 1e-30)) * 0.5
-    z = np.sqrt(np.maximum(1.0 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2], 1e-30)) * 0.5
-    a21, a12 = m[..., 2, 1], m[..., 1, 2]
-    a02, a20 = m[..., 0, 2], m[..., 2, 0]
-    a10, a01 = m[..., 1, 0], m[..., 0, 1]
-    options = [
-        np.stack([w, (a21 - a12) / (4 * w), (a02 - a20) / (4 * w), (a10 - a01) / (4 * w)], -1),
-        np.stack([(a21 - a12) / (4 * x), x, (a01 + a10) / (4 * x), (a02 + a20) / (4 * x)], -1),
-        np.stack([(a02 - a20) / (4 * y), (a01 + a10) / (4 * y), y, (a12 + a21) / (4 * y)], -1),
-        np.stack([(a10 - a01) / (4 * z), (a02 + a20) / (4 * z), (a12 + a21) / (4 * z), z], -1),
-    ]
-    for k, option in enumerate(options):
-        q[cases == k] = option[cases == k]
-    q *= np.where(q[..., :1] < 0, -1.0, 1.0)   # one hemisphere, so samples interpolate well
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
 # ---------------------------------------------------------------- the cycle
 
 
 @dataclass
-class _Plan:
+class Plan:
     """What moves each joint: extra local rotations (axis in rest world space, angles (f,)),
     joints whose world rotation holds its rest value, and leg IK targets."""
 
@@ -283,7 +229,7 @@ class _RunSearch:
                 self.chains.add(int(j))
                 j = skeleton.parents[j]
 
-    def _plan(self, share: float, params: GaitParams) -> tuple[_Plan, dict, float]:
+    def _plan(self, share: float, params: GaitParams) -> tuple[Plan, dict, float]:
         length, crouch = _fit_stride(self.skeleton, self.legs, self.duty, self.stride * share,
                                      self.bob_amplitude)
         return (*_run_plan(self.skeleton, params, self.legs, self.gait, self.phases,
@@ -312,7 +258,7 @@ class _RunSearch:
 
     def clip(self, share: float) -> Clip:
         plan, stance, length = self._plan(share, self.params)
-        clip = _bake_tails_up(self.skeleton, plan, self.legs, "run", self.gait,
+        clip = bake_tails_up(self.skeleton, plan, self.legs, "run", self.gait,
                               self.params.fps, self.cycle)
         clip.root_motion = np.array([0.0, 0.0, length])
         clip.speed = length / (self.cycle / self.params.fps)
@@ -322,12 +268,12 @@ class _RunSearch:
 
 def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,
               phases: np.ndarray, duty: float, cycle: int, stride: float, crouch: float,
-              bob_amplitude: float, h: float) -> tuple[_Plan, dict[int, np.ndarray]]:
+              bob_amplitude: float, h: float) -> tuple[Plan, dict[int, np.ndarray]]:
     """(plan, stance) of the run cycle at one stride (metres) and crouch (metres the body
     is lowered): the feet's IK targets, the bob and roll, and the secondary motion."""
     n_frames = cycle * max(1, math.ceil(params.min_frames / cycle))
     u_body = np.arange(n_frames) / cycle                              # cycles since frame 1
-    plan = _Plan()
+    plan = Plan()
     lift = params.step_height * h
     stance = {}
     for leg, phase in zip(legs, phases, strict=True):
@@ -389,80 +335,6 @@ def _leg_samples(leg: Leg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(start), np.array(end), np.array(t)
 
 
-# the idle's rhythms, seconds per cycle (each rounded so a whole number fits the clip)
-BREATH_SECONDS = 3.2     # a resting breath
-LOOK_SECONDS = 6.0       # the head's slow look around
-SHIFT_SECONDS = 5.0      # weight from one side to the other and back
-TAIL_SECONDS = 2.6       # a tail's lazy sway
-# and its sizes
-BREATH_DEGREES = 5.0     # the spine's pitch swing over a breath, spread over its joints
-LOOK_DEGREES = 30.0      # the neck's yaw swing (the head's own, without a neck: half)
-SHIFT_FRACTION = 0.035   # lateral sway of the body, as a fraction of hip height
-
-
-def idle_cycle(skeleton: Skeleton, params: GaitParams = GaitParams(),
-               n_frames: int | None = None) -> Clip:
-    """Standing on planted feet: breathing in the chest, the head looking around, the tail
-    swaying, the arms hanging loose and the weight shifting from side to side; a legless
-    body ripples. Every rhythm is a whole number of cycles of `n_frames` frames, so the clip
-    loops."""
-    legs = find_legs(skeleton)
-    n_frames = n_frames or max(params.min_frames, 48)
-    seconds = n_frames / params.fps
-    u = np.arange(n_frames) / n_frames
-
-    def wave(period: float, phase: float = 0.0) -> np.ndarray:
-        cycles = max(1, round(seconds / period))
-        return np.sin(2 * np.pi * cycles * u + phase)
-
-    breath = wave(BREATH_SECONDS)
-    look = 0.8 * wave(LOOK_SECONDS) + 0.2 * wave(LOOK_SECONDS / 3, 1.3)   # eases at the ends
-    shift = wave(SHIFT_SECONDS, 0.5)
-    plan = _Plan()
-    h = hip_height(skeleton, legs)
-    # the body settles a little as the lungs empty, and leans over one side's feet, then
-    # the other's (the feet stay planted: the legs' IK takes the sway up)
-    plan.root_offset = np.stack([SHIFT_FRACTION * h * shift if legs else np.zeros(n_frames),
-                                 0.01 * h * (breath - 1.0), np.zeros(n_frames)], -1)
-    for leg in legs:
-        plan.targets[leg.foot] = np.repeat(skeleton.positions[leg.foot][None], n_frames, 0)
-    roles, parents = skeleton.roles, skeleton.parents
-    share = chain_shares(skeleton)
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j in range(len(parents)):
-        depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
-    for j, r in enumerate(roles):
-        if "spine" in r and parents[j] >= 0:
-            # breathing lifts the chest; the spine leans into the weight shift; legless,
-            # a slow ripple runs down the body
-            plan.add(j, [1.0, 0.0, 0.0], share["spine"](BREATH_DEGREES) * 0.5 * breath)
-            if legs:
-                plan.add(j, [0.0, 0.0, 1.0], share["spine"](3.0) * shift)
-            else:
-                plan.add(j, [0.0, 1.0, 0.0], share["spine"](10.0) *
-                         wave(LOOK_SECONDS, -0.35 * depth[j]))
-        if "neck" in r:
-            plan.add(j, [0.0, 1.0, 0.0], share["neck"](LOOK_DEGREES) * look)
-            plan.add(j, [1.0, 0.0, 0.0], share["neck"](8.0) * wave(LOOK_SECONDS / 2, 1.0))
-        if "tail" in r:
-            lag = 0.45 * depth[j]
-            plan.add(j, [0.0, 1.0, 0.0], share["tail"](24.0) * wave(TAIL_SECONDS, -lag))
-            plan.add(j, [1.0, 0.0, 0.0], share["tail"](8.0) * wave(TAIL_SECONDS / 2, -lag))
-    if not any("neck" in r for r in roles):   # no neck: the head itself looks around
-        for j in first_of_role(skeleton, "head"):
-            plan.add(j, [0.0, 1.0, 0.0], np.radians(0.5 * LOOK_DEGREES) * look)
-            plan.add(j, [1.0, 0.0, 0.0], np.radians(5.0) * wave(LOOK_SECONDS / 2, 1.0))
-    for j in first_of_role(skeleton, "arm"):
-        side = 1.0 if skeleton.positions[j][0] >= 0 else -1.0
-        # arms hang loose and drift with the breath, a little out of step side to side
-        plan.add(j, [1.0, 0.0, 0.0], np.radians(6.0) * wave(BREATH_SECONDS, 0.8 * side))
-        plan.add(j, [0.0, 0.0, 1.0], side * np.radians(3.0) * shift)
-    clip = _bake_tails_up(skeleton, plan, legs, "idle", "idle", params.fps, n_frames)
-    clip.root_motion, clip.speed = np.zeros(3), 0.0
-    clip.stance = {leg.foot: np.ones(n_frames, dtype=bool) for leg in legs}
-    return clip
-
-
 def chain_shares(skeleton: Skeleton) -> dict:
     """role -> f(total degrees) -> radians per joint: a sway spread over a chain's joints, so
     a 20-joint tail or neck bends as far in all as a 3-joint one (rotations accumulate down
@@ -496,7 +368,7 @@ def _in_curl(skeleton: Skeleton, joint: int) -> bool:
     return bool(cos < 0.5)
 
 
-def _secondary(skeleton: Skeleton, plan: _Plan, legs, phases, angle, amplitude: float) -> None:
+def _secondary(skeleton: Skeleton, plan: Plan, legs, phases, angle, amplitude: float) -> None:
     """Tails and necks follow with a phase lag, heads steady themselves, arms counter-swing."""
     roles, parents = skeleton.roles, skeleton.parents
     share = chain_shares(skeleton)
@@ -539,7 +411,7 @@ def _undulate(skeleton: Skeleton, params: GaitParams, h: float) -> Clip:
     period = cycle / params.fps
     n_frames = cycle * max(1, math.ceil(params.min_frames / cycle))
     u = np.arange(n_frames) / cycle
-    plan = _Plan(root_offset=np.zeros((n_frames, 3)))
+    plan = Plan(root_offset=np.zeros((n_frames, 3)))
     arc = _arc_from_root(skeleton)
     # curvature wave k(s, t) = k0 sin(2 pi (t/T - s/wavelength)) with lateral amplitude
     # 0.06 wavelength: each joint bends by k x its bone length
@@ -611,7 +483,7 @@ def _fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
 TAIL_ROOM = 0.25   # sections a swaying tail keeps above the ground (less, if it rests lower)
 
 
-def _bake_tails_up(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str,
+def bake_tails_up(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, gait: str,
                    fps: float, cycle: int) -> Clip:
     """_bake, with each tail lifted at its root (a steady pitch up) as far as keeps its
     joints' spheres TAIL_ROOM sections above the ground on every frame, or as high as
@@ -656,7 +528,7 @@ def _descends(parents: np.ndarray, joint: int, root: int) -> bool:
     return False
 
 
-def _bake(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str,
+def _bake(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, gait: str,
           fps: float, cycle: int) -> Clip:
     """Forward kinematics with the plan's sways, steady joints and leg IK, frame-vectorised."""
     parents = skeleton.parents
@@ -675,7 +547,7 @@ def _bake(skeleton: Skeleton, plan: _Plan, legs: list[Leg], name: str, gait: str
                 root_motion=np.zeros(3), speed=0.0)
 
 
-def _pose(skeleton: Skeleton, plan: _Plan, legs: list[Leg], joints: set[int] | None = None
+def _pose(skeleton: Skeleton, plan: Plan, legs: list[Leg], joints: set[int] | None = None
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(world rotations (f, j, 3, 3), world positions (f, j, 3), rest offsets (j, 3) in the
     parent's frame) of every joint, or of `joints` alone (a set closed under parents; the

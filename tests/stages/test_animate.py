@@ -10,6 +10,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
 from bestiary.genome.formats import check_genome, load_genome
 from bestiary.geometry import gait
+from bestiary.geometry.idle import idle_cycle
 from bestiary.geometry.mesh_checks import signed_volume
 from bestiary.runner import load_pipeline_config, run_artifacts, run_iter
 from bestiary.validators import check_file
@@ -254,7 +255,7 @@ def random_clips():
         skel = run_artifacts(check_genome(doc, "<random>"), ("genome", "skeleton"))["skeleton"]
         legs = gait.find_legs(skel)
         if legs:
-            out.append((doc, skel, legs, gait.run_cycle(skel), gait.idle_cycle(skel)))
+            out.append((doc, skel, legs, gait.run_cycle(skel), idle_cycle(skel)))
     return out
 
 
@@ -393,5 +394,5 @@ def test_a_curled_tail_sways_above_the_floor_in_the_idle(torso, tail):
     doc = {"format": "bodyplan", "name": "curl", "leg_pairs": 2, "tails": 1,
            "tail_type": "monkey", "tail_length": tail, "torso_length": torso}
     skeleton = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
-    motion = idle_motion(skeleton, gait.idle_cycle(skeleton))
+    motion = idle_motion(skeleton, idle_cycle(skeleton))
     assert motion["tail"] > IDLE_FLOOR, motion

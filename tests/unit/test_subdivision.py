@@ -133,3 +133,21 @@ def test_a_face_varying_uv_is_carried_linearly_so_refined_faces_tile_their_cage_
     np.testing.assert_allclose(area, 1.0 / 16.0)           # sixteen equal quads to a face
     assert sorted(set(map(tuple, fine.round(6)))) == [(a / 4, b / 4) for a in range(5)
                                                       for b in range(5)]
+
+
+def test_lod0s_atlas_carried_onto_lod0_itself_is_lod0s_atlas_and_never_straddles_a_seam():
+    from bestiary.geometry.lod_uv import transfer_uvs
+
+    # a unit square of two triangles, each its own chart in the atlas
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    triangles = np.array([[0, 1, 2], [0, 2, 3]])
+    values = np.array([[0.1, 0.1], [0.4, 0.1], [0.4, 0.4],          # chart A
+                       [0.6, 0.6], [0.9, 0.9], [0.6, 0.9]])         # chart B
+    uv_index = np.array([[0, 1, 2], [3, 4, 5]])
+    out, index = transfer_uvs(points, triangles, values, uv_index, points, triangles)
+    np.testing.assert_allclose(out[index].reshape(-1, 3, 2), values[uv_index], atol=1e-12)
+    # a coarser triangle over both charts takes one chart: A's map, carried past its edge
+    lod = np.array([[0.0, 0.0, 0.0], [1.0, 0.1, 0.0], [0.2, 0.9, 0.0]])
+    out, index = transfer_uvs(points, triangles, values, uv_index, lod, np.array([[0, 1, 2]]))
+    uv = out[index]
+    np.testing.assert_allclose(uv, [[0.1, 0.1], [0.4, 0.13], [0.16, 0.37]], atol=1e-12)

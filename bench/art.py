@@ -8,7 +8,8 @@ creatures of a built world stand on its ground and keep out of each other's way?
   round cones) lies inside the polygon of the soles with the margin the tests ask (2 % of
   the body's length; a biped's quarter foot radius), and the margins' spread;
 - idle: over the first `--idle` of them, how far the head, tail and arms move and the body
-  sways over the idle, as fractions of the body's length (the sway: of hip height), against
+  sways over the idle, as fractions of the body's length (the sway: of hip height; a part
+  below 2 % of the body also counts as moving at 15 % of its own reach), against
   the 2 % floor of tests/stages/test_animate.py;
 - legs: over those with two or more leg pairs, how many have neighbouring legs on one side
   that touch (bones sampled as round cones, below mid-thigh) at rest, on some frame of the
@@ -49,6 +50,7 @@ def main() -> None:
         return
     rng = np.random.default_rng(args.seed)
     margins, stood, idle = [], 0, {"head": [], "tail": [], "arm": [], "sway": []}
+    own = []     # (moved over the body's length, moved over the part's own reach) per part
     clashes, strides, gaits = [], [], {}
     for i in range(args.count):
         doc = random_bodyplan(rng, f"r{i}")
@@ -79,6 +81,10 @@ def main() -> None:
                 joints = [j for j, r in enumerate(skel.roles) if role in r]
                 if joints:
                     idle[role].append(float(moved[joints].max()))
+                    base = skel.positions[skel.parents[joints[0]]]
+                    reach = float(np.linalg.norm(skel.positions[joints] - base, axis=1).max())
+                    own.append((float(moved[joints].max()),
+                                float(moved[joints].max()) * length / max(reach, 1e-9)))
             if legs:
                 idle["sway"].append(float(np.ptp(clip.world_positions[:, 0, 0]))
                                     / gait.hip_height(skel, legs))
@@ -89,7 +95,10 @@ def main() -> None:
     emit("art.idle", count=min(args.idle, args.count),
          **{f"{part}_min": round(min(v), 4) for part, v in idle.items() if v},
          **{f"{part}_median": round(float(np.median(v)), 4) for part, v in idle.items() if v},
-         below_floor=int(sum(x < 0.02 for v in idle.values() for x in v)))
+         below_body_floor=int(sum(x < 0.02 for v in idle.values() for x in v)),
+         # the floor: 2 % of the body's length, or 15 % of the part's own reach: a stub
+         # tail or short arms (5-7 % of the body) are judged by the eye against their size
+         below_floor=int(sum(body < 0.02 and reach < 0.15 for body, reach in own)))
     clashes = np.array(clashes).reshape(-1, 3)
     emit("art.legs", count=len(clashes),
          **{f"touching_{when}": int((clashes[:, k] > 0).sum())

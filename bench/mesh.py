@@ -166,6 +166,9 @@ def main() -> None:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             rows = list(pool.map(measure, docs, [mesher] * len(docs), chunksize=4))
         for row in rows:
+            if row.get("lods", 3) < 3:      # a LOD dropped (none sound below its budget)
+                emit("mesh.few_lods", genome=row["genome"], mesher=mesher, lods=row["lods"],
+                     triangles=row["triangles"])
             if not row["sound"]:
                 emit("mesh.failure", **{k: row[k] for k in ("genome", "mesher")},
                      reason=row.get("error") or "; ".join(row.get("problems", []))

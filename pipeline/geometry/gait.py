@@ -345,14 +345,14 @@ def chain_shares(skeleton: Skeleton) -> dict:
         if role == "tail":
             # a curl's joints bend about axes that turn with it, so their sways cancel
             # rather than add up: only the joints of the straight run count
-            joints = [j for j in joints if not _in_curl(skeleton, j)]
+            joints = [j for j in joints if not in_curl(skeleton, j)]
         per_chain = max(len(joints) / chains, 1.0)
         return lambda degrees: np.radians(degrees) / per_chain
 
     return {role: share(role) for role in ("spine", "neck", "tail")}
 
 
-def _in_curl(skeleton: Skeleton, joint: int) -> bool:
+def in_curl(skeleton: Skeleton, joint: int) -> bool:
     """Whether the bone into tail joint `joint` turns over 60 degrees from its tail's second
     bone (the first can leave the body at an angle of its own): a curled tail's spiral."""
     roles, parents, positions = skeleton.roles, skeleton.parents, skeleton.positions

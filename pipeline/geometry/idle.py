@@ -15,6 +15,7 @@ from bestiary.geometry.gait import (
     chain_shares,
     find_legs,
     hip_height,
+    in_curl,
 )
 from bestiary.geometry.skeleton import Skeleton, first_of_role
 
@@ -27,6 +28,7 @@ TAIL_SECONDS = 2.6       # a tail's lazy sway
 BREATH_DEGREES = 5.0     # the spine's pitch swing over a breath, spread over its joints
 LOOK_DEGREES = 30.0      # the neck's yaw swing (the head's own, without a neck: half)
 SHIFT_FRACTION = 0.035   # lateral sway of the body, as a fraction of hip height
+CURL_FLEX_DEGREES = 3.0  # each joint of a curled tail's spiral, tightening and easing
 
 
 def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
@@ -78,6 +80,9 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
             lag = 0.45 * depth[j]
             plan.add(j, [0.0, 1.0, 0.0], share["tail"](24.0) * wave(TAIL_SECONDS, -lag))
             plan.add(j, [1.0, 0.0, 0.0], share["tail"](8.0) * wave(TAIL_SECONDS / 2, -lag))
+            curl = _curl_axis(skeleton, j)
+            if curl is not None:      # a curl tightens and eases, a wave down its spiral
+                plan.add(j, curl, np.radians(CURL_FLEX_DEGREES) * wave(TAIL_SECONDS, -lag))
     if not any("neck" in r for r in roles):   # no neck: the head itself looks around
         for j in first_of_role(skeleton, "head"):
             plan.add(j, [0.0, 1.0, 0.0], np.radians(0.5 * LOOK_DEGREES) * look)
@@ -91,3 +96,16 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
     clip.root_motion, clip.speed = np.zeros(3), 0.0
     clip.stance = {leg.foot: np.ones(n_frames, dtype=bool) for leg in legs}
     return clip
+
+
+def _curl_axis(skeleton: Skeleton, joint: int) -> np.ndarray | None:
+    """(3,) the unit axis (rest world space) a curled tail turns about at `joint`, from the
+    bone into it to the bone out of it; None off a curl or at its tip."""
+    parents = skeleton.parents
+    children = np.flatnonzero(parents == joint)
+    if parents[joint] < 0 or len(children) != 1 or not in_curl(skeleton, joint):
+        return None
+    p = skeleton.positions
+    axis = np.cross(p[joint] - p[parents[joint]], p[children[0]] - p[joint])
+    norm = float(np.linalg.norm(axis))
+    return axis / norm if norm > 1e-9 else None

@@ -396,3 +396,28 @@ def test_a_curled_tail_sways_above_the_floor_in_the_idle(torso, tail):
     skeleton = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
     motion = idle_motion(skeleton, idle_cycle(skeleton))
     assert motion["tail"] > IDLE_FLOOR, motion
+
+
+def test_a_curled_tails_spiral_tightens_and_eases_in_the_idle():
+    """The last idle part below the floor (of 100 random plans) was a cat tail that is mostly
+    curl: only its straight run swayed. Each joint of the spiral now bends a few degrees
+    in and out, so the curl itself moves."""
+    from bestiary.geometry.idle import CURL_FLEX_DEGREES
+
+    doc = {"format": "bodyplan", "name": "curl", "leg_pairs": 2, "tails": 1,
+           "tail_type": "cat", "tail_length": 10, "torso_length": 10}
+    skeleton = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    clip = idle_cycle(skeleton)
+    wp = clip.world_positions                                        # (f, joints, 3)
+    curl = [j for j, r in enumerate(skeleton.roles) if "tail" in r and gait.in_curl(skeleton, j)
+            and len(np.flatnonzero(skeleton.parents == j)) == 1]
+    assert len(curl) >= 4
+    swings = []
+    for j in curl:
+        child = int(np.flatnonzero(skeleton.parents == j)[0])
+        into = wp[:, j] - wp[:, skeleton.parents[j]]
+        out = wp[:, child] - wp[:, j]
+        cos = np.sum(into * out, axis=1) / (np.linalg.norm(into, axis=1)
+                                             * np.linalg.norm(out, axis=1))
+        swings.append(np.degrees(np.ptp(np.arccos(np.clip(cos, -1.0, 1.0)))))
+    assert min(swings) > 1.5 * CURL_FLEX_DEGREES, swings

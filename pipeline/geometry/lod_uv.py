@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bestiary.geometry.polygon_uv import affine_uv, barycentric
+
 CANDIDATES = 8       # nearest LOD 0 triangles (by centroid) tried for each point
 
 
@@ -38,7 +40,7 @@ def transfer_uvs(points0: np.ndarray, triangles0: np.ndarray, values0: np.ndarra
     wanted = np.repeat(chart[host], 3)
     near = _nearest(corners0, tree, flat, k, chart, wanted)
     near = np.where(near < 0, np.repeat(host, 3), near)
-    uv = _affine(corners0[near], values0[uv_index0[near]], flat)
+    uv = affine_uv(corners0[near], values0[uv_index0[near]], flat)
     uv = np.clip(uv, 0.0, 1.0)
     values, indices = np.unique(uv, axis=0, return_inverse=True)
     return values, indices.reshape(-1)
@@ -77,31 +79,8 @@ def _distance_to_triangles(triangles: np.ndarray, points: np.ndarray) -> np.ndar
     """(..., ) distance from points (..., 3) to triangles (..., 3, 3), to the point whose
     barycentric coordinates are the projection's clamped at zero and renormalised (exact
     inside a triangle, close enough beyond it to rank neighbours)."""
-    weights = _barycentric(triangles, points)
+    weights = barycentric(triangles, points)
     weights = np.clip(weights, 0.0, None)
     weights /= np.maximum(weights.sum(axis=-1, keepdims=True), 1e-30)
     closest = np.einsum("...k,...kj->...j", weights, triangles)
     return np.linalg.norm(points - closest, axis=-1)
-
-
-def _barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(..., 3) barycentric coordinates of points (..., 3) projected onto the planes of
-    triangles (..., 3, 3)."""
-    e1 = triangles[..., 1, :] - triangles[..., 0, :]
-    e2 = triangles[..., 2, :] - triangles[..., 0, :]
-    rel = points - triangles[..., 0, :]
-    d11 = np.einsum("...j,...j->...", e1, e1)
-    d12 = np.einsum("...j,...j->...", e1, e2)
-    d22 = np.einsum("...j,...j->...", e2, e2)
-    r1 = np.einsum("...j,...j->...", rel, e1)
-    r2 = np.einsum("...j,...j->...", rel, e2)
-    det = np.maximum(d11 * d22 - d12 * d12, 1e-30)
-    v = (d22 * r1 - d12 * r2) / det
-    w = (d11 * r2 - d12 * r1) / det
-    return np.stack([1.0 - v - w, v, w], axis=-1)
-
-
-def _affine(triangles: np.ndarray, uv: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(p, 2) uv of points (p, 3) by each triangle's (p, 3, 3) affine map to its uv
-    (p, 3, 2), the points projected onto its plane (barycentric, not clamped)."""
-    return np.einsum("pk,pkj->pj", _barycentric(triangles, points), uv)

@@ -49,8 +49,8 @@ def polygon_uvs(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
         corner_ids = np.arange(starts[face], starts[face] + counts[face])
         # a corner carried past the atlas's edge is held at it (UV.003); that polygon's
         # texels stretch a little there
-        uv = np.clip(_affine_uv(tri_points[s], tri_values[s], points[indices[corner_ids]]),
-                     0.0, 1.0)
+        uv = np.clip(affine_uv(tri_points[s][None], tri_values[s][None],
+                               points[indices[corner_ids]]), 0.0, 1.0)
         uv[:3] = tri_values[s]                              # the first triangle's own corners
         per_corner[corner_ids] = new_index + np.arange(len(corner_ids))
         new_values.append(uv)
@@ -58,14 +58,28 @@ def polygon_uvs(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
     return np.concatenate(new_values), per_corner, int(len(faces))
 
 
-def _affine_uv(triangle: np.ndarray, uv: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """(k, 2) uvs of points (k, 3) by the affine map that takes triangle (3, 3) to uv
-    (3, 2), the points projected onto the triangle's plane first."""
-    e1, e2 = triangle[1] - triangle[0], triangle[2] - triangle[0]
-    gram = np.array([[e1 @ e1, e1 @ e2], [e1 @ e2, e2 @ e2]])
-    rel = targets - triangle[0]
-    coords = np.linalg.solve(gram, np.stack([rel @ e1, rel @ e2]))          # (2, k)
-    return uv[0] + coords[0][:, None] * (uv[1] - uv[0]) + coords[1][:, None] * (uv[2] - uv[0])
+def barycentric(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(..., 3) barycentric coordinates of points (..., 3) projected onto the planes of
+    triangles (..., 3, 3)."""
+    e1 = triangles[..., 1, :] - triangles[..., 0, :]
+    e2 = triangles[..., 2, :] - triangles[..., 0, :]
+    rel = points - triangles[..., 0, :]
+    d11 = np.einsum("...j,...j->...", e1, e1)
+    d12 = np.einsum("...j,...j->...", e1, e2)
+    d22 = np.einsum("...j,...j->...", e2, e2)
+    r1 = np.einsum("...j,...j->...", rel, e1)
+    r2 = np.einsum("...j,...j->...", rel, e2)
+    det = np.maximum(d11 * d22 - d12 * d12, 1e-30)
+    v = (d22 * r1 - d12 * r2) / det
+    w = (d11 * r2 - d12 * r1) / det
+    return np.stack([1.0 - v - w, v, w], axis=-1)
+
+
+def affine_uv(triangles: np.ndarray, uv: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(..., 2) uv of points (..., 3) by each triangle's (..., 3, 3) affine map to its uv
+    (..., 3, 2), the points projected onto its plane first (barycentric, not clamped;
+    leading axes broadcast)."""
+    return np.einsum("...k,...kj->...j", barycentric(triangles, points), uv)
 
 
 def refined_bake_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,

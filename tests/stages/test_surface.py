@@ -344,7 +344,7 @@ def test_lods_read_the_same_coat_as_lod0_where_they_lie(built, look):
     its surface, and every look variant binds every LOD."""
     from scipy.spatial import cKDTree
 
-    from bestiary.geometry.lod_uv import _barycentric
+    from bestiary.geometry.polygon_uv import barycentric
 
     stage, mesh = body(built[1])
     lod = UsdGeom.Mesh(stage.GetPrimAtPath("/lizard/Body_lod1"))
@@ -359,7 +359,7 @@ def test_lods_read_the_same_coat_as_lod0_where_they_lie(built, look):
     tris0 = np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
     # LOD 0's uv at the nearest point of its surface to each LOD corner (inside charts)
     _, near = cKDTree(points0[tris0].mean(axis=1)).query(lod_points, k=8)
-    weights = _barycentric(points0[tris0[near]], lod_points[:, None, :])      # (3t, 8, 3)
+    weights = barycentric(points0[tris0[near]], lod_points[:, None, :])      # (3t, 8, 3)
     inside = np.all(weights > -1e-3, axis=2)
     take = inside.any(axis=1)
     pick = np.argmax(inside, axis=1)[take]

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bestiary.geometry.rotations import align, axis_angle, quaternions
-from bestiary.geometry.skeleton import Skeleton, first_of_role
+from bestiary.geometry.skeleton import Skeleton, first_of_role, joint_depths
 
 GRAVITY = 9.81   # m/s^2
 
@@ -372,9 +372,7 @@ def _secondary(skeleton: Skeleton, plan: Plan, legs, phases, angle, amplitude: f
     """Tails and necks follow with a phase lag, heads steady themselves, arms counter-swing."""
     roles, parents = skeleton.roles, skeleton.parents
     share = chain_shares(skeleton)
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j in range(len(parents)):
-        depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
+    depth = joint_depths(parents)
     for j, r in enumerate(roles):
         if "tail" in r:
             lag = 0.5 * depth[j]

@@ -17,7 +17,7 @@ from bestiary.geometry.gait import (
     hip_height,
     in_curl,
 )
-from bestiary.geometry.skeleton import Skeleton, first_of_role
+from bestiary.geometry.skeleton import Skeleton, first_of_role, joint_depths
 
 # the idle's rhythms, seconds per cycle (each rounded so a whole number fits the clip)
 BREATH_SECONDS = 3.2     # a resting breath
@@ -60,9 +60,7 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
         plan.targets[leg.foot] = np.repeat(skeleton.positions[leg.foot][None], n_frames, 0)
     roles, parents = skeleton.roles, skeleton.parents
     share = chain_shares(skeleton)
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j in range(len(parents)):
-        depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
+    depth = joint_depths(parents)
     for j, r in enumerate(roles):
         if "spine" in r and parents[j] >= 0:
             # breathing lifts the chest; the spine leans into the weight shift; legless,

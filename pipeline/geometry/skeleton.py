@@ -215,3 +215,12 @@ def build_skeleton(tree: JointTree, fill_spacing: float = 0.5,
                     positions=positions, frames=frames,
                     joint_paths=joint_paths(tree.names, tree.parents),
                     spheres=spheres, sphere_joint=owners)
+
+
+def joint_depths(parents: np.ndarray) -> np.ndarray:
+    """(n,) int64 how many bones lie between each joint and the root (parents come first,
+    -1 for the root): the phase lag down a chain."""
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for j in range(len(parents)):
+        depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
+    return depth

@@ -152,6 +152,14 @@ def self_intersecting_face_count(points: np.ndarray, triangles: np.ndarray, *,
     return int(ms.current_mesh().selected_face_number())
 
 
+def self_intersecting_face_ids(points: np.ndarray, triangles: np.ndarray, *,
+                               stage: str = "mesh") -> np.ndarray:
+    """The triangles (indices, ascending) MeshLab's per-face test finds crossing another."""
+    ms = _meshset(points, triangles, stage)
+    ms.compute_selection_by_self_intersections_per_face()
+    return np.flatnonzero(ms.current_mesh().face_selection_array())
+
+
 def catmull_clark(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
                   iterations: int, *, stage: str = "mesh"
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

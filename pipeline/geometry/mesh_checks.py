@@ -177,14 +177,19 @@ def nonmanifold_places(n: int, triangles: np.ndarray) -> np.ndarray:
     return unique(np.concatenate([odd // n, odd % n, _nonmanifold_vertex_ids(n, triangles)]))
 
 
-def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray,
+                            among: np.ndarray | None = None) -> np.ndarray:
     """Indices of triangles that cross or touch a triangle they share no vertex with, or
-    lap over a triangle they share one corner with (a fold in a fan).
+    lap over a triangle they share one corner with (a fold in a fan). With `among` (k,)
+    triangle indices, only pairs of those are tested (the faces a faster test suspects).
 
     Broad phase: a uniform grid over triangle bounding boxes. Narrow phase: each edge of one
     triangle against the other triangle (Moller-Trumbore), both ways, edges and corners
     included; coplanar contact is not counted.
     """
+    if among is not None:
+        among = np.asarray(among, dtype=np.int64)
+        return among[self_intersecting_faces(points, triangles[among])]
     t = len(triangles)
     if t < 2:
         return np.zeros(0, dtype=np.int64)
@@ -340,8 +345,9 @@ def _coplanar_hits(p0: np.ndarray, p1: np.ndarray, tri: np.ndarray) -> np.ndarra
 
 
 def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
-               intersections: bool = True) -> MeshReport:
-    """Every soundness measure of a polygon mesh (USD face counts and indices)."""
+               intersections: bool = True, suspects: np.ndarray | None = None) -> MeshReport:
+    """Every soundness measure of a polygon mesh (USD face counts and indices). `suspects`:
+    the crossing search tests only pairs of these triangles (of the triangulation)."""
     points = np.asarray(points, dtype=np.float64)
     counts = np.asarray(counts, dtype=np.int64)
     indices = np.asarray(indices, dtype=np.int64)
@@ -361,7 +367,8 @@ def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
     used = unique(indices)
     components = component_count(len(points), counts, indices)
     euler = len(used) - len(uniq) + len(counts)
-    bad = self_intersecting_faces(points, triangles) if intersections else np.zeros(0, int)
+    bad = (self_intersecting_faces(points, triangles, suspects) if intersections
+           else np.zeros(0, int))
     return MeshReport(
         vertices=int(len(used)), faces=int(len(counts)),
         boundary_edges=int(np.count_nonzero(per_edge == 1)),

@@ -164,26 +164,39 @@ def union_volume(skeleton: Skeleton, samples: int = 2_000_000, seed: int = 0) ->
     """Volume of the exact union of the bone cones and joint spheres, in cubic metres.
 
     Inclusion weighting: V = sum_i |box_i| E_x~box_i[inside_i(x) / count(x)], where count(x)
-    is how many primitives hold x, so overlaps are counted once. Scrambled Sobol points make it
-    converge fast; memory is bounded by one primitive's neighbours at a time.
+    is how many primitives hold x, so overlaps are counted once. The points are a randomly
+    shifted R3 sequence (a low-discrepancy lattice in numpy: no scipy.stats import, which
+    costs a CLI run 1.4 s), so it converges fast; neighbours are measured only at the points
+    inside the primitive itself, and memory is bounded by one primitive's neighbours at a
+    time. About `samples` in all, shared among the primitives by the volumes of their boxes
+    (where the error is), at least 512 each.
     """
-    from scipy.stats import qmc
-
     prims = primitives_of(skeleton)
     lo, hi = prims.bounds(0.0)
-    neighbours = [np.flatnonzero(np.all((lo <= hi[i]) & (lo[i] <= hi), axis=1))
-                  for i in range(len(prims))]
-    per_prim = max(4096, samples // max(len(prims), 1))
-    power = int(np.ceil(np.log2(per_prim)))
-    sobol = qmc.Sobol(d=3, scramble=True, seed=np.random.default_rng(seed))
-    unit = sobol.random_base2(power)                                       # (2^power, 3)
+    boxes = np.prod(hi - lo, axis=1)                                        # (b,) m^3
+    per_prim = np.maximum(512, np.round(samples * boxes / boxes.sum())).astype(int)
+    unit = low_discrepancy_points(int(per_prim.max()), np.random.default_rng(seed))
     total = 0.0
-    for i, near in enumerate(neighbours):
-        x = lo[i] + unit * (hi[i] - lo[i])
-        d = round_cone_sdf(x, prims.a[near], prims.b[near], prims.ra[near], prims.rb[near])
-        inside = d <= 0.0
-        own = inside[int(np.flatnonzero(near == i)[0])]
-        count = inside.sum(axis=0)
-        weight = np.where(own, 1.0 / np.maximum(count, 1), 0.0)
-        total += float(np.prod(hi[i] - lo[i]) * weight.mean())
+    for i in range(len(prims)):
+        x = lo[i] + unit[:per_prim[i]] * (hi[i] - lo[i])
+        own = round_cone_sdf(x, prims.a[i], prims.b[i], prims.ra[i], prims.rb[i]) <= 0.0
+        x = x[own]
+        near = np.flatnonzero(np.all((lo <= hi[i]) & (lo[i] <= hi), axis=1))
+        near = near[near != i]
+        count = np.ones(len(x))
+        for start in range(0, len(near), 64):         # (64, inside) distances at a time
+            chunk = near[start:start + 64]
+            count += np.sum(round_cone_sdf(x, prims.a[chunk], prims.b[chunk], prims.ra[chunk],
+                                           prims.rb[chunk]) <= 0.0, axis=0)
+        total += float(boxes[i] * np.sum(1.0 / count) / per_prim[i])
     return total
+
+
+def low_discrepancy_points(count: int, rng: np.random.Generator) -> np.ndarray:
+    """(count, 3) points in the unit cube: Roberts' R3 sequence (the additive recurrence on the
+    powers of the plastic number's 3-D analogue), shifted by one random vector from `rng`
+    (a Cranley-Patterson rotation, so the estimate is unbiased)."""
+    phi = 1.2207440846057596                    # the real root of x^4 = x + 1
+    alpha = 1.0 / phi ** np.arange(1, 4)
+    n = np.arange(1, count + 1, dtype=np.float64)[:, None]
+    return np.mod(rng.random(3) + n * alpha, 1.0)

@@ -102,8 +102,11 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
                 raise
             log.info("%s: %s; joining by a union instead", name, exc)
     try:
+        # a union to be decimated leaves its finest pieces unrefined; one kept quad-dominant
+        # is refined evenly
+        budget = None if cfg.sweep_union_quads else cfg.triangle_budget
         points, counts, indices = sweep_union(skeleton, params, cfg.sweep_union_levels,
-                                              unite=union)
+                                              unite=union, triangle_budget=budget)
     except (SweepError, ValueError) as exc:
         joints = getattr(exc, "joints", [])
         where = f" near joints {', '.join(joints)}" if joints else ""
@@ -277,13 +280,16 @@ def proof(mesh: Mesh, *, intersections: bool):
     if report.sound and intersections:
         # MeshLab's C++ crossing test proves most skins in a fraction of numpy's time; only a
         # skin it finds crossings in is searched again here, to name the faces at fault
-        from bestiary.adapters.meshlab import self_intersecting_face_count
+        from bestiary.adapters.meshlab import self_intersecting_face_ids
 
-        if self_intersecting_face_count(mesh.points, mesh.triangles()) == 0:
+        suspects = self_intersecting_face_ids(mesh.points, mesh.triangles())
+        if len(suspects) == 0:
             return report
-        # the numpy search decides: MeshLab takes coplanar triangles that do not overlap
-        # for crossings (two of the lizard's sweep cage, side by side on its mirror plane)
-        report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices)
+        # the numpy search decides among the faces MeshLab suspects: it takes coplanar
+        # triangles that do not overlap for crossings (two of the lizard's sweep cage, side
+        # by side on its mirror plane). MESH.002 searches every pair, on what is published.
+        report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices,
+                            suspects=suspects)
     return report
 
 

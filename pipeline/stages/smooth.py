@@ -26,6 +26,7 @@ class SmoothConfig:
     taubin_mu: float = -0.53
     subdivision_levels: int = 0      # Loop subdivision of triangle meshes after smoothing
     lod_budgets: tuple[int, ...] = (4000, 1500)  # triangles of the extra LODs, finest first
+    # (a skin within a budget gets that LOD at 0.4 of the LOD before)
 
 
 @register_stage(name="smooth", config=SmoothConfig, requires=("mesh", "skeleton"),
@@ -80,13 +81,17 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
 
 def _decimated_lods(finest: Mesh, budgets: tuple[int, ...], meshlab, decimate_soundly
                     ) -> list[Mesh]:
-    """Sound triangle LODs of `finest` (any polygons, fanned), one per budget below the
-    last LOD's triangles, each decimated from the one before."""
+    """Sound triangle LODs of `finest` (any polygons, fanned), one per budget, each
+    decimated from the one before. A skin already within a budget (a small creature, a
+    union of few pieces) gets that LOD at LOD_STEP of the one before instead, so every asset
+    has all its LODs; none is made below MIN_LOD_TRIANGLES."""
     lods, last = [], finest
     for budget in budgets:
-        if budget >= len(last.triangles()):
-            continue
-        p, t, _ = decimate_soundly(last.points, last.triangles(), budget, ops=meshlab,
+        have = len(last.triangles())
+        target = budget if budget < have else int(LOD_STEP * have)
+        if target < MIN_LOD_TRIANGLES:
+            break
+        p, t, _ = decimate_soundly(last.points, last.triangles(), target, ops=meshlab,
                                    stage="smooth")
         if len(t) < len(last.triangles()):
             last = Mesh.from_triangles(p, t)
@@ -94,3 +99,7 @@ def _decimated_lods(finest: Mesh, budgets: tuple[int, ...], meshlab, decimate_so
         else:
             log.warning("no sound LOD below %d triangles; dropped", len(t))
     return lods
+
+
+LOD_STEP = 0.4              # a LOD whose budget is not below the one before: this share of it
+MIN_LOD_TRIANGLES = 96      # no LOD coarser than this (a cube sphere's cage has 48 quads)

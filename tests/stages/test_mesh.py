@@ -270,7 +270,12 @@ def test_a_union_within_budget_is_still_a_triangle_skin_with_lods_by_default(ski
     asks for the quads, a small union is cleaned up to triangles like an implicit skin."""
     art = skins(TRICKY / "hand5.toml", UNION)
     lods = art["lods"]
-    assert lods[0].is_triangles and len(lods[0].face_counts) < 12_000 and len(lods) >= 2
+    assert lods[0].is_triangles and len(lods[0].face_counts) < 12_000
+    # every LOD, even where LOD 0 is within the first LOD's budget (issue 22: "LODs 1-2";
+    # a hand of 3,492 triangles had lost LOD 1)
+    faces = [len(lod.face_counts) for lod in lods]
+    assert len(lods) == 3 and faces == sorted(faces, reverse=True), faces
+    assert faces[1] <= 4000 and faces[2] <= 1500 and faces[2] < faces[1] < faces[0]
     for lod in lods:
         assert report_of(lod).sound
     assert not skins(TRICKY / "hand5.toml", QUAD_UNION)["mesh"].is_triangles

@@ -99,3 +99,17 @@ def test_a_triangle_lapping_over_a_fan_neighbour_is_a_crossing_but_touching_at_t
     assert len(self_intersecting_faces(points, touching)) == 0
     beside = np.array([[0, 1, 2], [0, 2, 5]])                        # an edge's two faces
     assert len(self_intersecting_faces(points, beside)) == 0
+
+
+def test_the_search_among_suspects_finds_the_same_crossings_within_them():
+    """`among` (the faces MeshLab suspects, in the stage's proof) restricts the pairs
+    tested: the crossings between suspects are found as by the whole search, and a crossing
+    with a face left out is not."""
+    points, triangles = icosphere(2)
+    both = pair(points, triangles, points + np.array([1.0, 0.05, 0.02]))
+    whole = set(self_intersecting_faces(*both).tolist())
+    assert whole
+    suspects = np.array(sorted(meshlab_faces(*both)))
+    assert set(self_intersecting_faces(*both, among=suspects).tolist()) == whole
+    first_sphere = suspects[suspects < len(triangles)]
+    assert len(self_intersecting_faces(*both, among=first_sphere)) == 0

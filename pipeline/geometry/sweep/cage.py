@@ -67,18 +67,19 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEF
 
     trials: dict[float, tuple[float, tuple, tuple]] = {}
 
-    def trial(inflation: float) -> float:
-        cage = sweep_cage(skeleton, replace(params, node_inflation=inflation))
+    def trial(inflation: float, cage: tuple | None = None) -> float:
+        cage = cage or sweep_cage(skeleton, replace(params, node_inflation=inflation))
         limit = catmull_clark(*cage, 2)
         ratio = signed_volume(limit[0], triangulate(limit[1], limit[2])) / volume
         trials[inflation] = (ratio, cage, limit)
         return ratio
 
     first = params.node_inflation
-    ratio = trial(first)
-    fault = screen(trials[first][1]) if screen is not None else None
-    if fault:
+    cage = sweep_cage(skeleton, replace(params, node_inflation=first))
+    fault = screen(cage) if screen is not None else None
+    if fault:                   # before its limit is made: most screened cages fail
         raise SweepError(fault, [])
+    ratio = trial(first, cage)
     if abs(ratio - 1.0) > 0.01 and len(skeleton.parents) > 1:
         second = first + (0.08 if ratio < 1.0 else -0.08)
         try:

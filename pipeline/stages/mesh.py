@@ -102,11 +102,8 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
                 raise
             log.info("%s: %s; joining by a union instead", name, exc)
     try:
-        # a union to be decimated leaves its finest pieces unrefined; one kept quad-dominant
-        # is refined evenly
-        budget = None if cfg.sweep_union_quads else cfg.triangle_budget
         points, counts, indices = sweep_union(skeleton, params, cfg.sweep_union_levels,
-                                              unite=union, triangle_budget=budget)
+                                              unite=union)
     except (SweepError, ValueError) as exc:
         joints = getattr(exc, "joints", [])
         where = f" near joints {', '.join(joints)}" if joints else ""

@@ -23,8 +23,7 @@ from bestiary.geometry.sweep.rings import (
 
 
 def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels: int = 2, *,
-                unite: Callable, triangle_budget: int | None = None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                unite: Callable) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The sweep joined by a boolean union instead of hulls: every chain becomes a closed
     tube (rings on rotation-minimising frames, rounded ends), every hull joint a sphere,
     each piece is refined `levels` times by Catmull-Clark, and manifold3d unites them.
@@ -36,36 +35,27 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels
     face_indices; a polygon mesh to draw as it is (subdivisionScheme none). `unite` is the
     boolean union (adapters.manifold.union: [(points, triangles)] -> points, triangles and
     each triangle's source triangle), passed in so this kernel imports no adapter.
-
-    With `triangle_budget` (the union is to be decimated to it), a piece whose unrefined
-    cage is already as fine as the budget allows (a claw, a finger: see `_piece_levels`) is
-    not refined: its extra triangles would only be collapsed again, and the collapse and the
-    union cost in proportion to them.
     """
     from bestiary.geometry.mesh_checks import inward_shells, triangulate
     from bestiary.geometry.subdivision import catmull_clark
 
     n_ring = params.ring_vertices
+    inflation = _ring_inflation(n_ring, levels)     # the rings' girth after `levels` steps
     parents = skeleton.parents
     degree = np.bincount(parents[parents >= 0], minlength=len(parents)) + (parents >= 0)
     hull = (_hull_joints(skeleton, degree, max_turn=math.radians(150.0))
             if len(parents) > 1 else np.ones(1, dtype=bool))
-    chains = [] if len(parents) == 1 else _chains(skeleton, degree, hull, params.ring_spacing)
-    spheres = np.flatnonzero(hull)
-    chain_levels, sphere_levels = _piece_levels(chains, skeleton.radii[spheres], n_ring,
-                                                params.ring_spacing, levels, triangle_budget)
-    # the rings' girth after each piece's own steps
-    cages = [(_closed_tube(skeleton, chain, hull, n_ring, _ring_inflation(n_ring, level),
-                           level), level)
-             for chain, level in zip(chains, chain_levels, strict=True)]
-    for joint, level in zip(spheres, sphere_levels, strict=True):
+    cages = [] if len(parents) == 1 else [
+        _closed_tube(skeleton, chain, hull, n_ring, inflation, levels)
+        for chain in _chains(skeleton, degree, hull, params.ring_spacing)]
+    for joint in np.flatnonzero(hull):
         builder = _Builder(n_ring)
-        builder.quad_sphere(skeleton.positions[joint], float(skeleton.radii[joint]), level)
-        cages.append((builder.arrays(), level))
+        builder.quad_sphere(skeleton.positions[joint], float(skeleton.radii[joint]), levels)
+        cages.append(builder.arrays())
     pieces, quads = [], []
-    for (points, counts, indices), level in cages:
-        points, counts, indices = catmull_clark(points, counts, indices, level)
-        quad = indices.reshape(-1, 4) if level else None
+    for points, counts, indices in cages:
+        points, counts, indices = catmull_clark(points, counts, indices, levels)
+        quad = indices.reshape(-1, 4) if levels else None
         pieces.append((points, triangulate(counts, indices) if quad is None else
                        np.concatenate([quad[:, [0, 1, 2]], quad[:, [0, 2, 3]]])))
         quads.append(quad)
@@ -77,30 +67,6 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels
     source = source[keep]
     triangles = flip_needles(points, triangles)
     return _requad(points, triangles, source, pieces, quads)
-
-
-def _piece_levels(chains: list[_Chain], sphere_radii: np.ndarray, n_ring: int, spacing: float,
-                  levels: int, triangle_budget: int | None
-                  ) -> tuple[list[int], list[int]]:
-    """Catmull-Clark steps for each chain's tube and each joint sphere (radii (s,) metres):
-    `levels`, except that with a `triangle_budget` a piece stays an unrefined cage where that
-    cage is already at least as fine as the budget spread over all the pieces' surface. A
-    cage has `n_ring` points round a ring and rings about `spacing` radii apart, so its
-    triangles are about n_ring / (pi spacing r^2) a square metre at radius r: small parts are
-    the densest, and hold most of a many-fingered creature's triangles once refined."""
-    if triangle_budget is None or levels == 0:
-        return [levels] * len(chains), [levels] * len(sphere_radii)
-    mean_radii = np.array([float(np.mean(chain.radii)) for chain in chains])
-    lengths = np.array([float(np.sum(np.linalg.norm(np.diff(chain.centres, axis=0), axis=1)))
-                        for chain in chains])
-    area = (float(np.sum(2.0 * math.pi * mean_radii * lengths))
-            + float(np.sum(4.0 * math.pi * sphere_radii ** 2)))              # m^2
-    wanted = triangle_budget / max(area, 1e-300)                            # triangles / m^2
-
-    def level(radius: float) -> int:
-        return 0 if n_ring / (math.pi * spacing * radius * radius) >= wanted else levels
-
-    return [level(r) for r in mean_radii], [level(float(r)) for r in sphere_radii]
 
 
 def _closed_tube(skeleton: Skeleton, chain: _Chain, hull: np.ndarray, n_ring: int,
@@ -228,14 +194,15 @@ def _requad(points: np.ndarray, triangles: np.ndarray, source: np.ndarray,
     origin = first[inverse[len(originals):]]
     origin[origin >= len(originals)] = -1                 # a new vertex on a seam
     # each input triangle's global quad id (or -1) and half
-    quad_of, quads_before = [], 0
+    quad_of, tri_first = [], 0
     for (_, tris), quad in zip(pieces, quads, strict=True):
-        if quad is None:                        # an unrefined piece: triangles only
-            quad_of.append(np.full(len(tris), -1))
+        count = len(tris)
+        if quad is None:
+            quad_of.append(np.full(count, -1))
         else:
-            q = np.arange(len(quad)) + quads_before
+            q = np.arange(len(quad)) + tri_first // 2
             quad_of.append(np.concatenate([q, q]))
-            quads_before += len(quad)
+        tri_first += count
     quad_of = np.concatenate(quad_of)
     all_quads = np.concatenate([q + o for q, o in zip(quads, offsets, strict=False)
                                 if q is not None]) if any(q is not None for q in quads) \

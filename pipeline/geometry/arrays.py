@@ -17,3 +17,10 @@ def unique(values) -> np.ndarray:
     if flat.size == 0:
         return flat
     return flat[np.concatenate([[True], flat[1:] != flat[:-1]])]
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The cross product of two 3-vectors (3,): np.cross's axis handling costs it some 15 us a
+    call, and the sweep builds its rings one at a time."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])

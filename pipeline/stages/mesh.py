@@ -78,11 +78,10 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     """The hull-joined cage where it is sound with its limit surface (`auto`, `hull`), else
     (`auto`, `union`) the pieces refined and joined by a boolean union."""
     from bestiary.adapters.manifold import union
-    from bestiary.geometry.skin import union_volume
     from bestiary.geometry.sweep import SweepError, SweepParams, sweep_union
 
     params = SweepParams(ring_vertices=cfg.ring_vertices, ring_spacing=cfg.ring_spacing)
-    volume = union_volume(skeleton, samples=VOLUME_SAMPLES)
+    volume = _SkeletonVolume(skeleton)
     if cfg.sweep_join != "union":
         try:
             result, detail, limit = _sweep_hulls(skeleton, cfg, params, volume)
@@ -103,7 +102,7 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
             log.info("%s: %s; joining by a union instead", name, exc)
     try:
         points, counts, indices = sweep_union(skeleton, params, cfg.sweep_union_levels,
-                                              unite=union)
+                                              unite=union, quads=cfg.sweep_union_quads)
     except (SweepError, ValueError) as exc:
         joints = getattr(exc, "joints", [])
         where = f" near joints {', '.join(joints)}" if joints else ""
@@ -114,7 +113,7 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
     if not proven:
         ensure_sound(result, skeleton, "mesh (sweep)", name,
                      intersections=cfg.check_self_intersections)
-    off = _volume_trouble(signed_volume(result.points, result.triangles()), volume)
+    off = volume.trouble(signed_volume(result.points, result.triangles()))
     if off:
         raise Refusal(f"stage 'mesh (sweep)' cannot make a skin true to the skeleton for "
                          f"{name}: it {off}; nothing was written. Use mesh.mesher = "
@@ -153,7 +152,37 @@ def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]
             f"{len(triangles)} triangles as a union, decimated", True)
 
 
-def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: float,
+class _SkeletonVolume:
+    """The volume of the skeleton's union of cones and spheres (m^3), for the 5 % gate:
+    `precise` at the benchmark's 400k samples, estimated once when first asked; `trouble`
+    judges a mesh's volume on a quarter of the samples first, and asks for the precise
+    volume only where that estimate lies within a point of the gate's edges (the two
+    differ by 0.3 % at most on random body plans)."""
+
+    def __init__(self, skeleton):
+        self.skeleton = skeleton
+        self._precise: float | None = None
+
+    @property
+    def precise(self) -> float:
+        from bestiary.geometry.skin import union_volume
+
+        if self._precise is None:
+            self._precise = union_volume(self.skeleton, samples=VOLUME_SAMPLES)
+        return self._precise
+
+    def trouble(self, mesh_volume: float) -> str | None:
+        """How `mesh_volume` (m^3) misses the union's volume by more than 5 %, or None."""
+        from bestiary.geometry.skin import union_volume
+
+        if self._precise is None:
+            rough = mesh_volume / union_volume(self.skeleton, samples=VOLUME_SAMPLES // 4)
+            if VOLUME_GATE[0] + 0.01 <= rough <= VOLUME_GATE[1] - 0.01:
+                return None
+        return _volume_trouble(mesh_volume, self.precise)
+
+
+def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: _SkeletonVolume,
                    intersections: bool) -> str | None:
     """What is wrong with the surface a renderer draws from a sound hull-joined mesh: for a
     cage, its Catmull-Clark `limit` (two steps by OpenSubdiv's rules, as Hydra draws it) may
@@ -164,7 +193,7 @@ def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: float,
     from bestiary.geometry.mesh_checks import triangulate
 
     if mesh.subdivision != "catmullClark":     # drawn as it is, and already proven sound
-        off = _volume_trouble(signed_volume(mesh.points, mesh.triangles()), volume)
+        off = volume.trouble(signed_volume(mesh.points, mesh.triangles()))
         return f"mesh {off}" if off else None
     report = check_mesh(*limit, intersections=False)
     if not report.sound:
@@ -172,7 +201,7 @@ def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: float,
     # the crossing test in MeshLab's C++: the limit has sixteen times the cage's faces
     if intersections and self_intersecting_face_count(limit[0], triangulate(*limit[1:])):
         return "limit surface folds into itself"
-    off = _volume_trouble(report.volume, volume)
+    off = volume.trouble(report.volume)
     return f"limit surface {off}" if off else None
 
 
@@ -190,9 +219,10 @@ VOLUME_GATE = (0.95, 1.05)
 VOLUME_SAMPLES = 400_000
 
 
-def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
+def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: _SkeletonVolume
                  ) -> tuple[Mesh, str, tuple | None]:
-    """The hull-joined cage, its hull spheres inflated so its limit holds `volume`; also that
+    """The hull-joined cage, its hull spheres inflated so its limit holds the skeleton's
+    `volume` (measured only once the first cage passes the screen); also that
     limit (points, face_counts, face_indices), or None when the cage is delivered
     subdivided."""
     from bestiary.geometry.sweep import SweepError, calibrated_cage
@@ -207,7 +237,7 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: float
 
     try:
         (points, counts, indices), limit, inflation, _ = calibrated_cage(
-            skeleton, volume, params, screen if cfg.sweep_join == "auto" else None)
+            skeleton, lambda: volume.precise, params, screen if cfg.sweep_join == "auto" else None)
     except SweepError as exc:
         where = f" near joints {', '.join(exc.joints)}" if exc.joints else ""
         raise Refusal(f"stage 'mesh (sweep)' cannot make a sound cage: {exc}{where}; "

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from bestiary.geometry.arrays import cross3
+
 
 class _Builder:
     """Accumulates cage points and faces (quads and triangles), wound outward."""
@@ -37,7 +39,7 @@ class _Builder:
 
     def ring(self, centre, radius, tangent, normal) -> list[int]:
         """Points counter-clockwise about `tangent`, starting at `normal`."""
-        binormal = np.cross(tangent, normal)
+        binormal = cross3(tangent, normal)
         return self.add_points(centre + radius * (self.cos * normal + self.sin * binormal))
 
     def band(self, a: list[int], b: list[int]) -> None:
@@ -108,8 +110,10 @@ def _cube_sphere_inflation(levels: int) -> float:
 _DOME_REACH = 1.10
 
 
+@functools.cache
 def _cube_sphere() -> tuple[np.ndarray, np.ndarray]:
-    """Unit points (26, 3) and outward quads (24, 4) of a cube split 2 x 2 on each face."""
+    """Unit points (26, 3) and outward quads (24, 4) of a cube split 2 x 2 on each face;
+    built once (every joint sphere of a union asks for it), read-only."""
     grid = np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)
                      if (x, y, z) != (0, 0, 0)], dtype=np.float64)
     index = {tuple(p): i for i, p in enumerate(grid.astype(int))}
@@ -128,4 +132,7 @@ def _cube_sphere() -> tuple[np.ndarray, np.ndarray]:
                     if np.cross(c[1] - c[0], c[2] - c[0]) @ c.mean(axis=0) < 0:
                         quad.reverse()
                     quads.append(quad)
-    return grid / np.linalg.norm(grid, axis=1, keepdims=True), np.array(quads, dtype=np.int64)
+    points = grid / np.linalg.norm(grid, axis=1, keepdims=True)
+    quads = np.array(quads, dtype=np.int64)
+    points.flags.writeable = quads.flags.writeable = False
+    return points, quads

@@ -44,14 +44,17 @@ def sweep_cage(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS
     return builder.arrays()
 
 
-def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEFAULT_PARAMS,
+def calibrated_cage(skeleton: Skeleton, volume: float | Callable[[], float],
+                    params: SweepParams = DEFAULT_PARAMS,
                     screen: Callable[[tuple], str | None] | None = None
                     ) -> tuple[tuple, tuple, float, float]:
     """The cage whose Catmull-Clark limit (two steps, OpenSubdiv's rules) holds `volume` m^3
-    most closely, over the hull spheres' inflation. How far a hull's limit sinks below its
-    cage depends on how many branches it joins and how they part, so no one inflation
-    suits a three-joint blob, a hand and a quadruped alike (their limits hold 0.97, 0.96 and
-    0.95 of the skeleton at 1.19, and a change of 0.08 moves them by 19 %, 8 % and 3.5 %).
+    most closely, over the hull spheres' inflation. `volume` may be a function giving it,
+    asked for only once the first cage passes `screen` (it costs more than the screen).
+    How far a hull's limit sinks below its cage depends on how many branches it joins and
+    how they part, so no one inflation suits a three-joint blob, a hand and a quadruped
+    alike (their limits hold 0.97, 0.96 and 0.95 of the skeleton at 1.19, and a change of
+    0.08 moves them by 19 %, 8 % and 3.5 %).
     The volume grows with the inflation, so a secant step from two trials finds it.
 
     Returns the cage and its two-step limit (each points, face_counts, face_indices), the
@@ -66,11 +69,12 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEF
     from bestiary.geometry.subdivision import catmull_clark
 
     trials: dict[float, tuple[float, tuple, tuple]] = {}
+    target = volume if not callable(volume) else None
 
     def trial(inflation: float, cage: tuple | None = None) -> float:
         cage = cage or sweep_cage(skeleton, replace(params, node_inflation=inflation))
         limit = catmull_clark(*cage, 2)
-        ratio = signed_volume(limit[0], triangulate(limit[1], limit[2])) / volume
+        ratio = signed_volume(limit[0], triangulate(limit[1], limit[2])) / target
         trials[inflation] = (ratio, cage, limit)
         return ratio
 
@@ -79,6 +83,8 @@ def calibrated_cage(skeleton: Skeleton, volume: float, params: SweepParams = DEF
     fault = screen(cage) if screen is not None else None
     if fault:                   # before its limit is made: most screened cages fail
         raise SweepError(fault, [])
+    if target is None:
+        target = float(volume())
     ratio = trial(first, cage)
     if abs(ratio - 1.0) > 0.01 and len(skeleton.parents) > 1:
         second = first + (0.08 if ratio < 1.0 else -0.08)

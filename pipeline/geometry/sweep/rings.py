@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bestiary.geometry.arrays import cross3
 from bestiary.geometry.skeleton import Skeleton
 from bestiary.geometry.sweep.builder import _Builder
 from bestiary.geometry.sweep.model import SweepError, _Cap, _Chain
@@ -171,7 +172,7 @@ def _untangle(stations: list[_Station], skeleton: Skeleton) -> list[_Station]:
         clash = None
         for i in range(len(stations) - 1):
             a, b = stations[i], stations[i + 1]
-            s = float(np.linalg.norm(np.cross(a.tangent, b.tangent)))
+            s = math.sqrt(float(np.sum(cross3(a.tangent, b.tangent) ** 2)))
             step = b.centre - a.centre
             if step @ a.tangent - 1.05 * b.radius * s <= 1e-9 * b.radius or \
                     step @ b.tangent - 1.05 * a.radius * s <= 1e-9 * a.radius:

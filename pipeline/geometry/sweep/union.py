@@ -23,7 +23,8 @@ from bestiary.geometry.sweep.rings import (
 
 
 def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels: int = 2, *,
-                unite: Callable) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                unite: Callable, quads: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The sweep joined by a boolean union instead of hulls: every chain becomes a closed
     tube (rings on rotation-minimising frames, rounded ends), every hull joint a sphere,
     each piece is refined `levels` times by Catmull-Clark, and manifold3d unites them.
@@ -34,7 +35,9 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels
     Returns points (n, 3), face_counts (f,) (quads, with triangles along the seams) and
     face_indices; a polygon mesh to draw as it is (subdivisionScheme none). `unite` is the
     boolean union (adapters.manifold.union: [(points, triangles)] -> points, triangles and
-    each triangle's source triangle), passed in so this kernel imports no adapter.
+    each triangle's source triangle), passed in so this kernel imports no adapter. Without
+    `quads` the union comes back as triangles only (for a decimation that would split the
+    quads again).
     """
     from bestiary.geometry.mesh_checks import inward_shells, triangulate
     from bestiary.geometry.subdivision import catmull_clark
@@ -52,13 +55,13 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels
         builder = _Builder(n_ring)
         builder.quad_sphere(skeleton.positions[joint], float(skeleton.radii[joint]), levels)
         cages.append(builder.arrays())
-    pieces, quads = [], []
+    pieces, piece_quads = [], []
     for points, counts, indices in cages:
         points, counts, indices = catmull_clark(points, counts, indices, levels)
         quad = indices.reshape(-1, 4) if levels else None
         pieces.append((points, triangulate(counts, indices) if quad is None else
                        np.concatenate([quad[:, [0, 1, 2]], quad[:, [0, 2, 3]]])))
-        quads.append(quad)
+        piece_quads.append(quad)
     points, triangles, source = unite(pieces)
     # pieces fanned around a joint (tails) can enclose an empty pocket: fill it
     inward, _ = inward_shells(points, triangles)
@@ -66,7 +69,13 @@ def sweep_union(skeleton: Skeleton, params: SweepParams = DEFAULT_PARAMS, levels
     keep, triangles = _weld_specks(points, triangles, 1e-4 * float(skeleton.radii.min()))
     source = source[keep]
     triangles = flip_needles(points, triangles)
-    return _requad(points, triangles, source, pieces, quads)
+    if not quads:
+        used = np.zeros(len(points), dtype=bool)
+        used[triangles.ravel()] = True
+        remap = np.cumsum(used) - 1
+        return (points[used], np.full(len(triangles), 3, dtype=np.int64),
+                remap[triangles].reshape(-1).astype(np.int64))
+    return _requad(points, triangles, source, pieces, piece_quads)
 
 
 def _closed_tube(skeleton: Skeleton, chain: _Chain, hull: np.ndarray, n_ring: int,

@@ -13,6 +13,7 @@ is a disagreement between the two; a refusal counts as not sound.
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -30,6 +31,7 @@ QUADRUPED = {"format": "bodyplan", "name": "quadruped", "heads": 1, "tails": 1, 
              "arm_pairs": 0, "neck_length": 3, "torso_length": 4, "tail_length": 4}
 STAGES = ("genome", "skeleton", "mesh", "smooth", "uv")
 QUADRUPED_STAGES = ("genome", "skeleton", "mesh")
+UTILIZATION_FLOOR = 0.65     # bench/README's target for the UV atlas; a genome below is named
 
 
 def jittered_hand(rng: np.random.Generator, name: str) -> dict:
@@ -155,6 +157,8 @@ def main() -> None:
     parser.add_argument("--mesher", choices=("implicit", "sweep", "both"), default="both")
     parser.add_argument("--skip-finest", action="store_true",
                         help="skip the finest-lattice memory run")
+    parser.add_argument("--rows", metavar="JSONL",
+                        help="also write every genome's row (one JSON line each) here")
     args = parser.parse_args()
     meshers = ("implicit", "sweep") if args.mesher == "both" else (args.mesher,)
     for mesher in meshers:
@@ -165,7 +169,13 @@ def main() -> None:
     for mesher in meshers:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
             rows = list(pool.map(measure, docs, [mesher] * len(docs), chunksize=4))
+        if args.rows:
+            with open(args.rows, "a", encoding="utf-8") as out:
+                out.writelines(json.dumps(row, default=float) + "\n" for row in rows)
         for row in rows:
+            if (row.get("utilization") or 1.0) < UTILIZATION_FLOOR:
+                emit("mesh.low_utilization", genome=row["genome"], mesher=mesher,
+                     utilization=row["utilization"], cage=row["cage"])
             if row.get("lods", 3) < 3:      # a LOD dropped (none sound below its budget)
                 emit("mesh.few_lods", genome=row["genome"], mesher=mesher, lods=row["lods"],
                      triangles=row["triangles"])

@@ -67,12 +67,24 @@ def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
 
 def decimate_with_meshset(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
                           stage: str = "mesh", preserve_normals: bool = True,
-                          preserve_boundary: bool = False):
+                          preserve_boundary: bool = False, locked: np.ndarray | None = None):
     """`decimate`, also returning MeshLab's MeshSet holding the result, for a crossing test
     on it (self_intersecting_face_count(meshset=)) without building it again. The arrays are
-    compacted; the MeshSet's unused vertices do not change which faces cross."""
-    ms = _meshset(points, triangles, stage)
-    options = {"preserveboundary": True, "boundaryweight": 1.0} if preserve_boundary else {}
+    compacted; the MeshSet's unused vertices do not change which faces cross. `locked`
+    (t,) bool: triangles no collapse may touch (MeshLab collapses only the selected rest)."""
+    if locked is None:
+        ms = _meshset(points, triangles, stage)
+        options = {}
+    else:
+        ml = require("pymeshlab", stage, "mesh")
+        ms = ml.MeshSet()
+        ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
+                            face_matrix=np.asarray(triangles, dtype=np.int32),
+                            f_scalar_array=(~np.asarray(locked, dtype=bool)).astype(np.float64)))
+        ms.compute_selection_by_condition_per_face(condselect="fq > 0.5")
+        options = {"selected": True}
+    if preserve_boundary:
+        options |= {"preserveboundary": True, "boundaryweight": 1.0}
     ms.meshing_decimation_quadric_edge_collapse(
         targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=preserve_normals,
         preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True,

@@ -5,7 +5,7 @@ triangles. A huge mesh is first brought down slab by slab, so memory follows one
 
 The MeshLab calls come in as `ops`, the module bestiary.adapters.meshlab (or anything with
 its functions: decimate, decimate_with_meshset, relax_crossings,
-self_intersecting_face_count), so this module imports no adapter.
+self_intersecting_face_count, self_intersecting_face_ids), so this module imports no adapter.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ log = logging.getLogger(__name__)
 
 SLAB_TRIANGLES = 500_000      # decimate meshes above this many triangles slab by slab
 BACK_OFF = (1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0)   # targets tried, as multiples of the budget
+LOCK_ROUNDS = 3               # decimations around the crossings before backing off
+LOCK_REACH = 3.0              # source faces locked within this many edges of a crossing
 
 
 def slab_of_triangles(points: np.ndarray, triangles: np.ndarray, slab_triangles: int
@@ -118,10 +120,51 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
         if not sound(p, t, meshset):
             p, t = ops.relax_crossings(p, t, stage=stage)
             if not sound(p, t):
-                continue
+                if factor != back_off[0] or not intersections:
+                    continue
+                repaired = _decimate_around_crossings(source_points, source_tris, p, t,
+                                                      target_faces, ops=ops, stage=stage,
+                                                      preserve_normals=preserve_normals,
+                                                      sound=sound)
+                if repaired is None:
+                    continue
+                p, t = repaired
         if factor > 1.0:
             log.info("decimation backed off to %d triangles to stay sound", len(t))
         return p, t, True
     log.warning("decimating to %d triangles folds the skin; keeping %d",
                 int(target * back_off[-1]), len(triangles))
     return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64), False
+
+
+def _decimate_around_crossings(points: np.ndarray, triangles: np.ndarray,
+                               folded_points: np.ndarray, folded: np.ndarray, target: int, *,
+                               ops, stage: str, preserve_normals: bool, sound
+                               ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where a collapse folds the skin at a few places (two surfaces all but touching: a
+    claw along a toe, a fan of tails), collapse everywhere but there: the source triangles
+    within LOCK_REACH edges of the folded result's crossing faces are locked, and the
+    decimation is run again, growing the locked set up to LOCK_ROUNDS times. A uniform
+    back-off would keep more triangles everywhere and still fold there (a random body plan
+    whose LOD 1 folded at every budget up to 10,000 of its 12,000 triangles; locked, 5,404
+    are sound). Returns the sound result (more than `target` triangles by the locked ones),
+    or None."""
+    from scipy.spatial import cKDTree
+
+    centroids = cKDTree(points[triangles].mean(axis=1))
+    locked = np.zeros(len(triangles), dtype=bool)
+    p, t = folded_points, folded
+    for _ in range(LOCK_ROUNDS):
+        crossing = ops.self_intersecting_face_ids(p, t, stage=stage)
+        if not len(crossing):
+            return None                   # unsound for another reason: nothing to lock
+        edge = float(np.mean(np.linalg.norm(p[t[:, 0]] - p[t[:, 1]], axis=1)))
+        for near in centroids.query_ball_point(p[t[crossing]].mean(axis=1), LOCK_REACH * edge):
+            locked[near] = True
+        p, t, meshset = ops.decimate_with_meshset(points, triangles, target, stage=stage,
+                                                  preserve_normals=preserve_normals,
+                                                  locked=locked)
+        if sound(p, t, meshset):
+            log.info("decimation locked %d triangles around folds to stay sound", locked.sum())
+            return p, t
+    return None

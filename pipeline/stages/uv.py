@@ -22,6 +22,7 @@ class UVConfig:
     max_chart_cost: float = 0.4    # xatlas chart growth limit: lower = more, flatter charts
     chart_iterations: int = 0      # xatlas refinement passes: 0 = grow once (fastest, flattest)
     pack_divisor: int = 2          # pack on a grid this much coarser (padding scaled with it)
+    min_utilization: float = 0.65  # below it, unwrap again at half the chart cost; 0 = never
 
 
 @dataclass(frozen=True)
@@ -54,9 +55,20 @@ def uv(ctx, cfg: UVConfig) -> None:
     tris = mesh.triangles()
     # packing on a coarser grid keeps the gutters (padding scales too) and halves the time
     divisor = cfg.pack_divisor
-    packed = atlas(mesh.points, tris, resolution=max(cfg.resolution // divisor, 16),
-                   padding=-(-cfg.padding // divisor), max_cost=cfg.max_chart_cost,
-                   iterations=cfg.chart_iterations)
+    def unwrap(max_cost: float) -> dict:
+        return atlas(mesh.points, tris, resolution=max(cfg.resolution // divisor, 16),
+                     padding=-(-cfg.padding // divisor), max_cost=max_cost,
+                     iterations=cfg.chart_iterations)
+
+    packed = unwrap(cfg.max_chart_cost)
+    if packed["utilization"] < cfg.min_utilization:
+        # long charts (a tube unwrapped whole) leave room the packer cannot fill; smaller
+        # ones fill it (a union of 213 charts at 0.61 gives 476 at 0.79)
+        retry = unwrap(0.5 * cfg.max_chart_cost)
+        log.info("UV atlas at %.2f utilisation; unwrapped again at half the chart cost: %.2f",
+                 packed["utilization"], retry["utilization"])
+        if retry["utilization"] > packed["utilization"]:
+            packed = retry
     values = packed["uv"]
     indices = packed["indices"].reshape(-1)
     stats = {"charts": packed["charts"], "utilization": packed["utilization"],

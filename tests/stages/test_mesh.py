@@ -324,6 +324,29 @@ def test_when_a_union_crosses_itself_or_is_over_budget_then_it_is_decimated_and_
     assert 0.95 <= ratio <= 1.05, ratio
 
 
+# the 778th genome of `python -m bench.mesh`: five heads on long necks over insect legs
+FOLDING_LODS = {"format": "bodyplan", "name": "r777", "seed": 1971188861, "heads": 5,
+                "tails": 4, "leg_pairs": 2, "arm_pairs": 1, "neck_length": 18,
+                "torso_length": 8, "tail_length": 6, "leg_type": "insect", "tail_type": "cat",
+                "scale": 0.607}
+
+
+def test_when_a_collapse_folds_where_surfaces_all_but_touch_then_it_collapses_around_them():
+    """issue 22: this creature's sound 12,000-triangle skin folded at every LOD budget from
+    4,000 to 10,000 triangles (17 crossing faces at 4,000, 4 after relaxing), so the asset
+    shipped without LODs 1 and 2. Locking the triangles around the folds and collapsing the
+    rest gives both, sound."""
+    genome = check_genome(FOLDING_LODS, "<test>")
+    lods = run_artifacts(genome, MESH_STAGES, SWEEP_MESHER)["lods"]
+    faces = [len(m.face_counts) for m in lods]
+    assert len(lods) == 3 and faces[0] > faces[1] > faces[2], faces
+    # over their budgets by the locked triangles only
+    assert faces[1] <= 1.5 * 4_000 and faces[2] <= 2.5 * 1_500, faces
+    for lod in lods:
+        report = report_of(lod)
+        assert report.sound, report.problems()
+
+
 @pytest.mark.slow
 def test_when_siblings_run_side_by_side_then_the_sweep_joins_them_by_union(skins):
     # hulls cannot part parsley's fanned tails; by default the sweep then unites its pieces

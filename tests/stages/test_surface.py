@@ -429,3 +429,24 @@ def test_a_genome_palette_colour_wins_over_the_animals_and_the_rest_are_drawn_in
                 (h0, h1), (s0, s1), (v0, v1) = ranges[key]
                 assert h0 - 1e-9 <= h <= h1 + 1e-9 or h0 - 1e-9 <= h + 1 <= h1 + 1e-9
                 assert s0 - 1e-9 <= s <= s1 + 1e-9 and v0 - 1e-9 <= v <= v1 + 1e-9
+
+
+# the 851st genome of `python -m bench.mesh`: two long necks, one pair of legs, a dog tail
+LOOSE_ATLAS = {"format": "bodyplan", "name": "r850", "seed": 355119935, "heads": 2, "tails": 1,
+               "leg_pairs": 1, "arm_pairs": 0, "neck_length": 12, "torso_length": 20,
+               "tail_length": 6, "leg_type": "mammal", "tail_type": "dog", "scale": 1.351}
+
+
+def test_an_atlas_below_the_utilisation_floor_is_unwrapped_again_in_smaller_charts():
+    """issue 22: this sweep skin's 213 charts (long tubes unwrapped whole) cover 0.61 of the
+    atlas, under bench/README's 0.65; unwrapped again at half the chart cost, 0.79."""
+    from bestiary.genome.formats import check_genome
+    from bestiary.runner import run_artifacts
+
+    genome = check_genome(LOOSE_ATLAS, "<test>")
+    stages = ("genome", "skeleton", "mesh", "smooth", "uv")
+    sweep = ['mesh.mesher="sweep"']
+    once = run_artifacts(genome, stages, sweep + ["uv.min_utilization=0"])["uv"].stats
+    assert once["utilization"] < 0.65
+    again = run_artifacts(genome, stages, sweep)["uv"].stats
+    assert again["utilization"] >= 0.65 and again["charts"] > once["charts"]

@@ -19,3 +19,16 @@ def test_slabs_weld_back_into_one_sound_mesh(monkeypatch):
     assert 1800 <= len(t) <= 2600                        # the cut edges are kept, so a little over
     before = check_mesh(points, np.full(len(tris), 3), tris.ravel(), intersections=False).volume
     assert abs(report.volume / before - 1.0) < 0.02
+
+
+def test_locked_triangles_come_through_a_collapse_untouched():
+    """decimate_with_meshset(locked=): MeshLab collapses only the unlocked triangles, so the
+    locked ones (around folds, in decimate_soundly) keep every corner where it was."""
+    points, tris = icosphere(4)                          # 5120 triangles
+    locked = points[tris].mean(axis=1)[:, 0] > 0.5
+    p, t, _ = meshlab.decimate_with_meshset(points, tris, 1000, locked=locked)
+    out = {tuple(row) for row in np.round(p[t].reshape(-1, 3), 12)}
+    kept = np.round(points[tris[locked]].reshape(-1, 3), 12)
+    assert all(tuple(row) in out for row in kept)
+    assert len(t) < 0.5 * len(tris)                      # and the rest collapsed
+    assert check_mesh(p, np.full(len(t), 3), t.ravel()).sound

@@ -130,14 +130,16 @@ def _sweep(skeleton, cfg: MeshConfig, name: str) -> tuple[Mesh, str]:
 def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     """With `mesh.sweep_union_quads`, the union as it is (quads, triangles along its seams)
     when it is within 1.25 x `mesh.triangle_budget` (a quad counts as two triangles) and
-    sound. Else a sound triangle mesh decimated to the budget (or by a fifth, as the
-    implicit mesher cleans up), which the smooth stage treats as an implicit skin, and how
-    it was reduced. Manifold's union can leave a few slivers crossing where pieces graze
-    (the claws of a fan); the collapse clears them and proves its output, as it does for
-    marching cubes. Also whether the mesh returned was proven sound here; the unchanged
+    sound, and else decimated to the budget and paired back into quads (quad-dominant, the
+    same triangles). Without it, a sound triangle mesh decimated to the budget (or by a
+    fifth, as the implicit mesher cleans up), which the smooth stage treats as an implicit
+    skin. Also how it was reduced. Manifold's union can leave a few slivers crossing where
+    pieces graze (the claws of a fan); the collapse clears them and proves its output, as
+    it does for marching cubes. Also whether the mesh returned was proven sound here; the unchanged
     union comes back unproven when no sound reduction exists, for ensure_sound to judge."""
     from bestiary.adapters import meshlab
     from bestiary.geometry.decimation import decimate_soundly
+    from bestiary.geometry.quads import pair_into_quads
 
     triangles = union.triangles()
     if (cfg.sweep_union_quads and len(triangles) <= 1.25 * cfg.triangle_budget
@@ -148,8 +150,17 @@ def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]
                                             intersections=cfg.check_self_intersections)
     if not proven:
         return union, "", False
-    return (Mesh.from_triangles(points, tris),
-            f"{len(triangles)} triangles as a union, decimated", True)
+    decimated = Mesh.from_triangles(points, tris)
+    if cfg.sweep_union_quads:
+        # quad-dominant again: the collapse's triangles paired, each quad fanning back into
+        # its own two, so the proof above still holds for the surface drawn
+        counts, indices = pair_into_quads(points, tris)
+        paired = Mesh(points, counts, indices)
+        if np.array_equal(_triangle_keys(paired.triangles(), len(points)),
+                          _triangle_keys(tris, len(points))):
+            return (paired, f"{len(triangles)} triangles as a union, decimated and paired "
+                            f"into {int(np.sum(counts == 4))} quads", True)
+    return decimated, f"{len(triangles)} triangles as a union, decimated", True
 
 
 class _SkeletonVolume:
@@ -180,6 +191,12 @@ class _SkeletonVolume:
             if VOLUME_GATE[0] + 0.01 <= rough <= VOLUME_GATE[1] - 0.01:
                 return None
         return _volume_trouble(mesh_volume, self.precise)
+
+
+def _triangle_keys(triangles: np.ndarray, n: int) -> np.ndarray:
+    """(t,) sorted int keys of triangles (t, 3) over n points, whatever their corner order."""
+    corners = np.sort(triangles, axis=1).astype(np.int64)
+    return np.sort((corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2])
 
 
 def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: _SkeletonVolume,

@@ -324,6 +324,22 @@ def test_when_a_union_crosses_itself_or_is_over_budget_then_it_is_decimated_and_
     assert 0.95 <= ratio <= 1.05, ratio
 
 
+def test_when_a_quad_union_is_over_budget_then_it_is_decimated_and_paired_back_into_quads():
+    """issue 22: "counting a quad as two triangles, it reduces quad-dominant where it can".
+    With sweep_union_quads, the clawed creature's 49k-triangle union is collapsed to the
+    budget and its triangles paired into quads that fan back into exactly those triangles,
+    so the collapse's proof holds; before, it came out as triangles only."""
+    genome = check_genome(CLAWS, "<test>")
+    art = run_artifacts(genome, ("genome", "skeleton", "mesh"),
+                        SWEEP_MESHER + ["mesh.sweep_union_quads=true"])
+    mesh = art["mesh"]
+    assert not mesh.is_triangles and mesh.subdivision == "none"
+    assert len(mesh.triangles()) <= 1.25 * 12_000
+    assert quad_area_share(mesh) >= 0.8
+    report = report_of(mesh)
+    assert report.sound, report.problems()
+
+
 # the 778th genome of `python -m bench.mesh`: five heads on long necks over insect legs
 FOLDING_LODS = {"format": "bodyplan", "name": "r777", "seed": 1971188861, "heads": 5,
                 "tails": 4, "leg_pairs": 2, "arm_pairs": 1, "neck_length": 18,

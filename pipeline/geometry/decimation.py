@@ -15,7 +15,11 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.mesh_checks import (
+    check_mesh,
+    self_intersecting_faces,
+    touching_vertex_faces,
+)
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +92,8 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
             crossing = pool.submit(ops.self_intersecting_face_count, p, t, stage=stage,
                                    meshset=meshset)
             topology = check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False)
-            return topology.sound and crossing.result() == 0
+            return (topology.sound and crossing.result() == 0
+                    and not len(_touching_crossings(p, t)))
 
     # MeshLab's normal check costs a third of a collapse. A light pass (a fifth of the
     # triangles, as from marching cubes at 1.25x the budget) folds no more without it (41
@@ -137,6 +142,16 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
     return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64), False
 
 
+def _touching_crossings(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """The faces where two sheets touch (a collapse put two points on one spot), by the exact
+    numpy test: MeshLab's count misses them, and MESH.002 does not (a five-headed creature's
+    LOD 1 had two; 1 of 1000 implicit skins)."""
+    touching = touching_vertex_faces(points, triangles)
+    if not len(touching):
+        return touching
+    return self_intersecting_faces(points, triangles, among=touching)
+
+
 def _decimate_around_crossings(points: np.ndarray, triangles: np.ndarray,
                                folded_points: np.ndarray, folded: np.ndarray, target: int, *,
                                ops, stage: str, preserve_normals: bool, sound
@@ -155,7 +170,8 @@ def _decimate_around_crossings(points: np.ndarray, triangles: np.ndarray,
     locked = np.zeros(len(triangles), dtype=bool)
     p, t = folded_points, folded
     for _ in range(LOCK_ROUNDS):
-        crossing = ops.self_intersecting_face_ids(p, t, stage=stage)
+        crossing = np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
+                              _touching_crossings(p, t))
         if not len(crossing):
             return None                   # unsound for another reason: nothing to lock
         edge = float(np.mean(np.linalg.norm(p[t[:, 0]] - p[t[:, 1]], axis=1)))

@@ -177,6 +177,42 @@ def nonmanifold_places(n: int, triangles: np.ndarray) -> np.ndarray:
     return unique(np.concatenate([odd // n, odd % n, _nonmanifold_vertex_ids(n, triangles)]))
 
 
+def touching_vertex_faces(points: np.ndarray, triangles: np.ndarray,
+                          relative: float = 1e-6) -> np.ndarray:
+    """Triangles (indices) with a corner that lies on another point of the mesh, within
+    `relative` x the median edge length: where two sheets of a skin touch at a point or along
+    an edge. MeshLab's crossing test does not count those (the faces share a position, not a
+    vertex), so a proof that trusts its zero asks the exact test about these faces too.
+
+    Eight grids of cell 2 eps, each shifted by eps along some axes, so every pair within eps
+    shares a cell of one of them."""
+    tris = np.asarray(triangles, dtype=np.int64)
+    if len(tris) == 0:
+        return np.zeros(0, dtype=np.int64)
+    used = unique(tris)
+    p = np.asarray(points, dtype=np.float64)[used]
+    edges = np.linalg.norm(p[np.searchsorted(used, tris[:, 0])]
+                           - p[np.searchsorted(used, tris[:, 1])], axis=1)
+    eps = relative * float(np.median(edges))
+    if eps <= 0.0:
+        return np.zeros(0, dtype=np.int64)
+    touching = np.zeros(len(used), dtype=bool)
+    mix = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9], dtype=np.uint64)
+    for shift in np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]):
+        cells = np.floor((p - p.min(axis=0)) / (2.0 * eps) + 0.5 * shift).astype(np.int64)
+        # a hash of the cell: two cells that collide only add suspects for the exact test
+        with np.errstate(over="ignore"):
+            keys = np.bitwise_xor.reduce(cells.astype(np.uint64) * mix, axis=1)
+        order = np.argsort(keys, kind="stable")
+        same = keys[order][1:] == keys[order][:-1]
+        touching[order[1:][same]] = touching[order[:-1][same]] = True
+    if not touching.any():
+        return np.zeros(0, dtype=np.int64)
+    flagged = np.zeros(int(used.max()) + 1, dtype=bool)
+    flagged[used[touching]] = True
+    return np.flatnonzero(flagged[tris].any(axis=1))
+
+
 def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray,
                             among: np.ndarray | None = None) -> np.ndarray:
     """Indices of triangles that cross or touch a triangle they share no vertex with, or

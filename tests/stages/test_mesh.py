@@ -363,6 +363,28 @@ def test_when_a_collapse_folds_where_surfaces_all_but_touch_then_it_collapses_ar
         assert report.sound, report.problems()
 
 
+# the 780th genome of `python -m bench.mesh`: five heads on short necks, no torso
+TOUCHING_LODS = {"format": "bodyplan", "name": "r779", "seed": 975428733, "heads": 5,
+                 "tails": 3, "leg_pairs": 3, "arm_pairs": 3, "neck_length": 8, "torso_length": 0,
+                 "tail_length": 0, "leg_type": "mammal", "tail_type": "dog", "scale": 0.879}
+
+
+def test_when_a_collapse_puts_two_sheets_on_one_spot_then_the_lod_is_not_passed():
+    """issue 22's differential check over 1000 implicit skins: this creature's LOD 1 had two
+    vertices of separate sheets 1e-9 m apart, so two faces lay along one edge. MeshLab's
+    crossing test counts nothing there and the decimation's proof passed it; MESH.002 found
+    2 self-intersecting faces on LODs 1 and 2. Every LOD is now sound by MESH.002."""
+    from bestiary.validators.mesh_rules import skin_report
+
+    genome = check_genome(TOUCHING_LODS, "<test>")
+    lods = run_artifacts(genome, MESH_STAGES)["lods"]
+    assert len(lods) == 3
+    for lod in lods:
+        report, _ = skin_report(lod.points, lod.face_counts, lod.face_indices, lod.subdivision,
+                                intersections=True)
+        assert report.sound, report.problems()
+
+
 @pytest.mark.slow
 def test_when_siblings_run_side_by_side_then_the_sweep_joins_them_by_union(skins):
     # hulls cannot part parsley's fanned tails; by default the sweep then unites its pieces

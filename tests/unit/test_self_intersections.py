@@ -113,3 +113,22 @@ def test_the_search_among_suspects_finds_the_same_crossings_within_them():
     assert set(self_intersecting_faces(*both, among=suspects).tolist()) == whole
     first_sphere = suspects[suspects < len(triangles)]
     assert len(self_intersecting_faces(*both, among=first_sphere)) == 0
+
+
+def test_two_sheets_touching_along_an_edge_are_found_where_meshlab_counts_nothing():
+    """A collapse can put two points of separate sheets on one spot (an implicit LOD 1 of a
+    five-headed creature: two vertices 1e-9 m apart, their triangles sharing a third corner,
+    so the two lie along one edge, at right angles). The faces share a position, not a
+    vertex: MeshLab counts no crossing, the exact test does, so the proofs ask it about the
+    faces touching_vertex_faces names."""
+    from bestiary.geometry.mesh_checks import touching_vertex_faces
+
+    points = np.array([[0, 0, 0], [1, 0, 0], [0.5, 1, 0],        # A: 0 1 2 in the xy plane
+                       [1, 0, 1e-9], [0.5, 0, -1]], dtype=float)  # B: 0 3 4, 3 on top of 1
+    triangles = np.array([[0, 1, 2], [0, 4, 3]])
+    assert len(meshlab_faces(points, triangles)) == 0
+    named = touching_vertex_faces(points, triangles)
+    assert set(named.tolist()) == {0, 1}
+    assert set(self_intersecting_faces(points, triangles, among=named).tolist()) == {0, 1}
+    apart = points + np.array([[0, 0, 0]] * 3 + [[0, 0, 0.2]] * 2)
+    assert len(touching_vertex_faces(apart, triangles)) == 0

@@ -159,15 +159,14 @@ def self_intersecting_face_count(points: np.ndarray, triangles: np.ndarray, *,
     """How many triangles cross another one (MeshLab's per-face self-intersection test);
     `meshset`, the MeshSet a `decimate_with_meshset` returned for exactly these arrays,
     saves building it again."""
-    ms = meshset if meshset is not None else _meshset(points, triangles, stage)
-    ms.compute_selection_by_self_intersections_per_face()
-    return int(ms.current_mesh().selected_face_number())
+    return len(self_intersecting_face_ids(points, triangles, stage=stage, meshset=meshset))
 
 
 def self_intersecting_face_ids(points: np.ndarray, triangles: np.ndarray, *,
-                               stage: str = "mesh") -> np.ndarray:
-    """The triangles (indices, ascending) MeshLab's per-face test finds crossing another."""
-    ms = _meshset(points, triangles, stage)
+                               stage: str = "mesh", meshset=None) -> np.ndarray:
+    """The triangles (indices, ascending) MeshLab's per-face test finds crossing another;
+    `meshset` as for self_intersecting_face_count."""
+    ms = meshset if meshset is not None else _meshset(points, triangles, stage)
     ms.compute_selection_by_self_intersections_per_face()
     return np.flatnonzero(ms.current_mesh().face_selection_array())
 

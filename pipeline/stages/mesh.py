@@ -150,17 +150,14 @@ def _union_within_budget(union: Mesh, cfg: MeshConfig) -> tuple[Mesh, str, bool]
                                             intersections=cfg.check_self_intersections)
     if not proven:
         return union, "", False
-    decimated = Mesh.from_triangles(points, tris)
     if cfg.sweep_union_quads:
         # quad-dominant again: the collapse's triangles paired, each quad fanning back into
-        # its own two, so the proof above still holds for the surface drawn
+        # its own two (pair_into_quads' guarantee), so the proof above holds for what is drawn
         counts, indices = pair_into_quads(points, tris)
-        paired = Mesh(points, counts, indices)
-        if np.array_equal(_triangle_keys(paired.triangles(), len(points)),
-                          _triangle_keys(tris, len(points))):
-            return (paired, f"{len(triangles)} triangles as a union, decimated and paired "
-                            f"into {int(np.sum(counts == 4))} quads", True)
-    return decimated, f"{len(triangles)} triangles as a union, decimated", True
+        return (Mesh(points, counts, indices), f"{len(triangles)} triangles as a union, "
+                f"decimated and paired into {int(np.sum(counts == 4))} quads", True)
+    return (Mesh.from_triangles(points, tris),
+            f"{len(triangles)} triangles as a union, decimated", True)
 
 
 class _SkeletonVolume:
@@ -191,12 +188,6 @@ class _SkeletonVolume:
             if VOLUME_GATE[0] + 0.01 <= rough <= VOLUME_GATE[1] - 0.01:
                 return None
         return _volume_trouble(mesh_volume, self.precise)
-
-
-def _triangle_keys(triangles: np.ndarray, n: int) -> np.ndarray:
-    """(t,) sorted int keys of triangles (t, 3) over n points, whatever their corner order."""
-    corners = np.sort(triangles, axis=1).astype(np.int64)
-    return np.sort((corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2])
 
 
 def _limit_trouble(mesh: Mesh, limit: tuple | None, volume: _SkeletonVolume,

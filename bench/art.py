@@ -115,7 +115,7 @@ def world_measures(path: str) -> None:
 
     from pxr import Sdf
 
-    from bestiary.geometry import crowd
+    from bestiary.geometry import crowd, leg_ik
     from bestiary.usd.world import species_info
 
     world = Path(path)
@@ -123,19 +123,28 @@ def world_measures(path: str) -> None:
     info, runs = {}, []
     for spec in layer.GetPrimAtPath("/World/Creatures").nameChildren:
         target = spec.relationships["skel:animationSource"].targetPathList.explicitItems[0]
-        species, phase = target.name.rsplit("_p", 1)
+        anim = layer.GetPrimAtPath(target)
+        species = Path(spec.referenceList.prependedItems[0].assetPath).stem
         if species not in info:
             info[species] = species_info(world.parent / "creatures" / species /
                                          f"{species}.usda")
         attr = spec.attributes
         times = sorted(layer.ListTimeSamplesForPath(attr["xformOp:translate"].path))
-        runs.append({
-            "species": species, "phase": int(phase),
+        phase = int(anim.customData["bestiary"]["phaseFrames"])
+        run = {
+            "species": species, "phase": phase,
             "scale": float(attr["xformOp:scale"].default[0]),
             "translations": np.array([layer.QueryTimeSample(attr["xformOp:translate"].path, t)
                                       for t in times]),
             "orientations": np.array([_wxyz(layer.QueryTimeSample(
-                attr["xformOp:orient"].path, t)) for t in times])})
+                attr["xformOp:orient"].path, t)) for t in times])}
+        if "rotations" in anim.attributes:     # its own run: its legs bent onto its ground
+            own = anim.attributes["rotations"].path
+            rotations = np.array([np.array(layer.QueryTimeSample(own, t)) for t in times])
+            rig = info[species]["rig"]
+            frames = (np.arange(len(times)) + phase) % len(rig.rotations)
+            run["feet"] = leg_ik.stance_feet(rig, rotations[..., [3, 0, 1, 2]], frames)
+        runs.append(run)
     emit_crowd("art.world", crowd.crowd_figures(runs, info, _terrain_height(world), 24.0),
                len(runs))
 

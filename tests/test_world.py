@@ -80,19 +80,27 @@ def terrain_height(stage):
 
 
 def test_creatures_run_without_skating_with_feet_on_the_ground(world):
-    """Read back from the published world through UsdSkel: planted feet stay put on the
-    ground (stance slides within 5 % of a stride), run at the cycle's speed where they run
-    straight, meet the terrain right under them, and the bodies do not pop."""
-    from bestiary.geometry.crowd import stance_slides
+    """Read back from the published world through UsdSkel: every planted foot of every
+    creature meets the terrain right under it on every frame and stays put for its stance
+    (each creature's legs bent onto its own ground), they run at the cycle's speed where
+    they run straight, and the bodies do not pop."""
+    from bestiary.geometry.crowd import stance_mask, stance_slides
+    from bestiary.usd.world import species_info
 
     stage = Usd.Stage.Open(str(world))
     height = terrain_height(stage)
     frames = range(int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()) + 1)
-    gaps, slides = [], []
+    gaps, slides, species = [], [], {}
     for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
         xform = UsdGeom.Xformable(prim)
         [source] = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
+        # its own run: the species' run a phase ahead, its legs its own
+        assert source.name == prim.GetName()
         data = stage.GetPrimAtPath(source).GetCustomDataByKey("bestiary")
+        name = prim.GetName().rsplit("_", 1)[0]
+        if name not in species:
+            species[name] = species_info(world.parent / "creatures" / name / f"{name}.usda")
+        clip = species[name]
         scale = xform.GetOrderedXformOps()[-1].Get()[0]
         matrices = np.array([np.array(xform.ComputeLocalToWorldTransform(t)) for t in frames])
         facing = matrices[:, 2, [0, 2]]
@@ -103,38 +111,31 @@ def test_creatures_run_without_skating_with_feet_on_the_ground(world):
         straight = np.abs(np.diff(heading)) < 1e-6
         assert np.allclose(steps[straight], data["speed"] * scale / 24.0, rtol=0.02), \
             prim.GetPath()
-        # the body does not pop: its height changes smoothly from frame to frame
-        assert np.abs(np.diff(matrices[:, 3, 1], 2)).max() < 0.03, prim.GetPath()
+        # the body does not pop: its height changes smoothly from frame to frame (it
+        # changed by up to 2.7 cm a frame, squared, before the legs reached the ground)
+        assert np.abs(np.diff(matrices[:, 3, 1], 2)).max() < 0.02, prim.GetPath()
         cache = UsdSkel.Cache()
         cache.Populate(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
         [binding] = cache.ComputeSkelBindings(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
         query = cache.GetSkelQuery(binding.GetSkeleton())
-        names = [j.split("/")[-1] for j in query.GetJointOrder()]
-        feet = [i for i, n in enumerate(names) if "foot" in n and "toe" not in n]
-        # at rest each foot joint sits this far above the skin's lowest point (the ground)
-        bind = np.array(binding.GetSkeleton().GetBindTransformsAttr().Get())
-        body = UsdGeom.Mesh(stage.GetPrimAtPath(prim.GetPath().AppendChild("Body")))
-        sole = np.array(body.GetPointsAttr().Get())[:, 1].min()
-        rest_gap = np.array([(bind[i][3][1] - sole) * scale for i in feet])
+        order = [str(j) for j in query.GetJointOrder()]
+        feet = [order.index(j) for j in data["stanceJoints"]]
         skel = np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[feet]
                          for t in frames])                                 # (f, n, 4, 4)
-        local = skel[:, :, 3, :3]
-        planted = local[..., 1] <= local[..., 1].min(axis=0) + 1e-3       # (f, n)
         placed = np.einsum("fni,fij->fnj", skel[:, :, 3, :], matrices)[..., :3]
         ground = np.array([[height(x, z) for x, _, z in row] for row in placed])
+        # planted: as the species' run plants them, at the creature's phase of it
+        planted = stance_mask(clip["feet"])[(np.arange(len(frames)) + data["phaseFrames"])
+                                            % len(clip["feet"])]
+        rest_gap = (clip["feet"][..., 1].min(axis=0) - clip["low"]) * scale
         gaps.append((placed[..., 1] - ground - rest_gap)[planted])
         stride = data["rootMotionPerCycle"][2] * scale
         slides.append(stance_slides(placed, planted) / stride)
     gaps, slides = np.abs(np.concatenate(gaps)), np.concatenate(slides)
-    # before the feet-plane fit 56 % of the default world's planted foot-frames were within
-    # 2 cm (the body lifted onto its lowest foot, the others hanging); bench.art --world
-    assert np.mean(gaps <= 0.02) >= 0.75 and gaps.max() < 0.15, (np.mean(gaps <= 0.02),
-                                                                  gaps.max())
-    # before the pivot and the slide-bounded turn rates, 19 % of the default world's
-    # stances slid more than 5 % of a stride
-    # (the default world: 99 %; this one is 12 m across, and the few creatures that meet
-    # its edge turn three times faster to stay on it, at a price in their feet)
-    assert np.mean(slides <= 0.05) >= 0.95, np.sort(slides)[-10:]
+    # a rigid body on the plane under its feet: 75-80 % within 2 cm, up to 8 cm off, and
+    # 1 % of the stances sliding more than 5 % of a stride (this world)
+    assert gaps.max() <= 0.02, (np.mean(gaps <= 0.02), gaps.max())
+    assert slides.max() <= 0.05, np.sort(slides)[-10:]
 
 
 def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):

@@ -57,10 +57,15 @@ def test_rebuilding_a_creature_in_the_output_folder_leaves_the_world_unchanged(w
     assert check_file(world_out / "world" / "world.usda") == []
 
 
-def test_a_world_whose_clip_is_shorter_than_the_shot_is_a_finding(world_out, tmp_path):
-    """The world as bestiary <= 0.3 left it after that rebuild, made by hand."""
+@pytest.mark.usd_diagnostics("*Could not open asset*")
+def test_a_world_whose_clip_is_shorter_than_the_shot_is_a_finding(tmp_path):
+    """The world as bestiary <= 0.3 left it after that rebuild, made by hand. Its creatures
+    share their species' runs (no leg IK: a creature with its own run carries it for the
+    whole shot, whatever the asset's clip)."""
+    build_world(TINY, tmp_path / "shared", cache_dir=None,
+                overrides=[*LIGHT, "population.leg_ik_limit=0"])
     broken = tmp_path / "world"
-    shutil.copytree(world_out / "world", broken)
+    shutil.copytree(tmp_path / "shared" / "world", broken)
     build_lizard(tmp_path / "short", SHORT_CLIP)
     shutil.rmtree(broken / "creatures" / "lizard")
     shutil.copytree(tmp_path / "short" / "creatures" / "lizard", broken / "creatures" / "lizard")

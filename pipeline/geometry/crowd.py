@@ -49,7 +49,8 @@ def stance_slides(world_feet: np.ndarray, planted: np.ndarray) -> np.ndarray:
 
 def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
     """What a running crowd shows, for runs (one dict per instance: species, scale, phase
-    (clip frames it is ahead), translations (f, 3), orientations (f, 4) (w, x, y, z)) of
+    (clip frames it is ahead), translations (f, 3), orientations (f, 4) (w, x, y, z), and
+    for one that plays its own run, feet (f, n, 3): its stance joints in skeleton space) of
     species `info` (as the world reads it: feet, low, speed, cycle, footprint) over ground
     height(x, z) -> y. Returns the planted foot-frames' gaps (metres: the foot joint's
     height over the terrain right under it, less its planted height over its sole), the
@@ -80,7 +81,8 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
                 sinks.append(float((height(spheres[..., 0], spheres[..., 2]) - bottoms).max()))
         if not clip["feet"].shape[1]:
             continue
-        feet = feet_in_world(moves, quats, clip["feet"], phase, scale)
+        feet = feet_in_world(moves, quats, clip["feet"], phase, scale) if "feet" not in run \
+            else moves[:, None] + rotate(quats[:, None], run["feet"] * scale)
         planted = stance_mask(clip["feet"])[(np.arange(len(moves)) + phase)
                                             % len(clip["feet"])]
         rest = (clip["feet"][..., 1].min(axis=0) - clip["low"]) * scale

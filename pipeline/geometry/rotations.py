@@ -57,3 +57,12 @@ def quaternions(rotations: np.ndarray) -> np.ndarray:
         q[cases == k] = option[cases == k]
     q *= np.where(q[..., :1] < 0, -1.0, 1.0)   # one hemisphere, so samples interpolate well
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def matrices(quats: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices of unit quaternions (..., 4) (w, x, y, z)."""
+    w, x, y, z = np.moveaxis(np.asarray(quats, dtype=np.float64), -1, 0)
+    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+                     2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+                     2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+                    -1).reshape(w.shape + (3, 3))

@@ -17,6 +17,7 @@ import numpy as np
 from pxr import Kind, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import bestiary.usd  # noqa: F401  (registers CreatureAPI)
+from bestiary.geometry.gait import find_legs
 from bestiary.geometry.skeleton import Skeleton
 from bestiary.usd.convert import extent_of, matrix4d_array
 from bestiary.usd.layers import export_stage, new_stage, relative_asset, set_stage_metadata
@@ -114,9 +115,10 @@ def write_creature(folder: Path, name: str, data: CreatureData, provenance: dict
         binding = UsdSkel.BindingAPI.Apply(root.GetPrim())
         frames = range(1, 1 + data.clips[0].n_frames)
         time_range = (float(frames[0]), float(frames[-1]))
+        legs = {leg.foot: (leg.hip, leg.knee) for leg in find_legs(skeleton)}
         for clip in data.clips:
             path = root_path.AppendChild(ANIM_PRIM[clip.name])
-            author_animation(payload, path, list(skeleton.joint_paths), clip)
+            author_animation(payload, path, list(skeleton.joint_paths), clip, legs=legs)
             binding.CreateAnimationSourceRel().SetTargets([path])
             clip_extents[clip.name] = (path, extents_per_frame(root, frames))
         for prim in lod_prims:

@@ -38,10 +38,13 @@ def bind_rigid(mesh: UsdGeom.Mesh, skeleton_path: Sdf.Path, joint: int) -> None:
 
 
 def author_animation(stage: Usd.Stage, path: Sdf.Path, joints: list[str], clip: Clip,
-                     first_frame: float = 1.0) -> UsdSkel.Animation:
+                     first_frame: float = 1.0,
+                     legs: dict[int, tuple[int, int]] | None = None) -> UsdSkel.Animation:
     """A SkelAnimation with joints identical to the Skeleton's and translations, rotations
     and scales on every frame; the clip's gait, cycle length and root motion go into
-    customData["bestiary"] for the world stage."""
+    customData["bestiary"] for the world stage, with its stance joints and, from `legs`
+    (foot joint -> (hip, knee), knee -1 for a one-bone leg), each one's hip and knee (joint
+    indices), so the world can bend the legs onto its ground."""
     anim = UsdSkel.Animation.Define(stage, path)
     anim.CreateJointsAttr(Vt.TokenArray(joints))
     translations = anim.CreateTranslationsAttr()
@@ -60,7 +63,10 @@ def author_animation(stage: Usd.Stage, path: Sdf.Path, joints: list[str], clip: 
         "rootMotionPerCycle": Gf.Vec3d(*map(float, clip.root_motion)),
         "speed": float(clip.speed),
         # the joints that plant on the ground, for the world's foot placement
-        "stanceJoints": Vt.StringArray([joints[j] for j in sorted(clip.stance)])})
+        "stanceJoints": Vt.StringArray([joints[j] for j in sorted(clip.stance)]),
+        **({"stanceHips": Vt.IntArray([legs[j][0] for j in sorted(clip.stance)]),
+            "stanceKnees": Vt.IntArray([legs[j][1] for j in sorted(clip.stance)])}
+           if legs and all(j in legs for j in clip.stance) else {})})
     return anim
 
 

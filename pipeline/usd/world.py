@@ -15,6 +15,7 @@ from bestiary.usd.layers import new_stage, relative_asset, set_layer_metadata, s
 def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds: float,
                 fps: float = 24.0, size: float, terrain_layer: str = "terrain.usdc",
                 props_layer: str = "", instanceable: bool = True,
+                runs: dict | None = None,
                 extents_hint: tuple[tuple[float, float, float],
                                    tuple[float, float, float]] | None = None) -> None:
     """world.usda: /World (assembly, with its extentsHint) referring to `terrain_layer`
@@ -22,11 +23,13 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
     and the time range of the shot; and a sublayer, population.usdc: /World/Creatures
     (group) of instanceable references with their time-sampled paths, and /World/Anims. The
     population is heavy (every creature's root on every frame), so it is a crate file
-    (conventions 1.6), authored through Sdf alone."""
+    (conventions 1.6), authored through Sdf alone. runs: each species' run
+    (leg_ik.Rig), which an instance whose legs were bent onto its ground (motion["legs"])
+    plays with its own legs' joints."""
     time_range = (1.0, max(2.0, seconds * fps))
     population = Sdf.Layer.CreateAnonymous(".usdc")
     _define(population, "/World", "Xform", kind=Kind.Tokens.assembly)
-    _author_population(population, instances, instanceable)
+    _author_population(population, instances, instanceable, runs or {})
     set_layer_metadata(population, default_prim="World", provenance=provenance,
                        time_range=time_range, fps=fps)
     with atomic_path(path.parent / POPULATION) as tmp:
@@ -89,8 +92,8 @@ def _attribute(prim: Sdf.PrimSpec, name: str, type_name, default=None, *,
     return spec
 
 
-def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bool = True
-                       ) -> None:
+def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bool,
+                       runs: dict) -> None:
     """/World/Creatures: one instanceable reference per creature, its look, and either its
     running path (time-sampled root, its own phase of the run, its extent to match) or a
     fixed place (idle). Written as specs: through the Usd API every edit would recompose
@@ -115,19 +118,31 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
             # /World/Anims, bound on the instance root with the extent to match (conventions
             # 6.1, 6.4); arcs inside the instance stay identical, so prototypes are shared
             phase = int(-motion["offset"])
-            key = (row["species"], phase)
-            if key not in anims:
-                anims[key] = _phase_animation(layer, row["species"], row["payload"], phase)
+            if "legs" in motion:
+                # its legs bent onto its own ground: a run of its own (conventions 6.4)
+                source = _phase_animation(layer, row["species"], row["payload"], phase,
+                                          name=row["name"])
+                samples += _own_run(layer, source, runs[row["species"]], phase,
+                                    motion["legs"])
+            else:
+                key = (row["species"], phase)
+                if key not in anims:
+                    anims[key] = _phase_animation(layer, row["species"], row["payload"], phase)
+                source = anims[key]
             spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
             rel = Sdf.RelationshipSpec(spec, "skel:animationSource", False)
-            rel.targetPathList.explicitItems = [anims[key]]
-            if row["species"] not in extent_values:
-                extent_values[row["species"]] = [
-                    Vt.Vec3fArray.FromNumpy(np.asarray(value, dtype=np.float32))
-                    for _, value in motion["extents"]]
+            rel.targetPathList.explicitItems = [source]
+            if "legs" in motion:    # its own run's extents
+                values = [Vt.Vec3fArray.FromNumpy(np.asarray(value, dtype=np.float32))
+                          for _, value in motion["extents"]]
+            else:
+                if row["species"] not in extent_values:
+                    extent_values[row["species"]] = [
+                        Vt.Vec3fArray.FromNumpy(np.asarray(value, dtype=np.float32))
+                        for _, value in motion["extents"]]
+                values = extent_values[row["species"]]
             extent = _attribute(spec, "extent", Sdf.ValueTypeNames.Float3Array)
-            samples.append((extent.path, [t for t, _ in motion["extents"]],
-                            extent_values[row["species"]]))
+            samples.append((extent.path, [t for t, _ in motion["extents"]], values))
             translate = _attribute(spec, "xformOp:translate", Sdf.ValueTypeNames.Double3)
             orient = _attribute(spec, "xformOp:orient", Sdf.ValueTypeNames.Quatf)
             frames = range(1, 1 + len(motion["translations"]))
@@ -150,13 +165,39 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
                 layer.SetTimeSample(path, time, value)
 
 
-def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int) -> Sdf.Path:
-    """/World/Anims/<species>_p<phase>: the species' run, `phase` frames ahead."""
+def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int,
+                     name: str = "") -> Sdf.Path:
+    """/World/Anims/<species>_p<phase> (or /World/Anims/<name>, an instance's own): the
+    species' run, `phase` frames ahead, its clip data (customData "bestiary") with the
+    phase added as "phaseFrames"."""
     anims = layer.GetPrimAtPath("/World/Anims") or _define(layer, "/World/Anims", "Scope")
-    spec = Sdf.PrimSpec(anims, f"{species}_p{phase}", Sdf.SpecifierDef)
+    spec = Sdf.PrimSpec(anims, name or f"{species}_p{phase}", Sdf.SpecifierDef)
     spec.referenceList.Prepend(Sdf.Reference(payload, Sdf.Path(f"/{species}/Anim"),
                                              Sdf.LayerOffset(-float(phase))))
+    # an instance's own run is baked for its shot, not a cycle: it does not loop
+    spec.customData = {"bestiary": {"phaseFrames": phase, **({"cycleFrames": 0} if name else {})}}
     return spec.path
+
+
+def _own_run(layer: Sdf.Layer, anim: Sdf.Path, rig, phase: int, legs: dict) -> list:
+    """[(attribute path, frames, values)]: an instance's own run on every shot frame (and
+    no other, so what UsdSkel plays is what its extents hold): the species' run `phase`
+    frames ahead, with its legs' joints (legs: joints (m,), rotations (f, m, 4)) re-solved,
+    over the reference's samples; the scales as one value (the run's never change)."""
+    spec = layer.GetPrimAtPath(anim)
+    own = legs["rotations"]
+    frames = (np.arange(len(own)) + phase) % len(rig.rotations)
+    full = rig.rotations[frames].astype(np.float32)
+    full[:, legs["joints"]] = own
+    quats = np.ascontiguousarray(full[..., [1, 2, 3, 0]])                     # i j k w
+    moves = np.ascontiguousarray(rig.translations[frames], dtype=np.float32)
+    _attribute(spec, "scales", Sdf.ValueTypeNames.Half3Array,
+               Vt.Vec3hArray.FromNumpy(np.ones((len(rig.parents), 3), dtype=np.float16)))
+    shot = range(1, 1 + len(own))
+    return [(_attribute(spec, "rotations", Sdf.ValueTypeNames.QuatfArray).path, shot,
+             [Vt.QuatfArray.FromNumpy(v) for v in quats]),
+            (_attribute(spec, "translations", Sdf.ValueTypeNames.Float3Array).path, shot,
+             [Vt.Vec3fArray.FromNumpy(v) for v in moves])]
 
 
 def species_info(asset: Path) -> dict:
@@ -192,7 +233,27 @@ def species_info(asset: Path) -> dict:
                         for t in extent.GetTimeSamples()},
             "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0]))),
             "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times),
+            "rig": _run_rig(anim, data, times),
             **_body_spheres(root, times)}
+
+
+def _run_rig(anim: Usd.Prim | None, data: dict, times: list[float]):
+    """The run's leg_ik.Rig (parents, every frame's joint-local transforms, the stance feet
+    and their hips and knees), or None for an asset whose run names no legs."""
+    from bestiary.geometry.leg_ik import Rig
+
+    if not anim or "stanceHips" not in data or not len(data["stanceJoints"]) or not times:
+        return None
+    animation = UsdSkel.Animation(anim)
+    joints = [str(j) for j in animation.GetJointsAttr().Get()]
+    index = {j: n for n, j in enumerate(joints)}
+    parents = np.array([index.get(j.rpartition("/")[0], -1) for j in joints])
+    translations = np.array([np.array(animation.GetTranslationsAttr().Get(t)) for t in times])
+    rotations = np.array([np.array(animation.GetRotationsAttr().Get(t)) for t in times])
+    return Rig(parents=parents, translations=translations.astype(np.float64),
+               rotations=rotations[..., [3, 0, 1, 2]].astype(np.float64),   # i j k w -> w i j k
+               feet=np.array([index[j] for j in data["stanceJoints"]]),
+               hips=np.array(list(data["stanceHips"])), knees=np.array(list(data["stanceKnees"])))
 
 
 def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:

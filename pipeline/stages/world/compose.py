@@ -49,7 +49,9 @@ def compose(ctx, cfg: ComposeConfig) -> None:
         write_world(ctx.output_path(WORLD_LAYER), instances, shot.provenance,
                     seconds=shot.seconds, fps=shot.fps, size=field.size,
                     terrain_layer=TERRAIN_LAYER, props_layer=props, extents_hint=hint,
-                    instanceable=cfg.instancing)
+                    instanceable=cfg.instancing,
+                    runs={name: i["rig"] for name, i in info.items()
+                          if i.get("rig") is not None})
     ctx.artifacts["layers"] = (WORLD_LAYER, POPULATION, TERRAIN_LAYER, *([props] if props else []))
     ctx.summary = (f"{len(instances)} creatures of {len(info)} species"
                    f"{' and props' if props else ''} over {shot.frames} frames")

@@ -28,6 +28,7 @@ class PopulationConfig:
     motion: str = "run"              # run across the terrain, or idle in place
     slope_limit: float = 25.0        # degrees: no placing, and no running, on steeper ground
     avoid_limit: int = 2000          # plan running paths around each other up to this many
+    leg_ik_limit: int = 2000         # bend running legs onto the ground up to this many
     altitude: tuple[float, float] = (0.0, 0.9)   # the band of relative height they live in
 
 
@@ -47,8 +48,14 @@ def population(ctx, cfg: PopulationConfig) -> None:
                 log.warning("world: %d running creatures are more than population.avoid_limit "
                             "(%d): their paths are not planned around each other, and some "
                             "may pass through each other", len(instances), cfg.avoid_limit)
+            legs = len(instances) <= cfg.leg_ik_limit
+            if not legs and cfg.leg_ik_limit:    # 0: asked for shared runs, no warning
+                log.warning("world: %d running creatures are more than population.leg_ik_limit "
+                            "(%d): they share their species' runs, and their feet meet uneven "
+                            "ground only as nearly as a rigid body can", len(instances),
+                            cfg.leg_ik_limit)
             run_across(instances, field, info, shot.frames, shot.fps, ctx.streams["motion"],
-                       cfg.slope_limit, avoid=avoid)
+                       cfg.slope_limit, avoid=avoid, leg_ik=legs)
     ctx.artifacts["instances"] = instances
     ctx.summary = (f"{len(instances)} of {cfg.count} creatures placed, "
                    f"{'running' if cfg.motion == 'run' else 'idle'}")
@@ -105,6 +112,9 @@ TURN_RATES = (4.0, 60.0)   # degrees a second: the slowest and fastest turns
 
 
 BODY_CIRCLES = 5   # circles along a body that the creatures steer by
+# frames of the Gaussian that eases the body's plane and height over the ground: wider where
+# the legs then reach the ground themselves (leg IK), since the body need not follow each step
+STAND_SMOOTH = {False: 1.5, True: 3.0}
 STAND_CHUNK = 500  # creatures stood on the ground at once (memory: about 100 KB each)
 
 
@@ -165,14 +175,17 @@ def turn_rate(clip: dict, fps: float) -> float:
 
 
 def run_across(instances: list[dict], field: Heightfield, info: dict, frames: int, fps: float,
-               rng: np.random.Generator, slope_limit: float, avoid: bool = True) -> None:
+               rng: np.random.Generator, slope_limit: float, avoid: bool = True,
+               leg_ik: bool = True) -> None:
     """Give every instance a path over the terrain at its species' speed (stride x cycle
     frequency, scaled with the instance, so the feet do not skate) and a phase offset into
     its run cycle. Paths turn about the middle of the planted feet, no faster than keeps
     their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
     other. On every frame the body stands on the plane through the terrain under its
-    planted feet (routes.stand_on), so they meet the ground as nearly as a rigid body can,
-    without popping as feet land and lift."""
+    planted feet (routes.stand_on), without popping as feet land and lift; with `leg_ik`,
+    each creature's legs are then bent onto the terrain right under its feet and its planted
+    feet held in place (geometry/leg_ik.py): motion["legs"] holds the joints re-solved and
+    their rotations on every shot frame."""
     from bestiary.geometry.routes import ground_planes, orientations, stand_on, walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
@@ -215,7 +228,10 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
             local = feet[frame] * scales[chunk, None, None, None]          # (g, f, feet, 3)
             placed[chunk], quats[chunk] = stand_on(
                 field, placed[chunk], paths.headings[chunk], local, planted_weights(local),
-                rest[None] * scales[chunk, None], normals[chunk], ground[chunk])
+                rest[None] * scales[chunk, None], normals[chunk], ground[chunk],
+                smooth=STAND_SMOOTH[leg_ik])
+    legs = _bend_legs(field, info, species, phases, placed, quats, scales, frames) \
+        if leg_ik else {}
     for k, row in enumerate(instances):
         clip = info[row["species"]]
         phase_frames = int(phases[k])
@@ -224,4 +240,46 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
         row["payload"] = row["asset"].replace(".usda", "_payload.usdc")
         row["motion"] = {"translations": placed[k], "orientations": quats[k],
                          "offset": -float(phase_frames), "speed": float(speeds[k]),
-                         "extents": extents}
+                         "extents": legs[k].pop("extents") if k in legs else extents,
+                         **({"legs": legs[k]} if k in legs else {})}
+
+
+IK_CHUNK = 64   # creatures whose legs are solved at once (memory: about 2 MB each)
+
+
+def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.ndarray,
+               placed: np.ndarray, quats: np.ndarray, scales: np.ndarray, frames: int
+               ) -> dict[int, dict]:
+    """{instance: {"joints": (m,) the legs' hips, knees and feet, "rotations": (frames, m, 4)
+    their joint-local rotations (w, x, y, z), "extents": [(shot frame, (2, 3))] the
+    SkelRoot's extent on every frame, as UsdSkel computes it for the bent legs}} for the
+    running instances of species whose run names its legs, stood at placed (k, f, 3) (which
+    come down where a leg needs it to reach the ground) and quats (k, f, 4)."""
+    from bestiary.geometry.leg_ik import joint_bounds, plant_feet
+
+    out: dict[int, dict] = {}
+    for name, clip in info.items():
+        rig = clip.get("rig")
+        mine = np.flatnonzero(species == name)
+        if rig is None or not len(mine):
+            continue
+        rest = clip["feet"][..., 1].min(axis=0) - clip["low"]                  # (feet,)
+        # the skin's reach beyond the joints: the run's extents less its joints' boxes
+        joints_box = np.stack([rig.pose[1].min(axis=1), rig.pose[1].max(axis=1)], axis=1)
+        extents = np.array([clip["extents"][t] for t in sorted(clip["extents"])])
+        reach = np.stack([(joints_box[:, 0] - extents[:, 0]).max(axis=0),
+                          (extents[:, 1] - joints_box[:, 1]).max(axis=0)])      # (2, 3)
+        for chunk in np.array_split(mine, -(-len(mine) // IK_CHUNK)):
+            frame = (np.arange(frames)[None] + phases[chunk][:, None]) % len(rig.rotations)
+            placed[chunk], joints, rotations, _ = plant_feet(
+                rig, frame, placed[chunk], quats[chunk], scales[chunk], field.height_at, rest)
+            boxes = joint_bounds(rig, frame, joints, rotations) + \
+                (reach + EXTENT_SLACK) * np.array([[-1.0], [1.0]])
+            out.update({int(k): {"joints": joints, "rotations": rotations[n],
+                                 "extents": [(t + 1, boxes[n, t].astype(np.float32))
+                                             for t in range(frames)]}
+                        for n, k in enumerate(chunk)})
+    return out
+
+
+EXTENT_SLACK = 1e-4   # metres an extent is grown by, past float32 rounding

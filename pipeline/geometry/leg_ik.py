@@ -1,0 +1,275 @@
+"""Per-instance leg IK on the terrain (no pxr here): a species' run as one creature plays it
+over its own ground. A rigid body stood on the plane under its feet leaves some feet above
+uneven ground and others in it; here every stance foot joint is put at its clip height over
+the terrain right under it, and every planted foot is held where it stands for its whole
+stance, by bending the knee and swinging the hip (two-bone IK, the joints between knee and
+foot riding rigidly, the foot keeping its pose so the sole stays as the run planted it).
+
+Shapes: k instances of one species, f shot frames, F clip frames, J joints, n stance feet.
+Skeleton space is the species' own (unscaled); metres, +Y up; quaternions (w, x, y, z);
+column vectors (world = R @ local), as in geometry/gait.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from bestiary.geometry.rotations import axis_angle, matrices, quaternions
+from bestiary.geometry.routes import rotate
+
+STANCE_TOLERANCE = 1e-3   # metres: a foot joint this close to its lowest height is planted
+PIN_RAMP = 3.0            # frames over which a foot eases onto and off its planted spot
+REACH = 0.995             # share of hip-to-foot length a leg may stretch to (never locked)
+
+
+@dataclass(frozen=True, eq=False)
+class Rig:
+    """A species' skeleton and run as the world reads them from its asset: parents (J,)
+    (-1 for the root), the run's joint-local translations (F, J, 3) metres and rotations
+    (F, J, 4), and for each stance foot (n,) its joint, its leg's hip joint and knee joint
+    (-1 for a one-bone leg)."""
+
+    parents: np.ndarray
+    translations: np.ndarray
+    rotations: np.ndarray
+    feet: np.ndarray
+    hips: np.ndarray
+    knees: np.ndarray
+
+    @cached_property
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(skeleton-space rotations (F, J, 3, 3), positions (F, J, 3)) of every clip frame."""
+        return forward_kinematics(self.parents, matrices(self.rotations), self.translations)
+
+    @cached_property
+    def planted(self) -> np.ndarray:
+        """(F, n) bool: the clip frames each foot is planted on (held at its lowest)."""
+        y = self.pose[1][:, self.feet, 1]
+        return y <= y.min(axis=0) + STANCE_TOLERANCE
+
+
+def forward_kinematics(parents: np.ndarray, local_r: np.ndarray, translations: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(rotations (..., J, 3, 3), positions (..., J, 3)) in skeleton space from joint-local
+    rotations (..., J, 3, 3) and translations (..., J, 3); parents come before children."""
+    world_r = np.zeros_like(local_r)
+    world_p = np.zeros(local_r.shape[:-1])
+    for j, p in enumerate(parents):
+        if p < 0:
+            world_r[..., j, :, :] = local_r[..., j, :, :]
+            world_p[..., j, :] = translations[..., j, :]
+        else:
+            world_r[..., j, :, :] = world_r[..., p, :, :] @ local_r[..., j, :, :]
+            world_p[..., j, :] = world_p[..., p, :] + np.einsum(
+                "...ab,...b->...a", world_r[..., p, :, :], translations[..., j, :])
+    return world_r, world_p
+
+
+def stance_feet(rig: Rig, rotations: np.ndarray, clip_frames: np.ndarray) -> np.ndarray:
+    """(f, n, 3) skeleton-space stance foot joints of a creature posed by its own joint
+    rotations (f, J, 4) on clip frames (f,) (the translations are the clip's)."""
+    _, world_p = forward_kinematics(rig.parents, matrices(rotations),
+                                    rig.translations[clip_frames])
+    return world_p[:, rig.feet]
+
+
+def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.ndarray,
+               scales: np.ndarray, height, rest: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Joint rotations that put k creatures' feet on the terrain along their paths.
+
+    clip_frames (k, f): the clip frame each plays on each shot frame; roots (k, f, 3) and
+    quats (k, f, 4): its root on every shot frame (as stood on the ground); scales (k,);
+    height(x, z) -> y the terrain; rest (n,) each foot joint's planted height over the sole
+    (unscaled). Each foot's target: on a stance, the middle of where the rigid body would
+    put it over the stance (so it does not slide), easing to its own path over PIN_RAMP
+    frames either side; its height, the terrain there plus its planted height plus its lift
+    in the clip (so a swinging foot clears rising ground as it clears flat ground). Where a
+    leg cannot reach its target (ground falling away under one foot more than the run's
+    crouch leaves), the body comes down until it can, eased over a few frames.
+
+    Returns (roots (k, f, 3): lowered where a leg needed it; joints (m,): the legs' hips,
+    knees and feet; their joint-local rotations (k, f, m, 4) float32, re-solved (every
+    other joint plays the clip as it is); targets (k, f, n, 3): where each foot was sent,
+    world metres)."""
+    world_r, world_p = rig.pose
+    s = scales[:, None, None, None]
+    local = world_p[:, rig.feet][clip_frames]                               # (k, f, n, 3)
+    placed = roots[..., None, :] + rotate(quats[..., None, :], local * s)   # (k, f, n, 3)
+    pin, weight = _stance_pins(placed[..., [0, 2]], rig.planted[clip_frames])
+    xz = placed[..., [0, 2]] + weight[..., None] * (pin - placed[..., [0, 2]])
+    lift = local[..., 1] - world_p[:, rig.feet, 1].min(axis=0)
+    y = height(xz[..., 0], xz[..., 1]) + (rest + lift) * s[..., 0]
+    targets = np.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
+    roots = _lowered(rig, world_p[clip_frames], roots, quats, scales, targets)
+    conjugate = quats * np.array([1.0, -1.0, -1.0, -1.0])
+    goal = rotate(conjugate[..., None, :], targets - roots[..., None, :]) / s   # skeleton
+
+    solved: dict[int, np.ndarray] = {}
+    for i, (foot, hip, knee) in enumerate(zip(rig.feet, rig.hips, rig.knees, strict=True)):
+        # only the joints this leg's solve reads, on the frames played
+        leg = [int(rig.parents[hip]), int(hip), int(knee), int(rig.parents[foot]), int(foot)]
+        joints = sorted({j for j in leg if j >= 0})
+        at = {j: n for n, j in enumerate(joints)}
+        parents = np.full(len(joints), -1)
+        for j in (hip, foot):
+            if rig.parents[j] >= 0:
+                parents[at[j]] = at[int(rig.parents[j])]
+        result = two_bone(world_r[:, joints][clip_frames], world_p[:, joints][clip_frames],
+                          parents, at[hip], at[knee] if knee >= 0 else -1, at[foot],
+                          goal[..., i, :])
+        solved.update({joints[j]: local_r for j, local_r in result.items()})
+    order = np.array(sorted(solved), dtype=np.int64)
+    rotations = np.stack([quaternions(solved[j]) for j in order], axis=-2)
+    return roots, order, rotations.astype(np.float32), targets
+
+
+LOWER_EASE = (9, 2.0)   # frames: the largest drop nearby, then a Gaussian over it
+
+
+def _lowered(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
+             scales: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """roots (k, f, 3) lowered, by the least that lets every leg's hip (posed: (k, f, J, 3)
+    skeleton-space joints) reach its foot's target (k, f, n, 3) at REACH of its length,
+    the drop taken as the largest within LOWER_EASE[0] frames and eased by a Gaussian (so
+    the body sinks and rises smoothly; at a sharp dip the ease may leave a few millimetres
+    of the drop, which the leg's stretch then lacks)."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    s = scales[:, None, None]
+    hips = roots[..., None, :] + rotate(quats[..., None, :], posed[..., rig.hips, :] * s[..., None])
+    length = np.zeros(len(rig.feet))
+    for i, (foot, hip, knee) in enumerate(zip(rig.feet, rig.hips, rig.knees, strict=True)):
+        joints = [hip, knee, foot] if knee >= 0 else [hip, foot]
+        length[i] = sum(float(np.linalg.norm(posed[0, 0, b] - posed[0, 0, a]))
+                        for a, b in zip(joints[:-1], joints[1:], strict=True))
+    reach = REACH * length * s                                              # (k, 1, n)
+    v = targets - hips
+    # the hip lowered by d reaches the target where |v + d y| = reach
+    level = np.maximum(reach ** 2 - v[..., 0] ** 2 - v[..., 2] ** 2, 0.0)
+    drop = np.maximum(-v[..., 1] - np.sqrt(level), 0.0).max(axis=-1)       # (k, f)
+    if not drop.any():
+        return roots
+    size, sigma = LOWER_EASE
+    eased = gaussian_filter1d(maximum_filter1d(drop, size, axis=-1), sigma, axis=-1,
+                              mode="nearest")
+    out = roots.copy()
+    out[..., 1] -= eased
+    return out
+
+
+def joint_bounds(rig: Rig, clip_frames: np.ndarray, joints: np.ndarray,
+                 rotations: np.ndarray) -> np.ndarray:
+    """(..., 2, 3) the skeleton-space box of every joint of creatures playing clip_frames
+    (...) with joints (m,) turned to their own rotations (..., m, 4) (plant_feet's): the
+    box UsdSkel pads by the skin's reach for a SkelRoot's extent. Only the legs below the
+    hips are posed again; the other joints' boxes come from the clip."""
+    world_r, world_p = rig.pose
+    parents = rig.parents
+    legs = np.zeros(len(parents), dtype=bool)
+    legs[rig.hips] = True
+    for j in range(len(parents)):            # parents come first: a hip's subtree
+        if parents[j] >= 0 and legs[parents[j]]:
+            legs[j] = True
+    rest = ~legs
+    lo = world_p[:, rest].min(axis=1)[clip_frames]
+    hi = world_p[:, rest].max(axis=1)[clip_frames]
+    own = {int(j): n for n, j in enumerate(joints)}
+    new_r: dict[int, np.ndarray] = {}
+    new_p: dict[int, np.ndarray] = {}
+    for j in np.flatnonzero(legs):
+        p = int(parents[j])
+        local = matrices(rotations[..., own[j], :] if j in own else
+                         rig.rotations[:, j][clip_frames])
+        r_parent = new_r[p] if p in new_r else world_r[:, p][clip_frames]
+        p_parent = new_p[p] if p in new_p else world_p[:, p][clip_frames]
+        new_r[j] = r_parent @ local
+        new_p[j] = p_parent + np.einsum("...ab,...b->...a", r_parent,
+                                        rig.translations[:, j][clip_frames])
+        lo, hi = np.minimum(lo, new_p[j]), np.maximum(hi, new_p[j])
+    return np.stack([lo, hi], axis=-2)
+
+
+def two_bone(world_r: np.ndarray, world_p: np.ndarray, parents: np.ndarray, hip: int,
+             knee: int, foot: int, goal: np.ndarray) -> dict[int, np.ndarray]:
+    """Joint-local rotations (..., 3, 3) of the hip, the knee and the foot that put the foot
+    joint on goal (..., 3), for a pose in skeleton space (world_r (..., J, 3, 3), world_p
+    (..., J, 3)). The knee bends in the leg's own plane to the goal's distance (stretching
+    no further than REACH of the leg), the hip then aims the leg at it by the least rotation,
+    and the foot keeps its pose. A one-bone leg (knee -1) only aims."""
+    h, p = world_p[..., hip, :], world_p[..., foot, :]
+    w_hip, w_foot = world_r[..., hip, :, :], world_r[..., foot, :, :]
+    bend = np.broadcast_to(np.eye(3), w_hip.shape).copy()
+    tip = p
+    out = {}
+    if knee >= 0:
+        k = world_p[..., knee, :]
+        upper, lower = k - h, p - k
+        a, b = np.linalg.norm(upper, axis=-1), np.linalg.norm(lower, axis=-1)
+        normal = np.cross(upper, lower)
+        size = np.linalg.norm(normal, axis=-1, keepdims=True)
+        # a straight leg bends about the hip's own X axis, as the run bends it
+        normal = np.where(size > 1e-9 * (a * b)[..., None], normal / np.maximum(size, 1e-30),
+                          w_hip[..., :, 0])
+        want = np.clip(np.linalg.norm(goal - h, axis=-1), np.abs(a - b) + 1e-6,
+                       REACH * (a + b))
+        now = np.linalg.norm(p - h, axis=-1)
+        angle_now = np.arccos(np.clip((a * a + b * b - now * now) / (2 * a * b), -1, 1))
+        angle_want = np.arccos(np.clip((a * a + b * b - want * want) / (2 * a * b), -1, 1))
+        # about (knee - hip) x (foot - knee) the lower leg turns towards the hip: closing
+        bend = axis_angle(normal.reshape(-1, 3), (angle_now - angle_want).ravel()
+                          ).reshape(bend.shape)
+        tip = k + np.einsum("...ab,...b->...a", bend, lower)
+        out[knee] = np.swapaxes(w_hip, -1, -2) @ bend @ world_r[..., knee, :, :]
+    swing = _least_rotation(tip - h, goal - h)
+    parent = parents[hip]
+    w_parent = world_r[..., parent, :, :] if parent >= 0 else np.broadcast_to(
+        np.eye(3), w_hip.shape)
+    out[hip] = np.swapaxes(w_parent, -1, -2) @ swing @ w_hip
+    # the foot keeps its pose: undo what its parent now turns by
+    w_foot_parent = swing @ bend @ world_r[..., parents[foot], :, :]
+    out[foot] = np.swapaxes(w_foot_parent, -1, -2) @ w_foot
+    return out
+
+
+def _least_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) the smallest rotations taking directions a (..., 3) to b (..., 3)."""
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    axis = np.cross(a, b)
+    sin = np.linalg.norm(axis, axis=-1)
+    cos = np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)
+    axis = np.where(sin[..., None] > 1e-12, axis / np.maximum(sin, 1e-30)[..., None],
+                    np.array([1.0, 0.0, 0.0]))
+    shape = a.shape[:-1]
+    return axis_angle(axis.reshape(-1, 3), np.arctan2(sin, cos).ravel()).reshape(shape + (3, 3))
+
+
+def _stance_pins(xz: np.ndarray, planted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pins (k, f, n, 2), weights (k, f, n)) for feet at xz (k, f, n, 2) planted (k, f, n):
+    each stance's pin is the mean of its feet's places over it; a frame off a stance takes
+    the nearer stance's pin, weighted (1 - frames away / PIN_RAMP)^2 (0 beyond it), so the
+    foot eases onto its spot and off it without a jump."""
+    k, f, n = planted.shape
+    before = np.concatenate([np.zeros((k, 1, n), bool), planted[:, :-1]], axis=1)
+    run = np.cumsum(planted & ~before, axis=1)                      # stance number per foot
+    key = (np.arange(k)[:, None, None] * n + np.arange(n)[None, None]) * (f + 1) + run
+    count = np.bincount(key[planted], minlength=k * n * (f + 1))
+    means = np.stack([np.bincount(key[planted], weights=xz[..., d][planted],
+                                  minlength=k * n * (f + 1)) for d in range(2)], -1)
+    means /= np.maximum(count, 1)[:, None]
+    frame = np.arange(f)[None, :, None]
+    last = np.maximum.accumulate(np.where(planted, frame, -1), axis=1)       # stance before
+    following = np.minimum.accumulate(np.where(planted, frame, f)[:, ::-1], axis=1)[:, ::-1]
+    since, until = frame - last, following - frame
+    use_last = (last >= 0) & ((following >= f) | (since <= until))
+    source = np.where(use_last, last, np.minimum(following, f - 1))
+    gap = np.where(use_last, since, until).astype(np.float64)
+    valid = np.where(use_last, last >= 0, following < f)
+    ks, ns = np.arange(k)[:, None, None], np.arange(n)[None, None]
+    pins = means[key[ks, source, ns]]
+    weight = np.where(valid, np.clip(1.0 - gap / PIN_RAMP, 0.0, 1.0) ** 2, 0.0)
+    return pins, weight

@@ -1,0 +1,138 @@
+"""Per-instance leg IK (geometry/leg_ik.py) on a small leg: feet on uneven ground, planted
+feet held still, the body lowered where a leg cannot reach, and extents that hold the pose."""
+
+import numpy as np
+
+from bestiary.geometry.leg_ik import (
+    Rig,
+    forward_kinematics,
+    joint_bounds,
+    plant_feet,
+    stance_feet,
+)
+from bestiary.geometry.rotations import axis_angle, matrices, quaternions
+
+FRAMES = 24
+
+
+def leg_rig() -> Rig:
+    """pelvis -> hip -> knee -> foot -> toe, one leg a side; the hips swing about X: planted
+    (hip straight back) on frames 0-11, swung forward and up on 12-23."""
+    parents = np.array([-1, 0, 1, 2, 3, 0, 5, 6, 7])
+    offsets = np.array([[0.0, 0.5, 0.0],
+                        [0.1, -0.05, 0.0], [0.0, -0.22, 0.03], [0.0, -0.2, -0.03],
+                        [0.0, -0.02, 0.06],
+                        [-0.1, -0.05, 0.0], [0.0, -0.22, 0.03], [0.0, -0.2, -0.03],
+                        [0.0, -0.02, 0.06]])
+    swing = np.where(np.arange(FRAMES) < 12, 0.0,
+                     0.6 * np.sin(np.pi * (np.arange(FRAMES) - 11) / 13))
+    local = np.broadcast_to(np.eye(3), (FRAMES, len(parents), 3, 3)).copy()
+    local[:, 1] = axis_angle(np.array([1.0, 0.0, 0.0]), -swing)
+    local[:, 5] = axis_angle(np.array([1.0, 0.0, 0.0]), -swing[::-1])
+    local[:, 2] = axis_angle(np.array([1.0, 0.0, 0.0]), np.full(FRAMES, 0.3))
+    local[:, 6] = local[:, 2]
+    return Rig(parents=parents, translations=np.broadcast_to(offsets, (FRAMES, 9, 3)).copy(),
+               rotations=quaternions(local), feet=np.array([3, 7]), hips=np.array([1, 5]),
+               knees=np.array([2, 6]))
+
+
+def bumpy(x, z):
+    return 0.06 * np.sin(4.0 * x) * np.cos(3.0 * z) + 0.05 * z
+
+
+def run(rig: Rig, height, drift: float = 0.0, k: int = 3, frames: int = 48):
+    """Creatures walking +Z over `height` at the clip's pace, each a phase apart, stood
+    rigidly at the clip's own height, with a sideways `drift` (m a frame) of the root."""
+    clip_frames = (np.arange(frames)[None] + 5 * np.arange(k)[:, None]) % FRAMES
+    roots = np.zeros((k, frames, 3))
+    roots[..., 0] = np.arange(k)[:, None] + drift * np.arange(frames)
+    roots[..., 2] = 0.02 * np.arange(frames)
+    roots[..., 1] = height(roots[..., 0], roots[..., 2])
+    quats = np.tile([1.0, 0.0, 0.0, 0.0], (k, frames, 1))
+    low = rig.pose[1][:, rig.feet, 1].min()
+    rest = np.full(2, 0.03)              # the foot joint's height over the sole
+    roots[..., 1] -= low - 0.03
+    return clip_frames, roots, quats, rest
+
+
+def posed_feet(rig, clip_frames, roots, joints, rotations):
+    """(k, f, n, 3) world feet of creatures playing their own rotations."""
+    out = []
+    for c, r, own in zip(clip_frames, roots, rotations, strict=True):
+        full = rig.rotations[c].copy()
+        full[:, joints] = own
+        out.append(r[:, None] + stance_feet(rig, full, c))
+    return np.array(out)
+
+
+def test_when_the_ground_is_uneven_then_every_foot_meets_it_and_the_rest_plays_the_clip():
+    rig = leg_rig()
+    clip_frames, roots, quats, rest = run(rig, bumpy)
+    roots_out, joints, rotations, targets = plant_feet(rig, clip_frames, roots, quats,
+                                                       np.ones(3), bumpy, rest)
+    assert sorted(joints.tolist()) == [1, 2, 3, 5, 6, 7]    # hips, knees, feet
+    feet = posed_feet(rig, clip_frames, roots_out, joints, rotations)
+    assert np.abs(feet - targets).max() < 2e-4     # float32 rotations
+    planted = rig.planted[clip_frames]
+    gap = feet[..., 1] - bumpy(feet[..., 0], feet[..., 2]) - rest
+    assert np.abs(gap[planted]).max() < 2e-4
+    # without the IK the same rigid bodies leave planted feet centimetres off the ground
+    rigid = roots[..., None, :] + rig.pose[1][:, rig.feet][clip_frames]
+    assert np.abs((rigid[..., 1] - bumpy(rigid[..., 0], rigid[..., 2]) - rest)[planted]
+                  ).max() > 0.02
+    # the feet keep the clip's pose (soles as planted), and the toes ride them
+    for c, own in zip(clip_frames, rotations, strict=True):
+        full = rig.rotations[c].copy()
+        full[:, joints] = own
+        world_r, _ = forward_kinematics(rig.parents, matrices(full), rig.translations[c])
+        assert np.abs(world_r[:, rig.feet] - rig.pose[0][c][:, rig.feet]).max() < 1e-5
+
+
+def test_when_the_body_drifts_then_planted_feet_stay_put_for_their_stance():
+    rig = leg_rig()
+    clip_frames, roots, quats, rest = run(rig, bumpy, drift=0.004)
+    roots_out, joints, rotations, _ = plant_feet(rig, clip_frames, roots, quats,
+                                                 np.ones(3), bumpy, rest)
+    feet = posed_feet(rig, clip_frames, roots_out, joints, rotations)
+    planted = rig.planted[clip_frames]
+    for k in range(len(feet)):
+        for n in range(2):
+            on = np.concatenate([[False], planted[k, :, n], [False]])
+            starts, ends = np.flatnonzero(on[1:] & ~on[:-1]), np.flatnonzero(~on[1:] & on[:-1])
+            for a, b in zip(starts, ends, strict=True):
+                track = feet[k, a:b, n][:, [0, 2]]
+                assert np.linalg.norm(track - track[0], axis=1).max() < 2e-4
+    # the rigid body's feet slide 4 mm a frame with it
+    rigid = roots[..., None, :] + rig.pose[1][:, rig.feet][clip_frames]
+    assert np.ptp(rigid[0, :12, 0, 0]) > 0.04
+
+
+def test_when_the_ground_falls_away_under_a_foot_then_the_body_comes_down_to_reach_it():
+    rig = leg_rig()
+
+    def ditch(x, z):   # 12 cm down under the left feet only
+        return np.where(np.asarray(x) % 1.0 < 0.5, -0.12, 0.0) + 0.0 * np.asarray(z)
+
+    clip_frames, roots, quats, rest = run(rig, lambda x, z: np.zeros_like(x))
+    roots_out, joints, rotations, targets = plant_feet(rig, clip_frames, roots, quats,
+                                                       np.ones(3), ditch, rest)
+    assert (roots_out[..., 1] < roots[..., 1] - 0.05).all()
+    feet = posed_feet(rig, clip_frames, roots_out, joints, rotations)
+    planted = rig.planted[clip_frames]
+    assert np.abs((feet - targets)[..., 1][planted]).max() < 0.005
+    # eased: the body comes down smoothly
+    assert np.abs(np.diff(roots_out[..., 1], 2, axis=1)).max() < 0.01
+
+
+def test_the_joint_bounds_hold_every_joint_of_the_bent_pose():
+    rig = leg_rig()
+    clip_frames, roots, quats, rest = run(rig, bumpy)
+    _, joints, rotations, _ = plant_feet(rig, clip_frames, roots, quats, np.ones(3), bumpy,
+                                         rest)
+    boxes = joint_bounds(rig, clip_frames, joints, rotations)
+    for c, own, box in zip(clip_frames, rotations, boxes, strict=True):
+        full = rig.rotations[c].copy()
+        full[:, joints] = own
+        _, world_p = forward_kinematics(rig.parents, matrices(full), rig.translations[c])
+        assert np.allclose(box[:, 0], world_p.min(axis=1), atol=1e-6)
+        assert np.allclose(box[:, 1], world_p.max(axis=1), atol=1e-6)

@@ -3,7 +3,10 @@ composition (excluding species builds) for 1,000 and 10,000 running creatures, a
 plus a full instance-proxy traversal.
 
     python -m bench.world [--counts 1000 10000] [--seconds 10] [--terrain 513 1025]
-                          [--rocks 100000]
+                          [--rocks 100000] [--leg-ik auto|on|off]
+
+--leg-ik: bend every creature's legs onto the terrain (its own SkelAnimation) as the
+population stage does up to population.leg_ik_limit (auto), for every count (on), or none.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--terrain", type=int, nargs="+", default=[513, 1025])
     parser.add_argument("--rocks", type=int, nargs="+", default=[100_000])
+    parser.add_argument("--leg-ik", choices=("auto", "on", "off"), default="auto")
     args = parser.parse_args()
     for resolution in args.terrain:
         with Timer() as timer:
@@ -68,7 +72,7 @@ def main() -> None:
         looks = info["lizard"]["looks"]
         for count in args.counts:
             figures = compose_and_open(info, count, args.seconds, out, resolution=513,
-                                       looks=looks)
+                                       looks=looks, leg_ik=args.leg_ik)
             emit("world.compose", instances=figures["instances"], frames=frames,
                  # this figure counts writing the terrain too
                  compose_seconds=figures["terrain_seconds"] + figures["compose_seconds"],
@@ -77,11 +81,11 @@ def main() -> None:
                  open_target_seconds=2.0, prims=figures["prims"],
                  prototypes=figures["prototypes"], population_mb=figures["population_mb"],
                  world_usda_kb=figures["world_usda_kb"], paths_planned=figures["planned"],
-                 peak_rss_mb=peak_rss_mb())
+                 legs_on_the_ground=figures["leg_ik"], peak_rss_mb=peak_rss_mb())
 
 
 def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resolution: int,
-                     looks: list[str]) -> dict:
+                     looks: list[str], leg_ik: str = "auto") -> dict:
     """Place `count` lizards (info["lizard"], species_info of a built lizard) on a fresh
     terrain of side 3 sqrt(count) metres, run them across it for `seconds` and write the
     world into its own folder (USD keeps open layers cached); then open it and traverse
@@ -109,18 +113,20 @@ def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resol
                       colour_map="terrain_color.png", splat_map="terrain_splat.png")
     with Timer() as compose:
         # as the population stage does: paths planned around each other up to its
-        # avoid_limit, larger crowds on their own ways
+        # avoid_limit, larger crowds on their own ways; legs bent up to its leg_ik_limit
         from bestiary.stages.world.population import PopulationConfig
 
+        legs = {"on": True, "off": False}.get(leg_ik,
+                                              len(instances) <= PopulationConfig().leg_ik_limit)
         run_across(instances, field, info, frames, 24.0, rng, 25.0,
-                   avoid=len(instances) <= PopulationConfig().avoid_limit)
+                   avoid=len(instances) <= PopulationConfig().avoid_limit, leg_ik=legs)
         write_world(world_dir / "world.usda", instances, {"seed": 2}, seconds=seconds,
-                    size=size)
+                    size=size, runs={name: i["rig"] for name, i in info.items() if i["rig"]})
     with Timer() as opened:
         stage = Usd.Stage.Open(str(world_dir / "world.usda"))
         prims = sum(1 for _ in stage.Traverse(Usd.TraverseInstanceProxies()))
     return {"instances": len(instances), "terrain_seconds": terrain.seconds,
-            "planned": len(instances) <= PopulationConfig().avoid_limit,
+            "planned": len(instances) <= PopulationConfig().avoid_limit, "leg_ik": legs,
             "compose_seconds": compose.seconds, "open_traverse_seconds": opened.seconds,
             "prims": prims, "prototypes": len(stage.GetPrototypes()),
             "population_mb": (world_dir / "population.usdc").stat().st_size / 2**20,

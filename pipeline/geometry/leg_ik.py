@@ -78,7 +78,7 @@ def stance_feet(rig: Rig, rotations: np.ndarray, clip_frames: np.ndarray) -> np.
 
 def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.ndarray,
                scales: np.ndarray, height, rest: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Joint rotations that put k creatures' feet on the terrain along their paths.
 
     clip_frames (k, f): the clip frame each plays on each shot frame; roots (k, f, 3) and
@@ -94,7 +94,8 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
     Returns (roots (k, f, 3): lowered where a leg needed it; joints (m,): the legs' hips,
     knees and feet; their joint-local rotations (k, f, m, 4) float32, re-solved (every
     other joint plays the clip as it is); targets (k, f, n, 3): where each foot was sent,
-    world metres)."""
+    world metres; need (k,): how far the rigid body's planted feet were from their targets
+    at worst, metres, so a caller may keep the clip where the legs need no bending)."""
     world_r, world_p = rig.pose
     s = scales[:, None, None, None]
     local = world_p[:, rig.feet][clip_frames]                               # (k, f, n, 3)
@@ -104,6 +105,8 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
     lift = local[..., 1] - world_p[:, rig.feet, 1].min(axis=0)
     y = height(xz[..., 0], xz[..., 1]) + (rest + lift) * s[..., 0]
     targets = np.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
+    planted = rig.planted[clip_frames]
+    need = np.where(planted, np.linalg.norm(targets - placed, axis=-1), 0.0).max(axis=(1, 2))
     roots = _lowered(rig, world_p[clip_frames], roots, quats, scales, targets)
     conjugate = quats * np.array([1.0, -1.0, -1.0, -1.0])
     goal = rotate(conjugate[..., None, :], targets - roots[..., None, :]) / s   # skeleton
@@ -124,7 +127,7 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
         solved.update({joints[j]: local_r for j, local_r in result.items()})
     order = np.array(sorted(solved), dtype=np.int64)
     rotations = np.stack([quaternions(solved[j]) for j in order], axis=-2)
-    return roots, order, rotations.astype(np.float32), targets
+    return roots, order, rotations.astype(np.float32), targets, need
 
 
 LOWER_EASE = (9, 2.0)   # frames: the largest drop nearby, then a Gaussian over it

@@ -180,24 +180,19 @@ def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int,
 
 
 def _own_run(layer: Sdf.Layer, anim: Sdf.Path, rig, phase: int, legs: dict) -> list:
-    """[(attribute path, frames, values)]: an instance's own run on every shot frame (and
-    no other, so what UsdSkel plays is what its extents hold): the species' run `phase`
-    frames ahead, with its legs' joints (legs: joints (m,), rotations (f, m, 4)) re-solved,
-    over the reference's samples; the scales as one value (the run's never change)."""
+    """[(attribute path, frames, values)]: an instance's own rotations on every shot frame:
+    the species' run `phase` frames ahead with its legs' joints (legs: joints (m,),
+    rotations (f, m, 4)) re-solved. Its translations and scales stay the species' run's,
+    through the reference (before and after the shot they go on under the held first and
+    last poses, which its extents account for)."""
     spec = layer.GetPrimAtPath(anim)
     own = legs["rotations"]
     frames = (np.arange(len(own)) + phase) % len(rig.rotations)
     full = rig.rotations[frames].astype(np.float32)
     full[:, legs["joints"]] = own
     quats = np.ascontiguousarray(full[..., [1, 2, 3, 0]])                     # i j k w
-    moves = np.ascontiguousarray(rig.translations[frames], dtype=np.float32)
-    _attribute(spec, "scales", Sdf.ValueTypeNames.Half3Array,
-               Vt.Vec3hArray.FromNumpy(np.ones((len(rig.parents), 3), dtype=np.float16)))
-    shot = range(1, 1 + len(own))
-    return [(_attribute(spec, "rotations", Sdf.ValueTypeNames.QuatfArray).path, shot,
-             [Vt.QuatfArray.FromNumpy(v) for v in quats]),
-            (_attribute(spec, "translations", Sdf.ValueTypeNames.Float3Array).path, shot,
-             [Vt.Vec3fArray.FromNumpy(v) for v in moves])]
+    return [(_attribute(spec, "rotations", Sdf.ValueTypeNames.QuatfArray).path,
+             range(1, 1 + len(own)), [Vt.QuatfArray.FromNumpy(v) for v in quats])]
 
 
 def species_info(asset: Path) -> dict:

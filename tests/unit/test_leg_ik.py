@@ -68,7 +68,7 @@ def posed_feet(rig, clip_frames, roots, joints, rotations):
 def test_when_the_ground_is_uneven_then_every_foot_meets_it_and_the_rest_plays_the_clip():
     rig = leg_rig()
     clip_frames, roots, quats, rest = run(rig, bumpy)
-    roots_out, joints, rotations, targets = plant_feet(rig, clip_frames, roots, quats,
+    roots_out, joints, rotations, targets, need = plant_feet(rig, clip_frames, roots, quats,
                                                        np.ones(3), bumpy, rest)
     assert sorted(joints.tolist()) == [1, 2, 3, 5, 6, 7]    # hips, knees, feet
     feet = posed_feet(rig, clip_frames, roots_out, joints, rotations)
@@ -78,8 +78,8 @@ def test_when_the_ground_is_uneven_then_every_foot_meets_it_and_the_rest_plays_t
     assert np.abs(gap[planted]).max() < 2e-4
     # without the IK the same rigid bodies leave planted feet centimetres off the ground
     rigid = roots[..., None, :] + rig.pose[1][:, rig.feet][clip_frames]
-    assert np.abs((rigid[..., 1] - bumpy(rigid[..., 0], rigid[..., 2]) - rest)[planted]
-                  ).max() > 0.02
+    off = np.abs((rigid[..., 1] - bumpy(rigid[..., 0], rigid[..., 2]) - rest)[planted]).max()
+    assert off > 0.02 and need.max() >= off - 1e-9
     # the feet keep the clip's pose (soles as planted), and the toes ride them
     for c, own in zip(clip_frames, rotations, strict=True):
         full = rig.rotations[c].copy()
@@ -91,7 +91,7 @@ def test_when_the_ground_is_uneven_then_every_foot_meets_it_and_the_rest_plays_t
 def test_when_the_body_drifts_then_planted_feet_stay_put_for_their_stance():
     rig = leg_rig()
     clip_frames, roots, quats, rest = run(rig, bumpy, drift=0.004)
-    roots_out, joints, rotations, _ = plant_feet(rig, clip_frames, roots, quats,
+    roots_out, joints, rotations, _, _ = plant_feet(rig, clip_frames, roots, quats,
                                                  np.ones(3), bumpy, rest)
     feet = posed_feet(rig, clip_frames, roots_out, joints, rotations)
     planted = rig.planted[clip_frames]
@@ -114,7 +114,7 @@ def test_when_the_ground_falls_away_under_a_foot_then_the_body_comes_down_to_rea
         return np.where(np.asarray(x) % 1.0 < 0.5, -0.12, 0.0) + 0.0 * np.asarray(z)
 
     clip_frames, roots, quats, rest = run(rig, lambda x, z: np.zeros_like(x))
-    roots_out, joints, rotations, targets = plant_feet(rig, clip_frames, roots, quats,
+    roots_out, joints, rotations, targets, need = plant_feet(rig, clip_frames, roots, quats,
                                                        np.ones(3), ditch, rest)
     assert (roots_out[..., 1] < roots[..., 1] - 0.05).all()
     feet = posed_feet(rig, clip_frames, roots_out, joints, rotations)
@@ -127,7 +127,7 @@ def test_when_the_ground_falls_away_under_a_foot_then_the_body_comes_down_to_rea
 def test_the_joint_bounds_hold_every_joint_of_the_bent_pose():
     rig = leg_rig()
     clip_frames, roots, quats, rest = run(rig, bumpy)
-    _, joints, rotations, _ = plant_feet(rig, clip_frames, roots, quats, np.ones(3), bumpy,
+    _, joints, rotations, _, _ = plant_feet(rig, clip_frames, roots, quats, np.ones(3), bumpy,
                                          rest)
     boxes = joint_bounds(rig, clip_frames, joints, rotations)
     for c, own, box in zip(clip_frames, rotations, boxes, strict=True):
@@ -136,3 +136,12 @@ def test_the_joint_bounds_hold_every_joint_of_the_bent_pose():
         _, world_p = forward_kinematics(rig.parents, matrices(full), rig.translations[c])
         assert np.allclose(box[:, 0], world_p.min(axis=1), atol=1e-6)
         assert np.allclose(box[:, 1], world_p.max(axis=1), atol=1e-6)
+
+
+def test_when_the_ground_is_flat_then_the_legs_need_no_bending():
+    rig = leg_rig()
+    flat = lambda x, z: np.zeros_like(x)   # noqa: E731
+    clip_frames, roots, quats, rest = run(rig, flat)
+    roots_out, _, _, _, need = plant_feet(rig, clip_frames, roots, quats, np.ones(3), flat,
+                                          rest)
+    assert need.max() < 1e-6 and np.array_equal(roots_out, roots)

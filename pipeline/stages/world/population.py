@@ -251,10 +251,12 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
                placed: np.ndarray, quats: np.ndarray, scales: np.ndarray, frames: int
                ) -> dict[int, dict]:
     """{instance: {"joints": (m,) the legs' hips, knees and feet, "rotations": (frames, m, 4)
-    their joint-local rotations (w, x, y, z), "extents": [(shot frame, (2, 3))] the
-    SkelRoot's extent on every frame, as UsdSkel computes it for the bent legs}} for the
-    running instances of species whose run names its legs, stood at placed (k, f, 3) (which
-    come down where a leg needs it to reach the ground) and quats (k, f, 4)."""
+    their joint-local rotations (w, x, y, z), "extents": [(frame, (2, 3))] the SkelRoot's
+    extent on every frame its run has, as UsdSkel computes it for the bent legs}} for the
+    running instances of species whose run names its legs and whose rigid stance leaves a
+    planted foot more than BAKE_TOLERANCE from the ground or its spot (the others keep the
+    shared run), stood at placed (k, f, 3) (which come down where a leg needs it to reach
+    the ground) and quats (k, f, 4)."""
     from bestiary.geometry.leg_ik import joint_bounds, plant_feet
 
     out: dict[int, dict] = {}
@@ -266,20 +268,35 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
         rest = clip["feet"][..., 1].min(axis=0) - clip["low"]                  # (feet,)
         # the skin's reach beyond the joints: the run's extents less its joints' boxes
         joints_box = np.stack([rig.pose[1].min(axis=1), rig.pose[1].max(axis=1)], axis=1)
-        extents = np.array([clip["extents"][t] for t in sorted(clip["extents"])])
+        clip_times = sorted(clip["extents"])
+        extents = np.array([clip["extents"][t] for t in clip_times])
         reach = np.stack([(joints_box[:, 0] - extents[:, 0]).max(axis=0),
                           (extents[:, 1] - joints_box[:, 1]).max(axis=0)])      # (2, 3)
+        root = int(np.flatnonzero(rig.parents < 0)[0])
         for chunk in np.array_split(mine, -(-len(mine) // IK_CHUNK)):
             frame = (np.arange(frames)[None] + phases[chunk][:, None]) % len(rig.rotations)
-            placed[chunk], joints, rotations, _ = plant_feet(
+            roots, joints, rotations, _, need = plant_feet(
                 rig, frame, placed[chunk], quats[chunk], scales[chunk], field.height_at, rest)
             boxes = joint_bounds(rig, frame, joints, rotations) + \
                 (reach + EXTENT_SLACK) * np.array([[-1.0], [1.0]])
-            out.update({int(k): {"joints": joints, "rotations": rotations[n],
-                                 "extents": [(t + 1, boxes[n, t].astype(np.float32))
-                                             for t in range(frames)]}
-                        for n, k in enumerate(chunk)})
+            for n, k in enumerate(chunk):
+                if need[n] <= BAKE_TOLERANCE:
+                    continue
+                placed[k] = roots[n]
+                # before and after the shot the run's translations go on under the held
+                # first and last poses: the skeleton shifts with its root joint
+                times = sorted(set(range(1, frames + 1)) |
+                               {int(t) - int(phases[k]) for t in clip_times})
+                held = np.clip(np.array(times) - 1, 0, frames - 1)
+                shift = rig.translations[np.clip(np.array(times) - 1 + phases[k], 0,
+                                                 len(rig.rotations) - 1), root] - \
+                    rig.translations[frame[n, held], root]
+                out[int(k)] = {"joints": joints, "rotations": rotations[n],
+                               "extents": list(zip(times, (boxes[n, held] + shift[:, None])
+                                                   .astype(np.float32), strict=True))}
     return out
 
 
+BAKE_TOLERANCE = 0.005   # metres: a rigid stance whose planted feet all stay this near keeps
+# the shared run (its own would cost about 16 bytes a joint a frame in population.usdc)
 EXTENT_SLACK = 1e-4   # metres an extent is grown by, past float32 rounding

@@ -12,7 +12,7 @@ column vectors (world = R @ local), as in geometry/gait.py.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -30,7 +30,8 @@ class Rig:
     """A species' skeleton and run as the world reads them from its asset: parents (J,)
     (-1 for the root), the run's joint-local translations (F, J, 3) metres and rotations
     (F, J, 4), and for each stance foot (n,) its joint, its leg's hip joint and knee joint
-    (-1 for a one-bone leg)."""
+    (-1 for a one-bone leg); chains: the first joints of the chains that hang off the body
+    (tails, arms), which lift_chains may lift off the ground."""
 
     parents: np.ndarray
     translations: np.ndarray
@@ -38,6 +39,7 @@ class Rig:
     feet: np.ndarray
     hips: np.ndarray
     knees: np.ndarray
+    chains: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @cached_property
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -167,16 +169,13 @@ def _lowered(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
 def joint_bounds(rig: Rig, clip_frames: np.ndarray, joints: np.ndarray,
                  rotations: np.ndarray) -> np.ndarray:
     """(..., 2, 3) the skeleton-space box of every joint of creatures playing clip_frames
-    (...) with joints (m,) turned to their own rotations (..., m, 4) (plant_feet's): the
-    box UsdSkel pads by the skin's reach for a SkelRoot's extent. Only the legs below the
-    hips are posed again; the other joints' boxes come from the clip."""
+    (...) with joints (m,) turned to their own rotations (..., m, 4) (plant_feet's and
+    lift_chains'): the box UsdSkel pads by the skin's reach for a SkelRoot's extent. Only
+    the subtrees of those joints are posed again; the other joints' boxes come from the
+    clip."""
     world_r, world_p = rig.pose
     parents = rig.parents
-    legs = np.zeros(len(parents), dtype=bool)
-    legs[rig.hips] = True
-    for j in range(len(parents)):            # parents come first: a hip's subtree
-        if parents[j] >= 0 and legs[parents[j]]:
-            legs[j] = True
+    legs = subtrees(parents, joints)
     rest = ~legs
     lo = world_p[:, rest].min(axis=1)[clip_frames]
     hi = world_p[:, rest].max(axis=1)[clip_frames]
@@ -194,6 +193,99 @@ def joint_bounds(rig: Rig, clip_frames: np.ndarray, joints: np.ndarray,
                                         rig.translations[:, j][clip_frames])
         lo, hi = np.minimum(lo, new_p[j]), np.maximum(hi, new_p[j])
     return np.stack([lo, hi], axis=-2)
+
+
+def subtrees(parents: np.ndarray, joints) -> np.ndarray:
+    """(J,) bool: the joints and everything below them (parents come before children)."""
+    inside = np.zeros(len(parents), dtype=bool)
+    inside[np.asarray(joints, dtype=np.int64)] = True
+    for j in range(len(parents)):
+        if parents[j] >= 0 and inside[parents[j]]:
+            inside[j] = True
+    return inside
+
+
+CHAIN_ROOM = 0.01            # metres a lifted chain's spheres keep above the ground
+CHAIN_LIFT_LIMIT = 1.0       # radians a chain may be lifted by at most
+LIFT_EASE = (9, 2.0)         # frames: the largest lift nearby, then a Gaussian over it
+
+
+def lift_chains(rig: Rig, roots: list[int], bones: np.ndarray, radii: np.ndarray,
+                bone_joint: np.ndarray, clip_frames: np.ndarray, moves: np.ndarray,
+                quats: np.ndarray, scales: np.ndarray, height
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint rotations that lift chains hanging off the body (tails, arms: roots, their
+    first joints) clear of the terrain wherever a creature's path takes them into it, by
+    turning each chain at its root up (about the axis across the chain and skeleton up),
+    as little as keeps every one of its body spheres CHAIN_ROOM above the ground, eased
+    over the frames.
+
+    bones (F, s, 3) and radii (s,): the run's body spheres (skeleton space, unscaled) and
+    bone_joint (s,) the joint each rides; clip_frames (k, f); moves (k, f, 3) and quats
+    (k, f, 4) the creatures' roots; scales (k,); height(x, z) -> y.
+
+    Returns (joints (m,): the chain roots lifted on some frame, rotations (k, f, m, 4)
+    float32 their joint-local rotations, sinks (k,): how deep the chains went into the
+    ground at worst before, metres)."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    world_r, world_p = rig.pose
+    s = scales[:, None, None, None]
+    conjugate = quats * np.array([1.0, -1.0, -1.0, -1.0])
+    up = rotate(conjugate, np.array([0.0, 1.0, 0.0]))      # world up in skeleton space
+    done, sinks = {}, np.zeros(len(moves))
+    for root in roots:
+        mine = subtrees(rig.parents, [root])[bone_joint]
+        if not mine.any():
+            continue
+        centres = bones[:, mine][clip_frames]                                # (k, f, c, 3)
+        r = radii[mine] * scales[:, None, None]
+        pivot = world_p[:, root][clip_frames]                               # (k, f, 3)
+        arm = centres - pivot[..., None, :]
+        d = arm.mean(axis=-2)
+        axis = np.cross(d, up)
+        size = np.linalg.norm(axis, axis=-1, keepdims=True)
+        # a chain hanging straight down swings away from the body's middle
+        behind = np.sign(pivot[..., 2] - world_p[:, 0, 2][clip_frames])[..., None]
+        fallback = np.where(behind <= 0, 1.0, -1.0) * np.array([1.0, 0.0, 0.0])
+        axis = np.where(size > 1e-6, axis / np.maximum(size, 1e-30), fallback)
+
+        chain = (axis, pivot, arm, r)
+        angle = np.zeros(clip_frames.shape)
+        first, _ = _chain_depth(angle, chain, moves, quats, s, height)
+        sinks = np.maximum(sinks, (first - CHAIN_ROOM).max(axis=(1, 2)))
+        if first.max() <= 0:
+            continue
+        for _ in range(4):    # Newton steps on the deepest sphere of each frame
+            below, lifted = _chain_depth(angle, chain, moves, quats, s, height)
+            rise = rotate(quats[..., None, :], np.cross(axis[..., None, :],
+                                                        lifted - pivot[..., None, :]) * s)
+            step = np.where(below > 0, below / np.maximum(rise[..., 1], 1e-3), 0.0)
+            angle = np.clip(angle + np.minimum(step.max(axis=-1), 0.3), 0.0, CHAIN_LIFT_LIMIT)
+        size, sigma = LIFT_EASE
+        angle = gaussian_filter1d(maximum_filter1d(angle, size, axis=-1), sigma, axis=-1,
+                                  mode="nearest")
+        turn = axis_angle(axis.reshape(-1, 3), angle.ravel()).reshape(axis.shape + (3,))
+        parent = rig.parents[root]
+        w_parent = world_r[:, parent][clip_frames]
+        done[root] = np.swapaxes(w_parent, -1, -2) @ turn @ world_r[:, root][clip_frames]
+    order = np.array(sorted(done), dtype=np.int64)
+    rotations = np.stack([quaternions(done[j]) for j in order], axis=-2) if len(order) else \
+        np.zeros(clip_frames.shape + (0, 4))
+    return order, rotations.astype(np.float32), sinks
+
+
+def _chain_depth(angle: np.ndarray, chain: tuple, moves: np.ndarray, quats: np.ndarray,
+                 s: np.ndarray, height) -> tuple[np.ndarray, np.ndarray]:
+    """((k, f, c) how far each sphere of a chain (axis (k, f, 3), pivot (k, f, 3), arm
+    (k, f, c, 3) from the pivot, radii (k, 1, c)) turned up by angle (k, f) is below
+    CHAIN_ROOM over the ground (metres; negative: above), and its centres (skeleton
+    space))."""
+    axis, pivot, arm, r = chain
+    turn = axis_angle(axis.reshape(-1, 3), angle.ravel()).reshape(axis.shape + (3,))
+    lifted = pivot[..., None, :] + np.einsum("...ab,...cb->...ca", turn, arm)
+    world = moves[..., None, :] + rotate(quats[..., None, :], lifted * s)
+    return height(world[..., 0], world[..., 2]) + r + CHAIN_ROOM - world[..., 1], lifted
 
 
 def two_bone(world_r: np.ndarray, world_p: np.ndarray, parents: np.ndarray, hip: int,

@@ -234,7 +234,8 @@ def species_info(asset: Path) -> dict:
 
 def _run_rig(anim: Usd.Prim | None, data: dict, times: list[float]):
     """The run's leg_ik.Rig (parents, every frame's joint-local transforms, the stance feet
-    and their hips and knees), or None for an asset whose run names no legs."""
+    and their hips and knees, the first joints of its tails and arms by their names), or
+    None for an asset whose run names no legs."""
     from bestiary.geometry.leg_ik import Rig
 
     if not anim or "stanceHips" not in data or not len(data["stanceJoints"]) or not times:
@@ -245,10 +246,17 @@ def _run_rig(anim: Usd.Prim | None, data: dict, times: list[float]):
     parents = np.array([index.get(j.rpartition("/")[0], -1) for j in joints])
     translations = np.array([np.array(animation.GetTranslationsAttr().Get(t)) for t in times])
     rotations = np.array([np.array(animation.GetRotationsAttr().Get(t)) for t in times])
+    names = [j.rpartition("/")[2] for j in joints]
+    chains = [j for j, p in enumerate(parents) if p >= 0 and any(
+        w in names[j] and w not in names[p] for w in CHAIN_WORDS)]
     return Rig(parents=parents, translations=translations.astype(np.float64),
                rotations=rotations[..., [3, 0, 1, 2]].astype(np.float64),   # i j k w -> w i j k
                feet=np.array([index[j] for j in data["stanceJoints"]]),
-               hips=np.array(list(data["stanceHips"])), knees=np.array(list(data["stanceKnees"])))
+               hips=np.array(list(data["stanceHips"])), knees=np.array(list(data["stanceKnees"])),
+               chains=np.array(chains, dtype=np.int64))
+
+
+CHAIN_WORDS = ("tail", "arm")   # the chains off the body the world lifts clear of the ground
 
 
 def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
@@ -256,9 +264,10 @@ def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
     the run poses them, "bone_radii": (s,) their radii (metres): how far the skin points
     weighted mostly to the bone lie from it (the median), so two creatures'
     spheres meet where their skins do, "bone_on_leg": (s,) which are on a leg (by the
-    joint's name)}. Empty for an asset without a bound skin."""
+    joint's name), "bone_joint": (s,) the joint whose bone (from its parent) carries
+    each}. Empty for an asset without a bound skin."""
     empty = {"bones": np.zeros((len(times), 0, 3)), "bone_radii": np.zeros(0),
-             "bone_on_leg": np.zeros(0, dtype=bool)}
+             "bone_on_leg": np.zeros(0, dtype=bool), "bone_joint": np.zeros(0, dtype=np.int64)}
     body = root.GetChild("Body")
     if not times or not root.IsA(UsdSkel.Root) or not body:
         return empty
@@ -300,7 +309,8 @@ def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
     centres = (1 - t) * posed[:, starts] + t * posed[:, ends]
     # the legs' spheres, which stand on the ground (the body plan's and the parts' names)
     legs = np.array([any(w in names[j] for w in LEG_WORDS) for j in ends], dtype=bool)
-    return {"bones": centres, "bone_radii": np.array(radii), "bone_on_leg": legs}
+    return {"bones": centres, "bone_radii": np.array(radii), "bone_on_leg": legs,
+            "bone_joint": np.array(ends, dtype=np.int64)}
 
 
 LEG_WORDS = ("leg", "hip", "knee", "ankle", "foot", "toe", "paw", "hoof")

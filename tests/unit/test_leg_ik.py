@@ -7,6 +7,7 @@ from bestiary.geometry.leg_ik import (
     Rig,
     forward_kinematics,
     joint_bounds,
+    lift_chains,
     plant_feet,
     stance_feet,
 )
@@ -145,3 +146,42 @@ def test_when_the_ground_is_flat_then_the_legs_need_no_bending():
     roots_out, _, _, _, need = plant_feet(rig, clip_frames, roots, quats, np.ones(3), flat,
                                           rest)
     assert need.max() < 1e-6 and np.array_equal(roots_out, roots)
+
+
+def tailed_rig() -> tuple[Rig, np.ndarray, np.ndarray, np.ndarray]:
+    """leg_rig with a three-bone tail off the pelvis, straight back and a little down; its
+    body spheres (F, s, 3) at the tail joints, their radii and the joints they ride."""
+    legs = leg_rig()
+    parents = np.concatenate([legs.parents, [0, 9, 10]])
+    offsets = np.concatenate([legs.translations[0], [[0.0, -0.02, -0.15], [0.0, -0.03, -0.2],
+                                                     [0.0, -0.03, -0.2]]])
+    rotations = np.concatenate([legs.rotations, np.tile([1.0, 0.0, 0.0, 0.0],
+                                                        (FRAMES, 3, 1))], axis=1)
+    rig = Rig(parents=parents, translations=np.broadcast_to(offsets, (FRAMES, 12, 3)).copy(),
+              rotations=rotations, feet=legs.feet, hips=legs.hips, knees=legs.knees,
+              chains=np.array([9]))
+    bone_joint = np.array([9, 10, 11])
+    return rig, rig.pose[1][:, bone_joint], np.full(3, 0.03), bone_joint
+
+
+def test_when_the_ground_rises_behind_then_the_tail_is_lifted_clear_of_it():
+    rig, bones, radii, bone_joint = tailed_rig()
+
+    def rising_behind(x, z):   # a bank behind the creatures, 66 cm up at 55 cm back
+        return np.clip(-np.asarray(z), 0.0, None) * 1.2 + 0.0 * np.asarray(x)
+
+    clip_frames, roots, quats, rest = run(rig, lambda x, z: np.zeros_like(x), k=2,
+                                          frames=24)
+    roots[..., 2] = 0.0                     # standing at the foot of the bank
+    joints, rotations, sinks = lift_chains(rig, [9], bones, radii, bone_joint, clip_frames,
+                                           roots, quats, np.ones(2), rising_behind)
+    assert joints.tolist() == [9] and sinks.min() > 0.05     # the clip's tail is in the bank
+    for c, own, r in zip(clip_frames, rotations, roots, strict=True):
+        full = rig.rotations[c].copy()
+        full[:, joints] = own
+        _, world_p = forward_kinematics(rig.parents, matrices(full), rig.translations[c])
+        tail = r[:, None] + world_p[:, bone_joint]
+        bottoms = tail[..., 1] - radii
+        assert (bottoms >= rising_behind(tail[..., 0], tail[..., 2]) - 1e-3).all()
+        # only the tail moved
+        assert np.allclose(world_p[:, :9], rig.pose[1][c][:, :9])

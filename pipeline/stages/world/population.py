@@ -254,10 +254,11 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
     their joint-local rotations (w, x, y, z), "extents": [(frame, (2, 3))] the SkelRoot's
     extent on every frame its run has, as UsdSkel computes it for the bent legs}} for the
     running instances of species whose run names its legs and whose rigid stance leaves a
-    planted foot more than BAKE_TOLERANCE from the ground or its spot (the others keep the
-    shared run), stood at placed (k, f, 3) (which come down where a leg needs it to reach
-    the ground) and quats (k, f, 4)."""
-    from bestiary.geometry.leg_ik import joint_bounds, plant_feet
+    planted foot more than BAKE_TOLERANCE from the ground or its spot, or a tail or an arm
+    that far in the ground (those are lifted clear; the others keep the shared run), stood
+    at placed (k, f, 3) (which come down where a leg needs it to reach the ground) and
+    quats (k, f, 4)."""
+    from bestiary.geometry.leg_ik import joint_bounds, lift_chains, plant_feet
 
     out: dict[int, dict] = {}
     for name, clip in info.items():
@@ -277,10 +278,15 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
             frame = (np.arange(frames)[None] + phases[chunk][:, None]) % len(rig.rotations)
             roots, joints, rotations, _, need = plant_feet(
                 rig, frame, placed[chunk], quats[chunk], scales[chunk], field.height_at, rest)
+            lifted, lifts, sinks = lift_chains(
+                rig, rig.chains.tolist(), clip["bones"], clip["bone_radii"], clip["bone_joint"],
+                frame, roots, quats[chunk], scales[chunk], field.height_at)
+            joints = np.concatenate([joints, lifted])
+            rotations = np.concatenate([rotations, lifts], axis=-2)
             boxes = joint_bounds(rig, frame, joints, rotations) + \
                 (reach + EXTENT_SLACK) * np.array([[-1.0], [1.0]])
             for n, k in enumerate(chunk):
-                if need[n] <= BAKE_TOLERANCE:
+                if need[n] <= BAKE_TOLERANCE and sinks[n] <= BAKE_TOLERANCE:
                     continue
                 placed[k] = roots[n]
                 # before and after the shot the run's translations go on under the held
@@ -297,6 +303,7 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
     return out
 
 
-BAKE_TOLERANCE = 0.005   # metres: a rigid stance whose planted feet all stay this near keeps
-# the shared run (its own would cost about 16 bytes a joint a frame in population.usdc)
+BAKE_TOLERANCE = 0.005   # metres: a rigid stance whose planted feet all stay this near, and
+# whose tails and arms stay out of the ground, keeps the shared run (its own would cost 16
+# bytes a joint a frame in population.usdc)
 EXTENT_SLACK = 1e-4   # metres an extent is grown by, past float32 rounding

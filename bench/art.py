@@ -143,7 +143,12 @@ def world_measures(path: str) -> None:
             rotations = np.array([np.array(layer.QueryTimeSample(own, t)) for t in times])
             rig = info[species]["rig"]
             frames = (np.arange(len(times)) + phase) % len(rig.rotations)
-            run["feet"] = leg_ik.stance_feet(rig, rotations[..., [3, 0, 1, 2]], frames)
+            joints = leg_ik.posed_joints(rig, rotations[..., [3, 0, 1, 2]], frames)
+            clip = info[species]
+            share = clip["bone_share"][None, :, None]
+            run["feet"] = joints[:, rig.feet]
+            run["bones"] = (1 - share) * joints[:, clip["bone_parent"]] + \
+                share * joints[:, clip["bone_joint"]]
         runs.append(run)
     emit_crowd("art.world", crowd.crowd_figures(runs, info, _terrain_height(world), 24.0),
                len(runs))

@@ -50,7 +50,8 @@ def stance_slides(world_feet: np.ndarray, planted: np.ndarray) -> np.ndarray:
 def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
     """What a running crowd shows, for runs (one dict per instance: species, scale, phase
     (clip frames it is ahead), translations (f, 3), orientations (f, 4) (w, x, y, z), and
-    for one that plays its own run, feet (f, n, 3): its stance joints in skeleton space) of
+    for one that plays its own run, feet (f, n, 3) and bones (f, s, 3): its stance joints
+    and body spheres in skeleton space, unscaled) of
     species `info` (as the world reads it: feet, low, speed, cycle, footprint) over ground
     height(x, z) -> y. Returns the planted foot-frames' gaps (metres: the foot joint's
     height over the terrain right under it, less its planted height over its sole), the
@@ -72,7 +73,8 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
             pops.append(float(np.abs(np.diff(moves[:, 1], 2)).max()))
         if len(clip.get("bone_radii", ())):
             # how deep the body's lowest sphere off the legs goes into the ground
-            bones = clip["bones"][(np.arange(len(moves)) + phase) % len(clip["bones"])] * scale
+            bones = run["bones"] * scale if "bones" in run else \
+                clip["bones"][(np.arange(len(moves)) + phase) % len(clip["bones"])] * scale
             spheres = moves[:, None] + rotate(quats[:, None], bones)            # (f, s, 3)
             body = ~clip["bone_on_leg"]              # the legs stand on the ground
             if body.any():
@@ -104,7 +106,8 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
 def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndarray]:
     """((s, 3) world centres, (s,) radii) of an instance's body spheres on one shot frame."""
     bones = clip["bones"]
-    local = bones[(frame + run["phase"]) % len(bones)] * run["scale"]
+    local = (run["bones"][frame] if "bones" in run else
+             bones[(frame + run["phase"]) % len(bones)]) * run["scale"]
     centres = run["translations"][frame] + rotate(run["orientations"][frame], local)
     return centres, clip["bone_radii"] * run["scale"]
 

@@ -73,9 +73,14 @@ def forward_kinematics(parents: np.ndarray, local_r: np.ndarray, translations: n
 def stance_feet(rig: Rig, rotations: np.ndarray, clip_frames: np.ndarray) -> np.ndarray:
     """(f, n, 3) skeleton-space stance foot joints of a creature posed by its own joint
     rotations (f, J, 4) on clip frames (f,) (the translations are the clip's)."""
-    _, world_p = forward_kinematics(rig.parents, matrices(rotations),
-                                    rig.translations[clip_frames])
-    return world_p[:, rig.feet]
+    return posed_joints(rig, rotations, clip_frames)[:, rig.feet]
+
+
+def posed_joints(rig: Rig, rotations: np.ndarray, clip_frames: np.ndarray) -> np.ndarray:
+    """(f, J, 3) skeleton-space joints of a creature posed by its own joint rotations
+    (f, J, 4) on clip frames (f,) (the translations are the clip's)."""
+    return forward_kinematics(rig.parents, matrices(rotations),
+                              rig.translations[clip_frames])[1]
 
 
 def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.ndarray,

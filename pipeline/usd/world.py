@@ -265,9 +265,11 @@ def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
     weighted mostly to the bone lie from it (the median), so two creatures'
     spheres meet where their skins do, "bone_on_leg": (s,) which are on a leg (by the
     joint's name), "bone_joint": (s,) the joint whose bone (from its parent) carries
-    each}. Empty for an asset without a bound skin."""
+    each, "bone_parent" (s,) and "bone_share" (s,): each centre lies that share of the way
+    from bone_parent's joint to bone_joint's}. Empty for an asset without a bound skin."""
     empty = {"bones": np.zeros((len(times), 0, 3)), "bone_radii": np.zeros(0),
-             "bone_on_leg": np.zeros(0, dtype=bool), "bone_joint": np.zeros(0, dtype=np.int64)}
+             "bone_on_leg": np.zeros(0, dtype=bool), "bone_joint": np.zeros(0, dtype=np.int64),
+             "bone_parent": np.zeros(0, dtype=np.int64), "bone_share": np.zeros(0)}
     body = root.GetChild("Body")
     if not times or not root.IsA(UsdSkel.Root) or not body:
         return empty
@@ -310,7 +312,8 @@ def _body_spheres(root: Usd.Prim, times: list[float]) -> dict:
     # the legs' spheres, which stand on the ground (the body plan's and the parts' names)
     legs = np.array([any(w in names[j] for w in LEG_WORDS) for j in ends], dtype=bool)
     return {"bones": centres, "bone_radii": np.array(radii), "bone_on_leg": legs,
-            "bone_joint": np.array(ends, dtype=np.int64)}
+            "bone_joint": np.array(ends, dtype=np.int64),
+            "bone_parent": np.array(starts, dtype=np.int64), "bone_share": np.array(shares)}
 
 
 LEG_WORDS = ("leg", "hip", "knee", "ankle", "foot", "toe", "paw", "hoof")

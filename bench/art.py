@@ -111,47 +111,11 @@ def main() -> None:
 
 def world_measures(path: str) -> None:
     """Feet on the ground, slides and overlaps of the creatures of a published world."""
-    from pathlib import Path
+    from bestiary.geometry import crowd
+    from bestiary.usd.world import read_crowd
 
-    from pxr import Sdf
-
-    from bestiary.geometry import crowd, leg_ik
-    from bestiary.usd.world import species_info
-
-    world = Path(path)
-    layer = Sdf.Layer.FindOrOpen(str(world.parent / "population.usdc"))
-    info, runs = {}, []
-    for spec in layer.GetPrimAtPath("/World/Creatures").nameChildren:
-        target = spec.relationships["skel:animationSource"].targetPathList.explicitItems[0]
-        anim = layer.GetPrimAtPath(target)
-        species = Path(spec.referenceList.prependedItems[0].assetPath).stem
-        if species not in info:
-            info[species] = species_info(world.parent / "creatures" / species /
-                                         f"{species}.usda")
-        attr = spec.attributes
-        times = sorted(layer.ListTimeSamplesForPath(attr["xformOp:translate"].path))
-        phase = int(anim.customData["bestiary"]["phaseFrames"])
-        run = {
-            "species": species, "phase": phase,
-            "scale": float(attr["xformOp:scale"].default[0]),
-            "translations": np.array([layer.QueryTimeSample(attr["xformOp:translate"].path, t)
-                                      for t in times]),
-            "orientations": np.array([_wxyz(layer.QueryTimeSample(
-                attr["xformOp:orient"].path, t)) for t in times])}
-        if "rotations" in anim.attributes:     # its own run: its legs bent onto its ground
-            own = anim.attributes["rotations"].path
-            rotations = np.array([np.array(layer.QueryTimeSample(own, t)) for t in times])
-            rig = info[species]["rig"]
-            frames = (np.arange(len(times)) + phase) % len(rig.rotations)
-            joints = leg_ik.posed_joints(rig, rotations[..., [3, 0, 1, 2]], frames)
-            clip = info[species]
-            share = clip["bone_share"][None, :, None]
-            run["feet"] = joints[:, rig.feet]
-            run["bones"] = (1 - share) * joints[:, clip["bone_parent"]] + \
-                share * joints[:, clip["bone_joint"]]
-        runs.append(run)
-    emit_crowd("art.world", crowd.crowd_figures(runs, info, _terrain_height(world), 24.0),
-               len(runs))
+    runs, info, height = read_crowd(path)
+    emit_crowd("art.world", crowd.crowd_figures(runs, info, height, 24.0), len(runs))
 
 
 def emit_crowd(name: str, figures: dict, creatures: int) -> None:
@@ -169,33 +133,6 @@ def emit_crowd(name: str, figures: dict, creatures: int) -> None:
          pop_cm_per_frame2=round(figures["pop"] * 100, 2),
          sinking_over_5cm=int((figures["sinks"] > 0.05).sum()),
          sink_worst_cm=round(float(figures["sinks"].max(initial=0.0)) * 100, 1))
-
-
-def _wxyz(q) -> np.ndarray:
-    return np.array([q.GetReal(), *q.GetImaginary()])
-
-
-def _terrain_height(world):
-    """height(x, z): bilinear on the published terrain's grid of points."""
-    from pxr import Usd, UsdGeom
-
-    stage = Usd.Stage.Open(str(world))
-    points = np.concatenate([np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
-                             for prim in stage.GetPrimAtPath("/World/Terrain/Ground")
-                             .GetChildren()])
-    points = np.unique(points, axis=0)
-    xs, zs = np.unique(points[:, 0]), np.unique(points[:, 2])
-    grid = points[np.lexsort((points[:, 0], points[:, 2]))][:, 1].reshape(len(zs), len(xs))
-
-    def at(x, z):
-        u = np.clip(np.interp(x, xs, np.arange(len(xs))), 0, len(xs) - 1.000001)
-        v = np.clip(np.interp(z, zs, np.arange(len(zs))), 0, len(zs) - 1.000001)
-        i, j = v.astype(int), u.astype(int)
-        fu, fv = u - j, v - i
-        return ((grid[i, j] * (1 - fu) + grid[i, j + 1] * fu) * (1 - fv)
-                + (grid[i + 1, j] * (1 - fu) + grid[i + 1, j + 1] * fu) * fv)
-
-    return at
 
 
 if __name__ == "__main__":

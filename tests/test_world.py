@@ -224,3 +224,21 @@ def test_set_reaches_world_keys_and_creature_keys_alike(cli, tmp_path):
     bad = cli("world", TINY, "-o", tmp_path / "b", "--set", "terrain.resolution=2")
     assert bad.code == 2
     assert bad.err_lines == ["--set: $.terrain.resolution: 2 is less than the minimum of 3"]
+
+
+@pytest.mark.usd_diagnostics("*Could not open asset*")
+def test_when_the_crowd_has_no_room_then_creatures_that_would_touch_are_left_out(tmp_path,
+                                                                                caplog):
+    """12 creatures on 12 m of ground at half a body length apart: before, three pairs ran
+    through each other; now the ones that found no clear path and would touch are left
+    out, with a warning, and no two bodies of those published touch on any frame."""
+    from bestiary.geometry.crowd import touching
+    from bestiary.usd.world import read_crowd
+
+    world = build_world(TINY, tmp_path, cache_dir=None,
+                        overrides=[*LIGHT, "terrain.size=12.0"])
+    runs, info, _ = read_crowd(world)
+    assert 6 <= len(runs) < 12
+    assert any("left out" in r.getMessage() for r in caplog.records), caplog.text
+    assert touching(runs, info) == set()
+    assert check_file(world) == []

@@ -91,16 +91,39 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
         gaps.append((feet[..., 1] - height(feet[..., 0], feet[..., 2]) - rest)[planted])
         stride = clip["speed"] * scale * clip["cycle"] / fps
         slides.append(stance_slides(feet, planted) / stride)
-    def touching(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.array([_bodies_touch(runs[i], runs[j], info, f) for i, j in
-                         zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
-
-    pairs, most, touched, most_touching = overlapping_pairs(
-        np.stack(centres), np.stack(headings), np.array(boxes), confirm=touching)
+    pairs, most, touched, most_touching = _footprint_and_body_pairs(
+        runs, info, np.stack(centres), np.stack(headings), np.array(boxes))
     return {"gaps": np.concatenate(gaps) if gaps else np.zeros(0),
             "slides": np.concatenate(slides) if slides else np.zeros(0),
             "pairs": pairs, "most_at_once": most, "touching": touched,
             "most_touching": most_touching, "pop": max(pops), "sinks": np.array(sinks)}
+
+
+def posed_bones(clip: dict, joints: np.ndarray) -> np.ndarray:
+    """(f, s, 3) a species' body sphere centres (clip: species_info's bone_parent,
+    bone_joint, bone_share) for its skeleton posed as joints (f, J, 3)."""
+    share = clip["bone_share"][None, :, None]
+    return (1 - share) * joints[:, clip["bone_parent"]] + share * joints[:, clip["bone_joint"]]
+
+
+def touching(runs: list[dict], info: dict) -> set[tuple[int, int]]:
+    """The pairs (i < j) of runs (as crowd_figures takes them) whose posed body spheres
+    overlap on some frame."""
+    centres = np.stack([run["translations"][:, [0, 2]] for run in runs])
+    forward = np.stack([rotate(run["orientations"], np.array([0.0, 0.0, 1.0])) for run in runs])
+    boxes = np.array([np.array(info[run["species"]]["footprint"]) * run["scale"]
+                      for run in runs])
+    return _footprint_and_body_pairs(runs, info, centres,
+                                     np.arctan2(forward[..., 0], forward[..., 2]), boxes)[2]
+
+
+def _footprint_and_body_pairs(runs, info, centres, headings, boxes):
+    """overlapping_pairs of the runs' footprints, confirmed by their body spheres."""
+    def confirm(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.array([_bodies_touch(runs[i], runs[j], info, f) for i, j in
+                         zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
+
+    return overlapping_pairs(centres, headings, boxes, confirm=confirm)
 
 
 def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndarray]:

@@ -17,11 +17,13 @@ from bestiary.geometry.terrain import Heightfield
 @dataclass(frozen=True)
 class Paths:
     """positions (k, f, 3) metres on the ground, headings (k, f) radians, normals (k, f, 3)
-    the ground's unit normal under each creature."""
+    the ground's unit normal under each creature, clear (k,) whether each path keeps clear
+    of the paths planned before it (walk's bodies; all true without them)."""
 
     positions: np.ndarray
     headings: np.ndarray
     normals: np.ndarray
+    clear: np.ndarray
 
 
 def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: np.ndarray,
@@ -39,8 +41,9 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
     of the root, its radius), metres. With them, the paths are planned one creature at a
     time, the slowest turners first (they can least get out of the way): each tries the
     headings PLAN_OFFSETS from its own, nearest first, and sets off on the first whose
-    whole path keeps its circles clear of every path planned before it on every frame
-    (where none does, the one that keeps the most room).
+    whole path keeps its circles clear of every path planned before it on every frame;
+    where none does, it takes the one that keeps the most room and is marked not clear
+    (the circles are conservative: a caller may check its body against the others').
 
     pivots (k, frames, 2): where each creature turns about on each frame, (x, z) in its own
     frame (the middle of its planted feet): the root swings round it, so the planted feet
@@ -67,11 +70,13 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
                         np.arctan2(-starts[:, 0], -starts[:, 1]))
     if bodies is None:
         pos, heading = steer.run(starts, headings, speeds, rates, wander, pivots)
+        clear = np.ones(k, dtype=bool)
     else:
-        pos, heading = _plan(steer, starts, headings, speeds, rates, wander, pivots, bodies)
+        pos, heading, clear = _plan(steer, starts, headings, speeds, rates, wander, pivots,
+                                    bodies)
     y = field.height_at(pos[..., 0], pos[..., 1])
     positions = np.stack([pos[..., 0], y, pos[..., 1]], axis=-1)
-    return Paths(positions, heading, field.normal_at(pos[..., 0], pos[..., 1]))
+    return Paths(positions, heading, field.normal_at(pos[..., 0], pos[..., 1]), clear)
 
 
 # headings a creature tries when its path is planned, radians from its own, nearest first
@@ -84,12 +89,13 @@ PLAN_ROOM = 0.1   # metres two bodies' circles keep apart beyond their radii
 
 
 def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bodies,
-          batch: int = 32) -> tuple[np.ndarray, np.ndarray]:
-    """(positions (k, f, 2), headings (k, f)): paths planned one creature at a time (see
-    walk), each clear of those before it. A creature's own steering does not depend on the
-    others, so everyone's own way is walked at once, and the other candidates of `batch`
-    creatures at a time, in planning order, when the first of them needs them; paths are
-    compared a second of the shot at a time, where their boxes meet."""
+          batch: int = 32) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positions (k, f, 2), headings (k, f), clear (k,)): paths planned one creature at a
+    time (see walk), each clear of those before it where one is. A creature's own steering
+    does not depend on the others, so everyone's own way is walked at once, and the other
+    candidates of `batch` creatures at a time, in planning order, when the first of them
+    needs them; paths are compared a second of the shot at a time, where their boxes
+    meet."""
     frames, fps = steer.frames, steer.fps
     k = len(starts)
     radii = bodies[..., 1]                                                    # (k, c)
@@ -124,6 +130,7 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
     out_pos, out_heading = own[0][:, 0].copy(), own[1][:, 0].copy()
     circles, low, high = own[2][:, 0].copy(), own[3][:, 0].copy(), own[4][:, 0].copy()
     taken = np.zeros(k, dtype=bool)
+    clear_of_others = np.ones(k, dtype=bool)
 
     def least_room(i: int, mine: np.ndarray, mine_low: np.ndarray, mine_high: np.ndarray
                    ) -> np.ndarray:
@@ -161,8 +168,9 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
             best = int(clear[0]) if len(clear) else int(room.argmax())
             out_pos[i], out_heading[i], circles[i] = pos[best], heading[best], mine[best]
             low[i], high[i] = mine_low[best], mine_high[best]
+            clear_of_others[i] = bool(len(clear))
         taken[i] = True
-    return out_pos, out_heading
+    return out_pos, out_heading, clear_of_others
 
 
 class _Steering:

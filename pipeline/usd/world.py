@@ -341,3 +341,66 @@ def _stance_joint_positions(root: Usd.Prim, joints: list[str], times: list[float
     index = [order.index(j) for j in joints]
     return np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[index, 3, :3]
                      for t in times])
+
+
+def read_crowd(path) -> tuple[list[dict], dict, object]:
+    """(runs, info, height) of a published world, as crowd.crowd_figures takes them: each
+    creature's path and, where it plays its own run, its feet and body spheres posed from
+    its own rotations; each species' species_info; the terrain's height(x, z)."""
+    from bestiary.geometry import crowd, leg_ik
+
+    world = Path(path)
+    layer = Sdf.Layer.FindOrOpen(str(world.parent / "population.usdc"))
+    info, runs = {}, []
+    for spec in layer.GetPrimAtPath("/World/Creatures").nameChildren:
+        target = spec.relationships["skel:animationSource"].targetPathList.explicitItems[0]
+        anim = layer.GetPrimAtPath(target)
+        species = Path(spec.referenceList.prependedItems[0].assetPath).stem
+        if species not in info:
+            info[species] = species_info(world.parent / "creatures" / species /
+                                         f"{species}.usda")
+        attr = spec.attributes
+        times = sorted(layer.ListTimeSamplesForPath(attr["xformOp:translate"].path))
+        phase = int(anim.customData["bestiary"]["phaseFrames"])
+        run = {
+            "species": species, "phase": phase,
+            "scale": float(attr["xformOp:scale"].default[0]),
+            "translations": np.array([layer.QueryTimeSample(attr["xformOp:translate"].path, t)
+                                      for t in times]),
+            "orientations": np.array([_wxyz(layer.QueryTimeSample(
+                attr["xformOp:orient"].path, t)) for t in times])}
+        if "rotations" in anim.attributes:     # its own run: its legs bent onto its ground
+            own = anim.attributes["rotations"].path
+            rotations = np.array([np.array(layer.QueryTimeSample(own, t)) for t in times])
+            rig = info[species]["rig"]
+            frames = (np.arange(len(times)) + phase) % len(rig.rotations)
+            joints = leg_ik.posed_joints(rig, rotations[..., [3, 0, 1, 2]], frames)
+            run["feet"] = joints[:, rig.feet]
+            run["bones"] = crowd.posed_bones(info[species], joints)
+        runs.append(run)
+    return runs, info, _terrain_height(world)
+
+
+def _wxyz(q) -> np.ndarray:
+    return np.array([q.GetReal(), *q.GetImaginary()])
+
+
+def _terrain_height(world):
+    """height(x, z): bilinear on the published terrain's grid of points."""
+    stage = Usd.Stage.Open(str(world))
+    points = np.concatenate([np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
+                             for prim in stage.GetPrimAtPath("/World/Terrain/Ground")
+                             .GetChildren()])
+    points = np.unique(points, axis=0)
+    xs, zs = np.unique(points[:, 0]), np.unique(points[:, 2])
+    grid = points[np.lexsort((points[:, 0], points[:, 2]))][:, 1].reshape(len(zs), len(xs))
+
+    def at(x, z):
+        u = np.clip(np.interp(x, xs, np.arange(len(xs))), 0, len(xs) - 1.000001)
+        v = np.clip(np.interp(z, zs, np.arange(len(zs))), 0, len(zs) - 1.000001)
+        i, j = v.astype(int), u.astype(int)
+        fu, fv = u - j, v - i
+        return ((grid[i, j] * (1 - fu) + grid[i, j + 1] * fu) * (1 - fv)
+                + (grid[i + 1, j] * (1 - fu) + grid[i + 1, j + 1] * fu) * fv)
+
+    return at

@@ -181,11 +181,13 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     frequency, scaled with the instance, so the feet do not skate) and a phase offset into
     its run cycle. Paths turn about the middle of the planted feet, no faster than keeps
     their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
-    other. On every frame the body stands on the plane through the terrain under its
-    planted feet (routes.stand_on), without popping as feet land and lift; with `leg_ik`,
-    each creature's legs are then bent onto the terrain right under its feet and its planted
-    feet held in place (geometry/leg_ik.py): motion["legs"] holds the joints re-solved and
-    their rotations on every shot frame."""
+    other: one that finds no path clear of the others and whose body then touches another's
+    on some frame is left out of `instances` (with a warning). On every frame the body
+    stands on the plane through the terrain under its planted feet (routes.stand_on),
+    without popping as feet land and lift; with `leg_ik`, each creature's legs are then
+    bent onto the terrain right under its feet and its planted feet held in place
+    (geometry/leg_ik.py): motion["legs"] holds the joints re-solved and their rotations on
+    every shot frame."""
     from bestiary.geometry.routes import ground_planes, orientations, stand_on, walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
@@ -242,6 +244,41 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
                          "offset": -float(phase_frames), "speed": float(speeds[k]),
                          "extents": legs[k].pop("extents") if k in legs else extents,
                          **({"legs": legs[k]} if k in legs else {})}
+    if avoid and not paths.clear.all():
+        _leave_out_touching(instances, info, ~paths.clear, phases)
+
+
+def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
+                        phases: np.ndarray) -> None:
+    """Leave out of `instances` (in place) the creatures whose paths were planned blocked
+    (blocked (k,) bool) and whose bodies touch another's on some frame (crowd.touching, on
+    each one's own run where it has one): of a touching pair the blocked one goes, the later
+    one if both are."""
+    from bestiary.geometry.crowd import posed_bones, touching
+    from bestiary.geometry.leg_ik import posed_joints
+
+    runs = []
+    for k, row in enumerate(instances):
+        motion, clip = row["motion"], info[row["species"]]
+        run = {"species": row["species"], "scale": row["scale"], "phase": int(phases[k]),
+               "translations": motion["translations"], "orientations": motion["orientations"]}
+        if "legs" in motion:
+            rig = clip["rig"]
+            frames = (np.arange(len(motion["translations"])) + phases[k]) % len(rig.rotations)
+            rotations = rig.rotations[frames].copy()
+            rotations[:, motion["legs"]["joints"]] = motion["legs"]["rotations"]
+            run["bones"] = posed_bones(clip, posed_joints(rig, rotations, frames))
+        runs.append(run)
+    out: set[int] = set()
+    for a, b in sorted(touching(runs, info)):
+        if a in out or b in out:
+            continue
+        out.add(a if blocked[a] and not blocked[b] else b)
+    if out:
+        log.warning("world: %d of %d running creatures found no path clear of the others "
+                    "and would run through them; they are left out (a larger terrain.size, "
+                    "or fewer creatures, fits them)", len(out), len(instances))
+        instances[:] = [row for k, row in enumerate(instances) if k not in out]
 
 
 IK_CHUNK = 64   # creatures whose legs are solved at once (memory: about 2 MB each)

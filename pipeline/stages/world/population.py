@@ -28,7 +28,7 @@ class PopulationConfig:
     motion: str = "run"              # run across the terrain, or idle in place
     slope_limit: float = 25.0        # degrees: no placing, and no running, on steeper ground
     avoid_limit: int = 2000          # plan running paths around each other up to this many
-    leg_ik_limit: int = 2000         # bend running legs onto the ground up to this many
+    leg_ik_limit: int = 1000         # bend running legs onto the ground up to this many
     altitude: tuple[float, float] = (0.0, 0.9)   # the band of relative height they live in
 
 

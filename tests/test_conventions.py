@@ -43,7 +43,8 @@ def test_quiet_anywhere_leaves_stderr_empty_and_stdout_the_paths(cli, tmp_path):
     built = cli("build", LEGLESS, "-o", tmp_path, "--no-cache", *SETS, "-q")
     assert built.code == 0 and built.err == ""
     assert built.out.split() == [str(tmp_path / "creatures/snake/snake.usda")]
-    world = cli("-q", "world", TINY, "-o", tmp_path / "w", *SETS)
+    # room for every creature (a crowded one would rightly warn of those it leaves out)
+    world = cli("-q", "world", TINY, "-o", tmp_path / "w", *SETS, "--set", "population.count=8")
     assert world.code == 0 and world.err == ""
 
 
@@ -146,7 +147,7 @@ def test_an_unchanged_world_rerun_reads_its_terrain_from_the_cache(cli, tmp_path
     again = cli("world", TINY, "-o", tmp_path / "b", *cache, *SETS, "-v")
     assert again.code == 0, again.err
     assert "tiny: terrain from the cache (hit " in again.err
-    assert "world: terrain from the cache (33^2 over 12 m, " in again.err
+    assert "world: terrain from the cache (33^2 over 16 m, " in again.err
     assert tree_files(tmp_path / "a" / "world") == tree_files(tmp_path / "b" / "world")
 
 

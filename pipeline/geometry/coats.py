@@ -45,16 +45,18 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
     texels = np.flatnonzero(mask.ravel())                             # covered, row-major
     normals_v = vertex_normals(mesh.points, tris)
     axial_v, limb_v = body_coordinates(mesh.points, skeleton, tris)
+    extremity_v = extremities(mesh.points, skeleton, tris)
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     scale = float(np.linalg.norm(hi - lo))
     base_seed = int(rng.integers(2**63))
     mouths = mouth_bones(skeleton)
 
     def attributes(field_v: np.ndarray | None) -> np.ndarray:
-        """(n, 9): point, normal, axial, limb, reaction-diffusion field (zeros without)."""
+        """(n, 10): point, normal, axial, limb, reaction-diffusion field (zeros without),
+        extremity."""
         field = field_v if field_v is not None else np.zeros(len(mesh.points))
         return np.concatenate([mesh.points, normals_v, axial_v[:, None], limb_v[:, None],
-                               field[:, None]], axis=1)
+                               field[:, None], extremity_v[:, None]], axis=1)
 
     with ThreadPoolExecutor(max_workers=threads_for(max(len(looks), 2))) as pool:
         prepared = list(pool.map(lambda look: _prepare_look(
@@ -162,8 +164,8 @@ def _prepare_look(look: str, base_seed: int, mesh, rd_steps: int, feature_scale:
 
 
 def _surface_sample(bary: np.ndarray, corner_attributes: np.ndarray):
-    """(SurfaceSample, interpolated attributes (k, 9)) of texels with barycentric weights
-    bary (k, 3) over their triangle's corners' attributes (k, 3, 9)."""
+    """(SurfaceSample, interpolated attributes (k, 10)) of texels with barycentric weights
+    bary (k, 3) over their triangle's corners' attributes (k, 3, 10)."""
     from bestiary.geometry.patterns import SurfaceSample
 
     # every per-point attribute interpolated in one contraction
@@ -171,7 +173,7 @@ def _surface_sample(bary: np.ndarray, corner_attributes: np.ndarray):
     normals = at[:, 3:6]
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     return SurfaceSample(points=at[:, :3], normals=normals, axial=at[:, 6], up=normals[:, 1],
-                         limb=at[:, 7]), at
+                         limb=at[:, 7], extremity=at[:, 9]), at
 
 
 def body_coordinates(points: np.ndarray, skeleton, triangles: np.ndarray | None = None
@@ -207,6 +209,32 @@ def body_coordinates(points: np.ndarray, skeleton, triangles: np.ndarray | None 
         reached = np.isfinite(surface)
         axial = np.where(reached, surface, axial)
     return axial, t
+
+
+EXTREMITY_ROLES = ("leg", "foot", "arm", "hand", "head", "tail")
+EXTREMITY_SMOOTHING = 12   # passes of neighbour averaging: the trunk fades into a limb
+
+
+def extremities(points: np.ndarray, skeleton, triangles: np.ndarray | None = None
+                ) -> np.ndarray:
+    """(n,) in [0, 1] per point: 1 on the legs, arms, head and tails (the skin nearest a
+    bone into a joint of those roles), 0 on the trunk and neck, blended over the surface by
+    EXTREMITY_SMOOTHING passes of averaging over the skin's edges (so a coat that changes
+    there, as a leopard's rosettes become solid spots, changes gradually)."""
+    from bestiary.geometry.fields import round_cone_sdf
+    from bestiary.geometry.weights import bone_primitives, mesh_adjacency
+
+    a, b, ra, rb, owner, _ = bone_primitives(skeleton)
+    nearest = owner[np.argmin(round_cone_sdf(points, a, b, ra, rb), axis=0)]
+    limb = np.array([bool(set(EXTREMITY_ROLES) & set(r)) for r in skeleton.roles])
+    value = limb[nearest].astype(np.float64)
+    if triangles is not None and len(triangles):
+        edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]],
+                                triangles[:, [2, 0]]])
+        adjacency = mesh_adjacency(len(points), edges)        # rows sum to 1
+        for _ in range(EXTREMITY_SMOOTHING):
+            value = 0.5 * value + 0.5 * (adjacency @ value)
+    return value
 
 
 def surface_distance(points: np.ndarray, triangles: np.ndarray, source: int) -> np.ndarray:

@@ -86,13 +86,15 @@ class Worley:
 class SurfaceSample:
     """Where a texel lands on the body. points (n, 3) metres, normals (n, 3) unit, axial (n,)
     metres along the body's chains from the root, up (n,) in [-1, 1] (the normal's height),
-    limb (n,) in [0, 1] along the nearest bone."""
+    limb (n,) in [0, 1] along the nearest bone, extremity (n,) in [0, 1]: 1 on the legs,
+    arms, head and tails, 0 on the trunk (coats.extremities; None: all trunk)."""
 
     points: np.ndarray
     normals: np.ndarray
     axial: np.ndarray
     up: np.ndarray
     limb: np.ndarray
+    extremity: np.ndarray | None = None
 
 
 class Pattern:
@@ -109,6 +111,8 @@ class Pattern:
         self.grain = Noise(rng)
         cell = {"leopard": 0.055, "giraffe": 0.10}.get(preset)
         self.worley = Worley(rng, cell * scale, lo, hi) if cell else None
+        # a leopard's legs, head and tail carry solid spots, smaller and closer than rosettes
+        self.spots = Worley(rng, SPOT_CELL * scale, lo, hi) if preset == "leopard" else None
 
     def value(self, s: SurfaceSample, vertex_field: np.ndarray | None = None) -> np.ndarray:
         """(n,) in [0, 1]: 1 where the pattern colour shows; `vertex_field` is the
@@ -133,7 +137,14 @@ class Pattern:
             ring = _smooth(0.20, 0.27, f1) * (1 - _smooth(0.38, 0.46, f1))
             broken = _smooth(0.38, 0.52, noise.value(p * 60.0 + 31.0))
             centre = 0.22 * (1 - _smooth(0.18, 0.24, f1))
-            return np.clip(ring * broken + centre, 0, 1)
+            rosettes = np.clip(ring * broken + centre, 0, 1)
+            if s.extremity is None or not s.extremity.any():
+                return rosettes
+            g1, _ = self.spots(s.points)
+            g1 = g1 + 0.12 * (noise.fbm(p * 14.0, 2) - 0.5)
+            spots = 1 - _smooth(0.27, 0.35, g1)
+            blend = _smooth(0.3, 0.7, s.extremity)
+            return rosettes * (1 - blend) + spots * blend
         if preset == "giraffe":
             f1, f2 = self.worley(s.points)
             edge = f2 - f1 + 0.08 * (noise.fbm(p * 8.0, 2) - 0.5)
@@ -143,6 +154,9 @@ class Pattern:
         if vertex_field is None:
             raise ValueError("reaction_diffusion needs the mesh's vertex field")
         return _smooth(0.2, 0.35, vertex_field)
+
+
+SPOT_CELL = 0.022  # a leopard's solid spots on its legs, head and tail: cells of the body
 
 
 def _smooth(a: float, b: float, x: np.ndarray) -> np.ndarray:

@@ -232,6 +232,33 @@ def test_pattern_scale_changes_the_feature_size():
     assert crossings[1] < 0.7 * crossings[0]      # twice the scale: about half the stripes
 
 
+def test_a_leopard_has_rosettes_on_its_trunk_and_solid_spots_on_its_limbs():
+    """A leopard's rosettes are rings around a centre little darker than the coat; on its
+    legs, head and tail the coat carries solid spots instead (before: rosettes everywhere).
+    Sampled densely over one box of points, once as trunk and once as limb."""
+    from bestiary.geometry.patterns import Pattern, SurfaceSample
+
+    rng = np.random.default_rng(0)
+    points = rng.uniform(0.0, 0.5, (40000, 3))
+    up = np.tile([0.0, 1.0, 0.0], (len(points), 1))
+
+    def coat(extremity: float) -> np.ndarray:
+        sample = SurfaceSample(points, up, points[:, 2], np.ones(len(points)),
+                               np.zeros(len(points)), np.full(len(points), extremity))
+        return Pattern("leopard", np.random.default_rng(4), 1.0, points.min(0),
+                       points.max(0)).value(sample)
+
+    trunk, limb = coat(0.0), coat(1.0)
+    pattern = Pattern("leopard", np.random.default_rng(4), 1.0, points.min(0), points.max(0))
+    f1, _ = pattern.worley(points)
+    g1, _ = pattern.spots(points)
+    # a rosette's middle stays light; a spot's middle is solid
+    assert np.median(trunk[f1 < 0.1]) < 0.3
+    assert np.median(limb[g1 < 0.1]) > 0.95
+    # and the limb's spots are smaller and closer: more of them, each a solid patch
+    assert 0.1 < np.mean(limb > 0.5) < 0.45
+
+
 def test_stripes_flow_as_one_surface_field_across_joints():
     """The coordinate stripes follow is one field over the skin: across every edge it
     changes by no more than the edge's length, at joints and branches too (the per-bone

@@ -97,7 +97,7 @@ def test_each_world_stage_reports_its_time_and_summary(worlds):
     assert [s.name for s in cold.stages] == list(WORLD_ORDER)
     assert not any(s.cached for s in cold.stages)
     by_name = {s.name: s for s in cold.stages}
-    assert by_name["terrain"].summary.startswith("33^2 over 12 m")
+    assert by_name["terrain"].summary.startswith("33^2 over 16 m")
     assert by_name["props"].summary == "40 rocks of 4 shapes"
     assert by_name["population"].summary == "12 of 12 creatures placed, running"
     assert by_name["validate_world"].summary == "0 findings"

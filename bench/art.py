@@ -120,13 +120,19 @@ def world_measures(path: str) -> None:
 
 def emit_crowd(name: str, figures: dict, creatures: int) -> None:
     gaps, slides = np.abs(figures["gaps"]), figures["slides"]
+
+    def share(values, limit):   # None for a crowd with nothing of the kind (no stances)
+        return round(float((values > limit).mean()), 4) if len(values) else None
+
+    def top(values, q=100.0):
+        return round(float(np.percentile(values, q)), 4) if len(values) else None
+
     emit(name, creatures=creatures, foot_frames=len(gaps),
-         within_2cm=round(float((gaps <= 0.02).mean()), 4),
-         gap_p95_cm=round(float(np.percentile(gaps, 95)) * 100, 2),
-         gap_worst_cm=round(float(gaps.max()) * 100, 2),
-         stances=len(slides), slide_over_5pct_of_stride=round(float((slides > 0.05).mean()), 4),
-         slide_p95_of_stride=round(float(np.percentile(slides, 95)), 4),
-         slide_worst_of_stride=round(float(slides.max()), 4),
+         within_2cm=None if not len(gaps) else round(1.0 - share(gaps, 0.02), 4),
+         gap_p95_cm=None if not len(gaps) else round(top(gaps, 95) * 100, 2),
+         gap_worst_cm=None if not len(gaps) else round(top(gaps) * 100, 2),
+         stances=len(slides), slide_over_5pct_of_stride=share(slides, 0.05),
+         slide_p95_of_stride=top(slides, 95), slide_worst_of_stride=top(slides),
          footprints_overlapping=len(figures["pairs"]),
          footprints_most_at_once=figures["most_at_once"],
          bodies_touching=len(figures["touching"]), bodies_most_at_once=figures["most_touching"],

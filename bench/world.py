@@ -95,7 +95,7 @@ def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resol
     from bestiary.geometry.terrain import TerrainParams, generate, poisson_disk, tiles
     from bestiary.stages.world.population import run_across
     from bestiary.usd.terrain import write_terrain
-    from bestiary.usd.world import write_world
+    from bestiary.usd.world import clip_rigs, write_world
 
     frames = int(seconds * 24)
     rng = np.random.default_rng(2)
@@ -121,7 +121,7 @@ def compose_and_open(info: dict, count: int, seconds: float, out: Path, *, resol
         run_across(instances, field, info, frames, 24.0, rng, 25.0,
                    avoid=len(instances) <= PopulationConfig().avoid_limit, leg_ik=legs)
         write_world(world_dir / "world.usda", instances, {"seed": 2}, seconds=seconds,
-                    size=size, runs={name: i["rig"] for name, i in info.items() if i["rig"]})
+                    size=size, runs=clip_rigs(info))
     with Timer() as opened:
         stage = Usd.Stage.Open(str(world_dir / "world.usda"))
         prims = sum(1 for _ in stage.Traverse(Usd.TraverseInstanceProxies()))

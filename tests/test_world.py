@@ -79,6 +79,22 @@ def terrain_height(stage):
     return at
 
 
+def feet_through_usdskel(prim, joints, frames) -> np.ndarray:
+    """(f, n, 3) world positions of a creature's `joints` on `frames`, as UsdSkel poses
+    them (through the instance proxies) and its transform places them."""
+    xform = UsdGeom.Xformable(prim)
+    matrices = np.array([np.array(xform.ComputeLocalToWorldTransform(t)) for t in frames])
+    cache = UsdSkel.Cache()
+    cache.Populate(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
+    [binding] = cache.ComputeSkelBindings(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
+    query = cache.GetSkelQuery(binding.GetSkeleton())
+    order = [str(j) for j in query.GetJointOrder()]
+    feet = [order.index(j) for j in joints]
+    skel = np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[feet]
+                     for t in frames])                                     # (f, n, 4, 4)
+    return np.einsum("fni,fij->fnj", skel[:, :, 3, :], matrices)[..., :3]
+
+
 def test_creatures_run_without_skating_with_feet_on_the_ground(world):
     """Read back from the published world through UsdSkel: every planted foot of every
     creature meets the terrain right under it on every frame and stays put for its stance
@@ -114,15 +130,7 @@ def test_creatures_run_without_skating_with_feet_on_the_ground(world):
         # the body does not pop: its height changes smoothly from frame to frame (it
         # changed by up to 2.7 cm a frame, squared, before the legs reached the ground)
         assert np.abs(np.diff(matrices[:, 3, 1], 2)).max() < 0.02, prim.GetPath()
-        cache = UsdSkel.Cache()
-        cache.Populate(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
-        [binding] = cache.ComputeSkelBindings(UsdSkel.Root(prim), Usd.TraverseInstanceProxies())
-        query = cache.GetSkelQuery(binding.GetSkeleton())
-        order = [str(j) for j in query.GetJointOrder()]
-        feet = [order.index(j) for j in data["stanceJoints"]]
-        skel = np.array([np.array(query.ComputeJointSkelTransforms(Usd.TimeCode(t)))[feet]
-                         for t in frames])                                 # (f, n, 4, 4)
-        placed = np.einsum("fni,fij->fnj", skel[:, :, 3, :], matrices)[..., :3]
+        placed = feet_through_usdskel(prim, data["stanceJoints"], frames)
         ground = np.array([[height(x, z) for x, _, z in row] for row in placed])
         # planted: as the species' run plants them, at the creature's phase of it
         planted = stance_mask(clip["feet"])[(np.arange(len(frames)) + data["phaseFrames"])
@@ -242,3 +250,40 @@ def test_when_the_crowd_has_no_room_then_creatures_that_would_touch_are_left_out
     assert any("left out" in r.getMessage() for r in caplog.records), caplog.text
     assert touching(runs, info) == set()
     assert check_file(world) == []
+
+
+@pytest.mark.usd_diagnostics("*Could not open asset*")
+def test_when_creatures_stand_idle_then_they_stand_on_their_own_legs(tmp_path):
+    """population.motion = "idle": each creature plays its own phase of its species' idle,
+    tilted to the ground under it and its legs bent onto it; every foot of every creature
+    within 2 cm of the terrain on every frame, read back through UsdSkel (before: placed
+    level at the height under its middle, feet up to centimetres off on a slope)."""
+    from bestiary.usd.world import species_info
+
+    world = build_world(TINY, tmp_path, cache_dir=None,
+                        overrides=[*LIGHT, 'population.motion="idle"'])
+    assert check_file(world) == []
+    stage = Usd.Stage.Open(str(world))
+    height = terrain_height(stage)
+    frames = range(int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()) + 1)
+    gaps, species = [], {}
+    for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
+        assert prim.GetVariantSets().GetVariantSelection("animation") == "idle"
+        [source] = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
+        assert source.name == prim.GetName()
+        anim = stage.GetPrimAtPath(source)
+        data = anim.GetCustomDataByKey("bestiary")
+        name = prim.GetName().rsplit("_", 1)[0]
+        if name not in species:
+            species[name] = species_info(world.parent / "creatures" / name / f"{name}.usda")
+        clip = species[name]
+        rig = clip["idle"]["rig"]
+        scale = UsdGeom.Xformable(prim).GetOrderedXformOps()[-1].Get()[0]
+        placed = feet_through_usdskel(prim, data["stanceJoints"], frames)
+        ground = np.array([[height(x, z) for x, _, z in row] for row in placed])
+        rest = (rig.pose[1][:, rig.feet, 1].min(axis=0) - clip["low"]) * scale
+        gaps.append(np.abs(placed[..., 1] - ground - rest).ravel())
+        # standing: the feet do not wander
+        assert np.ptp(placed[..., [0, 2]], axis=0).max() < 0.01, prim.GetPath()
+    gaps = np.concatenate(gaps)
+    assert gaps.max() <= 0.02, (np.mean(gaps <= 0.02), gaps.max())

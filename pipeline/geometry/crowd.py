@@ -90,7 +90,8 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
         rest = (clip["feet"][..., 1].min(axis=0) - clip["low"]) * scale
         gaps.append((feet[..., 1] - height(feet[..., 0], feet[..., 2]) - rest)[planted])
         stride = clip["speed"] * scale * clip["cycle"] / fps
-        slides.append(stance_slides(feet, planted) / stride)
+        if stride > 0:                 # a creature standing still has no stride to slide by
+            slides.append(stance_slides(feet, planted) / stride)
     pairs, most, touched, most_touching = _footprint_and_body_pairs(
         runs, info, np.stack(centres), np.stack(headings), np.array(boxes))
     return {"gaps": np.concatenate(gaps) if gaps else np.zeros(0),

@@ -23,9 +23,9 @@ def write_world(path: Path, instances: list[dict], provenance: dict, *, seconds:
     and the time range of the shot; and a sublayer, population.usdc: /World/Creatures
     (group) of instanceable references with their time-sampled paths, and /World/Anims. The
     population is heavy (every creature's root on every frame), so it is a crate file
-    (conventions 1.6), authored through Sdf alone. runs: each species' run
-    (leg_ik.Rig), which an instance whose legs were bent onto its ground (motion["legs"])
-    plays with its own legs' joints."""
+    (conventions 1.6), authored through Sdf alone. runs: {(species, "run" | "idle"):
+    leg_ik.Rig} each species' clips, which an instance whose legs were bent onto its ground
+    (motion["legs"]) plays with its own legs' joints."""
     time_range = (1.0, max(2.0, seconds * fps))
     population = Sdf.Layer.CreateAnonymous(".usdc")
     _define(population, "/World", "Xform", kind=Kind.Tokens.assembly)
@@ -109,7 +109,8 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
         spec.referenceList.Prepend(Sdf.Reference(row["asset"]))
         spec.instanceable = instanceable
         motion = row.get("motion")
-        spec.variantSelections["animation"] = "run" if motion else "idle"
+        clip = motion.get("clip", "run") if motion else "idle"
+        spec.variantSelections["animation"] = clip
         if row.get("look"):   # its own coat: prototypes stay at most species x looks
             spec.variantSelections["look"] = row["look"]
         scale = float(row["scale"])
@@ -119,10 +120,10 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
             # 6.1, 6.4); arcs inside the instance stay identical, so prototypes are shared
             phase = int(-motion["offset"])
             if "legs" in motion:
-                # its legs bent onto its own ground: a run of its own (conventions 6.4)
+                # its legs bent onto its own ground: a clip of its own (conventions 6.4)
                 source = _phase_animation(layer, row["species"], row["payload"], phase,
-                                          name=row["name"])
-                samples += _own_run(layer, source, runs[row["species"]], phase,
+                                          name=row["name"], clip=clip)
+                samples += _own_run(layer, source, runs[(row["species"], clip)], phase,
                                     motion["legs"])
             else:
                 key = (row["species"], phase)
@@ -165,14 +166,17 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
                 layer.SetTimeSample(path, time, value)
 
 
+CLIP_PRIM = {"run": "Anim", "idle": "Idle"}   # as usd/creature.py names them
+
+
 def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int,
-                     name: str = "") -> Sdf.Path:
+                     name: str = "", clip: str = "run") -> Sdf.Path:
     """/World/Anims/<species>_p<phase> (or /World/Anims/<name>, an instance's own): the
-    species' run, `phase` frames ahead, its clip data (customData "bestiary") with the
-    phase added as "phaseFrames"."""
+    species' run (or its `clip`), `phase` frames ahead, its clip data (customData
+    "bestiary") with the phase added as "phaseFrames"."""
     anims = layer.GetPrimAtPath("/World/Anims") or _define(layer, "/World/Anims", "Scope")
     spec = Sdf.PrimSpec(anims, name or f"{species}_p{phase}", Sdf.SpecifierDef)
-    spec.referenceList.Prepend(Sdf.Reference(payload, Sdf.Path(f"/{species}/Anim"),
+    spec.referenceList.Prepend(Sdf.Reference(payload, Sdf.Path(f"/{species}/{CLIP_PRIM[clip]}"),
                                              Sdf.LayerOffset(-float(phase))))
     # an instance's own run is baked for its shot, not a cycle: it does not loop
     spec.customData = {"bestiary": {"phaseFrames": phase, **({"cycleFrames": 0} if name else {})}}
@@ -201,7 +205,8 @@ def species_info(asset: Path) -> dict:
     its run: speed (m/s), frames per cycle, per-frame extents, footprint (forward reach,
     backward reach (negative), half width, metres) and `feet`: (frames, feet, 3) the stance
     joints' skeleton-space positions on every frame of the run (empty without legs), and
-    the run's posed body spheres (`bones`, `bone_radii`; see _body_spheres)."""
+    the run's posed body spheres (`bones`, `bone_radii`; see _body_spheres); `rig` its
+    leg_ik.Rig, and `idle`: {"rig", "extents"} the idle's, or None (no idle, or no legs)."""
     stage = Usd.Stage.Open(str(asset))
     root = stage.GetDefaultPrim()
     low = np.inf
@@ -221,15 +226,38 @@ def species_info(asset: Path) -> dict:
     extent = UsdGeom.Boundable(root).GetExtentAttr()
     times = sorted(UsdSkel.Animation(anim).GetTranslationsAttr().GetTimeSamples()) \
         if anim else []
-    return {"low": 0.0 if not np.isfinite(low) else low,
+    info = {"low": 0.0 if not np.isfinite(low) else low,
             "looks": sorted(looks.GetVariantNames()) if looks else [],
             "speed": float(data.get("speed", 0.0)), "cycle": int(data.get("cycleFrames", 1)),
-            "extents": {int(t): np.array(extent.Get(t), dtype=np.float32)     # (2, 3) m
-                        for t in extent.GetTimeSamples()},
+            "extents": _extents(extent),
             "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0]))),
             "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times),
             "rig": _run_rig(anim, data, times),
             **_body_spheres(root, times)}
+    # the idle, for creatures that stand: its rig and its extents (the idle selected)
+    idle = root.GetChild("Idle")
+    info["idle"] = None
+    if idle and "idle" in animation.GetVariantNames():
+        idle_times = sorted(UsdSkel.Animation(idle).GetTranslationsAttr().GetTimeSamples())
+        rig = _run_rig(idle, idle.GetCustomDataByKey("bestiary") or {}, idle_times)
+        if rig is not None:
+            with Usd.EditContext(stage, stage.GetSessionLayer()):
+                animation.SetVariantSelection("idle")
+            info["idle"] = {"rig": rig, "extents": _extents(extent)}
+    return info
+
+
+def clip_rigs(info: dict) -> dict:
+    """{(species, "run" | "idle"): leg_ik.Rig} of species_info's per species, for
+    write_world's `runs`."""
+    rigs = {(name, "run"): i["rig"] for name, i in info.items() if i.get("rig") is not None}
+    rigs.update({(name, "idle"): i["idle"]["rig"] for name, i in info.items() if i.get("idle")})
+    return rigs
+
+
+def _extents(extent: Usd.Attribute) -> dict:
+    """{frame: (2, 3) float32 metres} an extent's samples."""
+    return {int(t): np.array(extent.Get(t), dtype=np.float32) for t in extent.GetTimeSamples()}
 
 
 def _run_rig(anim: Usd.Prim | None, data: dict, times: list[float]):
@@ -345,34 +373,43 @@ def _stance_joint_positions(root: Usd.Prim, joints: list[str], times: list[float
 
 def read_crowd(path) -> tuple[list[dict], dict, object]:
     """(runs, info, height) of a published world, as crowd.crowd_figures takes them: each
-    creature's path and, where it plays its own run, its feet and body spheres posed from
-    its own rotations; each species' species_info; the terrain's height(x, z)."""
+    creature's path (standing ones too, when stood on their own legs) and, where it plays
+    its own clip, its feet and body spheres posed from its own rotations; each species'
+    species_info (a standing one's under "<species>:idle", with the idle's feet and body
+    spheres and speed 0); the terrain's height(x, z)."""
     from bestiary.geometry import crowd, leg_ik
 
     world = Path(path)
     layer = Sdf.Layer.FindOrOpen(str(world.parent / "population.usdc"))
     info, runs = {}, []
     for spec in layer.GetPrimAtPath("/World/Creatures").nameChildren:
-        target = spec.relationships["skel:animationSource"].targetPathList.explicitItems[0]
-        anim = layer.GetPrimAtPath(target)
+        relationship = spec.relationships.get("skel:animationSource")
+        if relationship is None:       # a fixed place, playing the asset's own clip
+            continue
+        anim = layer.GetPrimAtPath(relationship.targetPathList.explicitItems[0])
         species = Path(spec.referenceList.prependedItems[0].assetPath).stem
         if species not in info:
             info[species] = species_info(world.parent / "creatures" / species /
                                          f"{species}.usda")
+        key, rig = species, info[species]["rig"]
+        if anim.referenceList.prependedItems[0].primPath.name == CLIP_PRIM["idle"]:
+            key, rig = f"{species}:idle", info[species]["idle"]["rig"]
+            info.setdefault(key, {**info[species], "feet": rig.pose[1][:, rig.feet],
+                                  "speed": 0.0, "cycle": 1,
+                                  "bones": crowd.posed_bones(info[species], rig.pose[1])})
         attr = spec.attributes
         times = sorted(layer.ListTimeSamplesForPath(attr["xformOp:translate"].path))
         phase = int(anim.customData["bestiary"]["phaseFrames"])
         run = {
-            "species": species, "phase": phase,
+            "species": key, "phase": phase,
             "scale": float(attr["xformOp:scale"].default[0]),
             "translations": np.array([layer.QueryTimeSample(attr["xformOp:translate"].path, t)
                                       for t in times]),
             "orientations": np.array([_wxyz(layer.QueryTimeSample(
                 attr["xformOp:orient"].path, t)) for t in times])}
-        if "rotations" in anim.attributes:     # its own run: its legs bent onto its ground
+        if "rotations" in anim.attributes:     # its own clip: its legs bent onto its ground
             own = anim.attributes["rotations"].path
             rotations = np.array([np.array(layer.QueryTimeSample(own, t)) for t in times])
-            rig = info[species]["rig"]
             frames = (np.arange(len(times)) + phase) % len(rig.rotations)
             joints = leg_ik.posed_joints(rig, rotations[..., [3, 0, 1, 2]], frames)
             run["feet"] = joints[:, rig.feet]

@@ -33,7 +33,7 @@ class ComposeConfig:
 def compose(ctx, cfg: ComposeConfig) -> None:
     """Write world.usda and its population sublayer. Provides the world's layers, root
     layer first."""
-    from bestiary.usd.world import POPULATION, write_world
+    from bestiary.usd.world import POPULATION, clip_rigs, write_world
 
     shot, field, info, instances = (ctx.artifacts[k] for k in
                                     ("shot", "terrain", "species", "instances"))
@@ -50,8 +50,7 @@ def compose(ctx, cfg: ComposeConfig) -> None:
                     seconds=shot.seconds, fps=shot.fps, size=field.size,
                     terrain_layer=TERRAIN_LAYER, props_layer=props, extents_hint=hint,
                     instanceable=cfg.instancing,
-                    runs={name: i["rig"] for name, i in info.items()
-                          if i.get("rig") is not None})
+                    runs=clip_rigs(info))
     ctx.artifacts["layers"] = (WORLD_LAYER, POPULATION, TERRAIN_LAYER, *([props] if props else []))
     ctx.summary = (f"{len(instances)} creatures of {len(info)} species"
                    f"{' and props' if props else ''} over {shot.frames} frames")

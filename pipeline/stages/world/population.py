@@ -28,7 +28,7 @@ class PopulationConfig:
     motion: str = "run"              # run across the terrain, or idle in place
     slope_limit: float = 25.0        # degrees: no placing, and no running, on steeper ground
     avoid_limit: int = 2000          # plan running paths around each other up to this many
-    leg_ik_limit: int = 1000         # bend running legs onto the ground up to this many
+    leg_ik_limit: int = 1000         # bend legs onto the ground in crowds up to this many
     altitude: tuple[float, float] = (0.0, 0.9)   # the band of relative height they live in
 
 
@@ -38,24 +38,26 @@ class PopulationConfig:
 def population(ctx, cfg: PopulationConfig) -> None:
     """Place the creatures, the species taking turns, and give each its path over the
     terrain. Provides the instances (one dict per creature, in placement
-    order: name, species, asset, scale, position, heading, look and, running, motion)."""
+    order: name, species, asset, scale, position, heading, look and, running or standing
+    on its own legs, motion)."""
     shot, field, info = (ctx.artifacts[k] for k in ("shot", "terrain", "species"))
     with phase(f"world: population ({cfg.count} creatures)"):
         instances = place_population(ctx.streams["placement"], field, info, cfg)
+        legs = len(instances) <= cfg.leg_ik_limit
+        if not legs and cfg.leg_ik_limit:    # 0: asked for shared clips, no warning
+            log.warning("world: %d creatures are more than population.leg_ik_limit (%d): they "
+                        "share their species' clips, and their feet meet uneven ground only "
+                        "as nearly as a rigid body can", len(instances), cfg.leg_ik_limit)
         if cfg.motion == "run":
             avoid = len(instances) <= cfg.avoid_limit
             if not avoid:
                 log.warning("world: %d running creatures are more than population.avoid_limit "
                             "(%d): their paths are not planned around each other, and some "
                             "may pass through each other", len(instances), cfg.avoid_limit)
-            legs = len(instances) <= cfg.leg_ik_limit
-            if not legs and cfg.leg_ik_limit:    # 0: asked for shared runs, no warning
-                log.warning("world: %d running creatures are more than population.leg_ik_limit "
-                            "(%d): they share their species' runs, and their feet meet uneven "
-                            "ground only as nearly as a rigid body can", len(instances),
-                            cfg.leg_ik_limit)
             run_across(instances, field, info, shot.frames, shot.fps, ctx.streams["motion"],
                        cfg.slope_limit, avoid=avoid, leg_ik=legs)
+        elif legs:
+            stand_still(instances, field, info, shot.frames, ctx.streams["motion"])
     ctx.artifacts["instances"] = instances
     ctx.summary = (f"{len(instances)} of {cfg.count} creatures placed, "
                    f"{'running' if cfg.motion == 'run' else 'idle'}")
@@ -248,6 +250,57 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
         _leave_out_touching(instances, info, ~paths.clear, phases)
 
 
+def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: int,
+                rng: np.random.Generator) -> None:
+    """Idle creatures stood on the ground where they were placed: each tilted to the plane
+    under its feet and its legs bent onto the terrain (as run_across does for runners), on
+    its own phase of its species' idle. Gives each instance of a species with a legged
+    idle a motion (translations, orientations, offset, speed 0, extents, legs, clip
+    "idle"); the others keep their fixed place."""
+    from bestiary.geometry.crowd import posed_bones
+    from bestiary.geometry.routes import ground_planes, orientations, stand_on
+
+    species = np.array([row["species"] for row in instances])
+    scales = np.array([row["scale"] for row in instances])
+    standing = np.array([info[name]["idle"] is not None for name in species], dtype=bool)
+    if not len(instances) or not standing.any():
+        return
+    positions = np.repeat(np.array([row["position"] for row in instances])[:, None], frames, 1)
+    headings = np.repeat(np.radians([row["heading"] for row in instances])[:, None], frames, 1)
+    box = np.array([info[name]["footprint"] for name in species]) * scales[:, None]
+    normals, ground = ground_planes(field, positions, headings, 0.8 * box[:, 0],
+                                    0.8 * box[:, 1], 0.8 * box[:, 2])
+    lows = np.array([info[name]["low"] for name in species])
+    placed = positions.copy()
+    placed[..., 1] = ground - lows[:, None] * scales[:, None]
+    quats = orientations(headings, normals)
+    idles, phases = {}, np.zeros(len(instances), dtype=np.int64)
+    for name in sorted(set(species[standing])):
+        rig = info[name]["idle"]["rig"]
+        feet = rig.pose[1][:, rig.feet]                                     # (F, n, 3)
+        # each its own phase, as far as the clip runs past the shot
+        mine = np.flatnonzero(species == name)
+        phases[mine] = rng.integers(max(len(rig.rotations) - frames, 0) + 1, size=len(mine))
+        idles[name] = {**info[name], "rig": rig, "feet": feet,
+                       "extents": info[name]["idle"]["extents"],
+                       "bones": posed_bones(info[name], rig.pose[1])}
+        rest = feet[..., 1].min(axis=0) - info[name]["low"]
+        frame = (np.arange(frames)[None] + phases[mine][:, None]) % len(feet)
+        local = feet[frame] * scales[mine, None, None, None]
+        placed[mine], quats[mine] = stand_on(
+            field, placed[mine], headings[mine], local, planted_weights(local),
+            rest[None] * scales[mine, None], normals[mine], ground[mine],
+            smooth=STAND_SMOOTH[True])
+    legs = _bend_legs(field, idles, species, phases, placed, quats, scales, frames,
+                      bake_all=True)
+    for k, row in enumerate(instances):
+        if k in legs:
+            row["payload"] = row["asset"].replace(".usda", "_payload.usdc")
+            row["motion"] = {"translations": placed[k], "orientations": quats[k],
+                             "offset": -float(phases[k]), "speed": 0.0, "clip": "idle",
+                             "extents": legs[k].pop("extents"), "legs": legs[k]}
+
+
 def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
                         phases: np.ndarray) -> None:
     """Leave out of `instances` (in place) the creatures whose paths were planned blocked
@@ -285,16 +338,17 @@ IK_CHUNK = 64   # creatures whose legs are solved at once (memory: about 2 MB ea
 
 
 def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.ndarray,
-               placed: np.ndarray, quats: np.ndarray, scales: np.ndarray, frames: int
-               ) -> dict[int, dict]:
+               placed: np.ndarray, quats: np.ndarray, scales: np.ndarray, frames: int,
+               bake_all: bool = False) -> dict[int, dict]:
     """{instance: {"joints": (m,) the legs' hips, knees and feet, "rotations": (frames, m, 4)
     their joint-local rotations (w, x, y, z), "extents": [(frame, (2, 3))] the SkelRoot's
-    extent on every frame its run has, as UsdSkel computes it for the bent legs}} for the
-    running instances of species whose run names its legs and whose rigid stance leaves a
-    planted foot more than BAKE_TOLERANCE from the ground or its spot, or a tail or an arm
-    that far in the ground (those are lifted clear; the others keep the shared run), stood
-    at placed (k, f, 3) (which come down where a leg needs it to reach the ground) and
-    quats (k, f, 4)."""
+    extent on every frame its clip has, as UsdSkel computes it for the bent legs}} for the
+    instances of species whose clip names its legs and whose rigid stance leaves a planted
+    foot more than BAKE_TOLERANCE from the ground or its spot, or a tail or an arm that far
+    in the ground (those are lifted clear; the others keep the shared clip; with
+    `bake_all`, none does), stood at placed (k, f, 3) (which come down where a leg needs it
+    to reach the ground) and quats (k, f, 4). info: per species, species_info with the rig,
+    feet, extents and bones of the clip played."""
     from bestiary.geometry.leg_ik import joint_bounds, lift_chains, plant_feet
 
     out: dict[int, dict] = {}
@@ -323,7 +377,7 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
             boxes = joint_bounds(rig, frame, joints, rotations) + \
                 (reach + EXTENT_SLACK) * np.array([[-1.0], [1.0]])
             for n, k in enumerate(chunk):
-                if need[n] <= BAKE_TOLERANCE and sinks[n] <= BAKE_TOLERANCE:
+                if not bake_all and need[n] <= BAKE_TOLERANCE and sinks[n] <= BAKE_TOLERANCE:
                     continue
                 placed[k] = roots[n]
                 # before and after the shot the run's translations go on under the held

@@ -206,3 +206,45 @@ def test_the_fixture_generator_writes_the_checked_in_fixtures(tmp_path, monkeypa
     assert drifted == []
     assert checked_in - made == generator.HAND_WRITTEN | {"bad/expected.json"}
     assert made <= checked_in
+
+
+OWN_RUNS = """#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Y"
+    startTimeCode = 1
+    endTimeCode = 2
+)
+
+def Xform "World"
+{
+    def SkelAnimation "Base"
+    {
+        uniform token[] joints = ["a"]
+        float3[] translations.timeSamples = {1: [(0, 0, 0)], 2: [(0, %s, 0)]}
+        quatf[] rotations.timeSamples = {1: [(1, 0, 0, 0)], 2: [(1, 0, 0, 0)]}
+        half3[] scales.timeSamples = {1: [(1, 1, 1)], 2: [(1, 1, 1)]}
+    }
+    def SkelAnimation "Own1" (prepend references = </World/Base>)
+    {
+        quatf[] rotations.timeSamples = {1: [(1, 0, 0, 0)], 2: [(1, 0, 0, 0)]}
+    }
+    def SkelAnimation "Own2" (prepend references = </World/Base>)
+    {
+        quatf[] rotations.timeSamples = {1: [(1, 0, 0, 0)], 2: [(nan, 0, 0, 0)]}
+    }
+}
+"""
+
+
+def test_own_clips_over_a_shared_one_are_checked_channel_by_channel(tmp_path):
+    """A world's creatures author their own rotations over their species' clip: each own
+    channel is checked, and the shared channels once, where they are authored."""
+    path = tmp_path / "own_runs.usda"
+    path.write_text(OWN_RUNS % "0")
+    assert [(f.code, f.at) for f in check_file(path) if f.code == "ANIM.004"] == \
+        [("ANIM.004", "</World/Own2.rotations>")]
+    path.write_text(OWN_RUNS % "nan")
+    assert [(f.code, f.at) for f in check_file(path) if f.code == "ANIM.004"] == \
+        [("ANIM.004", "</World/Base.translations>"), ("ANIM.004", "</World/Own2.rotations>")]

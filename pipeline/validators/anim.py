@@ -26,6 +26,22 @@ def _animations(stage: Usd.Stage):
         yield anim
 
 
+def _channels(stage: Usd.Stage):
+    """(animation, attribute) for the translations, rotations and scales of every
+    SkelAnimation, each channel whose samples (and joints) come from a layer spec not seen
+    yet: an instance's own clip authors its rotations and reads its translations and scales
+    from its species' clip, which are checked once."""
+    seen = set()
+    for anim in _animations(stage):
+        joints = _source(anim.GetJointsAttr())
+        for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(), anim.GetScalesAttr()):
+            key = (_source(attr), joints)
+            if key in seen and None not in key:
+                continue
+            seen.add(key)
+            yield anim, attr
+
+
 def _source(attr: Usd.Attribute):
     """(layer, spec path) of the strongest opinion of an attribute, or None."""
     stack = attr.GetPropertyStack()
@@ -79,10 +95,9 @@ def joints_match_skeleton(stage: Usd.Stage):
 def channels_complete(stage: Usd.Stage):
     """translations, rotations and scales are all authored, each with one entry per joint
     on every sample (3.4). Blender needs scales; Hydra has dropped geometry without them."""
-    for anim in _animations(stage):
+    for anim, attr in _channels(stage):
         joints = len(anim.GetJointsAttr().Get() or [])
-        for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(),
-                     anim.GetScalesAttr()):
+        if True:
             site = f"<{attr.GetPath()}>"
             if not attr.HasAuthoredValue():
                 yield (site, "not authored", "author all three channels")
@@ -164,16 +179,14 @@ def _pose_gap(a: np.ndarray, b: np.ndarray) -> list[float]:
 @rule("ANIM.004", Severity.FAILURE)
 def channels_finite(stage: Usd.Stage):
     """No NaN or infinity in translations, rotations or scales on any sample."""
-    for anim in _animations(stage):
-        for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(),
-                     anim.GetScalesAttr()):
-            bad = 0
-            times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
-            for t in times:
-                value = attr.Get(t)
-                if value is not None and not np.all(np.isfinite(np.asarray(value,
-                                                                          dtype=np.float64))):
-                    bad += 1
-            if bad:
-                yield (f"<{attr.GetPath()}>", f"{bad} of {len(times)} samples hold NaN or "
-                       f"infinity", "re-bake the animation")
+    for _, attr in _channels(stage):
+        bad = 0
+        times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
+        for t in times:
+            value = attr.Get(t)
+            if value is not None and not np.all(np.isfinite(np.asarray(value,
+                                                                      dtype=np.float64))):
+                bad += 1
+        if bad:
+            yield (f"<{attr.GetPath()}>", f"{bad} of {len(times)} samples hold NaN or "
+                   f"infinity", "re-bake the animation")

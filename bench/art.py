@@ -15,6 +15,9 @@ creatures of a built world stand on its ground and keep out of each other's way?
   that touch (bones sampled as round cones, below mid-thigh) at rest, on some frame of the
   run or of the idle, by how much (sections), the run's stride in hip heights (2.3 at
   full length; shorter where the legs would touch), and which gaits the runs use;
+- chains: how many body plans have two different chains (arms, necks, tails, legs) whose
+  bones, as round cones of the joints' radii, go into each other at rest beyond each
+  chain's first bone (fused in the skin), by how much, and which roles;
 - with --world, read back from the published world: the share of planted foot-frames whose
   foot joint is within 2 cm of its planted height over the terrain right under it, how far
   planted feet slide (in turns and on the straight, as fractions of the stride), and the
@@ -52,6 +55,7 @@ def main() -> None:
     margins, stood, idle = [], 0, {"head": [], "tail": [], "arm": [], "sway": []}
     own = []     # (moved over the body's length, moved over the part's own reach) per part
     clashes, strides, gaits = [], [], {}
+    fused: list[tuple[float, tuple[str, str]]] = []   # per plan: worst chain overlap, roles
     for i in range(args.count):
         doc = random_bodyplan(rng, f"r{i}")
         stages = ("genome", "skeleton", "animate") if i < args.idle else ("genome", "skeleton")
@@ -59,6 +63,7 @@ def main() -> None:
         skel = art["skeleton"]
         legs = gait.find_legs(skel)
         length = float(np.ptp(skel.positions[:, 2]))
+        fused.append(chain_overlap(skel, 0.1 * doc["scale"]))
         if legs:
             need = 0.02 * length if len(legs) > 2 else \
                 0.25 * min(skel.radii[j] for j, r in enumerate(skel.roles) if "foot" in r)
@@ -99,6 +104,11 @@ def main() -> None:
          # the floor: 2 % of the body's length, or 15 % of the part's own reach: a stub
          # tail or short arms (5-7 % of the body) are judged by the eye against their size
          below_floor=int(sum(body < 0.02 and reach < 0.15 for body, reach in own)))
+    overlaps = [gap for gap, _ in fused if gap > 0]
+    emit("art.chains", count=len(fused), overlapping=len(overlaps),
+         worst_sections=round(max(overlaps, default=0.0), 3),
+         by_roles={"-".join(k): sum(1 for gap, roles in fused if gap > 0 and roles == k)
+                   for k in sorted({roles for gap, roles in fused if gap > 0})})
     clashes = np.array(clashes).reshape(-1, 3)
     emit("art.legs", count=len(clashes),
          **{f"touching_{when}": int((clashes[:, k] > 0).sum())
@@ -107,6 +117,39 @@ def main() -> None:
          stride_per_hip_height_min=round(min(strides, default=0.0), 3),
          stride_per_hip_height_median=round(float(np.median(strides)) if strides else 0.0, 3),
          gaits=dict(sorted(gaits.items())))
+
+
+CHAIN_ROLES = ("arm", "neck", "tail", "leg")
+
+
+def chain_overlap(skel, section: float) -> tuple[float, tuple[str, str]]:
+    """(how far (sections) the bones of two different chains (arms, necks, tails, legs) go
+    into each other at rest, as round cones of the joints' radii, at worst (<= 0: apart),
+    and the two chains' roles). Each chain's first bone is left out: chains that leave
+    one joint meet there in the genome."""
+    par, roles, pos, rad = skel.parents, skel.roles, skel.positions, skel.radii
+    chain = np.full(len(par), -1)
+    for j in range(len(par)):
+        mine = set(roles[j]) & set(CHAIN_ROLES)
+        if mine:
+            p = par[j]
+            chain[j] = chain[p] if p >= 0 and chain[p] >= 0 and mine & set(roles[p]) else j
+    bones = [(par[j], j) for j in range(len(par))
+             if chain[j] >= 0 and par[j] >= 0 and chain[par[j]] == chain[j]]
+    if not bones:
+        return -np.inf, ("", "")
+    t = np.linspace(0.0, 1.0, 6)[None, :, None]
+    a, b = np.array([pos[x] for x, _ in bones]), np.array([pos[y] for _, y in bones])
+    points = (a[:, None] * (1 - t) + b[:, None] * t).reshape(-1, 3)
+    radii = (np.array([rad[x] for x, _ in bones])[:, None] * (1 - t[..., 0]) +
+             np.array([rad[y] for _, y in bones])[:, None] * t[..., 0]).ravel()
+    owner = np.repeat([chain[y] for _, y in bones], t.shape[1])
+    depth = radii[:, None] + radii[None] - np.linalg.norm(points[:, None] - points[None], axis=-1)
+    depth[owner[:, None] == owner[None]] = -np.inf
+    i, k = np.unravel_index(np.argmax(depth), depth.shape)
+    role = [tuple(sorted({r for r in roles[c] if r in CHAIN_ROLES}))[0] for c in (owner[i],
+                                                                                  owner[k])]
+    return float(depth[i, k]) / section, tuple(sorted(role))
 
 
 def world_measures(path: str) -> None:

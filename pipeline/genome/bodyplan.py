@@ -304,11 +304,13 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
     d = neck_direction(n, total, pitch)
     parent = chest
     first = 1.4
+    root = fan_roots(total, NECK_ROOT_SPACING, rise=0.8)[n]   # a fan of necks leaves apart
     for k in range(sections):
-        step = d * (first if k == 0 else 1.0)
+        step = d * (first if k == 0 else 1.0) + (root if k == 0 else 0.0)
         parent = out.add(f"neck{n + 1}_{k + 1}", parent, step, 0.55, ("neck",))
-    head = out.add(f"head{n + 1}", parent, d * (first if sections == 0 else 1.2), HEAD_RADIUS,
-                   ("head",))
+    head = out.add(f"head{n + 1}", parent,
+                   d * (first if sections == 0 else 1.2) + (root if sections == 0 else 0.0),
+                   HEAD_RADIUS, ("head",))
     out.add(f"snout{n + 1}", head, SNOUT, SNOUT_RADIUS, ("head",))
     out.add(f"jaw{n + 1}", head, JAW, JAW_RADIUS, ("head", "jaw"))
 
@@ -357,6 +359,38 @@ def tail_points(n: int, total: int, sections: int, tail_type: str) -> np.ndarray
 
 
 TAIL_CLEARANCE = 0.25   # sections a tail's spheres keep above the ground
+TAIL_ROOT_SPACING = 1.35   # sections between neighbouring tails' first joints: past their
+# radii (0.6 each) with room, so a fan of tails leaves the body apart, not webbed together
+
+
+def tail_root(n: int, total: int) -> np.ndarray:
+    """(3,) where tail n of `total` leaves the pelvis, in sections from the root joint: its
+    rear, and for a fan, spread across it (fan_roots)."""
+    return np.array([0.0, 0.1, -0.9]) + fan_roots(total, TAIL_ROOT_SPACING)[n]
+
+
+NECK_ROOT_SPACING = 1.25   # sections between neighbouring necks' first joints (radii 0.55)
+
+
+def fan_roots(total: int, spacing: float, rise: float = -0.5) -> np.ndarray:
+    """(total, 3) offsets, in sections, that spread the roots of a fan of `total` chains
+    (tails, necks) on a flattened arc across the body, each at its fan angle, just wide
+    enough that neighbours are `spacing` apart (zeros for a single chain). rise: the arc's
+    height over its width; negative, its sides come down from the middle (tails, round
+    the rump); positive, its middle goes up (necks, clear of the shoulders below)."""
+    if total <= 1:
+        return np.zeros((max(total, 1), 3))
+    angles = np.array([fan_angle(k, total) for k in range(total)])
+
+    def arc(radius: float) -> np.ndarray:
+        height = np.sin(angles) - 1.0 if rise < 0 else np.sin(angles)
+        return np.stack([radius * np.cos(angles), abs(rise) * radius * height,
+                         np.zeros(total)], axis=1)
+
+    radius = spacing
+    while np.linalg.norm(np.diff(arc(radius), axis=0), axis=1).min() < spacing:
+        radius *= 1.05
+    return arc(radius)
 
 
 def _tail(out: _Rows, n: int, total: int, root: str, sections: int, tail_type: str) -> None:
@@ -366,7 +400,7 @@ def _tail(out: _Rows, n: int, total: int, root: str, sections: int, tail_type: s
     if sections == 0:
         return
     points = tail_points(n, total, sections, tail_type)
-    start = np.array([0.0, 0.1, -0.9])  # leave the pelvis sphere at its rear
+    start = tail_root(n, total)          # leave the pelvis sphere at its rear
     base = joint_heights(out.rows)[root] / out.s        # the root's height, sections
     shape = np.diff(np.vstack([np.zeros(3), points + start]), axis=0)   # segments (k, 3)
     position, parent = np.zeros(3), root

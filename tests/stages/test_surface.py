@@ -459,14 +459,16 @@ def test_a_genome_palette_colour_wins_over_the_animals_and_the_rest_are_drawn_in
 
 
 # the 851st genome of `python -m bench.mesh`: two long necks, one pair of legs, a dog tail
-LOOSE_ATLAS = {"format": "bodyplan", "name": "r850", "seed": 355119935, "heads": 2, "tails": 1,
+# random plan r850 with one head (its two necks fan apart since the body plans spread fans)
+LOOSE_ATLAS = {"format": "bodyplan", "name": "r850", "seed": 355119935, "heads": 1, "tails": 1,
                "leg_pairs": 1, "arm_pairs": 0, "neck_length": 12, "torso_length": 20,
                "tail_length": 6, "leg_type": "mammal", "tail_type": "dog", "scale": 1.351}
 
 
 def test_an_atlas_below_the_utilisation_floor_is_unwrapped_again_in_smaller_charts():
-    """issue 22: this sweep skin's 213 charts (long tubes unwrapped whole) cover 0.61 of the
-    atlas, under bench/README's 0.65; unwrapped again at half the chart cost, 0.79."""
+    """issue 22: this sweep skin's 172 charts (long tubes unwrapped whole) cover 0.49 of the
+    atlas, under bench/README's 0.65; unwrapped again at half the chart cost, 335 charts
+    cover 0.77."""
     from bestiary.genome.formats import check_genome
     from bestiary.runner import run_artifacts
 

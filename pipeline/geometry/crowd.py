@@ -107,22 +107,37 @@ def posed_bones(clip: dict, joints: np.ndarray) -> np.ndarray:
     return (1 - share) * joints[:, clip["bone_parent"]] + share * joints[:, clip["bone_joint"]]
 
 
-def touching(runs: list[dict], info: dict) -> set[tuple[int, int]]:
+def touching(runs: list[dict], info: dict, among: np.ndarray | None = None
+             ) -> set[tuple[int, int]]:
     """The pairs (i < j) of runs (as crowd_figures takes them) whose posed body spheres
-    overlap on some frame."""
+    overlap on some frame; with `among` (len(runs),) bool, only pairs with one of those (the
+    others' runs need no "bones")."""
     centres = np.stack([run["translations"][:, [0, 2]] for run in runs])
     forward = np.stack([rotate(run["orientations"], np.array([0.0, 0.0, 1.0])) for run in runs])
     boxes = np.array([np.array(info[run["species"]]["footprint"]) * run["scale"]
                       for run in runs])
     return _footprint_and_body_pairs(runs, info, centres,
-                                     np.arctan2(forward[..., 0], forward[..., 2]), boxes)[2]
+                                     np.arctan2(forward[..., 0], forward[..., 2]), boxes,
+                                     among)[2]
 
 
-def _footprint_and_body_pairs(runs, info, centres, headings, boxes):
-    """overlapping_pairs of the runs' footprints, confirmed by their body spheres."""
+def footprint_pairs(runs: list[dict], info: dict) -> set[tuple[int, int]]:
+    """The pairs (i < j) of runs whose footprint rectangles overlap on some frame (the
+    candidates touching confirms)."""
+    centres = np.stack([run["translations"][:, [0, 2]] for run in runs])
+    forward = np.stack([rotate(run["orientations"], np.array([0.0, 0.0, 1.0])) for run in runs])
+    boxes = np.array([np.array(info[run["species"]]["footprint"]) * run["scale"]
+                      for run in runs])
+    return overlapping_pairs(centres, np.arctan2(forward[..., 0], forward[..., 2]), boxes)[0]
+
+
+def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None):
+    """overlapping_pairs of the runs' footprints, confirmed by their body spheres (only for
+    pairs with one of `among`, when given)."""
     def confirm(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.array([_bodies_touch(runs[i], runs[j], info, f) for i, j in
-                         zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
+        return np.array([(among is None or among[i] or among[j]) and
+                         _bodies_touch(runs[i], runs[j], info, f)
+                         for i, j in zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
 
     return overlapping_pairs(centres, headings, boxes, confirm=confirm)
 

@@ -305,26 +305,34 @@ def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
                         phases: np.ndarray) -> None:
     """Leave out of `instances` (in place) the creatures whose paths were planned blocked
     (blocked (k,) bool) and whose bodies touch another's on some frame (crowd.touching, on
-    each one's own run where it has one): of a touching pair the blocked one goes, the later
+    each one's own run where it has one; only the blocked and the creatures whose
+    footprints meet one's are posed): of a touching pair the blocked one goes, the later
     one if both are."""
-    from bestiary.geometry.crowd import posed_bones, touching
+    from bestiary.geometry.crowd import footprint_pairs, posed_bones, touching
     from bestiary.geometry.leg_ik import posed_joints
 
-    runs = []
-    for k, row in enumerate(instances):
-        motion, clip = row["motion"], info[row["species"]]
-        run = {"species": row["species"], "scale": row["scale"], "phase": int(phases[k]),
-               "translations": motion["translations"], "orientations": motion["orientations"]}
+    runs = [{"species": row["species"], "scale": row["scale"], "phase": int(phases[k]),
+             "translations": row["motion"]["translations"],
+             "orientations": row["motion"]["orientations"]} for k, row in enumerate(instances)]
+    # only the blocked, and those whose footprints meet one's, are posed and confirmed
+    near = blocked.copy()
+    for a, b in footprint_pairs(runs, info):
+        if blocked[a] or blocked[b]:
+            near[[a, b]] = True
+    chosen = np.flatnonzero(near)
+    runs = [runs[k] for k in chosen]
+    for k, run in zip(chosen, runs, strict=True):
+        motion, clip = instances[k]["motion"], info[instances[k]["species"]]
         if "legs" in motion:
             rig = clip["rig"]
             frames = (np.arange(len(motion["translations"])) + phases[k]) % len(rig.rotations)
             rotations = rig.rotations[frames].copy()
             rotations[:, motion["legs"]["joints"]] = motion["legs"]["rotations"]
             run["bones"] = posed_bones(clip, posed_joints(rig, rotations, frames))
-        runs.append(run)
     out: set[int] = set()
-    for a, b in sorted(touching(runs, info)):
-        if a in out or b in out:
+    for i, j in sorted(touching(runs, info, among=blocked[chosen])):
+        a, b = int(chosen[i]), int(chosen[j])
+        if a in out or b in out or not (blocked[a] or blocked[b]):
             continue
         out.add(a if blocked[a] and not blocked[b] else b)
     if out:

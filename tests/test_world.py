@@ -15,9 +15,16 @@ LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution
 
 
 @pytest.fixture(scope="module")
-def world(tmp_path_factory):
+def cache(tmp_path_factory):
+    """One stage cache for this module's worlds: the species build once (their validation
+    still runs on every build)."""
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory, cache):
     out = tmp_path_factory.mktemp("world")
-    return build_world(TINY, out, cache_dir=None, overrides=LIGHT)
+    return build_world(TINY, out, cache_dir=cache, overrides=LIGHT)
 
 
 def test_world_validates_clean_and_references_resolve(world):
@@ -236,14 +243,14 @@ def test_set_reaches_world_keys_and_creature_keys_alike(cli, tmp_path):
 
 @pytest.mark.usd_diagnostics("*Could not open asset*")
 def test_when_the_crowd_has_no_room_then_creatures_that_would_touch_are_left_out(tmp_path,
-                                                                                caplog):
+                                                                                caplog, cache):
     """12 creatures on 12 m of ground at half a body length apart: before, three pairs ran
     through each other; now the ones that found no clear path and would touch are left
     out, with a warning, and no two bodies of those published touch on any frame."""
     from bestiary.geometry.crowd import touching
     from bestiary.usd.world import read_crowd
 
-    world = build_world(TINY, tmp_path, cache_dir=None,
+    world = build_world(TINY, tmp_path, cache_dir=cache,
                         overrides=[*LIGHT, "terrain.size=12.0"])
     runs, info, _ = read_crowd(world)
     assert 6 <= len(runs) < 12
@@ -253,14 +260,14 @@ def test_when_the_crowd_has_no_room_then_creatures_that_would_touch_are_left_out
 
 
 @pytest.mark.usd_diagnostics("*Could not open asset*")
-def test_when_creatures_stand_idle_then_they_stand_on_their_own_legs(tmp_path):
+def test_when_creatures_stand_idle_then_they_stand_on_their_own_legs(tmp_path, cache):
     """population.motion = "idle": each creature plays its own phase of its species' idle,
     tilted to the ground under it and its legs bent onto it; every foot of every creature
     within 2 cm of the terrain on every frame, read back through UsdSkel (before: placed
     level at the height under its middle, feet up to centimetres off on a slope)."""
     from bestiary.usd.world import species_info
 
-    world = build_world(TINY, tmp_path, cache_dir=None,
+    world = build_world(TINY, tmp_path, cache_dir=cache,
                         overrides=[*LIGHT, 'population.motion="idle"'])
     assert check_file(world) == []
     stage = Usd.Stage.Open(str(world))

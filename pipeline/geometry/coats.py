@@ -44,8 +44,9 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
     mask = raster.covered
     texels = np.flatnonzero(mask.ravel())                             # covered, row-major
     normals_v = vertex_normals(mesh.points, tris)
-    axial_v, limb_v = body_coordinates(mesh.points, skeleton, tris)
-    extremity_v = extremities(mesh.points, skeleton, tris)
+    bones = nearest_bones(mesh.points, skeleton)          # one distance field for both
+    axial_v, limb_v = body_coordinates(mesh.points, skeleton, tris, bones)
+    extremity_v = extremities(mesh.points, skeleton, tris, bones)
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     scale = float(np.linalg.norm(hi - lo))
     base_seed = int(rng.integers(2**63))
@@ -176,8 +177,19 @@ def _surface_sample(bary: np.ndarray, corner_attributes: np.ndarray):
                          limb=at[:, 7], extremity=at[:, 9]), at
 
 
-def body_coordinates(points: np.ndarray, skeleton, triangles: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def nearest_bones(points: np.ndarray, skeleton) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(bone starts (n, 3), bone ends (n, 3), joints (n,)): the bone (as a round cone of the
+    joints' radii) nearest each point (n, 3), and the joint it leads into."""
+    from bestiary.geometry.fields import round_cone_sdf
+    from bestiary.geometry.weights import bone_primitives
+
+    a, b, ra, rb, owner, _ = bone_primitives(skeleton)
+    nearest = np.argmin(round_cone_sdf(points, a, b, ra, rb), axis=0)    # of (prims, n)
+    return a[nearest], b[nearest], owner[nearest]
+
+
+def body_coordinates(points: np.ndarray, skeleton, triangles: np.ndarray | None = None,
+                     bones: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per point: metres from the root along the body (axial, (n,)) and the position along
     its nearest bone (limb, (n,) in [0, 1]).
 
@@ -186,22 +198,16 @@ def body_coordinates(points: np.ndarray, skeleton, triangles: np.ndarray | None 
     skin, continuous across joints and branches, so stripes flow from the body down each
     limb instead of restarting at every bone. Points the surface does not reach (a skin in
     pieces), and every point without triangles, take the arc length of their nearest bone
-    from the root instead."""
-    from bestiary.geometry.fields import round_cone_sdf
-    from bestiary.geometry.weights import bone_primitives
-
-    a, b, ra, rb, owner, _ = bone_primitives(skeleton)
-    d = round_cone_sdf(points, a, b, ra, rb)                          # (prims, n)
-    nearest = np.argmin(d, axis=0)
+    from the root instead. bones: nearest_bones(points, skeleton), when already known."""
+    start, end, joint = bones if bones is not None else nearest_bones(points, skeleton)
     arc = np.zeros(len(skeleton.parents))
     for j, p in enumerate(skeleton.parents):
         if p >= 0:
             arc[j] = arc[p] + np.linalg.norm(skeleton.positions[j] - skeleton.positions[p])
-    start, end = a[nearest], b[nearest]
     bone = end - start
     length2 = np.maximum(np.einsum("ij,ij->i", bone, bone), 1e-30)
     t = np.clip(np.einsum("ij,ij->i", points - start, bone) / length2, 0.0, 1.0)
-    axial = arc[owner[nearest]] + t * np.sqrt(length2)
+    axial = arc[joint] + t * np.sqrt(length2)
     if triangles is not None and len(triangles):
         surface = surface_distance(points, triangles,
                                    int(np.argmin(np.linalg.norm(points - skeleton.positions[0],
@@ -215,17 +221,16 @@ EXTREMITY_ROLES = ("leg", "foot", "arm", "hand", "head", "tail")
 EXTREMITY_SMOOTHING = 12   # passes of neighbour averaging: the trunk fades into a limb
 
 
-def extremities(points: np.ndarray, skeleton, triangles: np.ndarray | None = None
-                ) -> np.ndarray:
+def extremities(points: np.ndarray, skeleton, triangles: np.ndarray | None = None,
+                bones: tuple | None = None) -> np.ndarray:
     """(n,) in [0, 1] per point: 1 on the legs, arms, head and tails (the skin nearest a
     bone into a joint of those roles), 0 on the trunk and neck, blended over the surface by
     EXTREMITY_SMOOTHING passes of averaging over the skin's edges (so a coat that changes
-    there, as a leopard's rosettes become solid spots, changes gradually)."""
-    from bestiary.geometry.fields import round_cone_sdf
-    from bestiary.geometry.weights import bone_primitives, mesh_adjacency
+    there, as a leopard's rosettes become solid spots, changes gradually). bones:
+    nearest_bones(points, skeleton), when already known."""
+    from bestiary.geometry.weights import mesh_adjacency
 
-    a, b, ra, rb, owner, _ = bone_primitives(skeleton)
-    nearest = owner[np.argmin(round_cone_sdf(points, a, b, ra, rb), axis=0)]
+    nearest = (bones if bones is not None else nearest_bones(points, skeleton))[2]
     limb = np.array([bool(set(EXTREMITY_ROLES) & set(r)) for r in skeleton.roles])
     value = limb[nearest].astype(np.float64)
     if triangles is not None and len(triangles):

@@ -112,23 +112,22 @@ def touching(runs: list[dict], info: dict, among: np.ndarray | None = None
     """The pairs (i < j) of runs (as crowd_figures takes them) whose posed body spheres
     overlap on some frame; with `among` (len(runs),) bool, only pairs with one of those (the
     others' runs need no "bones")."""
-    centres = np.stack([run["translations"][:, [0, 2]] for run in runs])
-    forward = np.stack([rotate(run["orientations"], np.array([0.0, 0.0, 1.0])) for run in runs])
-    boxes = np.array([np.array(info[run["species"]]["footprint"]) * run["scale"]
-                      for run in runs])
-    return _footprint_and_body_pairs(runs, info, centres,
-                                     np.arctan2(forward[..., 0], forward[..., 2]), boxes,
-                                     among)[2]
+    return _footprint_and_body_pairs(runs, info, *_footprints(runs, info), among)[2]
 
 
 def footprint_pairs(runs: list[dict], info: dict) -> set[tuple[int, int]]:
     """The pairs (i < j) of runs whose footprint rectangles overlap on some frame (the
     candidates touching confirms)."""
+    return overlapping_pairs(*_footprints(runs, info))[0]
+
+
+def _footprints(runs: list[dict], info: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centres (k, f, 2), headings (k, f), footprints (k, 3) scaled) of runs."""
     centres = np.stack([run["translations"][:, [0, 2]] for run in runs])
     forward = np.stack([rotate(run["orientations"], np.array([0.0, 0.0, 1.0])) for run in runs])
     boxes = np.array([np.array(info[run["species"]]["footprint"]) * run["scale"]
                       for run in runs])
-    return overlapping_pairs(centres, np.arctan2(forward[..., 0], forward[..., 2]), boxes)[0]
+    return centres, np.arctan2(forward[..., 0], forward[..., 2]), boxes
 
 
 def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None):

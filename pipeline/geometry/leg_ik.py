@@ -70,10 +70,12 @@ def forward_kinematics(parents: np.ndarray, local_r: np.ndarray, translations: n
     return world_r, world_p
 
 
-def stance_feet(rig: Rig, rotations: np.ndarray, clip_frames: np.ndarray) -> np.ndarray:
-    """(f, n, 3) skeleton-space stance foot joints of a creature posed by its own joint
-    rotations (f, J, 4) on clip frames (f,) (the translations are the clip's)."""
-    return posed_joints(rig, rotations, clip_frames)[:, rig.feet]
+def own_rotations(rig: Rig, clip_frames: np.ndarray, legs: dict) -> np.ndarray:
+    """(f, J, 4) a creature's own joint-local rotations on clip frames (f,): the clip's, with
+    legs["joints"] (m,) turned to legs["rotations"] (f, m, 4) (plant_feet's, lift_chains')."""
+    rotations = rig.rotations[clip_frames].copy()
+    rotations[:, legs["joints"]] = legs["rotations"]
+    return rotations
 
 
 def posed_joints(rig: Rig, rotations: np.ndarray, clip_frames: np.ndarray) -> np.ndarray:
@@ -107,12 +109,12 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
     s = scales[:, None, None, None]
     local = world_p[:, rig.feet][clip_frames]                               # (k, f, n, 3)
     placed = roots[..., None, :] + rotate(quats[..., None, :], local * s)   # (k, f, n, 3)
-    pin, weight = _stance_pins(placed[..., [0, 2]], rig.planted[clip_frames])
+    planted = rig.planted[clip_frames]                                      # (k, f, n)
+    pin, weight = _stance_pins(placed[..., [0, 2]], planted)
     xz = placed[..., [0, 2]] + weight[..., None] * (pin - placed[..., [0, 2]])
     lift = local[..., 1] - world_p[:, rig.feet, 1].min(axis=0)
     y = height(xz[..., 0], xz[..., 1]) + (rest + lift) * s[..., 0]
     targets = np.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
-    planted = rig.planted[clip_frames]
     need = np.where(planted, np.linalg.norm(targets - placed, axis=-1), 0.0).max(axis=(1, 2))
     roots = _lowered(rig, world_p[clip_frames], roots, quats, scales, targets)
     conjugate = quats * np.array([1.0, -1.0, -1.0, -1.0])

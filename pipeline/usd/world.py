@@ -189,11 +189,12 @@ def _own_run(layer: Sdf.Layer, anim: Sdf.Path, rig, phase: int, legs: dict) -> l
     rotations (f, m, 4)) re-solved. Its translations and scales stay the species' run's,
     through the reference (before and after the shot they go on under the held first and
     last poses, which its extents account for)."""
+    from bestiary.geometry.leg_ik import own_rotations
+
     spec = layer.GetPrimAtPath(anim)
     own = legs["rotations"]
     frames = (np.arange(len(own)) + phase) % len(rig.rotations)
-    full = rig.rotations[frames].astype(np.float32)
-    full[:, legs["joints"]] = own
+    full = own_rotations(rig, frames, legs).astype(np.float32)
     quats = np.ascontiguousarray(full[..., [1, 2, 3, 0]])                     # i j k w
     return [(_attribute(spec, "rotations", Sdf.ValueTypeNames.QuatfArray).path,
              range(1, 1 + len(own)), [Vt.QuatfArray.FromNumpy(v) for v in quats])]

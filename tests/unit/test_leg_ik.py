@@ -8,8 +8,9 @@ from bestiary.geometry.leg_ik import (
     forward_kinematics,
     joint_bounds,
     lift_chains,
+    own_rotations,
     plant_feet,
-    stance_feet,
+    posed_joints,
 )
 from bestiary.geometry.rotations import axis_angle, matrices, quaternions
 
@@ -60,9 +61,8 @@ def posed_feet(rig, clip_frames, roots, joints, rotations):
     """(k, f, n, 3) world feet of creatures playing their own rotations."""
     out = []
     for c, r, own in zip(clip_frames, roots, rotations, strict=True):
-        full = rig.rotations[c].copy()
-        full[:, joints] = own
-        out.append(r[:, None] + stance_feet(rig, full, c))
+        full = own_rotations(rig, c, {"joints": joints, "rotations": own})
+        out.append(r[:, None] + posed_joints(rig, full, c)[:, rig.feet])
     return np.array(out)
 
 
@@ -83,8 +83,7 @@ def test_when_the_ground_is_uneven_then_every_foot_meets_it_and_the_rest_plays_t
     assert off > 0.02 and need.max() >= off - 1e-9
     # the feet keep the clip's pose (soles as planted), and the toes ride them
     for c, own in zip(clip_frames, rotations, strict=True):
-        full = rig.rotations[c].copy()
-        full[:, joints] = own
+        full = own_rotations(rig, c, {"joints": joints, "rotations": own})
         world_r, _ = forward_kinematics(rig.parents, matrices(full), rig.translations[c])
         assert np.abs(world_r[:, rig.feet] - rig.pose[0][c][:, rig.feet]).max() < 1e-5
 
@@ -132,8 +131,7 @@ def test_the_joint_bounds_hold_every_joint_of_the_bent_pose():
                                          rest)
     boxes = joint_bounds(rig, clip_frames, joints, rotations)
     for c, own, box in zip(clip_frames, rotations, boxes, strict=True):
-        full = rig.rotations[c].copy()
-        full[:, joints] = own
+        full = own_rotations(rig, c, {"joints": joints, "rotations": own})
         _, world_p = forward_kinematics(rig.parents, matrices(full), rig.translations[c])
         assert np.allclose(box[:, 0], world_p.min(axis=1), atol=1e-6)
         assert np.allclose(box[:, 1], world_p.max(axis=1), atol=1e-6)
@@ -177,8 +175,7 @@ def test_when_the_ground_rises_behind_then_the_tail_is_lifted_clear_of_it():
                                            roots, quats, np.ones(2), rising_behind)
     assert joints.tolist() == [9] and sinks.min() > 0.05     # the clip's tail is in the bank
     for c, own, r in zip(clip_frames, rotations, roots, strict=True):
-        full = rig.rotations[c].copy()
-        full[:, joints] = own
+        full = own_rotations(rig, c, {"joints": joints, "rotations": own})
         _, world_p = forward_kinematics(rig.parents, matrices(full), rig.translations[c])
         tail = r[:, None] + world_p[:, bone_joint]
         bottoms = tail[..., 1] - radii

@@ -190,7 +190,7 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     bent onto the terrain right under its feet and its planted feet held in place
     (geometry/leg_ik.py): motion["legs"] holds the joints re-solved and their rotations on
     every shot frame."""
-    from bestiary.geometry.routes import ground_planes, orientations, stand_on, walk
+    from bestiary.geometry.routes import walk
 
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
     headings = np.radians([row["heading"] for row in instances])
@@ -211,29 +211,9 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
                         for row, phase in zip(instances, phases, strict=True)])
     paths = walk(field, starts, headings, speeds, frames, fps, rng, slope_limit=slope_limit,
                  turn_rate=turn_rates, bodies=bodies if avoid else None, pivots=centres)
-    # pitch and roll to the plane under the feet: sampled over most of the body's footprint
-    normals, ground = ground_planes(field, paths.positions, paths.headings, 0.8 * box[:, 0],
-                                    0.8 * box[:, 1], 0.8 * box[:, 2])
-    placed = paths.positions.copy()
-    placed[..., 1] = ground - np.array([info[row["species"]]["low"] for row in instances]
-                                       )[:, None] * scales[:, None]
-    quats = orientations(paths.headings, normals)
     species = np.array([row["species"] for row in instances])
-    for name, clip in info.items():
-        feet = clip["feet"]
-        mine = np.flatnonzero(species == name)
-        if not feet.shape[1] or not len(mine):
-            continue
-        # a planted foot joint sits its stance height above the sole (the skin's lowest
-        # point); creatures of a species stand on the ground together, a chunk at a time
-        rest = feet[..., 1].min(axis=0) - clip["low"]                            # (feet,)
-        for chunk in np.array_split(mine, max(1, len(mine) // STAND_CHUNK)):
-            frame = (np.arange(frames)[None] + phases[chunk][:, None]) % len(feet)
-            local = feet[frame] * scales[chunk, None, None, None]          # (g, f, feet, 3)
-            placed[chunk], quats[chunk] = stand_on(
-                field, placed[chunk], paths.headings[chunk], local, planted_weights(local),
-                rest[None] * scales[chunk, None], normals[chunk], ground[chunk],
-                smooth=STAND_SMOOTH[leg_ik])
+    placed, quats = _stand(field, info, species, paths.positions, paths.headings, phases,
+                           scales, box, smooth=STAND_SMOOTH[leg_ik])
     legs = _bend_legs(field, info, species, phases, placed, quats, scales, frames) \
         if leg_ik else {}
     for k, row in enumerate(instances):
@@ -258,7 +238,6 @@ def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: i
     idle a motion (translations, orientations, offset, speed 0, extents, legs, clip
     "idle"); the others keep their fixed place."""
     from bestiary.geometry.crowd import posed_bones
-    from bestiary.geometry.routes import ground_planes, orientations, stand_on
 
     species = np.array([row["species"] for row in instances])
     scales = np.array([row["scale"] for row in instances])
@@ -268,29 +247,18 @@ def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: i
     positions = np.repeat(np.array([row["position"] for row in instances])[:, None], frames, 1)
     headings = np.repeat(np.radians([row["heading"] for row in instances])[:, None], frames, 1)
     box = np.array([info[name]["footprint"] for name in species]) * scales[:, None]
-    normals, ground = ground_planes(field, positions, headings, 0.8 * box[:, 0],
-                                    0.8 * box[:, 1], 0.8 * box[:, 2])
-    lows = np.array([info[name]["low"] for name in species])
-    placed = positions.copy()
-    placed[..., 1] = ground - lows[:, None] * scales[:, None]
-    quats = orientations(headings, normals)
     idles, phases = {}, np.zeros(len(instances), dtype=np.int64)
     for name in sorted(set(species[standing])):
         rig = info[name]["idle"]["rig"]
-        feet = rig.pose[1][:, rig.feet]                                     # (F, n, 3)
         # each its own phase, as far as the clip runs past the shot
         mine = np.flatnonzero(species == name)
         phases[mine] = rng.integers(max(len(rig.rotations) - frames, 0) + 1, size=len(mine))
-        idles[name] = {**info[name], "rig": rig, "feet": feet,
+        idles[name] = {**info[name], "rig": rig, "feet": rig.pose[1][:, rig.feet],
                        "extents": info[name]["idle"]["extents"],
                        "bones": posed_bones(info[name], rig.pose[1])}
-        rest = feet[..., 1].min(axis=0) - info[name]["low"]
-        frame = (np.arange(frames)[None] + phases[mine][:, None]) % len(feet)
-        local = feet[frame] * scales[mine, None, None, None]
-        placed[mine], quats[mine] = stand_on(
-            field, placed[mine], headings[mine], local, planted_weights(local),
-            rest[None] * scales[mine, None], normals[mine], ground[mine],
-            smooth=STAND_SMOOTH[True])
+    placed, quats = _stand(field, idles, species, positions, headings, phases, scales, box,
+                           smooth=STAND_SMOOTH[True], lows=np.array(
+                               [info[name]["low"] for name in species]))
     legs = _bend_legs(field, idles, species, phases, placed, quats, scales, frames,
                       bake_all=True)
     for k, row in enumerate(instances):
@@ -301,6 +269,43 @@ def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: i
                              "extents": legs[k].pop("extents"), "legs": legs[k]}
 
 
+def _stand(field: Heightfield, info: dict, species: np.ndarray, positions: np.ndarray,
+           headings: np.ndarray, phases: np.ndarray, scales: np.ndarray, box: np.ndarray, *,
+           smooth: float, lows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(root positions (k, f, 3), orientations (k, f, 4)) of creatures at positions (k, f, 3)
+    and headings (k, f), each playing its clip (info[species]["feet"]) `phase` frames on:
+    tilted to the plane over most of its footprint box (k, 3) (scaled), set its skin's low
+    point (lows (k,), else info's) on it, then stood on the terrain under its feet
+    (routes.stand_on, eased over `smooth` frames), a species' creatures a chunk at a time.
+    Species not in info keep the footprint's plane."""
+    from bestiary.geometry.routes import ground_planes, orientations, stand_on
+
+    frames = positions.shape[1]
+    normals, ground = ground_planes(field, positions, headings, 0.8 * box[:, 0],
+                                    0.8 * box[:, 1], 0.8 * box[:, 2])
+    if lows is None:
+        lows = np.array([info[name]["low"] for name in species])
+    placed = positions.copy()
+    placed[..., 1] = ground - lows[:, None] * scales[:, None]
+    quats = orientations(headings, normals)
+    for name, clip in info.items():
+        feet = clip["feet"]
+        mine = np.flatnonzero(species == name)
+        if not feet.shape[1] or not len(mine):
+            continue
+        # a planted foot joint sits its stance height above the sole (the skin's lowest
+        # point); creatures of a species stand on the ground together, a chunk at a time
+        rest = feet[..., 1].min(axis=0) - clip["low"]                            # (feet,)
+        for chunk in np.array_split(mine, max(1, len(mine) // STAND_CHUNK)):
+            frame = (np.arange(frames)[None] + phases[chunk][:, None]) % len(feet)
+            local = feet[frame] * scales[chunk, None, None, None]          # (g, f, feet, 3)
+            placed[chunk], quats[chunk] = stand_on(
+                field, placed[chunk], headings[chunk], local, planted_weights(local),
+                rest[None] * scales[chunk, None], normals[chunk], ground[chunk],
+                smooth=smooth)
+    return placed, quats
+
+
 def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
                         phases: np.ndarray) -> None:
     """Leave out of `instances` (in place) the creatures whose paths were planned blocked
@@ -309,7 +314,7 @@ def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
     footprints meet one's are posed): of a touching pair the blocked one goes, the later
     one if both are."""
     from bestiary.geometry.crowd import footprint_pairs, posed_bones, touching
-    from bestiary.geometry.leg_ik import posed_joints
+    from bestiary.geometry.leg_ik import own_rotations, posed_joints
 
     runs = [{"species": row["species"], "scale": row["scale"], "phase": int(phases[k]),
              "translations": row["motion"]["translations"],
@@ -326,9 +331,8 @@ def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
         if "legs" in motion:
             rig = clip["rig"]
             frames = (np.arange(len(motion["translations"])) + phases[k]) % len(rig.rotations)
-            rotations = rig.rotations[frames].copy()
-            rotations[:, motion["legs"]["joints"]] = motion["legs"]["rotations"]
-            run["bones"] = posed_bones(clip, posed_joints(rig, rotations, frames))
+            run["bones"] = posed_bones(clip, posed_joints(
+                rig, own_rotations(rig, frames, motion["legs"]), frames))
     out: set[int] = set()
     for i, j in sorted(touching(runs, info, among=blocked[chosen])):
         a, b = int(chosen[i]), int(chosen[j])

@@ -7,7 +7,10 @@ One line for the anchor 30-joint quadruped (bench/quadruped30.toml, a copy of
 ../shared/bench/quadruped30.toml): the median wall time next to the sum of its stage times,
 so that start-up and import cost shows as the difference. With --random N, one line for N
 random body plans (`bestiary random --count N --seed 1`): median and p95 wall per asset.
-Targets (issue 20): quadruped <= 1.0 s wall; random median <= 2.0 s, p95 <= 5 s.
+With --world, one line for `make world`'s command (configs/world.toml, --jobs 2) on an empty
+stage cache, then run again unchanged into the same folder.
+Targets (issue 20): quadruped <= 1.0 s wall; random median <= 2.0 s, p95 <= 5 s; the world
+cold <= 60 s, an unchanged rerun <= 5 s.
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ def main() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeat", type=int, default=3, help="quadruped builds (median)")
     parser.add_argument("--random", type=int, default=0, help="random body plans to build")
+    parser.add_argument("--world", action="store_true",
+                        help="also build the default world cold and again (about 80 s)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-cold-") as tmp:
         runs = [build_once(QUADRUPED, Path(tmp) / f"q{k}") for k in range(args.repeat)]
@@ -66,6 +71,25 @@ def main() -> None:
             emit("cold.random", count=len(walls), median_s=round(float(np.median(walls)), 3),
                  p95_s=round(float(np.percentile(walls, 95)), 3),
                  worst_s=round(max(walls), 3), targets={"median_s": 2.0, "p95_s": 5.0})
+        if args.world:
+            emit("cold.world", **world_twice(Path(tmp)), targets={"cold_s": 60.0, "rerun_s": 5.0},
+                 reference_ms=reference_ms())
+
+
+def world_twice(tmp: Path) -> dict:
+    """Wall seconds of `bestiary world configs/world.toml --jobs 2` on an empty cache, then
+    of the same command again (nothing changed), and the stage lines the second printed."""
+    command = [str(BESTIARY), "world", str(REPO / "configs" / "world.toml"), "-o",
+               str(tmp / "world"), "--jobs", "2", "--cache-dir", str(tmp / "world-cache")]
+    walls, last = [], None
+    for _ in range(2):
+        started = time.perf_counter()
+        last = subprocess.run(command, capture_output=True, text=True)
+        walls.append(round(time.perf_counter() - started, 2))
+        if last.returncode != 0:
+            raise SystemExit(f"bestiary world failed ({last.returncode}):\n{last.stderr}")
+    return {"cold_s": walls[0], "rerun_s": walls[1],
+            "rerun_up_to_date": "world: up to date" in last.stderr}
 
 
 if __name__ == "__main__":

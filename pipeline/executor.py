@@ -90,6 +90,7 @@ class BuildOutcome:
     attempts: int = 1
     version: Path | None = None
     exit_code: int = 0     # the failure's exit code (2 bad input or environment, 3 a bug)
+    up_to_date: bool = False   # already published by the same keys: nothing ran
 
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
@@ -101,8 +102,7 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
     cache = StageCache(cache_dir) if cache_dir else None
     published: list[Path] = []
     try:
-        for _ in run_iter(genome, pipeline, Path(out), cache, published):   # stage by stage
-            pass
+        ran = sum(1 for _ in run_iter(genome, pipeline, Path(out), cache, published))
     except OSError as exc:   # a full disk or read-only folder is reported, not retried
         problem = environment_problem(exc, out)
         if problem is None:
@@ -110,7 +110,22 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
         raise problem from exc
     return BuildOutcome(genome.name, Path(out) / "creatures" / genome.name /
                         f"{genome.name}.usda", time.perf_counter() - started,
-                        version=published[0])
+                        version=published[0], up_to_date=not ran)
+
+
+def published_outcome(genome, pipeline, out: Path) -> BuildOutcome | None:
+    """The outcome of a build with nothing to do: the genome's asset is published by the
+    same stage keys and its files are unchanged (publish.up_to_date); None otherwise."""
+    from bestiary.publish import up_to_date
+    from bestiary.runner import stage_keys
+
+    started = time.perf_counter()
+    target = Path(out) / "creatures" / genome.name
+    version = up_to_date(target, stage_keys(genome.key, pipeline)[-1])
+    if version is None:
+        return None
+    return BuildOutcome(genome.name, target / f"{genome.name}.usda",
+                        time.perf_counter() - started, version=version, up_to_date=True)
 
 
 def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None,
@@ -167,6 +182,18 @@ def run_builds(genomes: list, pipeline, out: Path, cache_dir: Path | None,
     out = Path(out).expanduser().resolve()
     cache_dir = Path(cache_dir).expanduser().resolve() if cache_dir else None
     notify = notify or (lambda line: log.info("%s", line))
+    if cache_dir is not None and build is None:
+        # assets already published as this build would publish them need no worker
+        pending = []
+        for genome in genomes:
+            outcome = published_outcome(genome, pipeline, out)
+            if outcome is None:
+                pending.append(genome)
+            else:
+                yield outcome
+        genomes = pending
+        if not genomes:
+            return
     args = (pipeline, out, cache_dir, spec, notify, build)
     if spec.kind == "inline" and spec.timeout:
         # only a process of its own can be stopped

@@ -101,7 +101,8 @@ class Progress:
         elapsed = time.perf_counter() - self.started
         rate = self.done / elapsed * 60.0 if elapsed > 0 else 0.0
         left = (self.total - self.done) * elapsed / self.done
-        state = f"failed: {outcome.error}" if outcome.error else f"built in {outcome.seconds:.1f} s"
+        state = (f"failed: {outcome.error}" if outcome.error else
+                 "up to date" if outcome.up_to_date else f"built in {outcome.seconds:.1f} s")
         retry = f" after {outcome.attempts} attempts" if outcome.attempts > 1 else ""
         text = (f"[{self.done}/{self.total}] {outcome.name} {state}{retry} "
                 f"({rate:.1f}/min, ETA {int(left // 60)}:{int(left % 60):02d})")

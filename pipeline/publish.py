@@ -30,6 +30,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from bestiary.fileio import write_text_atomic
+
 STALE_SECONDS = 24 * 3600    # a staging folder of another host this old is abandoned
 _counter = itertools.count()
 
@@ -164,15 +166,16 @@ class Publication:
         if self.staging.exists():
             shutil.rmtree(self.staging, ignore_errors=True)
 
-    def commit(self) -> Path:
-        """Swap the staged folder in; returns the version folder now live."""
+    def commit(self, key: str = "") -> Path:
+        """Swap the staged folder in; returns the version folder now live. `key`, the key
+        of everything that made it (see `up_to_date`), is recorded beside the version."""
         try:
-            return self._swap_in()
+            return self._swap_in(key)
         except OSError as exc:   # name what the user asked for, not the hidden version
             exc.filename = str(self.target)
             raise
 
-    def _swap_in(self) -> Path:
+    def _swap_in(self, key: str) -> Path:
         from bestiary.cache import tree_digest
 
         digest = tree_digest(self.staging)[:16]
@@ -189,11 +192,50 @@ class Publication:
                     _remove(version)   # left by a run killed before its swap
                 os.rename(self.staging, version)
                 _point(self.target, version)
+            _record_key(version, key)
             for other in folder.iterdir():   # versions nobody can reach any more
                 if other != version and other.is_dir() and not other.name.startswith("staging-"):
                     _remove(other)
+                elif other.suffix == KEYS_SUFFIX and other.stem != version.name:
+                    _remove(other)
         self.version = version
         return version
+
+
+# beside each version folder: the keys of the builds that published it, a line each
+KEYS_SUFFIX = ".keys"
+
+
+def _record_key(version: Path, key: str) -> None:
+    """Add `key` to the version's record (under the publish lock)."""
+    record = version.parent / f"{version.name}{KEYS_SUFFIX}"
+    known = record.read_text(encoding="utf-8").split() if record.is_file() else []
+    if key and key not in known:
+        write_text_atomic(record, "".join(f"{k}\n" for k in [*known, key][-MAX_KEYS:]))
+
+
+MAX_KEYS = 16     # configs that publish the same bytes; the oldest drop out
+
+
+def up_to_date(target: Path, key: str) -> Path | None:
+    """The live version of `target` when a build with `key` published it and its files are
+    still the bytes it published (their digest is the version's name), else None. A build
+    whose key names everything that shapes its output (inputs, configs, code identity)
+    need not run again then: what is published is what it would publish, validated then.
+    Reads every byte of the version (about 0.3 s per 100 MB)."""
+    from bestiary.cache import tree_digest
+
+    version = live_version(target)
+    if version is None or not key:
+        return None
+    record = version.parent / f"{version.name}{KEYS_SUFFIX}"
+    try:
+        known = record.read_text(encoding="utf-8").split()
+    except OSError:
+        return None
+    if key not in known or tree_digest(version)[:16] != version.name.partition("-")[0]:
+        return None
+    return version
 
 
 def _point(target: Path, version: Path) -> None:

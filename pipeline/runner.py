@@ -36,7 +36,7 @@ from bestiary.errors import (
     StageError,
     environment_problem,
 )
-from bestiary.publish import Publication
+from bestiary.publish import Publication, up_to_date
 from bestiary.registry import StageSpec, plan, stages
 from bestiary.stages import BUILTIN_ORDER as DEFAULT_STAGES
 
@@ -121,14 +121,23 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
     """Build one creature from a checked genome (`bestiary.genome.formats.GenomeDoc`), yielding
     a StageResult as each stage ends. The asset is published as one unit at
     `out_root/creatures/<name>/`; the version folder it now points at is appended to
-    `published` (what a world pins)."""
+    `published` (what a world pins). With a cache, an asset already published by the same
+    stage keys, its bytes unchanged (`publish.up_to_date`), is left as it is and nothing is
+    yielded; without one (--no-cache), every stage runs again."""
     specs: list[StageSpec] = plan(pipeline.stages)
     out_dir = Path(out_root) / "creatures" / genome.name
+    keys = stage_keys(genome.key, pipeline)
+    version = up_to_date(out_dir, keys[-1]) if cache is not None else None
+    if version is not None:     # nothing to run: no stage result is yielded
+        log.info("%s: up to date, %s -> %s", genome.name, out_dir, version)
+        if published is not None:
+            published.append(version)
+        return
     with Publication(out_dir) as publication:
         ctx = _new_context(genome, pipeline, out_dir, publication.staging)
-        for spec, key in zip(specs, stage_keys(genome.key, pipeline), strict=True):
+        for spec, key in zip(specs, keys, strict=True):
             yield run_stage(spec, pipeline.configs[spec.name], ctx, key, cache)
-        version = publication.commit()
+        version = publication.commit(keys[-1])
     log.info("%s: published %s -> %s", genome.name, out_dir, version)
     if published is not None:
         published.append(version)

@@ -156,7 +156,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     appended to `results`."""
     from bestiary.executor import ExecutorSpec, failure, run_builds
     from bestiary.progress import Progress, say
-    from bestiary.publish import Publication
+    from bestiary.publish import Publication, up_to_date
 
     world_keys, creature_keys = world_overrides(list(overrides))
     cfg = load_world_config(config_path, world_keys)
@@ -188,16 +188,21 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                             "world": cfg.name})
     cache = StageCache(cache_dir) if cache_dir else None
     target = Path(out) / "world"
+    keys = world_stage_keys(cfg, shot, versions)
+    if cache is not None and up_to_date(target, keys[-1][1]) is not None:
+        say(f"world: up to date ({target} was published by the same config, species and "
+            f"code, validated then, its files unchanged; --no-cache builds it again)")
+        return target / "world.usda"
     with Publication(target) as publication:
         ctx = AssetContext(name=cfg.name, seed=cfg.seed, out_dir=target,
                            staging_dir=publication.staging)
         ctx.streams = dict(zip(STREAMS, rng.spawn(len(STREAMS)), strict=True))
-        for result in run_world_stages(ctx, cfg, shot, versions, cache):
+        for result in run_world_stages(ctx, keys, shot, versions, cache):
             if result.cached:      # a stage that ran has said so in its own phase lines
                 say(f"world: {result.name} from the cache ({result.summary})")
             if results is not None:
                 results.append(result)
-        publication.commit()
+        publication.commit(keys[-1][1])
     if cache is not None:
         cache.trim()
     return target / "world.usda"
@@ -213,11 +218,30 @@ def _species_genomes(cfg: WorldConfig, rng: np.random.Generator, config_path: Pa
     return genomes
 
 
-def run_world_stages(ctx: AssetContext, cfg: WorldConfig, shot: Shot,
+def world_stage_keys(cfg: WorldConfig, shot: Shot, versions: dict[str, Path]
+                     ) -> list[tuple[Any, str]]:
+    """Each world stage's spec, config and cache key, in order. A key hashes the stage's
+    name, its config, the code identity and the keys of the inputs it requires and uses
+    (the shot; the species by their published versions, named by their files' digest): the
+    last one names everything the published world is made of."""
+    made = {"shot": stable_hash(["shot", as_plain(shot)]),
+            "species": stable_hash(["species", {n: v.name for n, v in versions.items()}])}
+    keyed = []
+    for spec in plan(cfg.stages, scope="world"):
+        stage_cfg = cfg.configs[spec.name]
+        key = stable_hash(["world", spec.name, as_plain(stage_cfg), code_identity(),
+                           [[item, made.get(item)] for item in spec.requires + spec.uses]])
+        made.update(dict.fromkeys(spec.provides, key))
+        keyed.append(((spec, stage_cfg), key))
+    return keyed
+
+
+def run_world_stages(ctx: AssetContext, keys: list[tuple[Any, str]], shot: Shot,
                      versions: dict[str, Path], cache: StageCache | None
                      ) -> Iterator[StageResult]:
     """Pin each species' published version into the staging folder, then run the world
-    stages on the `shot` and `species` inputs, yielding each StageResult."""
+    stages (`keys`, from world_stage_keys) on the `shot` and `species` inputs, yielding
+    each StageResult."""
     from bestiary.usd.world import species_info
 
     for name, version in versions.items():
@@ -226,13 +250,7 @@ def run_world_stages(ctx: AssetContext, cfg: WorldConfig, shot: Shot,
     ctx.artifacts["species"] = {
         name: species_info(ctx.staging_dir / "creatures" / name / f"{name}.usda")
         for name in versions}
-    made = {"shot": stable_hash(["shot", as_plain(shot)]),
-            "species": stable_hash(["species", {n: v.name for n, v in versions.items()}])}
-    for spec in plan(cfg.stages, scope="world"):
-        stage_cfg = cfg.configs[spec.name]
-        key = stable_hash(["world", spec.name, as_plain(stage_cfg), code_identity(),
-                           [[item, made.get(item)] for item in spec.requires + spec.uses]])
-        made.update(dict.fromkeys(spec.provides, key))
+    for (spec, stage_cfg), key in keys:
         yield run_stage(spec, stage_cfg, ctx, key, cache)
 
 

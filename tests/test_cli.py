@@ -37,13 +37,18 @@ LIGHT = REPO / "tests" / "data" / "configs" / "valid" / "skeleton_only.toml"
 
 
 def test_cached_rerun_recomputes_nothing_but_validation(cli, tmp_path):
-    args = ("build", EXAMPLES / "lizard.toml", "-o", tmp_path / "out", "--cache-dir",
-            tmp_path / "cache", "--config", LIGHT)
-    cli(*args)
-    again = cli(*args)
-    assert again.code == 0
-    assert again.err.count("cached") == 3
-    assert "validate    " in again.err and "0 findings" in again.err
+    args = (EXAMPLES / "lizard.toml", "--cache-dir", tmp_path / "cache", "--config", LIGHT)
+    cli("build", *args, "-o", tmp_path / "out")
+    elsewhere = cli("build", *args, "-o", tmp_path / "elsewhere")
+    assert elsewhere.code == 0
+    assert elsewhere.err.count("cached") == 3
+    assert "validate    " in elsewhere.err and "0 findings" in elsewhere.err
+    # the same build into the same folder has nothing to do; --no-cache does it all again
+    again = cli("build", *args, "-o", tmp_path / "out")
+    assert (again.code, again.out) == (0, f"{tmp_path / 'out/creatures/lizard/lizard.usda'}\n")
+    assert again.err.startswith("lizard: up to date") and "validate " not in again.err
+    fresh = cli("build", *args, "--no-cache", "-o", tmp_path / "out")
+    assert fresh.code == 0 and "cached" not in fresh.err and "0 findings" in fresh.err
 
 
 def test_validate_reports_findings_with_exit_1_and_json(cli, usd_data):

@@ -8,8 +8,9 @@ import textwrap
 import pytest
 from conftest import DATA, EXAMPLES, REPO, tree_files
 
+from bestiary.cache import StageCache
 from bestiary.genome.formats import load_genome
-from bestiary.publish import Publication, live_version, versions_dir, walk_files
+from bestiary.publish import Publication, live_version, up_to_date, versions_dir, walk_files
 from bestiary.runner import load_pipeline_config, run_iter
 
 LIGHT = DATA / "configs" / "valid" / "skeleton_only.toml"
@@ -67,7 +68,8 @@ def build_lizard(out, overrides):
 
 def hidden_leftovers(out):
     folder = versions_dir(out / "creatures" / "lizard")
-    return sorted(p.name for p in folder.iterdir() if p.name != "lock") if folder.is_dir() else []
+    return sorted(p.name for p in folder.iterdir()
+                  if p.name != "lock" and p.suffix != ".keys") if folder.is_dir() else []
 
 
 def test_a_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_asset(tmp_path):
@@ -158,3 +160,34 @@ def test_a_failed_publication_leaves_the_old_version(tmp_path, failure):
     assert (target / "a.txt").read_text() == "old"
     assert sorted(p.name for p in versions_dir(target).iterdir()) == [
         live_version(target).name, "lock"]
+
+
+def test_a_version_records_the_keys_that_published_it(tmp_path):
+    target = tmp_path / "creatures" / "lizard"
+    for text, key in (("one", "k1"), ("two", "k2"), ("two", "k3")):
+        with Publication(target) as pub:
+            (pub.staging / "a.txt").write_text(text)
+            version = pub.commit(key)
+    assert up_to_date(target, "k2") == up_to_date(target, "k3") == version
+    assert up_to_date(target, "k1") is None and up_to_date(target, "") is None
+    # the retired version's record went with it
+    assert sorted(p.name for p in versions_dir(target).iterdir()) == \
+        [version.name, f"{version.name}.keys", "lock"]
+    (version / "a.txt").write_text("edited by hand")      # its bytes are no longer its name
+    assert up_to_date(target, "k2") is None
+
+
+def test_an_unchanged_rebuild_runs_nothing_and_an_edited_one_publishes_again(tmp_path):
+    genome, pipeline = load_genome(EXAMPLES / "lizard.toml"), load_pipeline_config(LIGHT)
+    out, cache = tmp_path / "out", StageCache(tmp_path / "cache")
+    first, again = [], []
+    assert len(list(run_iter(genome, pipeline, out, cache, first))) == len(pipeline.stages)
+    assert list(run_iter(genome, pipeline, out, cache, again)) == [] and again == first
+    # another config, an edited file or no cache: every stage runs again (from the cache)
+    other = load_pipeline_config(LIGHT, NEW)
+    assert len(list(run_iter(genome, other, out, cache))) == len(pipeline.stages)
+    assert len(list(run_iter(genome, other, out, cache))) == 0
+    asset = out / "creatures" / "lizard" / "lizard.usda"
+    asset.write_text(asset.read_text() + "\n")
+    assert len(list(run_iter(genome, other, out, cache))) == len(pipeline.stages)
+    assert len(list(run_iter(genome, other, out, None))) == len(pipeline.stages)

@@ -54,6 +54,19 @@ def test_world_validates_clean_and_references_resolve(world):
         assert stage.GetPrimAtPath(source).IsA(UsdSkel.Animation)
 
 
+def test_an_unchanged_world_is_up_to_date_and_an_edited_one_built_again(world, cache):
+    from bestiary.publish import live_version
+
+    out, version, results = world.parent.parent, live_version(world.parent), []
+    assert build_world(TINY, out, cache_dir=cache, overrides=LIGHT, results=results) == world
+    assert results == [] and live_version(world.parent) == version     # nothing ran
+    population = world.parent / "population.usdc"
+    population.write_bytes(population.read_bytes()[:-1])     # a truncated copy on disk
+    build_world(TINY, out, cache_dir=cache, overrides=LIGHT, results=results)
+    assert [r.name for r in results if not r.cached] == ["validate_world"]
+    assert live_version(world.parent) != version and check_file(world) == []
+
+
 def ground_points(stage) -> np.ndarray:
     """(n, 3) the points of every terrain tile (the tiles sit at the origin)."""
     tiles = [UsdGeom.Mesh(p) for p in stage.GetPrimAtPath("/World/Terrain/Ground").GetChildren()]

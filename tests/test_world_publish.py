@@ -104,5 +104,6 @@ def test_a_world_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_world(tm
         seen.add("new" if state == new else "old")
     assert seen == {"old", "new"}
     build_world(TINY, out, cache_dir=cache, overrides=LIGHT)
-    leftovers = [p.name for p in versions_dir(out / "world").iterdir() if p.name != "lock"]
+    leftovers = [p.name for p in versions_dir(out / "world").iterdir()
+                 if p.name != "lock" and p.suffix != ".keys"]
     assert leftovers == [live_version(out / "world").name]

@@ -64,10 +64,14 @@ def cmd_build(args) -> int:
         cache = StageCache(cache_dir) if cache_dir else None
         total = len(pipeline.stages)
         for genome in genomes:
-            for index, result in enumerate(run_iter(genome, pipeline, args.out, cache), 1):
+            ran = 0
+            for ran, result in enumerate(run_iter(genome, pipeline, args.out, cache), 1):
                 state = "cached" if result.cached else f"{result.seconds:6.2f} s"
-                say(f"[{index}/{total}] {genome.name} {result.name:<9} {state}  "
+                say(f"[{ran}/{total}] {genome.name} {result.name:<9} {state}  "
                     f"{result.summary}")
+            if not ran:
+                say(f"{genome.name}: up to date (published by the same genome, config and "
+                    f"code, validated then, its files unchanged)")
             sys.stdout.write(f"{args.out / 'creatures' / genome.name / (genome.name + '.usda')}"
                              f"\n")
         return 0

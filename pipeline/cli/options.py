@@ -18,7 +18,10 @@ def pipeline_options(p) -> None:
 
 
 def cache_options(parser) -> None:
-    parser.add_argument("--no-cache", action="store_true", help="recompute every stage")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="recompute every stage and publish again, even what is up to "
+                             "date (published by the same inputs, config and code, its "
+                             "files unchanged)")
     parser.add_argument("--cache-dir", type=Path, metavar="DIR",
                         help="stage cache folder (default: $BESTIARY_CACHE_DIR, else the "
                              "user cache folder, ~/.cache/bestiary on Linux); size limit: "

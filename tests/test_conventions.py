@@ -33,10 +33,11 @@ def test_verbose_after_the_subcommand_adds_stage_cache_and_path_lines(cli, tmp_p
                for line in info)
     assert any(f"published {tmp_path / 'out' / 'creatures' / 'snake'} -> " in line
                for line in info)
-    again = cli("build", "-v", LEGLESS, "-o", tmp_path / "out", "--cache-dir", cache, *SETS)
+    again = cli("build", "-v", LEGLESS, "-o", tmp_path / "elsewhere", "--cache-dir", cache, *SETS)
     assert "INFO bestiary.runner: snake: mesh from the cache (hit " in again.err
     quiet = cli("build", LEGLESS, "-o", tmp_path / "out", "--cache-dir", cache, *SETS)
     assert not any(line.startswith("INFO") for line in quiet.err_lines)
+    assert quiet.err_lines[0].startswith("snake: up to date")
 
 
 def test_quiet_anywhere_leaves_stderr_empty_and_stdout_the_paths(cli, tmp_path):

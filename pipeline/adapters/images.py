@@ -8,6 +8,11 @@ import numpy as np
 
 from bestiary.adapters import require
 
+# zlib level of every PNG written: on the maps of 12 creatures (30 maps, 1024^2), level 4
+# writes in half the time of OpenImageIO's default 6 (1.34-1.51 s against 2.70-2.77 s) for
+# files 7.7 % larger; the pixels are the same at every level
+PNG_ZLIB_LEVEL = 4
+
 
 def write_png(path: Path, image: np.ndarray, *, colour_space: str, stage: str = "texture"
               ) -> None:
@@ -21,6 +26,7 @@ def write_png(path: Path, image: np.ndarray, *, colour_space: str, stage: str = 
     spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8")
     spec.attribute("oiio:ColorSpace", colour_space)
     spec.attribute("oiio:UnassociatedAlpha", 1)
+    spec.attribute("png:compressionLevel", PNG_ZLIB_LEVEL)
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         raise OSError(f"OpenImageIO cannot write {path}: {oiio.geterror()}")

@@ -257,18 +257,25 @@ def lift_chains(rig: Rig, roots: list[int], bones: np.ndarray, radii: np.ndarray
         fallback = np.where(behind <= 0, 1.0, -1.0) * np.array([1.0, 0.0, 0.0])
         axis = np.where(size > 1e-6, axis / np.maximum(size, 1e-30), fallback)
 
-        chain = (axis, pivot, arm, r)
         angle = np.zeros(clip_frames.shape)
-        first, _ = _chain_depth(angle, chain, moves, quats, s, height)
+        first, _ = _chain_depth(angle, (axis, pivot, arm, r), moves, quats, s, height)
         sinks = np.maximum(sinks, (first - CHAIN_ROOM).max(axis=(1, 2)))
         if first.max() <= 0:
             continue
-        for _ in range(4):    # Newton steps on the deepest sphere of each frame
-            below, lifted = _chain_depth(angle, chain, moves, quats, s, height)
-            rise = rotate(quats[..., None, :], np.cross(axis[..., None, :],
-                                                        lifted - pivot[..., None, :]) * s)
+        # Newton steps on the deepest sphere of each frame, only on the frames that sink (a
+        # frame clear of the ground keeps angle 0 throughout)
+        sinking = np.nonzero(first.max(axis=-1) > 0)
+        chain = (axis[sinking], pivot[sinking], arm[sinking],
+                 np.broadcast_to(r, first.shape)[sinking])
+        lift = np.zeros(len(sinking[0]))
+        for _ in range(4):
+            below, lifted = _chain_depth(lift, chain, moves[sinking], quats[sinking],
+                                         s[sinking[0], 0], height)
+            rise = rotate(quats[sinking][:, None], np.cross(
+                chain[0][:, None], lifted - chain[1][:, None]) * s[sinking[0], 0])
             step = np.where(below > 0, below / np.maximum(rise[..., 1], 1e-3), 0.0)
-            angle = np.clip(angle + np.minimum(step.max(axis=-1), 0.3), 0.0, CHAIN_LIFT_LIMIT)
+            lift = np.clip(lift + np.minimum(step.max(axis=-1), 0.3), 0.0, CHAIN_LIFT_LIMIT)
+        angle[sinking] = lift
         size, sigma = LIFT_EASE
         angle = gaussian_filter1d(maximum_filter1d(angle, size, axis=-1), sigma, axis=-1,
                                   mode="nearest")
@@ -284,10 +291,11 @@ def lift_chains(rig: Rig, roots: list[int], bones: np.ndarray, radii: np.ndarray
 
 def _chain_depth(angle: np.ndarray, chain: tuple, moves: np.ndarray, quats: np.ndarray,
                  s: np.ndarray, height) -> tuple[np.ndarray, np.ndarray]:
-    """((k, f, c) how far each sphere of a chain (axis (k, f, 3), pivot (k, f, 3), arm
-    (k, f, c, 3) from the pivot, radii (k, 1, c)) turned up by angle (k, f) is below
-    CHAIN_ROOM over the ground (metres; negative: above), and its centres (skeleton
-    space))."""
+    """((..., c) how far each sphere of a chain (axis (..., 3), pivot (..., 3), arm
+    (..., c, 3) from the pivot, radii broadcasting to (..., c)) turned up by angle (...) is
+    below CHAIN_ROOM over the ground (metres; negative: above), and its centres (skeleton
+    space)). The leading axes: (k, f) creatures and frames, or (n,) chosen frames, with
+    moves (..., 3), quats (..., 4) and scales s (..., 1, 1) alike."""
     axis, pivot, arm, r = chain
     turn = axis_angle(axis.reshape(-1, 3), angle.ravel()).reshape(axis.shape + (3,))
     lifted = pivot[..., None, :] + np.einsum("...ab,...cb->...ca", turn, arm)

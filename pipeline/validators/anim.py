@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Tf, Usd, UsdSkel
 
-from bestiary.validators.base import Severity, prims, rule
+from bestiary.validators.base import Severity, file_memo, prims, rule
 
 
 def _animations(stage: Usd.Stage):
@@ -179,14 +179,24 @@ def _pose_gap(a: np.ndarray, b: np.ndarray) -> list[float]:
 @rule("ANIM.004", Severity.FAILURE)
 def channels_finite(stage: Usd.Stage):
     """No NaN or infinity in translations, rotations or scales on any sample."""
+    memo = file_memo()
     for _, attr in _channels(stage):
-        bad = 0
-        times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
-        for t in times:
-            value = attr.Get(t)
-            if value is not None and not np.all(np.isfinite(np.asarray(value,
-                                                                      dtype=np.float64))):
-                bad += 1
+        key = ("ANIM.004", _source(attr))
+        if key not in memo or key[1] is None:
+            memo[key] = _unfinite_samples(attr)
+        bad, times = memo[key]
         if bad:
-            yield (f"<{attr.GetPath()}>", f"{bad} of {len(times)} samples hold NaN or "
+            yield (f"<{attr.GetPath()}>", f"{bad} of {times} samples hold NaN or "
                    f"infinity", "re-bake the animation")
+
+
+def _unfinite_samples(attr: Usd.Attribute) -> tuple[int, int]:
+    """(how many samples of an array attribute hold NaN or infinity, how many it has); the
+    samples are stacked into one array where they are all alike."""
+    times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
+    values = [np.asarray(v) for v in map(attr.Get, times) if v is not None]
+    if values and len({v.shape for v in values}) == 1 and values[0].dtype.kind == "f":
+        finite = np.isfinite(np.stack(values)).reshape(len(values), -1).all(axis=1)
+        return int(np.count_nonzero(~finite)), len(times)
+    bad = sum(1 for v in values if not np.all(np.isfinite(v.astype(np.float64))))
+    return bad, len(times)

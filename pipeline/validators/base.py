@@ -49,6 +49,9 @@ class _Current:
     the caller's context. The engine holds a lock while a validation runs."""
 
     value = Options()
+    # what rules learned of layer specs during the file in progress, for its other variant
+    # combinations (one dict per check_file call; the stage's layers do not change meanwhile)
+    memo: dict = {}
 
 
 CURRENT = _Current()
@@ -57,6 +60,13 @@ CURRENT = _Current()
 def options() -> Options:
     """The options of the validation in progress."""
     return CURRENT.value
+
+
+def file_memo() -> dict:
+    """A dict that lives as long as the check_file call in progress: a rule keeps there
+    what it found of a layer spec (keyed by its code and the spec), so the file's other
+    variant combinations, which compose the same specs, need not read them again."""
+    return CURRENT.memo
 
 
 @dataclass(frozen=True)

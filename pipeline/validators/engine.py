@@ -181,7 +181,7 @@ def check_file(path: Path | str, *, select: Iterable[str] | None = None,
                         f"USD reported while composing: {message}",
                         "fix the asset path or layer it names")
                 for message in diagnostics]
-    checks = {"select": select, "ignore": ignore, "options": options}
+    checks = {"select": select, "ignore": ignore, "options": options, "memo": {}}
     try:
         findings += check_stage(stage, str(path), **checks)
         if variants == "all":
@@ -249,18 +249,19 @@ def unknown_selectors(patterns: Iterable[str]) -> list[str]:
 
 
 def check_stage(stage: Usd.Stage, file: str, *, select: Iterable[str] | None = None,
-                ignore: Iterable[str] | None = None,
-                options: Options | None = None) -> list[Finding]:
-    """Stock validators and bestiary's rules, as one UsdValidation run, on an open stage."""
+                ignore: Iterable[str] | None = None, options: Options | None = None,
+                memo: dict | None = None) -> list[Finding]:
+    """Stock validators and bestiary's rules, as one UsdValidation run, on an open stage.
+    `memo`: the file's base.file_memo, shared by its variant combinations."""
     codes = {code for code in RULES if selected(code, select, ignore)}
     # rules may open layers or compute bounds; their own USD chatter is not a finding
     delegate = UsdUtils.CoalescingDiagnosticDelegate()
     with _LOCK:
-        CURRENT.value = options or Options()
+        CURRENT.value, CURRENT.memo = options or Options(), {} if memo is None else memo
         try:
             rows = all_findings(stage, codes)
         finally:
-            CURRENT.value = Options()
+            CURRENT.value, CURRENT.memo = Options(), {}
             delegate.TakeUncoalescedDiagnostics()
     return sorted(Finding(file, site, code, severity, message, fix)
                   for code, severity, site, message, fix in rows

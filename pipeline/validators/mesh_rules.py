@@ -26,14 +26,19 @@ def meshes(stage: Usd.Stage):
         yield UsdGeom.Mesh(prim)
 
 
-def _topology(mesh: UsdGeom.Mesh, time=None):
+def _vt_topology(mesh: UsdGeom.Mesh, time=None):
+    """The mesh's points, face counts and face indices as USD returns them, or None."""
     time = Usd.TimeCode.Default() if time is None else time
-    points = mesh.GetPointsAttr().Get(time)
-    counts = mesh.GetFaceVertexCountsAttr().Get(time)
-    indices = mesh.GetFaceVertexIndicesAttr().Get(time)
-    if points is None or counts is None or indices is None:
-        return None
-    return np.asarray(points, dtype=np.float64), np.asarray(counts), np.asarray(indices)
+    data = (mesh.GetPointsAttr().Get(time), mesh.GetFaceVertexCountsAttr().Get(time),
+            mesh.GetFaceVertexIndicesAttr().Get(time))
+    return None if any(value is None for value in data) else data
+
+
+def _valid_topology(data) -> tuple[bool, str]:
+    """UsdGeom's topology check on _vt_topology's arrays (handed over as they are: a list
+    conversion cost more than the check)."""
+    points, counts, indices = data
+    return UsdGeom.Mesh.ValidateTopology(indices, counts, len(points))
 
 
 @rule("MESH.001", Severity.FAILURE)
@@ -41,14 +46,14 @@ def topology_valid(stage: Usd.Stage):
     """Mesh topology is valid: faces of at least 3 vertices, counts summing to the index
     list, every index naming a point (4.2)."""
     for mesh in meshes(stage):
-        data = _topology(mesh)
+        data = _vt_topology(mesh)
         if data is None:
             yield (f"<{mesh.GetPath()}>", "points, faceVertexCounts or faceVertexIndices is "
                    "missing", "author all three")
             continue
-        points, counts, indices = data
-        ok, why = UsdGeom.Mesh.ValidateTopology(indices.tolist(), counts.tolist(), len(points))
+        ok, why = _valid_topology(data)
         if not ok:
+            points, counts, indices = (np.asarray(a) for a in data)
             bad = int(np.count_nonzero((indices < 0) | (indices >= len(points))))
             yield (f"<{mesh.GetPath()}>", f"topology invalid: {why} ({bad} of {len(indices)} "
                    f"indices out of range, {int(np.count_nonzero(counts < 3))} faces under 3 "
@@ -78,11 +83,11 @@ def creature_skin_sound(stage: Usd.Stage):
     for mesh in meshes(stage):
         if not is_creature_skin(mesh):
             continue
-        data = _topology(mesh)
-        if data is None or not UsdGeom.Mesh.ValidateTopology(
-                data[2].tolist(), data[1].tolist(), len(data[0]))[0]:
+        data = _vt_topology(mesh)
+        if data is None or not _valid_topology(data)[0]:
             continue   # MESH.001 reports it
-        points, counts, indices = data
+        points, counts, indices = (np.asarray(data[0], dtype=np.float64),
+                                   np.asarray(data[1]), np.asarray(data[2]))
         if mesh.GetOrientationAttr().Get() == UsdGeom.Tokens.leftHanded:
             indices = _flip(counts, indices)
         scheme = mesh.GetSubdivisionSchemeAttr().Get()

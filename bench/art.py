@@ -17,7 +17,8 @@ creatures of a built world stand on its ground and keep out of each other's way?
   full length; shorter where the legs would touch), and which gaits the runs use;
 - chains: how many body plans have two different chains (arms, necks, tails, legs) whose
   bones, as round cones of the joints' radii, go into each other at rest beyond each
-  chain's first bone (fused in the skin), by how much, and which roles;
+  chain's first bone (fused in the skin), by how much, and which roles; over the first
+  `--idle`, the same on any frame of the run and of the idle;
 - with --world, read back from the published world: the share of planted foot-frames whose
   foot joint is within 2 cm of its planted height over the terrain right under it, how far
   planted feet slide (in turns and on the straight, as fractions of the stride), and the
@@ -56,6 +57,7 @@ def main() -> None:
     own = []     # (moved over the body's length, moved over the part's own reach) per part
     clashes, strides, gaits = [], [], {}
     fused: list[tuple[float, tuple[str, str]]] = []   # per plan: worst chain overlap, roles
+    moving = []   # per plan with clips: the same over the run's frames and the idle's
     for i in range(args.count):
         doc = random_bodyplan(rng, f"r{i}")
         stages = ("genome", "skeleton", "animate") if i < args.idle else ("genome", "skeleton")
@@ -64,6 +66,9 @@ def main() -> None:
         legs = gait.find_legs(skel)
         length = float(np.ptp(skel.positions[:, 2]))
         fused.append(chain_overlap(skel, 0.1 * doc["scale"]))
+        if "animations" in art:
+            moving.append([chain_overlap(skel, 0.1 * doc["scale"], clip.world_positions)
+                           for clip in art["animations"][:2]])
         if legs:
             need = 0.02 * length if len(legs) > 2 else \
                 0.25 * min(skel.radii[j] for j, r in enumerate(skel.roles) if "foot" in r)
@@ -107,8 +112,16 @@ def main() -> None:
     overlaps = [gap for gap, _ in fused if gap > 0]
     emit("art.chains", count=len(fused), overlapping=len(overlaps),
          worst_sections=round(max(overlaps, default=0.0), 3),
-         by_roles={"-".join(k): sum(1 for gap, roles in fused if gap > 0 and roles == k)
-                   for k in sorted({roles for gap, roles in fused if gap > 0})})
+         by_roles=_by_roles(fused),
+         animated=len(moving),
+         **{f"overlapping_{clip}": sum(1 for row in moving if row[k][0] > 0)
+            for k, clip in enumerate(("run", "idle"))},
+         **{f"by_roles_{clip}": _by_roles([row[k] for row in moving])
+            for k, clip in enumerate(("run", "idle"))},
+         # fused at rest already, or only once moving
+         overlapping_moving_not_at_rest=sum(
+             1 for rest, row in zip(fused, moving, strict=False)
+             if rest[0] <= 0 and max(gap for gap, _ in row) > 0))
     clashes = np.array(clashes).reshape(-1, 3)
     emit("art.legs", count=len(clashes),
          **{f"touching_{when}": int((clashes[:, k] > 0).sum())
@@ -122,12 +135,21 @@ def main() -> None:
 CHAIN_ROLES = ("arm", "neck", "tail", "leg")
 
 
-def chain_overlap(skel, section: float) -> tuple[float, tuple[str, str]]:
+def _by_roles(found: list[tuple[float, tuple[str, str]]]) -> dict[str, int]:
+    """How many of chain_overlap's results overlap, by the two chains' roles."""
+    return {"-".join(k): sum(1 for gap, roles in found if gap > 0 and roles == k)
+            for k in sorted({roles for gap, roles in found if gap > 0})}
+
+
+def chain_overlap(skel, section: float, positions: np.ndarray | None = None
+                  ) -> tuple[float, tuple[str, str]]:
     """(how far (sections) the bones of two different chains (arms, necks, tails, legs) go
-    into each other at rest, as round cones of the joints' radii, at worst (<= 0: apart),
-    and the two chains' roles). Each chain's first bone is left out: chains that leave
-    one joint meet there in the genome."""
-    par, roles, pos, rad = skel.parents, skel.roles, skel.positions, skel.radii
+    into each other, as round cones of the joints' radii, at worst (<= 0: apart), and the
+    two chains' roles): at rest, or on the worst of the frames `positions` (f, J, 3) of a
+    clip. Each chain's first bone is left out: chains that leave one joint meet there in
+    the genome."""
+    par, roles, rad = skel.parents, skel.roles, skel.radii
+    frames = skel.positions[None] if positions is None else np.asarray(positions)
     chain = np.full(len(par), -1)
     for j in range(len(par)):
         mine = set(roles[j]) & set(CHAIN_ROLES)
@@ -138,13 +160,18 @@ def chain_overlap(skel, section: float) -> tuple[float, tuple[str, str]]:
              if chain[j] >= 0 and par[j] >= 0 and chain[par[j]] == chain[j]]
     if not bones:
         return -np.inf, ("", "")
-    t = np.linspace(0.0, 1.0, 6)[None, :, None]
-    a, b = np.array([pos[x] for x, _ in bones]), np.array([pos[y] for _, y in bones])
-    points = (a[:, None] * (1 - t) + b[:, None] * t).reshape(-1, 3)
-    radii = (np.array([rad[x] for x, _ in bones])[:, None] * (1 - t[..., 0]) +
-             np.array([rad[y] for _, y in bones])[:, None] * t[..., 0]).ravel()
-    owner = np.repeat([chain[y] for _, y in bones], t.shape[1])
-    depth = radii[:, None] + radii[None] - np.linalg.norm(points[:, None] - points[None], axis=-1)
+    t = np.linspace(0.0, 1.0, 6)[None, None, :, None]
+    a, b = frames[:, [x for x, _ in bones]], frames[:, [y for _, y in bones]]   # (f, n, 3)
+    points = (a[:, :, None] * (1 - t) + b[:, :, None] * t).reshape(len(frames), -1, 3)
+    radii = (np.array([rad[x] for x, _ in bones])[:, None] * (1 - t[0, ..., 0]) +
+             np.array([rad[y] for _, y in bones])[:, None] * t[0, ..., 0]).ravel()
+    owner = np.repeat([chain[y] for _, y in bones], t.shape[2])
+    reach = radii[:, None] + radii[None]
+    depth = np.full(reach.shape, -np.inf)
+    for start in range(0, len(points), 8):     # (8, m, m) at a time: memory stays small
+        chunk = points[start:start + 8]
+        depth = np.maximum(depth, (reach - np.linalg.norm(
+            chunk[:, :, None] - chunk[:, None], axis=-1)).max(axis=0))
     depth[owner[:, None] == owner[None]] = -np.inf
     i, k = np.unravel_index(np.argmax(depth), depth.shape)
     role = [tuple(sorted({r for r in roles[c] if r in CHAIN_ROLES}))[0] for c in (owner[i],

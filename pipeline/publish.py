@@ -6,6 +6,7 @@ validated version folder beside it:
     OUT/creatures/lizard -> .lizard.versions/3f2a9c0d1e4b5a69
     OUT/creatures/.lizard.versions/
         3f2a9c0d1e4b5a69/          the live version (named by the digest of its files)
+        3f2a9c0d1e4b5a69.keys      the keys of the builds that published it (up_to_date)
         staging-<host>-<pid>-<n>/  a build in progress
         lock                       held while a version is swapped in
 

@@ -286,12 +286,18 @@ def _leg(out: _Rows, pair: int, root: str, leg_type: str, height: float,
         out.add(f"{p}_toe", foot, (0.3, -0.15, 0.45), 0.25, ("foot",))
 
 
+SHOULDER_RADIUS = 0.5   # sections
+
+
 def _arm(out: _Rows, pair: int, root: str) -> None:
     """One mirrored arm pair from shoulder section `root`, bent, with three claws."""
     p = f"arm{pair}"
-    shoulder = out.add(f"{p}_shoulder", root, (1.3, 0.2, 0), 0.6, ("arm",), mirror=True)
+    # the shoulders of neighbouring pairs (one spine step apart) keep a fifth of a section
+    shoulder = out.add(f"{p}_shoulder", root, (1.3, 0.2, 0), SHOULDER_RADIUS, ("arm",),
+                       mirror=True)
     elbow = out.add(f"{p}_elbow", shoulder, (1.2, -1.4, 0.3), 0.45, ("arm",))
-    wrist = out.add(f"{p}_wrist", elbow, (0.3, -1.4, 0.8), 0.4, ("arm",))
+    # the forearm hangs forward less than a spine step: the pair behind keeps off this elbow
+    wrist = out.add(f"{p}_wrist", elbow, (0.3, -1.4, 0.55), 0.4, ("arm",))
     hand = out.add(f"{p}_hand", wrist, (0, -0.3, 0.55), 0.42, ("hand",))
     for c in range(3):
         out.add(f"{p}_claw{c + 1}", hand, (0.5 * (c - 1), -0.35, 0.6), 0.18, ("finger",))

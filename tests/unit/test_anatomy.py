@@ -108,3 +108,51 @@ def test_when_a_body_plan_stands_then_every_foot_meets_the_ground_on_a_sole(leg_
         assert len(resting) >= 2, (pair, feet)
         reach = np.linalg.norm(by_name[resting[-1]]["offset"])
         assert reach >= 0.5 * by_name[resting[0]]["radius"]
+
+
+def _arm_gaps(skeleton, world_positions: np.ndarray) -> float:
+    """The least gap (metres) between the arm bones (shoulder to wrist; not hands and claws)
+    of neighbouring arm pairs on one side, as round cones of the joints' radii, over the
+    frames world_positions (f, J, 3)."""
+    names, parents, radii = skeleton.names, skeleton.parents, skeleton.radii
+    limb = {"arm"}
+    owner = {}
+    for j, roles in enumerate(skeleton.roles):
+        if limb & set(roles):
+            p = parents[j]
+            owner[j] = owner[p] if p in owner else names[j]     # the arm's shoulder
+    t = np.linspace(0.0, 1.0, 5)
+    worst = np.inf
+    for pair in range(1, 4):
+        for side in "LR":
+            near = [[j for j, o in owner.items() if o == f"arm{k}_shoulder_{side}"]
+                    for k in (pair, pair + 1)]
+            bones = [[(j if parents[j] not in owner else parents[j], j) for j in arm]
+                     for arm in near]
+            if not all(bones):
+                continue
+            spheres = []
+            for arm in bones:
+                a, b = (np.array([bone[k] for bone in arm]) for k in (0, 1))
+                centres = (world_positions[:, a, None] * (1 - t[:, None])
+                           + world_positions[:, b, None] * t[:, None]).reshape(
+                    len(world_positions), -1, 3)
+                spheres.append((centres, (radii[a, None] * (1 - t) + radii[b, None] * t)
+                                .ravel()))
+            (pa, ra), (pb, rb) = spheres
+            gap = np.linalg.norm(pa[:, :, None] - pb[:, None], axis=-1) - (ra[:, None] + rb)
+            worst = min(worst, float(gap.min()))
+    return worst
+
+
+def test_when_a_body_plan_has_arm_pairs_then_neighbouring_arms_keep_apart_in_every_clip():
+    # before, neighbouring shoulders touched (0.0001 sections apart) and each forearm
+    # reached the elbow of the pair ahead: every swing of the run pressed one into the other
+    # (20 of the first 40 random plans). Hands still lie on the wrist ahead (issue 21)
+    doc = {"format": "bodyplan", "name": "ape", "leg_pairs": 1, "arm_pairs": 4,
+           "leg_type": "mammal", "torso_length": 3}
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "animate"))
+    skeleton, section = art["skeleton"], 0.1 * doc.get("scale", 1.0)
+    assert _arm_gaps(skeleton, skeleton.positions[None]) >= 0.1 * section    # at rest
+    for clip in art["animations"]:                                            # run, idle
+        assert _arm_gaps(skeleton, clip.world_positions) > 0.0, clip.name

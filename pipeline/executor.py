@@ -114,18 +114,17 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
 
 
 def published_outcome(genome, pipeline, out: Path) -> BuildOutcome | None:
-    """The outcome of a build with nothing to do: the genome's asset is published by the
-    same stage keys and its files are unchanged (publish.up_to_date); None otherwise."""
-    from bestiary.publish import up_to_date
-    from bestiary.runner import stage_keys
+    """The outcome of a build with nothing to do (runner.published_version); None when it
+    has something to do."""
+    from bestiary.runner import published_version
 
     started = time.perf_counter()
-    target = Path(out) / "creatures" / genome.name
-    version = up_to_date(target, stage_keys(genome.key, pipeline)[-1])
+    version = published_version(genome, pipeline, out)
     if version is None:
         return None
-    return BuildOutcome(genome.name, target / f"{genome.name}.usda",
-                        time.perf_counter() - started, version=version, up_to_date=True)
+    return BuildOutcome(genome.name, Path(out) / "creatures" / genome.name /
+                        f"{genome.name}.usda", time.perf_counter() - started,
+                        version=version, up_to_date=True)
 
 
 def _guarded(genome, pipeline, out, cache_dir, timeout: float | None = None,

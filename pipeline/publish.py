@@ -207,9 +207,13 @@ class Publication:
 KEYS_SUFFIX = ".keys"
 
 
+def _keys_record(version: Path) -> Path:
+    return version.parent / f"{version.name}{KEYS_SUFFIX}"
+
+
 def _record_key(version: Path, key: str) -> None:
     """Add `key` to the version's record (under the publish lock)."""
-    record = version.parent / f"{version.name}{KEYS_SUFFIX}"
+    record = _keys_record(version)
     known = record.read_text(encoding="utf-8").split() if record.is_file() else []
     if key and key not in known:
         write_text_atomic(record, "".join(f"{k}\n" for k in [*known, key][-MAX_KEYS:]))
@@ -229,9 +233,8 @@ def up_to_date(target: Path, key: str) -> Path | None:
     version = live_version(target)
     if version is None or not key:
         return None
-    record = version.parent / f"{version.name}{KEYS_SUFFIX}"
     try:
-        known = record.read_text(encoding="utf-8").split()
+        known = _keys_record(version).read_text(encoding="utf-8").split()
     except OSError:
         return None
     if key not in known or tree_digest(version)[:16] != version.name.partition("-")[0]:

@@ -128,7 +128,7 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
     out_dir = Path(out_root) / "creatures" / genome.name
     keys = stage_keys(genome.key, pipeline)
     version = up_to_date(out_dir, keys[-1]) if cache is not None else None
-    if version is not None:     # nothing to run: no stage result is yielded
+    if version is not None:     # nothing to run (published_version): no stage is yielded
         log.info("%s: up to date, %s -> %s", genome.name, out_dir, version)
         if published is not None:
             published.append(version)
@@ -143,6 +143,14 @@ def run_iter(genome, pipeline: PipelineConfig, out_root: Path,
         published.append(version)
     if cache is not None:
         cache.trim()
+
+
+def published_version(genome, pipeline: PipelineConfig, out_root: Path) -> Path | None:
+    """The live version of the genome's asset under `out_root` when the same stage keys
+    published it and its files are unchanged (what run_iter with a cache leaves as it is),
+    else None."""
+    return up_to_date(Path(out_root) / "creatures" / genome.name,
+                      stage_keys(genome.key, pipeline)[-1])
 
 
 def _new_context(genome, pipeline: PipelineConfig, out_dir: Path,

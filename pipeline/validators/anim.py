@@ -181,10 +181,13 @@ def channels_finite(stage: Usd.Stage):
     """No NaN or infinity in translations, rotations or scales on any sample."""
     memo = file_memo()
     for _, attr in _channels(stage):
-        key = ("ANIM.004", _source(attr))
-        if key not in memo or key[1] is None:
-            memo[key] = _unfinite_samples(attr)
-        bad, times = memo[key]
+        source = _source(attr)
+        if source is None:
+            bad, times = _unfinite_samples(attr)
+        else:
+            if ("ANIM.004", source) not in memo:
+                memo["ANIM.004", source] = _unfinite_samples(attr)
+            bad, times = memo["ANIM.004", source]
         if bad:
             yield (f"<{attr.GetPath()}>", f"{bad} of {times} samples hold NaN or "
                    f"infinity", "re-bake the animation")

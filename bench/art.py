@@ -32,6 +32,7 @@ import argparse
 import numpy as np
 
 from bench.common import emit
+from bestiary.geometry.clearance import chain_overlap
 
 
 def main() -> None:
@@ -132,51 +133,10 @@ def main() -> None:
          gaits=dict(sorted(gaits.items())))
 
 
-CHAIN_ROLES = ("arm", "neck", "tail", "leg")
-
-
 def _by_roles(found: list[tuple[float, tuple[str, str]]]) -> dict[str, int]:
     """How many of chain_overlap's results overlap, by the two chains' roles."""
     return {"-".join(k): sum(1 for gap, roles in found if gap > 0 and roles == k)
             for k in sorted({roles for gap, roles in found if gap > 0})}
-
-
-def chain_overlap(skel, section: float, positions: np.ndarray | None = None
-                  ) -> tuple[float, tuple[str, str]]:
-    """(how far (sections) the bones of two different chains (arms, necks, tails, legs) go
-    into each other, as round cones of the joints' radii, at worst (<= 0: apart), and the
-    two chains' roles): at rest, or on the worst of the frames `positions` (f, J, 3) of a
-    clip. Each chain's first bone is left out: chains that leave one joint meet there in
-    the genome."""
-    par, roles, rad = skel.parents, skel.roles, skel.radii
-    frames = skel.positions[None] if positions is None else np.asarray(positions)
-    chain = np.full(len(par), -1)
-    for j in range(len(par)):
-        mine = set(roles[j]) & set(CHAIN_ROLES)
-        if mine:
-            p = par[j]
-            chain[j] = chain[p] if p >= 0 and chain[p] >= 0 and mine & set(roles[p]) else j
-    bones = [(par[j], j) for j in range(len(par))
-             if chain[j] >= 0 and par[j] >= 0 and chain[par[j]] == chain[j]]
-    if not bones:
-        return -np.inf, ("", "")
-    t = np.linspace(0.0, 1.0, 6)[None, None, :, None]
-    a, b = frames[:, [x for x, _ in bones]], frames[:, [y for _, y in bones]]   # (f, n, 3)
-    points = (a[:, :, None] * (1 - t) + b[:, :, None] * t).reshape(len(frames), -1, 3)
-    radii = (np.array([rad[x] for x, _ in bones])[:, None] * (1 - t[0, ..., 0]) +
-             np.array([rad[y] for _, y in bones])[:, None] * t[0, ..., 0]).ravel()
-    owner = np.repeat([chain[y] for _, y in bones], t.shape[2])
-    reach = radii[:, None] + radii[None]
-    depth = np.full(reach.shape, -np.inf)
-    for start in range(0, len(points), 8):     # (8, m, m) at a time: memory stays small
-        chunk = points[start:start + 8]
-        depth = np.maximum(depth, (reach - np.linalg.norm(
-            chunk[:, :, None] - chunk[:, None], axis=-1)).max(axis=0))
-    depth[owner[:, None] == owner[None]] = -np.inf
-    i, k = np.unravel_index(np.argmax(depth), depth.shape)
-    role = [tuple(sorted({r for r in roles[c] if r in CHAIN_ROLES}))[0] for c in (owner[i],
-                                                                                  owner[k])]
-    return float(depth[i, k]) / section, tuple(sorted(role))
 
 
 def world_measures(path: str) -> None:

@@ -85,16 +85,19 @@ NECK_PITCHES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
 
 def expand_bodyplan(plan: dict, section_length: float = 0.1) -> list[dict]:
     """Skeleton genome rows (with `mirror` marks) for a checked body plan document: the
-    first posture, necks raised through NECK_PITCHES, in which it stands (the last one
-    tried when none does)."""
-    for pitch in NECK_PITCHES:
-        rows, standing = _expand(plan, section_length, pitch)
-        if standing:
-            break
+    first posture, necks raised through NECK_PITCHES, in which it stands with its front legs
+    FRONT_GAP clear of the arms and necks, else the first in which it stands at all (the
+    last one tried when none does)."""
+    for front_gap in (FRONT_GAP, 0.0):    # the legs clear of the arms, unless it cannot stand
+        for pitch in NECK_PITCHES:
+            rows, standing = _expand(plan, section_length, pitch, front_gap)
+            if standing:
+                return rows
     return rows
 
 
-def _expand(plan: dict, section_length: float, pitch: float) -> tuple[list[dict], bool]:
+def _expand(plan: dict, section_length: float, pitch: float, front_gap: float
+            ) -> tuple[list[dict], bool]:
     heads = plan.get("heads", 1)
     tails = plan.get("tails", 1)
     leg_pairs = plan.get("leg_pairs", 2)
@@ -112,7 +115,10 @@ def _expand(plan: dict, section_length: float, pitch: float) -> tuple[list[dict]
         torso_len = max(torso_len, 2)   # keep the front legs clear of the back legs
     if leg_type == "insect" and arm_pairs:
         torso_len = max(torso_len, 3)   # keep arms clear of the insect legs (Parsley)
-    front_sections = max(torso_len, arm_pairs - 1)
+    if heads > 1 and not arm_pairs:    # the front legs FRONT_GAP behind the necks' fan
+        torso_len = max(torso_len, 3 if legs_at_chest else 1)
+    # a spine joint for each arm pair, and room for the front legs FRONT_GAP behind the last
+    front_sections = max(torso_len, arm_pairs)
 
     # Spine: pelvis (root) forward to the chest.
     spine = [out.add("pelvis", None, (0, height, 0), 1.1, ("spine",))]
@@ -135,9 +141,14 @@ def _expand(plan: dict, section_length: float, pitch: float) -> tuple[list[dict]
         _neck_and_head(out, n, heads, chest, neck_len, pitch)
     for n in range(tails):
         _tail(out, n, tails, rear, tail_len, tail_type)
-    # the spine joints a leg pair may hang from, rear to front: not those with arms
+    # the spine joints a leg pair may hang from, rear to front: not those with arms, nor
+    # those FRONT_GAP short of the last shoulder (or of the chest under a fan of necks)
     free = [*back[::-1], *spine[:len(spine) - arm_pairs]] or [spine[0]]
-    placed, standing = stand(out.rows, free, leg_pairs, leg_type)
+    taken = spine[-arm_pairs] if arm_pairs else (chest if heads > 1 else None)
+    if taken is not None:
+        z, _ = body_z(out.rows)
+        free = [j for j in free if z[taken] - z[j] >= front_gap * s - 1e-9] or free
+    placed = stand(out.rows, free, leg_pairs, leg_type)
     heights = joint_heights(out.rows)
     body = list(out.rows)
 
@@ -160,7 +171,20 @@ def _expand(plan: dict, section_length: float, pitch: float) -> tuple[list[dict]
                                  MAX_RAKE[leg_type]))
             placed = [(root, rake)]
             rows = with_legs(placed)
-    return rows, standing
+    return rows, stands(rows, placed, leg_type)
+
+
+def stands(rows: list[dict], placed: list[tuple[str, float]], leg_type: str) -> bool:
+    """Whether the soles of the leg pairs `placed` (stand's answer) lie around the centre of
+    mass of `rows` (the whole body, legs included), front to back: half STAND_MARGIN
+    ahead of it and behind it (one pair: under it)."""
+    s = rows[0]["radius"] / 1.1
+    z, centre = body_z(rows)
+    com = centre / s
+    feet = [z[root] / s + rake + SOLE_AHEAD[leg_type] for root, rake in placed]
+    if len(feet) == 1:
+        return abs(feet[0] - com) < 0.15
+    return feet[0] >= com + 0.5 * STAND_MARGIN and feet[-1] <= com - 0.5 * STAND_MARGIN
 
 
 STAND_MARGIN = 1.0      # sections the centre of mass keeps inside the feet's polygon
@@ -168,14 +192,17 @@ STAND_MARGIN = 1.0      # sections the centre of mass keeps inside the feet's po
 SOLE_AHEAD = {"mammal": 0.55, "insect": 0.3}
 MAX_RAKE = {"mammal": 3.0, "insect": 3.0}   # sections a foot may sit ahead or behind its hip
 HIP_GAP = 2.0           # sections between neighbouring hips on one side, front to back
+# sections from the front legs' hips back from the last shoulder, or from the chest where a
+# fan of necks leaves it: the thigh swings forward in the run as the upper arm swings back
+FRONT_GAP = 2.4
 
 
 def stand(rows: list[dict], free: list[str], pairs: int, leg_type: str
-          ) -> tuple[list[tuple[str, float]], bool]:
+          ) -> list[tuple[str, float]]:
     """(spine joint, rake in sections) for each leg pair, front pair first: feet spread so
-    the body's centre of mass lies STAND_MARGIN inside them, front to back (one pair: under
-    it); and whether the feet reach that. `free` lists the spine joints legs may hang
-    from, rear to front."""
+    the centre of mass of the body `rows` (no legs yet) lies STAND_MARGIN inside them, front
+    to back (one pair: under it), as far as the rakes reach (`stands` tells). `free` lists
+    the spine joints legs may hang from, rear to front."""
     s = rows[0]["radius"] / 1.1          # metres per section (the pelvis is 1.1 sections)
     z, centre = body_z(rows)
     z_free = np.array([z[name] for name in free]) / s
@@ -197,11 +224,7 @@ def stand(rows: list[dict], free: list[str], pairs: int, leg_type: str
         rake = float(np.clip(target - z_free[choice] - SOLE_AHEAD[leg_type],
                              -MAX_RAKE[leg_type], MAX_RAKE[leg_type]))
         placed.append((free[choice], rake))
-    feet = np.array([z_free[free.index(root)] + rake + SOLE_AHEAD[leg_type]
-                     for root, rake in placed])
-    standing = (abs(feet[0] - com) < 0.15 if pairs == 1 else
-                feet[0] >= com + 0.5 * STAND_MARGIN and feet[-1] <= com - 0.5 * STAND_MARGIN)
-    return placed, bool(standing)
+    return placed
 
 
 def _hips_apart(z_free: np.ndarray, wanted: np.ndarray, max_rake: float) -> list[int]:
@@ -324,6 +347,10 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
 # the spiral's angle from one joint of a curl to the next: its squash and shrinking radius
 # make a joint turn up to 1.5 times that, under 30 degrees
 CURL_STEP = math.radians(19.0)
+CURL_SMALLEST = 0.45    # the least size of a curl against its full loop (8.4 sections
+# long): its inner turn (0.54 sections) still clears the tip's radius
+CURL_BEHIND = 0.5       # sections a monkey's curl keeps behind its tail's root
+CURL_DROP = 0.3         # sections a monkey's curl may come down below where it began
 
 
 def tail_points(n: int, total: int, sections: int, tail_type: str) -> np.ndarray:
@@ -357,7 +384,23 @@ def tail_points(n: int, total: int, sections: int, tail_type: str) -> np.ndarray
         angles = np.linspace(0.0, 1.6 * math.pi, steps + 1)
         radii = a + b * (angles[::-1] / (1.6 * math.pi)) ** (1 / c)
         spiral = np.stack([np.zeros_like(angles), radii * np.sin(angles),
-                           -sign * radii * (np.cos(angles) - 1.0) * 0.8 - radii * 0.0], axis=1)
+                           -sign * radii * (np.cos(angles) - 1.0) * 0.8], axis=1)
+        if sign > 0:
+            # a monkey's curl, which comes forward over the back, ends CURL_BEHIND behind
+            # the tail's root, clear of the rump and the thighs beside it: a smaller loop
+            # (down to CURL_SMALLEST), and where that is not enough, a hook that stops
+            # short of the loop; and it stops before it comes down CURL_DROP past where it
+            # began, onto the tail's own straight run
+            room = -position[2] - CURL_BEHIND
+            spiral *= float(np.clip(room / spiral[:, 2].max(), CURL_SMALLEST, 1.0))
+            past = (spiral[:, 2] > room) | (spiral[:, 1] < -CURL_DROP)
+            if past.any():
+                spiral = spiral[:max(int(np.argmax(past)), curl + 1)]
+        # a fan's curls turn out along their fan angles (the middle one straight up, the
+        # outer ones out to the sides), so neighbouring loops part instead of lying side
+        # by side a tail's width apart
+        up = np.array([math.cos(theta), math.sin(theta)]) if total > 1 else np.array([0., 1.])
+        spiral = np.stack([spiral[:, 1] * up[0], spiral[:, 1] * up[1], spiral[:, 2]], axis=1)
         start = position - spiral[0]
         for point in spiral[1:]:
             points.append(start + point + np.array([lateral * 0.3, 0, 0]))
@@ -369,10 +412,23 @@ TAIL_ROOT_SPACING = 1.35   # sections between neighbouring tails' first joints: 
 # radii (0.6 each) with room, so a fan of tails leaves the body apart, not webbed together
 
 
+TAIL_RADIUS = 0.6       # sections, at a tail's root; half that at its tip
+TAILS_ON_RUMP = 3       # a fan of more tails is thinner, so it still fits across the rump
+TAIL_THINNEST = 0.6     # ... down to this share of TAIL_RADIUS (tips as thin as claws)
+
+
+def tail_thickness(total: int) -> float:
+    """The share of TAIL_RADIUS (and of TAIL_ROOT_SPACING) for a fan of `total` tails: a wide
+    fan of full-width tails would leave the body three or four sections out to the sides,
+    on bars of skin, right where the rear legs swing."""
+    return float(np.clip(TAILS_ON_RUMP / max(total, 1), TAIL_THINNEST, 1.0))
+
+
 def tail_root(n: int, total: int) -> np.ndarray:
     """(3,) where tail n of `total` leaves the pelvis, in sections from the root joint: its
     rear, and for a fan, spread across it (fan_roots)."""
-    return np.array([0.0, 0.1, -0.9]) + fan_roots(total, TAIL_ROOT_SPACING)[n]
+    spacing = TAIL_ROOT_SPACING * tail_thickness(total)
+    return np.array([0.0, 0.1, -0.9]) + fan_roots(total, spacing)[n]
 
 
 NECK_ROOT_SPACING = 1.25   # sections between neighbouring necks' first joints (radii 0.55)
@@ -411,7 +467,7 @@ def _tail(out: _Rows, n: int, total: int, root: str, sections: int, tail_type: s
     shape = np.diff(np.vstack([np.zeros(3), points + start]), axis=0)   # segments (k, 3)
     position, parent = np.zeros(3), root
     for k, segment in enumerate(shape):
-        radius = 0.6 - 0.3 * k / max(len(shape) - 1, 1)
+        radius = TAIL_RADIUS * tail_thickness(total) * (1.0 - 0.5 * k / max(len(shape) - 1, 1))
         lowest = radius + TAIL_CLEARANCE - base            # lowest height, from the root
         if position[1] + segment[1] < lowest:
             # re-aim the segment backwards along the ground, keeping its length

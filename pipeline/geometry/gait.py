@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bestiary.geometry.clearance import chain_samples, depth_between
 from bestiary.geometry.rotations import align, axis_angle, quaternions
 from bestiary.geometry.skeleton import Skeleton, first_of_role, joint_depths
 
@@ -258,6 +259,7 @@ class _RunSearch:
 
     def clip(self, share: float) -> Clip:
         plan, stance, length = self._plan(share, self.params)
+        hold_arms_clear(self.skeleton, plan, self.legs)
         clip = bake_tails_up(self.skeleton, plan, self.legs, "run", self.gait,
                               self.params.fps, self.cycle)
         clip.root_motion = np.array([0.0, 0.0, length])
@@ -476,6 +478,55 @@ def _fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
         if crouch is not None:
             return float(length), max(crouch, 0.0)
     return 0.1 * stride, max_crouch
+
+
+ARM_ROOM = 0.05             # sections the arms keep from the legs in the run
+ARM_RAISE_MAX = math.radians(45.0)
+
+
+def hold_arms_clear(skeleton: Skeleton, plan: Plan, legs: list[Leg]) -> None:
+    """Add to `plan` a steady raise of every arm out from the body at its shoulder, the
+    same angle for all (bisected to under a degree, at most ARM_RAISE_MAX), the least
+    that keeps the arms' bones ARM_ROOM sections out of the legs' on every frame (where
+    none does, the one of a few that comes nearest): the run's crouch lowers the arms
+    onto knees that come up and forward in the swing. Nothing when they keep apart."""
+    arms = first_of_role(skeleton, "arm")
+    samples = chain_samples(skeleton)
+    if not arms or not legs or samples is None:
+        return
+    is_arm, is_leg = samples.role == "arm", samples.role == "leg"
+    section = float(skeleton.radii[int(np.flatnonzero(skeleton.parents < 0)[0])]) / 1.1
+    joints = set()
+    for j in {*samples.start[is_arm | is_leg], *samples.end[is_arm | is_leg]}:
+        while j >= 0 and j not in joints:
+            joints.add(int(j))
+            j = int(skeleton.parents[j])
+    n_frames = len(plan.root_offset)
+
+    def raised(angle: float) -> Plan:
+        trial = dataclasses.replace(plan, sway={j: list(v) for j, v in plan.sway.items()})
+        for j in arms:        # out and up, on either side
+            side = 1.0 if skeleton.positions[j][0] >= 0 else -1.0
+            trial.add(j, [0.0, 0.0, side], np.full(n_frames, angle))
+        return trial
+
+    def depth(angle: float) -> float:
+        world_p = _pose(skeleton, raised(angle), legs, joints)[1]
+        return depth_between(samples, world_p, is_arm, is_leg)[0] + ARM_ROOM * section
+
+    if depth(0.0) <= 0.0:
+        return
+    steps = np.linspace(0.0, ARM_RAISE_MAX, 4)[1:]
+    depths = [depth(a) for a in steps]
+    if min(depths) > 0.0:      # not even ARM_RAISE_MAX clears them: as near as it gets
+        plan.sway = raised(float(steps[int(np.argmin(depths))])).sway
+        return
+    k = next(i for i, d in enumerate(depths) if d <= 0.0)
+    low, high = (float(steps[k - 1]) if k else 0.0), float(steps[k])
+    while high - low > math.radians(1.0):
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if depth(mid) <= 0.0 else (mid, high)
+    plan.sway = raised(high).sway
 
 
 TAIL_ROOM = 0.25   # sections a swaying tail keeps above the ground (less, if it rests lower)

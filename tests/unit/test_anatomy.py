@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from bestiary.genome.bodyplan import expand_bodyplan, tail_points
+from bestiary.evolution import GateConfig, gate
+from bestiary.genome.bodyplan import expand_bodyplan, random_bodyplan, tail_points
 from bestiary.genome.formats import check_genome
 from bestiary.geometry.coats import mouth_bones, mouth_line
 from bestiary.runner import run_artifacts
@@ -156,3 +157,86 @@ def test_when_a_body_plan_has_arm_pairs_then_neighbouring_arms_keep_apart_in_eve
     assert _arm_gaps(skeleton, skeleton.positions[None]) >= 0.1 * section    # at rest
     for clip in art["animations"]:                                            # run, idle
         assert _arm_gaps(skeleton, clip.world_positions) > 0.0, clip.name
+
+
+@pytest.mark.parametrize("total", [1, 2, 7])
+@pytest.mark.parametrize("sections", [2, 3, 4, 5, 8, 9, 20])
+def test_when_a_monkey_tail_curls_then_the_curl_stays_behind_its_root(sections, total):
+    # before, every curl was the same 8.4-section loop: a 2-section tail came 2 sections
+    # forward of its root, through the rump and the thighs
+    from bestiary.genome.bodyplan import CURL_BEHIND
+
+    for n in range(total):
+        points = tail_points(n, total, sections, "monkey")
+        assert points[:, 2].max() <= -CURL_BEHIND + 1e-9
+
+
+def test_when_random_monkey_tails_curl_then_no_curl_comes_down_onto_its_own_tail():
+    # before, the loop's end came down onto the tail's own straight run: the evolution
+    # gate found joints of one tail in each other on 75 of 162 curled random plans
+    rng = np.random.default_rng(1)
+    curled = 0
+    for i in range(200):
+        doc = random_bodyplan(rng, f"r{i}")
+        if doc["tail_type"] == "monkey" and doc["tails"] and doc["tail_length"] >= 2:
+            curled += 1
+            reasons = gate(expand_bodyplan(doc), GateConfig()).reasons
+            assert not [r for r in reasons if "tail" in r and "interpenetrate" in r], reasons
+    assert curled > 20
+
+
+@pytest.mark.parametrize("plan", [
+    {"arm_pairs": 2, "leg_pairs": 2, "leg_type": "mammal", "torso_length": 4},
+    {"arm_pairs": 1, "leg_pairs": 1, "leg_type": "mammal", "torso_length": 0},
+    {"heads": 4, "leg_pairs": 2, "leg_type": "insect", "torso_length": 2},
+])
+def test_when_arms_or_a_fan_of_necks_lead_then_the_front_legs_hang_front_gap_behind(plan):
+    # before, the front legs hung one spine step (1.2 sections) behind the last shoulder
+    # or under the necks' fan: thigh and upper arm (or neck) met at rest or in the run
+    from bestiary.genome.bodyplan import FRONT_GAP, body_z
+
+    rows = expand_bodyplan({"format": "bodyplan", "name": "front", **plan})
+    z, _ = body_z(rows)
+    parent = {row["name"]: row.get("parent") for row in rows}
+    section = rows[0]["radius"] / 1.1
+    ahead = [parent[name] for name in parent if name.endswith("_shoulder")] or \
+        [parent[name] for name in parent if name.startswith("neck") and name.endswith("_1")]
+    hip = parent["leg1_hip"]
+    assert min(z[a] for a in ahead) - z[hip] >= FRONT_GAP * section - 1e-9
+
+
+def test_when_random_body_plans_are_grown_then_their_chains_keep_apart_at_rest():
+    # before: 20 of the first 100 had two chains in each other (rear shoulders on insect
+    # thighs, necks' fans on the front legs, monkey curls on each other and on the rump)
+    from bestiary.geometry.clearance import chain_overlap
+
+    rng = np.random.default_rng(1)
+    for i in range(60):
+        doc = random_bodyplan(rng, f"r{i}")
+        depth, roles = chain_overlap(_skeleton(doc), 0.1 * doc["scale"])
+        assert depth <= 0.0, (i, roles, depth)
+
+
+@pytest.mark.parametrize("plan", [
+    # random plans 12 and 20 of seed 1 and a small centaur: in the run, the crouch lowered
+    # the arms onto knees coming up and forward in the swing (0.52 and 0.58 sections deep)
+    {"heads": 5, "tails": 6, "leg_pairs": 2, "arm_pairs": 2, "neck_length": 12,
+     "torso_length": 18, "tail_length": 0, "leg_type": "mammal", "tail_type": "monkey",
+     "scale": 1.519},
+    {"heads": 3, "tails": 3, "leg_pairs": 4, "arm_pairs": 3, "neck_length": 15,
+     "torso_length": 12, "tail_length": 7, "leg_type": "mammal", "tail_type": "dog",
+     "scale": 0.968},
+    {"heads": 1, "tails": 1, "leg_pairs": 2, "arm_pairs": 1, "neck_length": 3,
+     "torso_length": 4, "tail_length": 5, "leg_type": "mammal", "tail_type": "dog"},
+])
+def test_when_a_creature_with_arms_runs_then_its_arms_keep_out_of_its_legs(plan):
+    from bestiary.geometry.clearance import chain_samples, depth_between
+
+    doc = {"format": "bodyplan", "name": "runner", **plan}
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "animate"))
+    skeleton, section = art["skeleton"], 0.1 * doc.get("scale", 1.0)
+    samples = chain_samples(skeleton)
+    for clip in art["animations"]:                                            # run, idle
+        depth, _, _ = depth_between(samples, clip.world_positions, samples.role == "arm",
+                                    samples.role == "leg")
+        assert depth <= 0.0, (clip.name, depth / section)

@@ -1,0 +1,93 @@
+"""Clearance between a creature's chains (arms, necks, tails, legs): do two chains that do not
+meet in the genome go into each other, as round cones of the joints' radii, at rest or on
+some frame of a clip? Positions in metres; depths in sections (the body plan's unit).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bestiary.geometry.skeleton import Skeleton
+
+CHAIN_ROLES = ("arm", "neck", "tail", "leg")
+
+
+@dataclass(frozen=True)
+class ChainSamples:
+    """Points along the bones of every chain, each chain's first bone left out (chains that
+    leave one joint meet there in the genome): point i lies `t[i]` of the way from joint
+    `start[i]` to joint `end[i]` with radius `radius[i]` (metres), on chain `owner[i]`
+    (the chain's first joint) of role `role[i]`. Arrays of shape (n,)."""
+    start: np.ndarray
+    end: np.ndarray
+    t: np.ndarray
+    radius: np.ndarray
+    owner: np.ndarray
+    role: np.ndarray
+
+    def points(self, positions: np.ndarray) -> np.ndarray:
+        """(f, n, 3) the points on frames `positions` (f, J, 3)."""
+        t = self.t[None, :, None]
+        return positions[:, self.start] * (1.0 - t) + positions[:, self.end] * t
+
+
+def chain_samples(skel: Skeleton, per_bone: int = 6) -> ChainSamples | None:
+    """ChainSamples of the skeleton's arms, necks, tails and legs (None without any bone
+    beyond a chain's first)."""
+    par, roles, rad = skel.parents, skel.roles, skel.radii
+    chain = np.full(len(par), -1)
+    for j in range(len(par)):
+        mine = set(roles[j]) & set(CHAIN_ROLES)
+        if mine:
+            p = par[j]
+            chain[j] = chain[p] if p >= 0 and chain[p] >= 0 and mine & set(roles[p]) else j
+    bones = [(par[j], j) for j in range(len(par))
+             if chain[j] >= 0 and par[j] >= 0 and chain[par[j]] == chain[j]]
+    if not bones:
+        return None
+    a, b = (np.array([bone[k] for bone in bones]) for k in (0, 1))
+    t = np.tile(np.linspace(0.0, 1.0, per_bone), len(bones))
+    start, end = np.repeat(a, per_bone), np.repeat(b, per_bone)
+    owner = chain[end]
+    role = np.array([sorted({r for r in roles[c] if r in CHAIN_ROLES})[0] for c in owner])
+    return ChainSamples(start, end, t, rad[start] * (1.0 - t) + rad[end] * t, owner, role)
+
+
+def depth_between(samples: ChainSamples, positions: np.ndarray, a: np.ndarray,
+                  b: np.ndarray) -> tuple[float, int, int]:
+    """(how far (metres) a point of the samples picked by mask `a` goes into one of a
+    different chain picked by mask `b`, at worst over the frames `positions` (f, J, 3);
+    <= 0: apart; -inf when nothing is compared, and the two points' indices)."""
+    ia, ib = np.flatnonzero(a), np.flatnonzero(b)
+    if not len(ia) or not len(ib):
+        return -np.inf, -1, -1
+    points = samples.points(positions)
+    pa, pb = points[:, ia], points[:, ib]
+    reach = samples.radius[ia][:, None] + samples.radius[ib][None]
+    other = samples.owner[ia][:, None] != samples.owner[ib][None]
+    depth = np.full(reach.shape, -np.inf)
+    for start in range(0, len(points), 8):     # (8, m, n) at a time: memory stays small
+        chunk = np.linalg.norm(pa[start:start + 8, :, None] - pb[start:start + 8, None],
+                               axis=-1)
+        depth = np.maximum(depth, (reach - chunk).max(axis=0))
+    depth[~other] = -np.inf
+    i, k = np.unravel_index(np.argmax(depth), depth.shape)
+    return float(depth[i, k]), int(ia[i]), int(ib[k])
+
+
+def chain_overlap(skel: Skeleton, section: float, positions: np.ndarray | None = None
+                  ) -> tuple[float, tuple[str, str]]:
+    """(how far (sections) the bones of two different chains (arms, necks, tails, legs) go
+    into each other, as round cones of the joints' radii, at worst (<= 0: apart), and the
+    two chains' roles): at rest, or on the worst of the frames `positions` (f, J, 3) of a
+    clip. Each chain's first bone is left out: chains that leave one joint meet there in
+    the genome."""
+    samples = chain_samples(skel)
+    if samples is None:
+        return -np.inf, ("", "")
+    frames = skel.positions[None] if positions is None else np.asarray(positions)
+    every = np.ones(len(samples.t), dtype=bool)
+    depth, i, k = depth_between(samples, frames, every, every)
+    return depth / section, tuple(sorted((str(samples.role[i]), str(samples.role[k]))))

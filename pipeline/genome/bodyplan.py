@@ -8,13 +8,15 @@ The creature faces +Z with +Y up, so its left is +X. Every length is in "section
   the pelvis and behind it): the centre of mass, from the volumes of the bones' round cones,
   must lie inside the polygon of the feet with a margin. The front pair goes to the spine
   joint nearest ahead of it, the rear pair to the one nearest behind it (with one pair:
-  under it) and the others evenly between, never on a joint that carries arms; what the
-  spine cannot give, the legs take up by raking forward or back (`stand`);
+  under it) and the others evenly between, never on a joint that carries arms nor within
+  FRONT_GAP of the last shoulder or a fan of necks; what the spine cannot give, the legs
+  take up by raking forward or back (`stand`);
 - mammal legs go nearly straight down with a bend, insect legs slope up, then down;
 - arms hang from shoulder sections at the front of the torso and end in three claws;
 - necks and tails fan out at theta = pi (n + 1) / (tot + 1) in the plane across the body;
 - monkey and cat tails curl on an Archimedean spiral r = a + b theta^(1/c), forwards for
-  monkeys and backwards for cats; horse tails hang, dog tails rise;
+  monkeys (ending behind the rump) and backwards for cats, a fan's curls turned out along
+  their fan angles; wide fans of tails are thinner; horse tails hang, dog tails rise;
 - necks grow until several heads no longer clip.
 """
 

@@ -467,6 +467,10 @@ def _tail(out: _Rows, n: int, total: int, root: str, sections: int, tail_type: s
     start = tail_root(n, total)          # leave the pelvis sphere at its rear
     base = joint_heights(out.rows)[root] / out.s        # the root's height, sections
     shape = np.diff(np.vstack([np.zeros(3), points + start]), axis=0)   # segments (k, 3)
+    if len(shape) == 1:
+        # a stub gets a tip half a section on: a sway turns a joint's children, so a tail
+        # of one joint cannot wag
+        shape = np.array([shape[0], 0.5 * (points[0] / np.linalg.norm(points[0]))])
     position, parent = np.zeros(3), root
     for k, segment in enumerate(shape):
         radius = TAIL_RADIUS * tail_thickness(total) * (1.0 - 0.5 * k / max(len(shape) - 1, 1))

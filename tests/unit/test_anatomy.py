@@ -240,3 +240,20 @@ def test_when_a_creature_with_arms_runs_then_its_arms_keep_out_of_its_legs(plan)
         depth, _, _ = depth_between(samples, clip.world_positions, samples.role == "arm",
                                     samples.role == "leg")
         assert depth <= 0.0, (clip.name, depth / section)
+
+
+def test_when_a_tail_is_one_section_then_it_still_wags_in_the_idle():
+    # before, a one-section tail was one joint: the idle's sway turns a joint's children,
+    # so it had none to turn (4 stub tails of a random plan moved 13 % of their reach)
+    doc = {"format": "bodyplan", "name": "stub", "tails": 4, "tail_length": 1,
+           "tail_type": "monkey", "leg_pairs": 3, "torso_length": 13}
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "animate"))
+    skeleton = art["skeleton"]
+    idle = next(clip for clip in art["animations"] if clip.name == "idle")
+    for n in range(1, 5):
+        tail = [j for j, name in enumerate(skeleton.names) if name.startswith(f"tail{n}_")]
+        assert len(tail) == 2
+        base = skeleton.positions[skeleton.parents[tail[0]]]
+        reach = np.linalg.norm(skeleton.positions[tail] - base, axis=1).max()
+        moved = np.linalg.norm(np.ptp(idle.world_positions[:, tail], axis=0), axis=1).max()
+        assert moved >= 0.15 * reach, (n, moved / reach)

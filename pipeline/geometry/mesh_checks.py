@@ -213,59 +213,105 @@ def touching_vertex_faces(points: np.ndarray, triangles: np.ndarray,
     return np.flatnonzero(flagged[tris].any(axis=1))
 
 
+PAIR_CHUNK = 1 << 18   # candidate pairs tested at once: memory stays bounded (about 250 MB)
+BIG_CELLS = 4          # a triangle wider than this many grid cells is paired apart
+
+
 def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray,
                             among: np.ndarray | None = None) -> np.ndarray:
     """Indices of triangles that cross or touch a triangle they share no vertex with, or
     lap over a triangle they share one corner with (a fold in a fan). With `among` (k,)
     triangle indices, only pairs of those are tested (the faces a faster test suspects).
 
-    Broad phase: a uniform grid over triangle bounding boxes. Narrow phase: each edge of one
-    triangle against the other triangle (Moller-Trumbore), both ways, edges and corners
-    included; coplanar contact is not counted.
+    Broad phase: a uniform grid over triangle bounding boxes, cells about as wide as most
+    triangles; the few triangles much wider than a cell (a point flung far off by a corrupt
+    file) are paired by their boxes instead. Narrow phase: each edge of one triangle against
+    the other triangle (Moller-Trumbore), both ways, edges and corners included; coplanar
+    contact is not counted. Candidate pairs go through in chunks of PAIR_CHUNK, so memory
+    stays bounded however the triangles crowd.
     """
     if among is not None:
         among = np.asarray(among, dtype=np.int64)
         return among[self_intersecting_faces(points, triangles[among])]
-    t = len(triangles)
-    if t < 2:
+    if len(triangles) < 2:
         return np.zeros(0, dtype=np.int64)
     c = points[triangles]                                        # (t, 3, 3)
     lo, hi = c.min(axis=1), c.max(axis=1)
+    hits = [np.zeros(0, dtype=np.int64)]
+    for a, b in _candidate_pairs(lo, hi):
+        hits.append(_crossing_pairs(a, b, triangles, c))
+    return unique(np.concatenate(hits))
+
+
+def _candidate_pairs(lo: np.ndarray, hi: np.ndarray):
+    """Chunks (a, b) of triangle index pairs, a < b, whose boxes (lo, hi (t, 3)) overlap:
+    every such pair at least once, each chunk at most PAIR_CHUNK long."""
+    t = len(lo)
     extent = (hi - lo).max(axis=1)
-    # Cells about one triangle wide, so a triangle touches at most 2 x 2 x 2 cells; a few
-    # outliers may span more.
-    cell = max(float(np.percentile(extent, 90)), float(extent.max()) / 4.0, 1e-12)
+    size = float(np.ptp(np.concatenate([lo, hi]), axis=0).max())
+    # cells about one triangle wide, so a triangle touches at most 2 x 2 x 2 cells
+    cell = max(float(np.percentile(extent, 90)), 1e-9 * size, 1e-12)
+    big = extent > BIG_CELLS * cell
+    small = np.flatnonzero(~big)
     base = lo.min(axis=0)
-    ilo = np.floor((lo - base) / cell).astype(np.int64)
-    span = np.floor((hi - base) / cell).astype(np.int64) - ilo + 1
-    dims = ilo.max(axis=0) + span.max(axis=0) + 1
+    ilo = np.floor((lo[small] - base) / cell).astype(np.int64)
+    span = np.floor((hi[small] - base) / cell).astype(np.int64) - ilo + 1
+    dims = ilo.max(axis=0, initial=0) + span.max(axis=0, initial=1) + 1
     tri_ids, cell_ids = [], []
-    for ox in range(int(span[:, 0].max())):
-        for oy in range(int(span[:, 1].max())):
-            for oz in range(int(span[:, 2].max())):
+    for ox in range(int(span[:, 0].max(initial=0))):
+        for oy in range(int(span[:, 1].max(initial=0))):
+            for oz in range(int(span[:, 2].max(initial=0))):
                 inside = (span[:, 0] > ox) & (span[:, 1] > oy) & (span[:, 2] > oz)
                 cells = ilo[inside] + (ox, oy, oz)
-                tri_ids.append(np.flatnonzero(inside))
+                tri_ids.append(small[inside])
                 cell_ids.append((cells[:, 0] * dims[1] + cells[:, 1]) * dims[2] + cells[:, 2])
-    tri, cid = np.concatenate(tri_ids), np.concatenate(cell_ids)
+    tri = np.concatenate(tri_ids) if tri_ids else np.zeros(0, dtype=np.int64)
+    cid = np.concatenate(cell_ids) if cell_ids else np.zeros(0, dtype=np.int64)
     order = np.argsort(cid, kind="stable")
     cid, tri = cid[order], tri[order]
-    starts = np.flatnonzero(np.r_[True, cid[1:] != cid[:-1]])
+    starts = np.flatnonzero(np.r_[True, cid[1:] != cid[:-1]]) if len(cid) else cid
     sizes = np.diff(np.r_[starts, len(cid)])
-    keys = []
-    for size in unique(sizes[sizes > 1]):
-        groups = tri[starts[sizes == size][:, None] + np.arange(size)]   # (g, size)
-        i, j = np.triu_indices(size, 1)
-        lo_id = np.minimum(groups[:, i], groups[:, j]).ravel()
-        hi_id = np.maximum(groups[:, i], groups[:, j]).ravel()
-        keys.append(lo_id * t + hi_id)
-    if not keys:
-        return np.zeros(0, dtype=np.int64)
-    unique_keys = unique(np.concatenate(keys))
-    pairs = np.stack([unique_keys // t, unique_keys % t], axis=1)
-    a, b = pairs[:, 0], pairs[:, 1]
-    overlap = np.all((lo[a] <= hi[b]) & (lo[b] <= hi[a]), axis=1)
-    a, b = a[overlap], b[overlap]
+
+    def overlapping(keys):
+        a, b = keys // t, keys % t
+        keep = np.all((lo[a] <= hi[b]) & (lo[b] <= hi[a]), axis=1)
+        return a[keep], b[keep]
+
+    # the cells' pairs: groups of one size at a time, so many groups' pairs are deduplicated
+    # together, a chunk of groups at once when they would pass PAIR_CHUNK
+    keys, held = [], 0
+    for n in unique(sizes[sizes > 1]):
+        first = starts[sizes == n]
+        i, j = np.triu_indices(n, 1)
+        for s in range(0, len(first), max(1, PAIR_CHUNK // len(i))):
+            groups = tri[first[s:s + max(1, PAIR_CHUNK // len(i))][:, None] + np.arange(n)]
+            for k in range(0, len(i), PAIR_CHUNK):        # one crowded cell, in slices
+                gi, gj = groups[:, i[k:k + PAIR_CHUNK]], groups[:, j[k:k + PAIR_CHUNK]]
+                keys.append((np.minimum(gi, gj) * t + np.maximum(gi, gj)).ravel())
+                held += keys[-1].size
+                if held >= PAIR_CHUNK:
+                    yield overlapping(unique(np.concatenate(keys)))
+                    keys, held = [], 0
+    if keys:
+        yield overlapping(unique(np.concatenate(keys)))
+    # a wide triangle against every triangle its box meets, a block of them at a time
+    wide = np.flatnonzero(big)
+    step = max(1, PAIR_CHUNK // t)
+    for s in range(0, len(wide), step):
+        block = wide[s:s + step]
+        meets = np.all((lo[block][:, None] <= hi[None]) & (lo[None] <= hi[block][:, None]),
+                       axis=2)                                   # (block, t)
+        a, b = np.nonzero(meets)
+        a = block[a]
+        # a pair of two wide triangles is met from both: keep it once
+        keep = (a != b) & ~(big[b] & (b < a))
+        yield np.minimum(a, b)[keep], np.maximum(a, b)[keep]
+
+
+def _crossing_pairs(a: np.ndarray, b: np.ndarray, triangles: np.ndarray, c: np.ndarray
+                    ) -> np.ndarray:
+    """The triangles among pairs (a, b) (k,) whose boxes overlap that cross (the narrow
+    phase of self_intersecting_faces); c (t, 3, 3) the triangles' corners."""
     same = triangles[a][:, :, None] == triangles[b][:, None, :]       # (k, 3 of a, 3 of b)
     shared = same.sum(axis=(1, 2))
     keep = shared == 0
@@ -296,7 +342,7 @@ def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray,
     for x, y in ((ca, cb), (cb, ca)):
         for e0, e1 in ((0, 1), (1, 2), (2, 0)):
             hit |= _segment_hits_triangle(x[:, e0], x[:, e1], y)
-    return unique(np.concatenate([a[hit], b[hit]]))
+    return np.concatenate([a[hit], b[hit]])
 
 
 def _free_corners_one_side(tri: np.ndarray, free: np.ndarray, other: np.ndarray) -> np.ndarray:

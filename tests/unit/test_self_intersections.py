@@ -132,3 +132,59 @@ def test_two_sheets_touching_along_an_edge_are_found_where_meshlab_counts_nothin
     assert set(self_intersecting_faces(points, triangles, among=named).tolist()) == {0, 1}
     apart = points + np.array([[0, 0, 0]] * 3 + [[0, 0, 0.2]] * 2)
     assert len(touching_vertex_faces(apart, triangles)) == 0
+
+
+def _box_pairs_crossing(points: np.ndarray, triangles: np.ndarray) -> set[int]:
+    """The reference: the narrow phase over every pair of triangles whose boxes overlap."""
+    from bestiary.geometry.mesh_checks import _crossing_pairs
+
+    c = points[triangles]
+    lo, hi = c.min(axis=1), c.max(axis=1)
+    a, b = np.triu_indices(len(triangles), 1)
+    meets = np.all((lo[a] <= hi[b]) & (lo[b] <= hi[a]), axis=1)
+    return set(_crossing_pairs(a[meets], b[meets], triangles, c).tolist())
+
+
+def test_a_point_flung_far_off_keeps_the_search_small_and_exact():
+    """A corrupt file with one point flung 100 m off a 2 m skin made MESH.002 take 8.5 GB:
+    the grid's cells were a quarter of the widest triangle, so every triangle shared one cell
+    and every pair was a candidate (a 100,000-triangle skin asked for 41 GB and failed). The
+    few wide triangles are paired by their boxes now, and candidates go in chunks."""
+    import tracemalloc
+
+    points, triangles = icosphere(4)
+    points = np.array(points, dtype=np.float64)
+    flung = points.copy()
+    flung[7] = -60.0 * flung[7]              # through the sphere and far out the other side
+    tracemalloc.start()
+    try:
+        found = set(self_intersecting_faces(flung, triangles).tolist())
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert found and found == _box_pairs_crossing(flung, triangles)
+    assert peak < 100e6, f"{peak / 1e6:.0f} MB"
+    assert len(self_intersecting_faces(points, triangles)) == 0
+
+
+def test_triangles_crowded_on_one_spot_are_searched_in_bounded_memory():
+    """Every triangle in one cell (a file whose points all sit on one spot) is the worst
+    case of the grid: its pairs are tested a chunk at a time."""
+    import tracemalloc
+
+    from bestiary.geometry import mesh_checks
+
+    rng = np.random.default_rng(3)
+    points = rng.normal(scale=1e-3, size=(600, 3))          # a millimetre's cloud
+    triangles = np.array([rng.choice(600, 3, replace=False) for _ in range(800)])
+    chunk = mesh_checks.PAIR_CHUNK
+    mesh_checks.PAIR_CHUNK = 1 << 14
+    tracemalloc.start()
+    try:
+        found = set(self_intersecting_faces(points, triangles).tolist())
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+        mesh_checks.PAIR_CHUNK = chunk
+    assert found == _box_pairs_crossing(points, triangles)
+    assert peak < 60e6, f"{peak / 1e6:.0f} MB"

@@ -27,6 +27,7 @@ class MeshReport:
     volume: float
     self_intersections: int
     degenerate_faces: int
+    nonfinite_points: int = 0   # NaN or infinite coordinates: nothing geometric is judged
     bad_faces: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64),
                                   compare=False, repr=False)
 
@@ -35,7 +36,7 @@ class MeshReport:
         return (self.boundary_edges == 0 and self.nonmanifold_edges == 0
                 and self.nonmanifold_vertices == 0 and self.misoriented_edges == 0
                 and self.components == 1 and self.volume > 0 and self.self_intersections == 0
-                and self.degenerate_faces == 0)
+                and self.degenerate_faces == 0 and self.nonfinite_points == 0)
 
     def problems(self) -> list[str]:
         """Human-readable list of what is wrong (empty when sound)."""
@@ -44,11 +45,12 @@ class MeshReport:
                   ("nonmanifold_vertices", "non-manifold vertices"),
                   ("misoriented_edges", "edges with inconsistent winding"),
                   ("self_intersections", "self-intersecting faces"),
-                  ("degenerate_faces", "zero-area faces")]
+                  ("degenerate_faces", "zero-area faces"),
+                  ("nonfinite_points", "points not finite (NaN or infinite)")]
         out = [f"{getattr(self, key)} {text}" for key, text in checks if getattr(self, key)]
         if self.components != 1:
             out.append(f"{self.components} connected pieces (want 1)")
-        if self.volume <= 0:
+        if self.volume <= 0 and not self.nonfinite_points:
             out.append(f"signed volume {self.volume:.3g} (normals point inwards)")
         return out
 
@@ -442,23 +444,31 @@ def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
     manifold = per_edge == 2
     misoriented = int(np.count_nonzero(manifold & (forward_count != 1)))
     triangles = triangulate(counts, indices)
-    c = points[triangles]
-    area2 = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
-    typical = float(np.median(area2)) if len(area2) else 0.0
-    degenerate = int(np.count_nonzero(area2 <= 1e-10 * typical))
     used = unique(indices)
     components = component_count(len(points), counts, indices)
     euler = len(used) - len(uniq) + len(counts)
-    bad = (self_intersecting_faces(points, triangles, suspects) if intersections
-           else np.zeros(0, int))
+    nonfinite = int(np.count_nonzero(~np.isfinite(points[used]).all(axis=1)))
+    if nonfinite:
+        # a corrupt file: areas, volume and crossings mean nothing (and the crossing grid
+        # cannot be laid over NaN), so only the topology is judged
+        degenerate, volume, bad = 0, float("nan"), np.zeros(0, dtype=np.int64)
+    else:
+        c = points[triangles]
+        area2 = np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+        typical = float(np.median(area2)) if len(area2) else 0.0
+        degenerate = int(np.count_nonzero(area2 <= 1e-10 * typical))
+        volume = signed_volume(points, triangles)
+        bad = (self_intersecting_faces(points, triangles, suspects) if intersections
+               else np.zeros(0, int))
     return MeshReport(
         vertices=int(len(used)), faces=int(len(counts)),
         boundary_edges=int(np.count_nonzero(per_edge == 1)),
         nonmanifold_edges=int(np.count_nonzero(per_edge > 2)),
         nonmanifold_vertices=_nonmanifold_vertices(len(points), triangles),
         misoriented_edges=misoriented, components=components,
-        genus=int(components - euler // 2), volume=signed_volume(points, triangles),
-        self_intersections=int(len(bad)), degenerate_faces=degenerate, bad_faces=bad)
+        genus=int(components - euler // 2), volume=volume,
+        self_intersections=int(len(bad)), degenerate_faces=degenerate,
+        nonfinite_points=nonfinite, bad_faces=bad)
 
 
 def small_component_points(points: np.ndarray, face_counts: np.ndarray,

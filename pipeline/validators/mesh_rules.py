@@ -34,6 +34,12 @@ def _vt_topology(mesh: UsdGeom.Mesh, time=None):
     return None if any(value is None for value in data) else data
 
 
+def _nonfinite_points(points) -> int:
+    """How many of a mesh's points (USD's Vec3fArray) hold a NaN or infinite coordinate."""
+    return int(np.count_nonzero(~np.isfinite(np.asarray(points)).all(axis=1))) if len(points) \
+        else 0
+
+
 def _valid_topology(data) -> tuple[bool, str]:
     """UsdGeom's topology check on _vt_topology's arrays (handed over as they are: a list
     conversion cost more than the check)."""
@@ -44,7 +50,11 @@ def _valid_topology(data) -> tuple[bool, str]:
 @rule("MESH.001", Severity.FAILURE)
 def topology_valid(stage: Usd.Stage):
     """Mesh topology is valid: faces of at least 3 vertices, counts summing to the index
-    list, every index naming a point (4.2)."""
+    list, every index naming a point; and every point is finite (4.2).
+
+    A NaN or infinite point (a corrupt export) draws nothing or a spike to infinity, and
+    no bound, extent or soundness proof can be computed over it.
+    """
     for mesh in meshes(stage):
         data = _vt_topology(mesh)
         if data is None:
@@ -58,6 +68,11 @@ def topology_valid(stage: Usd.Stage):
             yield (f"<{mesh.GetPath()}>", f"topology invalid: {why} ({bad} of {len(indices)} "
                    f"indices out of range, {int(np.count_nonzero(counts < 3))} faces under 3 "
                    f"vertices)", "re-export the mesh")
+            continue
+        nonfinite = _nonfinite_points(data[0])
+        if nonfinite:
+            yield (f"<{mesh.GetPath()}>", f"{nonfinite} of {len(data[0])} points are not finite "
+                   f"(NaN or infinite)", "re-export the mesh")
 
 
 def is_creature_skin(mesh: UsdGeom.Mesh) -> bool:
@@ -84,7 +99,7 @@ def creature_skin_sound(stage: Usd.Stage):
         if not is_creature_skin(mesh):
             continue
         data = _vt_topology(mesh)
-        if data is None or not _valid_topology(data)[0]:
+        if data is None or not _valid_topology(data)[0] or _nonfinite_points(data[0]):
             continue   # MESH.001 reports it
         points, counts, indices = (np.asarray(data[0], dtype=np.float64),
                                    np.asarray(data[1]), np.asarray(data[2]))

@@ -188,3 +188,19 @@ def test_triangles_crowded_on_one_spot_are_searched_in_bounded_memory():
         mesh_checks.PAIR_CHUNK = chunk
     assert found == _box_pairs_crossing(points, triangles)
     assert peak < 60e6, f"{peak / 1e6:.0f} MB"
+
+
+@pytest.mark.parametrize("value", [np.nan, np.inf, -np.inf])
+def test_a_point_that_is_not_finite_is_named_and_nothing_geometric_is_judged(value):
+    """A NaN point laid NaN over the crossing grid: a creature's validation ran 15-20 s,
+    printed RuntimeWarnings and failed MESH.002 with no reason ("the skin is not sound: ")."""
+    import warnings
+
+    points, triangles = icosphere(3)
+    points = np.array(points, dtype=np.float64)
+    points[5, 1] = value
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")           # no RuntimeWarning escapes
+        report = check_mesh(points, np.full(len(triangles), 3), triangles.ravel())
+    assert not report.sound
+    assert report.problems() == ["1 points not finite (NaN or infinite)"]

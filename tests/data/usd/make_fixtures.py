@@ -242,6 +242,14 @@ def main(root: Path = HERE) -> None:
         body.GetFaceVertexCountsAttr().Set([4] * 5)
         body.GetFaceVertexIndicesAttr().Set([i for f in CUBE_FACES[:5] for i in f])
     defect("skin_with_hole", hole)
+
+    def nan_point(s):
+        creature(s)
+        body = UsdGeom.Mesh(prim(s, "/Creature/Body"))
+        points = list(body.GetPointsAttr().Get())
+        points[6] = Gf.Vec3f(float("nan"), points[6][1], points[6][2])
+        body.GetPointsAttr().Set(points)
+    defect("points_nan", nan_point)
     defect("no_normals", with_creature(lambda s: UsdGeom.Mesh(prim(s, "/Creature/Body"))
                                        .GetNormalsAttr().Clear()))
     defect("stale_extent", with_creature(lambda s: (

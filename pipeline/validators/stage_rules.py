@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-from pxr import Ar, Kind, Sdf, Usd, UsdGeom, UsdPhysics
+import re
 
-from bestiary.validators.base import Severity, layer_site, options, prims, rule
+import numpy as np
+from pxr import Ar, Gf, Kind, Sdf, Usd, UsdGeom, UsdPhysics
+
+from bestiary.validators.base import Severity, file_memo, layer_site, options, prims, rule
 
 
 def composition_diagnostics(stage: Usd.Stage):
@@ -210,3 +213,72 @@ def big_arrays_in_crate(stage: Usd.Stage):
                    f"{len(heavy)} attribute(s) hold arrays over {limit} elements in a text "
                    f"layer, the longest <{path}> with {longest}",
                    "move heavy data into a .usdc layer (payload)")
+
+
+_FLOATING = re.compile(r"^(float|double|pxr_half::half|Gf(Vec\d[fdh]|Matrix\d[fd]|Quat[fdh]))$")
+
+
+@rule("STAGE.010", Severity.FAILURE)
+def numbers_finite(stage: Usd.Stage):
+    """Every floating-point value the stage's layers author, as a default or a time sample,
+    is finite: no NaN or infinity in weights, normals, uvs, extents, transforms or any
+    other number. SkelAnimation channels are ANIM.004's and mesh points MESH.001's.
+
+    A corrupt export's NaN passes every comparison a check makes, so it slips through them
+    all, and then draws nothing, skins to nowhere or poisons a renderer's bounds.
+    """
+    memo = file_memo()
+    for layer in stage.GetUsedLayers():
+        if layer.anonymous:
+            continue
+        key = ("STAGE.010", layer.identifier)
+        if key not in memo:       # the layers are the same in every variant combination
+            memo[key] = _nonfinite_attributes(layer)
+        found = memo[key]
+        if found:
+            named = ", ".join(f"<{path}> ({count})" for path, count in found[:3])
+            more = f" and {len(found) - 3} more" if len(found) > 3 else ""
+            yield (f"@{layer.identifier.rsplit('/', 1)[-1]}@",
+                   f"{len(found)} attribute(s) hold non-finite numbers (NaN or infinite): "
+                   f"{named}{more}", "re-export the asset from a source without them")
+
+
+def _nonfinite_attributes(layer: Sdf.Layer) -> list[tuple[str, int]]:
+    """(attribute spec path, numbers at fault) for each floating-point attribute of `layer`
+    holding a NaN or infinity in its default or a time sample, in path order."""
+    found = []
+
+    def visit(path):
+        if not path.IsPropertyPath():
+            return
+        spec = layer.GetAttributeAtPath(path)
+        if spec is None or not _FLOATING.match(spec.typeName.scalarType.type.typeName):
+            return
+        owner = layer.GetPrimAtPath(path.GetPrimPath())
+        if owner is not None and (owner.typeName == "SkelAnimation" or
+                                  (owner.typeName == "Mesh" and path.name == "points")):
+            return
+        values = [layer.QueryTimeSample(path, t) for t in layer.ListTimeSamplesForPath(path)]
+        if spec.HasDefaultValue():
+            values.append(spec.default)
+        bad = _nonfinite_count([v for v in values if v is not None])
+        if bad:
+            found.append((str(path), bad))
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return sorted(found)
+
+
+def _nonfinite_count(values: list) -> int:
+    """How many numbers in USD values (numbers, Gf vectors, matrices or quaternions, or
+    arrays of them: one attribute's default and samples) are not finite."""
+    if not values:
+        return 0
+    if isinstance(values[0], Gf.Quatf | Gf.Quatd | Gf.Quath):
+        values = [[q.GetReal(), *q.GetImaginary()] for q in values]
+    try:
+        numbers = np.asarray(values, dtype=np.float64)       # samples of one shape, at once
+    except ValueError:                                       # arrays of changing lengths
+        return sum(_nonfinite_count([v]) for v in values) if len(values) > 1 else \
+            int(np.count_nonzero(~np.isfinite(np.asarray(values[0], dtype=np.float64))))
+    return int(np.count_nonzero(~np.isfinite(numbers)))

@@ -250,6 +250,22 @@ def main(root: Path = HERE) -> None:
         points[6] = Gf.Vec3f(float("nan"), points[6][1], points[6][2])
         body.GetPointsAttr().Set(points)
     defect("points_nan", nan_point)
+
+    def nan_weight(s):
+        creature(s)
+        weights = UsdSkel.BindingAPI(prim(s, "/Creature/Body")).GetJointWeightsPrimvar()
+        values = list(weights.Get())
+        values[0] = float("nan")
+        weights.Set(values)
+    defect("weights_nan", nan_weight)
+
+    def infinite_bind(s):
+        creature(s)
+        skeleton = UsdSkel.Skeleton(prim(s, "/Creature/Skel"))
+        binds = list(skeleton.GetBindTransformsAttr().Get())
+        binds[1] = Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(0.0, float("inf"), 0.0))
+        skeleton.GetBindTransformsAttr().Set(binds)
+    defect("bind_transform_infinite", infinite_bind)
     defect("no_normals", with_creature(lambda s: UsdGeom.Mesh(prim(s, "/Creature/Body"))
                                        .GetNormalsAttr().Clear()))
     defect("stale_extent", with_creature(lambda s: (

@@ -206,3 +206,47 @@ def extent_matches_points(stage: Usd.Stage):
             yield (f"<{mesh.GetPath()}>", f"the extent differs from the points' bounds on "
                    f"{stale} of {len(times)} samples (by up to {worst:.2%} of the size)",
                    "run `bestiary fix MESH.004 PATH`")
+
+
+@rule("MESH.005", Severity.FAILURE)
+def primvar_sizes(stage: Usd.Stage):
+    """Normals and every array primvar of a mesh hold as many elements as their interpolation
+    asks: one (constant), one per face (uniform), per point (vertex, varying) or per face
+    corner (faceVarying); an indexed primvar's indices count them and name its values (4.2).
+    `st` is UV.002's, and the skinning primvars SKEL.003's and SKEL.004's.
+
+    USD reads a short or long array without complaint, and renderers then read past its end
+    or drop it, each in their own way.
+    """
+    for mesh in meshes(stage):
+        data = _vt_topology(mesh)
+        if data is None or not _valid_topology(data)[0]:
+            continue   # MESH.001 reports it
+        wanted = {"constant": 1, "uniform": len(data[1]), "vertex": len(data[0]),
+                  "varying": len(data[0]), "faceVarying": len(data[2])}
+        normals = mesh.GetNormalsAttr()
+        arrays = [(normals, normals.Get(), None, 1, mesh.GetNormalsInterpolation())] \
+            if normals.HasAuthoredValue() else []
+        for primvar in UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvarsWithAuthoredValues():
+            name = primvar.GetPrimvarName()
+            if not primvar.GetTypeName().isArray or name == "st" or name.startswith("skel:"):
+                continue
+            arrays.append((primvar.GetAttr(), primvar.Get(),
+                           primvar.GetIndices() if primvar.IsIndexed() else None,
+                           max(primvar.GetElementSize(), 1), primvar.GetInterpolation()))
+        for attr, value, indices, size, interpolation in arrays:
+            want = wanted.get(interpolation)
+            if want is None or value is None:
+                continue
+            site = f"<{attr.GetPath()}>"
+            have = len(indices) if indices is not None else len(value) / size
+            if have != want:
+                counted = "indices" if indices is not None else "elements"
+                yield (site, f"{have:g} {counted} for {want} {interpolation} elements",
+                       "re-export the mesh")
+            elif indices is not None and len(indices):
+                at = np.asarray(indices)
+                bad = int(np.count_nonzero((at < 0) | (at >= len(value) // size)))
+                if bad:
+                    yield (site, f"{bad} of {len(at)} indices outside "
+                           f"0..{len(value) // size - 1}", "re-export the mesh")

@@ -88,8 +88,8 @@ def element_size_authored(stage: Usd.Stage):
 
 @rule("SKEL.004", Severity.FAILURE)
 def influences_valid(stage: Usd.Stage):
-    """Joint indices name joints of the bound skeleton, weights sum to 1 per point, and no
-    point has more than the profile's `max_influences` (4) slots (3.7, 3.8).
+    """Joint indices name joints of the bound skeleton, weights lie in 0..1 and sum to 1 per
+    point, and no point has more than the profile's `max_influences` (4) slots (3.7, 3.8).
 
     USD never renormalises on read, and realtime targets cap influences at 4.
     """
@@ -112,12 +112,23 @@ def influences_valid(stage: Usd.Stage):
             yield (site, f"{len(idx)} indices and {len(w)} weights for elementSize {k}",
                    "author k entries per point in both")
             continue
+        points = prim.GetAttribute("points").Get() if prim.IsA(UsdGeom.PointBased) else None
+        if points is not None and weights.GetInterpolation() == "vertex" and \
+                len(w) // k != len(points):
+            yield (site, f"{len(w) // k} points' influences for {len(points)} points",
+                   "re-skin the mesh")
+            continue
         joints = _bound_joint_count(prim)
         if joints is not None:
             bad = int(np.count_nonzero((idx < 0) | (idx >= joints)))
             if bad:
                 yield (site, f"{bad} of {len(idx)} joint indices outside 0..{joints - 1}",
                        "re-bind the mesh to its skeleton")
+        outside = int(np.count_nonzero((w < -tolerance) | (w > 1.0 + tolerance)))
+        if outside:
+            yield (site, f"{outside} of {len(w)} weights outside 0..1 (from {w.min():.4g} to "
+                   f"{w.max():.4g}): a negative weight pulls a point away from its joint",
+                   "re-skin the mesh")
         sums = w.reshape(-1, k).sum(axis=1) if weights.GetInterpolation() != "constant" \
             else w.reshape(1, -1).sum(axis=1)
         off = int(np.count_nonzero(np.abs(sums - 1.0) > tolerance))

@@ -266,6 +266,27 @@ def main(root: Path = HERE) -> None:
         binds[1] = Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(0.0, float("inf"), 0.0))
         skeleton.GetBindTransformsAttr().Set(binds)
     defect("bind_transform_infinite", infinite_bind)
+
+    def short_normals(s):
+        creature(s)
+        normals = UsdGeom.Mesh(prim(s, "/Creature/Body")).GetNormalsAttr()
+        normals.Set(list(normals.Get())[:-2])
+    defect("normals_short", short_normals)
+
+    def negative_weight(s):
+        creature(s)
+        weights = UsdSkel.BindingAPI(prim(s, "/Creature/Body")).GetJointWeightsPrimvar()
+        values = list(weights.Get())
+        values[0], values[1] = -0.5, 1.5                 # still summing to 1
+        weights.Set(values)
+    defect("weights_negative", negative_weight)
+
+    def short_influences(s):
+        creature(s)
+        binding = UsdSkel.BindingAPI(prim(s, "/Creature/Body"))
+        for primvar in (binding.GetJointIndicesPrimvar(), binding.GetJointWeightsPrimvar()):
+            primvar.Set(list(primvar.Get())[:-primvar.GetElementSize()])   # one point short
+    defect("influences_short", short_influences)
     defect("no_normals", with_creature(lambda s: UsdGeom.Mesh(prim(s, "/Creature/Body"))
                                        .GetNormalsAttr().Clear()))
     defect("stale_extent", with_creature(lambda s: (

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
-import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdShade
+import os
+import struct
+import tempfile
+import zlib
 
-from bestiary.validators.base import Severity, prims, rule
+import numpy as np
+from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
+
+from bestiary.validators.base import Severity, file_memo, prims, rule
 from bestiary.validators.mesh_rules import meshes
 
 COLOUR_INPUTS = {"diffuseColor", "emissiveColor", "specularColor"}
@@ -143,3 +148,95 @@ def normal_map_scale_bias(stage: Usd.Stage):
                 not np.allclose(list(bias), [-1, -1, -1, 0]):
             yield (f"<{tex.GetPath()}>", f"normal map scale {scale} and bias {bias}; want "
                    f"(2, 2, 2, 1) and (-1, -1, -1, 0)", "set inputs:scale and inputs:bias")
+
+
+@rule("TEX.004", Severity.FAILURE)
+def texture_files_whole(stage: Usd.Stage):
+    """Every texture file a UsdUVTexture names is a whole image: a PNG's chunks are all
+    there and pass their CRCs, a JPEG ends where it says; other formats are read through
+    OpenImageIO when it is installed (5.2).
+
+    A truncated or overwritten texture still resolves, so TEX.001 passes it; renderers
+    then draw it black, half-loaded or not at all.
+    """
+    memo = file_memo()
+    for tex in _textures(stage):
+        value = tex.GetInput("file").Get() if tex.GetInput("file") else None
+        if value is None or not value.resolvedPath:
+            continue   # TEX.001
+        key = ("TEX.004", value.resolvedPath)
+        if key not in memo:       # one file, many variant combinations and instances
+            memo[key] = image_fault(value.resolvedPath)
+        if memo[key]:
+            yield (f"<{tex.GetPath()}>", f"texture {value.path!r} {memo[key]}",
+                   "write the texture again (bestiary build rebuilds it)")
+
+
+def image_fault(resolved: str) -> str | None:
+    """What is wrong with the image file at a resolved asset path (a file, or a member of a
+    usdz package), or None when it is whole."""
+    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved))
+    if asset is None:
+        return "cannot be opened"
+    data = bytes(asset.GetBuffer())
+    name = resolved.rstrip("]").rsplit(".", 1)[-1].lower()
+    if name == "png":
+        return _png_fault(data)
+    if name in ("jpg", "jpeg"):
+        if not data.startswith(b"\xff\xd8"):
+            return "is not a JPEG file (no start-of-image marker)"
+        return None if data.rstrip(b"\x00").endswith(b"\xff\xd9") else \
+            f"is cut short: no end-of-image marker in its {len(data)} bytes"
+    return _decoded_fault(resolved, data, name)
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _png_fault(data: bytes) -> str | None:
+    """Walk a PNG's chunks: IHDR first, at least one IDAT, IEND last, every CRC right."""
+    if not data.startswith(PNG_SIGNATURE):
+        return "is not a PNG file (no PNG signature)"
+    at, kinds = len(PNG_SIGNATURE), []
+    while at < len(data):
+        if at + 12 > len(data):
+            return f"is cut short at byte {at} of a chunk header"
+        length, kind = struct.unpack(">I4s", data[at:at + 8])
+        end = at + 12 + length
+        if end > len(data):
+            return (f"is cut short: its {kind.decode('latin-1')} chunk at byte {at} wants "
+                    f"{length} bytes, the file ends {end - len(data)} bytes early")
+        crc = struct.unpack(">I", data[end - 4:end])[0]
+        if zlib.crc32(data[at + 4:end - 4]) & 0xFFFFFFFF != crc:
+            return f"is damaged: its {kind.decode('latin-1')} chunk at byte {at} fails its CRC"
+        kinds.append(kind)
+        at = end
+        if kind == b"IEND":
+            break
+    if not kinds or kinds[0] != b"IHDR":
+        return "is not a whole PNG: it does not start with an IHDR chunk"
+    if b"IDAT" not in kinds:
+        return "is not a whole PNG: it holds no image data (IDAT)"
+    if kinds[-1] != b"IEND":
+        return f"is cut short: no IEND chunk in its {len(data)} bytes"
+    return None
+
+
+def _decoded_fault(resolved: str, data: bytes, extension: str) -> str | None:
+    """Read another format whole through OpenImageIO, when it is installed (a package's
+    member through a scratch copy)."""
+    try:
+        import OpenImageIO as oiio
+    except ImportError:
+        return None      # the textures extra is not installed: the structure is unchecked
+    with tempfile.TemporaryDirectory() as scratch:
+        path = resolved
+        if not os.path.isfile(resolved):
+            path = os.path.join(scratch, f"texture.{extension}")
+            with open(path, "wb") as out:
+                out.write(data)
+        image = oiio.ImageBuf(path)
+        if image.read(force=True) and not image.has_error:
+            return None
+        why = (image.geterror() or "unreadable").splitlines()[0]
+    return f"cannot be read: {why}"

@@ -320,6 +320,12 @@ def main(root: Path = HERE) -> None:
     defect("texture_missing_file", tex_change(lambda s: UsdShade.Shader(
         prim(s, "/Creature/Looks/Skin/Albedo")).GetInput("file").Set(
             Sdf.AssetPath("./gone.png"))))
+    png(BAD / "cut.png", (180, 120, 90))
+    whole = (BAD / "cut.png").read_bytes()
+    (BAD / "cut.png").write_bytes(whole[:len(whole) - 20])          # IEND and a CRC gone
+    defect("texture_truncated", tex_change(lambda s: UsdShade.Shader(
+        prim(s, "/Creature/Looks/Skin/Albedo")).GetInput("file").Set(
+            Sdf.AssetPath("./cut.png"))))
     defect("texture_wrong_colour_space", tex_change(lambda s: UsdShade.Shader(
         prim(s, "/Creature/Looks/Skin/Albedo")).GetInput("sourceColorSpace").Set("raw")))
     defect("normal_map_without_bias", tex_change(lambda s: UsdShade.Shader(

@@ -178,28 +178,61 @@ def _pose_gap(a: np.ndarray, b: np.ndarray) -> list[float]:
 
 @rule("ANIM.004", Severity.FAILURE)
 def channels_finite(stage: Usd.Stage):
-    """No NaN or infinity in translations, rotations or scales on any sample."""
+    """No NaN or infinity in translations, rotations or scales on any sample; rotations are
+    unit quaternions and no scale is zero.
+
+    UsdSkel builds each joint's matrix from its quaternion as it is: one of length 2 scales
+    the limb fourfold, and a zero scale folds every point the joint moves onto one spot.
+    """
     memo = file_memo()
     for _, attr in _channels(stage):
         source = _source(attr)
         if source is None:
-            bad, times = _unfinite_samples(attr)
+            found = _faulty_samples(attr)
         else:
             if ("ANIM.004", source) not in memo:
-                memo["ANIM.004", source] = _unfinite_samples(attr)
-            bad, times = memo["ANIM.004", source]
-        if bad:
-            yield (f"<{attr.GetPath()}>", f"{bad} of {times} samples hold NaN or "
-                   f"infinity", "re-bake the animation")
+                memo["ANIM.004", source] = _faulty_samples(attr)
+            found = memo["ANIM.004", source]
+        for bad, times, what in found:
+            yield (f"<{attr.GetPath()}>", f"{bad} of {times} samples {what}",
+                   "re-bake the animation")
 
 
-def _unfinite_samples(attr: Usd.Attribute) -> tuple[int, int]:
-    """(how many samples of an array attribute hold NaN or infinity, how many it has); the
-    samples are stacked into one array where they are all alike."""
+UNIT_TOLERANCE = 1e-3   # |q| - 1 a quaternion may be off by (half precision keeps 1e-3)
+
+
+def _count(rows, test, width: int) -> int:
+    """How many samples `test` ((samples, n) -> (samples,) bool) flags: rows stacked as one
+    array, or a list of rows of changing lengths (`width` divides a whole row)."""
+    if not isinstance(rows, list):
+        return int(np.count_nonzero(test(rows))) if rows.size else 0
+    return sum(bool(test(r[None])[0]) for r in rows if r.size and r.size % width == 0)
+
+
+def _faulty_samples(attr: Usd.Attribute) -> list[tuple[int, int, str]]:
+    """(samples at fault, samples, what is wrong) for a channel: NaN or infinity; then, for
+    rotations, quaternions off unit length, and for scales, a zero component. The samples
+    are read once, stacked into one array where they are all alike."""
     times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
     values = [np.asarray(v) for v in map(attr.Get, times) if v is not None]
-    if values and len({v.shape for v in values}) == 1 and values[0].dtype.kind == "f":
-        finite = np.isfinite(np.stack(values)).reshape(len(values), -1).all(axis=1)
-        return int(np.count_nonzero(~finite)), len(times)
-    bad = sum(1 for v in values if not np.all(np.isfinite(v.astype(np.float64))))
-    return bad, len(times)
+    if not values:
+        return []
+    if len({v.shape for v in values}) == 1 and values[0].dtype.kind == "f":
+        rows = np.stack(values).astype(np.float64).reshape(len(values), -1)
+    else:
+        rows = [v.astype(np.float64).ravel() for v in values]
+    finite = np.array([np.isfinite(r).all() for r in rows]) if isinstance(rows, list) else \
+        np.isfinite(rows).all(axis=1)
+    if not finite.all():
+        return [(int(np.count_nonzero(~finite)), len(times), "hold NaN or infinity")]
+    name = attr.GetName()
+    if name == "rotations":
+        def off_unit(r):          # (samples, 4k) -> (samples,) a quaternion off unit length
+            return np.any(np.abs(np.linalg.norm(r.reshape(len(r), -1, 4), axis=2) - 1)
+                          > UNIT_TOLERANCE, axis=1)
+        off = _count(rows, off_unit, 4)
+        return [(off, len(times), "hold quaternions that are not of unit length")] if off else []
+    if name == "scales":
+        flat = _count(rows, lambda r: np.any(np.abs(r) < 1e-6, axis=1), 1)
+        return [(flat, len(times), "hold a zero scale")] if flat else []
+    return []

@@ -27,7 +27,7 @@ def joint_topology(stage: Usd.Stage):
 
 @rule("SKEL.002", Severity.FAILURE)
 def bind_rest_sizes(stage: Usd.Stage):
-    """bindTransforms and restTransforms have one entry per joint (3.3)."""
+    """bindTransforms and restTransforms have one entry per joint, each invertible (3.3)."""
     for skel in _skeletons(stage):
         joints = len(skel.GetJointsAttr().Get() or [])
         for attr in (skel.GetBindTransformsAttr(), skel.GetRestTransformsAttr()):
@@ -35,6 +35,14 @@ def bind_rest_sizes(stage: Usd.Stage):
             if count != joints:
                 yield (f"<{attr.GetPath()}>", f"{count} transforms for {joints} joints",
                        "author one transform per joint")
+                continue
+            matrices = np.asarray(attr.Get(), dtype=np.float64).reshape(-1, 4, 4)
+            with np.errstate(invalid="ignore", over="ignore"):
+                flat = int(np.count_nonzero(~(np.abs(np.linalg.det(matrices[:, :3, :3]))
+                                              > 1e-12)))
+            if flat:
+                yield (f"<{attr.GetPath()}>", f"{flat} of {count} transforms cannot be inverted "
+                       f"(a zero scale): skinning divides by them", "re-export the skeleton")
 
 
 def _bound_joint_count(prim: Usd.Prim) -> int | None:

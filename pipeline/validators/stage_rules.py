@@ -63,7 +63,7 @@ def _has_time_samples(stage: Usd.Stage) -> bool:
 @rule("STAGE.004", Severity.FAILURE)
 def time_codes(stage: Usd.Stage):
     """A stage with time samples authors timeCodesPerSecond, framesPerSecond, startTimeCode
-    and endTimeCode on its root layer, with start < end (1.5).
+    and endTimeCode on its root layer, with positive rates and start < end (1.5).
 
     Without them usdview shows a one-frame timeline and clip stitching computes every clip
     time as 0.
@@ -78,6 +78,11 @@ def time_codes(stage: Usd.Stage):
     if missing:
         yield (layer_site(stage), f"the stage has time samples but {len(missing)} of 4 time "
                f"keys are not authored: {', '.join(missing)}", "run `bestiary fix STAGE.004 PATH`")
+    elif not all(rate > 0 and rate < float("inf") for rate in
+                 (layer.timeCodesPerSecond, layer.framesPerSecond)):
+        yield (layer_site(stage), f"timeCodesPerSecond {layer.timeCodesPerSecond:g} and "
+               f"framesPerSecond {layer.framesPerSecond:g}: both must be positive",
+               "author the rates the samples were made at (bestiary uses 24)")
     elif not layer.startTimeCode < layer.endTimeCode:
         yield (layer_site(stage), f"startTimeCode {layer.startTimeCode:g} is not before "
                f"endTimeCode {layer.endTimeCode:g}", "set the range the samples cover")

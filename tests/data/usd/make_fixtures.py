@@ -341,6 +341,21 @@ def main(root: Path = HERE) -> None:
         anim(s).GetJointsAttr().Set(["root/tip", "root"]))))
     defect("rest_size", with_creature(lambda s: skel_attr(s).GetRestTransformsAttr().Set(
         Vt.Matrix4dArray([Gf.Matrix4d(1)]))))
+    defect("bind_transform_singular", with_creature(lambda s: skel_attr(s)
+                                                    .GetBindTransformsAttr().Set(Vt.Matrix4dArray(
+                                                        [Gf.Matrix4d(1), Gf.Matrix4d(0)]))))
+
+    def every_sample(s, channel, change):
+        attr = anim(s).GetPrim().GetAttribute(channel)
+        for time in attr.GetTimeSamples():
+            values = list(attr.Get(time))
+            values[1] = change(values[1])
+            attr.Set(values, time)
+    defect("anim_rotation_not_unit", with_creature(lambda s: every_sample(
+        s, "rotations", lambda q: q * 2.0)))
+    defect("anim_scale_zero", with_creature(lambda s: every_sample(
+        s, "scales", lambda v: Gf.Vec3h(0.0, 0.0, 0.0))))
+    defect("time_codes_rate_zero", with_creature(lambda s: s.SetTimeCodesPerSecond(0.0)))
     defect("no_element_size", with_creature(lambda s: UsdSkel.BindingAPI(
         prim(s, "/Creature/Body")).GetJointWeightsPrimvar().GetAttr().ClearMetadata(
             "elementSize")))

@@ -179,8 +179,11 @@ def test_assets_from_both_meshers_validate_strict_with_zero_findings(cli, tmp_pa
                DATA / "genomes" / "tricky" / "hand5.toml"]
     for mesher in ("implicit", "sweep"):
         out = tmp_path / mesher
+        # the skins and rigs are what this checks: light coats (full-size ones are checked
+        # in test_cli's test_when_built_then_validate_strict_is_clean)
         built = cli("build", *genomes, "-o", out, "--set", f'mesh.mesher="{mesher}"',
-                    "--set", "mesh.triangle_budget=4000", "--no-cache")
+                    "--set", "mesh.triangle_budget=4000", "--set", "texture.resolution=256",
+                    "--set", "uv.resolution=256", "--no-cache")
         assert built.code == 0, built.err
         checked = cli("validate", "--strict", out)
         assert checked.code == 0, checked.out

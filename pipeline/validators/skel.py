@@ -27,9 +27,15 @@ def joint_topology(stage: Usd.Stage):
 
 @rule("SKEL.002", Severity.FAILURE)
 def bind_rest_sizes(stage: Usd.Stage):
-    """bindTransforms and restTransforms have one entry per joint, each invertible (3.3)."""
+    """bindTransforms and restTransforms have one entry per joint, each invertible, and
+    jointNames (when authored) one name per joint (3.3)."""
     for skel in _skeletons(stage):
         joints = len(skel.GetJointsAttr().Get() or [])
+        names = skel.GetJointNamesAttr()
+        if names.HasAuthoredValue() and len(names.Get() or []) != joints:
+            # DCC importers (Blender's among them) name the bones from jointNames
+            yield (f"<{names.GetPath()}>", f"{len(names.Get() or [])} names for {joints} "
+                   f"joints", "author one name per joint, or none")
         for attr in (skel.GetBindTransformsAttr(), skel.GetRestTransformsAttr()):
             count = len(attr.Get() or [])
             if count != joints:
@@ -161,7 +167,8 @@ def binding_api_applied(stage: Usd.Stage):
 @rule("SKEL.007", Severity.FAILURE)
 def bind_transform_authored(stage: Usd.Stage):
     """Every skinned mesh states its bind transform, primvars:skel:geomBindTransform (on
-    itself or inherited from an ancestor), the mesh-to-world matrix at bind time (3.9).
+    itself or inherited from an ancestor), the mesh-to-world matrix at bind time, and it
+    can be inverted (3.9).
 
     Without it UsdSkel assumes identity, but DCC importers do not all agree: a mesh modelled
     away from the origin then skins offset in some and not in others. bestiary's meshes are
@@ -182,6 +189,10 @@ def bind_transform_authored(stage: Usd.Stage):
             yield (f"<{prim.GetPath()}>", "skinned without primvars:skel:geomBindTransform",
                    "run `bestiary fix SKEL.007 PATH` (authors identity, which is what "
                    "UsdSkel assumes)")
+        elif not abs(np.linalg.det(np.asarray(primvar.Get(), dtype=np.float64)[:3, :3])) > 1e-12:
+            yield (f"<{prim.GetPath()}>", "primvars:skel:geomBindTransform cannot be inverted "
+                   "(a zero scale): it folds the mesh flat", "author the mesh-to-world matrix "
+                   "at bind time (identity for a mesh modelled in skeleton space)")
 
 
 @rule("SKEL.006", Severity.FAILURE)

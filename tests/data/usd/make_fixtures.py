@@ -356,6 +356,10 @@ def main(root: Path = HERE) -> None:
     defect("anim_scale_zero", with_creature(lambda s: every_sample(
         s, "scales", lambda v: Gf.Vec3h(0.0, 0.0, 0.0))))
     defect("time_codes_rate_zero", with_creature(lambda s: s.SetTimeCodesPerSecond(0.0)))
+    defect("joint_names_short", with_creature(lambda s: skel_attr(s).GetJointNamesAttr().Set(
+        ["root"])))
+    defect("geom_bind_singular", with_creature(lambda s: UsdGeom.PrimvarsAPI(
+        prim(s, "/Creature/Body")).GetPrimvar("skel:geomBindTransform").Set(Gf.Matrix4d(0))))
     defect("no_element_size", with_creature(lambda s: UsdSkel.BindingAPI(
         prim(s, "/Creature/Body")).GetJointWeightsPrimvar().GetAttr().ClearMetadata(
             "elementSize")))

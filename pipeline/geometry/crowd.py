@@ -134,8 +134,18 @@ def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None):
     """overlapping_pairs of the runs' footprints, confirmed by their body spheres (only for
     pairs with one of `among`, when given)."""
     def confirm(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        # an instance is in several pairs on a frame: pose its spheres and build their tree
+        # once a frame
+        posed: dict[int, tuple] = {}
+
+        def body(k: int) -> tuple:
+            if k not in posed:
+                centres, radii = body_spheres(runs[k], info[runs[k]["species"]], f)
+                posed[k] = (centres, radii, cKDTree(centres) if len(radii) else None)
+            return posed[k]
+
         return np.array([(among is None or among[i] or among[j]) and
-                         _bodies_touch(runs[i], runs[j], info, f)
+                         _spheres_touch(body(i), body(j))
                          for i, j in zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
 
     return overlapping_pairs(centres, headings, boxes, confirm=confirm)
@@ -150,13 +160,13 @@ def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndar
     return centres, clip["bone_radii"] * run["scale"]
 
 
-def _bodies_touch(a: dict, b: dict, info: dict, frame: int) -> bool:
-    """Whether two instances' body spheres overlap on a shot frame."""
-    pa, ra = body_spheres(a, info[a["species"]], frame)
-    pb, rb = body_spheres(b, info[b["species"]], frame)
-    if not len(ra) or not len(rb):
+def _spheres_touch(a: tuple, b: tuple) -> bool:
+    """Whether two posed bodies' spheres overlap: a and b are (centres (s, 3), radii (s,),
+    the centres' cKDTree or None when there are none)."""
+    pa, ra, _ = a
+    pb, rb, tree = b
+    if tree is None or not len(ra):
         return False
-    tree = cKDTree(pb)
     near = tree.query_ball_point(pa, ra + rb.max())
     for i, js in enumerate(near):
         if js and np.any(np.linalg.norm(pb[js] - pa[i], axis=1) < ra[i] + rb[js]):

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bestiary.geometry.arrays import cross
 from bestiary.geometry.terrain import Heightfield
 
 
@@ -268,8 +269,8 @@ def orientations(headings: np.ndarray, normals: np.ndarray) -> np.ndarray:
 def rotate(quats: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     """(..., 3) vectors rotated by unit quaternions (..., 4) (w, x, y, z)."""
     w, u = quats[..., :1], quats[..., 1:]
-    t = 2.0 * np.cross(u, vectors)
-    return vectors + w * t + np.cross(u, t)
+    t = 2.0 * cross(u, vectors)
+    return vectors + w * t + cross(u, t)
 
 
 def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from pxr import Tf, Usd, UsdGeom, UsdSkel
+from pxr import Tf, Usd, UsdGeom, UsdShade, UsdSkel
 
-from bestiary.validators.base import Severity, options, prims, rule
+from bestiary.validators.base import Severity, file_memo, options, prims, rule
 
 
 def _skeletons(stage: Usd.Stage):
@@ -221,43 +221,83 @@ def skel_root_extent(stage: Usd.Stage):
             if key in shared:
                 continue
             shared.add(key)
-        root = UsdGeom.Boundable(prim)
-        attr = root.GetExtentAttr()
-        site = f"<{prim.GetPath()}>"
-        if not attr.HasAuthoredValue():
-            yield (site, "the SkelRoot has no extent", "run `bestiary fix SKEL.006 PATH`")
+        # the look variants rebind materials only: a combination that differs from one
+        # already checked only there skins the same points, so its findings are the same
+        inputs = _bound_inputs(prim)
+        if inputs is None:
+            yield from _extent_findings(prim)
             continue
+        memo = file_memo()
+        if ("SKEL.006", inputs) not in memo:
+            memo["SKEL.006", inputs] = list(_extent_findings(prim))
+        yield from memo["SKEL.006", inputs]
+
+
+def _extent_findings(prim: Usd.Prim):
+    """SKEL.006's findings for one SkelRoot."""
+    root = UsdGeom.Boundable(prim)
+    attr = root.GetExtentAttr()
+    site = f"<{prim.GetPath()}>"
+    if not attr.HasAuthoredValue():
+        yield (site, "the SkelRoot has no extent", "run `bestiary fix SKEL.006 PATH`")
+        return
+    try:
+        frames = _animated_frames(prim)
+    except Tf.ErrorException:
+        return   # UsdSkel rejects the skeleton itself: SKEL.001 / SKEL.002 report it
+    samples = set(attr.GetTimeSamples())
+    missing = [f for f in frames if f not in samples]
+    if frames and missing:
+        yield (site, f"the animation has {len(frames)} frames but the extent lacks "
+               f"{len(missing)} of them", "run `bestiary fix SKEL.006 PATH`")
+        return
+    stale = []
+    # every frame must have a sample (checked above); bounds are recomputed on at most
+    # 25 frames spread over the animation, which keeps big worlds quick to validate
+    checked = frames if len(frames) <= 25 else \
+        [frames[int(i)] for i in np.linspace(0, len(frames) - 1, 25)]
+    for frame in (checked or [Usd.TimeCode.Default()]):
         try:
-            frames = _animated_frames(prim)
+            want = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
         except Tf.ErrorException:
-            continue   # UsdSkel rejects the skeleton itself: SKEL.001 / SKEL.002 report it
-        samples = set(attr.GetTimeSamples())
-        missing = [f for f in frames if f not in samples]
-        if frames and missing:
-            yield (site, f"the animation has {len(frames)} frames but the extent lacks "
-                   f"{len(missing)} of them", "run `bestiary fix SKEL.006 PATH`")
+            break
+        have = attr.Get(frame)
+        # an extent may be conservative (larger), never too small
+        if want and have and not (all(h <= w + 1e-4 for h, w in zip(have[0], want[0],
+                                                                  strict=True)) and
+                                  all(h >= w - 1e-4 for h, w in zip(have[1], want[1],
+                                                                  strict=True))):
+            stale.append(frame)
+    if stale:
+        yield (site, f"the extent does not hold the skinned creature on {len(stale)} of "
+               f"{max(len(checked), 1)} checked frames", "run `bestiary fix SKEL.006 PATH`")
+
+
+SHADING = (UsdShade.Material, UsdShade.Shader, UsdShade.NodeGraph)
+
+
+def _bound_inputs(root: Usd.Prim) -> tuple | None:
+    """What a SkelRoot's skinned bounds are made of: every prim below it but the shading
+    ones, each attribute named by the specs that author it (layer and path) and each
+    relationship but material bindings by its targets. Two variant combinations with the
+    same inputs compute the same bounds. None where value clips supply samples (their
+    layers are not in a property's stack), and then nothing is shared."""
+    parts = []
+    walk = iter(Usd.PrimRange(root, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
+    for prim in walk:
+        if any(prim.IsA(kind) for kind in SHADING):
+            walk.PruneChildren()
             continue
-        stale = []
-        # every frame must have a sample (checked above); bounds are recomputed on at most
-        # 25 frames spread over the animation, which keeps big worlds quick to validate
-        checked = frames if len(frames) <= 25 else \
-            [frames[int(i)] for i in np.linspace(0, len(frames) - 1, 25)]
-        for frame in (checked or [Usd.TimeCode.Default()]):
-            try:
-                want = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
-            except Tf.ErrorException:
-                break
-            have = attr.Get(frame)
-            # an extent may be conservative (larger), never too small
-            if want and have and not (all(h <= w + 1e-4 for h, w in zip(have[0], want[0],
-                                                                      strict=True)) and
-                                      all(h >= w - 1e-4 for h, w in zip(have[1], want[1],
-                                                                      strict=True))):
-                stale.append(frame)
-        if stale:
-            yield (site, f"the extent does not hold the skinned creature on {len(stale)} of "
-                   f"{max(len(checked), 1)} checked frames",
-                   "run `bestiary fix SKEL.006 PATH`")
+        if Usd.ClipsAPI(prim).GetClips():
+            return None
+        parts.append(str(prim.GetPath()))
+        parts.extend((attr.GetName(), tuple((spec.layer.identifier, str(spec.path))
+                                            for spec in attr.GetPropertyStack()))
+                     for attr in prim.GetAuthoredAttributes())
+        parts.extend((rel.GetName(), tuple(map(str, rel.GetTargets())))
+                     for rel in prim.GetAuthoredRelationships()
+                     if not rel.GetName().startswith("material:binding"))
+    return tuple(parts)
 
 
 def _local_extent(prim: Usd.Prim) -> bool:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bestiary.geometry.arrays import unique
+from bestiary.geometry.arrays import cross, unique
 
 
 @dataclass(frozen=True)
@@ -323,9 +323,15 @@ def _crossing_pairs(a: np.ndarray, b: np.ndarray, triangles: np.ndarray, c: np.n
         # on one side of it, and then the two cannot cross: most fan neighbours, kept out of
         # the narrow phase
         ia = np.flatnonzero(one)
-        ca, cb = c[a[ia]], c[b[ia]]
-        apart = (_free_corners_one_side(cb, ~same[ia].any(axis=1), ca)
-                 | _free_corners_one_side(ca, ~same[ia].any(axis=2), cb))
+        # each triangle's plane and size once, not once for every neighbour it is paired with
+        normals = cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        lengths = np.linalg.norm(normals, axis=1)
+        size = np.abs(c).max(axis=(1, 2))
+        pa, pb = a[ia], b[ia]
+        apart = (_free_corners_one_side(c[pb], ~same[ia].any(axis=1), c[pa, 0], normals[pa],
+                                        lengths[pa], size[pb])
+                 | _free_corners_one_side(c[pa], ~same[ia].any(axis=2), c[pb, 0], normals[pb],
+                                          lengths[pb], size[pa]))
         keep[ia[~apart]] = True
     a, b, same, shared = a[keep], b[keep], same[keep], shared[keep]
     ca, cb = c[a], c[b]
@@ -347,12 +353,15 @@ def _crossing_pairs(a: np.ndarray, b: np.ndarray, triangles: np.ndarray, c: np.n
     return np.concatenate([a[hit], b[hit]])
 
 
-def _free_corners_one_side(tri: np.ndarray, free: np.ndarray, other: np.ndarray) -> np.ndarray:
+def _free_corners_one_side(tri: np.ndarray, free: np.ndarray, corner: np.ndarray,
+                           normal: np.ndarray, length: np.ndarray, size: np.ndarray
+                           ) -> np.ndarray:
     """(m,) whether the two `free` corners (m, 3) bool of each triangle `tri` (m, 3, 3) lie
-    strictly on one side of the plane of `other` (m, 3, 3), beyond rounding."""
-    normal = np.cross(other[:, 1] - other[:, 0], other[:, 2] - other[:, 0])
-    side = np.einsum("mkj,mj->mk", tri - other[:, :1], normal)[free].reshape(-1, 2)
-    eps = 1e-9 * np.linalg.norm(normal, axis=1) * (np.abs(tri).max(axis=(1, 2)) + 1.0)
+    strictly on one side, beyond rounding, of the other triangle's plane: through `corner`
+    (m, 3) with `normal` (m, 3) of norm `length` (m,); `size` (m,) the largest coordinate of
+    `tri`, by magnitude."""
+    side = np.einsum("mkj,mj->mk", tri - corner[:, None], normal)[free].reshape(-1, 2)
+    eps = 1e-9 * length * (size + 1.0)
     return (side[:, 0] * side[:, 1] > 0) & (np.abs(side).min(axis=1) > eps)
 
 

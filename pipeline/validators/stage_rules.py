@@ -227,7 +227,8 @@ _FLOATING = re.compile(r"^(float|double|pxr_half::half|Gf(Vec\d[fdh]|Matrix\d[fd
 def numbers_finite(stage: Usd.Stage):
     """Every floating-point value the stage's layers author, as a default or a time sample,
     is finite: no NaN or infinity in weights, normals, uvs, extents, transforms or any
-    other number. SkelAnimation channels are ANIM.004's and mesh points MESH.001's.
+    other number. SkelAnimation channels are ANIM.004's and mesh points MESH.001's; in a
+    layer of over a million samples, 25 of each attribute's are read.
 
     A corrupt export's NaN passes every comparison a check makes, so it slips through them
     all, and then draws nothing, skins to nowhere or poisons a renderer's bounds.
@@ -248,10 +249,17 @@ def numbers_finite(stage: Usd.Stage):
                    f"{named}{more}", "re-export the asset from a source without them")
 
 
+ALL_SAMPLES = 1_000_000   # STAGE.010 reads every time sample of a layer up to this many
+SPREAD_SAMPLES = 25       # ...and beyond it this many of each attribute, spread over its range
+
+
 def _nonfinite_attributes(layer: Sdf.Layer) -> list[tuple[str, int]]:
     """(attribute spec path, numbers at fault) for each floating-point attribute of `layer`
-    holding a NaN or infinity in its default or a time sample, in path order."""
-    found = []
+    holding a NaN or infinity in its default or a time sample, in path order. A layer of
+    more than ALL_SAMPLES samples (a world of thousands of animated instances, about a
+    second a million) has SPREAD_SAMPLES of each attribute's read, first and last among
+    them, as SKEL.006 checks 25 frames."""
+    attributes = []
 
     def visit(path):
         if not path.IsPropertyPath():
@@ -263,14 +271,21 @@ def _nonfinite_attributes(layer: Sdf.Layer) -> list[tuple[str, int]]:
         if owner is not None and (owner.typeName == "SkelAnimation" or
                                   (owner.typeName == "Mesh" and path.name == "points")):
             return
-        values = [layer.QueryTimeSample(path, t) for t in layer.ListTimeSamplesForPath(path)]
+        attributes.append((path, spec))
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    spread = sum(layer.GetNumTimeSamplesForPath(path) for path, _ in attributes) > ALL_SAMPLES
+    found = []
+    for path, spec in attributes:
+        times = layer.ListTimeSamplesForPath(path)
+        if spread and len(times) > SPREAD_SAMPLES:
+            times = [times[int(i)] for i in np.linspace(0, len(times) - 1, SPREAD_SAMPLES)]
+        values = [layer.QueryTimeSample(path, t) for t in times]
         if spec.HasDefaultValue():
             values.append(spec.default)
         bad = _nonfinite_count([v for v in values if v is not None])
         if bad:
             found.append((str(path), bad))
-
-    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
     return sorted(found)
 
 

@@ -1,0 +1,31 @@
+"""STAGE.010 on time samples: every sample of a layer is read up to ALL_SAMPLES, and beyond
+that 25 of each attribute's, the first and the last among them."""
+
+import math
+
+from pxr import Gf, Sdf
+
+from bestiary.validators import stage_rules
+
+
+def layer_with_samples(count: int, bad_at: int) -> Sdf.Layer:
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    prim = Sdf.CreatePrimInLayer(layer, "/Walker")
+    prim.specifier, prim.typeName = Sdf.SpecifierDef, "Xform"
+    attr = Sdf.AttributeSpec(prim, "xformOp:translate", Sdf.ValueTypeNames.Double3)
+    for frame in range(count):
+        value = Gf.Vec3d(frame, 0, math.nan if frame == bad_at else 0)
+        layer.SetTimeSample(attr.path, frame, value)
+    return layer
+
+
+def test_every_sample_is_read_in_a_layer_under_the_limit():
+    found = stage_rules._nonfinite_attributes(layer_with_samples(240, bad_at=117))
+    assert found == [("/Walker.xformOp:translate", 1)]
+
+
+def test_a_layer_over_the_limit_reads_a_spread_of_samples(monkeypatch):
+    monkeypatch.setattr(stage_rules, "ALL_SAMPLES", 100)
+    assert stage_rules._nonfinite_attributes(layer_with_samples(240, bad_at=239)) == \
+        [("/Walker.xformOp:translate", 1)]                      # the last is always read
+    assert stage_rules._nonfinite_attributes(layer_with_samples(240, bad_at=117)) == []

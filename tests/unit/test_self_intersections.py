@@ -145,23 +145,28 @@ def _box_pairs_crossing(points: np.ndarray, triangles: np.ndarray) -> set[int]:
     return set(_crossing_pairs(a[meets], b[meets], triangles, c).tolist())
 
 
+def crossing_faces_and_peak(points: np.ndarray, triangles: np.ndarray) -> tuple[set, int]:
+    """self_intersecting_faces' faces, and the most memory (bytes) numpy held meanwhile."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        found = set(self_intersecting_faces(points, triangles).tolist())
+        return found, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
 def test_a_point_flung_far_off_keeps_the_search_small_and_exact():
     """A corrupt file with one point flung 100 m off a 2 m skin made MESH.002 take 8.5 GB:
     the grid's cells were a quarter of the widest triangle, so every triangle shared one cell
     and every pair was a candidate (a 100,000-triangle skin asked for 41 GB and failed). The
     few wide triangles are paired by their boxes now, and candidates go in chunks."""
-    import tracemalloc
-
     points, triangles = icosphere(3)
     points = np.array(points, dtype=np.float64)
     flung = points.copy()
     flung[7] = -60.0 * flung[7]              # through the sphere and far out the other side
-    tracemalloc.start()
-    try:
-        found = set(self_intersecting_faces(flung, triangles).tolist())
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    found, peak = crossing_faces_and_peak(flung, triangles)
     assert found and found == _box_pairs_crossing(flung, triangles)
     assert peak < 20e6, f"{peak / 1e6:.0f} MB"           # 98 MB before, 2.6 MB now
     assert len(self_intersecting_faces(points, triangles)) == 0
@@ -170,22 +175,14 @@ def test_a_point_flung_far_off_keeps_the_search_small_and_exact():
 def test_triangles_crowded_on_one_spot_are_searched_in_bounded_memory():
     """Every triangle in one cell (a file whose points all sit on one spot) is the worst
     case of the grid: its pairs are tested a chunk at a time."""
-    import tracemalloc
-
     from bestiary.geometry import mesh_checks
 
     rng = np.random.default_rng(3)
     points = rng.normal(scale=1e-3, size=(300, 3))          # a millimetre's cloud
     triangles = np.array([rng.choice(300, 3, replace=False) for _ in range(400)])
-    chunk = mesh_checks.PAIR_CHUNK
-    mesh_checks.PAIR_CHUNK = 1 << 12
-    tracemalloc.start()
-    try:
-        found = set(self_intersecting_faces(points, triangles).tolist())
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
-        mesh_checks.PAIR_CHUNK = chunk
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(mesh_checks, "PAIR_CHUNK", 1 << 12)
+        found, peak = crossing_faces_and_peak(points, triangles)
     assert found == _box_pairs_crossing(points, triangles)
     assert peak < 15e6, f"{peak / 1e6:.0f} MB"           # 36 MB before, 4.4 MB now
 

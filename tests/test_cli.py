@@ -1,6 +1,7 @@
 """CLI: exit codes, output lines, random genomes, build + validate end to end."""
 
 import json
+import os
 
 import pytest
 from conftest import EXAMPLES, REPO, TEST_SIZE, tree_files
@@ -72,7 +73,16 @@ def test_validate_unreadable_input_exits_2(cli, tmp_path):
     result = cli("validate", broken)
     assert result.code == 2
     assert result.err.startswith(f"{broken}: @broken.usda@: USD cannot open it")
-    assert cli("validate", tmp_path / "missing.usda").code == 2
+    # the parser's own words, without USD's C++ wrapper ("Error in 'pxrInternal_v0_26_11_
+    # _pxrReserved__::Sdf_TextFileFormatParser::_RaiseErrorPEGTL' at line 48 in file ...")
+    assert f"{broken}:3:1: Expected }}" in result.err
+    assert "Error in" not in result.err and "pxrInternal" not in result.err
+    missing = cli("validate", tmp_path / "missing.usda")
+    assert missing.code == 2 and "missing.usda@: no such file" in missing.err
+    fifo = tmp_path / "fifo.usda"
+    os.mkfifo(fifo)          # opening it would block until a writer came
+    piped = cli("validate", fifo)
+    assert piped.code == 2 and "fifo.usda@: not a regular file (a FIFO" in piped.err
     text = tmp_path / "notes.txt"
     text.write_text("hi")
     assert cli("validate", text).code == 2

@@ -47,7 +47,8 @@ def stable_text(message: str) -> str:
     memory addresses or the anonymous layer it was composed in."""
     text = " ".join(message.split())
     text = re.sub(r"\s*\(recomposing stage on stage [^)]*\)", "", text)
-    text = re.sub(r"pxrInternal_v\d+_\d+__pxrReserved__::", "", text)
+    # pxrInternal_v0_25_5__pxrReserved__:: and pxrInternal_v0_26_11__pxrReserved__:: alike
+    text = re.sub(r"pxrInternal_v\d+(?:_\d+)+__pxrReserved__(?:::)?", "", text)
     text = re.sub(r"@anon:0x[0-9a-fA-F]+:([^@]*)@", r"@\1@", text)
     return re.sub(r"\s*<?0x[0-9a-fA-F]{6,}>?", "", text)
 
@@ -100,7 +101,9 @@ def open_stage(path: Path) -> tuple[Usd.Stage, list[str]]:
     Raises InputError (exit 2) for a missing, unreadable or pathological file."""
     path = Path(path)
     if not path.is_file():
-        raise InputError(f"{path}: @{path.name}@: no such file")
+        what = ("no such file" if not path.exists() else "a folder, not a file"
+                if path.is_dir() else "not a regular file (a FIFO, a device or a socket)")
+        raise InputError(f"{path}: @{path.name}@: {what}")
     screen_layers(path)
     delegate = UsdUtils.CoalescingDiagnosticDelegate()
     try:
@@ -119,7 +122,8 @@ def _first_error(exc: Exception) -> str:
     """The first of the errors USD raised, as one stable line."""
     lines = [line for line in str(exc).splitlines() if line.strip()]
     first = lines[0] if lines else str(exc)
-    quoted = re.search(r" : '(.*)'\s*$", first)   # "Error in 'F' at line N in file X : 'MSG'"
+    # "Error in 'F' at line N in file X : 'MSG'", the closing quote gone where MSG is cut
+    quoted = re.search(r"Error in '[^']*' at line \d+ in file \S+ : '(.*?)'?\s*$", first)
     return stable_text(quoted.group(1) if quoted else first)[:300]
 
 

@@ -185,8 +185,11 @@ def image_fault(resolved: str) -> str | None:
     if name in ("jpg", "jpeg"):
         if not data.startswith(b"\xff\xd8"):
             return "is not a JPEG file (no start-of-image marker)"
-        return None if data.rstrip(b"\x00").endswith(b"\xff\xd9") else \
-            f"is cut short: no end-of-image marker in its {len(data)} bytes"
+        # the image's end marker follows its last scan (an EXIF thumbnail has its own
+        # markers earlier on; some cameras append bytes after the end)
+        scan = data.rfind(b"\xff\xda")
+        return None if scan >= 0 and data.rfind(b"\xff\xd9") > scan else \
+            f"is cut short: no end-of-image marker after its last scan ({len(data)} bytes)"
     return _decoded_fault(resolved, data, name)
 
 

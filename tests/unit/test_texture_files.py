@@ -45,5 +45,8 @@ def test_a_jpeg_cut_short_is_named(tmp_path):
     image = oiio.ImageBuf(oiio.ImageSpec(16, 16, 3, oiio.UINT8))
     assert image.write(str(path))
     assert image_fault(str(path)) is None
-    path.write_bytes(path.read_bytes()[:-40])
+    whole = path.read_bytes()
+    path.write_bytes(whole + b"appended by a camera")          # bytes after the end: whole
+    assert image_fault(str(path)) is None
+    path.write_bytes(whole[:-40])
     assert "no end-of-image marker" in image_fault(str(path))

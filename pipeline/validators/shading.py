@@ -232,14 +232,18 @@ def _decoded_fault(resolved: str, data: bytes, extension: str) -> str | None:
         import OpenImageIO as oiio
     except ImportError:
         return None      # the textures extra is not installed: the structure is unchecked
+    if os.path.isfile(resolved):
+        return _oiio_fault(oiio, resolved)
     with tempfile.TemporaryDirectory() as scratch:
-        path = resolved
-        if not os.path.isfile(resolved):
-            path = os.path.join(scratch, f"texture.{extension}")
-            with open(path, "wb") as out:
-                out.write(data)
-        image = oiio.ImageBuf(path)
-        if image.read(force=True) and not image.has_error:
-            return None
-        why = (image.geterror() or "unreadable").splitlines()[0]
+        path = os.path.join(scratch, f"texture.{extension}")
+        with open(path, "wb") as out:
+            out.write(data)
+        return _oiio_fault(oiio, path)
+
+
+def _oiio_fault(oiio, path: str) -> str | None:
+    image = oiio.ImageBuf(path)
+    if image.read(force=True) and not image.has_error:
+        return None
+    why = (image.geterror() or "unreadable").splitlines()[0]
     return f"cannot be read: {why}"

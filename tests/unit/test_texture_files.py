@@ -50,3 +50,12 @@ def test_a_jpeg_cut_short_is_named(tmp_path):
     assert image_fault(str(path)) is None
     path.write_bytes(whole[:-40])
     assert "no end-of-image marker" in image_fault(str(path))
+
+
+def test_other_formats_are_read_whole_through_openimageio(tmp_path):
+    oiio = pytest.importorskip("OpenImageIO")
+    path = tmp_path / "a.exr"
+    assert oiio.ImageBuf(oiio.ImageSpec(32, 32, 3, oiio.FLOAT)).write(str(path))
+    assert image_fault(str(path)) is None
+    path.write_bytes(path.read_bytes()[:200])
+    assert image_fault(str(path)).startswith("cannot be read")

@@ -40,6 +40,8 @@ class MeshReport:
 
     def problems(self) -> list[str]:
         """Human-readable list of what is wrong (empty when sound)."""
+        if self.faces == 0:
+            return ["no faces"]
         checks = [("boundary_edges", "boundary edges (holes)"),
                   ("nonmanifold_edges", "non-manifold edges"),
                   ("nonmanifold_vertices", "non-manifold vertices"),
@@ -444,6 +446,10 @@ def check_mesh(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
     points = np.asarray(points, dtype=np.float64)
     counts = np.asarray(counts, dtype=np.int64)
     indices = np.asarray(indices, dtype=np.int64)
+    if not len(counts):
+        return MeshReport(vertices=0, faces=0, boundary_edges=0, nonmanifold_edges=0,
+                          nonmanifold_vertices=0, misoriented_edges=0, components=0, genus=0,
+                          volume=0.0, self_intersections=0, degenerate_faces=0)
     edges = polygon_edges(counts, indices)
     n = max(len(points), 1)
     undirected = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])

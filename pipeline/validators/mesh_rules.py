@@ -193,8 +193,8 @@ def extent_matches_points(stage: Usd.Stage):
         for t in times:
             points = points_attr.Get(t)
             extent = extent_attr.Get(t)
-            if points is None or extent is None:
-                continue
+            if points is None or extent is None or not len(points):
+                continue   # no points: MESH.001 reports the faces that name them
             want = np.array(UsdGeom.PointBased.ComputeExtent(points))
             have = np.array(extent)
             size = max(float(np.abs(want[1] - want[0]).max()), 1e-9)

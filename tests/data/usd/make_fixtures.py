@@ -243,6 +243,13 @@ def main(root: Path = HERE) -> None:
         body.GetFaceVertexIndicesAttr().Set([i for f in CUBE_FACES[:5] for i in f])
     defect("skin_with_hole", hole)
 
+    def no_faces(s):
+        creature(s)
+        body = UsdGeom.Mesh(prim(s, "/Creature/Body"))
+        body.GetFaceVertexCountsAttr().Set([])
+        body.GetFaceVertexIndicesAttr().Set([])
+    defect("skin_without_faces", no_faces)
+
     def nan_point(s):
         creature(s)
         body = UsdGeom.Mesh(prim(s, "/Creature/Body"))

@@ -10,9 +10,10 @@ from xml.etree import ElementTree as ET
 
 import pytest
 from conftest import DATA, REPO
+from pxr import Sdf
 
 from bestiary.validators import check_file
-from bestiary.validators.base import RULES, Options
+from bestiary.validators.base import RULES, Options, Severity
 from bestiary.validators.engine import check_stage  # noqa: F401  (registers every rule)
 
 USD = DATA / "usd"
@@ -251,3 +252,34 @@ def test_own_clips_over_a_shared_one_are_checked_channel_by_channel(tmp_path):
     path.write_text(OWN_RUNS % "nan")
     assert [(f.code, f.at) for f in check_file(path) if f.code == "ANIM.004"] == \
         [("ANIM.004", "</World/Base.translations>"), ("ANIM.004", "</World/Own2.rotations>")]
+
+
+MISTYPED = [   # (fixture, attribute): each made a rule crash (exit 3) when authored as a float
+    ("creature", "/Creature/Body.points"), ("creature", "/Creature/Body.faceVertexCounts"),
+    ("creature", "/Creature/Body.extent"), ("creature", "/Creature/Body.normals"),
+    ("creature", "/Creature/Anim.joints"), ("creature", "/Creature/Anim.rotations"),
+    ("creature", "/Creature/Anim.translations"), ("textured", "/Creature/Body.primvars:st"),
+    ("textured", "/Creature/Looks/Skin/Albedo.inputs:file"),
+    ("textured", "/Creature/Looks/Skin/Normal.inputs:bias"),
+    ("world", "/World/Terrain/Ground.points"),
+    ("world", "/World/Creatures/critter.xformOp:translate"),
+]
+
+
+@pytest.mark.parametrize("fixture, attribute", MISTYPED)
+def test_an_attribute_of_the_wrong_type_is_a_finding_never_a_crash(tmp_path, fixture, attribute):
+    """82 of the clean fixtures' attributes, authored as a token, an int[] or a float, made a
+    rule crash ("rule crashed: TypeError ...", exit 3, kept for bestiary's bugs). A rule that
+    cannot read a mistyped attribute now says so as a failure, and USD's type validators
+    name the attribute."""
+    for name in ("albedo.png", "normal.png", "creature.usda"):
+        shutil.copy(USD / "clean" / name, tmp_path / name)
+    layer = Sdf.Layer.OpenAsAnonymous(str(USD / "clean" / f"{fixture}.usda"))
+    path = Sdf.Path(attribute)
+    owner = layer.GetPrimAtPath(path.GetPrimPath())
+    owner.RemoveProperty(owner.properties[path.name])
+    Sdf.AttributeSpec(owner, path.name, Sdf.ValueTypeNames.Float).default = 0.5
+    layer.Export(str(tmp_path / "mistyped.usda"))
+    findings = check_file(tmp_path / "mistyped.usda")
+    assert findings and not [f for f in findings if f.severity == Severity.ERROR], findings
+    assert not [f for f in findings if "crashed" in f.message]

@@ -226,6 +226,8 @@ def _faulty_samples(attr: Usd.Attribute) -> list[tuple[int, int, str]]:
     if not finite.all():
         return [(int(np.count_nonzero(~finite)), len(times), "hold NaN or infinity")]
     name = attr.GetName()
+    if name == "rotations" and not all(v.ndim == 2 and v.shape[1] == 4 for v in values):
+        return []     # not quaternions: usdValidation:AttributeTypeMismatch names it
     if name == "rotations":
         def off_unit(r):          # (samples, 4k) -> (samples,) a quaternion off unit length
             return np.any(np.abs(np.linalg.norm(r.reshape(len(r), -1, 4), axis=2) - 1)

@@ -6,7 +6,7 @@ import hashlib
 from collections import OrderedDict
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdSkel
+from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 from bestiary.validators.base import Severity, options, prims, rule
 
@@ -27,11 +27,16 @@ def meshes(stage: Usd.Stage):
 
 
 def _vt_topology(mesh: UsdGeom.Mesh, time=None):
-    """The mesh's points, face counts and face indices as USD returns them, or None."""
+    """The mesh's points, face counts and face indices as USD returns them, or None when
+    one is missing or authored as another type (usdValidation:AttributeTypeMismatch names
+    that)."""
     time = Usd.TimeCode.Default() if time is None else time
     data = (mesh.GetPointsAttr().Get(time), mesh.GetFaceVertexCountsAttr().Get(time),
             mesh.GetFaceVertexIndicesAttr().Get(time))
-    return None if any(value is None for value in data) else data
+    if not (isinstance(data[0], Vt.Vec3fArray) and isinstance(data[1], Vt.IntArray) and
+            isinstance(data[2], Vt.IntArray)):
+        return None
+    return data
 
 
 def _nonfinite_points(points) -> int:
@@ -59,7 +64,8 @@ def topology_valid(stage: Usd.Stage):
         data = _vt_topology(mesh)
         if data is None:
             yield (f"<{mesh.GetPath()}>", "points, faceVertexCounts or faceVertexIndices is "
-                   "missing", "author all three")
+                   "missing or not of its schema's type", "author all three as point3f[], "
+                   "int[] and int[]")
             continue
         ok, why = _valid_topology(data)
         if not ok:
@@ -193,8 +199,10 @@ def extent_matches_points(stage: Usd.Stage):
         for t in times:
             points = points_attr.Get(t)
             extent = extent_attr.Get(t)
-            if points is None or extent is None or not len(points):
-                continue   # no points: MESH.001 reports the faces that name them
+            if not isinstance(points, Vt.Vec3fArray) or not isinstance(extent, Vt.Vec3fArray) \
+                    or len(extent) != 2 or not len(points):
+                # missing or mistyped (AttributeTypeMismatch) or no points (MESH.001)
+                continue
             want = np.array(UsdGeom.PointBased.ComputeExtent(points))
             have = np.array(extent)
             size = max(float(np.abs(want[1] - want[0]).max()), 1e-9)

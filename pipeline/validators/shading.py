@@ -16,9 +16,17 @@ from bestiary.validators.mesh_rules import meshes
 COLOUR_INPUTS = {"diffuseColor", "emissiveColor", "specularColor"}
 
 
-def _st(mesh: UsdGeom.Mesh):
+def _st(mesh: UsdGeom.Mesh, any_type: bool = False):
+    """The mesh's authored `st` primvar, or None; unless `any_type`, only an array of 2-vectors
+    (UV.001 names any other type, which the other UV rules cannot read)."""
     primvar = UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvar("st")
-    return primvar if primvar and primvar.HasAuthoredValue() else None
+    if not (primvar and primvar.HasAuthoredValue()):
+        return None
+    kind = primvar.GetTypeName()
+    if not any_type and not (kind.isArray and kind.scalarType.type.typeName in
+                             ("GfVec2f", "GfVec2d", "GfVec2h")):
+        return None
+    return primvar
 
 
 @rule("UV.001", Severity.FAILURE)
@@ -29,7 +37,7 @@ def st_type_and_interpolation(stage: Usd.Stage):
     texture; importers then drop the UVs.
     """
     for mesh in meshes(stage):
-        st = _st(mesh)
+        st = _st(mesh, any_type=True)
         if st is None:
             continue
         site = f"<{st.GetAttr().GetPath()}>"

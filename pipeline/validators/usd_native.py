@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 
-from pxr import Sdf, Usd, UsdValidation
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdValidation
 
 from bestiary.validators.base import RULES, Severity
 
@@ -25,6 +25,34 @@ _SEVERITY = {
     UsdValidation.ValidationErrorType.Info: Severity.INFO,
 }
 _registered: set[str] = set()
+
+
+TYPE_VALIDATORS = ("usdValidation:AttributeTypeMismatch",
+                   "usdShadeValidators:ShaderSdrCompliance")
+
+
+def mistyped_attributes(stage: Usd.Stage) -> str:
+    """What USD's own type validators find on `stage` (attributes authored with another type
+    than their schema declares, shader inputs of another type than their shader's), as one
+    line: how many, and the first; "" when nothing."""
+    registry = UsdValidation.ValidationRegistry()
+    validators = [registry.GetOrLoadValidatorByName(name) for name in TYPE_VALIDATORS]
+    errors = []
+    for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):
+        errors += [" ".join(error.GetMessage().split()) for validator in validators
+                   if validator for error in validator.Validate(prim)]
+        if prim.IsA(UsdGeom.Xformable):       # xformOps are no schema's: USD checks none
+            for op in UsdGeom.Xformable(prim).GetOrderedXformOps():
+                try:
+                    op.GetOpTransform(Usd.TimeCode.EarliestTime())
+                except Tf.ErrorException:
+                    errors.append(f"<{op.GetAttr().GetPath()}> is {op.GetTypeName()}, not a "
+                                  f"type its op ({op.GetOpType()}) takes")
+    if not errors:
+        return ""
+    first = errors[0]
+    return (f"{len(errors)} attribute(s) hold another type than declared, so this rule cannot "
+            f"read them (first: {first[:200]})")
 
 
 def register_rules() -> None:
@@ -47,6 +75,15 @@ def _task(code: str):
         try:
             found = list(spec.func(stage))
         except Exception as exc:  # noqa: BLE001  the rule crashed: exit 3, keep going
+            mistyped = mistyped_attributes(stage)
+            if mistyped:
+                # the input's fault, not ours: an attribute of another type than its schema
+                # or shader declares reaches a rule that reads it as declared
+                payload = {"at": "<stage>", "message": f"not checked: {mistyped}",
+                           "fix": "author each attribute with the type its schema or shader "
+                                  "declares (the stock validators name each)"}
+                return [UsdValidation.ValidationError("Finding", _TYPE[Severity.FAILURE],
+                                                      site, json.dumps(payload))]
             payload = {"at": "<stage>", "message": f"rule crashed: {type(exc).__name__}: {exc}",
                        "fix": "report this as a bestiary bug"}
             return [UsdValidation.ValidationError("RuleCrashed", _TYPE[Severity.FAILURE], site,

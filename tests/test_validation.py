@@ -283,3 +283,15 @@ def test_an_attribute_of_the_wrong_type_is_a_finding_never_a_crash(tmp_path, fix
     findings = check_file(tmp_path / "mistyped.usda")
     assert findings and not [f for f in findings if f.severity == Severity.ERROR], findings
     assert not [f for f in findings if "crashed" in f.message]
+
+
+def test_a_ground_without_points_is_a_finding_never_a_crash(tmp_path):
+    """WORLD.001 read the terrain's points as an array: removed, they crashed it (exit 3).
+    Found by removing each property and prim of the clean fixtures in turn (129 cases)."""
+    shutil.copy(USD / "clean" / "creature.usda", tmp_path / "creature.usda")
+    layer = Sdf.Layer.OpenAsAnonymous(str(USD / "clean" / "world.usda"))
+    ground = layer.GetPrimAtPath("/World/Terrain/Ground")
+    ground.RemoveProperty(ground.properties["points"])
+    layer.Export(str(tmp_path / "world.usda"))
+    findings = check_file(tmp_path / "world.usda")
+    assert findings and not [f for f in findings if f.severity == Severity.ERROR], findings

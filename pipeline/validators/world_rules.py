@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from pxr import Kind, Usd, UsdGeom, UsdSkel
+from pxr import Kind, Usd, UsdGeom, UsdSkel, Vt
 
 from bestiary.geometry.arrays import unique
 from bestiary.validators.base import Severity, options, rule
@@ -33,7 +33,10 @@ def _terrain_points(world: Usd.Prim) -> np.ndarray | None:
         if prim.IsA(UsdGeom.Mesh):
             xf = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(
                 Usd.TimeCode.Default()))
-            points = np.asarray(UsdGeom.Mesh(prim).GetPointsAttr().Get(), dtype=np.float64)
+            value = UsdGeom.Mesh(prim).GetPointsAttr().Get()
+            if not isinstance(value, Vt.Vec3fArray) or not len(value):
+                continue      # no points (MESH.001), or of another type (AttributeTypeMismatch)
+            points = np.asarray(value, dtype=np.float64)
             parts.append(np.c_[points, np.ones(len(points))] @ xf)
     return np.concatenate(parts) if parts else None
 

@@ -295,3 +295,45 @@ def test_a_ground_without_points_is_a_finding_never_a_crash(tmp_path):
     layer.Export(str(tmp_path / "world.usda"))
     findings = check_file(tmp_path / "world.usda")
     assert findings and not [f for f in findings if f.severity == Severity.ERROR], findings
+
+
+def _mutants(fixture: str):
+    """(what was done, layer) for every attribute of a clean fixture authored as a token, an
+    int[] and a float, and every property and prim removed in turn."""
+    source = str(USD / "clean" / f"{fixture}.usda")
+    original = Sdf.Layer.FindOrOpen(source)
+    paths = []
+    original.Traverse(Sdf.Path.absoluteRootPath, paths.append)
+    wrong = [(Sdf.ValueTypeNames.Token, "x"), (Sdf.ValueTypeNames.IntArray, [7, 7, 7]),
+             (Sdf.ValueTypeNames.Float, 0.5)]
+    for path in paths:
+        if path.IsPropertyPath():
+            kinds = wrong if original.GetAttributeAtPath(path) else []
+            for type_name, value in [*kinds, (None, None)]:
+                layer = Sdf.Layer.OpenAsAnonymous(source)
+                owner = layer.GetPrimAtPath(path.GetPrimPath())
+                owner.RemoveProperty(owner.properties[path.name])
+                if type_name is not None:
+                    Sdf.AttributeSpec(owner, path.name, type_name).default = value
+                yield f"{path} as {type_name or 'removed'}", layer
+        elif path.IsPrimPath() and path.GetParentPath() != Sdf.Path.absoluteRootPath:
+            layer = Sdf.Layer.OpenAsAnonymous(source)
+            del layer.GetPrimAtPath(path.GetParentPath()).nameChildren[path.name]
+            yield f"{path} removed", layer
+
+
+@pytest.mark.slow
+@pytest.mark.usd_diagnostics("")     # USD warns of what it reads wrong: the rules report it
+@pytest.mark.parametrize("fixture", ["creature", "textured", "world"])
+def test_no_mutation_of_a_clean_fixture_crashes_a_rule(tmp_path, fixture):
+    """Exit 3 is for bestiary's bugs, never for bad input: every attribute of the clean
+    fixtures authored with a wrong type, and every property and prim removed, gives findings
+    or none, and no rule crashes (83 did before)."""
+    for name in ("albedo.png", "normal.png", "creature.usda"):
+        shutil.copy(USD / "clean" / name, tmp_path / name)
+    crashed = []
+    for what, layer in _mutants(fixture):
+        layer.Export(str(tmp_path / "mutant.usda"))
+        crashed += [f"{what}: {f.code} {f.message}" for f in check_file(tmp_path / "mutant.usda")
+                    if f.severity == Severity.ERROR]
+    assert crashed == []

@@ -230,6 +230,16 @@ def _retrying(name: str, attempt: int, retries: int, why: str) -> str:
     return f"{name}: attempt {attempt} of {retries + 1} failed ({why}); retrying"
 
 
+def worker_context():
+    """Build processes start from a fresh single-threaded server (forkserver), never as forks
+    of this process: USD's, TBB's and OpenImageIO's threads live here, and a fork taken while
+    one of them holds a lock can wait forever (a pool of two hung so, its workers idle, late
+    in a full test run)."""
+    import multiprocessing
+
+    return multiprocessing.get_context("forkserver")
+
+
 def _processes(genomes, pipeline, out, cache_dir, spec, notify, build
                ) -> Iterator[BuildOutcome]:
     """A shared pool first. A worker that dies breaks the whole pool and every build in
@@ -241,7 +251,8 @@ def _processes(genomes, pipeline, out, cache_dir, spec, notify, build
     pending = {genome.name: (genome, 0) for genome in genomes}
     caught: set[str] = set()     # in flight when the shared pool broke: one attempt more
     args = (pipeline, out, cache_dir, spec.timeout, build)
-    with ProcessPoolExecutor(max_workers=min(spec.jobs, len(pending))) as pool:
+    with ProcessPoolExecutor(max_workers=min(spec.jobs, len(pending)),
+                             mp_context=worker_context()) as pool:
         futures = {pool.submit(_guarded, genome, *args): name
                    for name, (genome, _) in pending.items()}
         for future in as_completed(futures):
@@ -265,7 +276,7 @@ def _processes(genomes, pipeline, out, cache_dir, spec, notify, build
             yield outcome
 
     def isolated(genome):
-        with ProcessPoolExecutor(max_workers=1) as own:
+        with ProcessPoolExecutor(max_workers=1, mp_context=worker_context()) as own:
             return own.submit(_guarded, genome, *args).result()
 
     while pending:

@@ -230,14 +230,29 @@ def _retrying(name: str, attempt: int, retries: int, why: str) -> str:
     return f"{name}: attempt {attempt} of {retries + 1} failed ({why}); retrying"
 
 
-def worker_context():
-    """Build processes start from a fresh single-threaded server (forkserver), never as forks
-    of this process: USD's, TBB's and OpenImageIO's threads live here, and a fork taken while
-    one of them holds a lock can wait forever (a pool of two hung so, its workers idle, late
-    in a full test run)."""
+def process_pool(max_workers: int):
+    """A pool whose processes start from a fresh single-threaded server (forkserver), never
+    as forks of this process: USD's, TBB's and OpenImageIO's threads live here, and a fork
+    taken while one of them holds a lock can wait forever (a pool of two hung so, its workers
+    idle, late in a full test run). A fork inherited this process's logging; a worker so
+    started is given the same (the CLI's level and line format on stderr), so a stage's
+    warnings still reach the user."""
     import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
 
-    return multiprocessing.get_context("forkserver")
+    root = logging.getLogger()
+    formats = [h.formatter._fmt for h in root.handlers
+               if isinstance(h, logging.StreamHandler) and h.formatter is not None]
+    return ProcessPoolExecutor(max_workers=max_workers,
+                               mp_context=multiprocessing.get_context("forkserver"),
+                               initializer=_log_as_parent,
+                               initargs=(root.level, formats[0] if formats else None))
+
+
+def _log_as_parent(level: int, line_format: str | None) -> None:
+    """A pool worker's logging: what the parent had (nothing when it had no handler)."""
+    if line_format is not None:
+        logging.basicConfig(level=level, format=line_format, stream=sys.stderr, force=True)
 
 
 def _processes(genomes, pipeline, out, cache_dir, spec, notify, build
@@ -245,14 +260,13 @@ def _processes(genomes, pipeline, out, cache_dir, spec, notify, build
     """A shared pool first. A worker that dies breaks the whole pool and every build in
     flight with it, so the culprit is unknown: the builds left then run each in a pool of
     its own, where a crash is charged to the build that caused it."""
-    from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+    from concurrent.futures import ThreadPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
     pending = {genome.name: (genome, 0) for genome in genomes}
     caught: set[str] = set()     # in flight when the shared pool broke: one attempt more
     args = (pipeline, out, cache_dir, spec.timeout, build)
-    with ProcessPoolExecutor(max_workers=min(spec.jobs, len(pending)),
-                             mp_context=worker_context()) as pool:
+    with process_pool(min(spec.jobs, len(pending))) as pool:
         futures = {pool.submit(_guarded, genome, *args): name
                    for name, (genome, _) in pending.items()}
         for future in as_completed(futures):
@@ -276,7 +290,7 @@ def _processes(genomes, pipeline, out, cache_dir, spec, notify, build
             yield outcome
 
     def isolated(genome):
-        with ProcessPoolExecutor(max_workers=1, mp_context=worker_context()) as own:
+        with process_pool(1) as own:
             return own.submit(_guarded, genome, *args).result()
 
     while pending:

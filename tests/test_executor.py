@@ -147,3 +147,20 @@ def test_world_reports_failed_species_and_writes_no_world(tmp_path):
                     build=partial(crash_always, "lizard"))
     assert any(p.startswith("species lizard: failed 2 times") for p in info.value.problems)
     assert not (tmp_path / "world" / "world.usda").exists()
+
+
+def test_a_pool_workers_warnings_reach_stderr(tmp_path):
+    """A fork inherited the CLI's logging; a worker started from the forkserver is given it,
+    so a stage's warning in a pool still reaches the user (it was lost when the pools first
+    moved to the forkserver)."""
+    import subprocess
+    import sys
+
+    light = ["mesh.cells_per_radius=1.2", "mesh.triangle_budget=1500", "smooth.lod_budgets=[600]",
+             "uv.resolution=64", "texture.resolution=64", 'texture.looks=["hippo"]']
+    run = subprocess.run([sys.executable, "-m", "bestiary", "build", str(EXAMPLES / "lizard.toml"),
+                          "-o", str(tmp_path), "--no-cache", "--timeout", "300", "-q",
+                          *[a for o in light for a in ("--set", o)]],
+                         capture_output=True, text=True, check=False)
+    assert run.returncode == 0, run.stderr
+    assert "WARNING bestiary.stages.mesh: grid spacing" in run.stderr

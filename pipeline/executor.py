@@ -234,9 +234,10 @@ def process_pool(max_workers: int):
     """A pool whose processes start from a fresh single-threaded server (forkserver), never
     as forks of this process: USD's, TBB's and OpenImageIO's threads live here, and a fork
     taken while one of them holds a lock can wait forever (a pool of two hung so, its workers
-    idle, late in a full test run). A fork inherited this process's logging; a worker so
-    started is given the same (the CLI's level and line format on stderr), so a stage's
-    warnings still reach the user."""
+    idle, late in a full test run). A fork inherited this process's logging and environment;
+    a worker so started is given both as they are now (the server keeps the environment of
+    its own start), so a stage's warnings still reach the user and settings such as
+    BESTIARY_CACHE_SECRET made later still hold."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -245,12 +246,16 @@ def process_pool(max_workers: int):
                if isinstance(h, logging.StreamHandler) and h.formatter is not None]
     return ProcessPoolExecutor(max_workers=max_workers,
                                mp_context=multiprocessing.get_context("forkserver"),
-                               initializer=_log_as_parent,
-                               initargs=(root.level, formats[0] if formats else None))
+                               initializer=_as_parent,
+                               initargs=(dict(os.environ), root.level,
+                                         formats[0] if formats else None))
 
 
-def _log_as_parent(level: int, line_format: str | None) -> None:
-    """A pool worker's logging: what the parent had (nothing when it had no handler)."""
+def _as_parent(environment: dict, level: int, line_format: str | None) -> None:
+    """A pool worker's environment and logging: the parent's (no logging when it had no
+    handler)."""
+    os.environ.clear()
+    os.environ.update(environment)
     if line_format is not None:
         logging.basicConfig(level=level, format=line_format, stream=sys.stderr, force=True)
 

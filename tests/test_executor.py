@@ -164,3 +164,22 @@ def test_a_pool_workers_warnings_reach_stderr(tmp_path):
                          capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stderr
     assert "WARNING bestiary.stages.mesh: grid spacing" in run.stderr
+
+
+def _environment_of_worker(name: str) -> str | None:
+    import os
+
+    return os.environ.get(name)
+
+
+def test_a_pool_worker_sees_the_environment_as_it_is_when_the_pool_starts(monkeypatch):
+    """The forkserver keeps the environment of its own start; a setting made after it (a
+    cache secret, a parts folder) still reaches the builds of a later pool."""
+    from bestiary.executor import process_pool
+
+    with process_pool(1) as pool:                      # the server starts here, if not before
+        pool.submit(_environment_of_worker, "HOME").result()
+    monkeypatch.setenv("BESTIARY_TEST_SETTING", "made later")
+    with process_pool(1) as pool:
+        assert pool.submit(_environment_of_worker, "BESTIARY_TEST_SETTING").result() == \
+            "made later"

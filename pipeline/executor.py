@@ -231,13 +231,13 @@ def _retrying(name: str, attempt: int, retries: int, why: str) -> str:
 
 
 def process_pool(max_workers: int):
-    """A pool whose processes start from a fresh single-threaded server (forkserver), never
-    as forks of this process: USD's, TBB's and OpenImageIO's threads live here, and a fork
-    taken while one of them holds a lock can wait forever (a pool of two hung so, its workers
-    idle, late in a full test run). A fork inherited this process's logging and environment;
-    a worker so started is given both as they are now (the server keeps the environment of
-    its own start), so a stage's warnings still reach the user and settings such as
-    BESTIARY_CACHE_SECRET made later still hold."""
+    """A pool whose processes start from a fresh single-threaded server (forkserver; spawn
+    where there is none, as on Windows), never as forks of this process: USD's, TBB's and
+    OpenImageIO's threads live here, and a fork taken while one of them holds a lock can wait
+    forever (a pool of two hung so, its workers idle, late in a full test run). A fork
+    inherited this process's logging and environment; a worker so started is given both as
+    they are now (the server keeps the environment of its own start), so a stage's warnings
+    still reach the user and settings such as BESTIARY_CACHE_SECRET made later still hold."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -245,7 +245,9 @@ def process_pool(max_workers: int):
     formats = [h.formatter._fmt for h in root.handlers
                if isinstance(h, logging.StreamHandler) and h.formatter is not None]
     return ProcessPoolExecutor(max_workers=max_workers,
-                               mp_context=multiprocessing.get_context("forkserver"),
+                               mp_context=multiprocessing.get_context(
+                                   "forkserver" if "forkserver" in
+                                   multiprocessing.get_all_start_methods() else "spawn"),
                                initializer=_as_parent,
                                initargs=(dict(os.environ), root.level,
                                          formats[0] if formats else None))

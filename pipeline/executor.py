@@ -242,24 +242,26 @@ def process_pool(max_workers: int):
     from concurrent.futures import ProcessPoolExecutor
 
     root = logging.getLogger()
-    formats = [h.formatter._fmt for h in root.handlers
-               if isinstance(h, logging.StreamHandler) and h.formatter is not None]
+    formatters = [h.formatter for h in root.handlers
+                  if isinstance(h, logging.StreamHandler) and h.formatter is not None]
     return ProcessPoolExecutor(max_workers=max_workers,
                                mp_context=multiprocessing.get_context(
                                    "forkserver" if "forkserver" in
                                    multiprocessing.get_all_start_methods() else "spawn"),
                                initializer=_as_parent,
                                initargs=(dict(os.environ), root.level,
-                                         formats[0] if formats else None))
+                                         formatters[0] if formatters else None))
 
 
-def _as_parent(environment: dict, level: int, line_format: str | None) -> None:
+def _as_parent(environment: dict, level: int, formatter: logging.Formatter | None) -> None:
     """A pool worker's environment and logging: the parent's (no logging when it had no
-    handler)."""
+    handler on stderr)."""
     os.environ.clear()
     os.environ.update(environment)
-    if line_format is not None:
-        logging.basicConfig(level=level, format=line_format, stream=sys.stderr, force=True)
+    if formatter is not None:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(formatter)
+        logging.basicConfig(level=level, handlers=[handler], force=True)
 
 
 def _processes(genomes, pipeline, out, cache_dir, spec, notify, build

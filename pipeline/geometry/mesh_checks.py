@@ -287,8 +287,9 @@ def _candidate_pairs(lo: np.ndarray, hi: np.ndarray):
     for n in unique(sizes[sizes > 1]):
         first = starts[sizes == n]
         i, j = np.triu_indices(n, 1)
-        for s in range(0, len(first), max(1, PAIR_CHUNK // len(i))):
-            groups = tri[first[s:s + max(1, PAIR_CHUNK // len(i))][:, None] + np.arange(n)]
+        step = max(1, PAIR_CHUNK // len(i))                 # groups whose pairs fit a chunk
+        for s in range(0, len(first), step):
+            groups = tri[first[s:s + step][:, None] + np.arange(n)]
             for k in range(0, len(i), PAIR_CHUNK):        # one crowded cell, in slices
                 gi, gj = groups[:, i[k:k + PAIR_CHUNK]], groups[:, j[k:k + PAIR_CHUNK]]
                 keys.append((np.minimum(gi, gj) * t + np.maximum(gi, gj)).ravel())

@@ -5,10 +5,11 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from pxr import Kind, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Kind, Usd, UsdGeom, UsdSkel
 
 from bestiary.geometry.arrays import unique
 from bestiary.validators.base import Severity, options, rule
+from bestiary.validators.mesh_rules import _vt_topology
 
 
 def _world(stage: Usd.Stage):
@@ -33,10 +34,10 @@ def _terrain_points(world: Usd.Prim) -> np.ndarray | None:
         if prim.IsA(UsdGeom.Mesh):
             xf = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(
                 Usd.TimeCode.Default()))
-            value = UsdGeom.Mesh(prim).GetPointsAttr().Get()
-            if not isinstance(value, Vt.Vec3fArray) or not len(value):
-                continue      # no points (MESH.001), or of another type (AttributeTypeMismatch)
-            points = np.asarray(value, dtype=np.float64)
+            data = _vt_topology(UsdGeom.Mesh(prim))
+            if data is None or not len(data[0]):
+                continue      # missing or mistyped (MESH.001, AttributeTypeMismatch name it)
+            points = np.asarray(data[0], dtype=np.float64)
             parts.append(np.c_[points, np.ones(len(points))] @ xf)
     return np.concatenate(parts) if parts else None
 

@@ -131,11 +131,13 @@ def test_random_genomes_all_build_and_validate(tmp_path):
     assert main(["random", "--count", str(count), "--seed", "1", "-o", str(tmp_path / "g")]) == 0
     genomes = sorted((tmp_path / "g").glob("*.toml"))
     assert len(genomes) == count
-    # the body plans are what this checks, not 1024^2 coats: small textures, both cores
+    # the body plans are what this checks, not 1024^2 coats or the finest lattice: small
+    # textures, a coarser marching-cubes lattice (it may warn that claws lose detail), both
+    # cores
     assert main(["build", *map(str, genomes), "-o", str(tmp_path / "out"), "--no-cache",
                  "--jobs", "2", "--set", "mesh.triangle_budget=2000", "--set",
                  "smooth.lod_budgets=[800]", "--set", "texture.resolution=128", "--set",
-                 "uv.resolution=128"]) == 0
+                 "uv.resolution=128", "--set", "mesh.max_raw_triangles=40000"]) == 0
     assert main(["validate", "--strict", str(tmp_path / "out")]) == 0
 
 

@@ -28,8 +28,10 @@ BODIES = {
 }
 GAIT = {"biped": "biped", "quadruped": "trot", "hexapod": "tripod", "octopod": "metachronal",
         "legless": "undulate"}
-# a smaller skin keeps the five builds quick; the rig and animation do not depend on it
-FAST = ["mesh.triangle_budget=5000", "smooth.lod_budgets=[2000]"]
+# a smaller skin and small coats keep the five builds quick; the rig and animation do not
+# depend on them
+FAST = ["mesh.triangle_budget=5000", "smooth.lod_budgets=[2000]", "uv.resolution=128",
+        "texture.resolution=128"]
 
 
 def genome_of(kind):

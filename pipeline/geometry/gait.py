@@ -482,14 +482,18 @@ def _fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
 
 ARM_ROOM = 0.05             # sections the arms keep from the legs in the run
 ARM_RAISE_MAX = math.radians(45.0)
+CHEST_PITCH_MAX = math.radians(20.0)
 
 
 def hold_arms_clear(skeleton: Skeleton, plan: Plan, legs: list[Leg]) -> None:
     """Add to `plan` a steady raise of every arm out from the body at its shoulder, the
     same angle for all (bisected to under a degree, at most ARM_RAISE_MAX), the least
-    that keeps the arms' bones ARM_ROOM sections out of the legs' on every frame (where
-    none does, the one of a few that comes nearest): the run's crouch lowers the arms
-    onto knees that come up and forward in the swing. Nothing when they keep apart."""
+    that keeps the arms' bones ARM_ROOM sections out of the legs' on every frame: the run's
+    crouch lowers the arms onto knees that come up and forward in the swing. Where no raise
+    does (a knee that passes under the shoulder itself), the front of the body also pitches
+    up, steadily, at the spine joint ahead of the front legs' hips (which stay where they
+    are), by the least of a few angles up to CHEST_PITCH_MAX that lets a raise clear them;
+    where none does, the pair of angles that comes nearest. Nothing when they keep apart."""
     arms = first_of_role(skeleton, "arm")
     samples = chain_samples(skeleton)
     if not arms or not legs or samples is None:
@@ -502,31 +506,51 @@ def hold_arms_clear(skeleton: Skeleton, plan: Plan, legs: list[Leg]) -> None:
             joints.add(int(j))
             j = int(skeleton.parents[j])
     n_frames = len(plan.root_offset)
+    chest = _chest_pivot(skeleton, legs)
 
-    def raised(angle: float) -> Plan:
+    def posed(raise_: float, pitch: float) -> Plan:
         trial = dataclasses.replace(plan, sway={j: list(v) for j, v in plan.sway.items()})
         for j in arms:        # out and up, on either side
             side = 1.0 if skeleton.positions[j][0] >= 0 else -1.0
-            trial.add(j, [0.0, 0.0, side], np.full(n_frames, angle))
+            trial.add(j, [0.0, 0.0, side], np.full(n_frames, raise_))
+        if pitch:             # nose up: a negative turn about +X (Y up, Z forward)
+            trial.add(chest, [1.0, 0.0, 0.0], np.full(n_frames, -pitch))
         return trial
 
-    def depth(angle: float) -> float:
-        world_p = _pose(skeleton, raised(angle), legs, joints)[1]
+    def depth(raise_: float, pitch: float = 0.0) -> float:
+        world_p = _pose(skeleton, posed(raise_, pitch), legs, joints)[1]
         return depth_between(samples, world_p, is_arm, is_leg)[0] + ARM_ROOM * section
 
     if depth(0.0) <= 0.0:
         return
+    pitches = [0.0] if chest is None else list(np.linspace(0.0, CHEST_PITCH_MAX, 5))
     steps = np.linspace(0.0, ARM_RAISE_MAX, 4)[1:]
-    depths = [depth(a) for a in steps]
-    if min(depths) > 0.0:      # not even ARM_RAISE_MAX clears them: as near as it gets
-        plan.sway = raised(float(steps[int(np.argmin(depths))])).sway
+    nearest = (np.inf, 0.0, 0.0)
+    for pitch in pitches:
+        depths = [depth(a, pitch) for a in steps]
+        k = int(np.argmin(depths))
+        nearest = min(nearest, (depths[k], float(steps[k]), float(pitch)))
+        if depths[k] > 0.0:
+            continue
+        k = next(i for i, d in enumerate(depths) if d <= 0.0)
+        low, high = (float(steps[k - 1]) if k else 0.0), float(steps[k])
+        while high - low > math.radians(1.0):
+            mid = 0.5 * (low + high)
+            low, high = (low, mid) if depth(mid, pitch) <= 0.0 else (mid, high)
+        plan.sway = posed(high, float(pitch)).sway
         return
-    k = next(i for i, d in enumerate(depths) if d <= 0.0)
-    low, high = (float(steps[k - 1]) if k else 0.0), float(steps[k])
-    while high - low > math.radians(1.0):
-        mid = 0.5 * (low + high)
-        low, high = (low, mid) if depth(mid) <= 0.0 else (mid, high)
-    plan.sway = raised(high).sway
+    plan.sway = posed(nearest[1], nearest[2]).sway      # not even the most clears them
+
+
+def _chest_pivot(skeleton: Skeleton, legs: list[Leg]) -> int | None:
+    """The spine joint just ahead of the one the front legs hang from (pitching it moves
+    what lies ahead of the legs and none of their hips), or None."""
+    front = max(legs, key=lambda leg: skeleton.positions[leg.hip][2])
+    base = int(skeleton.parents[front.hip])
+    ahead = [int(c) for c in np.flatnonzero(skeleton.parents == base)
+             if "spine" in skeleton.roles[c]
+             and skeleton.positions[c][2] > skeleton.positions[base][2]]
+    return ahead[0] if base >= 0 and ahead else None
 
 
 TAIL_ROOM = 0.25   # sections a swaying tail keeps above the ground (less, if it rests lower)

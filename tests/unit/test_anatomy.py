@@ -228,6 +228,14 @@ def test_when_random_body_plans_are_grown_then_their_chains_keep_apart_at_rest()
      "scale": 0.968},
     {"heads": 1, "tails": 1, "leg_pairs": 2, "arm_pairs": 1, "neck_length": 3,
      "torso_length": 4, "tail_length": 5, "leg_type": "mammal", "tail_type": "dog"},
+    # random plans 10, 14 and 31 of seed 1: the knee came up under the rear shoulder itself,
+    # which no raise of the arms moves (0.07, 0.24 and 0.22 sections deep)
+    {"heads": 2, "tails": 7, "leg_pairs": 1, "arm_pairs": 4, "neck_length": 13,
+     "torso_length": 5, "tail_length": 15, "leg_type": "mammal", "tail_type": "cat",
+     "scale": 0.882},
+    {"heads": 5, "tails": 2, "leg_pairs": 1, "arm_pairs": 3, "neck_length": 17,
+     "torso_length": 9, "tail_length": 3, "leg_type": "mammal", "tail_type": "dog",
+     "scale": 0.917},
 ])
 def test_when_a_creature_with_arms_runs_then_its_arms_keep_out_of_its_legs(plan):
     from bestiary.geometry.clearance import chain_samples, depth_between

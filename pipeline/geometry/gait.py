@@ -279,7 +279,7 @@ def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str
     lift = params.step_height * h
     stance = {}
     for leg, phase in zip(legs, phases, strict=True):
-        rest = skeleton.positions[leg.foot]
+        rest = stance_centre(skeleton, leg)
         u = np.mod(u_body - phase, 1.0)
         on = u < duty
         s = np.clip((u - duty) / (1.0 - duty), 0.0, 1.0)
@@ -306,8 +306,8 @@ def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str
 
 def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarray) -> float:
     """The least gap (metres; negative where they overlap) between neighbouring legs on
-    one side over every frame of world_positions (f, j, 3): each leg's bones below the
-    middle of its thigh, sampled as spheres of the interpolated radius (the round cones
+    one side over every frame of world_positions (f, j, 3): each leg's bones from the hip
+    down, sampled as spheres of the interpolated radius (the round cones
     the skin is made of). inf with fewer than two legs on a side."""
     radii, worst = skeleton.radii, np.inf
     samples = {leg.foot: _leg_samples(leg) for leg in legs}
@@ -326,11 +326,11 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
 
 
 def _leg_samples(leg: Leg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(from joints, to joints, t): points along a leg's bones from the middle of the first
-    bone (the hips of neighbouring legs may sit close on the body) to the foot."""
+    """(from joints, to joints, t): points along a leg's bones from the hip to the foot,
+    closest along the thigh (a knee swinging forward meets the hip and thigh ahead)."""
     start, end, t = [], [], []
     for k, (a, b) in enumerate(zip(leg.chain, leg.chain[1:], strict=False)):
-        ts = np.linspace(0.5, 1.0, 3) if k == 0 else np.linspace(0.25, 1.0, 4)
+        ts = np.linspace(0.0, 1.0, 6) if k == 0 else np.linspace(0.25, 1.0, 4)
         start += [a] * len(ts)
         end += [b] * len(ts)
         t += list(ts)
@@ -448,21 +448,35 @@ def _arc_from_root(skeleton: Skeleton) -> np.ndarray:
     return arc
 
 
+def stance_centre(skeleton: Skeleton, leg: Leg) -> np.ndarray:
+    """(3,) metres: where the middle of a leg's stance lies in the run, its rest foot moved
+    fore or aft to right under its hip. A standing body plan rakes its front legs forward
+    to bring the feet under the centre of mass, and a stance around that foot made the
+    leg reach its stride's whole front half beyond the rake: the body crouched to the cap
+    and the swinging knees came up under the hips and shoulders ahead of them."""
+    centre = skeleton.positions[leg.foot].copy()
+    centre[2] = skeleton.positions[leg.hip][2]
+    return centre
+
+
+MAX_CROUCH = 0.2   # of the hip height: any deeper and the run reads as a squat
+
+
 def _fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
                bob: float) -> tuple[float, float]:
-    """(stride, crouch): lower the body by `crouch` metres (at most a quarter of the hip
+    """(stride, crouch): lower the body by `crouch` metres (at most MAX_CROUCH of the hip
     height) so that every leg reaches both ends of its stance at 95 % of its length, with
     the bob on top; shorten the stride where even that is not enough."""
     needs = []
     for leg in legs:
-        hip, foot = skeleton.positions[leg.hip], skeleton.positions[leg.foot]
+        hip = skeleton.positions[leg.hip]
         joints = [leg.hip] + ([leg.knee] if leg.knee >= 0 else []) + [leg.foot]
         reach = 0.95 * float(np.sum(np.linalg.norm(np.diff(skeleton.positions[joints], axis=0),
                                                    axis=1)))
-        d = foot - hip
+        d = stance_centre(skeleton, leg) - hip
         needs.append((reach, abs(d[0]), abs(d[1]), abs(d[2])))
     h = hip_height(skeleton, legs)
-    max_crouch = 0.25 * h
+    max_crouch = MAX_CROUCH * h
 
     def crouch_for(length: float) -> float | None:
         worst = 0.0

@@ -423,3 +423,30 @@ def test_a_curled_tails_spiral_tightens_and_eases_in_the_idle():
                                              * np.linalg.norm(out, axis=1))
         swings.append(np.degrees(np.ptp(np.arccos(np.clip(cos, -1.0, 1.0)))))
     assert min(swings) > 1.5 * CURL_FLEX_DEGREES, swings
+
+
+@pytest.mark.parametrize("plan", [
+    # random plans 108 and 34 of seed 1: raked front legs reached their stride's whole front
+    # half beyond the rake, the body crouched a quarter of its hip height, and the knee
+    # behind came up under the front hip (0.53 and 0.23 sections deep; the stride search
+    # sampled the thighs from their middle down and missed it)
+    {"heads": 4, "tails": 6, "leg_pairs": 4, "neck_length": 20, "torso_length": 2,
+     "tail_length": 7, "leg_type": "mammal", "tail_type": "dog", "scale": 0.711},
+    {"heads": 5, "tails": 1, "leg_pairs": 3, "neck_length": 12, "torso_length": 5,
+     "tail_length": 6, "leg_type": "mammal", "tail_type": "cat", "scale": 0.851},
+])
+def test_when_front_legs_rake_then_the_run_keeps_the_thighs_apart_without_a_squat(plan):
+    from bestiary.geometry.clearance import chain_samples, depth_between
+
+    doc = {"format": "bodyplan", "name": "raked", **plan}
+    skel = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    legs = gait.find_legs(skel)
+    run = gait.run_cycle(skel)
+    samples = chain_samples(skel)
+    is_leg = samples.role == "leg"
+    depth, _, _ = depth_between(samples, run.world_positions, is_leg, is_leg)
+    assert depth <= 0.0, depth / (0.1 * doc["scale"])
+    h = gait.hip_height(skel, legs)
+    drop = skel.positions[0, 1] - run.world_positions[:, 0, 1].min()
+    assert drop <= (gait.MAX_CROUCH + 0.05) * h           # the crouch and the bob
+    assert run.root_motion[2] >= 0.5 * h                  # still a run

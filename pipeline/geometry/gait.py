@@ -603,7 +603,81 @@ def bake_tails_up(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, ga
         for root, angle in lifts.items():
             plan.add(root, [1.0, 0.0, 0.0], np.full(len(plan.root_offset), angle))
         clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
+    if _lift_tails_off_legs(skeleton, plan, legs, roots, clip.world_positions, section):
+        clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
     return clip
+
+
+TAIL_LEG_ROOM = 0.05               # sections a tail keeps from the legs
+TAIL_LIFT_MAX = math.radians(30.0)
+
+
+def _lift_tails_off_legs(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots: list[int],
+                         world_positions: np.ndarray, section: float) -> bool:
+    """Pitch the tails that go into a leg on some frame of world_positions (f, J, 3) at
+    their roots, up or down, by the least common angle (bisected to under a degree, at most
+    TAIL_LIFT_MAX) that keeps them TAIL_LEG_ROOM sections off every leg on every frame and
+    no lower than the ground lift left them, or by the one of a few that comes nearest: the
+    outer tails of a wide fan curl beside the hind legs, and splayed insect shins swing
+    through them (down swings an upright curl back, up lifts a hanging tail). Whether it
+    pitched any."""
+    samples = chain_samples(skeleton)
+    if samples is None:
+        return False
+    is_leg = samples.role == "leg"
+    room = TAIL_LEG_ROOM * section
+
+    def depth(world_p: np.ndarray, tails: list[int]) -> float:
+        mine = np.isin(samples.owner, tails) & (samples.role == "tail")
+        return depth_between(samples, world_p, mine, is_leg)[0] + room
+
+    touching = [root for root in roots if depth(world_positions, [root]) > 0.0]
+    if not touching:
+        return False
+    parents, radii = skeleton.parents, skeleton.radii
+    tail_joints = [j for j in range(len(parents))
+                   if any(_descends(parents, j, root) for root in touching)]
+    joints = set()
+    for j in {*samples.start[is_leg], *samples.end[is_leg], *tail_joints}:
+        while j >= 0 and j not in joints:
+            joints.add(int(j))
+            j = int(parents[j])
+    lowest = (world_positions[:, tail_joints, 1] - radii[tail_joints]).min()
+    n_frames = len(plan.root_offset)
+
+    def pitched(angle: float) -> Plan:
+        trial = dataclasses.replace(plan, sway={j: list(v) for j, v in plan.sway.items()})
+        for root in touching:
+            trial.add(root, [1.0, 0.0, 0.0], np.full(n_frames, angle))
+        return trial
+
+    def judged(angle: float) -> tuple[bool, float]:
+        """(whether the tails stay as high as before, how far they go into the legs)"""
+        world_p = _pose(skeleton, pitched(angle), legs, joints)[1]
+        low = (world_p[:, tail_joints, 1] - radii[tail_joints]).min()
+        return low >= lowest - 1e-6, depth(world_p, touching)
+
+    steps = np.linspace(0.0, TAIL_LIFT_MAX, 4)[1:]
+    nearest = (np.inf, 0.0)
+    for k, size in enumerate(steps):
+        for sign in (1.0, -1.0):
+            high_enough, d = judged(sign * size)
+            if not high_enough:
+                continue
+            nearest = min(nearest, (d, sign * float(size)))
+            if d > 0.0:
+                continue
+            low, high = (float(steps[k - 1]) if k else 0.0), float(size)
+            while high - low > math.radians(1.0):
+                mid = 0.5 * (low + high)
+                fine, d = judged(sign * mid)
+                low, high = (low, mid) if fine and d <= 0.0 else (mid, high)
+            plan.sway = pitched(sign * high).sway
+            return True
+    if nearest[1] == 0.0 or nearest[0] >= depth(world_positions, touching):
+        return False                      # nothing comes nearer than leaving them be
+    plan.sway = pitched(nearest[1]).sway
+    return True
 
 
 def _descends(parents: np.ndarray, joint: int, root: int) -> bool:

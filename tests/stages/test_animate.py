@@ -450,3 +450,27 @@ def test_when_front_legs_rake_then_the_run_keeps_the_thighs_apart_without_a_squa
     drop = skel.positions[0, 1] - run.world_positions[:, 0, 1].min()
     assert drop <= (gait.MAX_CROUCH + 0.05) * h           # the crouch and the bob
     assert run.root_motion[2] >= 0.5 * h                  # still a run
+
+
+@pytest.mark.parametrize("plan", [
+    # random plans 85 and 120 of seed 1: the outer monkey tails of a fan of six curl down
+    # beside the hind legs, and the splayed insect shins swung through them in the run
+    # (0.17 and 0.18 sections deep)
+    {"heads": 2, "tails": 6, "leg_pairs": 2, "neck_length": 15, "torso_length": 10,
+     "tail_length": 6, "leg_type": "insect", "tail_type": "monkey", "scale": 1.139},
+    {"heads": 3, "tails": 6, "leg_pairs": 3, "arm_pairs": 3, "neck_length": 18,
+     "torso_length": 5, "tail_length": 8, "leg_type": "insect", "tail_type": "monkey",
+     "scale": 1.355},
+])
+def test_when_a_fan_of_tails_hangs_by_the_hind_legs_then_the_legs_pass_them_by(plan):
+    from bestiary.geometry.clearance import chain_samples, depth_between
+
+    doc = {"format": "bodyplan", "name": "fan", **plan}
+    skel = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    samples = chain_samples(skel)
+    ground = (skel.positions[:, 1] - skel.radii).min()
+    for clip in (gait.run_cycle(skel), idle_cycle(skel)):
+        depth, _, _ = depth_between(samples, clip.world_positions, samples.role == "tail",
+                                    samples.role == "leg")
+        assert depth <= 0.0, (clip.name, depth / (0.1 * doc["scale"]))
+        assert (clip.world_positions[:, :, 1] - skel.radii >= ground - 1e-6).all()

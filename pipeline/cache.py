@@ -1,20 +1,25 @@
 """The stage cache: data, never code; checked on every read; keyed on the code that made it.
 
-An entry is one file, `ROOT/v2/<stage>/<key[:2]>/<key>.entry`:
+An entry is one file, `ROOT/v3/<stage>/<key[:2]>/<key>.entry`:
 
-    line 1   b"bestiary-cache 2 <algorithm> <hex digest>\\n"
+    line 1   b"bestiary-cache 3 <algorithm> <hex digest>\\n"
     rest     a zip (stored, not compressed) holding
                artifacts.json   the stage's artifacts as JSON; arrays are named stand-ins
-               arrays/<n>.npy   numpy arrays, read back with allow_pickle=False
+               arrays.json      each array's dtype (plain numbers, booleans or strings; no
+                                objects, no records), shape and byte range in arrays.bin
+               arrays.bin       the arrays' raw bytes, C order, one after another
                files/<path>     the files the stage wrote (PNGs, USD layers), byte for byte
                meta.json        stage, key, summary
+
+(Format 2 kept each array as a member `arrays/<n>.npy`: a world's population holds some 50,000
+small arrays, and writing them as zip members took 4.6 s of its 12 s.)
 
 The digest covers everything after line 1. It is SHA-256, or HMAC-SHA-256 when
 BESTIARY_CACHE_SECRET is set (then an entry planted by someone without the secret is a miss).
 A digest mismatch, a truncated or malformed entry, or an artifact type outside the allow-list
 is a miss with one warning line, never a different asset. Nothing in an entry is executed:
-JSON, `.npy` without pickles, and raw bytes are all that is read, and dataclasses are rebuilt
-only from the fixed allow-list below.
+JSON, raw bytes of arrays of plain numbers, booleans or strings, and the files' bytes are all
+that is read, and dataclasses are rebuilt only from the fixed allow-list below.
 
 Keys fold in `code_identity()`: a digest of the package's own source and data files plus the
 versions of the libraries that shape the output, so editing bestiary or upgrading usd-core
@@ -49,8 +54,9 @@ from bestiary.fileio import write_bytes_atomic
 
 log = logging.getLogger(__name__)
 
-FORMAT = 2
+FORMAT = 3
 MAGIC = b"bestiary-cache"
+PLAIN_KINDS = "biufcUS"   # the array dtypes an entry holds: numbers, booleans, strings
 DEFAULT_MAX_BYTES = 10 * 1024**3
 # libraries whose version can change what a stage writes
 SHAPING_LIBRARIES = ("usd-core", "numpy", "scipy", "scikit-image", "pymeshlab", "manifold3d",
@@ -180,8 +186,9 @@ def encode(value: Any, arrays: list[np.ndarray]) -> Any:
     """`value` as JSON-ready data; arrays (and numpy scalars) are appended to `arrays`."""
     if isinstance(value, np.ndarray | np.generic):   # first: np.float64 is also a float
         array = np.asarray(value)
-        if array.dtype.hasobject:
-            raise UnsupportedArtifact(f"an object array ({array.dtype}) cannot be cached")
+        if array.dtype.kind not in PLAIN_KINDS:
+            raise UnsupportedArtifact(f"an array of {array.dtype} cannot be cached (plain "
+                                      f"numbers, booleans and strings only)")
         arrays.append(array)
         return {"$array": len(arrays) - 1, "scalar": isinstance(value, np.generic)}
     if value is None or isinstance(value, bool | str):
@@ -266,13 +273,33 @@ def pack(entry: Entry, stage: str, key: str) -> bytes:
         archive.writestr(member("meta.json"), json.dumps({"stage": stage, "key": key,
                                                           "summary": entry.summary}))
         archive.writestr(member("artifacts.json"), json.dumps(artifacts))
-        for index, array in enumerate(arrays):
-            raw = io.BytesIO()
-            np.lib.format.write_array(raw, array, allow_pickle=False)   # keeps 0-d as 0-d
-            archive.writestr(member(f"arrays/{index}.npy"), raw.getvalue())
+        index, offset = [], 0
+        for array in arrays:
+            index.append([array.dtype.str, list(array.shape), offset, array.nbytes])
+            offset += array.nbytes
+        archive.writestr(member("arrays.json"), json.dumps(index))
+        archive.writestr(member("arrays.bin"),
+                         b"".join(np.ascontiguousarray(a).tobytes() for a in arrays))
         for relative, data in entry.files.items():
             archive.writestr(member(f"files/{relative}"), data)
     return buffer.getvalue()
+
+
+def _read_arrays(index: list, raw: bytes) -> list[np.ndarray]:
+    """The arrays `pack` laid out in `raw` as `index` says; ValueError on a dtype that is
+    not plain data or a byte range that does not fit."""
+    arrays = []
+    for descr, shape, offset, size in index:
+        dtype = np.dtype(str(descr))
+        if dtype.kind not in PLAIN_KINDS or dtype.subdtype is not None:
+            raise ValueError(f"an array of {descr} is not plain data")
+        shape = tuple(int(n) for n in shape)
+        if min(shape, default=0) < 0 or int(np.prod(shape)) * dtype.itemsize != size \
+                or not 0 <= offset <= offset + size <= len(raw):
+            raise ValueError(f"an array's shape {shape} or bytes {offset}+{size} do not fit")
+        arrays.append(np.frombuffer(raw, dtype, count=int(np.prod(shape)),
+                                    offset=offset).reshape(shape).copy())
+    return arrays
 
 
 def unpack(blob: bytes, stage: str, key: str) -> Entry:
@@ -282,9 +309,8 @@ def unpack(blob: bytes, stage: str, key: str) -> Entry:
         if meta.get("stage") != stage or meta.get("key") != key:
             raise ValueError("the entry belongs to another stage or key")
         names = archive.namelist()
-        count = sum(1 for n in names if n.startswith("arrays/"))
-        arrays = [np.lib.format.read_array(io.BytesIO(archive.read(f"arrays/{i}.npy")),
-                                           allow_pickle=False) for i in range(count)]
+        arrays = _read_arrays(json.loads(archive.read("arrays.json")),
+                              archive.read("arrays.bin"))
         artifacts = decode(json.loads(archive.read("artifacts.json")), arrays)
         files = {}
         for name in names:

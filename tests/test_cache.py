@@ -14,7 +14,7 @@ from conftest import EXAMPLES, tree_files
 from pxr import Sdf
 
 import bestiary.cache as cache_module
-from bestiary.cache import Entry, StageCache, code_identity, pack, tree_digest
+from bestiary.cache import Entry, StageCache, code_identity, pack, tree_digest, unpack
 from bestiary.genome.formats import load_genome
 from bestiary.runner import load_pipeline_config, run_iter, stage_keys
 
@@ -122,11 +122,41 @@ def test_an_entry_of_another_key_or_an_unknown_type_is_a_miss(reference, tmp_pat
         archive.writestr("meta.json", json.dumps({"stage": "mesh", "key": "k2", "summary": ""}))
         archive.writestr("artifacts.json", json.dumps(
             {"$dict": [["mesh", {"$dataclass": "subprocess:Popen", "fields": {}}]]}))
+        archive.writestr("arrays.json", "[]")
+        archive.writestr("arrays.bin", b"")
     blob = buffer.getvalue()
     path = cache._path("mesh", "k2")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(cache._digest_line(blob) + blob)
+    with pytest.raises(ValueError, match="subprocess:Popen"):
+        unpack(blob, "mesh", "k2")
     assert cache.get("mesh", "k2") is None
+
+
+@pytest.mark.parametrize("index", [
+    [["|O", [2], 0, 16]],                  # objects: what np.load would need pickles for
+    [["|V16", [1], 0, 16]],                # raw records
+    [["<f8", [3], 0, 24]],                 # more bytes than arrays.bin holds
+    [["<f8", [2], 8, 16]],                 # a range that runs off its end
+    [["<f8", [-1, -2], 0, 16]],            # a shape of negative sizes
+    [["<f8", [2], 0, 8]],                  # a size that does not match the shape
+])
+def test_a_well_signed_entry_whose_arrays_are_not_plain_data_that_fits_is_a_miss(
+        tmp_path, index, caplog):
+    cache = StageCache(tmp_path / "c")
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        archive.writestr("meta.json", json.dumps({"stage": "mesh", "key": "k", "summary": ""}))
+        archive.writestr("artifacts.json", json.dumps({"$dict": [["a", {"$array": 0,
+                                                                          "scalar": False}]]}))
+        archive.writestr("arrays.json", json.dumps(index))
+        archive.writestr("arrays.bin", bytes(16))
+    blob = buffer.getvalue()
+    path = cache._path("mesh", "k")
+    path.parent.mkdir(parents=True)
+    path.write_bytes(cache._digest_line(blob) + blob)
+    assert cache.get("mesh", "k") is None
+    assert "is unreadable" in caplog.text
 
 
 def test_a_signed_cache_refuses_entries_made_without_its_secret(reference, tmp_path):

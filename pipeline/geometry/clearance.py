@@ -27,10 +27,12 @@ class ChainSamples:
     owner: np.ndarray
     role: np.ndarray
 
-    def points(self, positions: np.ndarray) -> np.ndarray:
-        """(f, n, 3) the points on frames `positions` (f, J, 3)."""
-        t = self.t[None, :, None]
-        return positions[:, self.start] * (1.0 - t) + positions[:, self.end] * t
+    def points(self, positions: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
+        """(f, n, 3) the points on frames `positions` (f, J, 3); of the samples indexed by
+        `which` alone, if given."""
+        pick = slice(None) if which is None else which
+        t = self.t[None, pick, None]
+        return positions[:, self.start[pick]] * (1.0 - t) + positions[:, self.end[pick]] * t
 
 
 def chain_samples(skel: Skeleton, per_bone: int = 6) -> ChainSamples | None:
@@ -56,25 +58,39 @@ def chain_samples(skel: Skeleton, per_bone: int = 6) -> ChainSamples | None:
 
 
 def depth_between(samples: ChainSamples, positions: np.ndarray, a: np.ndarray,
-                  b: np.ndarray) -> tuple[float, int, int]:
+                  b: np.ndarray, within: float = np.inf) -> tuple[float, int, int]:
     """(how far (metres) a point of the samples picked by mask `a` goes into one of a
     different chain picked by mask `b`, at worst over the frames `positions` (f, J, 3);
-    <= 0: apart; -inf when nothing is compared, and the two points' indices)."""
+    <= 0: apart; -inf when nothing is compared, and the two points' indices). With
+    `within` (metres), only pairs that may come within that of touching are measured
+    (their boxes over the frames, grown by the radii and `within`, meet): exact wherever
+    the depth is above -within, -inf when no pair is."""
     ia, ib = np.flatnonzero(a), np.flatnonzero(b)
     if not len(ia) or not len(ib):
         return -np.inf, -1, -1
-    points = samples.points(positions)
-    pa, pb = points[:, ia], points[:, ib]
-    reach = samples.radius[ia][:, None] + samples.radius[ib][None]
-    other = samples.owner[ia][:, None] != samples.owner[ib][None]
-    depth = np.full(reach.shape, -np.inf)
-    for start in range(0, len(points), 8):     # (8, m, n) at a time: memory stays small
-        chunk = np.linalg.norm(pa[start:start + 8, :, None] - pb[start:start + 8, None],
-                               axis=-1)
-        depth = np.maximum(depth, (reach - chunk).max(axis=0))
-    depth[~other] = -np.inf
-    i, k = np.unravel_index(np.argmax(depth), depth.shape)
-    return float(depth[i, k]), int(ia[i]), int(ib[k])
+    pa, pb = samples.points(positions, ia), samples.points(positions, ib)
+    ra, rb = samples.radius[ia], samples.radius[ib]
+    pairs = samples.owner[ia][:, None] != samples.owner[ib][None]          # (m, n)
+    if np.isfinite(within):
+        grow_a, grow_b = (ra + within)[:, None], rb[:, None]
+        low_a, high_a = pa.min(axis=0) - grow_a, pa.max(axis=0) + grow_a
+        low_b, high_b = pb.min(axis=0) - grow_b, pb.max(axis=0) + grow_b
+        pairs &= ((low_a[:, None] <= high_b[None]) & (low_b[None] <= high_a[:, None])).all(-1)
+    i_pair, k_pair = np.nonzero(pairs)
+    if not len(i_pair):
+        return -np.inf, -1, -1
+    nearest = np.full(len(i_pair), np.inf)     # least squared distance over the frames
+    for start in range(0, len(i_pair), PAIR_CHUNK):   # memory stays small
+        i, k = i_pair[start:start + PAIR_CHUNK], k_pair[start:start + PAIR_CHUNK]
+        diff = pa[:, i] - pb[:, k]                                             # (f, p, 3)
+        nearest[start:start + PAIR_CHUNK] = np.add.reduce(diff * diff, axis=-1).min(axis=0)
+    # np.linalg.norm's own sum, so the depths are the same to the bit; one square root
+    depth = ra[i_pair] + rb[k_pair] - np.sqrt(nearest)
+    best = int(np.argmax(depth))
+    return float(depth[best]), int(ia[i_pair[best]]), int(ib[k_pair[best]])
+
+
+PAIR_CHUNK = 4096   # sample pairs measured at once over every frame
 
 
 def chain_overlap(skel: Skeleton, section: float, positions: np.ndarray | None = None

@@ -319,9 +319,9 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
             pb = (1 - tb)[:, None] * world_positions[:, ib] + tb[:, None] * world_positions[:, jb]
             ra = (1 - ta) * radii[ia] + ta * radii[ja]
             rb = (1 - tb) * radii[ib] + tb * radii[jb]
-            gaps = np.linalg.norm(pa[:, :, None] - pb[:, None], axis=-1) - \
-                (ra[:, None] + rb[None])
-            worst = min(worst, float(gaps.min()))
+            diff = pa[:, :, None] - pb[:, None]
+            nearest = np.add.reduce(diff * diff, axis=-1).min(axis=0)    # norm's own sum
+            worst = min(worst, float((np.sqrt(nearest) - (ra[:, None] + rb[None])).min()))
     return worst
 
 
@@ -533,7 +533,8 @@ def hold_arms_clear(skeleton: Skeleton, plan: Plan, legs: list[Leg]) -> None:
 
     def depth(raise_: float, pitch: float = 0.0) -> float:
         world_p = _pose(skeleton, posed(raise_, pitch), legs, joints)[1]
-        return depth_between(samples, world_p, is_arm, is_leg)[0] + ARM_ROOM * section
+        room = ARM_ROOM * section
+        return depth_between(samples, world_p, is_arm, is_leg, within=room)[0] + room
 
     if depth(0.0) <= 0.0:
         return
@@ -629,11 +630,11 @@ def _lift_tails_off_legs(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots:
 
     def depth(world_p: np.ndarray, tails: list[int]) -> float:
         mine = np.isin(samples.owner, tails) & (samples.role == "tail")
-        return depth_between(samples, world_p, mine, is_leg)[0] + room
+        return depth_between(samples, world_p, mine, is_leg, within=room)[0] + room
 
-    touching = [root for root in roots if depth(world_positions, [root]) > 0.0]
-    if not touching:
+    if depth(world_positions, roots) <= 0.0:
         return False
+    touching = [root for root in roots if depth(world_positions, [root]) > 0.0]
     parents, radii = skeleton.parents, skeleton.radii
     tail_joints = [j for j in range(len(parents))
                    if any(_descends(parents, j, root) for root in touching)]

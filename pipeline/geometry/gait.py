@@ -548,13 +548,20 @@ def hold_arms_clear(skeleton: Skeleton, plan: Plan, legs: list[Leg]) -> None:
         if depths[k] > 0.0:
             continue
         k = next(i for i, d in enumerate(depths) if d <= 0.0)
-        low, high = (float(steps[k - 1]) if k else 0.0), float(steps[k])
-        while high - low > math.radians(1.0):
-            mid = 0.5 * (low + high)
-            low, high = (low, mid) if depth(mid, pitch) <= 0.0 else (mid, high)
-        plan.sway = posed(high, float(pitch)).sway
+        least = _least_angle(float(steps[k - 1]) if k else 0.0, float(steps[k]),
+                             lambda angle, pitch=pitch: depth(angle, pitch) <= 0.0)
+        plan.sway = posed(least, float(pitch)).sway
         return
     plan.sway = posed(nearest[1], nearest[2]).sway      # not even the most clears them
+
+
+def _least_angle(low: float, high: float, clears) -> float:
+    """The least angle (radians) in (low, high] for which `clears(angle)` holds, bisected
+    to under a degree; `clears(high)` holds and `clears(low)` does not."""
+    while high - low > math.radians(1.0):
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if clears(mid) else (mid, high)
+    return high
 
 
 def _chest_pivot(skeleton: Skeleton, legs: list[Leg]) -> int | None:
@@ -668,12 +675,12 @@ def _lift_tails_off_legs(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots:
             nearest = min(nearest, (d, sign * float(size)))
             if d > 0.0:
                 continue
-            low, high = (float(steps[k - 1]) if k else 0.0), float(size)
-            while high - low > math.radians(1.0):
-                mid = 0.5 * (low + high)
-                fine, d = judged(sign * mid)
-                low, high = (low, mid) if fine and d <= 0.0 else (mid, high)
-            plan.sway = pitched(sign * high).sway
+            def clears(angle: float, sign: float = sign) -> bool:
+                fine, d = judged(sign * angle)
+                return fine and d <= 0.0
+
+            least = _least_angle(float(steps[k - 1]) if k else 0.0, float(size), clears)
+            plan.sway = pitched(sign * least).sway
             return True
     if nearest[1] == 0.0 or nearest[0] >= depth(world_positions, touching):
         return False                      # nothing comes nearer than leaving them be

@@ -38,6 +38,7 @@ import importlib.metadata
 import io
 import json
 import logging
+import math
 import os
 import platform
 import sys
@@ -294,11 +295,12 @@ def _read_arrays(index: list, raw: bytes) -> list[np.ndarray]:
         if dtype.kind not in PLAIN_KINDS or dtype.subdtype is not None:
             raise ValueError(f"an array of {descr} is not plain data")
         shape = tuple(int(n) for n in shape)
-        if min(shape, default=0) < 0 or int(np.prod(shape)) * dtype.itemsize != size \
+        count = math.prod(shape)      # Python's integers: a huge shape cannot wrap around
+        if min(shape, default=0) < 0 or count * dtype.itemsize != size \
                 or not 0 <= offset <= offset + size <= len(raw):
             raise ValueError(f"an array's shape {shape} or bytes {offset}+{size} do not fit")
-        arrays.append(np.frombuffer(raw, dtype, count=int(np.prod(shape)),
-                                    offset=offset).reshape(shape).copy())
+        arrays.append(np.frombuffer(raw, dtype, count=count, offset=offset)
+                      .reshape(shape).copy())
     return arrays
 
 

@@ -140,6 +140,7 @@ def test_an_entry_of_another_key_or_an_unknown_type_is_a_miss(reference, tmp_pat
     [["<f8", [2], 8, 16]],                 # a range that runs off its end
     [["<f8", [-1, -2], 0, 16]],            # a shape of negative sizes
     [["<f8", [2], 0, 8]],                  # a size that does not match the shape
+    [["<f8", [2**62, 4], 0, 0]],           # a shape whose size wraps around in int64
 ])
 def test_a_well_signed_entry_whose_arrays_are_not_plain_data_that_fits_is_a_miss(
         tmp_path, index, caplog):

@@ -168,6 +168,10 @@ class Plan:
     def add(self, joint: int, axis, angles: np.ndarray) -> None:
         self.sway.setdefault(joint, []).append((np.asarray(axis, dtype=np.float64), angles))
 
+    def copy(self) -> Plan:
+        """A plan to add trial turns to: its own sway lists, the rest shared."""
+        return dataclasses.replace(self, sway={j: list(v) for j, v in self.sway.items()})
+
 
 def hip_height(skeleton: Skeleton, legs: list[Leg]) -> float:
     """Mean height of the hips above the ground (metres); the body's centre without legs."""
@@ -223,12 +227,7 @@ class _RunSearch:
         self.cycle, self.stride, self.bob_amplitude, self.h = cycle, stride, bob_amplitude, h
         self.duty, self.phases = GAIT_DUTY[gait], leg_phases(legs, gait)
         # the legs' positions hang on their chains and the spine above them alone
-        self.chains = {j for leg in legs for j in leg.chain}
-        for leg in legs:
-            j = skeleton.parents[leg.hip]
-            while j >= 0:
-                self.chains.add(int(j))
-                j = skeleton.parents[j]
+        self.chains = _with_ancestors(skeleton.parents, [j for leg in legs for j in leg.chain])
 
     def _plan(self, share: float, params: GaitParams) -> tuple[Plan, dict, float]:
         length, crouch = _fit_stride(self.skeleton, self.legs, self.duty, self.stride * share,
@@ -514,16 +513,13 @@ def hold_arms_clear(skeleton: Skeleton, plan: Plan, legs: list[Leg]) -> None:
         return
     is_arm, is_leg = samples.role == "arm", samples.role == "leg"
     section = float(skeleton.radii[int(np.flatnonzero(skeleton.parents < 0)[0])]) / 1.1
-    joints = set()
-    for j in {*samples.start[is_arm | is_leg], *samples.end[is_arm | is_leg]}:
-        while j >= 0 and j not in joints:
-            joints.add(int(j))
-            j = int(skeleton.parents[j])
+    joints = _with_ancestors(skeleton.parents, [*samples.start[is_arm | is_leg],
+                                                *samples.end[is_arm | is_leg]])
     n_frames = len(plan.root_offset)
     chest = _chest_pivot(skeleton, legs)
 
     def posed(raise_: float, pitch: float) -> Plan:
-        trial = dataclasses.replace(plan, sway={j: list(v) for j, v in plan.sway.items()})
+        trial = plan.copy()
         for j in arms:        # out and up, on either side
             side = 1.0 if skeleton.positions[j][0] >= 0 else -1.0
             trial.add(j, [0.0, 0.0, side], np.full(n_frames, raise_))
@@ -645,16 +641,13 @@ def _lift_tails_off_legs(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots:
     parents, radii = skeleton.parents, skeleton.radii
     tail_joints = [j for j in range(len(parents))
                    if any(_descends(parents, j, root) for root in touching)]
-    joints = set()
-    for j in {*samples.start[is_leg], *samples.end[is_leg], *tail_joints}:
-        while j >= 0 and j not in joints:
-            joints.add(int(j))
-            j = int(parents[j])
+    joints = _with_ancestors(parents, [*samples.start[is_leg], *samples.end[is_leg],
+                                       *tail_joints])
     lowest = (world_positions[:, tail_joints, 1] - radii[tail_joints]).min()
     n_frames = len(plan.root_offset)
 
     def pitched(angle: float) -> Plan:
-        trial = dataclasses.replace(plan, sway={j: list(v) for j, v in plan.sway.items()})
+        trial = plan.copy()
         for root in touching:
             trial.add(root, [1.0, 0.0, 0.0], np.full(n_frames, angle))
         return trial
@@ -686,6 +679,17 @@ def _lift_tails_off_legs(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots:
         return False                      # nothing comes nearer than leaving them be
     plan.sway = pitched(nearest[1]).sway
     return True
+
+
+def _with_ancestors(parents: np.ndarray, joints) -> set[int]:
+    """`joints` and every joint above them: a set _pose can pose alone."""
+    closed: set[int] = set()
+    for j in joints:
+        j = int(j)
+        while j >= 0 and j not in closed:
+            closed.add(j)
+            j = int(parents[j])
+    return closed
 
 
 def _descends(parents: np.ndarray, joint: int, root: int) -> bool:

@@ -25,6 +25,13 @@ log = logging.getLogger(__name__)
 
 SLAB_TRIANGLES = 500_000      # decimate meshes above this many triangles slab by slab
 BACK_OFF = (1.0, 1.25, 1.6, 2.0, 2.5, 4.0, 8.0)   # targets tried, as multiples of the budget
+# A fast collapse first for meshes over FAST_FROM times the target, down to FAST_TO times it;
+# MeshLab's takes it from there. Its quality threshold then has room to shape the triangles:
+# on six dense random skins, smoothed, the first percentile of their smallest angles is
+# 14-22 degrees from 6x (18-27 by MeshLab alone, 9-19 from 4x).
+FAST_FROM = 7.5
+FAST_TO = 6.0
+FAST_ROUNDS = 4               # fast collapses with the faults of the last kept out of it
 LOCK_ROUNDS = 3               # decimations around the crossings before backing off
 LOCK_REACH = 3.0              # source faces locked within this many edges of a crossing
 
@@ -71,12 +78,14 @@ def decimate_in_slabs(points: np.ndarray, triangles: np.ndarray, target_faces: i
 
 def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, ops,
                      intersections: bool = True, stage: str = "mesh",
-                     back_off: tuple[float, ...] = BACK_OFF,
+                     back_off: tuple[float, ...] = BACK_OFF, fast=None,
                      ) -> tuple[np.ndarray, np.ndarray, bool]:
     """Decimate towards `target` triangles and keep the result only if it is sound; folds
     are relaxed with ops.relax_crossings, and failing that the target backs off (more
     triangles). The input is returned unchanged when no back-off is sound, so a sound input
-    stays sound.
+    stays sound. `fast`, a quick unguarded collapse (bestiary.adapters.fqmr.decimate), first
+    takes a mesh of over FAST_FROM times the target down to FAST_TO times it; its result is
+    kept only if sound.
 
     Returns points (n, 3) float64, triangles (t, 3) int64 and whether the returned mesh was
     proven sound here (False for the unchanged input, which the caller must still check)."""
@@ -113,6 +122,14 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
             p, t = ops.relax_crossings(p, t, stage=stage)
         if sound(p, t):
             source_points, source_tris = p, t
+    if fast is not None and len(source_tris) > FAST_FROM * target:
+        # MeshLab's guarded collapse costs about 15 us a collapse here (1.9 s for the 114,000
+        # from a dense marching-cubes skin to 12,000); the fast one does the first half of
+        # them in a tenth of that, MeshLab the rest, where the triangles' shape is decided
+        collapsed = _fast_collapse(source_points, source_tris, int(FAST_TO * target),
+                                   fast=fast, ops=ops, stage=stage, sound=sound)
+        if collapsed is not None:
+            source_points, source_tris = collapsed
     for factor in back_off:
         target_faces = int(target * factor)
         if len(source_tris) <= target_faces:
@@ -150,6 +167,48 @@ def _touching_crossings(points: np.ndarray, triangles: np.ndarray) -> np.ndarray
     if not len(touching):
         return touching
     return self_intersecting_faces(points, triangles, among=touching)
+
+
+def _fast_collapse(points: np.ndarray, triangles: np.ndarray, target: int, *, fast, ops,
+                   stage: str, sound) -> tuple[np.ndarray, np.ndarray] | None:
+    """`fast`'s collapse of points (n, 3), triangles (t, 3) to `target` triangles, kept only
+    if sound. It checks no link condition, so on about one skin in four it pinches a thin
+    part (a claw, a fin) into non-manifold edges or folds it: the source triangles within
+    LOCK_REACH edges of those places are then kept out of it (their border with the rest
+    held where it is, so the two weld back point for point), up to FAST_ROUNDS times.
+    Returns the sound result, or None (MeshLab then collapses the whole source)."""
+    from scipy.spatial import cKDTree
+
+    from bestiary.geometry.mesh_checks import nonmanifold_places
+
+    kept_out = np.zeros(len(triangles), dtype=bool)
+    centroids = None
+    for _ in range(FAST_ROUNDS):
+        if not kept_out.any():
+            p, t = fast(points, triangles, target, stage=stage)
+        else:
+            held = triangles[kept_out]
+            rest_ids, rest = np.unique(triangles[~kept_out], return_inverse=True)
+            held_ids, held_local = np.unique(held, return_inverse=True)
+            p, t = weld([fast(points[rest_ids], rest.reshape(-1, 3),
+                              max(target - len(held), len(rest) // 24), stage=stage,
+                              preserve_border=True),
+                         (points[held_ids], held_local.reshape(-1, 3))])
+        if sound(p, t):
+            return p, t
+        crossing = np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
+                              _touching_crossings(p, t))
+        faults = np.union1d(nonmanifold_places(len(p), t), t[crossing].ravel())
+        if not len(faults):
+            break                        # unsound for another reason: nothing to keep out
+        if centroids is None:
+            centroids = cKDTree(points[triangles].mean(axis=1))
+        edge = float(np.mean(np.linalg.norm(p[t[:, 0]] - p[t[:, 1]], axis=1)))
+        for near in centroids.query_ball_point(p[faults], LOCK_REACH * edge):
+            kept_out[near] = True
+    log.info("the fast collapse to %d triangles stayed unsound; MeshLab's takes all %d",
+             target, len(triangles))
+    return None
 
 
 def _decimate_around_crossings(points: np.ndarray, triangles: np.ndarray,

@@ -42,6 +42,7 @@ class MeshConfig:
     triangle_budget: int = 12_000    # implicit: decimate above 1.25 x this
     max_raw_triangles: int = 120_000  # the lattice coarsens so marching cubes stays below this
     cleanup: str = "quadric"         # implicit: none | quadric | isotropic
+    fast_collapse: bool = True       # implicit: fast-simplification first above 7.5 x the budget
     check_self_intersections: bool = True
     ring_vertices: int = 8           # sweep: points per ring
     ring_spacing: float = 1.2        # sweep: rings every this many mean radii
@@ -291,8 +292,13 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     raw = len(tris)
     proven = False
     if len(tris) > 1.25 * cfg.triangle_budget:
+        fast = None
+        if cfg.fast_collapse:
+            from bestiary.adapters import fqmr
+            fast = fqmr.decimate
         points, tris, proven = decimate_soundly(points, tris, cfg.triangle_budget, ops=meshlab,
-                                                intersections=cfg.check_self_intersections)
+                                                intersections=cfg.check_self_intersections,
+                                                fast=fast)
     elif cfg.cleanup == "quadric":
         # Quadric collapses with a shape-quality threshold remove the marching-cubes slivers;
         # a fifth fewer triangles is enough to clear them.

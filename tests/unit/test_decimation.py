@@ -32,3 +32,81 @@ def test_locked_triangles_come_through_a_collapse_untouched():
     assert all(tuple(row) in out for row in kept)
     assert len(t) < 0.5 * len(tris)                      # and the rest collapsed
     assert check_mesh(p, np.full(len(t), 3), t.ravel()).sound
+
+
+def _raw_skin(seed: int, index: int):
+    """The marching-cubes skin the mesh stage hands to its collapse, for `bestiary random
+    --seed SEED`'s body plan `index` (points (n, 3), triangles (t, 3))."""
+    from bestiary.genome.bodyplan import random_bodyplan
+    from bestiary.genome.formats import check_genome
+    from bestiary.runner import run_artifacts
+
+    rng = np.random.default_rng(seed)
+    docs = [random_bodyplan(rng, f"random_{seed}_{k:04d}") for k in range(index + 1)]
+    caught = {}
+
+    def catch(points, triangles, target, **_):
+        caught["skin"] = (points, triangles)
+        return points, triangles, False
+
+    import pytest
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(decimation, "decimate_soundly", catch)
+        patch.setattr("bestiary.stages.mesh.ensure_sound", lambda *a, **k: None)
+        run_artifacts(check_genome(docs[index], "<test>"), ("genome", "skeleton", "mesh"))
+    return caught["skin"]
+
+
+def test_when_the_fast_collapse_pinches_a_thin_part_then_that_part_is_kept_out_of_it():
+    """fast-simplification checks no link condition: on random plan 5 of seed 1 (99,000
+    marching-cubes triangles) its collapse to 72,000 pinches thin parts into non-manifold
+    edges. _fast_collapse keeps the source triangles there out of a second collapse, and the
+    two parts weld back into one sound skin."""
+    from bestiary.adapters import fqmr
+
+    points, tris = _raw_skin(1, 5)
+    first = fqmr.decimate(points, tris, 72_000)
+    assert not check_mesh(first[0], np.full(len(first[1]), 3), first[1].ravel(),
+                          intersections=False).sound          # what the second round mends
+    calls = []
+
+    def fast(*args, **kwargs):
+        calls.append(kwargs.get("preserve_border", False))
+        return fqmr.decimate(*args, **kwargs)
+
+    def sound(p, t, meshset=None):
+        return check_mesh(p, np.full(len(t), 3), t.ravel()).sound
+
+    p, t = decimation._fast_collapse(points, tris, 72_000, fast=fast, ops=meshlab,
+                                     stage="mesh", sound=sound)
+    assert calls[:2] == [False, True]                        # the pinch was kept out
+    report = check_mesh(p, np.full(len(t), 3), t.ravel())
+    assert report.sound and report.components == 1, report.problems()
+    assert len(t) < 0.8 * len(tris)
+
+
+def test_a_dense_skin_collapses_fast_to_the_budget_with_the_volume_of_meshlabs_alone():
+    """decimate_soundly(fast=): the fast collapse to 6x the budget, then MeshLab's; the same
+    triangle count and, within half a per cent, the same volume as MeshLab's collapse alone,
+    and triangles nearly as well shaped (under 10 degrees: 0.15 % alone, under 0.5 % here)."""
+    from bestiary.adapters import fqmr
+
+    points, tris = _raw_skin(1, 5)
+    fast = decimation.decimate_soundly(points, tris, 12_000, ops=meshlab, fast=fqmr.decimate)
+    alone = decimation.decimate_soundly(points, tris, 12_000, ops=meshlab)
+    volumes = []
+    for p, t, proven in (fast, alone):
+        assert proven and len(t) == 12_000
+        report = check_mesh(p, np.full(len(t), 3), t.ravel())
+        assert report.sound, report.problems()
+        volumes.append(report.volume)
+    assert abs(volumes[0] / volumes[1] - 1.0) < 0.005
+    p, t, _ = fast
+    c = p[t]
+    smallest = np.full(len(t), 180.0)
+    for i in range(3):
+        u, v = c[:, (i + 1) % 3] - c[:, i], c[:, (i + 2) % 3] - c[:, i]
+        cos = np.einsum("ij,ij->i", u, v) / np.linalg.norm(u, axis=1) / np.linalg.norm(v, axis=1)
+        smallest = np.minimum(smallest, np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    assert np.mean(smallest < 10.0) < 0.005

@@ -13,8 +13,8 @@ import numpy as np
 
 from bestiary.adapters import require
 
-AGGRESSIVENESS = 5.0   # the library's threshold schedule (default 7): on 42 dense random
-# skins taken to 48,000 triangles, 5 pinched fewer thin parts (10 of 42 against 11-14 at 7)
+AGGRESSIVENESS = 5.0   # the library's threshold schedule (default 7): of 42 dense random
+# skins taken to 48,000 triangles, 11 had a thin part pinched at 5, 24 at 7
 
 
 def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,

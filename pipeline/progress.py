@@ -60,6 +60,23 @@ class CallbackSink:
             self.callback(line)
 
 
+class HeldSink:
+    """Finished lines kept back, then told in order by `replay()` to the sink of the context
+    that calls it: a step run in a thread beside others reports when its turn comes."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+
+    def write(self, line: str, *, final: bool = True, transient: bool = False) -> None:
+        if final and not transient:
+            self.lines.append(line)
+
+    def replay(self) -> None:
+        for line in self.lines:
+            say(line)
+        self.lines.clear()
+
+
 @contextlib.contextmanager
 def reporting(sink) -> Iterator[None]:
     """Progress made inside this block goes to `sink` (None: nowhere)."""

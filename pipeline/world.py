@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -154,8 +155,8 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     `build` stands in for executor.build_creature, see run_builds), then the world stages;
     publish OUT/world/ and return world.usda's path. Each world stage's StageResult is
     appended to `results`."""
-    from bestiary.executor import ExecutorSpec, failure, run_builds
-    from bestiary.progress import Progress, say
+    from bestiary.executor import ExecutorSpec
+    from bestiary.progress import HeldSink, say
     from bestiary.publish import Publication, up_to_date
 
     world_keys, creature_keys = world_overrides(list(overrides))
@@ -166,10 +167,70 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                                            *creature_keys])
     rng = np.random.default_rng(cfg.seed)
     genomes = _species_genomes(cfg, rng, config_path)
+    shot = Shot(name=cfg.name, seed=cfg.seed, seconds=cfg.seconds, fps=cfg.fps,
+                frames=cfg.frames,
+                provenance={"version": __version__, "code": code_identity(),
+                            "config_hash": pipeline.hash(), "seed": cfg.seed,
+                            "world": cfg.name})
+    cache = StageCache(cache_dir) if cache_dir else None
+    target = Path(out) / "world"
+    with Publication(target) as publication:
+        ctx = AssetContext(name=cfg.name, seed=cfg.seed, out_dir=target,
+                           staging_dir=publication.staging)
+        ctx.streams = dict(zip(STREAMS, rng.spawn(len(STREAMS)), strict=True))
+        ctx.artifacts["shot"] = shot
+        executor = executor or ExecutorSpec()
+        if executor.kind == "inline" and not executor.timeout:
+            # the species build in this process: the world's stages follow them
+            versions = _build_species(genomes, pipeline, out, cache_dir, executor, build)
+            ran = []
+        else:
+            # the stages that need no species (terrain, props) run in a thread here while
+            # the species build in their workers, for which this process only waits
+            # (their progress lines are held back until the species are built)
+            early_keys = world_stage_keys(cfg, shot, None)[:species_free_stages(cfg)]
+            held = HeldSink()
+            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-early") as pool:
+                early = pool.submit(_run_early, ctx, early_keys, cache, held)
+                try:
+                    versions = _build_species(genomes, pipeline, out, cache_dir, executor,
+                                              build)
+                except BaseException:
+                    # wait for the thread (its own error aside), so that nothing writes
+                    # into the staging folder as it is removed
+                    early.cancel()
+                    wait([early])
+                    raise
+                ran = early.result()
+            held.replay()
+        keys = world_stage_keys(cfg, shot, versions)
+        if cache is not None and up_to_date(target, keys[-1][1]) is not None:
+            say(f"world: up to date ({target} was published by the same config, species and "
+                f"code, validated then, its files unchanged; --no-cache builds it again)")
+            return target / "world.usda"
+        for result in run_world_stages(ctx, keys, shot, versions, cache, ran=ran):
+            if result.cached:      # a stage that ran has said so in its own phase lines
+                say(f"world: {result.name} from the cache ({result.summary})")
+            if results is not None:
+                results.append(result)
+        publication.commit(keys[-1][1])
+    if cache is not None:
+        cache.trim()
+    return target / "world.usda"
+
+
+def _build_species(genomes: list, pipeline, out: Path, cache_dir: Path | None, executor,
+                   build) -> dict[str, Path]:
+    """Build the world's species on `executor` (see build_world); returns each one's
+    published version folder by name, in config order. A failed species raises the
+    executor's failure, naming every one."""
+    from bestiary.executor import failure, run_builds
+    from bestiary.progress import Progress
+
     assets, failed = {}, []
     progress = Progress(len(genomes))
-    for outcome in run_builds(genomes, pipeline, out, cache_dir, executor or ExecutorSpec(),
-                              progress.note, build):
+    for outcome in run_builds(genomes, pipeline, out, cache_dir, executor, progress.note,
+                              build):
         progress.update(outcome)
         if outcome.error:
             failed.append(outcome)
@@ -180,32 +241,31 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
         raise failure([f"species {o.name}: {o.error}" for o in failed] +
                       [f"{len(assets)} of {len(genomes)} species built and cached; no world "
                        f"was written"], failed)
-    versions = {genome.name: assets[genome.name] for genome in genomes}   # config order
-    shot = Shot(name=cfg.name, seed=cfg.seed, seconds=cfg.seconds, fps=cfg.fps,
-                frames=cfg.frames,
-                provenance={"version": __version__, "code": code_identity(),
-                            "config_hash": pipeline.hash(), "seed": cfg.seed,
-                            "world": cfg.name})
-    cache = StageCache(cache_dir) if cache_dir else None
-    target = Path(out) / "world"
-    keys = world_stage_keys(cfg, shot, versions)
-    if cache is not None and up_to_date(target, keys[-1][1]) is not None:
-        say(f"world: up to date ({target} was published by the same config, species and "
-            f"code, validated then, its files unchanged; --no-cache builds it again)")
-        return target / "world.usda"
-    with Publication(target) as publication:
-        ctx = AssetContext(name=cfg.name, seed=cfg.seed, out_dir=target,
-                           staging_dir=publication.staging)
-        ctx.streams = dict(zip(STREAMS, rng.spawn(len(STREAMS)), strict=True))
-        for result in run_world_stages(ctx, keys, shot, versions, cache):
-            if result.cached:      # a stage that ran has said so in its own phase lines
-                say(f"world: {result.name} from the cache ({result.summary})")
-            if results is not None:
-                results.append(result)
-        publication.commit(keys[-1][1])
-    if cache is not None:
-        cache.trim()
-    return target / "world.usda"
+    return {genome.name: assets[genome.name] for genome in genomes}
+
+
+def species_free_stages(cfg: WorldConfig) -> int:
+    """How many of the world's leading stages need nothing of the species, even through an
+    earlier stage's output (terrain and props, of the default list)."""
+    free = {"shot"}
+    count = 0
+    for spec in plan(cfg.stages, scope="world"):
+        if not set(spec.requires + spec.uses) <= free:
+            break
+        free.update(spec.provides)
+        count += 1
+    return count
+
+
+def _run_early(ctx: AssetContext, keys: list[tuple[Any, str]], cache: StageCache | None,
+               sink) -> list[StageResult]:
+    """Run the species-free leading stages `keys` on ctx (which holds the shot), reporting
+    to `sink`."""
+    from bestiary.progress import reporting
+
+    with reporting(sink):
+        return [run_stage(spec, stage_cfg, ctx, key, cache)
+                for (spec, stage_cfg), key in keys]
 
 
 def _species_genomes(cfg: WorldConfig, rng: np.random.Generator, config_path: Path) -> list:
@@ -218,14 +278,16 @@ def _species_genomes(cfg: WorldConfig, rng: np.random.Generator, config_path: Pa
     return genomes
 
 
-def world_stage_keys(cfg: WorldConfig, shot: Shot, versions: dict[str, Path]
+def world_stage_keys(cfg: WorldConfig, shot: Shot, versions: dict[str, Path] | None
                      ) -> list[tuple[Any, str]]:
     """Each world stage's spec, config and cache key, in order. A key hashes the stage's
     name, its config, the code identity and the keys of the inputs it requires and uses
     (the shot; the species by their published versions, named by their files' digest): the
-    last one names everything the published world is made of."""
-    made = {"shot": stable_hash(["shot", as_plain(shot)]),
-            "species": stable_hash(["species", {n: v.name for n, v in versions.items()}])}
+    last one names everything the published world is made of. With `versions` None (the
+    species not built yet), only the species-free leading stages' keys are right."""
+    made = {"shot": stable_hash(["shot", as_plain(shot)])}
+    if versions is not None:
+        made["species"] = stable_hash(["species", {n: v.name for n, v in versions.items()}])
     keyed = []
     for spec in plan(cfg.stages, scope="world"):
         stage_cfg = cfg.configs[spec.name]
@@ -237,11 +299,12 @@ def world_stage_keys(cfg: WorldConfig, shot: Shot, versions: dict[str, Path]
 
 
 def run_world_stages(ctx: AssetContext, keys: list[tuple[Any, str]], shot: Shot,
-                     versions: dict[str, Path], cache: StageCache | None
-                     ) -> Iterator[StageResult]:
+                     versions: dict[str, Path], cache: StageCache | None,
+                     ran: list[StageResult] = ()) -> Iterator[StageResult]:
     """Pin each species' published version into the staging folder, then run the world
     stages (`keys`, from world_stage_keys) on the `shot` and `species` inputs, yielding
-    each StageResult."""
+    each StageResult; `ran`, the results of the leading stages already run on ctx (by
+    _run_early), are yielded as they are."""
     from bestiary.usd.world import species_info
 
     for name, version in versions.items():
@@ -250,7 +313,8 @@ def run_world_stages(ctx: AssetContext, keys: list[tuple[Any, str]], shot: Shot,
     ctx.artifacts["species"] = {
         name: species_info(ctx.staging_dir / "creatures" / name / f"{name}.usda")
         for name in versions}
-    for (spec, stage_cfg), key in keys:
+    yield from ran
+    for (spec, stage_cfg), key in keys[len(ran):]:
         yield run_stage(spec, stage_cfg, ctx, key, cache)
 
 

@@ -31,3 +31,16 @@ def hang(target: str, genome, pipeline, out, cache_dir):
     if genome.name == target:
         time.sleep(3600)
     return build_creature(genome, pipeline, out, cache_dir)
+
+
+def after_terrain(world_out: str, genome, pipeline, out, cache_dir):
+    """Build only once the world's terrain (terrain.usdc) is in its staging folder under
+    `world_out` (.world.versions/staging-*): proof that the terrain stage runs while the
+    species build. Waits at most 60 s, then fails the build."""
+    versions = Path(world_out) / ".world.versions"
+    deadline = time.monotonic() + 60.0
+    while not list(versions.glob("staging-*/terrain.usdc")):
+        if time.monotonic() > deadline:
+            raise RuntimeError("no terrain was made while the species built")
+        time.sleep(0.05)
+    return build_creature(genome, pipeline, out, cache_dir)

@@ -8,7 +8,7 @@ from functools import partial
 
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
-from faults import crash_always, crash_once, hang
+from faults import after_terrain, crash_always, crash_once, hang
 
 from bestiary.errors import InputError, StageError
 from bestiary.executor import ExecutorSpec, choose, run_builds
@@ -42,6 +42,25 @@ def inline_world(tmp_path_factory):
 def test_every_executor_builds_the_same_world(inline_world, tmp_path, spec):
     build_world(TINY, tmp_path, cache_dir=None, overrides=LIGHT, executor=spec)
     assert digest(tmp_path) == inline_world
+
+
+def test_while_the_species_build_in_workers_the_terrain_is_made_and_told_after_them(
+        inline_world, tmp_path):
+    """The world's species-free stages (terrain, props) run in this process while the
+    species build in worker processes: each build here waits for the terrain to be staged
+    (it would fail after 60 s). Their progress lines still come after the species', and
+    the world is the inline one to the byte."""
+    from bestiary.progress import CallbackSink
+
+    lines = []
+    with reporting(CallbackSink(lines.append)):
+        build_world(TINY, tmp_path, cache_dir=None, overrides=LIGHT,
+                    executor=ExecutorSpec("processes", jobs=2),
+                    build=partial(after_terrain, str(tmp_path)))
+    assert digest(tmp_path) == inline_world
+    built = [k for k, line in enumerate(lines) if " built in " in line]
+    terrain = [k for k, line in enumerate(lines) if line.startswith("world: terrain")]
+    assert built and terrain and max(built) < min(terrain), lines
 
 
 def genomes():

@@ -94,14 +94,16 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
         # topology, orientation and slivers in numpy; the crossing test, the costly part, in
         # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own), on the
         # MeshSet that made the mesh when there is one. MeshLab lets go of the GIL, so the
-        # two run side by side.
+        # two run side by side: numpy in a helper thread, MeshLab in this one. (MeshLab in
+        # the helper, when it was the process's first MeshLab call there, corrupted the heap
+        # of 2-5 in 14 processes, which aborted at exit in a destructor of its libraries.)
         if not intersections:
             return check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound
         with ThreadPoolExecutor(max_workers=1) as pool:
-            crossing = pool.submit(ops.self_intersecting_face_count, p, t, stage=stage,
-                                   meshset=meshset)
-            topology = check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False)
-            return (topology.sound and crossing.result() == 0
+            topology = pool.submit(check_mesh, p, np.full(len(t), 3), t.ravel(),
+                                   intersections=False)
+            crossings = ops.self_intersecting_face_count(p, t, stage=stage, meshset=meshset)
+            return (topology.result().sound and crossings == 0
                     and not len(_touching_crossings(p, t)))
 
     # MeshLab's normal check costs a third of a collapse. A light pass (a fifth of the

@@ -110,3 +110,30 @@ def test_a_dense_skin_collapses_fast_to_the_budget_with_the_volume_of_meshlabs_a
         cos = np.einsum("ij,ij->i", u, v) / np.linalg.norm(u, axis=1) / np.linalg.norm(v, axis=1)
         smallest = np.minimum(smallest, np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
     assert np.mean(smallest < 10.0) < 0.005
+
+
+def test_meshlab_runs_only_in_the_thread_that_decimates():
+    """decimate_soundly's proof overlaps numpy's topology check with MeshLab's crossing
+    test. MeshLab must stay in the calling thread: run in the helper thread (where the fast
+    collapse made it the process's first MeshLab call), it corrupted the heap of 2-5 in 14
+    processes building random plan 1 of seed 1, which then aborted at exit
+    (malloc_consolidate() in a destructor of MeshLab's bundled libraries)."""
+    import threading
+    from types import SimpleNamespace
+
+    from bestiary.adapters import fqmr
+
+    threads = set()
+
+    def recorded(function):
+        def call(*args, **kwargs):
+            threads.add(threading.get_ident())
+            return function(*args, **kwargs)
+        return call
+
+    ops = SimpleNamespace(**{name: recorded(getattr(meshlab, name)) for name in (
+        "decimate", "decimate_with_meshset", "relax_crossings", "self_intersecting_face_count",
+        "self_intersecting_face_ids")})
+    points, tris = icosphere(6)                          # 81920 triangles
+    p, t, proven = decimation.decimate_soundly(points, tris, 8000, ops=ops, fast=fqmr.decimate)
+    assert proven and threads == {threading.get_ident()}

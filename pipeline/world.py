@@ -186,8 +186,10 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
             ran = []
         else:
             # the stages that need no species (terrain, props) run in a thread here while
-            # the species build in their workers, for which this process only waits
-            # (their progress lines are held back until the species are built)
+            # the species build in their workers, for which this process only waits (their
+            # progress lines are held back until the species are built). With remote Dask
+            # workers that takes their 2.7 s off the world; with two local workers on two
+            # cores it competes with them and takes about 0.7 s off (four worlds, alternated)
             early_keys = world_stage_keys(cfg, shot, None)[:species_free_stages(cfg)]
             held = HeldSink()
             with ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-early") as pool:

@@ -17,6 +17,7 @@ import numpy as np
 
 from bestiary.geometry.mesh_checks import (
     check_mesh,
+    fan_folds,
     self_intersecting_faces,
     touching_vertex_faces,
 )
@@ -90,7 +91,7 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
     Returns points (n, 3) float64, triangles (t, 3) int64 and whether the returned mesh was
     proven sound here (False for the unchanged input, which the caller must still check)."""
 
-    def sound(p, t, meshset=None):
+    def sound(p, t, meshset=None, fans=True):
         # topology, orientation and slivers in numpy; the crossing test, the costly part, in
         # MeshLab's C++ (the tests and the benchmark re-check with mesh_checks' own), on the
         # MeshSet that made the mesh when there is one. MeshLab lets go of the GIL, so the
@@ -100,10 +101,9 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
         if not intersections:
             return check_mesh(p, np.full(len(t), 3), t.ravel(), intersections=False).sound
         with ThreadPoolExecutor(max_workers=1) as pool:
-            topology = pool.submit(check_mesh, p, np.full(len(t), 3), t.ravel(),
-                                   intersections=False)
+            in_numpy = pool.submit(_sound_in_numpy, p, t, fans)
             crossings = ops.self_intersecting_face_count(p, t, stage=stage, meshset=meshset)
-            return (topology.result().sound and crossings == 0
+            return (in_numpy.result() and crossings == 0
                     and not len(_touching_crossings(p, t)))
 
     # MeshLab's normal check costs a third of a collapse. A light pass (a fifth of the
@@ -161,6 +161,14 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
     return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64), False
 
 
+def _sound_in_numpy(points: np.ndarray, triangles: np.ndarray, fans: bool) -> bool:
+    """The proof's numpy part: topology, orientation and slivers, and (with `fans`) no fold
+    in a fan, which MeshLab's crossing test can miss."""
+    return (check_mesh(points, np.full(len(triangles), 3), triangles.ravel(),
+                       intersections=False).sound
+            and not (fans and len(fan_folds(points, triangles))))
+
+
 def _touching_crossings(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """The faces where two sheets touch (a collapse put two points on one spot), by the exact
     numpy test: MeshLab's count misses them, and MESH.002 does not (a five-headed creature's
@@ -196,10 +204,11 @@ def _fast_collapse(points: np.ndarray, triangles: np.ndarray, target: int, *, fa
                               max(target - len(held), len(rest) // 24), stage=stage,
                               preserve_border=True),
                          (points[held_ids], held_local.reshape(-1, 3))])
-        if sound(p, t):
+        # folds in fans are left to the proof of what MeshLab makes of it (0.45 s here)
+        if sound(p, t, fans=False):
             return p, t
-        crossing = np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
-                              _touching_crossings(p, t))
+        crossing = np.union1d(np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
+                                         _touching_crossings(p, t)), fan_folds(p, t))
         faults = np.union1d(nonmanifold_places(len(p), t), t[crossing].ravel())
         if not len(faults):
             break                        # unsound for another reason: nothing to keep out
@@ -231,8 +240,8 @@ def _decimate_around_crossings(points: np.ndarray, triangles: np.ndarray,
     locked = np.zeros(len(triangles), dtype=bool)
     p, t = folded_points, folded
     for _ in range(LOCK_ROUNDS):
-        crossing = np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
-                              _touching_crossings(p, t))
+        crossing = np.union1d(np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
+                                         _touching_crossings(p, t)), fan_folds(p, t))
         if not len(crossing):
             return None                   # unsound for another reason: nothing to lock
         edge = float(np.mean(np.linalg.norm(p[t[:, 0]] - p[t[:, 1]], axis=1)))

@@ -221,6 +221,36 @@ PAIR_CHUNK = 1 << 18   # candidate pairs tested at once: memory stays bounded (a
 BIG_CELLS = 4          # a triangle wider than this many grid cells is paired apart
 
 
+def fan_folds(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Triangles (indices, ascending) that lap over a triangle they share exactly one corner
+    with (a fold in a fan), by self_intersecting_faces' exact narrow phase on those pairs
+    only. MeshLab's crossing test misses some (a random body plan's 800-triangle LOD had
+    five such pairs in one claw tip; MESH.002 found them), so a proof that trusts its zero
+    asks this too. About 0.05 s for 12,000 triangles."""
+    tris = np.asarray(triangles, dtype=np.int64)
+    t = len(tris)
+    if t < 2:
+        return np.zeros(0, dtype=np.int64)
+    vertex, face = tris.ravel(), np.repeat(np.arange(t), 3)
+    order = np.argsort(vertex, kind="stable")
+    vertex, face = vertex[order], face[order]
+    starts = np.flatnonzero(np.r_[True, vertex[1:] != vertex[:-1]])
+    sizes = np.diff(np.r_[starts, len(vertex)])
+    corners = np.asarray(points, dtype=np.float64)[tris]
+    hits = [np.zeros(0, dtype=np.int64)]
+    for n in unique(sizes[sizes > 1]):
+        first = starts[sizes == n]
+        i, j = np.triu_indices(n, 1)
+        step = max(1, PAIR_CHUNK // len(i))               # vertices whose pairs fit a chunk
+        for s in range(0, len(first), step):
+            around = face[first[s:s + step][:, None] + np.arange(n)]          # (g, n)
+            a, b = around[:, i].ravel(), around[:, j].ravel()
+            # edge neighbours meet at two vertices (and twice here): the narrow phase skips
+            # them; the pairs that share one corner are what it decides
+            hits.append(_crossing_pairs(np.minimum(a, b), np.maximum(a, b), tris, corners))
+    return unique(np.concatenate(hits))
+
+
 def self_intersecting_faces(points: np.ndarray, triangles: np.ndarray,
                             among: np.ndarray | None = None) -> np.ndarray:
     """Indices of triangles that cross or touch a triangle they share no vertex with, or

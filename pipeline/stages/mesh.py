@@ -322,17 +322,19 @@ def proof(mesh: Mesh, *, intersections: bool):
         # MeshLab's C++ crossing test proves most skins in a fraction of numpy's time; only a
         # skin it finds crossings in is searched again here, to name the faces at fault
         from bestiary.adapters.meshlab import self_intersecting_face_ids
-        from bestiary.geometry.mesh_checks import touching_vertex_faces
+        from bestiary.geometry.mesh_checks import fan_folds, touching_vertex_faces
 
         triangles = mesh.triangles()
-        suspects = np.union1d(self_intersecting_face_ids(mesh.points, triangles),
-                              touching_vertex_faces(mesh.points, triangles))
+        suspects = np.union1d(np.union1d(self_intersecting_face_ids(mesh.points, triangles),
+                                         touching_vertex_faces(mesh.points, triangles)),
+                              fan_folds(mesh.points, triangles))
         if len(suspects) == 0:
             return report
-        # the numpy search decides among the faces MeshLab suspects, and those where two
-        # sheets touch at a point, which MeshLab does not count: it takes coplanar triangles
-        # that do not overlap for crossings (two of the lizard's sweep cage, side by side on
-        # its mirror plane). MESH.002 searches every pair, on what is published.
+        # the numpy search decides among the faces MeshLab suspects, those where two sheets
+        # touch at a point and the folds in fans, which MeshLab does not count: it takes
+        # coplanar triangles that do not overlap for crossings (two of the lizard's sweep
+        # cage, side by side on its mirror plane). MESH.002 searches every pair, on what is
+        # published.
         report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices,
                             suspects=suspects)
     return report

@@ -75,7 +75,7 @@ def test_when_the_fast_collapse_pinches_a_thin_part_then_that_part_is_kept_out_o
         calls.append(kwargs.get("preserve_border", False))
         return fqmr.decimate(*args, **kwargs)
 
-    def sound(p, t, meshset=None):
+    def sound(p, t, meshset=None, fans=True):
         return check_mesh(p, np.full(len(t), 3), t.ravel()).sound
 
     p, t = decimation._fast_collapse(points, tris, 72_000, fast=fast, ops=meshlab,
@@ -137,3 +137,24 @@ def test_meshlab_runs_only_in_the_thread_that_decimates():
     points, tris = icosphere(6)                          # 81920 triangles
     p, t, proven = decimation.decimate_soundly(points, tris, 8000, ops=ops, fast=fqmr.decimate)
     assert proven and threads == {threading.get_ident()}
+
+
+def test_a_fold_in_a_fan_that_meshlab_misses_does_not_pass_the_proof():
+    """Random plan 0 of seed 1 at a 2,000-triangle budget (its fast-collapsed LOD 0 taken to
+    an 800-triangle LOD 1) folded a claw tip: five pairs of triangles sharing one corner lap
+    over each other. MeshLab's crossing test counts none of them, so the proof passed a LOD
+    that MESH.002 then failed (12 self-intersecting faces) and the build exited 1. The
+    proof asks the exact test about fans (mesh_checks.fan_folds) and delivers a sound LOD."""
+    from bestiary.genome.bodyplan import random_bodyplan
+    from bestiary.genome.formats import check_genome
+    from bestiary.geometry.mesh_checks import fan_folds, self_intersecting_faces
+    from bestiary.runner import run_artifacts
+
+    doc = random_bodyplan(np.random.default_rng(1), "random_1_0000")
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh", "smooth"),
+                        ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]",
+                         "mesh.max_raw_triangles=40000"])
+    for lod in art["lods"]:
+        p, t = lod.points, lod.triangles()
+        assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0
+    assert len(art["lods"]) == 2 and len(art["lods"][1].triangles()) <= 1600

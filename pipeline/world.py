@@ -180,9 +180,15 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
         ctx.streams = dict(zip(STREAMS, rng.spawn(len(STREAMS)), strict=True))
         ctx.artifacts["shot"] = shot
         executor = executor or ExecutorSpec()
+        creatures = publication.staging / "creatures"
+        prepared: dict[str, dict] = {}    # species pinned and read as their builds arrive
+
+        def arrived(name: str, version: Path) -> None:
+            prepared[name] = _pin_and_read(version, creatures / name, name)
         if executor.kind == "inline" and not executor.timeout:
             # the species build in this process: the world's stages follow them
-            versions = _build_species(genomes, pipeline, out, cache_dir, executor, build)
+            versions = _build_species(genomes, pipeline, out, cache_dir, executor, build,
+                                      arrived)
             ran = []
         else:
             # the stages that need no species (terrain, props) run in a thread here while
@@ -196,7 +202,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                 early = pool.submit(_run_early, ctx, early_keys, cache, held)
                 try:
                     versions = _build_species(genomes, pipeline, out, cache_dir, executor,
-                                              build)
+                                              build, arrived)
                 except BaseException:
                     # wait for the thread (its own error aside), so that nothing writes
                     # into the staging folder as it is removed
@@ -210,7 +216,8 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
             say(f"world: up to date ({target} was published by the same config, species and "
                 f"code, validated then, its files unchanged; --no-cache builds it again)")
             return target / "world.usda"
-        for result in run_world_stages(ctx, keys, shot, versions, cache, ran=ran):
+        for result in run_world_stages(ctx, keys, shot, versions, cache, ran=ran,
+                                       prepared=prepared):
             if result.cached:      # a stage that ran has said so in its own phase lines
                 say(f"world: {result.name} from the cache ({result.summary})")
             if results is not None:
@@ -222,10 +229,11 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
 
 
 def _build_species(genomes: list, pipeline, out: Path, cache_dir: Path | None, executor,
-                   build) -> dict[str, Path]:
+                   build, arrived) -> dict[str, Path]:
     """Build the world's species on `executor` (see build_world); returns each one's
     published version folder by name, in config order. A failed species raises the
-    executor's failure, naming every one."""
+    executor's failure, naming every one. `arrived(name, version)` is called for each
+    species built (not up to date) as it arrives, while the others build."""
     from bestiary.executor import failure, run_builds
     from bestiary.progress import Progress
 
@@ -238,6 +246,10 @@ def _build_species(genomes: list, pipeline, out: Path, cache_dir: Path | None, e
             failed.append(outcome)
         else:
             assets[outcome.name] = outcome.version
+            if not outcome.up_to_date and not failed:
+                # (an unchanged world finds its species up to date, and pins nothing
+                # before it knows it is up to date itself)
+                arrived(outcome.name, outcome.version)
     if failed:
         # the species that did build stay cached: a rerun continues from here
         raise failure([f"species {o.name}: {o.error}" for o in failed] +
@@ -302,22 +314,30 @@ def world_stage_keys(cfg: WorldConfig, shot: Shot, versions: dict[str, Path] | N
 
 def run_world_stages(ctx: AssetContext, keys: list[tuple[Any, str]], shot: Shot,
                      versions: dict[str, Path], cache: StageCache | None,
-                     ran: list[StageResult] = ()) -> Iterator[StageResult]:
-    """Pin each species' published version into the staging folder, then run the world
-    stages (`keys`, from world_stage_keys) on the `shot` and `species` inputs, yielding
-    each StageResult; `ran`, the results of the leading stages already run on ctx (by
-    _run_early), are yielded as they are."""
-    from bestiary.usd.world import species_info
-
-    for name, version in versions.items():
-        pin_creature(version, ctx.staging_dir / "creatures" / name)
+                     ran: list[StageResult] = (), prepared: dict[str, dict] | None = None
+                     ) -> Iterator[StageResult]:
+    """Pin each species' published version into the staging folder (but those `prepared`
+    already: their species_info by name), then run the world stages (`keys`, from
+    world_stage_keys) on the `shot` and `species` inputs, yielding each StageResult; `ran`,
+    the results of the leading stages already run on ctx (by _run_early), are yielded as
+    they are."""
+    prepared = prepared or {}
     ctx.artifacts["shot"] = shot
     ctx.artifacts["species"] = {
-        name: species_info(ctx.staging_dir / "creatures" / name / f"{name}.usda")
-        for name in versions}
+        name: prepared[name] if name in prepared else
+        _pin_and_read(version, ctx.staging_dir / "creatures" / name, name)
+        for name, version in versions.items()}
     yield from ran
     for (spec, stage_cfg), key in keys[len(ran):]:
         yield run_stage(spec, stage_cfg, ctx, key, cache)
+
+
+def _pin_and_read(version: Path, destination: Path, name: str) -> dict:
+    """Pin a species' version at `destination` and read what the world needs of it there."""
+    from bestiary.usd.world import species_info
+
+    pin_creature(version, destination)
+    return species_info(destination / f"{name}.usda")
 
 
 def pin_creature(version: Path, destination: Path) -> None:

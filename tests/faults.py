@@ -44,3 +44,17 @@ def after_terrain(world_out: str, genome, pipeline, out, cache_dir):
             raise RuntimeError("no terrain was made while the species built")
         time.sleep(0.05)
     return build_creature(genome, pipeline, out, cache_dir)
+
+
+def after_pinned(world_out: str, first: str, genome, pipeline, out, cache_dir):
+    """Build every genome but `first` only once `first` is pinned into the world's staging
+    folder under `world_out`: proof that a species is pinned as its build arrives, while
+    the others build. Waits at most 60 s, then fails the build."""
+    if genome.name != first:
+        versions = Path(world_out) / ".world.versions"
+        deadline = time.monotonic() + 60.0
+        while not list(versions.glob(f"staging-*/creatures/{first}/{first}.usda")):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{first} was not pinned while the others built")
+            time.sleep(0.05)
+    return build_creature(genome, pipeline, out, cache_dir)

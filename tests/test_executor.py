@@ -8,7 +8,7 @@ from functools import partial
 
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
-from faults import after_terrain, crash_always, crash_once, hang
+from faults import after_pinned, after_terrain, crash_always, crash_once, hang
 
 from bestiary.errors import InputError, StageError
 from bestiary.executor import ExecutorSpec, choose, run_builds
@@ -61,6 +61,16 @@ def test_while_the_species_build_in_workers_the_terrain_is_made_and_told_after_t
     built = [k for k, line in enumerate(lines) if " built in " in line]
     terrain = [k for k, line in enumerate(lines) if line.startswith("world: terrain")]
     assert built and terrain and max(built) < min(terrain), lines
+
+
+def test_a_species_is_pinned_into_the_world_as_its_build_arrives(inline_world, tmp_path):
+    """With one worker the lizard builds first; the other species' build waits until the
+    lizard is pinned into the world's staging folder (and fails after 60 s): the world pins
+    and reads each species while the rest build. The world is the inline one to the byte."""
+    build_world(TINY, tmp_path, cache_dir=None, overrides=LIGHT,
+                executor=ExecutorSpec("processes", jobs=1),
+                build=partial(after_pinned, str(tmp_path), "lizard"))
+    assert digest(tmp_path) == inline_world
 
 
 def genomes():

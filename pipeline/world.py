@@ -21,6 +21,7 @@ import logging
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -156,7 +157,7 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     publish OUT/world/ and return world.usda's path. Each world stage's StageResult is
     appended to `results`."""
     from bestiary.executor import ExecutorSpec
-    from bestiary.progress import HeldSink, say
+    from bestiary.progress import say
     from bestiary.publish import Publication, up_to_date
 
     world_keys, creature_keys = world_overrides(list(overrides))
@@ -179,38 +180,16 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
                            staging_dir=publication.staging)
         ctx.streams = dict(zip(STREAMS, rng.spawn(len(STREAMS)), strict=True))
         ctx.artifacts["shot"] = shot
-        executor = executor or ExecutorSpec()
         creatures = publication.staging / "creatures"
         prepared: dict[str, dict] = {}    # species pinned and read as their builds arrive
 
         def arrived(name: str, version: Path) -> None:
             prepared[name] = _pin_and_read(version, creatures / name, name)
-        if executor.kind == "inline" and not executor.timeout:
-            # the species build in this process: the world's stages follow them
-            versions = _build_species(genomes, pipeline, out, cache_dir, executor, build,
-                                      arrived)
-            ran = []
-        else:
-            # the stages that need no species (terrain, props) run in a thread here while
-            # the species build in their workers, for which this process only waits (their
-            # progress lines are held back until the species are built). With remote Dask
-            # workers that takes their 2.7 s off the world; with two local workers on two
-            # cores it competes with them and takes about 0.7 s off (four worlds, alternated)
-            early_keys = world_stage_keys(cfg, shot, None)[:species_free_stages(cfg)]
-            held = HeldSink()
-            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-early") as pool:
-                early = pool.submit(_run_early, ctx, early_keys, cache, held)
-                try:
-                    versions = _build_species(genomes, pipeline, out, cache_dir, executor,
-                                              build, arrived)
-                except BaseException:
-                    # wait for the thread (its own error aside), so that nothing writes
-                    # into the staging folder as it is removed
-                    early.cancel()
-                    wait([early])
-                    raise
-                ran = early.result()
-            held.replay()
+
+        executor = executor or ExecutorSpec()
+        species = partial(_build_species, genomes, pipeline, out, cache_dir, executor, build,
+                          arrived)
+        versions, ran = _species_beside_early_stages(species, executor, ctx, cfg, shot, cache)
         keys = world_stage_keys(cfg, shot, versions)
         if cache is not None and up_to_date(target, keys[-1][1]) is not None:
             say(f"world: up to date ({target} was published by the same config, species and "
@@ -226,6 +205,36 @@ def build_world(config_path: Path, out: Path, *, cache_dir: Path | None,
     if cache is not None:
         cache.trim()
     return target / "world.usda"
+
+
+def _species_beside_early_stages(species, executor, ctx: AssetContext, cfg: WorldConfig,
+                                 shot: Shot, cache: StageCache | None
+                                 ) -> tuple[dict[str, Path], list[StageResult]]:
+    """Run `species()` (a bound _build_species) and, where the species build in other
+    processes (`executor`), the world's species-free stages (terrain, props) in a thread
+    here meanwhile, for this process only waits for the workers; their progress lines are
+    held back until the species are built. Returns the species' versions and those stages'
+    results. With remote Dask workers that takes their 2.7 s off the world; with two local
+    workers on two cores it competes with them, about 0.7 s off (four worlds, alternated)."""
+    from bestiary.progress import HeldSink
+
+    if executor.kind == "inline" and not executor.timeout:
+        return species(), []       # the species build in this process: the world follows
+    keys = world_stage_keys(cfg, shot, None)[:species_free_stages(cfg)]
+    held = HeldSink()
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-early") as pool:
+        early = pool.submit(_run_early, ctx, keys, cache, held)
+        try:
+            versions = species()
+        except BaseException:
+            # wait for the thread (its own error aside), so that nothing writes into the
+            # staging folder as it is removed
+            early.cancel()
+            wait([early])
+            raise
+        ran = early.result()
+    held.replay()
+    return versions, ran
 
 
 def _build_species(genomes: list, pipeline, out: Path, cache_dir: Path | None, executor,

@@ -18,6 +18,7 @@ import numpy as np
 from bestiary.geometry.mesh_checks import (
     check_mesh,
     fan_folds,
+    nonmanifold_places,
     self_intersecting_faces,
     touching_vertex_faces,
 )
@@ -179,6 +180,15 @@ def _touching_crossings(points: np.ndarray, triangles: np.ndarray) -> np.ndarray
     return self_intersecting_faces(points, triangles, among=touching)
 
 
+def _crossing_faces(points: np.ndarray, triangles: np.ndarray, *, ops, stage: str,
+                    fans: bool = True) -> np.ndarray:
+    """The faces the proof finds crossing: MeshLab's, where two sheets touch, and (with
+    `fans`) the folds in fans."""
+    found = np.union1d(ops.self_intersecting_face_ids(points, triangles, stage=stage),
+                       _touching_crossings(points, triangles))
+    return np.union1d(found, fan_folds(points, triangles)) if fans else found
+
+
 def _fast_collapse(points: np.ndarray, triangles: np.ndarray, target: int, *, fast, ops,
                    stage: str, sound) -> tuple[np.ndarray, np.ndarray] | None:
     """`fast`'s collapse of points (n, 3), triangles (t, 3) to `target` triangles, kept only
@@ -188,8 +198,6 @@ def _fast_collapse(points: np.ndarray, triangles: np.ndarray, target: int, *, fa
     held where it is, so the two weld back point for point), up to FAST_ROUNDS times.
     Returns the sound result, or None (MeshLab then collapses the whole source)."""
     from scipy.spatial import cKDTree
-
-    from bestiary.geometry.mesh_checks import nonmanifold_places
 
     kept_out = np.zeros(len(triangles), dtype=bool)
     centroids = None
@@ -207,8 +215,7 @@ def _fast_collapse(points: np.ndarray, triangles: np.ndarray, target: int, *, fa
         # folds in fans are left to the proof of what MeshLab makes of it (0.45 s here)
         if sound(p, t, fans=False):
             return p, t
-        crossing = np.union1d(np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
-                                         _touching_crossings(p, t)), fan_folds(p, t))
+        crossing = _crossing_faces(p, t, ops=ops, stage=stage, fans=False)
         faults = np.union1d(nonmanifold_places(len(p), t), t[crossing].ravel())
         if not len(faults):
             break                        # unsound for another reason: nothing to keep out
@@ -240,8 +247,7 @@ def _decimate_around_crossings(points: np.ndarray, triangles: np.ndarray,
     locked = np.zeros(len(triangles), dtype=bool)
     p, t = folded_points, folded
     for _ in range(LOCK_ROUNDS):
-        crossing = np.union1d(np.union1d(ops.self_intersecting_face_ids(p, t, stage=stage),
-                                         _touching_crossings(p, t)), fan_folds(p, t))
+        crossing = _crossing_faces(p, t, ops=ops, stage=stage)
         if not len(crossing):
             return None                   # unsound for another reason: nothing to lock
         edge = float(np.mean(np.linalg.norm(p[t[:, 0]] - p[t[:, 1]], axis=1)))

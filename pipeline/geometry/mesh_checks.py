@@ -371,9 +371,9 @@ def _crossing_pairs(a: np.ndarray, b: np.ndarray, triangles: np.ndarray, c: np.n
     one = shared == 1
     if one.any():
         # Two triangles of a fan meet at their shared corner, and a fold laps one over the
-        # other (MeshLab selects those, the edge tests alone do not): pull the shared corner
-        # of each a millionth of the way to its centroid, so the corner no longer counts as a
-        # contact but a fold still crosses.
+        # other (MeshLab selects some of those, not all: see fan_folds; the edge tests alone
+        # select none): pull the shared corner of each a millionth of the way to its
+        # centroid, so the corner no longer counts as a contact but a fold still crosses.
         ca, cb = ca.copy(), cb.copy()
         for corners, side in ((ca, same.any(axis=2)), (cb, same.any(axis=1))):
             pick = one[:, None] & side                                   # (k, 3)

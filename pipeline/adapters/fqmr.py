@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from bestiary.adapters import require
+from bestiary.geometry.arrays import drop_unused_points
 
 AGGRESSIVENESS = 5.0   # the library's threshold schedule (default 7): of 42 dense random
 # skins taken to 48,000 triangles, 11 had a thin part pinched at 5, 24 at 7
@@ -30,9 +31,4 @@ def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
                        np.ascontiguousarray(triangles, dtype=np.int32),
                        target_count=int(target_faces), agg=AGGRESSIVENESS,
                        preserve_border=preserve_border)
-    p, t = np.asarray(p, dtype=np.float64), np.asarray(t, dtype=np.int64)
-    used = np.zeros(len(p), dtype=bool)
-    used[t.ravel()] = True
-    if used.all():
-        return p, t
-    return p[used], (np.cumsum(used) - 1)[t]
+    return drop_unused_points(np.asarray(p, dtype=np.float64), np.asarray(t, dtype=np.int64))

@@ -17,6 +17,7 @@ import sys
 import numpy as np
 
 from bestiary.adapters import require
+from bestiary.geometry.arrays import drop_unused_points
 
 log = logging.getLogger(__name__)
 
@@ -89,17 +90,8 @@ def decimate_with_meshset(points: np.ndarray, triangles: np.ndarray, target_face
         targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=preserve_normals,
         preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True,
         **options)
-    return (*_compact(*_arrays(ms)), ms)
+    return (*drop_unused_points(*_arrays(ms)), ms)
 
-
-def _compact(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Drop the vertices no triangle uses (collapsed ones), renumbering the triangles."""
-    used = np.zeros(len(points), dtype=bool)
-    used[triangles.ravel()] = True
-    if used.all():
-        return points, triangles
-    remap = np.cumsum(used) - 1
-    return points[used], remap[triangles]
 
 
 def taubin(points: np.ndarray, triangles: np.ndarray, *, steps: int, lambda_: float,

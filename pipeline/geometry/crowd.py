@@ -112,8 +112,7 @@ def touching(runs: list[dict], info: dict, among: np.ndarray | None = None
     """The pairs (i < j) of runs (as crowd_figures takes them) whose posed body spheres
     overlap on some frame; with `among` (len(runs),) bool, only pairs with one of those (the
     others' runs need no "bones")."""
-    return _footprint_and_body_pairs(runs, info, *_footprints(runs, info), among,
-                                     once=True)[2]
+    return _footprint_and_body_pairs(runs, info, *_footprints(runs, info), among)[2]
 
 
 def footprint_pairs(runs: list[dict], info: dict) -> set[tuple[int, int]]:
@@ -131,10 +130,9 @@ def _footprints(runs: list[dict], info: dict) -> tuple[np.ndarray, np.ndarray, n
     return centres, np.arctan2(forward[..., 0], forward[..., 2]), boxes
 
 
-def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None, once=False):
+def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None):
     """overlapping_pairs of the runs' footprints, confirmed by their body spheres (only for
-    pairs with one of `among`, when given; with `once`, a pair is confirmed on its first
-    frame only)."""
+    pairs with one of `among`, when given)."""
     def confirm(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         # an instance is in several pairs on a frame: pose its spheres and build their tree
         # once a frame
@@ -150,7 +148,7 @@ def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None, 
                          _spheres_touch(body(i), body(j))
                          for i, j in zip(a.tolist(), b.tolist(), strict=True)], dtype=bool)
 
-    return overlapping_pairs(centres, headings, boxes, confirm=confirm, confirm_once=once)
+    return overlapping_pairs(centres, headings, boxes, confirm=confirm)
 
 
 def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndarray]:
@@ -190,15 +188,13 @@ def body_boxes(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray
 
 
 def overlapping_pairs(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray,
-                      margin: float = 0.0, confirm=None, confirm_once: bool = False
+                      margin: float = 0.0, confirm=None
                       ) -> tuple[set[tuple[int, int]], int, set[tuple[int, int]], int]:
     """(the pairs of instances whose footprint rectangles, grown by `margin` metres, overlap
     on some frame, the most pairs overlapping on one frame, and the same two for the pairs
     `confirm(frame, a (m,), b (m,)) -> (m,) bool` then confirms; without it, the same
     again). Candidate pairs come from a k-d tree of bounding circles; each is then decided
-    by the separating-axis test. With `confirm_once`, a pair confirmed on one frame is not
-    asked about again (the confirmed set is the same; the most confirmed at once is then
-    not counted, and comes back 0)."""
+    by the separating-axis test."""
     boxes = body_boxes(centres, headings, footprint + np.array([margin, -margin, margin]))
     reach = np.hypot(np.maximum(footprint[:, 0], -footprint[:, 1]), footprint[:, 2]) + margin
     pairs: set[tuple[int, int]] = set()
@@ -215,15 +211,9 @@ def overlapping_pairs(centres: np.ndarray, headings: np.ndarray, footprint: np.n
         hit = _rectangles_overlap(boxes[a, f], boxes[b, f])
         most = max(most, int(hit.sum()))
         pairs.update(zip(a[hit].tolist(), b[hit].tolist(), strict=True))
-        if confirm is not None and confirm_once and confirmed:
-            # the pairs confirmed already need no second look
-            known = np.array([(i, j) in confirmed for i, j in
-                              zip(a[hit].tolist(), b[hit].tolist(), strict=True)], dtype=bool)
-            hit[np.flatnonzero(hit)[known]] = False
         if confirm is not None and hit.any():
             hit[hit] = confirm(f, a[hit], b[hit])
-        if not confirm_once:
-            most_confirmed = max(most_confirmed, int(hit.sum()))
+        most_confirmed = max(most_confirmed, int(hit.sum()))
         confirmed.update(zip(a[hit].tolist(), b[hit].tolist(), strict=True))
     return pairs, most, confirmed, most_confirmed
 

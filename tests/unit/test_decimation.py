@@ -1,6 +1,7 @@
 """Decimating a huge mesh slab by slab gives one sound mesh, welded where the slabs met."""
 
 import numpy as np
+import pytest
 
 from bestiary.adapters import meshlab
 from bestiary.geometry import decimation
@@ -48,8 +49,6 @@ def _raw_skin(seed: int, index: int):
     def catch(points, triangles, target, **_):
         caught["skin"] = (points, triangles)
         return points, triangles, False
-
-    import pytest
 
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(decimation, "decimate_soundly", catch)

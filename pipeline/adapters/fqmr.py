@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bestiary.adapters import require
-from bestiary.geometry.arrays import drop_unused_points
+from bestiary.adapters import drop_unused_points, require
 
 AGGRESSIVENESS = 5.0   # the library's threshold schedule (default 7): of 42 dense random
 # skins taken to 48,000 triangles, 11 had a thin part pinched at 5, 24 at 7

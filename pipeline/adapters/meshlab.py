@@ -16,8 +16,7 @@ import sys
 
 import numpy as np
 
-from bestiary.adapters import require
-from bestiary.geometry.arrays import drop_unused_points
+from bestiary.adapters import drop_unused_points, require
 
 log = logging.getLogger(__name__)
 

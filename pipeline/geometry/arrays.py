@@ -19,17 +19,6 @@ def unique(values) -> np.ndarray:
     return flat[np.concatenate([[True], flat[1:] != flat[:-1]])]
 
 
-def drop_unused_points(points: np.ndarray, triangles: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    """points (n, 3) and triangles (t, 3) without the points no triangle uses (left by a
-    collapse or a weld), the triangles renumbered; both as they were when all are used."""
-    used = np.zeros(len(points), dtype=bool)
-    used[np.asarray(triangles).ravel()] = True
-    if used.all():
-        return points, triangles
-    return points[used], (np.cumsum(used) - 1)[triangles]
-
-
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The cross product of two 3-vectors (3,): np.cross's axis handling costs it some 15 us a
     call, and the sweep builds its rings one at a time."""

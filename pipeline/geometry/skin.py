@@ -148,13 +148,16 @@ def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):
     """Remove inward-facing shells: where parts overlap they can enclose an empty pocket,
     whose surface marching cubes returns as a separate piece with negative volume. A skin
     has no inner cavities, so the pockets are filled."""
-    from bestiary.geometry.arrays import drop_unused_points
     from bestiary.geometry.mesh_checks import inward_shells
 
     inward, voids = inward_shells(points, tris)
-    # welding can leave a point no triangle uses
-    points, tris = drop_unused_points(points, tris[~inward])
-    return points, tris, {**stats, "voids_filled": voids}
+    tris = tris[~inward]
+    used = np.zeros(len(points), dtype=bool)
+    used[tris.ravel()] = True               # welding can leave a point no triangle uses
+    if used.all():
+        return points, tris, {**stats, "voids_filled": voids}
+    remap = np.cumsum(used) - 1
+    return points[used], remap[tris], {**stats, "voids_filled": voids}
 
 
 def union_volume(skeleton: Skeleton, samples: int = 2_000_000, seed: int = 0) -> float:

@@ -20,7 +20,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from bestiary.errors import InputError, PipelineError, StageError, environment_problem
@@ -91,18 +91,23 @@ class BuildOutcome:
     version: Path | None = None
     exit_code: int = 0     # the failure's exit code (2 bad input or environment, 3 a bug)
     up_to_date: bool = False   # already published by the same keys: nothing ran
+    # (code identity, {(skin digest, intersections): MeshReport}): the sound skins this
+    # build's validation judged, for a world to adopt (mesh_rules.adopt_skin_reports)
+    skin_reports: tuple[str, dict] | None = field(default=None, compare=False, repr=False)
 
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
     """Build one genome through the pipeline (runs in whichever worker gets it)."""
-    from bestiary.cache import StageCache
+    from bestiary.cache import StageCache, code_identity
     from bestiary.runner import run_iter
+    from bestiary.validators.mesh_rules import skin_reports_kept
 
     started = time.perf_counter()
     cache = StageCache(cache_dir) if cache_dir else None
     published: list[Path] = []
     try:
-        ran = sum(1 for _ in run_iter(genome, pipeline, Path(out), cache, published))
+        with skin_reports_kept() as judged:
+            ran = sum(1 for _ in run_iter(genome, pipeline, Path(out), cache, published))
     except OSError as exc:   # a full disk or read-only folder is reported, not retried
         problem = environment_problem(exc, out)
         if problem is None:
@@ -110,7 +115,8 @@ def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> Build
         raise problem from exc
     return BuildOutcome(genome.name, Path(out) / "creatures" / genome.name /
                         f"{genome.name}.usda", time.perf_counter() - started,
-                        version=published[0], up_to_date=not ran)
+                        version=published[0], up_to_date=not ran,
+                        skin_reports=(code_identity(), judged))
 
 
 def published_outcome(genome, pipeline, out: Path) -> BuildOutcome | None:

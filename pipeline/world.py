@@ -255,6 +255,7 @@ def _build_species(genomes: list, pipeline, out: Path, cache_dir: Path | None, e
             failed.append(outcome)
         else:
             assets[outcome.name] = outcome.version
+            adopt_judged_skins(outcome)
             if not outcome.up_to_date and not failed:
                 # (an unchanged world finds its species up to date, and pins nothing
                 # before it knows it is up to date itself)
@@ -265,6 +266,19 @@ def _build_species(genomes: list, pipeline, out: Path, cache_dir: Path | None, e
                       [f"{len(assets)} of {len(genomes)} species built and cached; no world "
                        f"was written"], failed)
     return {genome.name: assets[genome.name] for genome in genomes}
+
+
+def adopt_judged_skins(outcome) -> None:
+    """Let the world's MESH.002 reuse the judgements of the skins a species build validated
+    (about 3 s of the default world's validation), when that build ran the same code as this
+    process (a remote worker may run another release). They are keyed by each skin's
+    content: the world's validation reads every skin from its own published files and
+    judges any that differs from what the species build judged."""
+    from bestiary.cache import code_identity
+    from bestiary.validators.mesh_rules import adopt_skin_reports
+
+    if outcome.skin_reports is not None and outcome.skin_reports[0] == code_identity():
+        adopt_skin_reports(outcome.skin_reports[1])
 
 
 def species_free_stages(cfg: WorldConfig) -> int:

@@ -58,3 +58,25 @@ def after_pinned(world_out: str, first: str, genome, pipeline, out, cache_dir):
                 raise RuntimeError(f"{first} was not pinned while the others built")
             time.sleep(0.05)
     return build_creature(genome, pipeline, out, cache_dir)
+
+
+def damage_skin_after_build(target: str, genome, pipeline, out, cache_dir):
+    """Build, then reverse the winding of one face of `target`'s first skin in its
+    published payload: a file changed after its build validated it (a bad copy, a stray
+    write), which the world that pins it must still find."""
+    from pxr import Sdf
+
+    outcome = build_creature(genome, pipeline, out, cache_dir)
+    if genome.name == target:
+        layer = Sdf.Layer.FindOrOpen(str(outcome.version / f"{target}_payload.usdc"))
+        skins = []
+        layer.Traverse(Sdf.Path.absoluteRootPath,
+                       lambda path: skins.append(path) if path.IsPrimPath() and
+                       layer.GetPrimAtPath(path).typeName == "Mesh" and
+                       "faceVertexIndices" in layer.GetPrimAtPath(path).attributes else None)
+        indices = layer.GetPrimAtPath(skins[0]).attributes["faceVertexIndices"]
+        faces = list(indices.default)
+        faces[0], faces[1] = faces[1], faces[0]
+        indices.default = faces
+        layer.Save()
+    return outcome

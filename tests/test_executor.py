@@ -8,9 +8,10 @@ from functools import partial
 
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
-from faults import after_pinned, after_terrain, crash_always, crash_once, hang
+from faults import (after_pinned, after_terrain, crash_always, crash_once,
+                    damage_skin_after_build, hang)
 
-from bestiary.errors import InputError, StageError
+from bestiary.errors import InputError, StageError, ValidationFailed
 from bestiary.executor import ExecutorSpec, choose, run_builds
 from bestiary.genome.formats import load_genome
 from bestiary.progress import Progress, StderrSink, reporting
@@ -71,6 +72,60 @@ def test_a_species_is_pinned_into_the_world_as_its_build_arrives(inline_world, t
                 executor=ExecutorSpec("processes", jobs=1),
                 build=partial(after_pinned, str(tmp_path), "lizard"))
     assert digest(tmp_path) == inline_world
+
+
+def test_the_world_validates_its_species_skins_without_judging_them_again(
+        inline_world, tmp_path, monkeypatch):
+    """The species builds (in worker processes) validated their skins; the world's MESH.002
+    reuses those judgements by the skins' content, so this process judges none of them
+    again, and the world is the inline one to the byte."""
+    from collections import OrderedDict
+
+    from bestiary.geometry import mesh_checks
+    from bestiary.validators import mesh_rules
+
+    monkeypatch.setattr(mesh_rules, "_REPORTS", OrderedDict())   # (the inline world's)
+    judged = []
+    check_mesh = mesh_checks.check_mesh
+    monkeypatch.setattr(mesh_checks, "check_mesh",
+                        lambda *a, **k: judged.append(len(a[0])) or check_mesh(*a, **k))
+    build_world(TINY, tmp_path, cache_dir=None, overrides=LIGHT,
+                executor=ExecutorSpec("processes", jobs=2))
+    assert digest(tmp_path) == inline_world
+    assert judged == []
+
+
+def test_a_skin_changed_after_its_species_validated_it_still_fails_the_world(tmp_path):
+    """The judgements a world adopts are keyed by content, not by prim or file: a payload
+    damaged after its build validated it is judged afresh, and nothing is published."""
+    with pytest.raises(ValidationFailed) as failed:
+        build_world(TINY, tmp_path, cache_dir=None, overrides=LIGHT,
+                    executor=ExecutorSpec("processes", jobs=2),
+                    build=partial(damage_skin_after_build, "lizard"))
+    lines = [p for p in failed.value.problems if "MESH.002" in p]
+    assert len(lines) >= 1 and all("/lizard" in p for p in lines), failed.value.problems
+    assert "inconsistent winding" in lines[0]
+    assert not (tmp_path / "world" / "world.usda").exists()
+
+
+def test_skin_judgements_of_other_code_are_not_adopted():
+    """A remote worker running another release judged with other code: its reports are
+    dropped, and the world judges the skins itself."""
+    from bestiary.executor import BuildOutcome
+    from bestiary.geometry.mesh_checks import MeshReport
+    from bestiary.validators import mesh_rules
+    from bestiary.world import adopt_judged_skins
+
+    sound = MeshReport(vertices=4, faces=4, boundary_edges=0, nonmanifold_edges=0,
+                       nonmanifold_vertices=0, misoriented_edges=0, components=1, genus=0,
+                       volume=1.0, self_intersections=0, degenerate_faces=0)
+    key = ("f" * 64, True)
+    adopt_judged_skins(BuildOutcome("x", None, 0.0, skin_reports=("0" * 16, {key: sound})))
+    assert key not in mesh_rules._REPORTS
+    from bestiary.cache import code_identity
+    adopt_judged_skins(BuildOutcome("x", None, 0.0, skin_reports=(code_identity(),
+                                                                  {key: sound})))
+    assert mesh_rules._REPORTS.pop(key) is sound
 
 
 def genomes():

@@ -8,8 +8,14 @@ from functools import partial
 
 import pytest
 from conftest import DATA, EXAMPLES, tree_files
-from faults import (after_pinned, after_terrain, crash_always, crash_once,
-                    damage_skin_after_build, hang)
+from faults import (
+    after_pinned,
+    after_terrain,
+    crash_always,
+    crash_once,
+    damage_skin_after_build,
+    hang,
+)
 
 from bestiary.errors import InputError, StageError, ValidationFailed
 from bestiary.executor import ExecutorSpec, choose, run_builds

@@ -54,6 +54,65 @@ def test_world_validates_clean_and_references_resolve(world):
         assert stage.GetPrimAtPath(source).IsA(UsdSkel.Animation)
 
 
+def test_skel_006_computes_the_extents_usdskel_does_on_every_frame(world, monkeypatch):
+    """SKEL.006 finds each SkelRoot's skeleton bindings once and follows the extent
+    plugin's own steps frame by frame: on every animated frame of every instance (its own
+    bent legs among them) and of every species, the very floats the plugin returns. Where
+    the two differ on the first frame, the plugin answers every frame."""
+    from bestiary.validators import skel
+
+    def plugin(prim, frames):
+        return [np.asarray(UsdGeom.Boundable.ComputeExtentFromPlugins(
+            UsdGeom.Boundable(prim), Usd.TimeCode(f)), dtype=np.float32) for f in frames]
+
+    stages = [Usd.Stage.Open(str(world))] + [
+        Usd.Stage.Open(str(p)) for p in sorted((world.parent / "creatures").glob("*/*.usda"))]
+    roots = [prim for stage in stages
+             for prim in stage.Traverse(Usd.TraverseInstanceProxies())
+             if prim.IsA(UsdSkel.Root)]
+    assert len(roots) >= 12 + 2
+    frames_checked = 0
+    for prim in roots:
+        frames = skel._animated_frames(prim)
+        assert len(frames) > 12
+        ours = skel.skinned_extents(prim, frames)
+        assert all(np.array_equal(a, b) for a, b in zip(ours, plugin(prim, frames),
+                                                          strict=True)), prim.GetPath()
+        frames_checked += len(frames)
+    assert frames_checked > 300
+    # a USD whose plugin computed otherwise would be followed, not second-guessed
+    monkeypatch.setattr(skel, "_joint_extents", lambda prim, frames: [
+        np.asarray(e) + np.float32(0.01) for e in plugin(prim, frames)])
+    prim = roots[0]
+    frames = skel._animated_frames(prim)
+    assert all(np.array_equal(a, b) for a, b in zip(skel.skinned_extents(prim, frames),
+                                                      plugin(prim, frames), strict=True))
+
+
+def test_skel_006_finds_an_extent_that_no_longer_holds_the_creature(world, tmp_path):
+    """A species whose SkelRoot extent was shrunk by 5 cm on every frame (over-authored in
+    its interface layer) fails SKEL.006 on every checked frame, and only there."""
+    import shutil
+
+    species = sorted((world.parent / "creatures").iterdir())[0]
+    copy = tmp_path / species.name
+    shutil.copytree(species, copy)
+    interface = copy / f"{species.name}.usda"
+    stage = Usd.Stage.Open(str(interface))
+    root = stage.GetDefaultPrim()
+    extent = UsdGeom.Boundable(root).GetExtentAttr()
+    samples = {t: np.asarray(extent.Get(t)) for t in extent.GetTimeSamples()}
+    stage.SetEditTarget(stage.GetRootLayer())
+    for t, value in samples.items():
+        extent.Set([tuple(map(float, value[0] + 0.05)), tuple(map(float, value[1] - 0.05))], t)
+    stage.GetRootLayer().Save()
+    findings = [f for f in check_file(interface, variants="default") if f.code == "SKEL.006"]
+    checked = min(len(samples), 25)
+    assert [(f.at, f.message) for f in findings] == [
+        (f"<{root.GetPath()}>", f"the extent does not hold the skinned creature on {checked} of "
+                                f"{checked} checked frames")]
+
+
 def test_an_unchanged_world_is_up_to_date_and_an_edited_one_built_again(world, cache):
     from bestiary.publish import live_version
 

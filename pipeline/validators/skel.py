@@ -251,26 +251,98 @@ def _extent_findings(prim: Usd.Prim):
         yield (site, f"the animation has {len(frames)} frames but the extent lacks "
                f"{len(missing)} of them", "run `bestiary fix SKEL.006 PATH`")
         return
-    stale = []
     # every frame must have a sample (checked above); bounds are recomputed on at most
     # 25 frames spread over the animation, which keeps big worlds quick to validate
     checked = frames if len(frames) <= 25 else \
         [frames[int(i)] for i in np.linspace(0, len(frames) - 1, 25)]
-    for frame in (checked or [Usd.TimeCode.Default()]):
-        try:
-            want = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
-        except Tf.ErrorException:
-            break
-        have = attr.Get(frame)
-        # an extent may be conservative (larger), never too small
-        if want and have and not (all(h <= w + 1e-4 for h, w in zip(have[0], want[0],
-                                                                  strict=True)) and
-                                  all(h >= w - 1e-4 for h, w in zip(have[1], want[1],
-                                                                  strict=True))):
-            stale.append(frame)
+    checked = checked or [Usd.TimeCode.Default()]
+    wants = skinned_extents(prim, checked)
+    have = [attr.Get(frame) for frame in checked]
+    pairs = [(w, h) for w, h in zip(wants, have, strict=True) if w is not None and h]
+    if not pairs:
+        return
+    want = np.array([w for w, _ in pairs], dtype=np.float64)            # (frames, 2, 3)
+    got = np.array([h for _, h in pairs], dtype=np.float64)
+    # an extent may be conservative (larger), never too small
+    stale = int(np.count_nonzero(((got[:, 0] > want[:, 0] + 1e-4) |
+                                  (got[:, 1] < want[:, 1] - 1e-4)).any(axis=1)))
     if stale:
-        yield (site, f"the extent does not hold the skinned creature on {len(stale)} of "
-               f"{max(len(checked), 1)} checked frames", "run `bestiary fix SKEL.006 PATH`")
+        yield (site, f"the extent does not hold the skinned creature on {stale} of "
+               f"{len(checked)} checked frames", "run `bestiary fix SKEL.006 PATH`")
+
+
+def skinned_extents(prim: Usd.Prim, frames: list) -> list:
+    """The extent UsdSkel computes for the SkelRoot `prim` (its extent plugin, what
+    `UsdGeom.Boundable.ComputeExtentFromPlugins` returns) on each of `frames`: a (2, 3)
+    float32 array each, in metres in the root's space.
+
+    The plugin finds the root's skeleton bindings anew on every call, which is most of its
+    cost (0.4 ms a frame; a world of 182 runners checks 4550 frames). Here they are found
+    once and USD's own steps follow on each frame (joint transforms, the skinned prims'
+    padding, the joints' extent in the root's space), with the plugin asked on the first
+    frame as well: where the two differ at all (a USD release that computes otherwise), the
+    plugin answers every frame. None for a frame it cannot compute (from the first USD
+    raises on, every frame after)."""
+    root = UsdGeom.Boundable(prim)
+    try:
+        first = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frames[0]))
+        ours = _joint_extents(prim, frames)
+    except Tf.ErrorException:
+        ours, first = None, None
+    if ours is not None and first and np.array_equal(ours[0], np.asarray(first, np.float32)):
+        return ours
+    out = []
+    for frame in frames:
+        try:
+            extent = UsdGeom.Boundable.ComputeExtentFromPlugins(root, Usd.TimeCode(frame))
+        except Tf.ErrorException:
+            return out + [None] * (len(frames) - len(out))
+        out.append(np.asarray(extent, dtype=np.float32) if extent else None)
+    return out
+
+
+def _joint_extents(prim: Usd.Prim, frames: list) -> list | None:
+    """UsdSkel's SkelRoot extent (pxr/usd/usdSkel/root.cpp, _ComputeExtent) on each frame,
+    its bindings found once: the union over the root's skeletons of their joints' pivots in
+    the root's space, padded by the most any prim they skin reaches past its joints at rest.
+    None where it has no binding (the plugin then fails too)."""
+    pred = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    cache = UsdSkel.Cache()
+    cache.Populate(UsdSkel.Root(prim), pred)
+    bindings = cache.ComputeSkelBindings(UsdSkel.Root(prim), pred)
+    if not bindings:
+        return None
+    xforms = UsdGeom.XformCache()   # at the default time, as the plugin's own
+    skeletons = []
+    for binding in bindings:
+        query = cache.GetSkelQuery(binding.GetSkeleton())
+        if not query:
+            return None
+        relative, _ = xforms.ComputeRelativeTransform(binding.GetSkeleton().GetPrim(), prim)
+        targets = [(target, UsdGeom.Boundable(target.GetPrim()))
+                   for target in binding.GetSkinningTargets()]
+        # the padding reads the rest pose at the frame: constant unless it is animated
+        varying = binding.GetSkeleton().GetRestTransformsAttr().ValueMightBeTimeVarying()
+        skeletons.append((query, targets, relative, varying, {}))
+    out = []
+    for frame in frames:
+        time = Usd.TimeCode(frame)
+        low, high = np.full(3, np.inf), np.full(3, -np.inf)
+        for query, targets, relative, varying, padding in skeletons:
+            joints = query.ComputeJointSkelTransforms(time)
+            if not joints and len(query.GetJointOrder()):
+                continue     # (the plugin skips a skeleton it cannot pose)
+            key = frame if varying else None
+            if key not in padding:
+                rest = query.ComputeJointSkelTransforms(time, True)
+                padding[key] = max([0.0] + [target.ComputeExtentsPadding(rest, boundable)
+                                            for target, boundable in targets]) if rest else 0.0
+            extent = UsdSkel.ComputeJointsExtent(joints, padding[key], relative)
+            if not extent.IsEmpty():
+                low = np.minimum(low, np.array(extent.GetMin(), dtype=np.float64))
+                high = np.maximum(high, np.array(extent.GetMax(), dtype=np.float64))
+        out.append(np.array([low, high], dtype=np.float32))
+    return out
 
 
 SHADING = (UsdShade.Material, UsdShade.Shader, UsdShade.NodeGraph)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
-from pxr import Ar, Gf, Kind, Sdf, Usd, UsdGeom, UsdPhysics
+from pxr import Ar, Gf, Kind, Sdf, Usd, UsdGeom, UsdPhysics, Vt
 
 from bestiary.validators.base import Severity, file_memo, layer_site, options, prims, rule
 
@@ -295,7 +295,13 @@ def _nonfinite_count(values: list) -> int:
     if not values:
         return 0
     if isinstance(values[0], Gf.Quatf | Gf.Quatd | Gf.Quath):
-        values = [[q.GetReal(), *q.GetImaginary()] for q in values]
+        # (n, 4) through USD's own array, which numpy reads in one go (a Python list of
+        # the quaternions' parts took 0.6 s for a world's 52,000 orientation samples)
+        array = {Gf.Quatf: Vt.QuatfArray, Gf.Quatd: Vt.QuatdArray, Gf.Quath: Vt.QuathArray}
+        if all(type(v) is type(values[0]) for v in values):
+            values = np.asarray(array[type(values[0])](values), dtype=np.float64)
+        else:
+            values = [[q.GetReal(), *q.GetImaginary()] for q in values]
     try:
         numbers = np.asarray(values, dtype=np.float64)       # samples of one shape, at once
     except ValueError:                                       # arrays of changing lengths

@@ -57,9 +57,9 @@ def creatures_on_the_ground(stage: Usd.Stage):
     lookup = _GroundLookup(ground)
     shot = (stage.GetStartTimeCode(), stage.GetEndTimeCode()) \
         if stage.HasAuthoredTimeCodeRange() else (-np.inf, np.inf)
+    caches: dict = {}   # one transform cache a frame: the creatures share their parents'
     for prim in _creatures(world):
         extent_attr = UsdGeom.Boundable(prim).GetExtentAttr()
-        xformable = UsdGeom.Xformable(prim)
         # the frames the world plays (an instance's clip may run on past the shot)
         frames = [t for t in extent_attr.GetTimeSamples() if shot[0] <= t <= shot[1]] or \
             [Usd.TimeCode.Default()]
@@ -69,7 +69,7 @@ def creatures_on_the_ground(stage: Usd.Stage):
             continue
         frames = [frames[k] for k in kept]
         boxes = np.array([extents[k] for k in kept], dtype=np.float64)         # (f, 2, 3)
-        xfs = np.array([xformable.ComputeLocalToWorldTransform(Usd.TimeCode(t))
+        xfs = np.array([_transform_cache(caches, t).GetLocalToWorldTransform(prim)
                         for t in frames], dtype=np.float64)                    # (f, 4, 4)
         # the eight corners of each frame's bound, placed by that frame's transform
         corners = np.ones((len(frames), 8, 4))
@@ -91,6 +91,14 @@ def creatures_on_the_ground(stage: Usd.Stage):
                    f"(at {frames[first]:g} its bottom is {gap:+.3f} m "
                    f"{'above' if floating[first] else 'below'} the ground)",
                    "place it with the terrain's height under its footprint")
+
+
+def _transform_cache(caches: dict, time) -> UsdGeom.XformCache:
+    """The XformCache of `time` (a frame or Usd.TimeCode.Default()) in caches."""
+    key = time if isinstance(time, float | int) else "default"
+    if key not in caches:
+        caches[key] = UsdGeom.XformCache(Usd.TimeCode(time))
+    return caches[key]
 
 
 # (x, y, z) picks of a box's corners: 0 the low side, 1 the high side

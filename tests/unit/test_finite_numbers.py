@@ -29,3 +29,28 @@ def test_a_layer_over_the_limit_reads_a_spread_of_samples(monkeypatch):
     assert stage_rules._nonfinite_attributes(layer_with_samples(240, bad_at=239)) == \
         [("/Walker.xformOp:translate", 1)]                      # the last is always read
     assert stage_rules._nonfinite_attributes(layer_with_samples(240, bad_at=117)) == []
+
+
+def test_a_non_finite_quaternion_sample_is_found_in_every_precision():
+    """Orientation samples (a world's 52,000) are read through USD's own quaternion arrays:
+    a NaN in any part of any of them, in half, float or double, is found."""
+    for type_name, quat in ((Sdf.ValueTypeNames.Quath, Gf.Quath),
+                            (Sdf.ValueTypeNames.Quatf, Gf.Quatf),
+                            (Sdf.ValueTypeNames.Quatd, Gf.Quatd)):
+        for part in range(4):
+            layer = Sdf.Layer.CreateAnonymous(".usda")
+            prim = Sdf.CreatePrimInLayer(layer, "/Walker")
+            prim.specifier, prim.typeName = Sdf.SpecifierDef, "Xform"
+            attr = Sdf.AttributeSpec(prim, "xformOp:orient", type_name)
+            for frame in range(40):
+                parts = [1.0, 0.0, 0.0, 0.0]
+                if frame in (7, 30):
+                    parts[part] = math.inf if frame == 30 else math.nan
+                layer.SetTimeSample(attr.path, frame, quat(*parts))
+            assert stage_rules._nonfinite_attributes(layer) == \
+                [("/Walker.xformOp:orient", 2)], (type_name, part)
+            clean = Sdf.Layer.CreateAnonymous(".usda")
+            prim = Sdf.CreatePrimInLayer(clean, "/Walker")
+            attr = Sdf.AttributeSpec(prim, "xformOp:orient", type_name)
+            clean.SetTimeSample(attr.path, 0, quat(1.0, 0.0, 0.0, 0.0))
+            assert stage_rules._nonfinite_attributes(clean) == []

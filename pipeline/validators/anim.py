@@ -119,39 +119,54 @@ def cycle_loops(stage: Usd.Stage):
 
     A clip that claims to loop but does not pops once per cycle in every player that loops
     it (a world's instances, a game engine's state machine)."""
+    memo = file_memo()
     for anim in _animations(stage):
         data = anim.GetPrim().GetCustomDataByKey("bestiary") or {}
         cycle = int(data.get("cycleFrames", 0) or 0)
-        times = anim.GetRotationsAttr().GetTimeSamples()
-        if cycle <= 0 or len(times) < 2:
+        # an asset's other variant combinations play the same clips from the same specs
+        sources = tuple(_source(attr) for attr in (anim.GetTranslationsAttr(),
+                                                   anim.GetRotationsAttr(), anim.GetScalesAttr()))
+        key = ("ANIM.003", str(anim.GetPath()), cycle, sources)
+        if None in sources:
+            yield from _cycle_findings(anim, cycle)
             continue
-        site = f"<{anim.GetPath()}>"
-        fix = "bake whole cycles, or clear cycleFrames"
-        if len(times) % cycle:
-            yield (site, f"marked a {cycle}-frame cycle but holds {len(times)} frames, "
-                   f"{len(times) / cycle:.3g} cycles: looped, it jumps", fix)
-            continue
-        channels = [_samples(attr, times) for attr in (anim.GetTranslationsAttr(),
-                                                       anim.GetRotationsAttr(),
-                                                       anim.GetScalesAttr())]
-        channels = [c for c in channels if c is not None]
-        broken, worst = 0, 0.0
-        for values in channels:          # (f, j, c): the pose one cycle on is the same
-            gaps = _pose_gap(values[cycle:], values[:-cycle]) if len(values) > cycle else []
-            broken += int(np.count_nonzero(np.asarray(gaps) > 1e-4))
-            worst = max([worst, *gaps])
-        if broken:
-            yield (site, f"marked a {cycle}-frame cycle but {broken} samples differ from the "
-                   f"sample one cycle later (by up to {worst:.3g})", fix)
-            continue
-        for values in channels:          # played round: last -> first is one more step
-            steps = _pose_gap(values[1:], values[:-1])
-            wrap = float(_pose_gap(values[:1], values[-1:])[0])
-            if wrap > 2.0 * max(steps, default=0.0) + 1e-4:
-                yield (site, f"marked a {cycle}-frame cycle but its last pose does not lead "
-                       f"into its first: the wrap moves {wrap:.3g}, the largest frame step "
-                       f"{max(steps, default=0.0):.3g}", fix)
-                break
+        if key not in memo:
+            memo[key] = list(_cycle_findings(anim, cycle))
+        yield from memo[key]
+
+
+def _cycle_findings(anim: UsdSkel.Animation, cycle: int):
+    """ANIM.003's findings for one animation marked a `cycle`-frame cycle (0: not)."""
+    times = anim.GetRotationsAttr().GetTimeSamples()
+    if cycle <= 0 or len(times) < 2:
+        return
+    site = f"<{anim.GetPath()}>"
+    fix = "bake whole cycles, or clear cycleFrames"
+    if len(times) % cycle:
+        yield (site, f"marked a {cycle}-frame cycle but holds {len(times)} frames, "
+               f"{len(times) / cycle:.3g} cycles: looped, it jumps", fix)
+        return
+    channels = [_samples(attr, times) for attr in (anim.GetTranslationsAttr(),
+                                                   anim.GetRotationsAttr(),
+                                                   anim.GetScalesAttr())]
+    channels = [c for c in channels if c is not None]
+    broken, worst = 0, 0.0
+    for values in channels:          # (f, j, c): the pose one cycle on is the same
+        gaps = _pose_gap(values[cycle:], values[:-cycle]) if len(values) > cycle else []
+        broken += int(np.count_nonzero(np.asarray(gaps) > 1e-4))
+        worst = max([worst, *gaps])
+    if broken:
+        yield (site, f"marked a {cycle}-frame cycle but {broken} samples differ from the "
+               f"sample one cycle later (by up to {worst:.3g})", fix)
+        return
+    for values in channels:          # played round: last -> first is one more step
+        steps = _pose_gap(values[1:], values[:-1])
+        wrap = float(_pose_gap(values[:1], values[-1:])[0])
+        if wrap > 2.0 * max(steps, default=0.0) + 1e-4:
+            yield (site, f"marked a {cycle}-frame cycle but its last pose does not lead "
+                   f"into its first: the wrap moves {wrap:.3g}, the largest frame step "
+                   f"{max(steps, default=0.0):.3g}", fix)
+            break
 
 
 def _samples(attr: Usd.Attribute, times: list[float]) -> np.ndarray | None:

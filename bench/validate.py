@@ -19,9 +19,9 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def mesh_rules_cache_clear() -> None:
-    from bestiary.validators import mesh_rules
+    from bestiary.geometry import mesh_checks
 
-    mesh_rules._REPORTS.clear()
+    mesh_checks._REPORTS.clear()
 
 
 def main() -> None:

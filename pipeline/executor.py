@@ -92,21 +92,21 @@ class BuildOutcome:
     exit_code: int = 0     # the failure's exit code (2 bad input or environment, 3 a bug)
     up_to_date: bool = False   # already published by the same keys: nothing ran
     # (code identity, {(skin digest, intersections): MeshReport}): the sound skins this
-    # build's validation judged, for a world to adopt (mesh_rules.adopt_skin_reports)
+    # build's validation judged, for a world to adopt (mesh_checks.adopt_reports)
     skin_reports: tuple[str, dict] | None = field(default=None, compare=False, repr=False)
 
 
 def build_creature(genome, pipeline, out: Path, cache_dir: Path | None) -> BuildOutcome:
     """Build one genome through the pipeline (runs in whichever worker gets it)."""
     from bestiary.cache import StageCache, code_identity
+    from bestiary.geometry.mesh_checks import reports_kept
     from bestiary.runner import run_iter
-    from bestiary.validators.mesh_rules import skin_reports_kept
 
     started = time.perf_counter()
     cache = StageCache(cache_dir) if cache_dir else None
     published: list[Path] = []
     try:
-        with skin_reports_kept() as judged:
+        with reports_kept() as judged:
             ran = sum(1 for _ in run_iter(genome, pipeline, Path(out), cache, published))
     except OSError as exc:   # a full disk or read-only folder is reported, not retried
         problem = environment_problem(exc, out)

@@ -275,10 +275,10 @@ def adopt_judged_skins(outcome) -> None:
     content: the world's validation reads every skin from its own published files and
     judges any that differs from what the species build judged."""
     from bestiary.cache import code_identity
-    from bestiary.validators.mesh_rules import adopt_skin_reports
+    from bestiary.geometry.mesh_checks import adopt_reports
 
     if outcome.skin_reports is not None and outcome.skin_reports[0] == code_identity():
-        adopt_skin_reports(outcome.skin_reports[1])
+        adopt_reports(outcome.skin_reports[1])
 
 
 def species_free_stages(cfg: WorldConfig) -> int:

@@ -88,9 +88,8 @@ def test_the_world_validates_its_species_skins_without_judging_them_again(
     from collections import OrderedDict
 
     from bestiary.geometry import mesh_checks
-    from bestiary.validators import mesh_rules
 
-    monkeypatch.setattr(mesh_rules, "_REPORTS", OrderedDict())   # (the inline world's)
+    monkeypatch.setattr(mesh_checks, "_REPORTS", OrderedDict())   # (the inline world's)
     judged = []
     check_mesh = mesh_checks.check_mesh
     monkeypatch.setattr(mesh_checks, "check_mesh",
@@ -118,8 +117,8 @@ def test_skin_judgements_of_other_code_are_not_adopted():
     """A remote worker running another release judged with other code: its reports are
     dropped, and the world judges the skins itself."""
     from bestiary.executor import BuildOutcome
+    from bestiary.geometry import mesh_checks
     from bestiary.geometry.mesh_checks import MeshReport
-    from bestiary.validators import mesh_rules
     from bestiary.world import adopt_judged_skins
 
     sound = MeshReport(vertices=4, faces=4, boundary_edges=0, nonmanifold_edges=0,
@@ -127,11 +126,11 @@ def test_skin_judgements_of_other_code_are_not_adopted():
                        volume=1.0, self_intersections=0, degenerate_faces=0)
     key = ("f" * 64, True)
     adopt_judged_skins(BuildOutcome("x", None, 0.0, skin_reports=("0" * 16, {key: sound})))
-    assert key not in mesh_rules._REPORTS
+    assert key not in mesh_checks._REPORTS
     from bestiary.cache import code_identity
     adopt_judged_skins(BuildOutcome("x", None, 0.0, skin_reports=(code_identity(),
                                                                   {key: sound})))
-    assert mesh_rules._REPORTS.pop(key) is sound
+    assert mesh_checks._REPORTS.pop(key) is sound
 
 
 def genomes():

@@ -151,3 +151,30 @@ def test_stage_plugins_load_once_and_a_broken_one_fails_every_time(monkeypatch):
     registry.stages()
     registry.stages()
     assert len(calls) == 3           # loaded once it succeeded
+
+
+def test_the_validate_stage_finds_the_smooth_stages_judgement_of_lod_0(tmp_path, monkeypatch):
+    """The smooth stage proves LOD 0 as it will be published (float32 points, int32
+    topology), so MESH.002 finds that judgement by the skin's content and does not judge
+    the 12,000-odd triangles again; every other skin it judges itself, and the asset
+    validates clean."""
+    from collections import OrderedDict
+
+    from bestiary.geometry import mesh_checks
+
+    monkeypatch.setattr(mesh_checks, "_REPORTS", OrderedDict())
+    calls: list[int] = []
+    check_mesh = mesh_checks.check_mesh
+    monkeypatch.setattr(mesh_checks, "check_mesh", lambda points, counts, indices, **kw:
+                        calls.append(len(counts)) or check_mesh(points, counts, indices, **kw))
+    judged = {}
+    config = load_pipeline_config(None, ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]",
+                                         "uv.resolution=128", "texture.resolution=128",
+                                         'texture.looks=["hippo"]'])
+    for result in run_iter(load_genome(EXAMPLES / "lizard.toml"), config, tmp_path):
+        judged[result.name] = list(calls)
+        calls.clear()
+    lod0 = max(judged["smooth"])              # the one the smooth stage proves whole
+    assert lod0 >= 1900 and lod0 not in judged["validate"], judged
+    assert judged["validate"] and all(n < lod0 for n in judged["validate"])
+    assert result.name == "validate" and not result.findings

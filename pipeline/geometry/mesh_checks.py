@@ -5,6 +5,9 @@ orientation, signed volume and self-intersections.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -526,3 +529,68 @@ def small_component_points(points: np.ndarray, face_counts: np.ndarray,
     ids, counts = np.unique(labels[used], return_counts=True)
     small = ids[np.argsort(counts)][:-1]
     return points[used[np.isin(labels[used], small)]]
+
+
+# Judgements remembered by content. Walking an asset's variant combinations re-validates the
+# same skins (the lod set only switches which are active), the validate stage judges the
+# LOD 0 the smooth stage has just proven, a world re-validates its species' skins, and the
+# self-intersection test is most of a validation's time.
+_REPORTS: OrderedDict = OrderedDict()  # (digest, intersections) -> MeshReport, most recent last
+_REPORTS_KEPT = 1024          # reports are small (counts, no arrays when sound): about 1 MB
+_KEEPERS: list[dict] = []     # reports_kept's open collections
+
+
+def judged(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
+           intersections: bool = True) -> MeshReport:
+    """check_mesh, remembered by the mesh's content (skin_digest): the same arrays, the
+    same report. Pass them as USD hands them over (points (n, 3) float64 from float32,
+    counts and indices int32) for a judgement the validator's MESH.002 will find again."""
+    key = (skin_digest(points, counts, indices), intersections)
+    if key in _REPORTS:
+        _REPORTS.move_to_end(key)
+        report = _REPORTS[key]
+    else:
+        report = check_mesh(points, counts, indices, intersections=intersections)
+        _REPORTS[key] = report
+        while len(_REPORTS) > _REPORTS_KEPT:
+            _REPORTS.popitem(last=False)
+    if report.sound:
+        for kept in _KEEPERS:
+            kept[key] = report
+    return report
+
+
+def skin_digest(points: np.ndarray, counts: np.ndarray, indices: np.ndarray) -> str:
+    """sha256 of a mesh's points, face counts and face indices, each as its bytes (so dtype
+    and order count): equal digests, equal judgements."""
+    digest = hashlib.sha256()
+    for array in (points, counts, indices):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
+
+
+@contextmanager
+def reports_kept():
+    """Collect, while the block runs, every sound judgement `judged` reaches in this process
+    (computed or remembered): yields the dict it fills, (digest, intersections) ->
+    MeshReport. A species build hands its collection to the world that ordered it
+    (adopt_reports), which then need not judge the same skins again."""
+    kept: dict = {}
+    _KEEPERS.append(kept)
+    try:
+        yield kept
+    finally:
+        _KEEPERS.remove(kept)
+
+
+def adopt_reports(reports: dict) -> None:
+    """Remember judgements another process of this run reached with the same code (the
+    caller checks the code's identity). They are keyed by the meshes' content, so a skin
+    changed since (a damaged or replaced file) has another digest and is judged afresh:
+    what is validated is still the file as published, not a record of it."""
+    for key, report in reports.items():
+        if report.sound:
+            _REPORTS[key] = report
+            _REPORTS.move_to_end(key)
+    while len(_REPORTS) > _REPORTS_KEPT:
+        _REPORTS.popitem(last=False)

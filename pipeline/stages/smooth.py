@@ -11,8 +11,10 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
+import numpy as np
+
 from bestiary.geometry.mesh import Mesh
-from bestiary.geometry.mesh_checks import check_mesh
+from bestiary.geometry.mesh_checks import judged
 from bestiary.geometry.subdivision import catmull_clark
 from bestiary.registry import register_stage
 
@@ -60,10 +62,10 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     while steps > 0:
         p, t = meshlab.taubin(points, tris, steps=steps, lambda_=cfg.taubin_lambda,
                               mu=cfg.taubin_mu)
-        sound = check_mesh(p, [3] * len(t), t.ravel()).sound
+        sound = published_sound(p, t)
         if not sound:       # relax the folds, then prove it again
             p, t = meshlab.relax_crossings(p, t, stage="smooth")
-            sound = check_mesh(p, [3] * len(t), t.ravel()).sound
+            sound = published_sound(p, t)
         if sound:
             points, tris = p, t
             break
@@ -77,6 +79,15 @@ def smooth(ctx, cfg: SmoothConfig) -> None:
     ctx.artifacts["lods"] = tuple(lods)
     ctx.summary = (f"{steps} Taubin steps, {len(tris)} triangles, LODs "
                    f"{[len(m.face_counts) for m in lods]}")
+
+
+def published_sound(points: np.ndarray, triangles: np.ndarray) -> bool:
+    """Whether a skin (points (n, 3) metres, triangles (m, 3)) is sound as it will be
+    published: its points rounded to USD's float32 and its topology in USD's int32, the
+    arrays the validator's MESH.002 reads back, so that its judgement is found again there
+    (mesh_checks.judged) instead of made twice."""
+    return judged(points.astype(np.float32).astype(np.float64), np.full(len(triangles), 3,
+                  dtype=np.int32), triangles.astype(np.int32).ravel()).sound
 
 
 def _decimated_lods(finest: Mesh, budgets: tuple[int, ...], meshlab, decimate_soundly

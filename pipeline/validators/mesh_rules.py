@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
-from contextlib import contextmanager
-
 import numpy as np
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
@@ -127,77 +123,15 @@ def skin_report(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, sch
     what a renderer draws from it, its limit (two steps by OpenSubdiv's rules, as the mesh
     stage proves it). Returns the report and which surface it judged ("the skin" or "the
     skin's Catmull-Clark limit")."""
-    report = _checked(points, counts, indices, intersections)
+    from bestiary.geometry.mesh_checks import judged
+
+    report = judged(points, counts, indices, intersections=intersections)
     if not report.sound or scheme != UsdGeom.Tokens.catmullClark:
         return report, "the skin"
     from bestiary.geometry.subdivision import catmull_clark
 
     limit = catmull_clark(points, counts, indices, 2)
-    return _checked(*limit, intersections), "the skin's Catmull-Clark limit"
-
-
-_REPORTS: OrderedDict = OrderedDict()   # digest of a skin -> its MeshReport (most recent last)
-_REPORTS_KEPT = 1024          # reports are small (counts, no arrays when sound): about 1 MB
-_KEEPERS: list[dict] = []     # skin_reports_kept's open collections
-
-
-def _checked(points: np.ndarray, counts: np.ndarray, indices: np.ndarray,
-             intersections: bool):
-    """check_mesh, remembered by the skin's content: walking an asset's variant combinations
-    re-validates the same skins (the lod set only switches which are active), a world
-    re-validates its species' skins, and the self-intersection test is most of a
-    validation's time."""
-    from bestiary.geometry.mesh_checks import check_mesh
-
-    key = (skin_digest(points, counts, indices), intersections)
-    if key in _REPORTS:
-        _REPORTS.move_to_end(key)
-        report = _REPORTS[key]
-    else:
-        report = check_mesh(points, counts, indices, intersections=intersections)
-        _REPORTS[key] = report
-        while len(_REPORTS) > _REPORTS_KEPT:
-            _REPORTS.popitem(last=False)
-    if report.sound:
-        for kept in _KEEPERS:
-            kept[key] = report
-    return report
-
-
-def skin_digest(points: np.ndarray, counts: np.ndarray, indices: np.ndarray) -> str:
-    """sha256 of a skin's points (n, 3) float64, face counts and face indices, as MESH.002
-    judges them: equal digests, equal judgements."""
-    digest = hashlib.sha256()
-    for array in (points, counts, indices):
-        digest.update(np.ascontiguousarray(array).tobytes())
-    return digest.hexdigest()
-
-
-@contextmanager
-def skin_reports_kept():
-    """Collect, while the block runs, every sound skin judgement MESH.002 reaches in this
-    process (computed or remembered): yields the dict it fills, (digest, intersections) ->
-    MeshReport. A species build hands its collection to the world that ordered it
-    (adopt_skin_reports), which then need not judge the same skins again."""
-    kept: dict = {}
-    _KEEPERS.append(kept)
-    try:
-        yield kept
-    finally:
-        _KEEPERS.remove(kept)
-
-
-def adopt_skin_reports(reports: dict) -> None:
-    """Remember judgements another process of this run reached with the same code (the
-    caller checks the code's identity). They are keyed by the skins' content, so a skin
-    changed since (a damaged or replaced file) has another digest and is judged afresh:
-    what is validated is still the file as published, not a record of it."""
-    for key, report in reports.items():
-        if report.sound:
-            _REPORTS[key] = report
-            _REPORTS.move_to_end(key)
-    while len(_REPORTS) > _REPORTS_KEPT:
-        _REPORTS.popitem(last=False)
+    return judged(*limit, intersections=intersections), "the skin's Catmull-Clark limit"
 
 
 def _flip(counts: np.ndarray, indices: np.ndarray) -> np.ndarray:

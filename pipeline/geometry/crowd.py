@@ -133,15 +133,24 @@ def _footprints(runs: list[dict], info: dict) -> tuple[np.ndarray, np.ndarray, n
 def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None):
     """overlapping_pairs of the runs' footprints, confirmed by their body spheres (only for
     pairs with one of `among`, when given)."""
+    blocks: dict[int, tuple] = {}   # instance -> (first frame, its spheres on BODY_BLOCK frames)
+
     def confirm(f: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         # an instance is in several pairs on a frame: pose its spheres and build their tree
-        # once a frame
+        # once a frame; and near another on one frame, it mostly is on the next: its spheres
+        # are posed for BODY_BLOCK frames at once
         posed: dict[int, tuple] = {}
 
         def body(k: int) -> tuple:
             if k not in posed:
-                centres, radii = body_spheres(runs[k], info[runs[k]["species"]], f)
-                posed[k] = (centres, radii, cKDTree(centres) if len(radii) else None)
+                start, centres = blocks.get(k, (-1, None))
+                if not 0 <= f - start < len(centres if centres is not None else ()):
+                    start, centres = f, body_spheres_over(runs[k], info[runs[k]["species"]],
+                                                          f, BODY_BLOCK)
+                    blocks[k] = (start, centres)
+                radii = info[runs[k]["species"]]["bone_radii"] * runs[k]["scale"]
+                at = centres[f - start]
+                posed[k] = (at, radii, cKDTree(at) if len(radii) else None)
             return posed[k]
 
         return np.array([(among is None or among[i] or among[j]) and
@@ -160,18 +169,33 @@ def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndar
     return centres, clip["bone_radii"] * run["scale"]
 
 
+def body_spheres_over(run: dict, clip: dict, first: int, count: int) -> np.ndarray:
+    """(n, s, 3) world centres of an instance's body spheres on shot frames first..first+n
+    (n = count, fewer at the shot's end), as body_spheres places them frame by frame (the
+    same arithmetic, element by element)."""
+    frames = np.arange(first, min(first + count, len(run["translations"])))
+    bones = clip["bones"]
+    local = (run["bones"][frames] if "bones" in run else
+             bones[(frames + run["phase"]) % len(bones)]) * run["scale"]
+    return run["translations"][frames, None] + rotate(run["orientations"][frames, None], local)
+
+
+BODY_BLOCK = 24   # frames of an instance's spheres posed at once (about 0.3 MB)
+
+
 def _spheres_touch(a: tuple, b: tuple) -> bool:
     """Whether two posed bodies' spheres overlap: a and b are (centres (s, 3), radii (s,),
     the centres' cKDTree or None when there are none)."""
-    pa, ra, _ = a
-    pb, rb, tree = b
-    if tree is None or not len(ra):
+    pa, ra, tree_a = a
+    pb, rb, tree_b = b
+    if tree_a is None or tree_b is None:
         return False
-    near = tree.query_ball_point(pa, ra + rb.max())
-    for i, js in enumerate(near):
-        if js and np.any(np.linalg.norm(pb[js] - pa[i], axis=1) < ra[i] + rb[js]):
-            return True
-    return False
+    # every pair of centres near enough that some two spheres could meet, from both trees
+    # at once, then the exact test on those
+    near = tree_a.sparse_distance_matrix(tree_b, float(ra.max() + rb.max()),
+                                         output_type="ndarray")
+    i, j = near["i"], near["j"]
+    return bool(len(i)) and bool(np.any(np.linalg.norm(pb[j] - pa[i], axis=1) < ra[i] + rb[j]))
 
 
 def body_boxes(centres: np.ndarray, headings: np.ndarray, footprint: np.ndarray

@@ -110,3 +110,43 @@ def test_feet_meet_a_slope_the_body_is_tilted_to():
     world = placed[:, None] + rotate(quats[:, None], feet)
     ground = field.height_at(world[..., 0], world[..., 2])
     assert np.abs(world[..., 1] - ground - rest).max() < 0.02
+
+
+def test_two_bodies_touch_exactly_when_some_two_of_their_spheres_overlap():
+    """crowd._spheres_touch against every pair of spheres, over bodies brought ever closer:
+    the same answer each time, the first touch included."""
+    from scipy.spatial import cKDTree
+
+    from bestiary.geometry.crowd import _spheres_touch
+
+    rng = np.random.default_rng(7)
+    answers = []
+    for trial in range(200):
+        pa = rng.normal(size=(rng.integers(1, 40), 3))
+        pb = rng.normal(size=(rng.integers(1, 40), 3)) + [rng.uniform(0.0, 6.0), 0.0, 0.0]
+        ra, rb = rng.uniform(0.01, 0.6, len(pa)), rng.uniform(0.01, 0.6, len(pb))
+        gaps = np.linalg.norm(pa[:, None] - pb[None], axis=-1) - (ra[:, None] + rb[None])
+        want = bool((gaps < 0).any())
+        got = _spheres_touch((pa, ra, cKDTree(pa)), (pb, rb, cKDTree(pb)))
+        assert got == want, trial
+        answers.append(want)
+    assert 20 < sum(answers) < 180          # both answers are asked about often
+
+
+def test_a_bodys_spheres_posed_over_frames_at_once_are_those_posed_frame_by_frame():
+    from bestiary.geometry.crowd import body_spheres, body_spheres_over
+
+    rng = np.random.default_rng(3)
+    frames, spheres = 30, 17
+    quats = rng.normal(size=(frames, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    clip = {"bones": rng.normal(size=(11, spheres, 3)), "bone_radii": np.full(spheres, 0.1)}
+    for own in (False, True):
+        run = {"translations": rng.normal(size=(frames, 3)), "orientations": quats,
+               "phase": 4, "scale": 1.3}
+        if own:
+            run["bones"] = rng.normal(size=(frames, spheres, 3))
+        block = body_spheres_over(run, clip, 20, 24)
+        assert len(block) == 10                                 # cut at the shot's end
+        for n, frame in enumerate(range(20, 30)):
+            assert np.array_equal(block[n], body_spheres(run, clip, frame)[0])

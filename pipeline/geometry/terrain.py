@@ -50,8 +50,13 @@ class Heightfield:
     def normal_at(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """(..., 3) unit normals at x, z by central differences one sample apart."""
         step = self.cell
-        dx = (self.height_at(x + step, z) - self.height_at(x - step, z)) / (2 * step)
-        dz = (self.height_at(x, z + step) - self.height_at(x, z - step)) / (2 * step)
+        x, z = np.broadcast_arrays(np.asarray(x, dtype=np.float64),
+                                   np.asarray(z, dtype=np.float64))
+        # the four neighbours in one lookup (the steering asks 3,000 times a world)
+        around = self.height_at(np.stack([x + step, x - step, x, x]),
+                                np.stack([z, z, z + step, z - step]))
+        dx = (around[0] - around[1]) / (2 * step)
+        dz = (around[2] - around[3]) / (2 * step)
         n = np.stack([-dx, np.ones_like(dx), -dz], axis=-1)
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
 

@@ -143,11 +143,11 @@ def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None):
 
         def body(k: int) -> tuple:
             if k not in posed:
-                start, centres = blocks.get(k, (-1, None))
-                if not 0 <= f - start < len(centres if centres is not None else ()):
-                    start, centres = f, body_spheres_over(runs[k], info[runs[k]["species"]],
-                                                          f, BODY_BLOCK)
-                    blocks[k] = (start, centres)
+                block = blocks.get(k)
+                if block is None or not 0 <= f - block[0] < len(block[1]):
+                    block = blocks[k] = (f, body_spheres_over(
+                        runs[k], info[runs[k]["species"]], f, BODY_BLOCK))
+                start, centres = block
                 radii = info[runs[k]["species"]]["bone_radii"] * runs[k]["scale"]
                 at = centres[f - start]
                 posed[k] = (at, radii, cKDTree(at) if len(radii) else None)
@@ -160,19 +160,11 @@ def _footprint_and_body_pairs(runs, info, centres, headings, boxes, among=None):
     return overlapping_pairs(centres, headings, boxes, confirm=confirm)
 
 
-def body_spheres(run: dict, clip: dict, frame: int) -> tuple[np.ndarray, np.ndarray]:
-    """((s, 3) world centres, (s,) radii) of an instance's body spheres on one shot frame."""
-    bones = clip["bones"]
-    local = (run["bones"][frame] if "bones" in run else
-             bones[(frame + run["phase"]) % len(bones)]) * run["scale"]
-    centres = run["translations"][frame] + rotate(run["orientations"][frame], local)
-    return centres, clip["bone_radii"] * run["scale"]
-
-
 def body_spheres_over(run: dict, clip: dict, first: int, count: int) -> np.ndarray:
     """(n, s, 3) world centres of an instance's body spheres on shot frames first..first+n
-    (n = count, fewer at the shot's end), as body_spheres places them frame by frame (the
-    same arithmetic, element by element)."""
+    (n = count, fewer at the shot's end): its run's bones (its own, or its species' clip
+    `phase` frames on), scaled, turned and moved by its root on each frame (elementwise
+    arithmetic, so a frame's centres are the same bits whichever block holds it)."""
     frames = np.arange(first, min(first + count, len(run["translations"])))
     bones = clip["bones"]
     local = (run["bones"][frames] if "bones" in run else

@@ -134,7 +134,8 @@ def test_two_bodies_touch_exactly_when_some_two_of_their_spheres_overlap():
 
 
 def test_a_bodys_spheres_posed_over_frames_at_once_are_those_posed_frame_by_frame():
-    from bestiary.geometry.crowd import body_spheres, body_spheres_over
+    from bestiary.geometry.crowd import body_spheres_over
+    from bestiary.geometry.routes import rotate
 
     rng = np.random.default_rng(3)
     frames, spheres = 30, 17
@@ -149,4 +150,6 @@ def test_a_bodys_spheres_posed_over_frames_at_once_are_those_posed_frame_by_fram
         block = body_spheres_over(run, clip, 20, 24)
         assert len(block) == 10                                 # cut at the shot's end
         for n, frame in enumerate(range(20, 30)):
-            assert np.array_equal(block[n], body_spheres(run, clip, frame)[0])
+            local = (run["bones"][frame] if own else clip["bones"][(frame + 4) % 11]) * 1.3
+            alone = run["translations"][frame] + rotate(quats[frame], local)
+            assert np.array_equal(block[n], alone)

@@ -551,9 +551,7 @@ def judged(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, *,
         report = _REPORTS[key]
     else:
         report = check_mesh(points, counts, indices, intersections=intersections)
-        _REPORTS[key] = report
-        while len(_REPORTS) > _REPORTS_KEPT:
-            _REPORTS.popitem(last=False)
+        _remember({key: report})
     if report.sound:
         for kept in _KEEPERS:
             kept[key] = report
@@ -588,9 +586,13 @@ def adopt_reports(reports: dict) -> None:
     caller checks the code's identity). They are keyed by the meshes' content, so a skin
     changed since (a damaged or replaced file) has another digest and is judged afresh:
     what is validated is still the file as published, not a record of it."""
+    _remember({key: report for key, report in reports.items() if report.sound})
+
+
+def _remember(reports: dict) -> None:
+    """Put reports in _REPORTS as the most recent, dropping the oldest past _REPORTS_KEPT."""
     for key, report in reports.items():
-        if report.sound:
-            _REPORTS[key] = report
-            _REPORTS.move_to_end(key)
+        _REPORTS[key] = report
+        _REPORTS.move_to_end(key)
     while len(_REPORTS) > _REPORTS_KEPT:
         _REPORTS.popitem(last=False)

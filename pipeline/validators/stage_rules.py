@@ -289,19 +289,19 @@ def _nonfinite_attributes(layer: Sdf.Layer) -> list[tuple[str, int]]:
     return sorted(found)
 
 
+_QUAT_ARRAYS = {Gf.Quatf: Vt.QuatfArray, Gf.Quatd: Vt.QuatdArray, Gf.Quath: Vt.QuathArray}
+
+
 def _nonfinite_count(values: list) -> int:
     """How many numbers in USD values (numbers, Gf vectors, matrices or quaternions, or
     arrays of them: one attribute's default and samples) are not finite."""
     if not values:
         return 0
-    if isinstance(values[0], Gf.Quatf | Gf.Quatd | Gf.Quath):
+    if type(values[0]) in _QUAT_ARRAYS:
         # (n, 4) through USD's own array, which numpy reads in one go (a Python list of
-        # the quaternions' parts took 0.6 s for a world's 52,000 orientation samples)
-        array = {Gf.Quatf: Vt.QuatfArray, Gf.Quatd: Vt.QuatdArray, Gf.Quath: Vt.QuathArray}
-        if all(type(v) is type(values[0]) for v in values):
-            values = np.asarray(array[type(values[0])](values), dtype=np.float64)
-        else:
-            values = [[q.GetReal(), *q.GetImaginary()] for q in values]
+        # the quaternions' parts took 0.6 s for a world's 52,000 orientation samples); one
+        # attribute's default and samples are all of its one type
+        values = np.asarray(_QUAT_ARRAYS[type(values[0])](values), dtype=np.float64)
     try:
         numbers = np.asarray(values, dtype=np.float64)       # samples of one shape, at once
     except ValueError:                                       # arrays of changing lengths

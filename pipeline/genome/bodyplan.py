@@ -88,18 +88,27 @@ NECK_PITCHES = (0.0, 15.0, 30.0, 45.0, 60.0, 75.0)
 def expand_bodyplan(plan: dict, section_length: float = 0.1) -> list[dict]:
     """Skeleton genome rows (with `mirror` marks) for a checked body plan document: the
     first posture, necks raised through NECK_PITCHES, in which it stands with its front legs
-    FRONT_GAP clear of the arms and necks, else the first in which it stands at all (the
-    last one tried when none does)."""
-    for front_gap in (FRONT_GAP, 0.0):    # the legs clear of the arms, unless it cannot stand
+    FRONT_GAP clear of the arms and necks; else the same with the torso grown a section at
+    a time, up to TORSO_GROWTH; else the first in which it stands at all (the last one
+    tried when none does)."""
+    tries = [(FRONT_GAP, grown) for grown in range(TORSO_GROWTH + 1)] + [(0.0, 0)]
+    for front_gap, grown in tries:   # the legs clear of the arms, unless it cannot stand
         for pitch in NECK_PITCHES:
-            rows, standing = _expand(plan, section_length, pitch, front_gap)
+            rows, standing = _expand(plan, section_length, pitch, front_gap, grown)
             if standing:
                 return rows
     return rows
 
 
-def _expand(plan: dict, section_length: float, pitch: float, front_gap: float
-            ) -> tuple[list[dict], bool]:
+# sections the torso may grow by so the legs can stand FRONT_GAP clear of the arms: a heavy
+# front (four arm pairs, a fan of long necks) on one or two insect leg pairs puts the centre
+# of mass among the shoulders, and each section moves the shoulders on by more than it
+# moves the centre of mass (the legs stand under the rest of the body too)
+TORSO_GROWTH = 6
+
+
+def _expand(plan: dict, section_length: float, pitch: float, front_gap: float,
+            torso_grown: int = 0) -> tuple[list[dict], bool]:
     heads = plan.get("heads", 1)
     tails = plan.get("tails", 1)
     leg_pairs = plan.get("leg_pairs", 2)
@@ -119,6 +128,7 @@ def _expand(plan: dict, section_length: float, pitch: float, front_gap: float
         torso_len = max(torso_len, 3)   # keep arms clear of the insect legs (Parsley)
     if heads > 1 and not arm_pairs:    # the front legs FRONT_GAP behind the necks' fan
         torso_len = max(torso_len, 3 if legs_at_chest else 1)
+    torso_len += torso_grown
     # a spine joint for each arm pair, and room for the front legs FRONT_GAP behind the last
     front_sections = max(torso_len, arm_pairs)
 

@@ -218,6 +218,37 @@ def test_when_random_body_plans_are_grown_then_their_chains_keep_apart_at_rest()
 
 
 @pytest.mark.parametrize("plan", [
+    # random plans 137 and 632 of seed 1: four arm pairs and a fan of four or five necks on
+    # one or two insect leg pairs put the centre of mass among the shoulders; the legs
+    # stood only right behind the last shoulder, its thigh in the upper arm (0.065 sections)
+    {"heads": 4, "tails": 0, "leg_pairs": 1, "arm_pairs": 4, "neck_length": 14,
+     "torso_length": 4, "tail_length": 2, "leg_type": "insect", "tail_type": "monkey",
+     "scale": 1.255},
+    {"heads": 5, "tails": 4, "leg_pairs": 2, "arm_pairs": 4, "neck_length": 8,
+     "torso_length": 5, "tail_length": 0, "leg_type": "insect", "tail_type": "dog",
+     "scale": 0.705},
+])
+def test_when_a_heavy_front_needs_the_legs_under_the_arms_then_the_torso_grows(plan):
+    from bestiary.genome.bodyplan import FRONT_GAP, body_z
+    from bestiary.geometry.balance import bone_centre_of_mass, soles, support_depth
+    from bestiary.geometry.clearance import chain_overlap
+
+    doc = {"format": "bodyplan", "name": "heavy", **plan}
+    rows = expand_bodyplan(doc)
+    z, _ = body_z(rows)
+    parent = {row["name"]: row.get("parent") for row in rows}
+    section = rows[0]["radius"] / 1.1
+    last_shoulder = min(z[parent[name]] for name in parent if name.endswith("_shoulder"))
+    assert last_shoulder - z[parent["leg1_hip"]] >= FRONT_GAP * section - 1e-9
+    assert sum(1 for name in parent if name.startswith("spine")) > plan["torso_length"]
+    skel = _skeleton(doc)
+    assert chain_overlap(skel, section)[0] <= 0.0
+    need = 0.02 * np.ptp(skel.positions[:, 2]) if plan["leg_pairs"] > 1 else \
+        0.25 * min(skel.radii[j] for j, r in enumerate(skel.roles) if "foot" in r)
+    assert support_depth(soles(skel), bone_centre_of_mass(skel)[[0, 2]]) >= need
+
+
+@pytest.mark.parametrize("plan", [
     # random plans 12 and 20 of seed 1 and a small centaur: in the run, the crouch lowered
     # the arms onto knees coming up and forward in the swing (0.52 and 0.58 sections deep)
     {"heads": 5, "tails": 6, "leg_pairs": 2, "arm_pairs": 2, "neck_length": 12,

@@ -580,8 +580,10 @@ def bake_tails_up(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, ga
     joints' spheres TAIL_ROOM sections above the ground on every frame, or as high as
     they rest if that is lower: a hanging tail's sway and the run's crouch would otherwise
     swing it through the floor."""
-    clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
     roots = first_of_role(skeleton, "tail")
+    # how many turns of each joint are the clip's own motion, before any lift below
+    own = {j: len(turns) for j, turns in plan.sway.items()}
+    clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
     if not roots or not legs:
         return clip
     pos, radii, parents = skeleton.positions, skeleton.radii, skeleton.parents
@@ -609,7 +611,87 @@ def bake_tails_up(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, ga
         clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
     if _lift_tails_off_legs(skeleton, plan, legs, roots, clip.world_positions, section):
         clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
+    if _calm_tails_apart(skeleton, plan, legs, roots, own, clip.world_positions, section):
+        clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
     return clip
+
+
+TAIL_TAIL_ROOM = 0.02   # sections two moving tails keep apart (less, if they rest nearer)
+
+
+def _calm_tails_apart(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots: list[int],
+                      own: dict[int, int], world_positions: np.ndarray, section: float
+                      ) -> bool:
+    """Scale the own motion of the tails that meet (each of their joints' first `own[j]`
+    turns of the plan, not the lifts after them) by the largest factor, bisected to 1/64,
+    that keeps every two tails TAIL_TAIL_ROOM sections apart on every frame of
+    world_positions (f, J, 3), or as far apart as they rest where that is nearer, while
+    they keep as high and as far off the legs as they are: the curls of a fan tighten and
+    ease, and a fan of hanging tails swings, into each other. The tails that keep apart
+    move as before. Whether it scaled any (not where still tails would meet)."""
+    samples = chain_samples(skeleton)
+    if len(roots) < 2 or samples is None:
+        return False
+    is_tail, is_leg = samples.role == "tail", samples.role == "leg"
+    at_rest = depth_between(samples, skeleton.positions[None], is_tail, is_tail)[0]
+    allowed = max(at_rest, -TAIL_TAIL_ROOM * section)
+    if at_rest > 0.0:
+        return False      # in each other already at rest: the body plan's to mend
+    parents, radii = skeleton.parents, skeleton.radii
+    chains = {root: [j for j in range(len(parents)) if _descends(parents, j, root)]
+              for root in roots}
+    tail_joints = [j for chain in chains.values() for j in chain]
+    leg_room = TAIL_LEG_ROOM * section
+
+    def into_tails(world_p: np.ndarray, root: int | None = None) -> float:
+        mine = is_tail if root is None else is_tail & (samples.owner == root)
+        return depth_between(samples, world_p, mine, is_tail, within=-allowed)[0]
+
+    def measures(world_p: np.ndarray) -> tuple[float, float, float]:
+        """(tails into each other, tails into the legs, the tails' lowest point)"""
+        return (into_tails(world_p),
+                depth_between(samples, world_p, is_tail, is_leg, within=leg_room)[0],
+                float((world_p[:, tail_joints, 1] - radii[tail_joints]).min()))
+
+    tails, into_legs, lowest = measures(world_positions)
+    if tails <= allowed:
+        return False
+    leg_limit = max(into_legs, -leg_room)
+    floor = min(lowest, float((skeleton.positions[:, 1] - radii).min()) + TAIL_ROOM * section)
+    joints = _with_ancestors(parents, [*samples.start[is_leg], *samples.end[is_leg],
+                                       *tail_joints])
+
+    def calmed(calm: list[int], factor: float) -> Plan:
+        trial = plan.copy()
+        for j in (j for root in calm for j in chains[root]):
+            turns, mine = plan.sway.get(j, []), own.get(j, 0)
+            trial.sway[j] = [(axis, factor * angles) for axis, angles in turns[:mine]] + \
+                turns[mine:]
+        return trial
+
+    def posed(calm: list[int], factor: float) -> np.ndarray:
+        return _pose(skeleton, calmed(calm, factor), legs, joints)[1]
+
+    def clears(calm: list[int], factor: float) -> bool:
+        tails, legs_depth, low = measures(posed(calm, factor))
+        return tails <= allowed and legs_depth <= leg_limit and low >= floor - 1e-6
+
+    calm: list[int] = []
+    world_p = world_positions
+    for _ in range(len(roots)):       # the tails that meet, and then any they now meet
+        calm += [root for root in roots
+                 if root not in calm and into_tails(world_p, root) > allowed]
+        if clears(calm, 0.0):
+            break
+        world_p = posed(calm, 0.0)
+    else:
+        return False
+    low, high = 0.0, 1.0
+    while high - low > 1.0 / 64:
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if clears(calm, mid) else (low, mid)
+    plan.sway = calmed(calm, low).sway
+    return True
 
 
 TAIL_LEG_ROOM = 0.05               # sections a tail keeps from the legs

@@ -474,3 +474,31 @@ def test_when_a_fan_of_tails_hangs_by_the_hind_legs_then_the_legs_pass_them_by(p
                                     samples.role == "leg")
         assert depth <= 0.0, (clip.name, depth / (0.1 * doc["scale"]))
         assert (clip.world_positions[:, :, 1] - skel.radii >= ground - 1e-6).all()
+
+
+@pytest.mark.parametrize("plan", [
+    # random plans 147 and 203 of seed 1: the curls of a fan of four cat tails tightened
+    # and eased into each other in the idle (0.027 sections deep); a fan of seven horse
+    # tails swung into its neighbours' roots in the run (0.028) and the idle (0.019)
+    {"heads": 3, "tails": 4, "leg_pairs": 3, "arm_pairs": 4, "neck_length": 4,
+     "torso_length": 12, "tail_length": 2, "leg_type": "insect", "tail_type": "cat",
+     "scale": 1.421},
+    {"heads": 1, "tails": 7, "leg_pairs": 3, "arm_pairs": 1, "neck_length": 6,
+     "torso_length": 20, "tail_length": 4, "leg_type": "insect", "tail_type": "horse",
+     "scale": 1.072},
+])
+def test_when_a_fan_of_tails_sways_then_its_tails_keep_apart_and_still_move(plan):
+    from bestiary.geometry.clearance import chain_samples, depth_between
+
+    doc = {"format": "bodyplan", "name": "fan", **plan}
+    skel = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    samples = chain_samples(skel)
+    is_tail = samples.role == "tail"
+    length = np.ptp(skel.positions[:, 2])
+    tails = [j for j, r in enumerate(skel.roles) if "tail" in r]
+    for clip in (gait.run_cycle(skel), idle_cycle(skel)):
+        depth, _, _ = depth_between(samples, clip.world_positions, is_tail, is_tail)
+        assert depth <= 0.0, (clip.name, depth / (0.1 * doc["scale"]))
+        # the tails that keep apart sway as before: the clip's tail moves over the floor
+        moved = np.linalg.norm(np.ptp(clip.world_positions[:, tails], axis=0), axis=1)
+        assert moved.max() >= 0.02 * length, clip.name

@@ -204,16 +204,19 @@ def run_cycle(skeleton: Skeleton, params: GaitParams = GaitParams()) -> Clip:
         # stride
         paced = runs["pace"].longest(PACE_BELOW)
         if paced is not None:
-            return runs["pace"].clip(paced)
+            return runs["pace"].clip_off_tails(paced)
         kept, paced = runs[gait].longest(0.0), runs["pace"].longest(0.0)
         if (paced or 0.0) > (kept or 0.0):
-            return runs["pace"].clip(paced)
+            return runs["pace"].clip_off_tails(paced)
     elif kept is None:
         kept = runs[gait].longest(0.0)
-    return runs[gait].clip(max(kept or 0.0, 1 / 64))
+    return runs[gait].clip_off_tails(max(kept or 0.0, 1 / 64))
 
 
 PACE_BELOW = 0.5   # pace when the gait keeps its legs apart only below half its stride
+# a run shortens its stride down to this share of the legs' own to keep its legs off the
+# tails (no further: below it, the tails' lift is left to do what it can)
+TAIL_STRIDE_FLOOR = 0.25
 
 
 class _RunSearch:
@@ -265,6 +268,35 @@ class _RunSearch:
         clip.speed = length / (self.cycle / self.params.fps)
         clip.stance = stance
         return clip
+
+    def clip_off_tails(self, share: float) -> Clip:
+        """clip(share), or the clip at the longest shorter share (bisected to 1/64, down to
+        TAIL_STRIDE_FLOOR of `share`) on which no leg goes into a tail: the outer tails of a
+        wide fan leave the rump where the rear legs' shins and thighs swing back, and no
+        pitch of the tails at their roots moves a tail's root."""
+        clip = self.clip(share)
+        samples = chain_samples(self.skeleton)
+        if samples is None or not (samples.role == "tail").any():
+            return clip
+
+        def into_legs(clip: Clip) -> float:
+            return depth_between(samples, clip.world_positions, samples.role == "tail",
+                                 samples.role == "leg", within=0.0)[0]
+
+        if into_legs(clip) <= 0.0:
+            return clip
+        low, high = TAIL_STRIDE_FLOOR * share, share
+        kept = self.clip(low)
+        if into_legs(kept) > 0.0:
+            return clip
+        while high - low > 1 / 64:
+            mid = 0.5 * (low + high)
+            trial = self.clip(mid)
+            if into_legs(trial) <= 0.0:
+                low, kept = mid, trial
+            else:
+                high = mid
+        return kept
 
 
 def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,

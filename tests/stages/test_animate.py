@@ -502,3 +502,30 @@ def test_when_a_fan_of_tails_sways_then_its_tails_keep_apart_and_still_move(plan
         # the tails that keep apart sway as before: the clip's tail moves over the floor
         moved = np.linalg.norm(np.ptp(clip.world_positions[:, tails], axis=0), axis=1)
         assert moved.max() >= 0.02 * length, clip.name
+
+
+@pytest.mark.parametrize("plan", [
+    # random plans 501 and 329 of seed 1: the rear insect shins swung back through the
+    # roots of a fan of seven cat tails (0.39 sections deep), and a mammal's rear thigh
+    # into the root of a horse tail on the same spine joint (0.08); no pitch of a tail at
+    # its root moves the root
+    {"heads": 5, "tails": 7, "leg_pairs": 4, "arm_pairs": 0, "neck_length": 8,
+     "torso_length": 18, "tail_length": 2, "leg_type": "insect", "tail_type": "cat",
+     "scale": 1.438},
+    {"heads": 3, "tails": 2, "leg_pairs": 4, "arm_pairs": 4, "neck_length": 20,
+     "torso_length": 20, "tail_length": 1, "leg_type": "mammal", "tail_type": "horse",
+     "scale": 0.658},
+])
+def test_when_the_rear_legs_would_swing_through_the_tails_then_the_stride_shortens(plan):
+    from bestiary.geometry.clearance import chain_samples, depth_between
+
+    doc = {"format": "bodyplan", "name": "rump", **plan}
+    skel = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    legs = gait.find_legs(skel)
+    run = gait.run_cycle(skel)
+    samples = chain_samples(skel)
+    is_tail, is_leg = samples.role == "tail", samples.role == "leg"
+    depth, _, _ = depth_between(samples, run.world_positions, is_tail, is_leg)
+    assert depth <= 0.0, depth / (0.1 * doc["scale"])
+    assert gait.leg_clearance(skel, legs, run.world_positions) >= 0.0
+    assert run.root_motion[2] >= 0.9 * gait.hip_height(skel, legs)       # still a run

@@ -275,7 +275,20 @@ def test_neighbouring_legs_never_touch_at_rest_in_the_run_or_the_idle(random_cli
         full += run.root_motion[2] >= 0.99 * gait._fit_stride(
             skel, legs, gait.GAIT_DUTY[run.gait], 2.3 * h, 0.025 * h)[0]
         checked += 1
-    assert checked >= 30 and full >= 0.8 * checked    # most keep their whole stride
+    # most keep their whole stride: 36 of 44, and 35 since a run shortens its stride to
+    # keep its rear legs off its tails (plan 25: four insect pairs by five monkey curls)
+    assert checked >= 30 and full >= 0.75 * checked
+
+
+def test_no_leg_goes_into_a_tail_in_the_run(random_clips):
+    from bestiary.geometry.clearance import chain_samples, depth_between
+
+    for doc, skel, _legs, run, _idle in random_clips:
+        samples = chain_samples(skel)
+        if samples is not None:
+            depth, _, _ = depth_between(samples, run.world_positions, samples.role == "tail",
+                                        samples.role == "leg")
+            assert depth <= 0.0, (doc["name"], depth / (0.1 * doc["scale"]))
 
 
 def test_tails_sway_above_the_ground_in_the_run_and_the_idle(random_clips):

@@ -332,22 +332,57 @@ def test_when_the_crowd_has_no_room_then_creatures_that_would_touch_are_left_out
 
 
 @pytest.mark.usd_diagnostics("*Could not open asset*")
+def test_when_a_runner_finds_no_way_through_then_it_stands_and_watches(tmp_path, caplog,
+                                                                       cache):
+    """12 creatures on 20 m: one finds no path clear of the others. Before, it ran on the
+    path with the most room (and would have been left out had its body touched another's);
+    now it stands on its own legs and plays its idle where no one passes, and the others
+    keep clear of it. No two bodies touch, every foot is on the ground, nobody is left out."""
+    from bestiary.geometry.crowd import touching
+    from bestiary.usd.world import read_crowd
+
+    caplog.set_level("INFO", logger="bestiary")
+    world = build_world(TINY, tmp_path, cache_dir=cache,
+                        overrides=[*LIGHT, "terrain.size=20.0"])
+    runs, info, _ = read_crowd(world)
+    assert len(runs) == 12
+    assert any("stand where they are" in r.getMessage() for r in caplog.records)
+    assert touching(runs, info) == set()
+    assert check_file(world) == []
+    stage = Usd.Stage.Open(str(world))
+    still = [prim for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren()
+             if prim.GetVariantSets().GetVariantSelection("animation") == "idle"]
+    assert len(still) >= 1
+    assert standing_feet_gaps(world, stage, still).max() <= 0.02
+
+
+@pytest.mark.usd_diagnostics("*Could not open asset*")
 def test_when_creatures_stand_idle_then_they_stand_on_their_own_legs(tmp_path, cache):
     """population.motion = "idle": each creature plays its own phase of its species' idle,
     tilted to the ground under it and its legs bent onto it; every foot of every creature
     within 2 cm of the terrain on every frame, read back through UsdSkel (before: placed
     level at the height under its middle, feet up to centimetres off on a slope)."""
-    from bestiary.usd.world import species_info
-
     world = build_world(TINY, tmp_path, cache_dir=cache,
                         overrides=[*LIGHT, 'population.motion="idle"'])
     assert check_file(world) == []
     stage = Usd.Stage.Open(str(world))
+    prims = stage.GetPrimAtPath("/World/Creatures").GetChildren()
+    for prim in prims:
+        assert prim.GetVariantSets().GetVariantSelection("animation") == "idle"
+    gaps = standing_feet_gaps(world, stage, prims)
+    assert gaps.max() <= 0.02, (np.mean(gaps <= 0.02), gaps.max())
+
+
+def standing_feet_gaps(world, stage, prims) -> np.ndarray:
+    """How far (metres) the stance feet of the standing creatures `prims` are off the
+    terrain under them, on every frame, read back through UsdSkel; each also asserted not
+    to wander."""
+    from bestiary.usd.world import species_info
+
     height = terrain_height(stage)
     frames = range(int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()) + 1)
     gaps, species = [], {}
-    for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
-        assert prim.GetVariantSets().GetVariantSelection("animation") == "idle"
+    for prim in prims:
         [source] = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
         assert source.name == prim.GetName()
         anim = stage.GetPrimAtPath(source)
@@ -364,5 +399,4 @@ def test_when_creatures_stand_idle_then_they_stand_on_their_own_legs(tmp_path, c
         gaps.append(np.abs(placed[..., 1] - ground - rest).ravel())
         # standing: the feet do not wander
         assert np.ptp(placed[..., [0, 2]], axis=0).max() < 0.01, prim.GetPath()
-    gaps = np.concatenate(gaps)
-    assert gaps.max() <= 0.02, (np.mean(gaps <= 0.02), gaps.max())
+    return np.concatenate(gaps)

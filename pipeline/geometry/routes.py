@@ -25,12 +25,14 @@ class Paths:
     headings: np.ndarray
     normals: np.ndarray
     clear: np.ndarray
+    standing: np.ndarray | None = None   # (k,) whether each stands still instead (walk)
 
 
 def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: np.ndarray,
          frames: int, fps: float, rng: np.random.Generator, *, slope_limit: float = 25.0,
          turn_rate: float | np.ndarray = 60.0, margin: float = 2.0,
-         bodies: np.ndarray | None = None, pivots: np.ndarray | None = None) -> Paths:
+         bodies: np.ndarray | None = None, pivots: np.ndarray | None = None,
+         can_stand: np.ndarray | None = None) -> Paths:
     """Walk k creatures for `frames` frames from starts (k, 2) (x, z) at headings (k,) and
     speeds (k,) m/s. Every 2-5 s (seeded per creature) a creature picks a new heading within
     70 degrees; it turns at most `turn_rate` degrees a second (one figure, or one per
@@ -48,7 +50,13 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
 
     pivots (k, frames, 2): where each creature turns about on each frame, (x, z) in its own
     frame (the middle of its planted feet): the root swings round it, so the planted feet
-    slide as little as a rigid body turning can let them."""
+    slide as little as a rigid body turning can let them.
+
+    can_stand (k,) bool, with bodies: a creature whose every candidate path meets one
+    planned before it may instead stand still, at its starting heading, where it starts or
+    on the nearest of STAND_SPOTS spots on ground within the slope limit that keeps it
+    clear of them and of where every creature planned after it starts; those keep clear of
+    it (Paths.standing; its positions are where it stands)."""
     k = len(starts)
     rates = np.broadcast_to(np.asarray(turn_rate, dtype=np.float64), (k,))
     # each creature's own wander: when it picks a new heading, and by how much
@@ -61,7 +69,8 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
     # one that would meet the edge before it could turn round sets off on the nearest
     # heading that does not (else towards the centre): a sharp turn there would drag its
     # planted feet
-    headings = np.array(headings, dtype=np.float64)
+    starting_headings = np.array(headings, dtype=np.float64)
+    headings = starting_headings.copy()
     reach = (1.5 * speeds + speeds / np.radians(rates))[:, None, None]   # a turning radius
     tries = headings[:, None] + PLAN_OFFSETS[None]                              # (k, C)
     ahead = starts[:, None] + reach * np.stack([np.sin(tries), np.cos(tries)], -1)
@@ -69,15 +78,18 @@ def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: n
     first = inside.argmax(axis=1)
     headings = np.where(inside.any(axis=1), tries[np.arange(k), first],
                         np.arctan2(-starts[:, 0], -starts[:, 1]))
+    standing = np.zeros(k, dtype=bool)
     if bodies is None:
         pos, heading = steer.run(starts, headings, speeds, rates, wander, pivots)
         clear = np.ones(k, dtype=bool)
     else:
-        pos, heading, clear = _plan(steer, starts, headings, speeds, rates, wander, pivots,
-                                    bodies)
+        can_stand = np.zeros(k, dtype=bool) if can_stand is None else np.asarray(can_stand)
+        pos, heading, clear, standing = _plan(steer, starts, headings, speeds, rates, wander,
+                                              pivots, bodies, can_stand, starting_headings)
     y = field.height_at(pos[..., 0], pos[..., 1])
     positions = np.stack([pos[..., 0], y, pos[..., 1]], axis=-1)
-    return Paths(positions, heading, field.normal_at(pos[..., 0], pos[..., 1]), clear)
+    return Paths(positions, heading, field.normal_at(pos[..., 0], pos[..., 1]), clear,
+                 standing)
 
 
 # headings a creature tries when its path is planned, radians from its own, nearest first
@@ -87,12 +99,16 @@ PLAN_OFFSETS = np.radians([0.0, -20.0, 20.0, -40.0, 40.0, -60.0, 60.0, -90.0, 90
 # scale for the times of the turns and for the turns
 PLAN_VARIANTS = np.array([[1.0, 1.0], [1.0, -1.0], [1.0, 0.0]])
 PLAN_ROOM = 0.1   # metres two bodies' circles keep apart beyond their radii
+STAND_SPOTS = 400  # places a creature with no way through may stand on, nearest first
 
 
 def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bodies,
-          batch: int = 32) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(positions (k, f, 2), headings (k, f), clear (k,)): paths planned one creature at a
-    time (see walk), each clear of those before it where one is. A creature's own steering
+          can_stand, starting_headings, batch: int = 32
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(positions (k, f, 2), headings (k, f), clear (k,), standing (k,)): paths planned one
+    creature at a time (see walk), each clear of those before it where one is, or where
+    none is and it may (can_stand (k,)), standing at its start and starting heading (k,)
+    if that is. A creature's own steering
     does not depend on the others, so everyone's own way is walked at once, and the other
     candidates of `batch` creatures at a time, in planning order, when the first of them
     needs them; paths are compared a second of the shot at a time, where their boxes
@@ -115,6 +131,12 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
                                  plans.reshape(g * n, *wander.shape[1:]),
                                  np.repeat(pivots[group], n, 0))
         pos, heading = pos.reshape(g, n, frames, 2), heading.reshape(g, n, frames)
+        return (pos, heading, *circles_of(group, pos, heading))
+
+    def circles_of(group: np.ndarray, pos: np.ndarray, heading: np.ndarray):
+        """(circles (g, C, f, c, 2), window boxes (g, C, W, 2) twice) of creatures `group`
+        on paths pos (g, C, f, 2) at headings (g, C, f)."""
+        g = len(group)
         facing = np.stack([np.sin(heading), np.cos(heading)], -1)
         circles = pos[..., None, :] + bodies[group][:, None, None, :, 0, None] * \
             facing[..., None, :]
@@ -122,16 +144,16 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
         pad = n_win * window - frames
         padded = np.concatenate([circles, np.repeat(circles[:, :, -1:], pad, 2)], 2) \
             if pad else circles
-        per_window = padded.reshape(g, n, n_win, -1, 2)
+        per_window = padded.reshape(g, pos.shape[1], n_win, -1, 2)
         reach = grow[group][:, None, None, None]
-        return (pos, heading, circles, per_window.min(axis=3) - reach,
-                per_window.max(axis=3) + reach)
+        return circles, per_window.min(axis=3) - reach, per_window.max(axis=3) + reach
 
     own = walk_candidates(np.arange(k), PLAN_OFFSETS[:1], PLAN_VARIANTS[:1])
     out_pos, out_heading = own[0][:, 0].copy(), own[1][:, 0].copy()
     circles, low, high = own[2][:, 0].copy(), own[3][:, 0].copy(), own[4][:, 0].copy()
     taken = np.zeros(k, dtype=bool)
     clear_of_others = np.ones(k, dtype=bool)
+    standing = np.zeros(k, dtype=bool)
 
     def least_room(i: int, mine: np.ndarray, mine_low: np.ndarray, mine_high: np.ndarray
                    ) -> np.ndarray:
@@ -152,6 +174,45 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
             room[some] = np.minimum(room[some], gap.min(axis=(1, 2, 3)))
         return room
 
+    size = steer.field.size
+    lattice = np.arange(-0.5 * size + 0.5, 0.5 * size, 1.0)    # a metre apart over the ground
+    lattice = np.stack(np.meshgrid(lattice, lattice), -1).reshape(-1, 2)
+    flat = steer.field.normal_at(lattice[:, 0], lattice[:, 1])[:, 1] >= steer.cos_limit
+    reach = np.abs(bodies[..., 0]).max(axis=1) + grow         # (k,) metres from the root
+
+    def still_candidates(i: int) -> tuple:
+        """Creature i standing, at its starting heading, where it starts, then on the
+        nearest STAND_SPOTS points of a metre's lattice on ground within the slope limit,
+        inside the world by its reach, and clear by both reaches of where every creature
+        not planned yet starts (it could not step out of the way), as candidates."""
+        inside = flat & np.all(np.abs(lattice) <= 0.5 * size - reach[i], axis=1)
+        spots = lattice[inside]
+        later = np.flatnonzero(~taken)
+        later = later[later != i]
+        if len(later):
+            gaps = np.linalg.norm(spots[:, None] - starts[later][None], axis=-1) - \
+                (reach[i] + reach[later] + PLAN_ROOM)[None]
+            spots = spots[(gaps >= 0.0).all(axis=1)]
+        nearest = np.argsort(np.linalg.norm(spots - starts[i], axis=1), kind="stable")
+        spots = np.concatenate([starts[i][None], spots[nearest[:STAND_SPOTS]]])
+        pos = np.repeat(spots[None, :, None], frames, 2)                       # (1, C, f, 2)
+        heading = np.full(pos.shape[:3], starting_headings[i])
+        return (pos[0], heading[0], *(part[0] for part in circles_of(np.array([i]), pos,
+                                                                     heading)))
+
+    def take(i: int, candidates: tuple) -> bool:
+        """Give creature i the first of its candidates (positions (C, f, 2), headings, circles,
+        boxes twice) clear of every path taken so far, else the one with the most room;
+        whether it was clear."""
+        pos, heading, mine, mine_low, mine_high = candidates
+        room = least_room(i, mine, mine_low, mine_high)
+        clear = np.flatnonzero(room >= 0.0)
+        best = int(clear[0]) if len(clear) else int(room.argmax())
+        out_pos[i], out_heading[i], circles[i] = pos[best], heading[best], mine[best]
+        low[i], high[i] = mine_low[best], mine_high[best]
+        clear_of_others[i] = bool(len(clear))
+        return clear_of_others[i]
+
     order = np.lexsort((np.arange(k), rates))
     offsets = np.tile(PLAN_OFFSETS, len(PLAN_VARIANTS))
     variants = np.repeat(PLAN_VARIANTS, len(PLAN_OFFSETS), 0)
@@ -163,15 +224,14 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
                 walked = walk_candidates(group, offsets, variants)
                 spare = {int(c): tuple(part[n] for part in walked)
                          for n, c in enumerate(group)}
-            pos, heading, mine, mine_low, mine_high = spare[i]
-            room = least_room(i, mine, mine_low, mine_high)
-            clear = np.flatnonzero(room >= 0.0)
-            best = int(clear[0]) if len(clear) else int(room.argmax())
-            out_pos[i], out_heading[i], circles[i] = pos[best], heading[best], mine[best]
-            low[i], high[i] = mine_low[best], mine_high[best]
-            clear_of_others[i] = bool(len(clear))
+            # no way through: it stands and watches, where it starts or on the nearest
+            # spot that no path taken so far passes and no later creature starts beside
+            if not take(i, spare[i]) and can_stand[i]:
+                standing[i] = take(i, still_candidates(i))
+                if not standing[i]:
+                    take(i, spare[i])        # the path with the most room, marked blocked
         taken[i] = True
-    return out_pos, out_heading, clear_of_others
+    return out_pos, out_heading, clear_of_others, standing
 
 
 class _Steering:

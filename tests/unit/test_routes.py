@@ -69,6 +69,38 @@ def test_a_crowd_plans_its_paths_clear_of_each_other():
     assert blind_hits >= 5 and seeing_hits == 0, (blind_hits, seeing_hits)
 
 
+def test_a_creature_with_no_way_through_stands_clear_of_the_others():
+    # before, a creature whose every candidate path met one planned before it ran on the
+    # path with the most room, marked blocked, and the world left it out if its body then
+    # touched another's (18 of the default world's 200)
+    field = flat(40.0)
+    rng = np.random.default_rng(4)
+    starts = rng.uniform(-15.0, 15.0, (120, 2))
+    keep = [0]
+    for i in range(1, len(starts)):   # start apart
+        if np.min(np.linalg.norm(starts[keep] - starts[i], axis=1)) > 2.5:
+            keep.append(i)
+    starts = starts[keep]
+    k = len(starts)
+    headings = rng.uniform(0.0, 2 * np.pi, k)
+    speeds = rng.uniform(1.0, 2.5, k)
+    bodies = np.repeat(np.array([[[-0.4, 0.45], [0.4, 0.45]]]), k, 0)
+    runs = walk(field, starts, headings, speeds, 240, FPS, np.random.default_rng(0),
+                turn_rate=20.0, bodies=bodies)
+    assert (~runs.clear).sum() >= 5 and not runs.standing.any()
+    paths = walk(field, starts, headings, speeds, 240, FPS, np.random.default_rng(0),
+                 turn_rate=20.0, bodies=bodies, can_stand=np.ones(k, dtype=bool))
+    assert paths.clear.all()
+    still = np.flatnonzero(paths.standing)
+    assert len(still) >= 3
+    # each stands still, facing where it first faced, on flat ground inside the world
+    assert np.ptp(paths.positions[still], axis=1).max() == 0.0
+    assert np.allclose(paths.headings[still], headings[still, None])
+    assert (np.abs(paths.positions[still][..., [0, 2]]) <= 20.0).all()
+    gaps = closest_circles(paths, bodies)
+    assert (np.triu(gaps, 1) >= 0.0).all()
+
+
 def test_turning_about_the_planted_feet_keeps_them_put():
     # a body whose one planted foot sits 1 m to its left: turning about the root would
     # drag it round; turning about the foot leaves it where it is

@@ -183,8 +183,11 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     frequency, scaled with the instance, so the feet do not skate) and a phase offset into
     its run cycle. Paths turn about the middle of the planted feet, no faster than keeps
     their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
-    other: one that finds no path clear of the others and whose body then touches another's
-    on some frame is left out of `instances` (with a warning). On every frame the body
+    other: one that finds no path clear of the others stands still instead, on its own
+    legs (as stand_still does, playing its idle), where it was placed or on the nearest
+    spot where no one passes (routes.walk's can_stand; with `leg_ik` and an idle only);
+    one that cannot, and whose body then touches another's on some frame, is left out of
+    `instances` (with a warning). On every frame the body
     stands on the plane through the terrain under its planted feet (routes.stand_on),
     without popping as feet land and lift; with `leg_ik`, each creature's legs are then
     bent onto the terrain right under its feet and its planted feet held in place
@@ -209,8 +212,12 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     centres = np.stack([pivot_of[row["species"]][(np.arange(frames) + phase)
                                                  % len(pivot_of[row["species"]])] * row["scale"]
                         for row, phase in zip(instances, phases, strict=True)])
+    # one that finds no way through may stand and watch, on its own legs, if it has an idle
+    can_stand = np.array([leg_ik and info[row["species"]]["idle"] is not None
+                          for row in instances], dtype=bool)
     paths = walk(field, starts, headings, speeds, frames, fps, rng, slope_limit=slope_limit,
-                 turn_rate=turn_rates, bodies=bodies if avoid else None, pivots=centres)
+                 turn_rate=turn_rates, bodies=bodies if avoid else None, pivots=centres,
+                 can_stand=can_stand)
     species = np.array([row["species"] for row in instances])
     placed, quats = _stand(field, info, species, paths.positions, paths.headings, phases,
                            scales, box, smooth=STAND_SMOOTH[leg_ik])
@@ -226,6 +233,13 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
                          "offset": -float(phase_frames), "speed": float(speeds[k]),
                          "extents": legs[k].pop("extents") if k in legs else extents,
                          **({"legs": legs[k]} if k in legs else {})}
+    standing = np.flatnonzero(paths.standing)
+    if len(standing):
+        log.info("world: %d of %d running creatures found no way clear of the others and "
+                 "stand where they are, idle", len(standing), len(instances))
+        for k in standing:     # where it stands: its start, or the nearest spot with room
+            instances[k]["position"] = [float(v) for v in paths.positions[k, 0]]
+        stand_still([instances[k] for k in standing], field, info, frames, rng)
     if avoid and not paths.clear.all():
         _leave_out_touching(instances, info, ~paths.clear, phases)
 
@@ -329,8 +343,11 @@ def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
     for k, run in zip(chosen, runs, strict=True):
         motion, clip = instances[k]["motion"], info[instances[k]["species"]]
         if "legs" in motion:
-            rig = clip["rig"]
-            frames = (np.arange(len(motion["translations"])) + phases[k]) % len(rig.rotations)
+            # a creature that stands plays its idle, from its own phase
+            idle = motion.get("clip") == "idle"
+            rig = clip["idle"]["rig"] if idle else clip["rig"]
+            phase = int(-motion["offset"]) if idle else int(phases[k])
+            frames = (np.arange(len(motion["translations"])) + phase) % len(rig.rotations)
             run["bones"] = posed_bones(clip, posed_joints(
                 rig, own_rotations(rig, frames, motion["legs"]), frames))
     out: set[int] = set()

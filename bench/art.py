@@ -9,7 +9,8 @@ creatures of a built world stand on its ground and keep out of each other's way?
   the body's length; a biped's quarter foot radius), and the margins' spread;
 - idle: over the first `--idle` of them, how far the head, tail and arms move and the body
   sways over the idle, as fractions of the body's length (the sway: of hip height; a part
-  below 2 % of the body also counts as moving at 15 % of its own reach), against
+  below 2 % of the body also counts as moving at 15 % of its own reach, the farthest its
+  joints lie from where it leaves the body), against
   the 2 % floor of tests/stages/test_animate.py;
 - legs: over those with two or more leg pairs, how many have neighbouring legs on one side
   that touch (bones sampled as round cones, below mid-thigh) at rest, on some frame of the
@@ -92,10 +93,8 @@ def main() -> None:
                 joints = [j for j, r in enumerate(skel.roles) if role in r]
                 if joints:
                     idle[role].append(float(moved[joints].max()))
-                    base = skel.positions[skel.parents[joints[0]]]
-                    reach = float(np.linalg.norm(skel.positions[joints] - base, axis=1).max())
-                    own.append((float(moved[joints].max()),
-                                float(moved[joints].max()) * length / max(reach, 1e-9)))
+                    own.append((float(moved[joints].max()), own_motion(skel, role, moved,
+                                                                       length)))
             if legs:
                 idle["sway"].append(float(np.ptp(clip.world_positions[:, 0, 0]))
                                     / gait.hip_height(skel, legs))
@@ -131,6 +130,22 @@ def main() -> None:
          stride_per_hip_height_min=round(min(strides, default=0.0), 3),
          stride_per_hip_height_median=round(float(np.median(strides)) if strides else 0.0, 3),
          gaits=dict(sorted(gaits.items())))
+
+
+def own_motion(skel, role: str, moved: np.ndarray, length: float) -> float:
+    """The most any one chain of `role` moves over the clip (moved (J,): each joint's motion
+    in body lengths), as a share of that chain's own reach: its joints' farthest from the
+    chain's first joint, where it leaves the body (not from the spine joint it hangs on:
+    across a fan of stub tails, that is mostly the fan's own breadth)."""
+    from bestiary.geometry.skeleton import descends, first_of_role
+
+    parents, positions, best = skel.parents, skel.positions, 0.0
+    for root in first_of_role(skel, role):
+        chain = [j for j in range(len(parents)) if descends(parents, j, root)]
+        reach = float(np.linalg.norm(positions[chain] - positions[root], axis=1).max())
+        if reach > 1e-9:
+            best = max(best, float(moved[chain].max()) * length / reach)
+    return best
 
 
 def _by_roles(found: list[tuple[float, tuple[str, str]]]) -> dict[str, int]:

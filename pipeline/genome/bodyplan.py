@@ -333,9 +333,9 @@ def _arm(out: _Rows, pair: int, root: str) -> None:
     elbow = out.add(f"{p}_elbow", shoulder, (1.2, -1.4, 0.3), 0.45, ("arm",))
     # the forearm hangs forward less than a spine step: the pair behind keeps off this elbow
     wrist = out.add(f"{p}_wrist", elbow, (0.3, -1.4, 0.55), 0.4, ("arm",))
-    hand = out.add(f"{p}_hand", wrist, (0, -0.3, 0.55), 0.42, ("hand",))
+    hand = out.add(f"{p}_hand", wrist, (0, -0.35, 0.25), 0.42, ("hand",))
     for c in range(3):
-        out.add(f"{p}_claw{c + 1}", hand, (0.5 * (c - 1), -0.35, 0.6), 0.18, ("finger",))
+        out.add(f"{p}_claw{c + 1}", hand, (0.5 * (c - 1), -0.45, 0.3), 0.18, ("finger",))
 
 
 def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,

@@ -1,6 +1,7 @@
-"""Clearance between a creature's chains (arms, necks, tails, legs): do two chains that do not
-meet in the genome go into each other, as round cones of the joints' radii, at rest or on
-some frame of a clip? Positions in metres; depths in sections (the body plan's unit).
+"""Clearance between a creature's chains (arms with their hands and fingers, necks, tails,
+legs with their feet and toes): do two chains that do not meet in the genome go into each
+other, as round cones of the joints' radii, at rest or on some frame of a clip? Positions
+in metres; depths in sections (the body plan's unit).
 """
 
 from __future__ import annotations
@@ -12,6 +13,9 @@ import numpy as np
 from bestiary.geometry.skeleton import Skeleton
 
 CHAIN_ROLES = ("arm", "neck", "tail", "leg")
+# the ends of a chain, which the skin covers as much as its bones: a hand and its fingers
+# are the arm's, a foot and its toes the leg's
+CHAIN_ENDS = {"hand": "arm", "finger": "arm", "foot": "leg"}
 
 
 @dataclass(frozen=True)
@@ -36,9 +40,10 @@ class ChainSamples:
 
 
 def chain_samples(skel: Skeleton, per_bone: int = 6) -> ChainSamples | None:
-    """ChainSamples of the skeleton's arms, necks, tails and legs (None without any bone
-    beyond a chain's first)."""
-    par, roles, rad = skel.parents, skel.roles, skel.radii
+    """ChainSamples of the skeleton's arms, necks, tails and legs, hands, fingers, feet and
+    toes included (CHAIN_ENDS; None without any bone beyond a chain's first)."""
+    par, rad = skel.parents, skel.radii
+    roles = [{CHAIN_ENDS.get(r, r) for r in joint} for joint in skel.roles]
     chain = np.full(len(par), -1)
     for j in range(len(par)):
         mine = set(roles[j]) & set(CHAIN_ROLES)

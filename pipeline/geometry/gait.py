@@ -18,7 +18,7 @@ import numpy as np
 
 from bestiary.geometry.clearance import chain_samples, depth_between
 from bestiary.geometry.rotations import align, axis_angle, quaternions
-from bestiary.geometry.skeleton import Skeleton, first_of_role, joint_depths
+from bestiary.geometry.skeleton import Skeleton, descends, first_of_role, joint_depths
 
 GRAVITY = 9.81   # m/s^2
 
@@ -229,8 +229,10 @@ class _RunSearch:
         self.skeleton, self.params, self.legs, self.gait = skeleton, params, legs, gait
         self.cycle, self.stride, self.bob_amplitude, self.h = cycle, stride, bob_amplitude, h
         self.duty, self.phases = GAIT_DUTY[gait], leg_phases(legs, gait)
-        # the legs' positions hang on their chains and the spine above them alone
-        self.chains = _with_ancestors(skeleton.parents, [j for leg in legs for j in leg.chain])
+        # the legs' positions hang on their chains (toes too) and the spine above them alone
+        self.chains = _with_ancestors(skeleton.parents, [
+            *(j for leg in legs for j in leg.chain),
+            *(toe for leg in legs for _, toe in toes_of(skeleton, leg))])
 
     def _plan(self, share: float, params: GaitParams) -> tuple[Plan, dict, float]:
         length, crouch = _fit_stride(self.skeleton, self.legs, self.duty, self.stride * share,
@@ -339,9 +341,9 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
     """The least gap (metres; negative where they overlap) between neighbouring legs on
     one side over every frame of world_positions (f, j, 3): each leg's bones from the hip
     down, sampled as spheres of the interpolated radius (the round cones
-    the skin is made of). inf with fewer than two legs on a side."""
+    the skin is made of), its toes included. inf with fewer than two legs on a side."""
     radii, worst = skeleton.radii, np.inf
-    samples = {leg.foot: _leg_samples(leg) for leg in legs}
+    samples = {leg.foot: _leg_samples(leg, toes_of(skeleton, leg)) for leg in legs}
     for side in ("L", "R"):
         same = sorted((leg for leg in legs if leg.side == side), key=lambda leg: leg.pair)
         for a, b in zip(same, same[1:], strict=False):
@@ -356,16 +358,32 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
     return worst
 
 
-def _leg_samples(leg: Leg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _leg_samples(leg: Leg, toes: list[tuple[int, int]] = ()
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(from joints, to joints, t): points along a leg's bones from the hip to the foot,
-    closest along the thigh (a knee swinging forward meets the hip and thigh ahead)."""
+    closest along the thigh (a knee swinging forward meets the hip and thigh ahead), and
+    along its `toes` bones (parent, toe): a hind toe reaches the heel ahead."""
     start, end, t = [], [], []
-    for k, (a, b) in enumerate(zip(leg.chain, leg.chain[1:], strict=False)):
+    bones = [*zip(leg.chain, leg.chain[1:], strict=False), *toes]
+    for k, (a, b) in enumerate(bones):
         ts = np.linspace(0.0, 1.0, 6) if k == 0 else np.linspace(0.25, 1.0, 4)
         start += [a] * len(ts)
         end += [b] * len(ts)
         t += list(ts)
     return np.array(start), np.array(end), np.array(t)
+
+
+def toes_of(skeleton: Skeleton, leg: Leg) -> list[tuple[int, int]]:
+    """The bones (parent, joint) below a leg's foot whose joints are feet too (toes, a
+    tarsus), parents first."""
+    bones, below = [], [leg.foot]
+    while below:
+        parent = below.pop(0)
+        for child in np.flatnonzero(skeleton.parents == parent):
+            if "foot" in skeleton.roles[child]:
+                bones.append((parent, int(child)))
+                below.append(int(child))
+    return bones
 
 
 def chain_shares(skeleton: Skeleton) -> dict:
@@ -621,7 +639,7 @@ def bake_tails_up(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, ga
     pos, radii, parents = skeleton.positions, skeleton.radii, skeleton.parents
     ground = float((pos[:, 1] - radii).min())
     section = float(radii[int(np.flatnonzero(parents < 0)[0])]) / 1.1   # the pelvis: 1.1
-    chains = {root: [j for j in range(len(parents)) if _descends(parents, j, root)]
+    chains = {root: [j for j in range(len(parents)) if descends(parents, j, root)]
               for root in roots}
     for _ in range(3):
         lifts = {}
@@ -670,7 +688,7 @@ def _calm_tails_apart(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots: li
     if at_rest > 0.0:
         return False      # in each other already at rest: the body plan's to mend
     parents, radii = skeleton.parents, skeleton.radii
-    chains = {root: [j for j in range(len(parents)) if _descends(parents, j, root)]
+    chains = {root: [j for j in range(len(parents)) if descends(parents, j, root)]
               for root in roots}
     tail_joints = [j for chain in chains.values() for j in chain]
     leg_room = TAIL_LEG_ROOM * section
@@ -754,7 +772,7 @@ def _lift_tails_off_legs(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots:
     touching = [root for root in roots if depth(world_positions, [root]) > 0.0]
     parents, radii = skeleton.parents, skeleton.radii
     tail_joints = [j for j in range(len(parents))
-                   if any(_descends(parents, j, root) for root in touching)]
+                   if any(descends(parents, j, root) for root in touching)]
     joints = _with_ancestors(parents, [*samples.start[is_leg], *samples.end[is_leg],
                                        *tail_joints])
     lowest = (world_positions[:, tail_joints, 1] - radii[tail_joints]).min()
@@ -804,15 +822,6 @@ def _with_ancestors(parents: np.ndarray, joints) -> set[int]:
             closed.add(j)
             j = int(parents[j])
     return closed
-
-
-def _descends(parents: np.ndarray, joint: int, root: int) -> bool:
-    """Whether `joint` is `root` or below it."""
-    while joint >= 0:
-        if joint == root:
-            return True
-        joint = int(parents[joint])
-    return False
 
 
 def _bake(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, gait: str,

@@ -224,3 +224,12 @@ def joint_depths(parents: np.ndarray) -> np.ndarray:
     for j in range(len(parents)):
         depth[j] = depth[parents[j]] + 1 if parents[j] >= 0 else 0
     return depth
+
+
+def descends(parents: np.ndarray, joint: int, root: int) -> bool:
+    """Whether `joint` is `root` or below it."""
+    while joint >= 0:
+        if joint == root:
+            return True
+        joint = int(parents[joint])
+    return False

@@ -218,12 +218,12 @@ def test_when_random_body_plans_are_grown_then_their_chains_keep_apart_at_rest()
 
 
 @pytest.mark.parametrize("plan", [
-    # random plans 137 and 632 of seed 1: four arm pairs and a fan of four or five necks on
+    # random plans 470 and 632 of seed 1: four arm pairs and a fan of four or five necks on
     # one or two insect leg pairs put the centre of mass among the shoulders; the legs
     # stood only right behind the last shoulder, its thigh in the upper arm (0.065 sections)
-    {"heads": 4, "tails": 0, "leg_pairs": 1, "arm_pairs": 4, "neck_length": 14,
-     "torso_length": 4, "tail_length": 2, "leg_type": "insect", "tail_type": "monkey",
-     "scale": 1.255},
+    {"heads": 4, "tails": 2, "leg_pairs": 1, "arm_pairs": 4, "neck_length": 10,
+     "torso_length": 3, "tail_length": 0, "leg_type": "insect", "tail_type": "horse",
+     "scale": 1.273},
     {"heads": 5, "tails": 4, "leg_pairs": 2, "arm_pairs": 4, "neck_length": 8,
      "torso_length": 5, "tail_length": 0, "leg_type": "insect", "tail_type": "dog",
      "scale": 0.705},

@@ -58,13 +58,13 @@ def _raw_skin(seed: int, index: int):
 
 
 def test_when_the_fast_collapse_pinches_a_thin_part_then_that_part_is_kept_out_of_it():
-    """fast-simplification checks no link condition: on random plan 5 of seed 1 (99,000
-    marching-cubes triangles) its collapse to 72,000 pinches thin parts into non-manifold
-    edges. _fast_collapse keeps the source triangles there out of a second collapse, and the
-    two parts weld back into one sound skin."""
+    """fast-simplification checks no link condition: on random plan 1 of seed 1 (123,000
+    marching-cubes triangles; plan 5 until the hands turned down) its collapse to 72,000
+    pinches thin parts into non-manifold edges. _fast_collapse keeps the source triangles
+    there out of a second collapse, and the two parts weld back into one sound skin."""
     from bestiary.adapters import fqmr
 
-    points, tris = _raw_skin(1, 5)
+    points, tris = _raw_skin(1, 1)
     first = fqmr.decimate(points, tris, 72_000)
     assert not check_mesh(first[0], np.full(len(first[1]), 3), first[1].ravel(),
                           intersections=False).sound          # what the second round mends

@@ -21,6 +21,14 @@ TRICKY_DIR = DATA / "genomes" / "tricky"
 # Wide checks (many genomes, huge skeletons) run at this size in CI; set BESTIARY_TEST_SIZE
 # higher for a full run.
 TEST_SIZE = int(os.environ.get("BESTIARY_TEST_SIZE", "12"))
+PLAN_KEYS = ("heads", "tails", "leg_pairs", "arm_pairs", "neck_length", "torso_length",
+             "tail_length", "leg_type", "tail_type", "scale")
+
+
+def body_plan(*values) -> dict:
+    """A body plan document from `values` in PLAN_KEYS order: how tests name the random
+    plans they were written for, one to a line."""
+    return {"format": "bodyplan", "name": "plan", **dict(zip(PLAN_KEYS, values, strict=True))}
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -5,11 +5,12 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import DATA, TRICKY_DIR
+from conftest import DATA, TRICKY_DIR, body_plan
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel
 
 from bestiary.genome.formats import check_genome, load_genome
 from bestiary.geometry import gait
+from bestiary.geometry.clearance import depth_between
 from bestiary.geometry.idle import idle_cycle
 from bestiary.geometry.mesh_checks import signed_volume
 from bestiary.runner import load_pipeline_config, run_artifacts, run_iter
@@ -493,25 +494,17 @@ def test_when_a_fan_of_tails_hangs_by_the_hind_legs_then_the_legs_pass_them_by(p
     # random plans 147 and 203 of seed 1: the curls of a fan of four cat tails tightened
     # and eased into each other in the idle (0.027 sections deep); a fan of seven horse
     # tails swung into its neighbours' roots in the run (0.028) and the idle (0.019)
-    {"heads": 3, "tails": 4, "leg_pairs": 3, "arm_pairs": 4, "neck_length": 4,
-     "torso_length": 12, "tail_length": 2, "leg_type": "insect", "tail_type": "cat",
-     "scale": 1.421},
-    {"heads": 1, "tails": 7, "leg_pairs": 3, "arm_pairs": 1, "neck_length": 6,
-     "torso_length": 20, "tail_length": 4, "leg_type": "insect", "tail_type": "horse",
-     "scale": 1.072},
+    body_plan(3, 4, 3, 4, 4, 12, 2, "insect", "cat", 1.421),
+    body_plan(1, 7, 3, 1, 6, 20, 4, "insect", "horse", 1.072),
 ])
 def test_when_a_fan_of_tails_sways_then_its_tails_keep_apart_and_still_move(plan):
-    from bestiary.geometry.clearance import chain_samples, depth_between
-
-    doc = {"format": "bodyplan", "name": "fan", **plan}
-    skel = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
-    samples = chain_samples(skel)
+    skel, samples, section = _chains_of(plan)
     is_tail = samples.role == "tail"
     length = np.ptp(skel.positions[:, 2])
     tails = [j for j, r in enumerate(skel.roles) if "tail" in r]
     for clip in (gait.run_cycle(skel), idle_cycle(skel)):
         depth, _, _ = depth_between(samples, clip.world_positions, is_tail, is_tail)
-        assert depth <= 0.0, (clip.name, depth / (0.1 * doc["scale"]))
+        assert depth <= 0.0, (clip.name, depth / section)
         # the tails that keep apart sway as before: the clip's tail moves over the floor
         moved = np.linalg.norm(np.ptp(clip.world_positions[:, tails], axis=0), axis=1)
         assert moved.max() >= 0.02 * length, clip.name
@@ -522,23 +515,23 @@ def test_when_a_fan_of_tails_sways_then_its_tails_keep_apart_and_still_move(plan
     # roots of a fan of seven cat tails (0.39 sections deep), and a mammal's rear thigh
     # into the root of a horse tail on the same spine joint (0.08); no pitch of a tail at
     # its root moves the root
-    {"heads": 5, "tails": 7, "leg_pairs": 4, "arm_pairs": 0, "neck_length": 8,
-     "torso_length": 18, "tail_length": 2, "leg_type": "insect", "tail_type": "cat",
-     "scale": 1.438},
-    {"heads": 3, "tails": 2, "leg_pairs": 4, "arm_pairs": 4, "neck_length": 20,
-     "torso_length": 20, "tail_length": 1, "leg_type": "mammal", "tail_type": "horse",
-     "scale": 0.658},
+    body_plan(5, 7, 4, 0, 8, 18, 2, "insect", "cat", 1.438),
+    body_plan(3, 2, 4, 4, 20, 20, 1, "mammal", "horse", 0.658),
 ])
 def test_when_the_rear_legs_would_swing_through_the_tails_then_the_stride_shortens(plan):
-    from bestiary.geometry.clearance import chain_samples, depth_between
-
-    doc = {"format": "bodyplan", "name": "rump", **plan}
-    skel = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+    skel, samples, section = _chains_of(plan)
     legs = gait.find_legs(skel)
     run = gait.run_cycle(skel)
-    samples = chain_samples(skel)
     is_tail, is_leg = samples.role == "tail", samples.role == "leg"
     depth, _, _ = depth_between(samples, run.world_positions, is_tail, is_leg)
-    assert depth <= 0.0, depth / (0.1 * doc["scale"])
+    assert depth <= 0.0, depth / section
     assert gait.leg_clearance(skel, legs, run.world_positions) >= 0.0
     assert run.root_motion[2] >= 0.9 * gait.hip_height(skel, legs)       # still a run
+
+
+def _chains_of(plan: dict) -> tuple:
+    """(skeleton, its clearance.ChainSamples, metres per section) of a body plan."""
+    from bestiary.geometry.clearance import chain_samples
+
+    skel = run_artifacts(check_genome(plan, "<test>"), ("genome", "skeleton"))["skeleton"]
+    return skel, chain_samples(skel), 0.1 * plan["scale"]

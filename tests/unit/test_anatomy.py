@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import body_plan
 
 from bestiary.evolution import GateConfig, gate
 from bestiary.genome.bodyplan import expand_bodyplan, random_bodyplan, tail_points
@@ -221,19 +222,15 @@ def test_when_random_body_plans_are_grown_then_their_chains_keep_apart_at_rest()
     # random plans 470 and 632 of seed 1: four arm pairs and a fan of four or five necks on
     # one or two insect leg pairs put the centre of mass among the shoulders; the legs
     # stood only right behind the last shoulder, its thigh in the upper arm (0.065 sections)
-    {"heads": 4, "tails": 2, "leg_pairs": 1, "arm_pairs": 4, "neck_length": 10,
-     "torso_length": 3, "tail_length": 0, "leg_type": "insect", "tail_type": "horse",
-     "scale": 1.273},
-    {"heads": 5, "tails": 4, "leg_pairs": 2, "arm_pairs": 4, "neck_length": 8,
-     "torso_length": 5, "tail_length": 0, "leg_type": "insect", "tail_type": "dog",
-     "scale": 0.705},
+    body_plan(4, 2, 1, 4, 10, 3, 0, "insect", "horse", 1.273),
+    body_plan(5, 4, 2, 4, 8, 5, 0, "insect", "dog", 0.705),
 ])
 def test_when_a_heavy_front_needs_the_legs_under_the_arms_then_the_torso_grows(plan):
     from bestiary.genome.bodyplan import FRONT_GAP, body_z
     from bestiary.geometry.balance import bone_centre_of_mass, soles, support_depth
     from bestiary.geometry.clearance import chain_overlap
 
-    doc = {"format": "bodyplan", "name": "heavy", **plan}
+    doc = plan
     rows = expand_bodyplan(doc)
     z, _ = body_z(rows)
     parent = {row["name"]: row.get("parent") for row in rows}

@@ -29,6 +29,20 @@ def closest_circles(paths, bodies) -> np.ndarray:
     return gaps
 
 
+def crowd(tries: int, half: float) -> tuple[np.ndarray, ...]:
+    """(starts (k, 2), headings (k,), speeds (k,), bodies (k, 2, 2)) of creatures placed at
+    random within `half` metres of the middle, of `tries` those 2.5 m from every other."""
+    rng = np.random.default_rng(4)
+    starts = rng.uniform(-half, half, (tries, 2))
+    keep = [0]
+    for i in range(1, tries):
+        if np.min(np.linalg.norm(starts[keep] - starts[i], axis=1)) > 2.5:
+            keep.append(i)
+    k = len(keep)
+    return (starts[keep], rng.uniform(0.0, 2 * np.pi, k), rng.uniform(1.0, 2.5, k),
+            np.repeat(np.array([[[-0.4, 0.45], [0.4, 0.45]]]), k, 0))
+
+
 def test_two_creatures_meeting_head_on_pass_each_other():
     field = flat()
     starts = np.array([[0.0, -10.0], [0.3, 10.0]])
@@ -48,18 +62,7 @@ def test_two_creatures_meeting_head_on_pass_each_other():
 
 def test_a_crowd_plans_its_paths_clear_of_each_other():
     field = flat()
-    rng = np.random.default_rng(4)
-    k = 40
-    starts = rng.uniform(-20.0, 20.0, (k, 2))
-    keep = [0]
-    for i in range(1, k):   # start apart
-        if np.min(np.linalg.norm(starts[keep] - starts[i], axis=1)) > 2.5:
-            keep.append(i)
-    starts = starts[keep]
-    k = len(starts)
-    headings = rng.uniform(0.0, 2 * np.pi, k)
-    speeds = rng.uniform(1.0, 2.5, k)
-    bodies = np.repeat(np.array([[[-0.4, 0.45], [0.4, 0.45]]]), k, 0)
+    starts, headings, speeds, bodies = crowd(40, 20.0)
     blind = walk(field, starts, headings, speeds, 240, FPS, np.random.default_rng(0),
                  turn_rate=20.0)
     seeing = walk(field, starts, headings, speeds, 240, FPS, np.random.default_rng(0),
@@ -74,17 +77,8 @@ def test_a_creature_with_no_way_through_stands_clear_of_the_others():
     # path with the most room, marked blocked, and the world left it out if its body then
     # touched another's (18 of the default world's 200)
     field = flat(40.0)
-    rng = np.random.default_rng(4)
-    starts = rng.uniform(-15.0, 15.0, (120, 2))
-    keep = [0]
-    for i in range(1, len(starts)):   # start apart
-        if np.min(np.linalg.norm(starts[keep] - starts[i], axis=1)) > 2.5:
-            keep.append(i)
-    starts = starts[keep]
+    starts, headings, speeds, bodies = crowd(120, 15.0)
     k = len(starts)
-    headings = rng.uniform(0.0, 2 * np.pi, k)
-    speeds = rng.uniform(1.0, 2.5, k)
-    bodies = np.repeat(np.array([[[-0.4, 0.45], [0.4, 0.45]]]), k, 0)
     runs = walk(field, starts, headings, speeds, 240, FPS, np.random.default_rng(0),
                 turn_rate=20.0, bodies=bodies)
     assert (~runs.clear).sum() >= 5 and not runs.standing.any()

@@ -535,3 +535,27 @@ def _chains_of(plan: dict) -> tuple:
 
     skel = run_artifacts(check_genome(plan, "<test>"), ("genome", "skeleton"))["skeleton"]
     return skel, chain_samples(skel), 0.1 * plan["scale"]
+
+
+@pytest.mark.parametrize("plan", [
+    # random plans 5 and 6 of seed 1: each hand lay 0.1 sections in the wrist of the arm
+    # pair ahead at rest, and the run's swing pressed the claws 0.12 in; plan 6's hind toes
+    # reached 0.58 sections into the heel ahead in the run (the stride search left the toes
+    # out); plan 131 the same by 0.59
+    body_plan(3, 2, 1, 2, 13, 9, 16, "mammal", "monkey", 1.517),
+    body_plan(1, 5, 3, 4, 9, 7, 1, "mammal", "monkey", 1.453),
+    body_plan(2, 6, 4, 2, 8, 9, 4, "mammal", "dog", 1.319),
+])
+def test_hands_and_toes_keep_off_their_neighbours_at_rest_in_the_run_and_the_idle(plan):
+    from bestiary.geometry.clearance import chain_overlap
+
+    skel, samples, section = _chains_of(plan)
+    assert {"hand", "finger", "foot"} <= {r for roles in skel.roles for r in roles}
+    # hands and fingers are sampled as the arm's, feet and toes as the leg's
+    sampled = {int(j) for j in (*samples.start, *samples.end)}
+    ends = {j for j, roles in enumerate(skel.roles) if {"hand", "finger", "foot"} & set(roles)}
+    assert ends <= sampled
+    for positions in (None, gait.run_cycle(skel).world_positions,
+                      idle_cycle(skel).world_positions):
+        depth, roles = chain_overlap(skel, section, positions)
+        assert depth <= 0.0, (roles, depth)

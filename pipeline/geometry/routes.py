@@ -99,7 +99,8 @@ PLAN_OFFSETS = np.radians([0.0, -20.0, 20.0, -40.0, 40.0, -60.0, 60.0, -90.0, 90
 # scale for the times of the turns and for the turns
 PLAN_VARIANTS = np.array([[1.0, 1.0], [1.0, -1.0], [1.0, 0.0]])
 PLAN_ROOM = 0.1   # metres two bodies' circles keep apart beyond their radii
-STAND_SPOTS = 400  # places a creature with no way through may stand on, nearest first
+STAND_SPOTS = 4000  # places a creature with no way through may stand on, nearest first...
+SPOT_CHUNK = 64     # ...tried so many at a time
 
 
 def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bodies,
@@ -180,11 +181,11 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
     flat = steer.field.normal_at(lattice[:, 0], lattice[:, 1])[:, 1] >= steer.cos_limit
     reach = np.abs(bodies[..., 0]).max(axis=1) + grow         # (k,) metres from the root
 
-    def still_candidates(i: int) -> tuple:
-        """Creature i standing, at its starting heading, where it starts, then on the
-        nearest STAND_SPOTS points of a metre's lattice on ground within the slope limit,
-        inside the world by its reach, and clear by both reaches of where every creature
-        not planned yet starts (it could not step out of the way), as candidates."""
+    def stand_spots(i: int) -> np.ndarray:
+        """(S, 2) where creature i may stand: where it starts, then the nearest STAND_SPOTS
+        points of a metre's lattice on ground within the slope limit, inside the world by
+        its reach, and clear by both reaches of where every creature not planned yet starts
+        (it could not step out of the way)."""
         inside = flat & np.all(np.abs(lattice) <= 0.5 * size - reach[i], axis=1)
         spots = lattice[inside]
         later = np.flatnonzero(~taken)
@@ -194,7 +195,11 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
                 (reach[i] + reach[later] + PLAN_ROOM)[None]
             spots = spots[(gaps >= 0.0).all(axis=1)]
         nearest = np.argsort(np.linalg.norm(spots - starts[i], axis=1), kind="stable")
-        spots = np.concatenate([starts[i][None], spots[nearest[:STAND_SPOTS]]])
+        return np.concatenate([starts[i][None], spots[nearest[:STAND_SPOTS]]])
+
+    def standing_at(i: int, spots: np.ndarray) -> tuple:
+        """Creature i standing still on each of `spots` (C, 2) at its starting heading, as
+        candidates."""
         pos = np.repeat(spots[None, :, None], frames, 2)                       # (1, C, f, 2)
         heading = np.full(pos.shape[:3], starting_headings[i])
         return (pos[0], heading[0], *(part[0] for part in circles_of(np.array([i]), pos,
@@ -227,8 +232,12 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
             # no way through: it stands and watches, where it starts or on the nearest
             # spot that no path taken so far passes and no later creature starts beside
             if not take(i, spare[i]) and can_stand[i]:
-                standing[i] = take(i, still_candidates(i))
-                if not standing[i]:
+                spots = stand_spots(i)
+                for first in range(0, len(spots), SPOT_CHUNK):   # nearest first, in chunks
+                    if take(i, standing_at(i, spots[first:first + SPOT_CHUNK])):
+                        standing[i] = True
+                        break
+                else:
                     take(i, spare[i])        # the path with the most room, marked blocked
         taken[i] = True
     return out_pos, out_heading, clear_of_others, standing

@@ -19,13 +19,14 @@ from bestiary.geometry.terrain import Heightfield
 class Paths:
     """positions (k, f, 3) metres on the ground, headings (k, f) radians, normals (k, f, 3)
     the ground's unit normal under each creature, clear (k,) whether each path keeps clear
-    of the paths planned before it (walk's bodies; all true without them)."""
+    of the paths planned before it (walk's bodies; all true without them), standing (k,)
+    whether each stands still instead (walk's can_stand)."""
 
     positions: np.ndarray
     headings: np.ndarray
     normals: np.ndarray
     clear: np.ndarray
-    standing: np.ndarray | None = None   # (k,) whether each stands still instead (walk)
+    standing: np.ndarray
 
 
 def walk(field: Heightfield, starts: np.ndarray, headings: np.ndarray, speeds: np.ndarray,

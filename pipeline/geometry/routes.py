@@ -109,8 +109,8 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(positions (k, f, 2), headings (k, f), clear (k,), standing (k,)): paths planned one
     creature at a time (see walk), each clear of those before it where one is, or where
-    none is and it may (can_stand (k,)), standing at its start and starting heading (k,)
-    if that is. A creature's own steering
+    none is and it may (can_stand (k,)), standing still at its starting heading (k,) where
+    it starts or on the nearest spot that is. A creature's own steering
     does not depend on the others, so everyone's own way is walked at once, and the other
     candidates of `batch` creatures at a time, in planning order, when the first of them
     needs them; paths are compared a second of the shot at a time, where their boxes

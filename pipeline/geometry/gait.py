@@ -661,7 +661,7 @@ def bake_tails_up(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, ga
         clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
     if _lift_tails_off_legs(skeleton, plan, legs, roots, clip.world_positions, section):
         clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
-    if _calm_tails_apart(skeleton, plan, legs, roots, own, clip.world_positions, section):
+    if _calm_tails_apart(skeleton, plan, legs, chains, own, clip.world_positions, section):
         clip = _bake(skeleton, plan, legs, name, gait, fps, cycle)
     return clip
 
@@ -669,17 +669,19 @@ def bake_tails_up(skeleton: Skeleton, plan: Plan, legs: list[Leg], name: str, ga
 TAIL_TAIL_ROOM = 0.02   # sections two moving tails keep apart (less, if they rest nearer)
 
 
-def _calm_tails_apart(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots: list[int],
-                      own: dict[int, int], world_positions: np.ndarray, section: float
-                      ) -> bool:
+def _calm_tails_apart(skeleton: Skeleton, plan: Plan, legs: list[Leg],
+                      chains: dict[int, list[int]], own: dict[int, int],
+                      world_positions: np.ndarray, section: float) -> bool:
     """Scale the own motion of the tails that meet (each of their joints' first `own[j]`
     turns of the plan, not the lifts after them) by the largest factor, bisected to 1/64,
     that keeps every two tails TAIL_TAIL_ROOM sections apart on every frame of
     world_positions (f, J, 3), or as far apart as they rest where that is nearer, while
     they keep as high and as far off the legs as they are: the curls of a fan tighten and
     ease, and a fan of hanging tails swings, into each other. The tails that keep apart
-    move as before. Whether it scaled any (not where still tails would meet)."""
+    move as before. `chains`: each tail's root -> its joints. Whether it scaled any (not
+    where still tails would meet)."""
     samples = chain_samples(skeleton)
+    roots = list(chains)
     if len(roots) < 2 or samples is None:
         return False
     is_tail, is_leg = samples.role == "tail", samples.role == "leg"
@@ -688,8 +690,6 @@ def _calm_tails_apart(skeleton: Skeleton, plan: Plan, legs: list[Leg], roots: li
     if at_rest > 0.0:
         return False      # in each other already at rest: the body plan's to mend
     parents, radii = skeleton.parents, skeleton.radii
-    chains = {root: [j for j in range(len(parents)) if descends(parents, j, root)]
-              for root in roots}
     tail_joints = [j for chain in chains.values() for j in chain]
     leg_room = TAIL_LEG_ROOM * section
 

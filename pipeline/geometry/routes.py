@@ -177,18 +177,19 @@ def _plan(steer: _Steering, starts, headings, speeds, rates, wander, pivots, bod
         return room
 
     size = steer.field.size
-    lattice = np.arange(-0.5 * size + 0.5, 0.5 * size, 1.0)    # a metre apart over the ground
-    lattice = np.stack(np.meshgrid(lattice, lattice), -1).reshape(-1, 2)
-    flat = steer.field.normal_at(lattice[:, 0], lattice[:, 1])[:, 1] >= steer.cos_limit
     reach = np.abs(bodies[..., 0]).max(axis=1) + grow         # (k,) metres from the root
+    if can_stand.any():   # a metre's lattice over the ground, on ground within the slope limit
+        lattice = np.arange(-0.5 * size + 0.5, 0.5 * size, 1.0)
+        lattice = np.stack(np.meshgrid(lattice, lattice), -1).reshape(-1, 2)
+        lattice = lattice[steer.field.normal_at(lattice[:, 0], lattice[:, 1])[:, 1]
+                          >= steer.cos_limit]
 
     def stand_spots(i: int) -> np.ndarray:
         """(S, 2) where creature i may stand: where it starts, then the nearest STAND_SPOTS
         points of a metre's lattice on ground within the slope limit, inside the world by
         its reach, and clear by both reaches of where every creature not planned yet starts
         (it could not step out of the way)."""
-        inside = flat & np.all(np.abs(lattice) <= 0.5 * size - reach[i], axis=1)
-        spots = lattice[inside]
+        spots = lattice[np.all(np.abs(lattice) <= 0.5 * size - reach[i], axis=1)]
         later = np.flatnonzero(~taken)
         later = later[later != i]
         if len(later):

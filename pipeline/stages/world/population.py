@@ -218,21 +218,25 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     paths = walk(field, starts, headings, speeds, frames, fps, rng, slope_limit=slope_limit,
                  turn_rate=turn_rates, bodies=bodies if avoid else None, pivots=centres,
                  can_stand=can_stand)
-    species = np.array([row["species"] for row in instances])
-    placed, quats = _stand(field, info, species, paths.positions, paths.headings, phases,
-                           scales, box, smooth=STAND_SMOOTH[leg_ik])
-    legs = _bend_legs(field, info, species, phases, placed, quats, scales, frames) \
-        if leg_ik else {}
-    for k, row in enumerate(instances):
-        clip = info[row["species"]]
+    # the runners are stood on the ground and their legs bent for the run; those that stand
+    # get their idle below
+    running = np.flatnonzero(~paths.standing)
+    species = np.array([row["species"] for row in instances])[running]
+    placed, quats = _stand(field, info, species, paths.positions[running],
+                           paths.headings[running], phases[running], scales[running],
+                           box[running], smooth=STAND_SMOOTH[leg_ik])
+    legs = _bend_legs(field, info, species, phases[running], placed, quats, scales[running],
+                      frames) if leg_ik else {}
+    for n, k in enumerate(running):
+        row, clip = instances[k], info[instances[k]["species"]]
         phase_frames = int(phases[k])
         # the run's extents on the instance's own timeline: every sample, `phase` frames on
         extents = [(t - phase_frames, value) for t, value in sorted(clip["extents"].items())]
         row["payload"] = row["asset"].replace(".usda", "_payload.usdc")
-        row["motion"] = {"translations": placed[k], "orientations": quats[k],
+        row["motion"] = {"translations": placed[n], "orientations": quats[n],
                          "offset": -float(phase_frames), "speed": float(speeds[k]),
-                         "extents": legs[k].pop("extents") if k in legs else extents,
-                         **({"legs": legs[k]} if k in legs else {})}
+                         "extents": legs[n].pop("extents") if n in legs else extents,
+                         **({"legs": legs[n]} if n in legs else {})}
     standing = np.flatnonzero(paths.standing)
     if len(standing):
         log.info("world: %d of %d running creatures found no way clear of the others and "

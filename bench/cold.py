@@ -67,10 +67,14 @@ def main() -> None:
             folder = Path(tmp) / "genomes"
             subprocess.run([str(BESTIARY), "random", "--count", str(args.random), "--seed", "1",
                             "-o", str(folder), "-q"], check=True, capture_output=True)
-            walls = [build_once(g, Path(tmp) / "r")[0] for g in sorted(folder.glob("*.toml"))]
+            runs = [build_once(g, Path(tmp) / "r") for g in sorted(folder.glob("*.toml"))]
+            walls = [wall for wall, _ in runs]
+            stage_medians = {name: round(float(np.median([s.get(name, 0.0) for _, s in runs])), 3)
+                             for name in runs[0][1]}
             emit("cold.random", count=len(walls), median_s=round(float(np.median(walls)), 3),
                  p95_s=round(float(np.percentile(walls, 95)), 3),
-                 worst_s=round(max(walls), 3), targets={"median_s": 2.0, "p95_s": 5.0})
+                 worst_s=round(max(walls), 3), stage_medians_s=stage_medians,
+                 targets={"median_s": 2.0, "p95_s": 5.0}, reference_ms=reference_ms())
         if args.world:
             emit("cold.world", **world_twice(Path(tmp)), targets={"cold_s": 60.0, "rerun_s": 5.0},
                  reference_ms=reference_ms())

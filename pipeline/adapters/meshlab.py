@@ -145,6 +145,25 @@ def relax_crossings(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 
     return _arrays(ms)
 
 
+def relax_faces(points: np.ndarray, triangles: np.ndarray, faces: np.ndarray, *,
+                stage: str = "mesh") -> tuple[np.ndarray, np.ndarray]:
+    """Relax the neighbourhood of the given faces (indices): select them, grow the selection
+    twice and take three Laplacian steps on it, as relax_crossings does for the faces
+    MeshLab's own test finds. Topology is unchanged."""
+    ml = require("pymeshlab", stage, "mesh")
+    chosen = np.zeros(len(triangles), dtype=np.float64)
+    chosen[np.asarray(faces, dtype=np.int64)] = 1.0
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
+                        face_matrix=np.asarray(triangles, dtype=np.int32),
+                        f_scalar_array=chosen))
+    ms.compute_selection_by_condition_per_face(condselect="fq > 0.5")
+    ms.apply_selection_dilatation()
+    ms.apply_selection_dilatation()
+    ms.apply_coord_laplacian_smoothing(stepsmoothnum=3, cotangentweight=False, selected=True)
+    return _arrays(ms)
+
+
 def self_intersecting_face_count(points: np.ndarray, triangles: np.ndarray, *,
                                  stage: str = "mesh", meshset=None) -> int:
     """How many triangles cross another one (MeshLab's per-face self-intersection test);

@@ -4,7 +4,7 @@ MeshLab's C++); folds are relaxed first, and failing that the target backs off t
 triangles. A huge mesh is first brought down slab by slab, so memory follows one slab.
 
 The MeshLab calls come in as `ops`, the module bestiary.adapters.meshlab (or anything with
-its functions: decimate, decimate_with_meshset, relax_crossings,
+its functions: decimate, decimate_with_meshset, relax_crossings, relax_faces,
 self_intersecting_face_count, self_intersecting_face_ids), so this module imports no adapter.
 """
 
@@ -144,6 +144,8 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
                                                       preserve_normals=preserve_normals)
         if not sound(p, t, meshset):
             p, t = ops.relax_crossings(p, t, stage=stage)
+            if not sound(p, t) and intersections:
+                p, t = _relax_proof_crossings(p, t, ops=ops, stage=stage)
             if not sound(p, t):
                 if factor != back_off[0] or not intersections:
                     continue
@@ -187,6 +189,21 @@ def _crossing_faces(points: np.ndarray, triangles: np.ndarray, *, ops, stage: st
     found = np.union1d(ops.self_intersecting_face_ids(points, triangles, stage=stage),
                        _touching_crossings(points, triangles))
     return np.union1d(found, fan_folds(points, triangles)) if fans else found
+
+
+def _relax_proof_crossings(points: np.ndarray, triangles: np.ndarray, *, ops, stage: str,
+                           rounds: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Relax the faces the proof finds crossing, up to `rounds` times. relax_crossings
+    relaxes only what MeshLab's test selects, which misses folds in fans and sheets that
+    touch: a sweep union's claws meeting the hand (the union's slivers there) kept 2-4 such
+    faces through every back-off, and the stage refused 4 of 1000 genomes; one round of
+    this cleared each."""
+    for _ in range(rounds):
+        crossing = _crossing_faces(points, triangles, ops=ops, stage=stage)
+        if not len(crossing):
+            break
+        points, triangles = ops.relax_faces(points, triangles, crossing, stage=stage)
+    return points, triangles
 
 
 def _fast_collapse(points: np.ndarray, triangles: np.ndarray, target: int, *, fast, ops,

@@ -131,7 +131,8 @@ def test_meshlab_runs_only_in_the_thread_that_decimates():
         return call
 
     ops = SimpleNamespace(**{name: recorded(getattr(meshlab, name)) for name in (
-        "decimate", "decimate_with_meshset", "relax_crossings", "self_intersecting_face_count",
+        "decimate", "decimate_with_meshset", "relax_crossings", "relax_faces",
+        "self_intersecting_face_count",
         "self_intersecting_face_ids")})
     points, tris = icosphere(6)                          # 81920 triangles
     p, t, proven = decimation.decimate_soundly(points, tris, 8000, ops=ops, fast=fqmr.decimate)
@@ -157,3 +158,23 @@ def test_a_fold_in_a_fan_that_meshlab_misses_does_not_pass_the_proof():
         p, t = lod.points, lod.triangles()
         assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0
     assert len(art["lods"]) == 2 and len(art["lods"][1].triangles()) <= 1600
+
+
+def test_folds_that_meshlab_misses_are_relaxed_before_the_collapse_backs_off():
+    """The sweep mesher refused random plan 507 of the mesh benchmark (bench.mesh, seed 1):
+    its union of tubes leaves slivers where the legs' knees meet, and every collapse of it
+    kept 4 faces folded in fans there. relax_crossings relaxed only what MeshLab's crossing
+    test selects, which misses those, so every back-off failed the proof. The faces the
+    proof finds are relaxed too now, and the skin is sound at the budget."""
+    from conftest import body_plan
+
+    from bestiary.genome.formats import check_genome
+    from bestiary.geometry.mesh_checks import fan_folds, self_intersecting_faces
+    from bestiary.runner import run_artifacts
+
+    doc = {**body_plan(3, 4, 1, 0, 5, 8, 8, "insect", "dog", 1.063), "seed": 1542001314}
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"),
+                        ['mesh.mesher="sweep"'])
+    p, t = art["mesh"].points, art["mesh"].triangles()
+    assert len(t) == 12000
+    assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0

@@ -12,6 +12,10 @@ from bestiary.adapters import require
 # writes in half the time of OpenImageIO's default 6 (1.34-1.51 s against 2.70-2.77 s) for
 # files 7.7 % larger; the pixels are the same at every level
 PNG_ZLIB_LEVEL = 4
+# the rows' filter: "up" (each row less the one above) for every row, where libpng's default
+# tries all five on each row and keeps the best. On a quadruped's six 1024^2 maps: 0.14 s
+# against 0.22 s in one thread, for files 1.3 % larger (2.34 MB against 2.31); pixels the same
+PNG_FILTER_UP = 32             # libpng's PNG_FILTER_UP bit
 
 
 def write_png(path: Path, image: np.ndarray, *, colour_space: str, stage: str = "texture"
@@ -27,6 +31,7 @@ def write_png(path: Path, image: np.ndarray, *, colour_space: str, stage: str = 
     spec.attribute("oiio:ColorSpace", colour_space)
     spec.attribute("oiio:UnassociatedAlpha", 1)
     spec.attribute("png:compressionLevel", PNG_ZLIB_LEVEL)
+    spec.attribute("png:filter", PNG_FILTER_UP)
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec):
         raise OSError(f"OpenImageIO cannot write {path}: {oiio.geterror()}")

@@ -40,13 +40,16 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
 
     res = resolution
     tris = mesh.triangles()
-    raster = rasterize(atlas.corners(), res)
+    with ThreadPoolExecutor(max_workers=1) as helper:
+        # the texels' triangles in a helper thread, the body's coordinates at the vertices here
+        rastering = helper.submit(rasterize, atlas.corners(), res)
+        normals_v = vertex_normals(mesh.points, tris)
+        bones = nearest_bones(mesh.points, skeleton)          # one distance field for both
+        axial_v, limb_v = body_coordinates(mesh.points, skeleton, tris, bones)
+        extremity_v = extremities(mesh.points, skeleton, tris, bones)
+        raster = rastering.result()
     mask = raster.covered
     texels = np.flatnonzero(mask.ravel())                             # covered, row-major
-    normals_v = vertex_normals(mesh.points, tris)
-    bones = nearest_bones(mesh.points, skeleton)          # one distance field for both
-    axial_v, limb_v = body_coordinates(mesh.points, skeleton, tris, bones)
-    extremity_v = extremities(mesh.points, skeleton, tris, bones)
     lo, hi = mesh.points.min(axis=0), mesh.points.max(axis=0)
     scale = float(np.linalg.norm(hi - lo))
     base_seed = int(rng.integers(2**63))

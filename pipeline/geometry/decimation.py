@@ -125,6 +125,7 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
             p, t = ops.relax_crossings(p, t, stage=stage)
         if sound(p, t):
             source_points, source_tris = p, t
+    unchecked_first = False
     if fast is not None and len(source_tris) > FAST_FROM * target:
         # MeshLab's guarded collapse costs about 15 us a collapse here (1.9 s for the 114,000
         # from a dense marching-cubes skin to 12,000); the fast one does the first half of
@@ -133,16 +134,26 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
                                    fast=fast, ops=ops, stage=stage, sound=sound)
         if collapsed is not None:
             source_points, source_tris = collapsed
+            # From the fast collapse's evenly spread triangles MeshLab's collapse first goes
+            # without its normal check, in three quarters of the time; where that folds the
+            # skin (6 of 1000 random skins), the checked collapse is made instead
+            unchecked_first = preserve_normals
     for factor in back_off:
         target_faces = int(target * factor)
         if len(source_tris) <= target_faces:
             p, t, meshset = (np.array(source_points, dtype=np.float64),
                              np.array(source_tris, dtype=np.int64), None)
+            proven = sound(p, t, meshset)
         else:
-            p, t, meshset = ops.decimate_with_meshset(source_points, source_tris, target_faces,
-                                                      stage=stage,
-                                                      preserve_normals=preserve_normals)
-        if not sound(p, t, meshset):
+            proven = False
+            for normals in ((False, True) if unchecked_first else (preserve_normals,)):
+                p, t, meshset = ops.decimate_with_meshset(source_points, source_tris,
+                                                          target_faces, stage=stage,
+                                                          preserve_normals=normals)
+                proven = sound(p, t, meshset)
+                if proven:
+                    break
+        if not proven:
             p, t = ops.relax_crossings(p, t, stage=stage)
             if not sound(p, t) and intersections:
                 p, t = _relax_proof_crossings(p, t, ops=ops, stage=stage)

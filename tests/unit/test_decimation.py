@@ -178,3 +178,30 @@ def test_folds_that_meshlab_misses_are_relaxed_before_the_collapse_backs_off():
     p, t = art["mesh"].points, art["mesh"].triangles()
     assert len(t) == 12000
     assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0
+
+
+def test_where_the_unchecked_collapse_folds_the_checked_one_is_made(monkeypatch):
+    """After the fast collapse, MeshLab's collapse first runs without its normal check (a
+    quarter of its time). On 6 of the mesh benchmark's 1000 random skins that folds; plan 233
+    (bench.mesh, seed 1) is one. The checked collapse is then made from the same skin, and
+    the skin keeps its budget: without it, the folds were locked out of a second collapse
+    and the skin came to 13,612 triangles."""
+    from conftest import body_plan
+
+    from bestiary.genome.formats import check_genome
+    from bestiary.geometry.mesh_checks import self_intersecting_faces
+    from bestiary.runner import run_artifacts
+
+    checks = []
+    collapse = meshlab.decimate_with_meshset
+
+    def recorded(points, triangles, target_faces, **kwargs):
+        checks.append((target_faces, kwargs["preserve_normals"], kwargs.get("locked") is None))
+        return collapse(points, triangles, target_faces, **kwargs)
+
+    monkeypatch.setattr(meshlab, "decimate_with_meshset", recorded)
+    doc = {**body_plan(5, 2, 1, 1, 8, 12, 16, "insect", "dog", 0.632), "seed": 817923459}
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"))
+    p, t = art["mesh"].points, art["mesh"].triangles()
+    assert checks == [(12000, False, True), (12000, True, True)]
+    assert len(t) == 12000 and len(self_intersecting_faces(p, t)) == 0

@@ -222,6 +222,11 @@ def _species_beside_early_stages(species, executor, ctx: AssetContext, cfg: Worl
         return species(), []       # the species build in this process: the world follows
     keys = world_stage_keys(cfg, shot, None)[:species_free_stages(cfg)]
     held = HeldSink()
+    # pxr is loaded here, in this thread, before the other starts: its first import in the
+    # thread beside this one's first import of multiprocessing's C extension hung the world
+    # for ever (pxr's library initialisers wait for the GIL while holding the loader's lock)
+    import bestiary.usd  # noqa: F401
+
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="world-early") as pool:
         early = pool.submit(_run_early, ctx, keys, cache, held)
         try:

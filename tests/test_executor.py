@@ -272,3 +272,20 @@ def test_a_pool_worker_sees_the_environment_as_it_is_when_the_pool_starts(monkey
     with process_pool(1) as pool:
         assert pool.submit(_environment_of_worker, "BESTIARY_TEST_SETTING").result() == \
             "made later"
+
+
+def test_a_world_with_worker_processes_finishes_in_a_fresh_process(tmp_path):
+    """`bestiary world --jobs 2` hung for ever when pxr was not loaded as the command
+    started: the terrain thread's first import of pxr and this thread's first import of
+    multiprocessing's C extension each waited for the other (pxr's library initialisers want
+    the GIL while holding the loader's lock). Tests in this process never see that, pxr
+    being loaded long before, so a fresh process runs the command."""
+    import subprocess
+    import sys
+
+    settings = [arg for key in LIGHT for arg in ("--set", key)]
+    run = subprocess.run([sys.executable, "-m", "bestiary", "world", str(TINY), "-o",
+                          str(tmp_path / "out"), "--jobs", "2", "--no-cache", "-q", *settings],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert (tmp_path / "out" / "world" / "world.usda").is_file()

@@ -20,7 +20,7 @@ from bench.common import machine
 BENCHES = [["bench.build"], ["bench.mesh", "--count", "30", "--jobs", "2"], ["bench.animate"],
            ["bench.surface", "--count", "12"],
            ["bench.world", "--counts", "1000", "10000", "--terrain", "513"],
-           ["bench.scaling"], ["bench.validate"], ["bench.cold", "--repeat", "3"]]
+           ["bench.scaling"], ["bench.validate"], ["bench.cold", "--repeat", "3"], ["bench.floor"]]
 QUICK = [["bench.build"], ["bench.scaling", "--quick"]]
 
 

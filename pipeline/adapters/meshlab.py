@@ -45,6 +45,25 @@ def _meshset(points: np.ndarray, faces: np.ndarray, stage: str):
     return ms
 
 
+def _meshset_selecting(points: np.ndarray, faces: np.ndarray, selected: np.ndarray,
+                       stage: str):
+    """A MeshSet of the mesh with the faces where `selected` (t,) bool is true selected."""
+    ml = require("pymeshlab", stage, "mesh")
+    ms = ml.MeshSet()
+    ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
+                        face_matrix=np.asarray(faces, dtype=np.int32),
+                        f_scalar_array=np.asarray(selected, dtype=np.float64)))
+    ms.compute_selection_by_condition_per_face(condselect="fq > 0.5")
+    return ms
+
+
+def _relax_selection(ms) -> None:
+    """The selection grown twice, then three Laplacian steps on it."""
+    ms.apply_selection_dilatation()
+    ms.apply_selection_dilatation()
+    ms.apply_coord_laplacian_smoothing(stepsmoothnum=3, cotangentweight=False, selected=True)
+
+
 def _arrays(ms) -> tuple[np.ndarray, np.ndarray]:
     mesh = ms.current_mesh()
     return (np.array(mesh.vertex_matrix(), dtype=np.float64),
@@ -76,12 +95,7 @@ def decimate_with_meshset(points: np.ndarray, triangles: np.ndarray, target_face
         ms = _meshset(points, triangles, stage)
         options = {}
     else:
-        ml = require("pymeshlab", stage, "mesh")
-        ms = ml.MeshSet()
-        ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
-                            face_matrix=np.asarray(triangles, dtype=np.int32),
-                            f_scalar_array=(~np.asarray(locked, dtype=bool)).astype(np.float64)))
-        ms.compute_selection_by_condition_per_face(condselect="fq > 0.5")
+        ms = _meshset_selecting(points, triangles, ~np.asarray(locked, dtype=bool), stage)
         options = {"selected": True}
     if preserve_boundary:
         options |= {"preserveboundary": True, "boundaryweight": 1.0}
@@ -139,9 +153,7 @@ def relax_crossings(points: np.ndarray, triangles: np.ndarray, *, rounds: int = 
         ms.compute_selection_by_self_intersections_per_face()
         if ms.current_mesh().selected_face_number() == 0:
             break
-        ms.apply_selection_dilatation()
-        ms.apply_selection_dilatation()
-        ms.apply_coord_laplacian_smoothing(stepsmoothnum=3, cotangentweight=False, selected=True)
+        _relax_selection(ms)
     return _arrays(ms)
 
 
@@ -150,17 +162,10 @@ def relax_faces(points: np.ndarray, triangles: np.ndarray, faces: np.ndarray, *,
     """Relax the neighbourhood of the given faces (indices): select them, grow the selection
     twice and take three Laplacian steps on it, as relax_crossings does for the faces
     MeshLab's own test finds. Topology is unchanged."""
-    ml = require("pymeshlab", stage, "mesh")
-    chosen = np.zeros(len(triangles), dtype=np.float64)
-    chosen[np.asarray(faces, dtype=np.int64)] = 1.0
-    ms = ml.MeshSet()
-    ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(points, dtype=np.float64),
-                        face_matrix=np.asarray(triangles, dtype=np.int32),
-                        f_scalar_array=chosen))
-    ms.compute_selection_by_condition_per_face(condselect="fq > 0.5")
-    ms.apply_selection_dilatation()
-    ms.apply_selection_dilatation()
-    ms.apply_coord_laplacian_smoothing(stepsmoothnum=3, cotangentweight=False, selected=True)
+    chosen = np.zeros(len(triangles), dtype=bool)
+    chosen[np.asarray(faces, dtype=np.int64)] = True
+    ms = _meshset_selecting(points, triangles, chosen, stage)
+    _relax_selection(ms)
     return _arrays(ms)
 
 

@@ -41,11 +41,15 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
     res = resolution
     tris = mesh.triangles()
     # Two threads each loading a C extension for the first time can deadlock (numpy.random's
-    # and pxr's did, in a trial): what the vertex work below imports is loaded before the
-    # helper starts, and the helper's rasterisation imports nothing
+    # and pxr's did, in a trial): what the vertex work and the looks' preparation below
+    # import is loaded here, before any helper starts (rasterising imports nothing)
     import scipy.sparse.csgraph  # noqa: F401
 
     import bestiary.geometry.weights  # noqa: F401
+    from bestiary.geometry.patterns import WORLEY_CELLS
+
+    if set(looks) & set(WORLEY_CELLS):
+        import scipy.spatial  # noqa: F401
 
     with ThreadPoolExecutor(max_workers=1) as helper:
         # the texels' triangles in a helper thread, the body's coordinates at the vertices here

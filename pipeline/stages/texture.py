@@ -37,6 +37,7 @@ class Look:
                 requires=("mesh", "uv", "skeleton", "genome_doc"), provides=("looks",))
 def texture(ctx, cfg: TextureConfig) -> None:
     """Bake every look of the config into maps beside the asset."""
+    from bestiary.adapters import require
     from bestiary.adapters.images import make_tx, write_png
     from bestiary.geometry.coats import bake_looks, threads_for
 
@@ -45,6 +46,8 @@ def texture(ctx, cfg: TextureConfig) -> None:
         ctx.artifacts["looks"] = ()
         ctx.summary = "no UVs (a quad-dominant union): no textures"
         return
+    # loaded here, not first in the writing threads, and a missing extra is said before the bake
+    require("OpenImageIO", "texture", "textures")
     res = cfg.resolution
     if res & (res - 1) or not 64 <= res <= 4096:
         raise ConfigError(f"texture.resolution: {res} is not a power of two in 64..4096")

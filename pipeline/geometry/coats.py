@@ -41,15 +41,12 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
     res = resolution
     tris = mesh.triangles()
     # Two threads each loading a C extension for the first time can deadlock (numpy.random's
-    # and pxr's did, in a trial): what the vertex work and the looks' preparation below
-    # import is loaded here, before any helper starts (rasterising imports nothing)
+    # and pxr's did, in a trial): what the vertex work and the reaction-diffusion fields
+    # below import is loaded here, before any helper starts (rasterising imports nothing)
     import scipy.sparse.csgraph  # noqa: F401
 
     import bestiary.geometry.weights  # noqa: F401
-    from bestiary.geometry.patterns import WORLEY_CELLS
-
-    if set(looks) & set(WORLEY_CELLS):
-        import scipy.spatial  # noqa: F401
+    from bestiary.geometry.patterns import Pattern
 
     with ThreadPoolExecutor(max_workers=1) as helper:
         # the texels' triangles in a helper thread, the body's coordinates at the vertices here
@@ -74,8 +71,15 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
                                field[:, None], extremity_v[:, None]], axis=1)
 
     with ThreadPoolExecutor(max_workers=threads_for(max(len(looks), 2))) as pool:
-        prepared = list(pool.map(lambda look: _prepare_look(
-            look, base_seed, mesh, rd_steps, scale * pattern_scale, lo, hi), looks))
+        # Each look draws from its own stream, so adding or dropping a look changes no other:
+        # first its reaction-diffusion field (the costly part, side by side), then its
+        # Pattern here (feature points and noise tables)
+        streams = [np.random.default_rng([base_seed, zlib.crc32(look.encode())])
+                   for look in looks]
+        fields = list(pool.map(lambda look, rng: _look_field(look, rng, mesh, rd_steps),
+                               looks, streams))
+        prepared = [(look, Pattern(look, rng, scale * pattern_scale, lo, hi), field)
+                    for look, rng, field in zip(looks, streams, fields, strict=True)]
         shared = attributes(None)
         own = [attributes(field) if field is not None else None for _, _, field in prepared]
         maps = [(np.zeros((res * res, 3), dtype=np.float32), np.zeros(res * res, np.float32),
@@ -159,23 +163,17 @@ def mouth_line(points: np.ndarray, mouths: list) -> np.ndarray:
     return line
 
 
-def _prepare_look(look: str, base_seed: int, mesh, rd_steps: int, feature_scale: float,
-                  lo: np.ndarray, hi: np.ndarray):
-    """(look, its Pattern, its per-point reaction-diffusion field or None). Each look draws
-    from its own stream, so adding or dropping a look changes no other."""
-    from bestiary.geometry.patterns import Pattern
+def _look_field(look: str, rng: np.random.Generator, mesh, rd_steps: int) -> np.ndarray | None:
+    """The look's per-point reaction-diffusion field (n,), drawn from `rng`, or None for a
+    look without one."""
+    if look != "reaction_diffusion":
+        return None
+    from bestiary.geometry.mesh_checks import polygon_edges
+    from bestiary.geometry.patterns import gray_scott
+    from bestiary.geometry.weights import mesh_adjacency
 
-    look_rng = np.random.default_rng([base_seed, zlib.crc32(look.encode())])
-    field_v = None
-    if look == "reaction_diffusion":
-        from bestiary.geometry.mesh_checks import polygon_edges
-        from bestiary.geometry.patterns import gray_scott
-        from bestiary.geometry.weights import mesh_adjacency
-
-        adjacency = mesh_adjacency(len(mesh.points),
-                                   polygon_edges(mesh.face_counts, mesh.face_indices))
-        field_v = gray_scott(adjacency, len(mesh.points), look_rng, steps=rd_steps)
-    return look, Pattern(look, look_rng, feature_scale, lo, hi), field_v
+    adjacency = mesh_adjacency(len(mesh.points), polygon_edges(mesh.face_counts, mesh.face_indices))
+    return gray_scott(adjacency, len(mesh.points), rng, steps=rd_steps)
 
 
 def _surface_sample(bary: np.ndarray, corner_attributes: np.ndarray):

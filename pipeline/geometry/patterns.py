@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 CHUNK = 1 << 16       # samples per noise evaluation pass
-WORLEY_CELLS = {"leopard": 0.055, "giraffe": 0.10}  # presets of feature points, cell / body
 PRESETS = ("tiger", "zebra", "leopard", "giraffe", "hippo", "reaction_diffusion")
 
 
@@ -110,7 +109,7 @@ class Pattern:
         self.preset, self.scale = preset, scale
         self.noise = Noise(rng)
         self.grain = Noise(rng)
-        cell = WORLEY_CELLS.get(preset)
+        cell = {"leopard": 0.055, "giraffe": 0.10}.get(preset)
         self.worley = Worley(rng, cell * scale, lo, hi) if cell else None
         # a leopard's legs, head and tail carry solid spots, smaller and closer than rosettes
         self.spots = Worley(rng, SPOT_CELL * scale, lo, hi) if preset == "leopard" else None

@@ -151,6 +151,11 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
                                                           target_faces, stage=stage,
                                                           preserve_normals=normals)
                 proven = sound(p, t, meshset)
+                if not proven and not normals and unchecked_first and intersections:
+                    # a few folds of the unchecked collapse relax in a fraction of the
+                    # checked collapse's time
+                    p, t = _relax_proof_crossings(p, t, ops=ops, stage=stage)
+                    proven = sound(p, t)
                 if proven:
                     break
         if not proven:

@@ -27,6 +27,7 @@ class Primitives:
     joint: np.ndarray
     groups: tuple[np.ndarray, ...]
     min_gap: float = np.inf   # narrowest gap between two parts that do not overlap, metres
+    gaps: np.ndarray | None = None  # (b, 9) that gap at 9 points along each (inf: none)
 
     def __len__(self) -> int:
         return len(self.ra)
@@ -67,9 +68,12 @@ def skeleton_primitives(positions: np.ndarray, radii: np.ndarray,
             members.insert(0, prim_of_joint[j])
         if members:
             groups.append(np.array(members, dtype=np.int64))
-    _, min_gap = overlapping_pairs(a, b, ra, rb, far_apart=_far_apart(joint, parents))
+    _, gaps = overlapping_pairs(a, b, ra, rb, far_apart=_far_apart(joint, parents))
     return Primitives(a=a, b=b, ra=ra, rb=rb, joint=joint.astype(np.int64), groups=tuple(groups),
-                      min_gap=min_gap)
+                      min_gap=float(gaps.min(initial=np.inf)), gaps=gaps)
+
+
+GAP_SAMPLES = 9     # spheres along each cone at which overlapping_pairs measures gaps
 
 
 def _far_apart(joint: np.ndarray, parents: np.ndarray):
@@ -91,11 +95,12 @@ def _far_apart(joint: np.ndarray, parents: np.ndarray):
     return far
 
 
-def overlapping_pairs(a, b, ra, rb, samples: int = 9,
-                      far_apart=None) -> tuple[list[tuple[int, int]], float]:
+def overlapping_pairs(a, b, ra, rb, samples: int = GAP_SAMPLES,
+                      far_apart=None) -> tuple[list[tuple[int, int]], np.ndarray]:
     """Pairs of round cones whose volumes intersect (tested on spheres sampled along each)
-    among the separate parts, and the narrowest gap between two separate parts that do not
-    (inf if none); `far_apart(i, js) -> (len(js),) bool` says which pairs are separate parts
+    among the separate parts, and (p, samples) the narrowest gap from each of a cone's
+    spheres (evenly spaced from a to b) to a separate part it does not intersect (inf if
+    none); `far_apart(i, js) -> (len(js),) bool` says which pairs are separate parts
     (all when None). Work is bounded: only pairs whose boxes lie within the largest radius
     are measured, in chunks."""
     t = np.linspace(0.0, 1.0, samples)
@@ -107,7 +112,7 @@ def overlapping_pairs(a, b, ra, rb, samples: int = 9,
     # For gaps, only the part of a bone outside its parent's sphere is exposed: every finger
     # bone starts at the palm centre, inside the palm, and those starts are not near misses.
     exposed = np.linalg.norm(centres - a[:, None, :], axis=2) >= ra[:, None] * 0.999
-    pairs, min_gap = [], np.inf
+    pairs, gaps_of = [], np.full((len(a), samples), np.inf)
     for i in range(len(a)):
         near = np.all((lo[i + 1:] <= hi[i] + reach) & (lo[i] - reach <= hi[i + 1:]), axis=1)
         js = np.flatnonzero(near) + i + 1
@@ -120,10 +125,12 @@ def overlapping_pairs(a, b, ra, rb, samples: int = 9,
             overlap = gaps.min(axis=(1, 2)) < -1e-9
             pairs += [(i, int(j)) for j in chunk[overlap]]
             seen = np.where(exposed[i][None, :, None] & exposed[chunk][:, None, :], gaps,
-                            np.inf)[~overlap]
+                            np.inf)
+            seen[overlap] = np.inf
             if seen.size:
-                min_gap = min(min_gap, float(seen.min()))
-    return pairs, min_gap
+                gaps_of[i] = np.minimum(gaps_of[i], seen.min(axis=(0, 2)))
+                np.minimum.at(gaps_of, chunk, seen.min(axis=1))
+    return pairs, gaps_of
 
 
 def round_cone_sdf(p: np.ndarray, a: np.ndarray, b: np.ndarray, ra, rb) -> np.ndarray:

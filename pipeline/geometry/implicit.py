@@ -16,38 +16,155 @@ from dataclasses import dataclass
 import numpy as np
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Lattice:
-    """Grid points origin + index * spacing, index in [0, shape). x is centred on 0 so a
-    mirror-symmetric skeleton sees a mirror-symmetric lattice."""
+    """Grid points (axes[0][i], axes[1][j], axes[2][k]): three increasing coordinate arrays in
+    metres, x mirror-symmetric about 0 with no plane at x = 0 (a mirror-symmetric skeleton
+    sees a mirror-symmetric lattice). A uniform lattice (`spacing` > 0) is origin + index *
+    spacing, and its points are computed that way; a graded one (spacing 0) has cells of
+    different widths along each axis. Marching cubes works in index space either way, and an
+    edge vertex mapped back along its own axis lands where interpolation in metres would put
+    it, so a graded lattice welds as closed as a uniform one."""
 
+    axes: tuple[np.ndarray, np.ndarray, np.ndarray]
     origin: np.ndarray
-    spacing: float
-    shape: tuple[int, int, int]
+    spacing: float = 0.0
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(len(axis) for axis in self.axes)
 
     @property
     def points(self) -> int:
         return int(np.prod(self.shape))
 
+    @property
+    def finest(self) -> float:
+        """The narrowest cell width, metres."""
+        return self.spacing or float(min(np.diff(axis).min() for axis in self.axes))
+
+    @property
+    def coarsest(self) -> float:
+        """The widest cell width, metres."""
+        return self.spacing or float(max(np.diff(axis).max() for axis in self.axes))
+
+    def cell_of(self, points: np.ndarray) -> np.ndarray:
+        """(p, 3) int index of the cell holding each point (p, 3); may lie off the lattice."""
+        if self.spacing:
+            return np.floor((points - self.origin) / self.spacing).astype(np.int64)
+        return np.stack([np.searchsorted(axis, points[:, a], side="right") - 1
+                         for a, axis in enumerate(self.axes)], axis=1)
+
+    def positions(self, index_coords: np.ndarray) -> np.ndarray:
+        """(v, 3) metres of (v, 3) fractional lattice indices, linear within each cell."""
+        if self.spacing:
+            return self.origin + index_coords * self.spacing
+        out = np.empty_like(index_coords, dtype=np.float64)
+        for a, axis in enumerate(self.axes):
+            cell = np.clip(np.floor(index_coords[:, a]).astype(np.int64), 0, len(axis) - 2)
+            out[:, a] = axis[cell] + (index_coords[:, a] - cell) * (axis[cell + 1] - axis[cell])
+        return out
+
+    def grid(self, start: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """Metres of the lattice points start + local, local (..., 3) int offsets."""
+        if self.spacing:
+            return self.origin + (start + local) * self.spacing
+        return np.stack([self.axes[a][start[a] + local[..., a]] for a in range(3)], axis=-1)
+
 
 def make_lattice(lo: np.ndarray, hi: np.ndarray, spacing: float) -> Lattice:
-    """A lattice covering [lo, hi] (3,) with two cells of padding, symmetric about x = 0."""
+    """A uniform lattice covering [lo, hi] (3,) with two cells of padding, symmetric about
+    x = 0."""
     pad = 2.0 * spacing
     half_x = max(abs(lo[0]), abs(hi[0])) + pad
     nx = 2 * int(np.ceil(half_x / spacing)) + 2          # even: no lattice plane at x = 0
     origin = np.array([-(nx / 2 - 0.5) * spacing, lo[1] - pad, lo[2] - pad])
     ny = int(np.ceil((hi[1] - lo[1] + 2 * pad) / spacing)) + 1
     nz = int(np.ceil((hi[2] - lo[2] + 2 * pad) / spacing)) + 1
-    return Lattice(origin=origin, spacing=float(spacing), shape=(nx, ny, nz))
+    axes = tuple(origin[a] + np.arange(n) * spacing for a, n in enumerate((nx, ny, nz)))
+    return Lattice(axes=axes, origin=origin, spacing=float(spacing))
+
+
+def graded_lattice(lo: np.ndarray, hi: np.ndarray, centres: np.ndarray, reach: np.ndarray,
+                   widths: np.ndarray, coarsest: float, grading: float = 0.3) -> Lattice:
+    """A lattice covering [lo, hi] (3,) whose cells are at most `widths[i]` (s,) metres wide
+    along each axis wherever a point lies within `reach[i]` (s,) of `centres[i]` (s, 3) on
+    that axis, and at most `coarsest` elsewhere; a cell grows at most `grading` of its
+    width on the next (and shrinks about as fast), so no cell is a sliver beside a wide one.
+    Each axis is graded on its own (a rectilinear lattice): a thin part refines thin slabs
+    through the body, which cost little, and the body's bulk keeps wide cells. Two cells of
+    padding; x symmetric about 0 with no plane at x = 0."""
+    widths = np.minimum(widths, coarsest)
+    axes = []
+    for a in range(3):
+        if a == 0:
+            # the two sides' needs folded onto x >= 0, then marched out from a cell centred on 0
+            half = max(abs(lo[0]), abs(hi[0]))
+            need = _width_profile(0.0, half, np.abs(centres[:, 0]), reach, widths, coarsest,
+                                  grading)
+            right = _march(need, 0.5 * _cell_width(need, 0.0, need(0.0), span=0.5), half)
+            axes.append(np.concatenate([-right[::-1], right]))
+        else:
+            need = _width_profile(lo[a], hi[a], centres[:, a], reach, widths, coarsest, grading)
+            axes.append(_march(need, lo[a] - 2.0 * need(lo[a]), hi[a]))
+    return Lattice(axes=tuple(axes), origin=np.array([axis[0] for axis in axes]))
+
+
+def _width_profile(lo: float, hi: float, centres: np.ndarray, reach: np.ndarray,
+                   widths: np.ndarray, coarsest: float, grading: float):
+    """need(t) -> the widest cell allowed at coordinate t (metres) along one axis: the least
+    width of the intervals centres +- reach covering t, `coarsest` elsewhere, made
+    `grading`-Lipschitz (a lower envelope of cones: cells grow at most that fraction of their
+    distance away from a fine one). Sampled at a quarter of the finest width."""
+    step = 0.25 * float(widths.min(initial=coarsest))
+    t0 = lo - 3.0 * coarsest
+    t = t0 + step * np.arange(int(np.ceil((hi - lo + 6.0 * coarsest) / step)) + 1)
+    need = np.full(len(t), coarsest)
+    first = np.clip(np.floor((centres - reach - t0) / step).astype(np.int64), 0, len(t))
+    last = np.clip(np.ceil((centres + reach - t0) / step).astype(np.int64) + 1, 0, len(t))
+    for i in np.argsort(-widths, kind="stable"):        # finest last, so it wins
+        need[first[i]:last[i]] = widths[i]
+    ahead = np.minimum.accumulate(need - grading * t) + grading * t
+    behind = (np.minimum.accumulate((need + grading * t)[::-1]) - grading * t[::-1])[::-1]
+    need = np.minimum(ahead, behind)
+
+    def at(x: float) -> float:
+        return float(np.interp(x, t, need))
+
+    at.samples = (t, need)
+    return at
+
+
+def _march(need, start: float, stop: float) -> np.ndarray:
+    """Coordinates from `start` until two cells past `stop`, each cell as wide as `need`
+    allows anywhere within it."""
+    coords = [start]
+    while coords[-1] < stop or len(coords) < 3 or coords[-1] < stop + 2.0 * need(stop):
+        coords.append(coords[-1] + _cell_width(need, coords[-1], need(coords[-1])))
+    return np.array(coords)
+
+
+def _cell_width(need, x: float, width: float, span: float = 1.0) -> float:
+    """The widest cell from x that `need` allows over the `span` of it that lies ahead of x
+    (a half, for the cell centred on x = 0)."""
+    t, widths = need.samples
+    for _ in range(3):                      # the narrowest need within the cell
+        inside = (t >= x) & (t <= x + span * width)
+        width = min(width, float(widths[inside].min(initial=width)), need(x + span * width))
+    return width
 
 
 def _block_pairs(lattice: Lattice, lo: np.ndarray, hi: np.ndarray, block: int):
     """(block ids, primitive ids): every block each primitive's box [lo, hi] (p, 3) touches."""
     nblocks = np.maximum((np.array(lattice.shape) - 2) // block + 1, 1)
-    first = np.clip(np.floor((lo - lattice.origin) / lattice.spacing / block), 0,
-                    nblocks - 1).astype(np.int64)
-    last = np.clip(np.floor((hi - lattice.origin) / lattice.spacing / block), 0,
-                   nblocks - 1).astype(np.int64)
+    if lattice.spacing:
+        def block_of(x):
+            return np.floor((x - lattice.origin) / lattice.spacing / block).astype(np.int64)
+    else:
+        def block_of(x):
+            return lattice.cell_of(x) // block
+    first = np.clip(block_of(lo), 0, nblocks - 1)
+    last = np.clip(block_of(hi), 0, nblocks - 1)
     block_ids, prim_ids = [], []
     for prim, (lo_b, hi_b) in enumerate(zip(first, last, strict=True)):
         ix, iy, iz = np.meshgrid(*(np.arange(lo_b[a], hi_b[a] + 1) for a in range(3)),
@@ -105,9 +222,8 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
     block_ids, prim_ids = block_ids[order], prim_ids[order]
     starts = np.flatnonzero(np.r_[True, block_ids[1:] != block_ids[:-1]])
     ends = np.r_[starts[1:], len(block_ids)]
-    h = lattice.spacing
+    h = lattice.finest
     shape = np.array(lattice.shape)
-    half_diagonal = 0.5 * np.sqrt(3.0) * block * h
     # Index offsets of a whole block's lattice points, their sub-block, and the sub-block
     # centres (in cells from the block's first point); partial blocks at the lattice's far
     # edge take the leading part.
@@ -117,8 +233,17 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
     sub_of = (sub_of[..., 0] * subs + sub_of[..., 1]) * subs + sub_of[..., 2]
     sub_centres = (np.stack(np.meshgrid(*[np.arange(subs)] * 3, indexing="ij"), axis=-1)
                    .reshape(-1, 3) + 0.5) * sub_block
-    # a sub-block point is left out only if every cube it is a corner of keeps one sign
-    sub_reach = (0.5 * np.sqrt(3.0) * sub_block + np.sqrt(3.0)) * h
+    if lattice.spacing:
+        half_diagonal = 0.5 * np.sqrt(3.0) * block * h
+        # a sub-block point is left out only if every cube it is a corner of keeps one sign
+        sub_reach = (0.5 * np.sqrt(3.0) * sub_block + np.sqrt(3.0)) * h
+
+        def frame(start, size):
+            return (lattice.origin + (start + block / 2.0) * h, half_diagonal,
+                    lattice.origin + (start + sub_centres) * h, sub_reach)
+    else:
+        def frame(start, size):
+            return _graded_frame(lattice, start, size, sub_block, subs)
 
     def mesh_block(span: tuple[int, int]):
         """(points evaluated, mesh) of one block: the mesh is its vertices in lattice index
@@ -134,18 +259,17 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
         size = tuple(stop - start)
         if min(size) < 2:
             return 0, None
-        centre = lattice.origin + (start + block / 2.0) * h
-        points = lattice.origin + (start + local[:size[0], :size[1], :size[2]]) * h
+        centre, half_diagonal, sub_centre_points, reach = frame(start, size)
+        points = lattice.grid(start, local[:size[0], :size[1], :size[2]])
         if screen is None:
             values = field(points.reshape(-1, 3), candidates).reshape(size)
             evaluated = values.size
         else:
             candidates, lower, upper = screen(
-                np.vstack([centre, lattice.origin + (start + sub_centres) * h]), candidates,
-                half_diagonal)
+                np.vstack([centre, sub_centre_points]), candidates, half_diagonal)
             if lower[0] > half_diagonal or upper[0] < -half_diagonal:
                 return 0, None              # the surface cannot reach into this block
-            outside, inside = lower[1:] > sub_reach, upper[1:] < -sub_reach
+            outside, inside = lower[1:] > reach, upper[1:] < -reach
             which = sub_of[:size[0], :size[1], :size[2]]
             values = np.where(outside[which], h, -h).astype(np.float64)
             active = ~(outside | inside)[which]
@@ -183,9 +307,33 @@ def polygonize(lattice: Lattice, lo: np.ndarray, hi: np.ndarray,
     tris = inverse.reshape(-1)[tris]
     tris = tris[(tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) &
                 (tris[:, 0] != tris[:, 2])]
-    points = lattice.origin + index_coords[first] * h
+    points = lattice.positions(index_coords[first])
     # skimage's default winding (gradient_direction="descent") already points the normals
     # away from the negative inside: checked by the signed volume in the tests.
     stats = {"evaluated_points": int(evaluated), "blocks_meshed": meshed,
              "lattice_points": lattice.points}
     return points, tris, stats
+
+
+def _graded_frame(lattice: Lattice, start: np.ndarray, size: tuple, sub_block: int, subs: int):
+    """A graded block's centre and half-diagonal (metres, over its own points), and its
+    sub-blocks' centres (subs^3, 3) and reaches (subs^3,): how far from each centre any cube
+    that has a corner among the sub-block's points can extend."""
+    centre, half, sub_c, sub_r = [], [], [], []
+    for a, axis in enumerate(lattice.axes):
+        lo, hi = axis[start[a]], axis[start[a] + size[a] - 1]
+        centre.append(0.5 * (lo + hi))
+        half.append(0.5 * (hi - lo))
+        first = start[a] + sub_block * np.arange(subs)
+        last = np.minimum(first + sub_block - 1, start[a] + size[a] - 1)
+        last[-1] = start[a] + size[a] - 1           # the last sub-block takes the far face
+        first = np.minimum(first, last)
+        c = 0.5 * (axis[first] + axis[last])
+        below = axis[np.maximum(first - 1, 0)]
+        above = axis[np.minimum(last + 1, len(axis) - 1)]
+        sub_c.append(c)
+        sub_r.append(np.maximum(c - below, above - c))
+    grid = np.meshgrid(*[np.arange(subs)] * 3, indexing="ij")
+    sub_centres = np.stack([sub_c[a][grid[a].ravel()] for a in range(3)], axis=1)
+    sub_reach = np.sqrt(sum(sub_r[a][grid[a].ravel()] ** 2 for a in range(3)))
+    return np.array(centre), float(np.linalg.norm(half)), sub_centres, sub_reach

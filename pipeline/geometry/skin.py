@@ -12,12 +12,19 @@ import numpy as np
 
 from bestiary.geometry.arrays import unique
 from bestiary.geometry.fields import (
+    GAP_SAMPLES,
     blended_sdf,
     metaball_field,
     round_cone_sdf,
     skeleton_primitives,
 )
-from bestiary.geometry.implicit import _block_pairs, make_lattice, polygonize
+from bestiary.geometry.implicit import (
+    Lattice,
+    _block_pairs,
+    graded_lattice,
+    make_lattice,
+    polygonize,
+)
 from bestiary.geometry.skeleton import Skeleton
 
 BLOCK = 16
@@ -26,13 +33,15 @@ BLOCK = 16
 @dataclass(frozen=True)
 class SkinParams:
     """field: "sdf" (round cones, smooth union at joints) or "metaball" (Parsley's kernel).
-    blend: smooth-union radius in metres (sdf).  spacing: lattice spacing in metres.
-    spread: metaball spread in metres."""
+    blend: smooth-union radius in metres (sdf).  spacing: lattice spacing in metres (for a
+    graded lattice, its widest cells'). spread: metaball spread in metres. lattice: a graded
+    lattice (choose_lattice), or None for a uniform one of `spacing`."""
 
     field: str
     blend: float
     spacing: float
     spread: float
+    lattice: Lattice | None = None
 
 
 def primitives_of(skeleton: Skeleton):
@@ -91,6 +100,69 @@ def choose_spacing(skeleton: Skeleton, cells_per_radius: float, max_points: int,
     return spacing
 
 
+def choose_lattice(skeleton: Skeleton, cells_per_radius: float, max_points: int,
+                   margin: float, triangles: int = 24_000, max_triangles: int = 120_000
+                   ) -> tuple[Lattice, float, float]:
+    """A graded lattice for the round-cone skin: cells of each part's radius over
+    `cells_per_radius` (and at most half its gap where it comes close to a separate part)
+    where that part's surface is, at most the width that gives `triangles` over the whole
+    skin (so no part is faceted), graded between. Where marching cubes would make more than
+    about `max_triangles`, or the blocks hold more than `max_points` lattice points, the
+    finest cells are widened first. Returns the lattice, its widest allowed cell (the
+    primitives' box margin) and the narrowest cell any part was allowed."""
+    prims = primitives_of(skeleton)
+    area = surface_area_estimate(skeleton)
+    coarsest = float(np.sqrt(2.2 * area / max(triangles, 1)))
+    centres, radii, gaps, shares = _cone_samples(prims)
+    need = np.minimum(radii / cells_per_radius, 0.5 * gaps)
+    floor = float(min(need.min(), coarsest))
+    per_block = (BLOCK + 1) ** 3
+    for _ in range(200):
+        coarsest = max(coarsest, floor)
+        widths = np.clip(need, floor, coarsest)
+        lo, hi = prims.bounds(margin + 3 * coarsest)
+        lattice = graded_lattice(lo.min(axis=0), hi.max(axis=0), centres,
+                                 radii + 2.0 * widths + margin, widths, coarsest)
+        if _triangles_estimate(lattice, centres, shares) <= max_triangles:
+            blocks, _, _ = _block_pairs(lattice, lo, hi, BLOCK)
+            if unique(blocks).size * per_block <= max_points:
+                break
+        floor *= 1.15
+    return lattice, coarsest, floor
+
+
+def _cone_samples(prims) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Spheres along each round cone, at most half the thinner end's radius apart: centres
+    (s, 3) and radii (s,) metres, the cone's narrowest gap to a separate part (s,) and each
+    sphere's share of the cone's lateral area (s,) square metres."""
+    length = np.linalg.norm(prims.b - prims.a, axis=1)
+    count = np.clip(np.ceil(length / (0.5 * np.minimum(prims.ra, prims.rb))), 1, 64)
+    count = count.astype(np.int64) + 1
+    cone = np.repeat(np.arange(len(prims)), count)
+    t = (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)) / (count[cone] - 1)
+    centres = prims.a[cone] + t[:, None] * (prims.b - prims.a)[cone]
+    radii = prims.ra[cone] + t * (prims.rb - prims.ra)[cone]
+    lateral = np.pi * (prims.ra + prims.rb) * np.sqrt(length**2 + (prims.ra - prims.rb) ** 2)
+    # each sphere takes the narrower gap of the two measured spheres it lies between, so
+    # the cells are fine only where a part comes close to another
+    gaps = (prims.gaps if prims.gaps is not None else
+            np.full((len(prims), GAP_SAMPLES), prims.min_gap))
+    at = t * (gaps.shape[1] - 1)
+    gap = np.minimum(gaps[cone, np.floor(at).astype(np.int64)],
+                     gaps[cone, np.ceil(at).astype(np.int64)])
+    return centres, radii, gap, (lateral / count)[cone]
+
+
+def _triangles_estimate(lattice: Lattice, centres: np.ndarray, shares: np.ndarray) -> float:
+    """About how many triangles marching cubes makes: 2.2 per cell of surface, each sample
+    sphere's share of area (s,) over the cells at its centre (s, 3)."""
+    area = np.ones(len(centres))
+    for a, axis in enumerate(lattice.axes):
+        cell = np.clip(np.searchsorted(axis, centres[:, a]) - 1, 0, len(axis) - 2)
+        area *= axis[cell + 1] - axis[cell]
+    return float(np.sum(2.2 * shares / area ** (2.0 / 3.0)))
+
+
 def implicit_skin(skeleton: Skeleton, params: SkinParams, *, marching_cubes
                   ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Polygonise the creature's field with `marching_cubes` (see implicit.polygonize).
@@ -112,7 +184,7 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams, *, marching_cubes
     # A primitive only matters within blend (+ a lattice margin) of its own surface; outside
     # that it can neither be the minimum nor add to a smooth union near the surface.
     lo, hi = prims.bounds(params.blend + 3 * h)
-    lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), h)
+    lattice = params.lattice or make_lattice(lo.min(axis=0), hi.max(axis=0), h)
 
     # The lattice field is evaluated in float32: twice as fast, and its error (about 1e-7 of
     # the creature's size) is far below a lattice cell.

@@ -35,8 +35,9 @@ class MeshConfig:
     mesher: str = "implicit"         # implicit | sweep
     field: str = "sdf"               # implicit: sdf (round cones) | metaball (Parsley's kernel)
     blend_radius: float = 0.0        # metres; 0 = a tenth of the smallest joint radius
-    grid_spacing: float = 0.0        # metres; 0 = smallest joint radius / cells_per_radius
-    cells_per_radius: float = 1.5    # lattice cells per smallest radius when spacing is auto
+    lattice: str = "graded"          # implicit sdf: graded (cells follow each part) | uniform
+    grid_spacing: float = 0.0        # metres; 0 = automatic (see lattice); > 0 = uniform
+    cells_per_radius: float = 1.5    # lattice cells per joint radius when spacing is auto
     max_grid_points: int = 48_000_000  # cap on evaluated lattice points (memory bound)
     metaball_spread: float = 0.0     # metres; 0 = the median joint radius
     triangle_budget: int = 12_000    # implicit: decimate above 1.25 x this
@@ -268,22 +269,31 @@ def _sweep_hulls(skeleton, cfg: MeshConfig, params, volume: _SkeletonVolume
 def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
     from bestiary.adapters import marching, meshlab, require
     from bestiary.geometry.decimation import decimate_soundly
-    from bestiary.geometry.skin import SkinParams, choose_spacing, implicit_skin
+    from bestiary.geometry.skin import SkinParams, choose_lattice, choose_spacing, implicit_skin
 
     # a missing extra is said here, before any work, as exit 2 with the install line
     require("skimage.measure", "mesh", "mesh")
 
     r_min = float(skeleton.radii.min())
     blend = cfg.blend_radius or 0.1 * r_min
-    spacing = cfg.grid_spacing or choose_spacing(skeleton, cfg.cells_per_radius,
-                                                 cfg.max_grid_points, blend,
-                                                 triangles=int(1.25 * cfg.triangle_budget),
-                                                 max_triangles=cfg.max_raw_triangles)
-    if spacing > 0.75 * r_min:
+    sizes = dict(triangles=int(1.25 * cfg.triangle_budget), max_triangles=cfg.max_raw_triangles)
+    lattice = None
+    if cfg.lattice == "graded" and cfg.field == "sdf" and not cfg.grid_spacing:
+        lattice, spacing, floor = choose_lattice(skeleton, cfg.cells_per_radius,
+                                                 cfg.max_grid_points, blend, **sizes)
+        finest = min(max(r_min / cfg.cells_per_radius, floor), spacing)
+        cells = f"h={lattice.finest:.4g}-{lattice.coarsest:.4g} m"
+    else:
+        spacing = cfg.grid_spacing or choose_spacing(skeleton, cfg.cells_per_radius,
+                                                     cfg.max_grid_points, blend, **sizes)
+        finest = spacing
+        cells = f"h={spacing:.4g} m"
+    if finest > 0.75 * r_min:
         log.warning("grid spacing %.4g m is coarse for the thinnest joint (radius %.4g m); "
-                    "thin parts may lose detail", spacing, r_min)
+                    "thin parts may lose detail", finest, r_min)
     spread = cfg.metaball_spread or float(np.median(skeleton.radii))
-    points, tris, stats = implicit_skin(skeleton, SkinParams(cfg.field, blend, spacing, spread),
+    points, tris, stats = implicit_skin(skeleton,
+                                        SkinParams(cfg.field, blend, spacing, spread, lattice),
                                         marching_cubes=marching.marching_cubes)
     if len(tris) == 0:
         raise Refusal(f"stage 'mesh' found no surface for this skeleton at grid spacing "
@@ -308,7 +318,7 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
         points, tris = meshlab.isotropic_remesh(points, tris, target_faces=min(cfg.triangle_budget,
                                                                         len(tris)))
         proven = False
-    detail = (f"{len(tris)} triangles (marching cubes {raw} at h={spacing:.4g} m, "
+    detail = (f"{len(tris)} triangles (marching cubes {raw} at {cells}, "
               f"{stats['evaluated_points']} points evaluated)")
     return Mesh.from_triangles(points, tris), detail, proven
 

@@ -1,5 +1,7 @@
 """The skin: soundness, volume, symmetry and separation on tricky skeletons."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import DATA, EXAMPLES, TEST_SIZE
@@ -79,6 +81,48 @@ def test_when_skeleton_is_mirror_symmetric_then_skin_is_too(doc):
     diagonal = np.linalg.norm(np.ptp(points, axis=0))
     assert distance.max() < 0.02 * diagonal
     assert report_of(art["mesh"]).sound
+
+
+QUADRUPED = Path(__file__).resolve().parents[2] / "bench" / "quadruped30.toml"
+
+
+def test_a_graded_lattice_gives_each_part_cells_of_its_own_radius():
+    """choose_lattice: at every part's surface the cells are at most its radius over
+    cells_per_radius on all three axes (the thinnest joint, a toe, as the uniform lattice
+    would have them everywhere), and the body's bulk gets wider ones."""
+    from bestiary.geometry.skin import _cone_samples, choose_lattice, primitives_of
+
+    skeleton = run_artifacts(load_genome(QUADRUPED), ("genome", "skeleton"))["skeleton"]
+    lattice, widest, floor = choose_lattice(skeleton, 1.5, 48_000_000, 0.0016,
+                                            triangles=15_000)
+    centres, radii, gaps, _ = _cone_samples(primitives_of(skeleton))
+    need = np.minimum(np.minimum(radii / 1.5, 0.5 * gaps), widest)
+    assert floor == need.min()                          # no cell had to be widened
+    for a, axis in enumerate(lattice.axes):
+        cell = np.searchsorted(axis, centres[:, a]) - 1
+        assert np.all(axis[cell + 1] - axis[cell] <= need * (1 + 1e-9))
+    assert lattice.finest == pytest.approx(skeleton.radii.min() / 1.5, rel=0.01)
+    assert lattice.coarsest > 1.6 * lattice.finest
+
+
+def test_the_graded_lattice_skins_the_quadruped_from_far_fewer_triangles_as_truly():
+    """The default (graded) lattice against the uniform one on the benchmark quadruped:
+    marching cubes makes under half the triangles (18,368 against 45,960), and the skin at
+    the budget is as sound and holds the same volume within 1 %."""
+    genome = load_genome(QUADRUPED)
+    graded, uniform = (run_artifacts(genome, ("genome", "skeleton", "mesh"), over)
+                       for over in ([], ['mesh.lattice="uniform"']))
+
+    def raw(art):
+        return int(art["results"][2].summary.split("marching cubes ")[1].split()[0])
+
+    assert raw(graded) < 0.5 * raw(uniform)
+    reports = [report_of(art["mesh"]) for art in (graded, uniform)]
+    assert all(r.sound and r.genus == 0 for r in reports), [r.problems() for r in reports]
+    assert len(graded["mesh"].face_counts) == len(uniform["mesh"].face_counts) == 12_000
+    assert reports[0].volume == pytest.approx(reports[1].volume, rel=0.01)
+    ratio = reports[0].volume / union_volume(graded["skeleton"])
+    assert 0.97 <= ratio <= 1.03, ratio
 
 
 def test_when_metaball_field_is_chosen_then_skin_is_closed_and_swells(skins):

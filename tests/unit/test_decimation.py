@@ -35,9 +35,10 @@ def test_locked_triangles_come_through_a_collapse_untouched():
     assert check_mesh(p, np.full(len(t), 3), t.ravel()).sound
 
 
-def _raw_skin(seed: int, index: int):
+def _raw_skin(seed: int, index: int, lattice: str = "uniform"):
     """The marching-cubes skin the mesh stage hands to its collapse, for `bestiary random
-    --seed SEED`'s body plan `index` (points (n, 3), triangles (t, 3))."""
+    --seed SEED`'s body plan `index` (points (n, 3), triangles (t, 3)), on a uniform lattice
+    unless told (the densest skins, which these tests were written against)."""
     from bestiary.genome.bodyplan import random_bodyplan
     from bestiary.genome.formats import check_genome
     from bestiary.runner import run_artifacts
@@ -53,7 +54,8 @@ def _raw_skin(seed: int, index: int):
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(decimation, "decimate_soundly", catch)
         patch.setattr("bestiary.stages.mesh.ensure_sound", lambda *a, **k: None)
-        run_artifacts(check_genome(docs[index], "<test>"), ("genome", "skeleton", "mesh"))
+        run_artifacts(check_genome(docs[index], "<test>"), ("genome", "skeleton", "mesh"),
+                      [f'mesh.lattice="{lattice}"'])
     return caught["skin"]
 
 
@@ -183,9 +185,10 @@ def test_folds_that_meshlab_misses_are_relaxed_before_the_collapse_backs_off():
 def test_where_the_unchecked_collapse_folds_the_checked_one_is_made(monkeypatch):
     """After the fast collapse, MeshLab's collapse first runs without its normal check (a
     quarter of its time). On 6 of the mesh benchmark's 1000 random skins that folds; plan 233
-    (bench.mesh, seed 1) is one. The checked collapse is then made from the same skin, and
-    the skin keeps its budget: without it, the folds were locked out of a second collapse
-    and the skin came to 13,612 triangles."""
+    (bench.mesh, seed 1) on a uniform lattice is one, and three rounds of relaxing its folds
+    do not clear them. The checked collapse is then made from the same skin, and the skin
+    keeps its budget: without it, the folds were locked out of a second collapse and the
+    skin came to 13,612 triangles."""
     from conftest import body_plan
 
     from bestiary.genome.formats import check_genome
@@ -201,7 +204,40 @@ def test_where_the_unchecked_collapse_folds_the_checked_one_is_made(monkeypatch)
 
     monkeypatch.setattr(meshlab, "decimate_with_meshset", recorded)
     doc = {**body_plan(5, 2, 1, 1, 8, 12, 16, "insect", "dog", 0.632), "seed": 817923459}
-    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"))
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"),
+                        ['mesh.lattice="uniform"'])
     p, t = art["mesh"].points, art["mesh"].triangles()
     assert checks == [(12000, False, True), (12000, True, True)]
     assert len(t) == 12000 and len(self_intersecting_faces(p, t)) == 0
+
+
+def test_where_the_unchecked_collapse_folds_a_little_the_folds_are_relaxed(monkeypatch):
+    """`bestiary random --seed 1` plan 22 on the graded lattice: the unchecked collapse
+    leaves a few crossing faces. Relaxing them (0.01 s) makes the skin sound, so the checked
+    collapse (0.9 s) is not made: the mesh stage took 1.5-1.9 s before, 1.2 s now."""
+    from bestiary.genome.bodyplan import random_bodyplan
+    from bestiary.genome.formats import check_genome
+    from bestiary.geometry.mesh_checks import fan_folds, self_intersecting_faces
+    from bestiary.runner import run_artifacts
+
+    calls = []
+
+    def recording(name):
+        function = getattr(meshlab, name)
+
+        def recorded(*args, **kwargs):
+            calls.append((name, kwargs.get("preserve_normals")))
+            return function(*args, **kwargs)
+        return recorded
+
+    for name in ("decimate_with_meshset", "relax_faces"):
+        monkeypatch.setattr(meshlab, name, recording(name))
+    rng = np.random.default_rng(1)
+    doc = [random_bodyplan(rng, f"random_1_{k:04d}") for k in range(23)][22]
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"))
+    p, t = art["mesh"].points, art["mesh"].triangles()
+    assert calls[0] == ("decimate_with_meshset", False)
+    assert ("relax_faces", None) in calls
+    assert ("decimate_with_meshset", True) not in calls
+    assert len(t) == 12000
+    assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0

@@ -7,6 +7,7 @@ One line for the anchor 30-joint quadruped (bench/quadruped30.toml, a copy of
 ../shared/bench/quadruped30.toml): the median wall time next to the sum of its stage times,
 so that start-up and import cost shows as the difference. With --random N, one line for N
 random body plans (`bestiary random --count N --seed 1`): median and p95 wall per asset.
+The bestiary package is byte-compiled first, as a wheel's install does.
 With --world, one line for `make world`'s command (configs/world.toml, --jobs 2) on an empty
 stage cache, then run again unchanged into the same folder.
 Targets (issue 20): quadruped <= 1.0 s wall; random median <= 2.0 s, p95 <= 5 s; the world
@@ -33,6 +34,19 @@ STAGE_LINE = re.compile(r"^\[\d+/\d+\] \S+ (\w+)\s+([0-9.]+) s")
 BESTIARY = Path(sys.executable).parent / "bestiary"
 
 
+def compile_bytecode() -> Path:
+    """Byte-compile the bestiary package that `bestiary` imports, as pip does when it
+    installs the wheel on a farm node; returns its folder. From a source checkout under
+    PYTHONDONTWRITEBYTECODE (or a read-only one) every fresh process would otherwise compile
+    the modules that changed since their bytecode was written (40 of them cost a build
+    0.05 s), which no installed bestiary pays."""
+    python = str(BESTIARY.parent / "python")
+    where = subprocess.run([python, "-c", "import bestiary; print(bestiary.__path__[0])"],
+                           capture_output=True, text=True, check=True).stdout.strip()
+    subprocess.run([python, "-m", "compileall", "-q", where], check=True, capture_output=True)
+    return Path(where)
+
+
 def build_once(genome: Path, out: Path) -> tuple[float, dict[str, float]]:
     """Wall seconds of one fresh-process build, and each stage's own seconds."""
     started = time.perf_counter()
@@ -54,6 +68,7 @@ def main() -> None:
     parser.add_argument("--world", action="store_true",
                         help="also build the default world cold and again (about 80 s)")
     args = parser.parse_args()
+    compile_bytecode()
     with tempfile.TemporaryDirectory(prefix="bench-cold-") as tmp:
         runs = [build_once(QUADRUPED, Path(tmp) / f"q{k}") for k in range(args.repeat)]
         walls = [wall for wall, _ in runs]

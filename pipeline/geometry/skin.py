@@ -186,10 +186,13 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams, *, marching_cubes
     lo, hi = prims.bounds(params.blend + 3 * h)
     lattice = params.lattice or make_lattice(lo.min(axis=0), hi.max(axis=0), h)
 
+    ra, rb = prims.ra, prims.rb
+    if params.lattice is not None:
+        ra, rb = ra + _chord_loss(lattice, prims.a, ra), rb + _chord_loss(lattice, prims.b, rb)
     # The lattice field is evaluated in float32: twice as fast, and its error (about 1e-7 of
     # the creature's size) is far below a lattice cell.
     prims32 = replace(prims, a=prims.a.astype(np.float32), b=prims.b.astype(np.float32),
-                      ra=prims.ra.astype(np.float32), rb=prims.rb.astype(np.float32))
+                      ra=ra.astype(np.float32), rb=rb.astype(np.float32))
 
     def field(points, candidates):
         return blended_sdf(points.astype(np.float32), prims32, candidates, params.blend)
@@ -214,6 +217,20 @@ def implicit_skin(skeleton: Skeleton, params: SkinParams, *, marching_cubes
 
     return drop_voids(*polygonize(lattice, lo, hi, field, block=BLOCK, screen=screen,
                                       marching_cubes=marching_cubes))
+
+
+def _chord_loss(lattice: Lattice, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(p,) metres by which marching cubes' flat triangles fall inside a round part of
+    radius `radii` (p,) at `centres` (p, 3): the mean sagitta of a chord one cell long,
+    w^2 / 12 r, with w the lattice's cell there. On the graded lattice a thin part has only
+    about 1.5 cells per radius (4 % of its volume lost); the cones grow by this much so the
+    skin keeps the skeleton's volume. The uniform lattice is left as it always was."""
+    width = np.ones(len(centres))
+    for a, axis in enumerate(lattice.axes):
+        cell = np.clip(np.searchsorted(axis, centres[:, a]) - 1, 0, len(axis) - 2)
+        width *= axis[cell + 1] - axis[cell]
+    width = width ** (1.0 / 3.0)
+    return width ** 2 / (12.0 * np.maximum(radii, 1e-9))
 
 
 def drop_voids(points: np.ndarray, tris: np.ndarray, stats: dict):

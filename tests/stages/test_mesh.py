@@ -125,6 +125,23 @@ def test_the_graded_lattice_skins_the_quadruped_from_far_fewer_triangles_as_trul
     assert 0.97 <= ratio <= 1.03, ratio
 
 
+@pytest.mark.parametrize("index", [0, 7])
+def test_on_the_graded_lattice_thin_parts_keep_their_volume(index):
+    """A thin part has about 1.5 cells per radius on the graded lattice, and marching cubes'
+    flat triangles cut inside it: `bestiary random --seed 1` plans 0 and 7 (legs and tails
+    of thin sections) held 97.8 % of the skeleton's volume. The cones grow by the chords'
+    mean sagitta (skin._chord_loss), and the skin holds it within 1 %."""
+    from bestiary.genome.bodyplan import random_bodyplan
+    from bestiary.geometry.mesh_checks import signed_volume
+
+    rng = np.random.default_rng(1)
+    doc = [random_bodyplan(rng, f"random_1_{k:04d}") for k in range(index + 1)][index]
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"))
+    mesh = art["mesh"]
+    ratio = signed_volume(mesh.points, mesh.triangles()) / union_volume(art["skeleton"])
+    assert 0.99 <= ratio <= 1.01, ratio
+
+
 def test_when_metaball_field_is_chosen_then_skin_is_closed_and_swells(skins):
     sdf = skins(EXAMPLES / "lizard.toml")
     blob = skins(EXAMPLES / "lizard.toml", ["mesh.field=\"metaball\""])

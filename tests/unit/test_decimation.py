@@ -212,9 +212,9 @@ def test_where_the_unchecked_collapse_folds_the_checked_one_is_made(monkeypatch)
 
 
 def test_where_the_unchecked_collapse_folds_a_little_the_folds_are_relaxed(monkeypatch):
-    """`bestiary random --seed 1` plan 22 on the graded lattice: the unchecked collapse
-    leaves a few crossing faces. Relaxing them (0.01 s) makes the skin sound, so the checked
-    collapse (0.9 s) is not made: the mesh stage took 1.5-1.9 s before, 1.2 s now."""
+    """`bestiary random --seed 1` plan 4 on the uniform lattice (whose skins stay the same
+    to the byte): the unchecked collapse leaves a few crossing faces. Relaxing them (0.01 s)
+    makes the skin sound, so the checked collapse (0.9 s) is not made."""
     from bestiary.genome.bodyplan import random_bodyplan
     from bestiary.genome.formats import check_genome
     from bestiary.geometry.mesh_checks import fan_folds, self_intersecting_faces
@@ -233,8 +233,9 @@ def test_where_the_unchecked_collapse_folds_a_little_the_folds_are_relaxed(monke
     for name in ("decimate_with_meshset", "relax_faces"):
         monkeypatch.setattr(meshlab, name, recording(name))
     rng = np.random.default_rng(1)
-    doc = [random_bodyplan(rng, f"random_1_{k:04d}") for k in range(23)][22]
-    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"))
+    doc = [random_bodyplan(rng, f"random_1_{k:04d}") for k in range(5)][4]
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"),
+                        ['mesh.lattice="uniform"'])
     p, t = art["mesh"].points, art["mesh"].triangles()
     assert calls[0] == ("decimate_with_meshset", False)
     assert ("relax_faces", None) in calls

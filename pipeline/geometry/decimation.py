@@ -81,13 +81,16 @@ def decimate_in_slabs(points: np.ndarray, triangles: np.ndarray, target_faces: i
 def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, ops,
                      intersections: bool = True, stage: str = "mesh",
                      back_off: tuple[float, ...] = BACK_OFF, fast=None,
+                     unchecked_first: bool = False,
                      ) -> tuple[np.ndarray, np.ndarray, bool]:
     """Decimate towards `target` triangles and keep the result only if it is sound; folds
     are relaxed with ops.relax_crossings, and failing that the target backs off (more
     triangles). The input is returned unchanged when no back-off is sound, so a sound input
     stays sound. `fast`, a quick unguarded collapse (bestiary.adapters.fqmr.decimate), first
     takes a mesh of over FAST_FROM times the target down to FAST_TO times it; its result is
-    kept only if sound.
+    kept only if sound. With `unchecked_first`, a deep collapse is first made without
+    MeshLab's normal check (three quarters of the time), its folds relaxed, and the checked
+    collapse is made only where they stay.
 
     Returns points (n, 3) float64, triangles (t, 3) int64 and whether the returned mesh was
     proven sound here (False for the unchanged input, which the caller must still check)."""
@@ -125,7 +128,10 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
             p, t = ops.relax_crossings(p, t, stage=stage)
         if sound(p, t):
             source_points, source_tris = p, t
-    unchecked_first = False
+    # Without the normal check MeshLab's collapse folds marching-cubes skins now and then:
+    # over the issue's 30 random plans on the graded lattice 3 folded, and relaxing cleared
+    # each; the other 27 took a quarter less (1000 genomes: bench/README.md)
+    unchecked_first = unchecked_first and preserve_normals
     if fast is not None and len(source_tris) > FAST_FROM * target:
         # MeshLab's guarded collapse costs about 15 us a collapse here (1.9 s for the 114,000
         # from a dense marching-cubes skin to 12,000); the fast one does the first half of
@@ -134,10 +140,6 @@ def decimate_soundly(points: np.ndarray, triangles: np.ndarray, target: int, *, 
                                    fast=fast, ops=ops, stage=stage, sound=sound)
         if collapsed is not None:
             source_points, source_tris = collapsed
-            # From the fast collapse's evenly spread triangles MeshLab's collapse first goes
-            # without its normal check, in three quarters of the time; where that folds the
-            # skin (6 of 1000 random skins), the checked collapse is made instead
-            unchecked_first = preserve_normals
     for factor in back_off:
         target_faces = int(target * factor)
         if len(source_tris) <= target_faces:

@@ -308,7 +308,7 @@ def _implicit(skeleton, cfg: MeshConfig) -> tuple[Mesh, str, bool]:
             fast = fqmr.decimate
         points, tris, proven = decimate_soundly(points, tris, cfg.triangle_budget, ops=meshlab,
                                                 intersections=cfg.check_self_intersections,
-                                                fast=fast)
+                                                fast=fast, unchecked_first=True)
     elif cfg.cleanup == "quadric":
         # Quadric collapses with a shape-quality threshold remove the marching-cubes slivers;
         # a fifth fewer triangles is enough to clear them.

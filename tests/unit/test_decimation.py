@@ -183,7 +183,7 @@ def test_folds_that_meshlab_misses_are_relaxed_before_the_collapse_backs_off():
 
 
 def test_where_the_unchecked_collapse_folds_the_checked_one_is_made(monkeypatch):
-    """After the fast collapse, MeshLab's collapse first runs without its normal check (a
+    """The implicit mesher's MeshLab collapse first runs without its normal check (a
     quarter of its time). On 6 of the mesh benchmark's 1000 random skins that folds; plan 233
     (bench.mesh, seed 1) on a uniform lattice is one, and three rounds of relaxing its folds
     do not clear them. The checked collapse is then made from the same skin, and the skin
@@ -240,5 +240,34 @@ def test_where_the_unchecked_collapse_folds_a_little_the_folds_are_relaxed(monke
     assert calls[0] == ("decimate_with_meshset", False)
     assert ("relax_faces", None) in calls
     assert ("decimate_with_meshset", True) not in calls
+    assert len(t) == 12000
+    assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0
+
+
+def test_a_graded_skin_below_the_fast_collapse_is_collapsed_unchecked_first(monkeypatch):
+    """`bestiary random --seed 1` plan 9: 30,000 triangles from the graded lattice, under the
+    fast collapse's 7.5 times the budget, so MeshLab collapses all of it. It does so without
+    its normal check first (0.44 s against 0.54 s alternated), and the skin is sound at the
+    budget."""
+    from bestiary.genome.bodyplan import random_bodyplan
+    from bestiary.genome.formats import check_genome
+    from bestiary.geometry.mesh_checks import fan_folds, self_intersecting_faces
+    from bestiary.runner import run_artifacts
+
+    normals = []
+    collapse = meshlab.decimate_with_meshset
+
+    def recorded(*args, **kwargs):
+        normals.append(kwargs["preserve_normals"])
+        return collapse(*args, **kwargs)
+
+    monkeypatch.setattr(meshlab, "decimate_with_meshset", recorded)
+    rng = np.random.default_rng(1)
+    doc = [random_bodyplan(rng, f"random_1_{k:04d}") for k in range(10)][9]
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"))
+    raw = int(art["results"][2].summary.split("marching cubes ")[1].split()[0])
+    assert 1.5 * 12_000 < raw < decimation.FAST_FROM * 12_000
+    assert normals[0] is False
+    p, t = art["mesh"].points, art["mesh"].triangles()
     assert len(t) == 12000
     assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0

@@ -32,13 +32,16 @@ def test_blocks_weld_closed_even_when_their_values_differ_by_rounding(jitter):
     assert report.volume == pytest.approx(4.0 / 3.0 * np.pi, rel=0.01)
 
 
-def test_screened_blocks_give_the_same_mesh_from_fewer_evaluations():
+@pytest.mark.parametrize("graded", [False, True])
+def test_screened_blocks_give_the_same_mesh_from_fewer_evaluations(graded):
     """Sub-blocks whose distance bracket keeps one sign are skipped; marching cubes must see
-    exactly what a full evaluation shows it."""
+    exactly what a full evaluation shows it, on a uniform lattice and on a graded one (whose
+    blocks and sub-blocks differ in size)."""
     centres = np.array([[0.0, 0.0, 0.0], [0.9, 0.2, 0.0], [-0.3, 0.8, 0.4]])
     radii = np.array([0.6, 0.35, 0.3])
     lo, hi = centres - radii[:, None] - 0.2, centres + radii[:, None] + 0.2
-    lattice = make_lattice(lo.min(axis=0), hi.max(axis=0), 0.03)
+    lattice = (_graded(lo, hi, [-0.3, 0.8, 0.4], 0.015, 0.05) if graded else
+               make_lattice(lo.min(axis=0), hi.max(axis=0), 0.03))
 
     def distances(points, candidates):
         return (np.linalg.norm(points[None] - centres[candidates, None], axis=2)
@@ -105,28 +108,3 @@ def test_a_graded_lattice_welds_a_closed_sphere_with_its_fine_cells_where_asked(
     bulk = (np.abs(centres[:, 0]) > 0.6) & (np.abs(centres[:, 2]) > 0.6) & (centres[:, 1] < 0.4)
     assert edges[top].max() < 0.035
     assert np.median(edges[bulk]) > 2.0 * np.median(edges[top])
-
-
-def test_a_screened_graded_lattice_gives_the_same_mesh_as_a_full_evaluation():
-    centres = np.array([[0.0, 0.0, 0.0], [0.9, 0.2, 0.0], [-0.3, 0.8, 0.4]])
-    radii = np.array([0.6, 0.35, 0.3])
-    lo, hi = centres - radii[:, None] - 0.2, centres + radii[:, None] + 0.2
-    lattice = _graded(lo, hi, [-0.3, 0.8, 0.4], 0.015, 0.05)
-
-    def distances(points, candidates):
-        return (np.linalg.norm(points[None] - centres[candidates, None], axis=2)
-                - radii[candidates, None])
-
-    def field(points, candidates):
-        return distances(points, candidates).min(axis=0)
-
-    def screen(points, candidates, half_diagonal):
-        nearest = distances(points, candidates).min(axis=0)
-        return candidates, nearest, nearest
-
-    full = polygonize(lattice, lo, hi, field, block=8, marching_cubes=marching_cubes)
-    screened = polygonize(lattice, lo, hi, field, block=8, screen=screen,
-                          marching_cubes=marching_cubes)
-    np.testing.assert_array_equal(full[0], screened[0])
-    np.testing.assert_array_equal(full[1], screened[1])
-    assert screened[2]["evaluated_points"] < 0.6 * full[2]["evaluated_points"]

@@ -119,11 +119,9 @@ def _width_profile(lo: float, hi: float, centres: np.ndarray, reach: np.ndarray,
     step = 0.25 * float(widths.min(initial=coarsest))
     t0 = lo - 3.0 * coarsest
     t = t0 + step * np.arange(int(np.ceil((hi - lo + 6.0 * coarsest) / step)) + 1)
-    need = np.full(len(t), coarsest)
     first = np.clip(np.floor((centres - reach - t0) / step).astype(np.int64), 0, len(t))
     last = np.clip(np.ceil((centres + reach - t0) / step).astype(np.int64) + 1, 0, len(t))
-    for i in np.argsort(-widths, kind="stable"):        # finest last, so it wins
-        need[first[i]:last[i]] = widths[i]
+    need = _least_over_intervals(len(t), first, last, widths, coarsest)
     ahead = np.minimum.accumulate(need - grading * t) + grading * t
     behind = (np.minimum.accumulate((need + grading * t)[::-1]) - grading * t[::-1])[::-1]
     need = np.minimum(ahead, behind)
@@ -133,6 +131,32 @@ def _width_profile(lo: float, hi: float, centres: np.ndarray, reach: np.ndarray,
 
     at.samples = (t, need)
     return at
+
+
+def _least_over_intervals(n: int, first: np.ndarray, last: np.ndarray, values: np.ndarray,
+                          fill: float) -> np.ndarray:
+    """(n,) at each index the least of `values` (s,) over the intervals [first, last) (s,)
+    that cover it, `fill` where none does. Each interval is split into its O(log n) aligned
+    power-of-two blocks, as a segment tree does, so a 4,096-spike star's 260,000 intervals
+    take one pass per level rather than one Python step each."""
+    levels = max(int(n - 1).bit_length(), 0) + 1
+    a, b = first.astype(np.int64), last.astype(np.int64)
+    tables = []
+    for level in range(levels):
+        table = np.full((n >> level) + 2, fill)
+        odd = (a < b) & (a & 1 == 1)
+        np.minimum.at(table, a[odd], values[odd])
+        a = a + odd
+        odd = (a < b) & (b & 1 == 1)
+        np.minimum.at(table, b[odd] - 1, values[odd])
+        b = b - odd
+        tables.append(table)
+        a, b = a >> 1, b >> 1
+    index = np.arange(n)
+    least = np.full(n, fill)
+    for level, table in enumerate(tables):
+        least = np.minimum(least, table[index >> level])
+    return least
 
 
 def _march(need, start: float, stop: float) -> np.ndarray:

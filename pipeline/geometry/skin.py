@@ -115,20 +115,48 @@ def choose_lattice(skeleton: Skeleton, cells_per_radius: float, max_points: int,
     coarsest = float(np.sqrt(2.2 * area / max(triangles, 1)))
     centres, radii, gaps, shares = _cone_samples(prims)
     need = np.minimum(radii / cells_per_radius, 0.5 * gaps)
-    floor = float(min(need.min(), coarsest))
+    # no part needs cells wider than its own radius allows (the area estimate counts
+    # overlapping cones twice: a 4,096-spike star's "budget" cells were 0.5 m wide, its
+    # blocks held the whole star, and every point asked all 4,096 cones)
+    coarsest = min(coarsest, float(radii.max()) / cells_per_radius)
+    first_floor = float(min(need.min(), coarsest))
     per_block = (BLOCK + 1) ** 3
-    for _ in range(200):
-        coarsest = max(coarsest, floor)
-        widths = np.clip(need, floor, coarsest)
-        lo, hi = prims.bounds(margin + 3 * coarsest)
+
+    def attempt(step: int):
+        """The lattice with its finest cells widened `step` times by 15 %, and whether it
+        stays within the triangle and memory bounds."""
+        floor = first_floor * 1.15 ** step
+        widest = max(coarsest, floor)
+        widths = np.clip(need, floor, widest)
+        lo, hi = prims.bounds(margin + 3 * widest)
         lattice = graded_lattice(lo.min(axis=0), hi.max(axis=0), centres,
-                                 radii + 2.0 * widths + margin, widths, coarsest)
-        if _triangles_estimate(lattice, centres, shares) <= max_triangles:
+                                 radii + 2.0 * widths + margin, widths, widest)
+        fits = _triangles_estimate(lattice, centres, shares) <= max_triangles
+        if fits:
             blocks, _, _ = _block_pairs(lattice, lo, hi, BLOCK)
-            if unique(blocks).size * per_block <= max_points:
+            fits = unique(blocks).size * per_block <= max_points
+        return (lattice, widest, floor), fits
+
+    # the fewest widening steps that fit, found by doubling and then halving the interval
+    # (a 4,096-spike star needs 20 steps, which tried one by one took 9 s)
+    found, fits = attempt(0)
+    if not fits:
+        low, high = 0, 1                                # low does not fit
+        while True:
+            best, fits = attempt(high)
+            if fits or high >= 200:
                 break
-        floor *= 1.15
-    return lattice, coarsest, floor
+            low, high = high, min(2 * high, 200)
+        while high - low > 1:
+            middle = (low + high) // 2
+            candidate, fits = attempt(middle)
+            if fits:
+                high, best = middle, candidate
+            else:
+                low = middle
+        found = best
+    lattice, widest, floor = found
+    return lattice, widest, floor
 
 
 def _cone_samples(prims) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -108,3 +108,21 @@ def test_a_graded_lattice_welds_a_closed_sphere_with_its_fine_cells_where_asked(
     bulk = (np.abs(centres[:, 0]) > 0.6) & (np.abs(centres[:, 2]) > 0.6) & (centres[:, 1] < 0.4)
     assert edges[top].max() < 0.035
     assert np.median(edges[bulk]) > 2.0 * np.median(edges[top])
+
+
+def test_the_least_need_over_intervals_is_what_painting_them_one_by_one_gives():
+    """_least_over_intervals splits each interval into aligned power-of-two blocks (a
+    4,096-spike star has 260,000 of them); it must give exactly the painted minimum."""
+    from bestiary.geometry.implicit import _least_over_intervals
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        n, count = int(rng.integers(1, 300)), int(rng.integers(0, 60))
+        first = rng.integers(0, n + 1, count)
+        last = np.minimum(first + rng.integers(0, n, count), n)
+        values = rng.random(count)
+        painted = np.full(n, 2.0)
+        for a, b, v in zip(first, last, values, strict=True):
+            painted[a:b] = np.minimum(painted[a:b], v)
+        np.testing.assert_array_equal(_least_over_intervals(n, first, last, values, 2.0),
+                                      painted)

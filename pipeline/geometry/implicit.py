@@ -55,6 +55,13 @@ class Lattice:
         return np.stack([np.searchsorted(axis, points[:, a], side="right") - 1
                          for a, axis in enumerate(self.axes)], axis=1)
 
+    def cell_widths(self, points: np.ndarray) -> np.ndarray:
+        """(p, 3) metres: the widths along each axis of the cell holding each point (p, 3),
+        the nearest cell for a point off the lattice."""
+        return np.stack([np.diff(axis)[np.clip(np.searchsorted(axis, points[:, a]) - 1, 0,
+                                               len(axis) - 2)]
+                         for a, axis in enumerate(self.axes)], axis=1)
+
     def positions(self, index_coords: np.ndarray) -> np.ndarray:
         """(v, 3) metres of (v, 3) fractional lattice indices, linear within each cell."""
         if self.spacing:

@@ -184,11 +184,8 @@ def _cone_samples(prims) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
 def _triangles_estimate(lattice: Lattice, centres: np.ndarray, shares: np.ndarray) -> float:
     """About how many triangles marching cubes makes: 2.2 per cell of surface, each sample
     sphere's share of area (s,) over the cells at its centre (s, 3)."""
-    area = np.ones(len(centres))
-    for a, axis in enumerate(lattice.axes):
-        cell = np.clip(np.searchsorted(axis, centres[:, a]) - 1, 0, len(axis) - 2)
-        area *= axis[cell + 1] - axis[cell]
-    return float(np.sum(2.2 * shares / area ** (2.0 / 3.0)))
+    volume = lattice.cell_widths(centres).prod(axis=1)
+    return float(np.sum(2.2 * shares / volume ** (2.0 / 3.0)))
 
 
 def implicit_skin(skeleton: Skeleton, params: SkinParams, *, marching_cubes
@@ -253,11 +250,7 @@ def _chord_loss(lattice: Lattice, centres: np.ndarray, radii: np.ndarray) -> np.
     w^2 / 12 r, with w the lattice's cell there. On the graded lattice a thin part has only
     about 1.5 cells per radius (4 % of its volume lost); the cones grow by this much so the
     skin keeps the skeleton's volume. The uniform lattice is left as it always was."""
-    width = np.ones(len(centres))
-    for a, axis in enumerate(lattice.axes):
-        cell = np.clip(np.searchsorted(axis, centres[:, a]) - 1, 0, len(axis) - 2)
-        width *= axis[cell + 1] - axis[cell]
-    width = width ** (1.0 / 3.0)
+    width = lattice.cell_widths(centres).prod(axis=1) ** (1.0 / 3.0)
     return width ** 2 / (12.0 * np.maximum(radii, 1e-9))
 
 

@@ -98,9 +98,7 @@ def test_a_graded_lattice_gives_each_part_cells_of_its_own_radius():
     centres, radii, gaps, _ = _cone_samples(primitives_of(skeleton))
     need = np.minimum(np.minimum(radii / 1.5, 0.5 * gaps), widest)
     assert floor == need.min()                          # no cell had to be widened
-    for a, axis in enumerate(lattice.axes):
-        cell = np.searchsorted(axis, centres[:, a]) - 1
-        assert np.all(axis[cell + 1] - axis[cell] <= need * (1 + 1e-9))
+    assert np.all(lattice.cell_widths(centres) <= need[:, None] * (1 + 1e-9))
     assert lattice.finest == pytest.approx(skeleton.radii.min() / 1.5, rel=0.01)
     assert lattice.coarsest > 1.6 * lattice.finest
 

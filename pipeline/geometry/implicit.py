@@ -117,12 +117,30 @@ def graded_lattice(lo: np.ndarray, hi: np.ndarray, centres: np.ndarray, reach: n
     return Lattice(axes=tuple(axes), origin=np.array([axis[0] for axis in axes]))
 
 
+@dataclass(frozen=True, eq=False)
+class _WidthProfile:
+    """The widest cell allowed along one axis, sampled: coordinates t (n,) metres, increasing,
+    and the width allowed at each (n,) metres; called at x it interpolates."""
+
+    t: np.ndarray
+    widths: np.ndarray
+
+    def __call__(self, x: float) -> float:
+        return float(np.interp(x, self.t, self.widths))
+
+    def narrowest(self, x0: float, x1: float, initial: float) -> float:
+        """The least sampled width in [x0, x1], or `initial` if it is less."""
+        inside = self.widths[np.searchsorted(self.t, x0, side="left"):
+                             np.searchsorted(self.t, x1, side="right")]
+        return float(inside.min(initial=initial))
+
+
 def _width_profile(lo: float, hi: float, centres: np.ndarray, reach: np.ndarray,
-                   widths: np.ndarray, coarsest: float, grading: float):
-    """need(t) -> the widest cell allowed at coordinate t (metres) along one axis: the least
-    width of the intervals centres +- reach covering t, `coarsest` elsewhere, made
-    `grading`-Lipschitz (a lower envelope of cones: cells grow at most that fraction of their
-    distance away from a fine one). Sampled at a quarter of the finest width."""
+                   widths: np.ndarray, coarsest: float, grading: float) -> _WidthProfile:
+    """The widest cell allowed at each coordinate along one axis: the least width of the
+    intervals centres +- reach covering it, `coarsest` elsewhere, made `grading`-Lipschitz
+    (a lower envelope of cones: cells grow at most that fraction of their distance away from
+    a fine one). Sampled at a quarter of the finest width."""
     step = 0.25 * float(widths.min(initial=coarsest))
     t0 = lo - 3.0 * coarsest
     t = t0 + step * np.arange(int(np.ceil((hi - lo + 6.0 * coarsest) / step)) + 1)
@@ -131,13 +149,7 @@ def _width_profile(lo: float, hi: float, centres: np.ndarray, reach: np.ndarray,
     need = _least_over_intervals(len(t), first, last, widths, coarsest)
     ahead = np.minimum.accumulate(need - grading * t) + grading * t
     behind = (np.minimum.accumulate((need + grading * t)[::-1]) - grading * t[::-1])[::-1]
-    need = np.minimum(ahead, behind)
-
-    def at(x: float) -> float:
-        return float(np.interp(x, t, need))
-
-    at.samples = (t, need)
-    return at
+    return _WidthProfile(t, np.minimum(ahead, behind))
 
 
 def _least_over_intervals(n: int, first: np.ndarray, last: np.ndarray, values: np.ndarray,
@@ -166,7 +178,7 @@ def _least_over_intervals(n: int, first: np.ndarray, last: np.ndarray, values: n
     return least
 
 
-def _march(need, start: float, stop: float) -> np.ndarray:
+def _march(need: _WidthProfile, start: float, stop: float) -> np.ndarray:
     """Coordinates from `start` until two cells past `stop`, each cell as wide as `need`
     allows anywhere within it."""
     coords = [start]
@@ -175,13 +187,11 @@ def _march(need, start: float, stop: float) -> np.ndarray:
     return np.array(coords)
 
 
-def _cell_width(need, x: float, width: float, span: float = 1.0) -> float:
+def _cell_width(need: _WidthProfile, x: float, width: float, span: float = 1.0) -> float:
     """The widest cell from x that `need` allows over the `span` of it that lies ahead of x
     (a half, for the cell centred on x = 0)."""
-    t, widths = need.samples
     for _ in range(3):                      # the narrowest need within the cell
-        inside = (t >= x) & (t <= x + span * width)
-        width = min(width, float(widths[inside].min(initial=width)), need(x + span * width))
+        width = min(width, need.narrowest(x, x + span * width, width), need(x + span * width))
     return width
 
 

@@ -11,8 +11,9 @@ STAMP := $(VENV)/.installed
 OUT ?= out
 JOBS ?= 2
 PYTEST_ARGS ?=
-# pytest-xdist workers for `make test`; each test file runs whole on one of them
-TEST_JOBS ?= 2
+# pytest-xdist workers for `make test`; each test file runs whole on one of them. Three on
+# two cores: a fifth of the suite waits on worker processes and files (296 s against 320-346 s)
+TEST_JOBS ?= 3
 
 help: ## list the targets
 	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'

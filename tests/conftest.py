@@ -121,9 +121,11 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 # The files that take longest (a minute or more of CPU each, `pytest --durations=0`) go to
 # the workers first: with --dist loadfile a long file handed out last leaves one core idle
 # while it runs alone.
-LONGEST_FIRST = ("test_executor.py", "test_interop.py", "test_mesh.py", "test_animate.py",
-                 "test_world_publish.py", "test_install.py", "test_cli.py",
-                 "test_dask_cluster.py", "test_conventions.py", "test_decimation.py")
+LONGEST_FIRST = ("test_mesh.py", "test_executor.py", "test_animate.py", "test_interop.py",
+                 "test_world_publish.py", "test_install.py", "test_validation.py",
+                 "test_conventions.py", "test_cli.py", "test_hostile_input.py",
+                 "test_decimation.py", "test_surface.py", "test_dask_cluster.py",
+                 "test_anatomy.py")
 
 
 def pytest_collection_modifyitems(config, items):

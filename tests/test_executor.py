@@ -162,7 +162,8 @@ def test_a_build_that_keeps_crashing_is_reported_and_the_rest_stay_cached(tmp_pa
                                    if line.startswith("[") and "validate" not in line)
 
 
-# the timeouts need builds far shorter than them: skeleton-only ones take well under 1 s
+# the timeouts need builds far shorter than them: skeleton-only ones take well under 1 s,
+# and 5 s leaves room for a worker's start on a loaded machine (three test workers, 2 cores)
 QUICK = DATA / "configs" / "valid" / "skeleton_only.toml"
 
 
@@ -171,7 +172,7 @@ def test_a_build_that_runs_over_its_timeout_is_stopped_and_reported(tmp_path, ki
     started = time.perf_counter()
     outcomes = list(run_builds(genomes(), load_pipeline_config(QUICK), tmp_path / "out",
                                tmp_path / "cache", ExecutorSpec(kind, jobs=2, retries=0,
-                                                                timeout=2.5),
+                                                                timeout=5.0),
                                build=partial(hang, "snake")))     # snake takes an hour
     by_name = {o.name: o for o in outcomes}
     assert "timeout" in by_name["snake"].error and by_name["snake"].asset is None
@@ -180,10 +181,10 @@ def test_a_build_that_runs_over_its_timeout_is_stopped_and_reported(tmp_path, ki
 
 
 def test_an_inline_build_with_a_timeout_runs_in_a_worker_process(tmp_path):
-    spec = choose(None, 1, None, retries=0, timeout=2.0)
+    spec = choose(None, 1, None, retries=0, timeout=5.0)
     assert spec.kind == "processes" and spec.jobs == 1
     [outcome] = run_builds([genomes()[1]], load_pipeline_config(QUICK), tmp_path, None,
-                           ExecutorSpec("inline", retries=0, timeout=2.0),
+                           ExecutorSpec("inline", retries=0, timeout=5.0),
                            build=partial(hang, "snake"))
     assert "timeout" in outcome.error       # and this process is still here to see it
 

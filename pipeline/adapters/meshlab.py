@@ -106,10 +106,10 @@ def decimate_with_meshset(points: np.ndarray, triangles: np.ndarray, target_face
         ms = _meshset_selecting(points, triangles, ~np.asarray(locked, dtype=bool), stage,
                                 weights)
         options = {"selected": True}
-    if weights is not None:
-        options["qualityweight"] = True
-    if preserve_boundary:
-        options |= {"preserveboundary": True, "boundaryweight": 1.0}
+    # said on every call: MeshLab keeps a filter's last `qualityweight` for the next call
+    # that leaves it out, so one weighted collapse would weigh every later one in the process
+    options |= {"qualityweight": weights is not None, "preserveboundary": preserve_boundary,
+                "boundaryweight": 1.0}
     ms.meshing_decimation_quadric_edge_collapse(
         targetfacenum=int(target_faces), qualitythr=0.5, preservenormal=preserve_normals,
         preservetopology=True, optimalplacement=True, planarquadric=True, autoclean=True,

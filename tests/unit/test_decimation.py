@@ -271,3 +271,17 @@ def test_a_graded_skin_below_the_fast_collapse_is_collapsed_unchecked_first(monk
     p, t = art["mesh"].points, art["mesh"].triangles()
     assert len(t) == 12000
     assert len(self_intersecting_faces(p, t)) == 0 and len(fan_folds(p, t)) == 0
+
+
+def test_a_weighted_collapse_leaves_the_next_unweighted_one_as_it_was():
+    """MeshLab keeps a filter's last `qualityweight` for the next call that leaves it out
+    (in any MeshSet of the process), so after one head-weighted collapse (mesh.head_weight)
+    every later collapse in that worker weighed its vertices too: a warm worker's skins
+    differed from a fresh process's, and the sweep's union missed its budget (18,174 of
+    12,000 triangles). Every collapse now says whether it is weighted."""
+    points, tris = icosphere(4)                          # 5120 triangles
+    points = points * (1.0 + 0.1 * np.random.default_rng(0).random((len(points), 1)))
+    before = meshlab.decimate(points, tris, 1500)
+    meshlab.decimate(points, tris, 1500, weights=np.where(points[:, 0] > 0, 3.0, 1.0))
+    after = meshlab.decimate(points, tris, 1500)
+    assert np.array_equal(before[0], after[0]) and np.array_equal(before[1], after[1])

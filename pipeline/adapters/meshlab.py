@@ -82,7 +82,8 @@ def decimate(points: np.ndarray, triangles: np.ndarray, target_faces: int, *,
     well-shaped triangles; `preserve_normals` refuses collapses that flip a face,
     `preserve_boundary` keeps open edges where they are. Unused vertices are dropped.
     `weights` (n,) >= 1 per vertex amplify the collapse's error there (MeshLab's weighted
-    simplification): a region weighted 4 keeps about twice the triangles per area."""
+    simplification). MeshLab maps them from their own range onto its weight factor (100):
+    only their order counts, so a region weighted 2 and one weighted 8 fare alike."""
     if len(triangles) <= target_faces:
         return np.array(points, dtype=np.float64), np.array(triangles, dtype=np.int64)
     p, t, _ = decimate_with_meshset(points, triangles, target_faces, stage=stage,

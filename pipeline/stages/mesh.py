@@ -38,7 +38,7 @@ class MeshConfig:
     lattice: str = "graded"          # implicit sdf: graded (cells follow each part) | uniform
     grid_spacing: float = 0.0        # metres; 0 = automatic (see lattice); > 0 = uniform
     cells_per_radius: float = 1.5    # lattice cells per joint radius when spacing is auto
-    head_weight: float = 1.0         # implicit: decimation weight on the head (> 1: more)
+    head_weight: float = 3.0         # implicit: > 1 weights the collapse to keep the head
     max_grid_points: int = 48_000_000  # cap on evaluated lattice points (memory bound)
     metaball_spread: float = 0.0     # metres; 0 = the median joint radius
     triangle_budget: int = 12_000    # implicit: decimate above 1.25 x this

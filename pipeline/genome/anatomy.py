@@ -11,7 +11,8 @@ drawn from an archetype (`bestiary random`, configs/prior.toml) carries them:
   with a thick thigh narrowing to the knee, the hock a landmark above a thin metatarsus;
 - `neck_radius` and `tail_radius` (where they leave the body; both taper along their length
   to the head and to a tip), `head_radius` and `muzzle` (the snout's reach, in head radii),
-  `ears` (none, pointed or round: a mirrored pair on the cranium).
+  `ears` (none, pointed or round: a mirrored pair on the cranium; a head with ears also gets
+  a brow ridge over each eye, BROW).
 Every length is in sections (`section_length * scale` metres).
 """
 
@@ -25,6 +26,11 @@ ANATOMY_KEYS = ("body_radii", "leg_length", "leg_radius", "leg_taper", "neck_rad
 # base, tip radius), all in head radii: the base half sunk into the cranium behind the eyes
 EARS = {"pointed": ((0.5, 0.72, -0.3), 0.3, (0.12, 0.62, -0.12), 0.09),
         "round": ((0.6, 0.68, -0.28), 0.3, (0.1, 0.2, -0.05), 0.22)}
+# a brow over each eye, for the heads with ears: (centre from the head's centre, radius), in
+# head radii. It lies 29 degrees above the eyes' line of sight (eyes.EYE_DIRECTION), clear
+# of the ray that places an eye, and its 21 degrees overhang the eyeball's top: a hooded
+# socket, not a ball on the skin
+BROW = ((0.30, 0.70, 0.37), 0.30)
 LEG_HEIGHT = {"mammal": 6.0, "insect": 4.0, "reptile": 2.6}   # default spine heights
 # the share of a leg's drop (hip to sole) each segment takes: femur, tibia, metatarsus
 LEG_SHARES = (0.38, 0.42, 0.20)

@@ -77,10 +77,12 @@ class Chains:
     end (b, 3), radius at either end (b,), the chain it belongs to (b,), its phase and
     arc length at its start (b,); per chain: kind index, total arc length, parent chain
     (-1 for the root's), and the first bone's length and end radius (where it leaves its
-    parent)."""
+    parent); prev and next link a bone to its neighbours in its chain."""
 
     start: np.ndarray
     end: np.ndarray
+    prev: np.ndarray        # (b,) int: the chain's bone before b (-1 at a chain's start)
+    next: np.ndarray        # (b,) int: its only bone after b (-1 at a tip or a fork)
     r_start: np.ndarray
     r_end: np.ndarray
     dorsal_start: np.ndarray
@@ -138,12 +140,30 @@ def skeleton_chains(skeleton) -> Chains:
     leave_arc[~np.isfinite(leave_arc)] = 0.0
     dorsal = _dorsal_directions(skeleton)
     first = np.array([chain_of[par[b]] != chains[b] for b in range(len(bones))])
-    return Chains(start=pos[par], end=pos[bones], r_start=radii[par], r_end=radii[bones],
+    prev, after = _neighbours(bones, par, chains)
+    return Chains(start=pos[par], end=pos[bones], prev=prev, next=after,
+                  r_start=radii[par], r_end=radii[bones],
                   dorsal_start=dorsal[par], dorsal_end=dorsal[bones], chain=chains,
                   phase0=np.where(first, 0.0, phase[par]), arc0=np.where(first, 0.0, arc[par]),
                   kind=np.asarray(chain_kind), length=np.maximum(total, 1e-9),
                   parent=np.asarray(chain_parent), leave_arc=leave_arc,
                   leave_radius=np.maximum(leave_radius, 1e-6))
+
+
+def _neighbours(bones: np.ndarray, par: np.ndarray, chains: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(prev, next) (b,) of bones (b,) (child joints) with parent joints par (b,) in chains
+    (b,): the bone before each in its chain and the only one after it (-1 for none, or for
+    a fork into several)."""
+    by_child = {int(j): b for b, j in enumerate(bones)}
+    prev = np.array([by_child.get(int(p), -1) for p in par], dtype=np.int64)
+    prev = np.where((prev >= 0) & (chains[np.maximum(prev, 0)] == chains), prev, -1)
+    after = np.full(len(bones), -1, dtype=np.int64)
+    count = np.zeros(len(bones), dtype=np.int64)
+    for b in np.flatnonzero(prev >= 0):
+        after[prev[b]] = b
+        count[prev[b]] += 1
+    return prev, np.where(count == 1, after, -1)
 
 
 def _phase_along(length, r0, r1, t):
@@ -184,17 +204,16 @@ def _dorsal_directions(skeleton) -> np.ndarray:
     return want / np.maximum(np.linalg.norm(want, axis=1, keepdims=True), 1e-12)
 
 
-def _frame_on(points: np.ndarray, chains: Chains, bones: np.ndarray, radius_scale: float,
-              ) -> Frame:
-    """The Frame of each point (k, 3) on bone `bones` (k,) of `chains`."""
+def _phase_on(points: np.ndarray, chains: Chains, bones: np.ndarray):
+    """(phase (k,) in unscaled widths, arc (k,) metres, reach (k,) along the bone in its
+    lengths, unclamped; distance (k,) metres from the bone's segment) of points (k, 3) on
+    bones (k,)."""
     a, b = chains.start[bones], chains.end[bones]
     axis = b - a
     length = np.linalg.norm(axis, axis=1)
-    unit = axis / np.maximum(length, 1e-12)[:, None]
-    reach = np.einsum("ij,ij->i", points - a, unit) / np.maximum(length, 1e-12)
+    reach = np.einsum("ij,ij->i", points - a, axis) / np.maximum(length * length, 1e-24)
     t = np.clip(reach, 0.0, 1.0)
     r0, r1 = chains.r_start[bones], chains.r_end[bones]
-    chain = chains.chain[bones]
     # past either end of the bone the phase runs on at the end's rate, so the skin behind
     # a pelvis or beyond a chest (and a limb's points projected onto its parent chain)
     # does not all share one phase
@@ -202,6 +221,46 @@ def _frame_on(points: np.ndarray, chains: Chains, bones: np.ndarray, radius_scal
                       np.where(reach > 1, (reach - 1) * length / np.maximum(r1, 1e-6), 0.0))
     phase = chains.phase0[bones] + _phase_along(length, r0, r1, t) + beyond
     arc = chains.arc0[bones] + t * length
+    distance = np.linalg.norm(points - (a + t[:, None] * axis), axis=1)
+    return phase, arc, reach, distance
+
+
+def _joint_phase(points: np.ndarray, chains: Chains, bones: np.ndarray):
+    """(phase (k,), arc (k,)) of points (k, 3) nearest bones (k,), continuous across the
+    joints inside a chain. At a bent joint (a knee, a hock) the skin on either side of the
+    bisecting plane projects onto two bones whose phases there differ by up to
+    2 sin(bend / 2) widths, so stripes broke into chevrons; near the plane the two bones'
+    phases are blended, half and half on it, each alone half a width off it."""
+    phase, arc, reach, distance = _phase_on(points, chains, bones)
+    other = np.where(reach < 0.5, chains.prev[bones], chains.next[bones])
+    rows = np.flatnonzero(other >= 0)
+    if len(rows):
+        o_phase, o_arc, _, o_distance = _phase_on(points[rows], chains, other[rows])
+        width = np.maximum(np.minimum(chains.r_start[bones[rows]], chains.r_end[bones[rows]]),
+                           1e-6)
+        w = 0.5 * _smooth_step(np.clip(1.0 - (o_distance - distance[rows]) / (0.5 * width),
+                                      0.0, 1.0))
+        phase[rows] += w * (o_phase - phase[rows])
+        arc[rows] += w * (o_arc - arc[rows])
+    return phase, arc
+
+
+def _smooth_step(x: np.ndarray) -> np.ndarray:
+    """Hermite 3x^2 - 2x^3 of x in [0, 1]."""
+    return x * x * (3 - 2 * x)
+
+
+def _frame_on(points: np.ndarray, chains: Chains, bones: np.ndarray, radius_scale: float,
+              ) -> Frame:
+    """The Frame of each point (k, 3) on bone `bones` (k,) of `chains`."""
+    a, b = chains.start[bones], chains.end[bones]
+    axis = b - a
+    length = np.linalg.norm(axis, axis=1)
+    unit = axis / np.maximum(length, 1e-12)[:, None]
+    t = np.clip(np.einsum("ij,ij->i", points - a, unit) / np.maximum(length, 1e-12), 0.0, 1.0)
+    r0, r1 = chains.r_start[bones], chains.r_end[bones]
+    chain = chains.chain[bones]
+    phase, arc = _joint_phase(points, chains, bones)
     radial = points - (a + t[:, None] * axis)
     radial -= np.einsum("ij,ij->i", radial, unit)[:, None] * unit
     radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-12)

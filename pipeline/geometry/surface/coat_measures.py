@@ -11,6 +11,7 @@ import numpy as np
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 JUMP = 0.15          # a colour jump: any channel differing by more, across an edge
+LOOKUP_REACH = 0.7   # texels from a face's centre to its three gradient lookups
 
 
 def sample(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -108,15 +109,19 @@ def countershading(points, triangles, uv_values, uv_index, image, frames) -> dic
                                                 max(dark_back, 1e-9), 3)}
 
 
-def gradients(points, triangles, uv_values, uv_index, image) -> np.ndarray:
+def gradients(points, triangles, uv_values, uv_index, image, reach_texels: float = LOOKUP_REACH
+              ) -> np.ndarray:
     """(t, 3) the gradient of the map's luminance over each face (per metre, in the face's
-    plane), from three lookups inside it."""
+    plane), from three bilinear lookups `reach_texels` from its centre."""
     corners = points[triangles]
     uv = uv_values[uv_index]
     centre_uv = uv.mean(axis=1, keepdims=True)
-    # lookups about two texels apart, so a face larger than a stripe does not alias it
+    # the plane through three lookups is the gradient only while they lie well within a
+    # period: at 2 texels out (3.5 apart) stripes of 6 - 8 texels, a thin leg's, read as
+    # running round it (tests/unit/test_coat_measures.py); at 0.7 the bilinear map's own
+    # slope is read, right down to 4-texel periods
     reach = np.linalg.norm(uv - centre_uv, axis=2).max(axis=1)
-    shrink = np.clip(2.0 / image.shape[0] / np.maximum(reach, 1e-12), 0.0, 0.6)[:, None, None]
+    shrink = np.clip(reach_texels / image.shape[0] / np.maximum(reach, 1e-12), 0.0, 0.6)[:, None, None]
     inner = centre_uv + shrink * (uv - centre_uv)
     luma = sample(image, inner.reshape(-1, 2)).reshape(-1, 3, image.shape[2]) @ LUMA
     centre = corners.mean(axis=1, keepdims=True)
@@ -175,7 +180,7 @@ def feature_sizes(points, triangles, uv_values, uv_index, image, frames) -> dict
     spread over its mean gradient, metres: a stripe's or spot's width, roughly) over its
     mean local width; their spread (largest over smallest) and their median."""
     f = _face_frames(frames, triangles)
-    g = np.linalg.norm(gradients(points, triangles, uv_values, uv_index, image), axis=1)
+    g = np.linalg.norm(gradients(points, triangles, uv_values, uv_index, image, 2.0), axis=1)
     luma = sample(image, uv_values[uv_index].mean(axis=1)) @ LUMA
     ratios = []
     pure = (f["blend"] < 0.05) | (f["blend"] > 0.95)

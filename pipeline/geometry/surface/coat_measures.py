@@ -121,7 +121,8 @@ def gradients(points, triangles, uv_values, uv_index, image, reach_texels: float
     # running round it (tests/unit/test_coat_measures.py); at 0.7 the bilinear map's own
     # slope is read, right down to 4-texel periods
     reach = np.linalg.norm(uv - centre_uv, axis=2).max(axis=1)
-    shrink = np.clip(reach_texels / image.shape[0] / np.maximum(reach, 1e-12), 0.0, 0.6)[:, None, None]
+    shrink = np.clip(reach_texels / image.shape[0] / np.maximum(reach, 1e-12), 0.0, 0.6)
+    shrink = shrink[:, None, None]
     inner = centre_uv + shrink * (uv - centre_uv)
     luma = sample(image, inner.reshape(-1, 2)).reshape(-1, 3, image.shape[2]) @ LUMA
     centre = corners.mean(axis=1, keepdims=True)

@@ -85,19 +85,21 @@ def tiger(pattern, frame, noises) -> np.ndarray:
         smooth(0.85, 0.6, frame.along)
     half = half * np.where(fork > 0.02, 0.75, 1.0)
     # a stroke thinner than a texel would break into dots (a leg's stripes narrowing to
-    # its foot, a taper's tip): it is drawn a texel wide and fades instead
-    thinnest = _texel_half(pattern, f, frame.width)
+    # its foot, a taper's tip): it is drawn 1.5 texels wide, so every texel grid hits it,
+    # and fades instead
+    thinnest = _thinnest_half(pattern, f, frame.width)
     drawn = np.maximum(half, thinnest)
     value = smooth(drawn + 0.03, drawn - 0.03, distance) * np.clip(half / thinnest, 0, 1)
     return np.maximum(value, tail * smooth(0.9, 0.96, frame.along))
 
 
-def _texel_half(pattern, per_width: np.ndarray, width: np.ndarray) -> np.ndarray:
-    """(n,) half a texel of the map, in stripe periods (per_width (n,) stripes a local
-    width (n,) metres); 1e-6 when the texel is unknown."""
+def _thinnest_half(pattern, per_width: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """(n,) 0.75 texels of the map (the half width of a 1.5-texel stroke), in stripe
+    periods (per_width (n,) stripes a local width (n,) metres); 1e-6 when the texel is
+    unknown."""
     if pattern.texel <= 0:
         return np.full(len(width), 1e-6)
-    return np.maximum(0.5 * pattern.texel * per_width / np.maximum(width, 1e-9), 1e-6)
+    return np.maximum(0.75 * pattern.texel * per_width / np.maximum(width, 1e-9), 1e-6)
 
 
 def zebra(pattern, frame, noises) -> np.ndarray:

@@ -1,0 +1,91 @@
+"""The body frame's phase across bent joints, and the coat measures' gradients on stripes
+only a few texels apart (issue 43: stripes across a leg's length)."""
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from bestiary.geometry.surface.body_frame import body_frames
+from bestiary.geometry.surface.coat_measures import gradients
+
+
+def _bent_leg(bend_degrees: float):
+    """A trunk joint and a leg of two 0.4 m bones, the knee bent by `bend_degrees` in the
+    y-z plane; radii 0.1 m (trunk) and 0.05 m (leg)."""
+    bend = np.radians(bend_degrees)
+    hip = np.array([0.0, 1.0, 0.0])
+    knee = hip + [0.0, -0.4, 0.0]
+    ankle = knee + 0.4 * np.array([0.0, -np.cos(bend), np.sin(bend)])
+    return SimpleNamespace(positions=np.array([[0.0, 1.2, 0.0], hip, knee, ankle]),
+                           parents=np.array([-1, 0, 1, 2]),
+                           roles=(("spine",), ("leg",), ("leg",), ("foot",)),
+                           radii=np.array([0.1, 0.05, 0.05, 0.05]))
+
+
+def test_when_a_knee_bends_then_the_phase_round_its_outer_side_has_no_jump():
+    """Round the outside of a knee bent 70 degrees, the skin switches from the thigh's
+    bone to the shin's at the bisecting plane; their phases there differed by about
+    2 sin(35 deg) = 1.15 widths, which broke a leg's stripes into chevrons."""
+    skeleton = _bent_leg(70.0)
+    knee = skeleton.positions[2]
+    # an arc 0.05 m from the knee round its outer (back, -z) side, from square to the thigh
+    # (and a little above) to square to the shin (and a little below)
+    angles = np.radians(np.linspace(20.0, -90.0, 400))
+    points = knee + 0.05 * np.stack([np.zeros_like(angles), np.sin(angles),
+                                     -np.cos(angles)], 1)
+    own = body_frames(points, skeleton).own
+    steps = np.abs(np.diff(own.phase))
+    assert own.phase[-1] > own.phase[0]
+    assert steps.max() < 0.05, f"a jump of {steps.max():.2f} widths in the phase"
+
+
+def test_when_stripes_are_six_texels_apart_then_each_faces_gradient_reads_them_across():
+    """Stripes of a 6-texel period at 29 degrees to the texel grid, over faces 12 texels
+    across (a thin leg on a many-limbed plan's atlas): lookups 2 texels from a face's
+    centre span more than half a period, and their plane tilts off the stripes' normal by
+    19 degrees (the median face); the measure's gradients must lie along it."""
+    res, period, cell, theta = 256, 6.0, 12, 0.5
+    ticks = np.arange(0, res + 1, cell, dtype=np.float64)
+    gx, gy = np.meshgrid(ticks, ticks)
+    uv_px = np.stack([gx.ravel(), gy.ravel()], 1)
+    n = len(ticks)
+    quads = np.array([[r * n + c, r * n + c + 1, (r + 1) * n + c + 1, (r + 1) * n + c]
+                      for r in range(n - 1) for c in range(n - 1)])
+    # alternate the diagonal, so no one triangle shape dominates
+    flip = (np.arange(len(quads)) % 2).astype(bool)[:, None]
+    tris = np.concatenate([np.where(flip, quads[:, [0, 1, 2]], quads[:, [0, 1, 3]]),
+                           np.where(flip, quads[:, [0, 2, 3]], quads[:, [1, 2, 3]])])
+    points = np.concatenate([uv_px * 0.01, np.zeros((len(uv_px), 1))], 1)   # a texel: 1 cm
+    col, row = np.meshgrid(np.arange(res) + 0.5, np.arange(res) + 0.5)
+    across = np.array([np.cos(theta), np.sin(theta)])                # in texels, v up
+    luma = 0.5 + 0.4 * np.cos(2 * np.pi * (col * across[0] + (res - row) * across[1]) / period)
+    image = np.repeat(luma[:, :, None], 3, axis=2)
+    g = gradients(points, tris, uv_px / res, tris, image)[:, :2]
+    size = np.linalg.norm(g, axis=1)
+    strong = g[size >= np.median(size)]
+    off = np.degrees(np.arccos(np.clip(np.abs(strong @ across) / np.linalg.norm(strong, axis=1),
+                                       0, 1)))
+    assert np.median(off) < 8.0, f"median face {np.median(off):.1f} deg off the stripes' normal"
+
+
+def test_when_a_tiger_leg_stripe_narrows_under_a_texel_then_it_fades_not_breaks_into_dots():
+    """Towards the foot a leg's stripes narrow to nothing; narrower than a texel, whether a
+    stroke showed at all depended on where the texel centres fell (rows of dots). Read a
+    texel apart across the strokes, every grid offset must see about the same peak."""
+    from bestiary.geometry.surface.body_frame import KINDS, Frame
+    from bestiary.geometry.surface.looks import tiger
+    from bestiary.geometry.surface.patterns import Pattern
+
+    width, texel = 0.1, 0.01       # a 10 cm leg, a 1 cm texel: stripes at the 6-texel floor
+    pattern = Pattern("tiger", np.random.default_rng(3), 0.2, texel=texel)
+    peaks = []
+    for offset in np.linspace(0.0, 1.0, 8, endpoint=False):
+        s = (np.arange(400) + offset) * texel          # metres along the leg
+        n = len(s)
+        kind = np.zeros((n, len(KINDS)))
+        kind[:, KINDS.index("limb")] = 1.0
+        frame = Frame(phase=s / width, around=np.full(n, 0.5), width=np.full(n, width),
+                      along=np.full(n, 0.85), joint=np.full(n, 1.0), kind=kind)
+        peaks.append(tiger(pattern, frame, np.zeros((n, 2))).max())
+    assert max(peaks) > 0.05, "the strokes vanished"
+    assert max(peaks) - min(peaks) < 0.25 * max(peaks), f"peaks {np.round(peaks, 2)}"

@@ -421,3 +421,46 @@ def test_when_a_mammal_has_ears_then_they_stand_on_the_cranium_and_the_eyes_stil
     forward = head_frame(skeleton, head)[0]
     along = skeleton.positions[snout] - skeleton.positions[head]
     assert forward @ (along / np.linalg.norm(along)) > 0.999      # the ears do not tilt it
+
+
+@pytest.mark.parametrize("archetype", ["cat", "dog", "deer", "bear"])
+def test_a_head_with_ears_has_a_brow_that_hoods_its_eyes_and_leaves_their_sight_clear(
+        archetype):
+    """Issue 41: eyes sat on the skin as balls, with no brow and no socket. A mammal's head
+    gets a brow ridge over each eye: its sphere overlaps the top of the eyeball (the skin
+    hoods it) and keeps off the eye's line of sight, along which eyes.place_eyes sets the
+    eye on the skin (a brow on that ray would push the eye out onto the ridge)."""
+    from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.geometry.eyes import EYE_DIRECTION, SHOWS, head_frame
+    from bestiary.stages.eyes import EyesConfig
+
+    eared = 0
+    for k in range(3):
+        doc = random_plan(np.random.default_rng(k), f"{archetype}{k}", load_prior(),
+                          archetype=archetype)
+        if doc.get("ears", "none") == "none":
+            continue
+        eared += 1
+        skeleton = _skeleton(doc)
+        names = list(skeleton.names)
+        head = names.index("head1")
+        centre, radius = skeleton.positions[head], float(skeleton.radii[head])
+        forward, up, left = head_frame(skeleton, head)
+        eye_radius = EyesConfig().size * radius
+        for side, sign in (("L", 1.0), ("R", -1.0)):
+            brow = names.index(f"brow1_{side}")
+            assert "head" in skeleton.roles[brow]
+            a, b, c = EYE_DIRECTION
+            gaze = a * forward + b * up + sign * c * left
+            gaze /= np.linalg.norm(gaze)
+            eye = centre + gaze * (radius - (1.0 - SHOWS) * eye_radius)
+            to_brow = skeleton.positions[brow] - centre
+            # the line of sight (out to the eye's front) passes outside the brow's sphere
+            along = np.clip(to_brow @ gaze, 0.0, radius + SHOWS * eye_radius)
+            miss = np.linalg.norm(to_brow - along * gaze)
+            assert miss > skeleton.radii[brow], (doc["name"], side)
+            # and the brow reaches over the eyeball
+            gap = np.linalg.norm(skeleton.positions[brow] - eye)
+            assert gap < skeleton.radii[brow] + eye_radius, (doc["name"], side)
+            assert skeleton.positions[brow][1] > eye[1]             # above it
+    assert eared

@@ -494,6 +494,9 @@ RECOGNISABLE = {
     "giraffe": lambda c: c["chestnut"] > 0.3 and c["pale"] > 0.25,
     "hippo": lambda c: c["saturation"] < 0.3 and c["value"] < 0.55
     and c["orange"] + c["golden"] == 0,
+    # a plain brown coat: no black marks, no tiger orange, no leopard gold
+    "fur": lambda c: c["dark"] < 0.05 and 0.3 < c["saturation"] < 0.75 and c["value"] < 0.7
+    and c["orange"] + c["golden"] < 0.1,
 }
 
 

@@ -140,7 +140,7 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
         return dict(zip(looks, pool.map(finish, maps), strict=True))
 
 
-FUR = ("tiger", "zebra", "leopard", "giraffe")   # looks with a soft occlusion map
+FUR = ("tiger", "zebra", "leopard", "giraffe", "fur")   # looks with a soft occlusion map
 JUNCTION_DARK = 0.45     # occlusion in the fold where a limb, neck or tail meets its body
 
 

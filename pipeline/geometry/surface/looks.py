@@ -157,6 +157,17 @@ def giraffe(pattern, s, width) -> np.ndarray:
     return smooth(0.05, 0.11, edge)          # 1 in the patches, 0 on the pale web
 
 
+def fur(pattern, s) -> tuple[np.ndarray, np.ndarray]:
+    """(marks (n,), strands (n,)): a plain coat (a dog's, a bear's): soft darker patches over
+    the body, legs, tail and head a shade darker than the trunk, and fine strands in the
+    relief (no stripes or spots: the countershading and the dark back do the rest)."""
+    p = s.points / pattern.body_width
+    patches = 0.35 * smooth(0.5, 0.75, pattern.noise.fbm(p * 1.1, 3))
+    marks = np.clip(patches + 0.3 * s.extremity(), 0.0, 1.0)
+    strands = pattern.grain.fbm(p * 40.0, 2)
+    return marks, strands
+
+
 def hippo(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
     """(mottles (n,), creases (n,)): soft darker blotches over the hide, and parallel
     creases where limbs and necks bend."""

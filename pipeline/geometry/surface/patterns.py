@@ -16,7 +16,7 @@ from bestiary.geometry.noise import Noise
 from bestiary.geometry.surface.body_frame import Frame
 from bestiary.geometry.surface.looks import Marks, smooth
 
-PRESETS = ("tiger", "zebra", "leopard", "giraffe", "hippo", "reptile", "insect",
+PRESETS = ("tiger", "zebra", "leopard", "giraffe", "hippo", "fur", "reptile", "insect",
            "reaction_diffusion")
 
 
@@ -167,6 +167,10 @@ class Pattern:
             height = np.clip(0.5 + 0.25 * grain - 0.5 * crease, 0, 1)
             # wet: glossy where the hide is smooth, duller in the creases
             rough = np.clip(0.3 + 0.15 * grain + 0.2 * crease, 0.05, 1.0)
+        elif preset == "fur":
+            value, strands = looks.fur(self, s)
+            height = np.clip(0.5 + 0.6 * (strands - 0.5) + 0.2 * (grain - 0.5), 0, 1)
+            rough = np.clip(0.8 + 0.1 * grain, 0.05, 1.0)       # matte: hair, not hide
         elif preset == "reptile":
             value, relief = looks.reptile(self, s, width)
             height = relief
@@ -263,6 +267,9 @@ ANIMAL_COLOURS = {
     "hippo": {"base": ((0.00, 0.07), (0.12, 0.28), (0.38, 0.52)),        # grey-brown hide
               "pattern": ((0.00, 0.06), (0.12, 0.25), (0.24, 0.34)),     # darker mottles
               "belly": ((0.00, 0.04), (0.18, 0.30), (0.60, 0.72))},      # pinkish underside
+    "fur": {"base": ((0.05, 0.11), (0.35, 0.70), (0.28, 0.62)),         # tan to dark brown
+            "pattern": ((0.04, 0.09), (0.40, 0.70), (0.08, 0.20)),       # near-black brown
+            "belly": ((0.08, 0.12), (0.15, 0.35), (0.66, 0.84))},        # buff underside
     "reptile": {"base": ((0.16, 0.26), (0.35, 0.60), (0.40, 0.58)),      # olive, khaki
                 "pattern": ((0.06, 0.12), (0.40, 0.65), (0.14, 0.24)),   # dark brown saddles
                 "belly": ((0.12, 0.16), (0.18, 0.35), (0.80, 0.90))},    # pale yellow
@@ -293,9 +300,9 @@ def palette_for(preset: str, given: dict, rng: np.random.Generator) -> dict:
 
 # how strongly each look countershades: (belly colour's share at the belly, back darkening)
 COUNTERSHADE = {"zebra": (0.0, 0.0), "tiger": (0.9, 0.22), "insect": (0.85, 0.3),
-                "reptile": (0.85, 0.2), "hippo": (0.85, 0.2)}
-CLEAN_BELLY = {"tiger": 1.0, "leopard": 0.55, "giraffe": 0.6, "hippo": 0.5, "reptile": 0.8,
-               "insect": 1.0, "reaction_diffusion": 0.7, "zebra": 0.0}
+                "reptile": (0.85, 0.2), "hippo": (0.85, 0.2), "fur": (0.7, 0.3)}
+CLEAN_BELLY = {"tiger": 1.0, "leopard": 0.55, "giraffe": 0.6, "hippo": 0.5, "fur": 0.8,
+               "reptile": 0.8, "insect": 1.0, "reaction_diffusion": 0.7, "zebra": 0.0}
 
 
 def coat(preset: str, marks: Marks, s: SurfaceSample, palette: dict, grain: np.ndarray

@@ -655,3 +655,27 @@ def test_the_idle_opens_the_jaw_and_the_arms_carry_themselves():
     rest = skel.frames[skel.parents[elbow]].T @ skel.frames[elbow]
     bent = np.einsum("ij,fij->f", rest, local[:, elbow])
     assert np.degrees(np.arccos(np.clip((bent.max() - 1) / 2, -1, 1))) >= 5.0
+
+
+@pytest.mark.parametrize("plan", [
+    # random plans 17 and 46 of seed 1 and 5 of seed 7: splayed insect legs, their feet far
+    # out beside the hips, on a tripod's short stride (0.65 hip heights) and a biped's:
+    # the stride runs across the leg's reach, not along it, and the knees flexed 12.0,
+    # 13.2 and 18.3 degrees
+    body_plan(5, 2, 3, 0, 17, 5, 7, "insect", "monkey", 0.796),
+    body_plan(5, 0, 3, 4, 8, 3, 2, "insect", "dog", 0.692),
+    body_plan(3, 3, 1, 4, 4, 3, 4, "insect", "monkey", 0.801),
+])
+def test_when_splayed_legs_run_a_short_stride_then_every_knee_still_flexes_20_degrees(plan):
+    skel = run_artifacts(check_genome(plan, "<test>"), ("genome", "skeleton"))["skeleton"]
+    legs = [leg for leg in motion.find_legs(skel) if leg.knee >= 0]
+    run = motion.bake_clips(skel, motion.GaitParams())[0]
+    assert legs and min(_knee_flex(run, leg) for leg in legs) >= 20.0
+    # the swing folds; the stance is as it was: each planted foot stays where it landed
+    travel = run.root_motion[2] * np.arange(run.n_frames) / run.cycle_frames
+    for leg in legs:
+        on = run.stance[leg.foot]
+        ground = run.world_positions[:, leg.foot, 2] + travel
+        for stance in np.split(np.arange(run.n_frames), np.flatnonzero(np.diff(on)) + 1):
+            if on[stance[0]]:
+                assert np.ptp(ground[stance]) <= 0.01 * run.root_motion[2]

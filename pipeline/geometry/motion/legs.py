@@ -222,3 +222,54 @@ def fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
         if crouch is not None:
             return float(length), max(crouch, 0.0)
     return 0.1 * stride, max_crouch
+
+
+KNEE_FLEX_MIN = math.radians(20.0)   # issue 42: every knee (or elbow) flexes this much a cycle
+# aimed at where the plan falls short: the spine's bends and the roll move the hips a little
+# off the body's line, so the knee measured on the baked clip comes out a few degrees off
+KNEE_FLEX_AIM = math.radians(25.0)
+
+
+def knee_bounds(skeleton: Skeleton, leg: Leg) -> tuple[float, float]:
+    """(thigh, shin) metres: the two bones of a leg's two-bone IK (hip to knee, knee to foot;
+    the joints between knee and foot ride rigidly)."""
+    pos = skeleton.positions
+    return (float(np.linalg.norm(pos[leg.knee] - pos[leg.hip])),
+            float(np.linalg.norm(pos[leg.foot] - pos[leg.knee])))
+
+
+def knee_angle(thigh: float, shin: float, reach: np.ndarray) -> np.ndarray:
+    """(f,) radians the knee is bent between the thigh and the shin (0: straight) for a foot
+    `reach` (f,) metres from the hip, clipped to the reach the two bones have."""
+    d = np.clip(reach, abs(thigh - shin) + 1e-9, (thigh + shin) * (1 - 1e-9))
+    inner = np.arccos(np.clip((thigh ** 2 + shin ** 2 - d ** 2) / (2 * thigh * shin), -1, 1))
+    return np.pi - inner
+
+
+def tuck_swing(skeleton: Skeleton, leg: Leg, targets: np.ndarray, hips: np.ndarray,
+               swing: np.ndarray) -> np.ndarray:
+    """(f, 3) metres: a leg's foot targets with the swing drawn in towards the hip, just so
+    far that the knee flexes KNEE_FLEX_AIM over the cycle, or the targets as they are where
+    it already does (or the leg has one bone). A sprawling insect's foot, far out beside its
+    hip, barely changes its reach over a stride (the stride is across the reach, not along
+    it), and a short stride changes anyone's little: the knee stayed within 12-18 degrees.
+    A swinging leg folds (the tibia flexes as the femur levates) and unfolds to touch down.
+
+    targets : (f, 3) the feet's IK targets   hips : (f, 3) where the hip is on each frame
+    swing : (f,) 0 in stance, rising to 1 at mid-swing and back (its shape: zero speed at
+    lift-off and touch-down).
+    """
+    if leg.knee < 0 or not (swing > 0).any():
+        return targets
+    thigh, shin = knee_bounds(skeleton, leg)
+    reach = np.linalg.norm(targets - hips, axis=1)                               # (f,)
+    bent = knee_angle(thigh, shin, reach)
+    if np.ptp(bent) >= KNEE_FLEX_AIM:
+        return targets
+    # the reach at which the knee is bent KNEE_FLEX_AIM more than at its straightest
+    bend = min(float(bent.min()) + KNEE_FLEX_AIM, np.pi - 1e-6)
+    need = math.sqrt(thigh ** 2 + shin ** 2 + 2 * thigh * shin * math.cos(bend))
+    up = swing > 0
+    # the least pull that brings some swing frame in to `need` (the frames are discrete)
+    pull = float(np.clip(((1.0 - need / reach[up]) / swing[up]).min(), 0.0, 1.0))
+    return hips + (targets - hips) * (1.0 - pull * swing)[:, None]

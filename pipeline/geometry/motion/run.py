@@ -28,6 +28,7 @@ from bestiary.geometry.motion.legs import (
     leg_phases,
     stance_centre,
     toes_of,
+    tuck_swing,
 )
 from bestiary.geometry.motion.pose import (
     Clip,
@@ -221,6 +222,10 @@ def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str
     plan = Plan()
     pace = swing_pace(params.froude)
     stance = {}
+    angle = 2 * np.pi * u_body
+    bounces = 1 if gait == "gallop" else 2
+    bob = -crouch - bob_amplitude * np.cos(bounces * angle)
+    plan.root_offset = np.stack([np.zeros_like(bob), bob, np.zeros_like(bob)], -1)
     for leg, phase in zip(legs, phases, strict=True):
         rest = stance_centre(skeleton, leg)
         lift = params.step_height * leg_length(skeleton, leg) * (1.0 + 0.8 * pace)
@@ -233,15 +238,15 @@ def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str
                       -duty * stride * 0.5 + stride * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
                       - (1.0 - duty) * stride * s)
         dy = np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s)))
-        plan.targets[leg.foot] = rest + np.stack([np.zeros_like(dz), dy, dz], -1)
+        # the knee folds in the swing where the stride alone would barely bend it
+        plan.targets[leg.foot] = tuck_swing(
+            skeleton, leg, rest + np.stack([np.zeros_like(dz), dy, dz], -1),
+            skeleton.positions[leg.hip] + plan.root_offset,
+            np.where(on, 0.0, 0.5 * (1.0 - np.cos(2 * np.pi * s))))
         # the paw rolls off at push-off and folds its toes back through the swing
         fold = np.where(on, 0.0, FOLD * (1.0 + 0.8 * pace) * np.sin(np.pi * s ** 0.7))
         plan.folds[leg.foot] = np.minimum(fold, _fold_room(skeleton, leg, dy))
         stance[leg.foot] = on
-    angle = 2 * np.pi * u_body
-    bounces = 1 if gait == "gallop" else 2
-    bob = -crouch - bob_amplitude * np.cos(bounces * angle)
-    plan.root_offset = np.stack([np.zeros_like(bob), bob, np.zeros_like(bob)], -1)
     root = int(np.flatnonzero(skeleton.parents < 0)[0])
     if gait != "gallop":     # a gallop pitches with its back's arch (body.py) instead
         plan.add(root, [0.0, 0.0, 1.0], np.radians(2.5) * np.sin(angle))

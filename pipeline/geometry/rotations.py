@@ -28,7 +28,7 @@ def frame_of(v: np.ndarray, n: np.ndarray) -> np.ndarray:
     x = v / np.linalg.norm(v, axis=-1, keepdims=True)
     y = n - np.sum(n * x, axis=-1, keepdims=True) * x
     y /= np.linalg.norm(y, axis=-1, keepdims=True)
-    return np.stack([x, y, np.cross(x, y)], axis=-1)
+    return np.stack([x, y, cross(x, y)], axis=-1)      # np.cross's bits, faster
 
 
 def align(v_from, n_from, v_to, n_to) -> np.ndarray:

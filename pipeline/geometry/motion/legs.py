@@ -134,7 +134,18 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
     one side over every frame of world_positions (f, j, 3): each leg's bones from the hip
     down, sampled as spheres of the interpolated radius (the round cones
     the skin is made of), its toes included. inf with fewer than two legs on a side."""
-    radii, worst = skeleton.radii, np.inf
+    return float(leg_clearances(skeleton, legs, world_positions, len(world_positions))[0])
+
+
+def leg_clearances(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarray,
+                   block: int) -> np.ndarray:
+    """(k,) leg_clearance of each run of `block` frames of world_positions (k * block, j, 3),
+    metres: several trial cycles posed end to end, measured at once."""
+    radii = skeleton.radii
+    k = len(world_positions) // block
+    if len(world_positions) != k * block:
+        raise ValueError(f"want whole blocks of {block} frames; got {len(world_positions)}")
+    worst = np.full(k, np.inf)
     samples = {leg.foot: _leg_samples(leg, toes_of(skeleton, leg)) for leg in legs}
     for side in ("L", "R"):
         same = sorted((leg for leg in legs if leg.side == side), key=lambda leg: leg.pair)
@@ -145,8 +156,10 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
             ra = (1 - ta) * radii[ia] + ta * radii[ja]
             rb = (1 - tb) * radii[ib] + tb * radii[jb]
             diff = pa[:, :, None] - pb[:, None]
-            nearest = np.add.reduce(diff * diff, axis=-1).min(axis=0)    # norm's own sum
-            worst = min(worst, float((np.sqrt(nearest) - (ra[:, None] + rb[None])).min()))
+            squared = np.add.reduce(diff * diff, axis=-1)            # norm's own sum
+            nearest = squared.reshape(k, block, *squared.shape[1:]).min(axis=1)
+            gaps = np.sqrt(nearest) - (ra[:, None] + rb[None])
+            worst = np.minimum(worst, gaps.reshape(k, -1).min(axis=1))
     return worst
 
 

@@ -11,12 +11,14 @@ the world stage applies) leaves them fixed on the ground.
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from bestiary.geometry.arrays import cross
 from bestiary.geometry.motion.legs import Leg
-from bestiary.geometry.rotations import align, axis_angle, quaternions
+from bestiary.geometry.rotations import align, axis_angle, frame_of, quaternions
 from bestiary.geometry.skeleton import Skeleton, first_of_role
 
 
@@ -148,13 +150,7 @@ def pose(skeleton: Skeleton, plan: Plan, legs: list[Leg], joints: set[int] | Non
     parents, frames, pos = skeleton.parents, skeleton.frames, skeleton.positions
     n_joints = len(parents)
     n_frames = len(plan.root_offset)
-    rest_local = frames.copy()
-    offsets = np.zeros((n_joints, 3))
-    for j in range(n_joints):
-        p = parents[j]
-        if p >= 0:
-            rest_local[j] = frames[p].T @ frames[j]
-            offsets[j] = frames[p].T @ (pos[j] - pos[p])
+    rest_local, offsets = _rest(skeleton)
     world_r = np.zeros((n_frames, n_joints, 3, 3))
     world_p = np.zeros((n_frames, n_joints, 3))
     ik: dict[int, np.ndarray] = {}
@@ -184,6 +180,48 @@ def pose(skeleton: Skeleton, plan: Plan, legs: list[Leg], joints: set[int] | Non
     return world_r, world_p, offsets
 
 
+# per skeleton: its rest pose's local rotations and offsets, and each leg's rest bend; a
+# clip's stride search poses one skeleton a dozen times, and these cost a tenth of a posing
+_REST: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _rest(skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """(rest local rotations (j, 3, 3), rest offsets (j, 3) in the parent's frame, metres),
+    made once per skeleton (its arrays are never changed in place)."""
+    cached = _REST.setdefault(skeleton, {})
+    if "rest" not in cached:
+        parents, frames, pos = skeleton.parents, skeleton.frames, skeleton.positions
+        rest_local = frames.copy()
+        offsets = np.zeros((len(parents), 3))
+        for j in range(len(parents)):
+            p = parents[j]
+            if p >= 0:
+                rest_local[j] = frames[p].T @ frames[j]
+                offsets[j] = frames[p].T @ (pos[j] - pos[p])
+        cached["rest"] = rest_local, offsets
+    return cached["rest"]
+
+
+def _leg_rest(skeleton: Skeleton, leg: Leg) -> tuple:
+    """(thigh, shin (metres), bend axis (3,), side (+-1), the thigh's and the shin's rest
+    frames transposed (1, 3, 3)): a two-bone leg's rest bend, made once per leg."""
+    cached = _REST.setdefault(skeleton, {})
+    if leg not in cached:
+        pos, frames = skeleton.positions, skeleton.frames
+        h0, k0, f0 = pos[leg.hip], pos[leg.knee], pos[leg.foot]
+        a, b = np.linalg.norm(k0 - h0), np.linalg.norm(f0 - k0)
+        bend = np.cross(k0 - h0, f0 - k0)
+        if np.linalg.norm(bend) < 1e-9 * a * b:   # a straight leg: bend about the hip's X axis
+            bend = frames[leg.hip][:, 0]
+        bend = bend / np.linalg.norm(bend)
+        u0 = (f0 - h0) / np.linalg.norm(f0 - h0)
+        side = np.sign(np.dot(np.cross(bend, u0), k0 - h0)) or 1.0
+        # align()'s second factor, the same for every frame
+        thigh_t, shin_t = (np.swapaxes(frame_of(v, bend), -1, -2) for v in (k0 - h0, f0 - k0))
+        cached[leg] = a, b, bend, side, thigh_t, shin_t
+    return cached[leg]
+
+
 def _two_bone(skeleton: Skeleton, leg: Leg, world_r, world_p, targets,
               fold: np.ndarray | None = None) -> dict[int, np.ndarray]:
     """World rotations (f, 3, 3) for the hip, knee and foot that put the foot on its target:
@@ -207,22 +245,16 @@ def _two_bone(skeleton: Skeleton, leg: Leg, world_r, world_p, targets,
         out[hip] = align(rest_dir, side, target - h_now,
                          np.einsum("fab,b->fa", carry, side)) @ frames[hip]
         return out
-    h0, k0, f0 = pos[hip], pos[knee], pos[foot]
-    a, b = np.linalg.norm(k0 - h0), np.linalg.norm(f0 - k0)
-    bend = np.cross(k0 - h0, f0 - k0)
-    if np.linalg.norm(bend) < 1e-9 * a * b:   # a straight leg: bend about the hip's X axis
-        bend = frames[hip][:, 0]
-    bend = bend / np.linalg.norm(bend)
-    u0 = (f0 - h0) / np.linalg.norm(f0 - h0)
-    side = np.sign(np.dot(np.cross(bend, u0), k0 - h0)) or 1.0
+    a, b, bend, side, thigh_t, shin_t = _leg_rest(skeleton, leg)
     axis = np.einsum("fab,b->fa", carry, bend)                                   # (f, 3)
     reach = target - h_now
     d = np.clip(np.linalg.norm(reach, axis=1), abs(a - b) + 1e-9, (a + b) * (1 - 1e-9))
     u = reach / np.linalg.norm(reach, axis=1, keepdims=True)
-    w = side * np.cross(axis, u)
+    w = side * cross(axis, u)
     w /= np.linalg.norm(w, axis=1, keepdims=True)
     cos_hip = np.clip((a * a + d * d - b * b) / (2 * a * d), -1.0, 1.0)
     knee_now = h_now + a * (cos_hip[:, None] * u + np.sqrt(1 - cos_hip ** 2)[:, None] * w)
-    out[hip] = align(k0 - h0, bend, knee_now - h_now, axis) @ frames[hip]
-    out[knee] = align(f0 - k0, bend, target - knee_now, axis) @ frames[knee]
+    # align(rest bone, bend, bone now, axis), its rest half made once
+    out[hip] = frame_of(knee_now - h_now, axis) @ thigh_t @ frames[hip]
+    out[knee] = frame_of(target - knee_now, axis) @ shin_t @ frames[knee]
     return out

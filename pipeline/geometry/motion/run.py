@@ -24,7 +24,7 @@ from bestiary.geometry.motion.legs import (
     find_legs,
     fit_stride,
     hip_height,
-    leg_clearance,
+    leg_clearances,
     leg_phases,
     stance_centre,
     toes_of,
@@ -129,6 +129,32 @@ PACE_BELOW = 0.5   # pace when the gait keeps its legs apart only below half its
 TAIL_STRIDE_FLOOR = 0.25
 
 
+SPECULATE = 3   # bisection levels a stride search poses at once (1 + 2 + 4 shares)
+
+
+def _midpoints(low: float, high: float, levels: int) -> list[float]:
+    """The shares a bisection of [low, high] to 1/64 may visit in its next `levels` steps,
+    level by level (the first: the middle)."""
+    out, spans = [], [(low, high)]
+    for _ in range(levels):
+        spans = [part for lo, hi in spans if hi - lo > 1 / 64
+                 for part in ((lo, 0.5 * (lo + hi)), (0.5 * (lo + hi), hi))]
+        out += [hi for _, hi in spans[::2]]
+    return out
+
+
+def _stacked(body: Plan, feet: list[tuple[dict[int, np.ndarray], np.ndarray]]) -> Plan:
+    """One plan of len(feet) cycles end to end: `body`'s turns and folds on each, and each
+    cycle's own (targets, root offset) from `feet`."""
+    k = len(feet)
+    return dataclasses.replace(
+        body, sway={j: [(axis, np.tile(angles, k)) for axis, angles in turns]
+                    for j, turns in body.sway.items()},
+        folds={foot: np.tile(fold, k) for foot, fold in body.folds.items()},
+        targets={foot: np.concatenate([t[foot] for t, _ in feet]) for foot in feet[0][0]},
+        root_offset=np.concatenate([offset for _, offset in feet]))
+
+
 class _RunSearch:
     """The run of one gait at shares of the full stride. Cruse's rule for walking insects:
     a leg's front end of stance lies behind the back end of the leg ahead's, so the stride
@@ -143,6 +169,7 @@ class _RunSearch:
         self.chains = with_ancestors(skeleton.parents, [
             *(j for leg in legs for j in leg.chain),
             *(toe for leg in legs for _, toe in toes_of(skeleton, leg))])
+        self._body: Plan | None = None        # the stride-free plan of one cycle (clears)
 
     def _plan(self, share: float, params: GaitParams) -> tuple[Plan, dict, float]:
         length, crouch = fit_stride(self.skeleton, self.legs, self.duty, self.stride * share,
@@ -151,24 +178,47 @@ class _RunSearch:
                            self.duty, self.cycle, length, crouch, self.bob_amplitude, self.h),
                 length)
 
-    def clear(self, share: float) -> bool:
-        """Whether neighbouring legs keep apart over one cycle at this share of stride."""
+    def clears(self, shares: list[float]) -> list[bool]:
+        """Whether neighbouring legs keep apart over one cycle at each share of the stride,
+        every share's cycle posed in one go: the body's turns are the same at any stride
+        (its plan is made once), only the feet's targets and the crouch differ, and the
+        posing is numpy on a cycle's few frames, its cost mostly per call."""
         one_cycle = dataclasses.replace(self.params, min_frames=self.cycle)
-        world_p = pose(self.skeleton, self._plan(share, one_cycle)[0], self.legs,
-                        self.chains)[1]
-        return leg_clearance(self.skeleton, self.legs, world_p) >= 0.0
+        if self._body is None:
+            self._body = _body_plan(self.skeleton, one_cycle, self.legs, self.gait,
+                                    self.phases, self.duty, self.cycle)[0]
+        feet = []
+        for share in shares:
+            length, crouch = fit_stride(self.skeleton, self.legs, self.duty,
+                                        self.stride * share, self.bob_amplitude)
+            feet.append(_feet(self.skeleton, one_cycle, self.legs, self.gait, self.phases,
+                              self.duty, self.cycle, length, crouch, self.bob_amplitude))
+        world_p = pose(self.skeleton, _stacked(self._body, feet), self.legs, self.chains)[1]
+        return list(leg_clearances(self.skeleton, self.legs, world_p, self.cycle) >= 0.0)
 
     def longest(self, floor: float) -> float | None:
         """The largest share in [floor, 1] that keeps the legs apart (bisected to 1/64),
-        or None when even `floor` does not."""
-        if self.clear(1.0):
+        or None when even `floor` does not. Where the bisection meets a share it has not
+        posed, it poses it with every midpoint of the SPECULATE levels below it at once
+        (and the floor with the first), so it takes the same steps to the same share in
+        three posings, not seven."""
+        known: dict[float, bool] = {}
+
+        def clear(share: float, span: tuple[float, float] | None = None) -> bool:
+            if share not in known:   # with the midpoints the bisection of `span` may visit
+                shares = [share, *(m for m in _midpoints(*span, SPECULATE) if m != share)] \
+                    if span else [share]
+                known.update(zip(shares, self.clears(shares), strict=True))
+            return known[share]
+
+        if clear(1.0):     # most runs keep their whole stride: pose it alone
             return 1.0
-        if floor > 0.0 and not self.clear(floor):
+        if floor > 0.0 and not clear(floor, (floor, 1.0)):
             return None
         low, high = floor, 1.0
         while high - low > 1 / 64:   # clearance shrinks with the stride
             mid = 0.5 * (low + high)
-            low, high = (mid, high) if self.clear(mid) else (low, mid)
+            low, high = (mid, high) if clear(mid, (low, high)) else (low, mid)
         return low if low > 0.0 else None
 
     def clip(self, share: float) -> Clip:
@@ -217,21 +267,65 @@ def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str
               bob_amplitude: float, h: float) -> tuple[Plan, dict[int, np.ndarray]]:
     """(plan, stance) of the run cycle at one stride (metres) and crouch (metres the body
     is lowered): the feet's IK targets, the bob and roll, and the secondary motion."""
-    n_frames = cycle * max(1, math.ceil(params.min_frames / cycle))
-    u_body = np.arange(n_frames) / cycle                              # cycles since frame 1
-    plan = Plan()
+    plan, stance = _body_plan(skeleton, params, legs, gait, phases, duty, cycle)
+    plan.targets, plan.root_offset = _feet(skeleton, params, legs, gait, phases, duty, cycle,
+                                           stride, crouch, bob_amplitude)
+    return plan, stance
+
+
+def _frames(params: GaitParams, cycle: int) -> np.ndarray:
+    """(f,) the clip's frames in cycles since frame 1: whole cycles, params.min_frames or more."""
+    return np.arange(cycle * max(1, math.ceil(params.min_frames / cycle))) / cycle
+
+
+def _swing(u_body: np.ndarray, phase: float, duty: float) -> tuple[np.ndarray, ...]:
+    """(u, on, s), each (f,): a leg's time in its own cycle, whether it stands, and how far
+    through its swing it is (0 to 1; 0 in stance)."""
+    u = np.mod(u_body - phase, 1.0)
+    return u, u < duty, np.clip((u - duty) / (1.0 - duty), 0.0, 1.0)
+
+
+def _body_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,
+               phases: np.ndarray, duty: float, cycle: int
+               ) -> tuple[Plan, dict[int, np.ndarray]]:
+    """(plan, stance): the run cycle's plan at any stride, its feet's targets and the
+    body's offset left out (_feet's): the paws' folds, the roll and the secondary motion."""
+    u_body = _frames(params, cycle)
+    plan = Plan(root_offset=np.zeros((len(u_body), 3)))
     pace = swing_pace(params.froude)
     stance = {}
+    for leg, phase in zip(legs, phases, strict=True):
+        lift = params.step_height * leg_length(skeleton, leg) * (1.0 + 0.8 * pace)
+        _, on, s = _swing(u_body, phase, duty)
+        dy = np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s)))
+        # the paw rolls off at push-off and folds its toes back through the swing
+        fold = np.where(on, 0.0, FOLD * (1.0 + 0.8 * pace) * np.sin(np.pi * s ** 0.7))
+        plan.folds[leg.foot] = np.minimum(fold, _fold_room(skeleton, leg, dy))
+        stance[leg.foot] = on
     angle = 2 * np.pi * u_body
+    root = int(np.flatnonzero(skeleton.parents < 0)[0])
+    if gait != "gallop":     # a gallop pitches with its back's arch (body.py) instead
+        plan.add(root, [0.0, 0.0, 1.0], np.radians(2.5) * np.sin(angle))
+    plan.elbows = _secondary(skeleton, plan, legs, phases, gait, u_body, angle)
+    return plan, stance
+
+
+def _feet(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,
+          phases: np.ndarray, duty: float, cycle: int, stride: float, crouch: float,
+          bob_amplitude: float) -> tuple[dict[int, np.ndarray], np.ndarray]:
+    """(targets, root offset): each foot's IK targets (f, 3) and the body's bob (f, 3),
+    metres, at one stride and crouch: all of the run's plan that the stride changes."""
+    u_body = _frames(params, cycle)
+    pace = swing_pace(params.froude)
     bounces = 1 if gait == "gallop" else 2
+    angle = 2 * np.pi * u_body
     bob = -crouch - bob_amplitude * np.cos(bounces * angle)
-    plan.root_offset = np.stack([np.zeros_like(bob), bob, np.zeros_like(bob)], -1)
+    root_offset = np.stack([np.zeros_like(bob), bob, np.zeros_like(bob)], -1)
+    targets = {}
     for leg, phase in zip(legs, phases, strict=True):
         rest = stance_centre(skeleton, leg)
         lift = params.step_height * leg_length(skeleton, leg) * (1.0 + 0.8 * pace)
-        u = np.mod(u_body - phase, 1.0)
-        on = u < duty
-        s = np.clip((u - duty) / (1.0 - duty), 0.0, 1.0)
+        u, on, s = _swing(u_body, phase, duty)
         # stance: back from +duty*L/2 to -duty*L/2; swing: a cycloid forward in the world
         # (no speed at lift-off and touch-down), less the body's own travel
         dz = np.where(on, duty * stride * 0.5 - u * stride,
@@ -239,19 +333,11 @@ def _run_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str
                       - (1.0 - duty) * stride * s)
         dy = np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s)))
         # the knee folds in the swing where the stride alone would barely bend it
-        plan.targets[leg.foot] = tuck_swing(
+        targets[leg.foot] = tuck_swing(
             skeleton, leg, rest + np.stack([np.zeros_like(dz), dy, dz], -1),
-            skeleton.positions[leg.hip] + plan.root_offset,
+            skeleton.positions[leg.hip] + root_offset,
             np.where(on, 0.0, 0.5 * (1.0 - np.cos(2 * np.pi * s))))
-        # the paw rolls off at push-off and folds its toes back through the swing
-        fold = np.where(on, 0.0, FOLD * (1.0 + 0.8 * pace) * np.sin(np.pi * s ** 0.7))
-        plan.folds[leg.foot] = np.minimum(fold, _fold_room(skeleton, leg, dy))
-        stance[leg.foot] = on
-    root = int(np.flatnonzero(skeleton.parents < 0)[0])
-    if gait != "gallop":     # a gallop pitches with its back's arch (body.py) instead
-        plan.add(root, [0.0, 0.0, 1.0], np.radians(2.5) * np.sin(angle))
-    plan.elbows = _secondary(skeleton, plan, legs, phases, gait, u_body, angle)
-    return plan, stance
+    return targets, root_offset
 
 
 FOLD = math.radians(25.0)      # a paw's fold in the swing at a walk (more, faster)

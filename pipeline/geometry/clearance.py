@@ -6,6 +6,7 @@ in metres; depths in sections (the body plan's unit).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,7 +42,19 @@ class ChainSamples:
 
 def chain_samples(skel: Skeleton, per_bone: int = 6) -> ChainSamples | None:
     """ChainSamples of the skeleton's arms, necks, tails and legs, hands, fingers, feet and
-    toes included (CHAIN_ENDS; None without any bone beyond a chain's first)."""
+    toes included (CHAIN_ENDS; None without any bone beyond a chain's first). Made once per
+    skeleton and size (a run's keeps ask for them half a dozen times); read-only arrays."""
+    cached = _SAMPLES.setdefault(skel, {})
+    if per_bone not in cached:
+        cached[per_bone] = _chain_samples(skel, per_bone)
+    return cached[per_bone]
+
+
+_SAMPLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _chain_samples(skel: Skeleton, per_bone: int) -> ChainSamples | None:
+    """chain_samples, made."""
     par, rad = skel.parents, skel.radii
     roles = [{CHAIN_ENDS.get(r, r) for r in joint} for joint in skel.roles]
     chain = np.full(len(par), -1)
@@ -59,7 +72,10 @@ def chain_samples(skel: Skeleton, per_bone: int = 6) -> ChainSamples | None:
     start, end = np.repeat(a, per_bone), np.repeat(b, per_bone)
     owner = chain[end]
     role = np.array([sorted({r for r in roles[c] if r in CHAIN_ROLES})[0] for c in owner])
-    return ChainSamples(start, end, t, rad[start] * (1.0 - t) + rad[end] * t, owner, role)
+    arrays = (start, end, t, rad[start] * (1.0 - t) + rad[end] * t, owner, role)
+    for array in arrays:
+        array.flags.writeable = False       # shared by every caller
+    return ChainSamples(*arrays)
 
 
 def depth_between(samples: ChainSamples, positions: np.ndarray, a: np.ndarray,

@@ -210,6 +210,12 @@ def fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
     """(stride, crouch): lower the body by `crouch` metres (at most MAX_CROUCH of the hip
     height) so that every leg reaches both ends of its stance at 95 % of its length, with
     the bob on top; shorten the stride where even that is not enough."""
+    return stride_fitter(skeleton, legs, duty, bob)(stride)
+
+
+def stride_fitter(skeleton: Skeleton, legs: list[Leg], duty: float, bob: float):
+    """fit_stride's function of the stride (metres) alone, its legs' reaches measured once:
+    a stride search fits a dozen strides to the same legs."""
     needs = []
     for leg in legs:
         hip = skeleton.positions[leg.hip]
@@ -230,11 +236,14 @@ def fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
             worst = max(worst, dy + bob - math.sqrt(room))
         return worst if worst <= max_crouch else None
 
-    for length in stride * np.linspace(1.0, 0.1, 19):
-        crouch = crouch_for(length)
-        if crouch is not None:
-            return float(length), max(crouch, 0.0)
-    return 0.1 * stride, max_crouch
+    def fit(stride: float) -> tuple[float, float]:
+        for length in stride * np.linspace(1.0, 0.1, 19):
+            crouch = crouch_for(length)
+            if crouch is not None:
+                return float(length), max(crouch, 0.0)
+        return 0.1 * stride, max_crouch
+
+    return fit
 
 
 KNEE_FLEX_MIN = math.radians(20.0)   # issue 42: every knee (or elbow) flexes this much a cycle
@@ -261,28 +270,34 @@ def knee_angle(thigh: float, shin: float, reach: np.ndarray) -> np.ndarray:
 
 def tuck_swing(skeleton: Skeleton, leg: Leg, targets: np.ndarray, hips: np.ndarray,
                swing: np.ndarray) -> np.ndarray:
-    """(f, 3) metres: a leg's foot targets with the swing drawn in towards the hip, just so
-    far that the knee flexes KNEE_FLEX_AIM over the cycle, or the targets as they are where
-    it already does (or the leg has one bone). A sprawling insect's foot, far out beside its
-    hip, barely changes its reach over a stride (the stride is across the reach, not along
-    it), and a short stride changes anyone's little: the knee stayed within 12-18 degrees.
-    A swinging leg folds (the tibia flexes as the femur levates) and unfolds to touch down.
+    """(..., f, 3) metres: a leg's foot targets with the swing drawn in towards the hip, just
+    so far that the knee flexes KNEE_FLEX_AIM over the cycle, or the targets as they are
+    where it already does (or the leg has one bone). A sprawling insect's foot, far out
+    beside its hip, barely changes its reach over a stride (the stride is across the reach,
+    not along it), and a short stride changes anyone's little: the knee stayed within 12-18
+    degrees. A swinging leg folds (the tibia flexes as the femur levates) and unfolds to
+    touch down.
 
-    targets : (f, 3) the feet's IK targets   hips : (f, 3) where the hip is on each frame
-    swing : (f,) 0 in stance, rising to 1 at mid-swing and back (its shape: zero speed at
-    lift-off and touch-down).
+    targets : (..., f, 3) the feet's IK targets, a cycle (or several trial cycles, on the
+    leading axes: each drawn in on its own)   hips : (..., f, 3) where the hip is on each
+    frame   swing : (f,) 0 in stance, rising to 1 at mid-swing and back (its shape: zero
+    speed at lift-off and touch-down).
     """
     if leg.knee < 0 or not (swing > 0).any():
         return targets
     thigh, shin = knee_bounds(skeleton, leg)
-    reach = np.linalg.norm(targets - hips, axis=1)                               # (f,)
+    reach = np.linalg.norm(targets - hips, axis=-1)                         # (..., f)
     bent = knee_angle(thigh, shin, reach)
-    if np.ptp(bent) >= KNEE_FLEX_AIM:
+    short = np.ptp(bent, axis=-1) < KNEE_FLEX_AIM                           # (...)
+    if not short.any():
         return targets
-    # the reach at which the knee is bent KNEE_FLEX_AIM more than at its straightest
-    bend = min(float(bent.min()) + KNEE_FLEX_AIM, np.pi - 1e-6)
-    need = math.sqrt(thigh ** 2 + shin ** 2 + 2 * thigh * shin * math.cos(bend))
+    out = targets.copy()
     up = swing > 0
-    # the least pull that brings some swing frame in to `need` (the frames are discrete)
-    pull = float(np.clip(((1.0 - need / reach[up]) / swing[up]).min(), 0.0, 1.0))
-    return hips + (targets - hips) * (1.0 - pull * swing)[:, None]
+    for k in map(tuple, np.argwhere(short)):          # () for a single cycle
+        # the reach at which the knee is bent KNEE_FLEX_AIM more than at its straightest
+        bend = min(float(bent[k].min()) + KNEE_FLEX_AIM, np.pi - 1e-6)
+        need = math.sqrt(thigh ** 2 + shin ** 2 + 2 * thigh * shin * math.cos(bend))
+        # the least pull that brings some swing frame in to `need` (the frames are discrete)
+        pull = float(np.clip(((1.0 - need / reach[k][up]) / swing[up]).min(), 0.0, 1.0))
+        out[k] = hips[k] + (targets[k] - hips[k]) * (1.0 - pull * swing)[:, None]
+    return out

@@ -22,11 +22,11 @@ from bestiary.geometry.motion.legs import (
     choose_gait,
     duty_factor,
     find_legs,
-    fit_stride,
     hip_height,
     leg_clearances,
     leg_phases,
     stance_centre,
+    stride_fitter,
     toes_of,
     tuck_swing,
 )
@@ -143,18 +143,6 @@ def _midpoints(low: float, high: float, levels: int) -> list[float]:
     return out
 
 
-def _stacked(body: Plan, feet: list[tuple[dict[int, np.ndarray], np.ndarray]]) -> Plan:
-    """One plan of len(feet) cycles end to end: `body`'s turns and folds on each, and each
-    cycle's own (targets, root offset) from `feet`."""
-    k = len(feet)
-    return dataclasses.replace(
-        body, sway={j: [(axis, np.tile(angles, k)) for axis, angles in turns]
-                    for j, turns in body.sway.items()},
-        folds={foot: np.tile(fold, k) for foot, fold in body.folds.items()},
-        targets={foot: np.concatenate([t[foot] for t, _ in feet]) for foot in feet[0][0]},
-        root_offset=np.concatenate([offset for _, offset in feet]))
-
-
 class _RunSearch:
     """The run of one gait at shares of the full stride. Cruse's rule for walking insects:
     a leg's front end of stance lies behind the back end of the leg ahead's, so the stride
@@ -170,10 +158,10 @@ class _RunSearch:
             *(j for leg in legs for j in leg.chain),
             *(toe for leg in legs for _, toe in toes_of(skeleton, leg))])
         self._body: Plan | None = None        # the stride-free plan of one cycle (clears)
+        self.fit = stride_fitter(skeleton, legs, self.duty, bob_amplitude)
 
     def _plan(self, share: float, params: GaitParams) -> tuple[Plan, dict, float]:
-        length, crouch = fit_stride(self.skeleton, self.legs, self.duty, self.stride * share,
-                                     self.bob_amplitude)
+        length, crouch = self.fit(self.stride * share)
         return (*_run_plan(self.skeleton, params, self.legs, self.gait, self.phases,
                            self.duty, self.cycle, length, crouch, self.bob_amplitude, self.h),
                 length)
@@ -187,13 +175,16 @@ class _RunSearch:
         if self._body is None:
             self._body = _body_plan(self.skeleton, one_cycle, self.legs, self.gait,
                                     self.phases, self.duty, self.cycle)[0]
-        feet = []
-        for share in shares:
-            length, crouch = fit_stride(self.skeleton, self.legs, self.duty,
-                                        self.stride * share, self.bob_amplitude)
-            feet.append(_feet(self.skeleton, one_cycle, self.legs, self.gait, self.phases,
-                              self.duty, self.cycle, length, crouch, self.bob_amplitude))
-        world_p = pose(self.skeleton, _stacked(self._body, feet), self.legs, self.chains)[1]
+        strides, crouches = zip(*(self.fit(self.stride * share) for share in shares),
+                                strict=True)
+        targets, offset = _feet(self.skeleton, one_cycle, self.legs, self.gait, self.phases,
+                                self.duty, self.cycle, strides, crouches, self.bob_amplitude)
+        plan = dataclasses.replace(
+            self._body, targets=targets, root_offset=offset,
+            sway={j: [(axis, np.tile(angles, len(shares))) for axis, angles in turns]
+                  for j, turns in self._body.sway.items()},
+            folds={foot: np.tile(fold, len(shares)) for foot, fold in self._body.folds.items()})
+        world_p = pose(self.skeleton, plan, self.legs, self.chains)[1]
         return list(leg_clearances(self.skeleton, self.legs, world_p, self.cycle) >= 0.0)
 
     def longest(self, floor: float) -> float | None:
@@ -311,15 +302,19 @@ def _body_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: st
 
 
 def _feet(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,
-          phases: np.ndarray, duty: float, cycle: int, stride: float, crouch: float,
+          phases: np.ndarray, duty: float, cycle: int, strides, crouches,
           bob_amplitude: float) -> tuple[dict[int, np.ndarray], np.ndarray]:
-    """(targets, root offset): each foot's IK targets (f, 3) and the body's bob (f, 3),
-    metres, at one stride and crouch: all of the run's plan that the stride changes."""
+    """(targets, root offset): each foot's IK targets (k f, 3) and the body's bob (k f, 3),
+    metres, at k strides and crouches ((k,) metres; or floats, k = 1), the clip's f frames
+    of each end to end: all of the run's plan that the stride changes."""
     u_body = _frames(params, cycle)
+    strides = np.reshape(np.asarray(strides, dtype=np.float64), (-1, 1))      # (k, 1)
+    crouches = np.reshape(np.asarray(crouches, dtype=np.float64), (-1, 1))
+    shape = (len(strides), len(u_body))
     pace = swing_pace(params.froude)
     bounces = 1 if gait == "gallop" else 2
     angle = 2 * np.pi * u_body
-    bob = -crouch - bob_amplitude * np.cos(bounces * angle)
+    bob = -crouches - bob_amplitude * np.cos(bounces * angle)                 # (k, f)
     root_offset = np.stack([np.zeros_like(bob), bob, np.zeros_like(bob)], -1)
     targets = {}
     for leg, phase in zip(legs, phases, strict=True):
@@ -328,16 +323,18 @@ def _feet(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,
         u, on, s = _swing(u_body, phase, duty)
         # stance: back from +duty*L/2 to -duty*L/2; swing: a cycloid forward in the world
         # (no speed at lift-off and touch-down), less the body's own travel
-        dz = np.where(on, duty * stride * 0.5 - u * stride,
-                      -duty * stride * 0.5 + stride * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
-                      - (1.0 - duty) * stride * s)
-        dy = np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s)))
+        dz = np.where(on, duty * strides * 0.5 - u * strides,
+                      -duty * strides * 0.5
+                      + strides * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
+                      - (1.0 - duty) * strides * s)                          # (k, f)
+        dy = np.broadcast_to(np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s))),
+                             shape)
         # the knee folds in the swing where the stride alone would barely bend it
         targets[leg.foot] = tuck_swing(
             skeleton, leg, rest + np.stack([np.zeros_like(dz), dy, dz], -1),
             skeleton.positions[leg.hip] + root_offset,
-            np.where(on, 0.0, 0.5 * (1.0 - np.cos(2 * np.pi * s))))
-    return targets, root_offset
+            np.where(on, 0.0, 0.5 * (1.0 - np.cos(2 * np.pi * s)))).reshape(-1, 3)
+    return targets, root_offset.reshape(-1, 3)
 
 
 FOLD = math.radians(25.0)      # a paw's fold in the swing at a walk (more, faster)

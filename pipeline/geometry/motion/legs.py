@@ -134,7 +134,18 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
     one side over every frame of world_positions (f, j, 3): each leg's bones from the hip
     down, sampled as spheres of the interpolated radius (the round cones
     the skin is made of), its toes included. inf with fewer than two legs on a side."""
-    radii, worst = skeleton.radii, np.inf
+    return float(leg_clearances(skeleton, legs, world_positions, len(world_positions))[0])
+
+
+def leg_clearances(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarray,
+                   block: int) -> np.ndarray:
+    """(k,) leg_clearance of each run of `block` frames of world_positions (k * block, j, 3),
+    metres: several trial cycles posed end to end, measured at once."""
+    radii = skeleton.radii
+    k = len(world_positions) // block
+    if len(world_positions) != k * block:
+        raise ValueError(f"want whole blocks of {block} frames; got {len(world_positions)}")
+    worst = np.full(k, np.inf)
     samples = {leg.foot: _leg_samples(leg, toes_of(skeleton, leg)) for leg in legs}
     for side in ("L", "R"):
         same = sorted((leg for leg in legs if leg.side == side), key=lambda leg: leg.pair)
@@ -145,8 +156,10 @@ def leg_clearance(skeleton: Skeleton, legs: list[Leg], world_positions: np.ndarr
             ra = (1 - ta) * radii[ia] + ta * radii[ja]
             rb = (1 - tb) * radii[ib] + tb * radii[jb]
             diff = pa[:, :, None] - pb[:, None]
-            nearest = np.add.reduce(diff * diff, axis=-1).min(axis=0)    # norm's own sum
-            worst = min(worst, float((np.sqrt(nearest) - (ra[:, None] + rb[None])).min()))
+            squared = np.add.reduce(diff * diff, axis=-1)            # norm's own sum
+            nearest = squared.reshape(k, block, *squared.shape[1:]).min(axis=1)
+            gaps = np.sqrt(nearest) - (ra[:, None] + rb[None])
+            worst = np.minimum(worst, gaps.reshape(k, -1).min(axis=1))
     return worst
 
 
@@ -197,6 +210,12 @@ def fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
     """(stride, crouch): lower the body by `crouch` metres (at most MAX_CROUCH of the hip
     height) so that every leg reaches both ends of its stance at 95 % of its length, with
     the bob on top; shorten the stride where even that is not enough."""
+    return stride_fitter(skeleton, legs, duty, bob)(stride)
+
+
+def stride_fitter(skeleton: Skeleton, legs: list[Leg], duty: float, bob: float):
+    """fit_stride's function of the stride (metres) alone, its legs' reaches measured once:
+    a stride search fits a dozen strides to the same legs."""
     needs = []
     for leg in legs:
         hip = skeleton.positions[leg.hip]
@@ -217,8 +236,68 @@ def fit_stride(skeleton: Skeleton, legs: list[Leg], duty: float, stride: float,
             worst = max(worst, dy + bob - math.sqrt(room))
         return worst if worst <= max_crouch else None
 
-    for length in stride * np.linspace(1.0, 0.1, 19):
-        crouch = crouch_for(length)
-        if crouch is not None:
-            return float(length), max(crouch, 0.0)
-    return 0.1 * stride, max_crouch
+    def fit(stride: float) -> tuple[float, float]:
+        for length in stride * np.linspace(1.0, 0.1, 19):
+            crouch = crouch_for(length)
+            if crouch is not None:
+                return float(length), max(crouch, 0.0)
+        return 0.1 * stride, max_crouch
+
+    return fit
+
+
+KNEE_FLEX_MIN = math.radians(20.0)   # issue 42: every knee (or elbow) flexes this much a cycle
+# aimed at where the plan falls short: the spine's bends and the roll move the hips a little
+# off the body's line, so the knee measured on the baked clip comes out a few degrees off
+KNEE_FLEX_AIM = math.radians(25.0)
+
+
+def knee_bounds(skeleton: Skeleton, leg: Leg) -> tuple[float, float]:
+    """(thigh, shin) metres: the two bones of a leg's two-bone IK (hip to knee, knee to foot;
+    the joints between knee and foot ride rigidly)."""
+    pos = skeleton.positions
+    return (float(np.linalg.norm(pos[leg.knee] - pos[leg.hip])),
+            float(np.linalg.norm(pos[leg.foot] - pos[leg.knee])))
+
+
+def knee_angle(thigh: float, shin: float, reach: np.ndarray) -> np.ndarray:
+    """(f,) radians the knee is bent between the thigh and the shin (0: straight) for a foot
+    `reach` (f,) metres from the hip, clipped to the reach the two bones have."""
+    d = np.clip(reach, abs(thigh - shin) + 1e-9, (thigh + shin) * (1 - 1e-9))
+    inner = np.arccos(np.clip((thigh ** 2 + shin ** 2 - d ** 2) / (2 * thigh * shin), -1, 1))
+    return np.pi - inner
+
+
+def tuck_swing(skeleton: Skeleton, leg: Leg, targets: np.ndarray, hips: np.ndarray,
+               swing: np.ndarray) -> np.ndarray:
+    """(..., f, 3) metres: a leg's foot targets with the swing drawn in towards the hip, just
+    so far that the knee flexes KNEE_FLEX_AIM over the cycle, or the targets as they are
+    where it already does (or the leg has one bone). A sprawling insect's foot, far out
+    beside its hip, barely changes its reach over a stride (the stride is across the reach,
+    not along it), and a short stride changes anyone's little: the knee stayed within 12-18
+    degrees. A swinging leg folds (the tibia flexes as the femur levates) and unfolds to
+    touch down.
+
+    targets : (..., f, 3) the feet's IK targets, a cycle (or several trial cycles, on the
+    leading axes: each drawn in on its own)   hips : (..., f, 3) where the hip is on each
+    frame   swing : (f,) 0 in stance, rising to 1 at mid-swing and back (its shape: zero
+    speed at lift-off and touch-down).
+    """
+    if leg.knee < 0 or not (swing > 0).any():
+        return targets
+    thigh, shin = knee_bounds(skeleton, leg)
+    reach = np.linalg.norm(targets - hips, axis=-1)                         # (..., f)
+    bent = knee_angle(thigh, shin, reach)
+    short = np.ptp(bent, axis=-1) < KNEE_FLEX_AIM                           # (...)
+    if not short.any():
+        return targets
+    out = targets.copy()
+    up = swing > 0
+    for k in map(tuple, np.argwhere(short)):          # () for a single cycle
+        # the reach at which the knee is bent KNEE_FLEX_AIM more than at its straightest
+        bend = min(float(bent[k].min()) + KNEE_FLEX_AIM, np.pi - 1e-6)
+        need = math.sqrt(thigh ** 2 + shin ** 2 + 2 * thigh * shin * math.cos(bend))
+        # the least pull that brings some swing frame in to `need` (the frames are discrete)
+        pull = float(np.clip(((1.0 - need / reach[k][up]) / swing[up]).min(), 0.0, 1.0))
+        out[k] = hips[k] + (targets[k] - hips[k]) * (1.0 - pull * swing)[:, None]
+    return out

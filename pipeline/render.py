@@ -2,7 +2,8 @@
 `render` extra), to judge by eye what the pipeline makes.
 
 For an asset: each look from a 3/4 and a side view, a close view of the first head (framed
-on its eyes) in the default look, frames across one run cycle from the side, and a contact
+on its eyes) in the default look, frames across one run cycle from the side (a legless
+body's from the 3/4 view, where its sideways wave shows), and a contact
 sheet of them all. For a world: the view through each of its cameras (/World/Cameras) in
 the middle of the shot, lit by its own sky dome and sun, with the air's haze; an overview
 of the playable terrain at the start, middle and end of the shot; and a contact sheet.
@@ -143,11 +144,22 @@ def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
         shoot(surfaces, head, HEAD_VIEW, out_dir / f"{name}_head.png", f"{name} head")
     else:
         steps.total -= 1
+    run_view = VIEWS[run_view_of(stage)]
     for k, frame in enumerate(picks):
-        shoot(posed_surfaces(stage, frame), bound, VIEWS["side"],
+        shoot(posed_surfaces(stage, frame), bound, run_view,
               out_dir / f"{name}_run_{k + 1}.png",
               f"{name} run {k + 1}/{len(picks)} (frame {frame:g})")
     return pictures
+
+
+def run_view_of(stage) -> str:
+    """The VIEWS entry the run frames are shot from: the side, where legs and back show, but
+    the 3/4 view for a legless body (gait `undulate` in its Anim's bestiary customData),
+    whose wave runs sideways flat on the ground and looks straight side-on."""
+    root = stage.GetDefaultPrim()
+    anim = root.GetChild("Anim") if root else None
+    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
+    return "three_quarter" if data.get("gait") == "undulate" else "side"
 
 
 def _head_bound(surfaces: list) -> np.ndarray | None:

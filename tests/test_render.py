@@ -210,3 +210,14 @@ def test_the_gallery_finds_a_worlds_species_it_built_in_its_own_space(tmp_path):
     assert assets == [out / "creatures/lizard/lizard.usda",
                       out / "world/creatures/hydra/hydra.usda"]     # one card per name
     assert worlds == [out / "world/world.usda"]
+
+
+def test_a_legless_bodys_run_is_shot_from_the_three_quarter_view(lizard, tmp_path):
+    """A blind review judged a serpent's run "dead straight" from its run frames, shot from
+    the side, where a wave that runs sideways on the ground cannot show."""
+    from bestiary.render import run_view_of
+
+    snake = bestiary.build(DATA / "genomes" / "legless.toml", tmp_path, overrides=LIGHT,
+                           cache=False).asset
+    assert run_view_of(Usd.Stage.Open(str(snake))) == "three_quarter"
+    assert run_view_of(Usd.Stage.Open(str(lizard))) == "side"

@@ -679,3 +679,33 @@ def test_when_splayed_legs_run_a_short_stride_then_every_knee_still_flexes_20_de
         for stance in np.split(np.arange(run.n_frames), np.flatnonzero(np.diff(on)) + 1):
             if on[stance[0]]:
                 assert np.ptp(ground[stance]) <= 0.01 * run.root_motion[2]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_serpent_sends_a_visible_s_along_its_body_and_keeps_off_itself(seed):
+    """A blind review of seed 7777's serpent: its run frames were "dead straight, it would
+    slide, not slither". The wave's sideways reach was 5.7 % of the body's length; a snake's
+    lateral undulation swings its body about a tenth of its length to each side. The wave
+    reaches at least 8 % now, and the body keeps off itself on every frame."""
+    from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.runner import run_artifacts
+
+    doc = random_plan(np.random.default_rng(seed), f"snake{seed}", load_prior(),
+                      archetype="serpent")
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "animate"))
+    skeleton = art["skeleton"]
+    length = float(np.ptp(skeleton.positions[:, 2]))
+    for clip in art["animations"][:2]:                       # the run and the walk
+        assert clip.gait == "undulate"
+        sideways = clip.world_positions[:, :, 0]
+        reach = float(np.abs(sideways - sideways.mean(axis=1, keepdims=True)).max())
+        assert reach >= 0.08 * length, (clip.name, reach / length)
+        # joints two or more bones apart along the body stay a body's width apart
+        positions, radii = clip.world_positions, skeleton.radii
+        order = np.argsort(skeleton.positions[:, 2])
+        for f in range(0, clip.n_frames, 3):
+            p = positions[f][order]
+            gaps = np.linalg.norm(p[:, None] - p[None], axis=-1)
+            far = np.abs(np.arange(len(p))[:, None] - np.arange(len(p))[None]) >= 3
+            touching = gaps < (radii[order][:, None] + radii[order][None])
+            assert not (touching & far).any(), (clip.name, f)

@@ -123,6 +123,9 @@ def _run(skeleton: Skeleton, params: GaitParams, legs: list[Leg]) -> Clip:
 
 
 UNDULATE_SECONDS = 1.0   # a legless body's wave at a run
+# the wave's sideways reach, in wavelengths (1.5 waves a body): 0.13 swings the body about a
+# tenth of its length to each side, a snake's clear S (0.06 read as a straight body sliding)
+UNDULATE_REACH = 0.13
 PACE_BELOW = 0.5   # pace when the gait keeps its legs apart only below half its stride
 # a run shortens its stride down to this share of the legs' own to keep its legs off the
 # tails (no further: below it, the tails' lift is left to do what it can)
@@ -420,8 +423,8 @@ def _undulate(skeleton: Skeleton, params: GaitParams, h: float) -> Clip:
     plan = Plan(root_offset=np.zeros((n_frames, 3)))
     arc = _arc_from_root(skeleton)
     # curvature wave k(s, t) = k0 sin(2 pi (t/T - s/wavelength)) with lateral amplitude
-    # 0.06 wavelength: each joint bends by k x its bone length
-    k0 = 0.06 * wavelength * (2 * np.pi / wavelength) ** 2
+    # UNDULATE_REACH wavelengths: each joint bends by k x its bone length
+    k0 = UNDULATE_REACH * wavelength * (2 * np.pi / wavelength) ** 2
     bends = np.zeros((len(parents), n_frames))
     heading = np.zeros((len(parents), n_frames))
     for j in body:

@@ -11,8 +11,8 @@ drawn from an archetype (`bestiary random`, configs/prior.toml) carries them:
   with a thick thigh narrowing to the knee, the hock a landmark above a thin metatarsus;
 - `neck_radius` and `tail_radius` (where they leave the body; both taper along their length
   to the head and to a tip), `head_radius` and `muzzle` (the snout's reach, in head radii),
-  `ears` (none, pointed or round: a mirrored pair on the cranium; a head with ears also gets
-  a brow ridge over each eye, BROW).
+  `ears` (none, pointed or round: a mirrored pair on the cranium, and a brow ridge over
+  each eye, BROW; or antennae, an insect's pair of thin rods forward and up).
 Every length is in sections (`section_length * scale` metres).
 """
 
@@ -25,11 +25,14 @@ ANATOMY_KEYS = ("body_radii", "leg_length", "leg_radius", "leg_taper", "neck_rad
 # a mammal's ears, as (base offset from the head's centre, base radius, tip offset from the
 # base, tip radius), all in head radii: the base half sunk into the cranium behind the eyes
 EARS = {"pointed": ((0.5, 0.72, -0.3), 0.3, (0.12, 0.62, -0.12), 0.09),
-        "round": ((0.6, 0.68, -0.28), 0.3, (0.1, 0.2, -0.05), 0.22)}
-# a brow over each eye, for the heads with ears: (centre from the head's centre, radius), in
-# head radii. It lies 29 degrees above the eyes' line of sight (eyes.EYE_DIRECTION), clear
-# of the ray that places an eye, and its 21 degrees overhang the eyeball's top: a hooded
-# socket, not a ball on the skin
+        "round": ((0.6, 0.68, -0.28), 0.3, (0.1, 0.2, -0.05), 0.22),
+        # an insect's antennae: thin rods from the top of the head, forward and up (no brow)
+        "antennae": ((0.35, 0.75, 0.45), 0.18, (0.55, 1.1, 1.9), 0.11)}
+BROWED = ("pointed", "round")     # the ears of heads that get a brow (mammals)
+# a brow over each eye, for heads with a mammal's ears (BROWED): (centre from the head's
+# centre, radius), in head radii. It lies 29 degrees above the eyes' line of sight
+# (eyes.EYE_DIRECTION), clear of the ray that places an eye, and its 21 degrees overhang
+# the eyeball's top: a hooded socket, not a ball on the skin
 BROW = ((0.30, 0.70, 0.37), 0.30)
 LEG_HEIGHT = {"mammal": 6.0, "insect": 4.0, "reptile": 2.6}   # default spine heights
 # the share of a leg's drop (hip to sole) each segment takes: femur, tibia, metatarsus
@@ -55,7 +58,7 @@ class Shape:
     tail: float              # a tail's radius at its root
     tail_tip: float          # the tip's radius over the root's
     arm_scale: float         # arms' lengths and radii over Parsley's
-    ears: str = "none"       # none | pointed | round (EARS)
+    ears: str = "none"       # none | pointed | round | antennae (EARS)
 
     def spine_radius(self, k: int, count: int) -> float:
         """The radius of spine joint k of count (0 the pelvis, count - 1 the chest): the

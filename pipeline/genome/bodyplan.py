@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from bestiary.genome.anatomy import BROW, EARS, Shape, leg_joints, shape_of, sole_ahead
+from bestiary.genome.anatomy import BROW, BROWED, EARS, Shape, leg_joints, shape_of, sole_ahead
 
 SPINE_STEP = 1.2        # sections between spine joints
 HEAD_RADIUS = 1.1       # sections
@@ -395,9 +395,10 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
                       base_r * shape.head, ("head",), mirror=True)
         out.add(f"ear{n + 1}_tip", ear, [v * shape.head for v in tip], tip_r * shape.head,
                 ("head",))
-        centre, radius = BROW
-        out.add(f"brow{n + 1}", head, [v * shape.head for v in centre], radius * shape.head,
-                ("head",), mirror=True)
+        if shape.ears in BROWED:
+            centre, radius = BROW
+            out.add(f"brow{n + 1}", head, [v * shape.head for v in centre],
+                    radius * shape.head, ("head",), mirror=True)
 
 
 # the spiral's angle from one joint of a curl to the next: its squash and shrinking radius

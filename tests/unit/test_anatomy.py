@@ -464,3 +464,30 @@ def test_a_head_with_ears_has_a_brow_that_hoods_its_eyes_and_leaves_their_sight_
             assert gap < skeleton.radii[brow] + eye_radius, (doc["name"], side)
             assert skeleton.positions[brow][1] > eye[1]             # above it
     assert eared
+
+
+@pytest.mark.parametrize("archetype", ["insect", "arthropod"])
+def test_an_insects_head_has_antennae_forward_and_up_and_no_brow_and_its_skin_is_sound(
+        archetype):
+    """A blind review read seed 7777's insects as "a shiny plastic toy caterpillar": a
+    capsule head with no antennae. Insects and arthropods get a pair of antennae (ears =
+    "antennae"): thin rods from the top of the head, reaching forward and up, with no
+    mammal's brow; the implicit skin stays one sound closed surface with them."""
+    from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.geometry.mesh_checks import check_mesh
+
+    doc = random_plan(np.random.default_rng(3), archetype, load_prior(), archetype=archetype)
+    assert doc["ears"] == "antennae"
+    art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "mesh"))
+    skeleton, mesh = art["skeleton"], art["mesh"]
+    names = list(skeleton.names)
+    head = skeleton.positions[names.index("head1")]
+    head_radius = float(skeleton.radii[names.index("head1")])
+    assert not any(name.startswith("brow") for name in names)
+    for side in ("L", "R"):
+        tip = skeleton.positions[names.index(f"ear1_tip_{side}")]
+        reach = tip - head
+        assert reach[1] > 1.2 * head_radius and reach[2] > 1.2 * head_radius   # up, ahead
+        assert skeleton.radii[names.index(f"ear1_tip_{side}")] < 0.15 * head_radius
+    report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices)
+    assert report.sound and report.components == 1 and report.genus == 0, report.problems()

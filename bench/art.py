@@ -45,6 +45,7 @@ import numpy as np
 from bench.common import emit
 from bestiary.genome.prior import plausibility
 from bestiary.geometry.clearance import chain_overlap
+from bestiary.stages.mesh import MeshConfig
 
 
 def main() -> None:
@@ -63,8 +64,9 @@ def main() -> None:
     parser.add_argument("--wild", action="store_true", help="Parsley's uniform plans")
     parser.add_argument("--skin", type=int, default=20,
                         help="plans skinned for the head shares (default 20)")
-    parser.add_argument("--head-weight", type=float, default=1.0,
-                        help="mesh.head_weight for the skinned plans (default 1: off)")
+    parser.add_argument("--head-weight", type=float, default=MeshConfig.head_weight,
+                        help="mesh.head_weight for the skinned plans (default: the mesh "
+                        f"stage's, {MeshConfig.head_weight:g}; 1: off)")
     parser.add_argument("--only-plausible", action="store_true",
                         help="measure plausibility only (no rig, no animation)")
     args = parser.parse_args()

@@ -27,7 +27,7 @@ ANATOMY_KEYS = ("body_radii", "leg_length", "leg_radius", "leg_taper", "neck_rad
 EARS = {"pointed": ((0.5, 0.72, -0.3), 0.3, (0.12, 0.62, -0.12), 0.09),
         "round": ((0.6, 0.68, -0.28), 0.3, (0.1, 0.2, -0.05), 0.22),
         # an insect's antennae: thin rods from the top of the head, forward and up (no brow)
-        "antennae": ((0.35, 0.75, 0.45), 0.18, (0.55, 1.1, 1.9), 0.11)}
+        "antennae": ((0.4, 0.75, 0.45), 0.18, (1.0, 1.1, 1.7), 0.11)}
 BROWED = ("pointed", "round")     # the ears of heads that get a brow (mammals)
 # a brow over each eye, for heads with a mammal's ears (BROWED): (centre from the head's
 # centre, radius), in head radii. It lies 29 degrees above the eyes' line of sight

@@ -34,6 +34,9 @@ SNOUT = (0.0, -0.1, 1.45)          # the muzzle, from the head's centre, in sect
 SNOUT_RADIUS = 0.58
 JAW = (0.0, -0.95, 1.1)            # the lower jaw: its tip below the muzzle's makes the mouth
 JAW_RADIUS = 0.34
+LONG_MUZZLE = 0.85                 # muzzles from this reach on taper to a nose (NOSE)
+NOSE = (0.0, -0.12, 1.3)           # from the snout, z scaled by the muzzle's reach over 0.4
+NOSE_RADIUS = 0.34
 HEAD_CLEARANCE = 2.3    # head centres at least this many head radii apart
 
 
@@ -384,8 +387,13 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
                    d * (first if sections == 0 else 1.2) + (root if sections == 0 else 0.0),
                    shape.head, ("head",))
     k, m = shape.head / HEAD_RADIUS, shape.muzzle
-    out.add(f"snout{n + 1}", head, (SNOUT[0], SNOUT[1] * k, SNOUT[2] * k * m),
-            SNOUT_RADIUS * k, ("head",))
+    snout = out.add(f"snout{n + 1}", head, (SNOUT[0], SNOUT[1] * k, SNOUT[2] * k * m),
+                    SNOUT_RADIUS * k, ("head",))
+    if shape.anatomical and m >= LONG_MUZZLE:
+        # a long face (a dog's, a deer's, a beak) tapers to a nose ahead of the snout, so
+        # the head is no round dome with a bulb in front of it
+        out.add(f"nose{n + 1}", snout, (0.0, NOSE[1] * k, NOSE[2] * k * (m - 0.4)),
+                NOSE_RADIUS * k, ("head",))
     out.add(f"jaw{n + 1}", head, (JAW[0], JAW[1] * k, JAW[2] * k * m), JAW_RADIUS * k,
             ("head", "jaw"))
     if shape.ears in EARS and total == 1:    # (a fan's heads are off the midline: no

@@ -491,3 +491,28 @@ def test_an_insects_head_has_antennae_forward_and_up_and_no_brow_and_its_skin_is
         assert skeleton.radii[names.index(f"ear1_tip_{side}")] < 0.15 * head_radius
     report = check_mesh(mesh.points, mesh.face_counts, mesh.face_indices)
     assert report.sound and report.components == 1 and report.genus == 0, report.problems()
+
+
+@pytest.mark.parametrize("archetype", ["dog", "deer", "bear", "theropod", "cat"])
+def test_a_long_face_tapers_to_a_nose_ahead_of_its_snout(archetype):
+    """Two blind reviews: "the same round frog head on every kind", a dome with a bulb in
+    front. A muzzle reaching LONG_MUZZLE or more (dogs, deer, theropods, most bears) tapers
+    to a smaller nose ahead of and a little below the snout; a cat's short face does not."""
+    from bestiary.genome.bodyplan import LONG_MUZZLE
+    from bestiary.genome.prior import load_prior, random_plan
+
+    for k in range(3):
+        doc = random_plan(np.random.default_rng(k), f"{archetype}{k}", load_prior(),
+                          archetype=archetype)
+        skeleton = _skeleton(doc)
+        names = list(skeleton.names)
+        if doc["muzzle"] < LONG_MUZZLE:
+            assert "nose1" not in names
+            continue
+        snout, nose = names.index("snout1"), names.index("nose1")
+        head = names.index("head1")
+        forward = skeleton.positions[snout] - skeleton.positions[head]
+        ahead = (skeleton.positions[nose] - skeleton.positions[snout]) @ forward
+        assert ahead > 0 and skeleton.radii[nose] < skeleton.radii[snout]
+        assert skeleton.positions[nose][1] <= skeleton.positions[snout][1]
+        assert skeleton.parents[nose] == snout

@@ -118,14 +118,16 @@ settings.register_profile("explore", deadline=None, max_examples=2000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
-# The files that take longest (a minute or more of CPU each, `pytest --durations=0`) go to
+# The files that take longest (ten seconds or more each, `pytest --durations=0`) go to
 # the workers first: with --dist loadfile a long file handed out last leaves one core idle
 # while it runs alone.
 LONGEST_FIRST = ("test_mesh.py", "test_executor.py", "test_animate.py", "test_interop.py",
                  "test_world_publish.py", "test_install.py", "test_validation.py",
                  "test_conventions.py", "test_cli.py", "test_hostile_input.py",
                  "test_decimation.py", "test_surface.py", "test_dask_cluster.py",
-                 "test_anatomy.py")
+                 "test_anatomy.py", "test_publish.py", "test_asset.py", "test_world.py",
+                 "test_render.py", "test_skeleton_kernels.py", "test_world_small.py",
+                 "test_world_stages.py", "test_runner.py", "test_evolution.py")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -6,7 +6,7 @@ import sys
 import textwrap
 
 import pytest
-from conftest import DATA, EXAMPLES, REPO, tree_files
+from conftest import DATA, EXAMPLES, REPO, TEST_SIZE, tree_files
 
 from bestiary.cache import StageCache
 from bestiary.errors import ConfigError
@@ -92,6 +92,7 @@ def kept_versions(target):
                   if p.is_dir() and not p.name.startswith("staging-"))
 
 
+@pytest.mark.slow
 def test_a_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_asset(tmp_path):
     out = tmp_path / "out"
     new = build_lizard(tmp_path / "reference", NEW)
@@ -104,7 +105,12 @@ def test_a_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_asset(tmp_path
     changes = int(probe.stdout.rsplit("changes=", 1)[1])
     assert changes >= 6        # the staged files' renames, the version rename, the swap, ...
     seen = set()
-    for kill_at in range(1, changes + 1):
+    # every change at BESTIARY_TEST_SIZE >= 50; at CI's size every moment of the publication
+    # (the last four: the version's rename, the swap, the clean-up) and the first and middle
+    # of the staged writes (all alike: files renamed into the staging folder)
+    moments = range(1, changes + 1) if TEST_SIZE >= 50 else \
+        sorted({1, changes // 2, *range(max(1, changes - 3), changes + 1)})
+    for kill_at in moments:
         build_lizard(out, OLD)                         # start from the old asset each time
         assert hidden_leftovers(out) == []             # the next run cleaned up after the kill
         assert len(kept_versions(out / "creatures" / "lizard")) <= 3     # publish.keep

@@ -156,10 +156,9 @@ def run_view_of(stage) -> str:
     """The VIEWS entry the run frames are shot from: the side, where legs and back show, but
     the 3/4 view for a legless body (gait `undulate` in its Anim's bestiary customData),
     whose wave runs sideways flat on the ground and looks straight side-on."""
-    root = stage.GetDefaultPrim()
-    anim = root.GetChild("Anim") if root else None
-    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
-    return "three_quarter" if data.get("gait") == "undulate" else "side"
+    from bestiary.usd.posed import run_data
+
+    return "three_quarter" if run_data(stage).get("gait") == "undulate" else "side"
 
 
 def _head_bound(surfaces: list) -> np.ndarray | None:

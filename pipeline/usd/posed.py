@@ -280,12 +280,18 @@ def variant_names(stage: Usd.Stage, name: str) -> list[str]:
     return list(root.GetVariantSets().GetVariantSet(name).GetVariantNames())
 
 
+def run_data(stage: Usd.Stage) -> dict:
+    """The bestiary customData of the default prim's `Anim` (its run in the variant
+    selected: gait, cycleFrames, ...); {} without one."""
+    root = stage.GetDefaultPrim()
+    anim = root.GetChild("Anim") if root else None
+    return dict((anim.GetCustomDataByKey("bestiary") or {}) if anim else {})
+
+
 def run_cycle_frames(stage: Usd.Stage) -> list[float]:
     """The time codes of one cycle of the default prim's run (its `Anim`, whose bestiary
     customData holds cycleFrames), within the stage's range."""
-    root = stage.GetDefaultPrim()
     start, end = shot_range(stage)
-    anim = root.GetChild("Anim") if root else None
-    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
+    data = run_data(stage)
     cycle = int(data.get("cycleFrames") or end - start + 1)
     return [start + k for k in range(max(1, min(cycle, int(end - start) + 1)))]

@@ -18,10 +18,42 @@ TEST_JOBS ?= 3
 help: ## list the targets
 	@grep -hE '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-14s %s\n", $$1, $$2}'
 
-$(STAMP): pyproject.toml constraints.txt
+# uv installs the pinned dependencies about four times as fast as pip (a clean .venv in 10 s
+# against 36 s, bpy in 10 s against about 50). It does not read pip's configuration, so
+# PIP_INSTALL hands it the machine's indexes, find-links, constraints and certificate from
+# `pip config list`; where uv could not be installed, pip does the install.
+UV := $(VENV)/bin/uv
+define PIP_INSTALL_PY
+import os, shlex, subprocess, sys
+python, uv, wanted = sys.argv[1], sys.argv[2], sys.argv[3:]
+if not os.access(uv, os.X_OK):
+    os.execv(python, [python, "-m", "pip", "install", "--quiet", *wanted])
+flags = {"index-url": "--index-url", "extra-index-url": "--extra-index-url",
+         "find-links": "--find-links", "constraint": "--constraint"}
+listed = subprocess.run([sys.executable, "-m", "pip", "config", "list"], capture_output=True,
+                        text=True, check=False).stdout.splitlines()
+args, env = ["--index-strategy", "unsafe-best-match"], dict(os.environ)   # as pip weighs them
+for line in listed:
+    key, _, value = line.partition("=")
+    name = key.rsplit(".", 1)[-1]
+    for item in (shlex.split(value)[0].split() if value else ()):
+        if name == "cert":
+            env.setdefault("SSL_CERT_FILE", item)
+        elif name in flags and (flags[name], item) not in zip(args[::2], args[1::2]):
+            args += [flags[name], item]
+os.execve(uv, [uv, "pip", "install", "--quiet", "--python", python, *args, *wanted], env)
+endef
+export PIP_INSTALL_PY
+# $(call PIP_INSTALL,python,arguments): pip install into that python's venv, by uv where it can
+PIP_INSTALL = $(BIN)/python -c "$$PIP_INSTALL_PY" $(1) $(UV) $(2)
+
+$(UV):
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/python -m pip install --quiet uv==0.13.15 || echo "make: no uv; pip installs instead"
+	touch $@
+
+$(STAMP): pyproject.toml constraints.txt | $(UV)
+	$(call PIP_INSTALL,$(BIN)/python,-c constraints.txt -e '.[dev]')
 	touch $@
 
 venv: $(STAMP) ## create .venv and install bestiary with its pinned dependencies
@@ -55,9 +87,9 @@ browser: ## Debian's chromium, for the gallery's browser test (installed when ro
 # Blender as a Python module (bpy, about 950 MB installed, under a minute from a local
 # index) in a venv of its own: bpy wants Python 3.11 exactly and numpy < 2
 BLENDER_VENV := .venv-blender
-$(BLENDER_VENV)/.installed: constraints-blender.txt
+$(BLENDER_VENV)/.installed: constraints-blender.txt | $(UV)
 	$(PYTHON) -m venv $(BLENDER_VENV)
-	$(BLENDER_VENV)/bin/python -m pip install --quiet -c constraints-blender.txt bpy
+	$(call PIP_INSTALL,$(BLENDER_VENV)/bin/python,-c constraints-blender.txt bpy)
 	touch $@
 
 blender: $(BLENDER_VENV)/.installed ## Blender's bpy in .venv-blender, for the Blender import tests

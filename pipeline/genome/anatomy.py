@@ -12,7 +12,9 @@ drawn from an archetype (`bestiary random`, configs/prior.toml) carries them:
 - `neck_radius` and `tail_radius` (where they leave the body; both taper along their length
   to the head and to a tip), `head_radius` and `muzzle` (the snout's reach, in head radii),
   `ears` (none, pointed or round: a mirrored pair on the cranium, and a brow ridge over
-  each eye, BROW; or antennae, an insect's pair of thin rods forward and up).
+  each eye, BROW; or antennae, an insect's pair of thin rods forward and up), `skull` (the
+  head's build, SKULLS: a mammal's dome and muzzle, a reptile's flat wedge, a bird's beak or
+  an arthropod's mandibles).
 Every length is in sections (`section_length * scale` metres).
 """
 
@@ -21,13 +23,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 ANATOMY_KEYS = ("body_radii", "leg_length", "leg_radius", "leg_taper", "neck_radius",
-                "tail_radius", "head_radius", "muzzle", "arm_scale", "ears")
+                "tail_radius", "head_radius", "muzzle", "arm_scale", "ears", "skull")
 # a mammal's ears, as (base offset from the head's centre, base radius, tip offset from the
 # base, tip radius), all in head radii: the base half sunk into the cranium behind the eyes
 EARS = {"pointed": ((0.5, 0.72, -0.3), 0.3, (0.12, 0.62, -0.12), 0.09),
         "round": ((0.6, 0.68, -0.28), 0.3, (0.1, 0.2, -0.05), 0.22),
         # an insect's antennae: thin rods from the top of the head, forward and up (no brow)
         "antennae": ((0.4, 0.75, 0.45), 0.18, (1.0, 1.1, 1.7), 0.11)}
+# the kinds of skull (plan key `skull`): what shapes a head besides its cranium
+# - mammal: a round cranium, a snout with a lower jaw, a nose on a long face (as always);
+# - wedge: a reptile's or a serpent's low, flat head, widest at the jaws' hinge, narrowing
+#   to a flat snout (mirrored pairs of spheres side by side make it wider than tall);
+# - beak: a bird's round cranium and a beak tapering to a point over a thin lower bill;
+# - mandibles: an arthropod's face plate and a pair of mandibles closing in ahead of it.
+SKULLS = ("mammal", "wedge", "beak", "mandibles")
 BROWED = ("pointed", "round")     # the ears of heads that get a brow (mammals)
 # a brow over each eye, for heads with a mammal's ears (BROWED): (centre from the head's
 # centre, radius), in head radii. It lies 29 degrees above the eyes' line of sight
@@ -59,6 +68,7 @@ class Shape:
     tail_tip: float          # the tip's radius over the root's
     arm_scale: float         # arms' lengths and radii over Parsley's
     ears: str = "none"       # none | pointed | round | antennae (EARS)
+    skull: str = "mammal"    # SKULLS
 
     def spine_radius(self, k: int, count: int) -> float:
         """The radius of spine joint k of count (0 the pelvis, count - 1 the chest): the
@@ -88,7 +98,7 @@ def shape_of(plan: dict) -> Shape:
                  0.85 * haunch, plan.get("leg_radius", 0.5), plan.get("leg_taper", 2.0),
                  neck, 0.7 * neck, plan.get("head_radius", 1.0), plan.get("muzzle", 1.0),
                  plan.get("tail_radius", 0.5), 0.3, plan.get("arm_scale", 1.0),
-                 plan.get("ears", "none"))
+                 plan.get("ears", "none"), plan.get("skull", "mammal"))
 
 
 def leg_joints(shape: Shape, leg_type: str, height: float, rake: float, hip_out: float,

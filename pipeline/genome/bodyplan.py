@@ -37,6 +37,7 @@ JAW_RADIUS = 0.34
 LONG_MUZZLE = 0.85                 # muzzles from this reach on taper to a nose (NOSE)
 NOSE = (0.0, -0.12, 1.3)           # from the snout, z scaled by the muzzle's reach over 0.4
 NOSE_RADIUS = 0.34
+WEDGE_CRANIUM = 0.85    # a wedge skull's cranium, of the head's radius: low between its cheeks
 HEAD_CLEARANCE = 2.3    # head centres at least this many head radii apart
 
 
@@ -383,19 +384,11 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
         t = k / max(sections - 1, 1)
         parent = out.add(f"neck{n + 1}_{k + 1}", parent, step,
                          shape.neck + (shape.neck_end - shape.neck) * t, ("neck",))
+    wedge = shape.skull == "wedge"
     head = out.add(f"head{n + 1}", parent,
                    d * (first if sections == 0 else 1.2) + (root if sections == 0 else 0.0),
-                   shape.head, ("head",))
-    k, m = shape.head / HEAD_RADIUS, shape.muzzle
-    snout = out.add(f"snout{n + 1}", head, (SNOUT[0], SNOUT[1] * k, SNOUT[2] * k * m),
-                    SNOUT_RADIUS * k, ("head",))
-    if shape.anatomical and m >= LONG_MUZZLE:
-        # a long face (a dog's, a deer's, a beak) tapers to a nose ahead of the snout, so
-        # the head is no round dome with a bulb in front of it
-        out.add(f"nose{n + 1}", snout, (0.0, NOSE[1] * k, NOSE[2] * k * (m - 0.4)),
-                NOSE_RADIUS * k, ("head",))
-    out.add(f"jaw{n + 1}", head, (JAW[0], JAW[1] * k, JAW[2] * k * m), JAW_RADIUS * k,
-            ("head", "jaw"))
+                   shape.head * (WEDGE_CRANIUM if wedge else 1.0), ("head",))
+    _skull(out, n, head, shape, pairs=total == 1)
     if shape.ears in EARS and total == 1:    # (a fan's heads are off the midline: no
         # mirrored pair of ears under one of them would mirror across the body)
         base, base_r, tip, tip_r = EARS[shape.ears]
@@ -408,6 +401,55 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
             out.add(f"brow{n + 1}", head, [v * shape.head for v in centre],
                     radius * shape.head, ("head",), mirror=True)
 
+
+
+def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
+    """The spheres of head n besides its cranium, by its skull (anatomy.SKULLS): in sections
+    at HEAD_RADIUS, scaled by the head's radius over it, reaches ahead by the muzzle's.
+    Mirrored pairs (cheeks, lips, mandibles) only where `pairs`: a fan's heads are off the
+    midline, and a pair under one of them would mirror across the body, as ears would."""
+    k, m = shape.head / HEAD_RADIUS, shape.muzzle
+
+    def add(name, parent, offset, radius, roles=("head",), mirror=False, reach=True):
+        x, y, z = offset
+        return out.add(name.format(n + 1), parent, (x * k, y * k, z * k * (m if reach else 1.0)),
+                       radius * k, roles, mirror)
+
+    if shape.skull == "wedge":
+        # the jaws' hinge wide behind the eyes, a flat snout of two lips side by side, a
+        # tapering tip and a long lower jaw: wider than tall, as a lizard's or a snake's
+        snout = add("snout{}", head, (0.0, -0.25, 1.35), 0.5)
+        if pairs:
+            add("cheek{}", head, (0.55, -0.3, -0.1), 0.62, mirror=True, reach=False)
+            add("lip{}", head, (0.36, -0.36, 1.1), 0.42, mirror=True)
+        add("nose{}", snout, (0.0, -0.05, 1.0), 0.34)
+        add("jaw{}", head, (0.0, -0.62, 1.25), 0.4, ("head", "jaw"))
+        return
+    if shape.skull == "beak":
+        # a bill tapering to a point ahead of a round cranium, a thin lower bill below it
+        beak = add("snout{}", head, (0.0, -0.2, 1.0), 0.36)
+        add("nose{}", beak, (0.0, -0.18, 0.95), 0.13)
+        jaw = add("jaw{}", head, (0.0, -0.5, 1.0), 0.26, ("head", "jaw"))
+        add("jaw{}_tip", jaw, (0.0, -0.05, 0.6), 0.14, ("head", "jaw"))
+        return
+    if shape.skull == "mandibles":
+        # a face plate, a small mouth below it and a pair of mandibles closing in ahead
+        add("snout{}", head, (0.0, -0.2, 0.9), 0.5)
+        add("jaw{}", head, (0.0, -0.6, 0.8), 0.28, ("head", "jaw"))
+        if pairs:
+            mandible = add("mandible{}", head, (0.45, -0.55, 0.85), 0.25, mirror=True,
+                           reach=False)
+            add("mandible{}_tip", mandible, (-0.15, -0.05, 0.55), 0.13, reach=False)
+        return
+    snout = out.add(f"snout{n + 1}", head, (SNOUT[0], SNOUT[1] * k, SNOUT[2] * k * m),
+                    SNOUT_RADIUS * k, ("head",))
+    if shape.anatomical and m >= LONG_MUZZLE:
+        # a long face (a dog's, a deer's, a beak) tapers to a nose ahead of the snout, so
+        # the head is no round dome with a bulb in front of it
+        out.add(f"nose{n + 1}", snout, (0.0, NOSE[1] * k, NOSE[2] * k * (m - 0.4)),
+                NOSE_RADIUS * k, ("head",))
+    out.add(f"jaw{n + 1}", head, (JAW[0], JAW[1] * k, JAW[2] * k * m), JAW_RADIUS * k,
+            ("head", "jaw"))
 
 # the spiral's angle from one joint of a curl to the next: its squash and shrinking radius
 # make a joint turn up to 1.5 times that, under 30 degrees

@@ -52,6 +52,7 @@ class Archetype:
     arm_pairs: tuple[int, int] = (0, 0)
     arm_scale: tuple[float, float] = (1.0, 1.0)
     ears: tuple[str, ...] = ("none",)
+    skull: str = "mammal"   # anatomy.SKULLS
     looks: tuple[str, ...] = ("tiger", "hippo")   # the coats its plans wear (genome `looks`)
 
 
@@ -175,6 +176,7 @@ def archetype_plan(rng: np.random.Generator, name: str, kind: Archetype,
         "muzzle": round(muzzle, 3),
         "arm_scale": round(pick(kind.arm_scale), 3),
         "ears": kind.ears[int(rng.integers(len(kind.ears)))],
+        "skull": kind.skull,
         "looks": list(kind.looks),
     }
     return plan

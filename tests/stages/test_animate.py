@@ -700,12 +700,23 @@ def test_a_serpent_sends_a_visible_s_along_its_body_and_keeps_off_itself(seed):
         sideways = clip.world_positions[:, :, 0]
         reach = float(np.abs(sideways - sideways.mean(axis=1, keepdims=True)).max())
         assert reach >= 0.08 * length, (clip.name, reach / length)
-        # joints two or more bones apart along the body stay a body's width apart
+        # joints three or more bones apart along the body stay a body's width apart (the
+        # head's own joints, a skull of cheeks, lips and a jaw, sit together by design)
         positions, radii = clip.world_positions, skeleton.radii
-        order = np.argsort(skeleton.positions[:, 2])
+        far = (bones_apart(skeleton.parents) >= 3) & ~np.logical_and.outer(*[np.array(
+            ["head" in r for r in skeleton.roles])] * 2)
         for f in range(0, clip.n_frames, 3):
-            p = positions[f][order]
+            p = positions[f]
             gaps = np.linalg.norm(p[:, None] - p[None], axis=-1)
-            far = np.abs(np.arange(len(p))[:, None] - np.arange(len(p))[None]) >= 3
-            touching = gaps < (radii[order][:, None] + radii[order][None])
+            touching = gaps < (radii[:, None] + radii[None])
             assert not (touching & far).any(), (clip.name, f)
+
+
+def bones_apart(parents: np.ndarray) -> np.ndarray:
+    """(n, n) the number of bones between each two joints of a tree."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    child = np.flatnonzero(parents >= 0)
+    graph = csr_matrix((np.ones(len(child)), (child, parents[child])), shape=(len(parents),) * 2)
+    return shortest_path(graph, directed=False, unweighted=True)

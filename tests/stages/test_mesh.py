@@ -493,3 +493,15 @@ def test_random_sweep_skins_are_sound_as_published_by_the_stage_mesh_002_and_mes
             drawn = limit_surface(lod) if lod.subdivision == "catmullClark" else lod
             assert self_intersecting_face_count(drawn.points, drawn.triangles()) == 0, \
                 genome.name
+
+
+def test_when_a_sweep_chain_is_one_sphere_between_hulls_then_it_is_domed_whole(skins):
+    """bench.mesh --prior's arachnid r9 (seed 3) crashed the sweep with a TypeError: its
+    head's sphere, between the hulls of its neck and its mandibled face, was a chain of one
+    station, with no neighbour for its ring to face. A lone ring faces along its bone and is
+    domed on both sides."""
+    art = skins(TRICKY / "lone_head.toml", SWEEP_MESHER)
+    for mesh in (art["mesh"], limit_surface(art["mesh"])):
+        report = report_of(mesh)
+        assert report.sound and report.components == 1 and report.genus == 0, \
+            report.problems()

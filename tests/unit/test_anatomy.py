@@ -516,3 +516,55 @@ def test_a_long_face_tapers_to_a_nose_ahead_of_its_snout(archetype):
         assert ahead > 0 and skeleton.radii[nose] < skeleton.radii[snout]
         assert skeleton.positions[nose][1] <= skeleton.positions[snout][1]
         assert skeleton.parents[nose] == snout
+
+
+def _head_box(skeleton, head: str = "head1") -> np.ndarray:
+    """(3,) width, height and length (x, y, z) of the spheres of a head and its parts."""
+    h = list(skeleton.names).index(head)
+    inside = [j for j in range(len(skeleton.names)) if _descends(skeleton.parents, j, h)]
+    points, radii = skeleton.positions[inside], skeleton.radii[inside][:, None]
+    return (points + radii).max(axis=0) - (points - radii).min(axis=0)
+
+
+def _descends(parents: np.ndarray, joint: int, ancestor: int) -> bool:
+    while joint >= 0 and joint != ancestor:
+        joint = int(parents[joint])
+    return joint == ancestor
+
+
+@pytest.mark.parametrize("archetype, skull", [("reptile", "wedge"), ("serpent", "wedge"),
+                                              ("theropod", "wedge"), ("bird", "beak"),
+                                              ("insect", "mandibles"),
+                                              ("arachnid", "mandibles")])
+def test_each_kind_of_animal_has_its_own_skull(archetype, skull):
+    """A blind review of seed 7777: "the same round frog head on every kind", a snake with a
+    dog's dome, insects with a mammal's face. The archetypes name their skull (anatomy.SKULLS):
+    a reptile's or a serpent's head is a low wedge, wider than tall and long; a bird's ends
+    in a beak tapering to a point; an arthropod's has a pair of mandibles closing in ahead of
+    its face. Mammals keep a dome no wider than it is tall."""
+    from bestiary.genome.prior import load_prior, random_plan
+
+    for k in range(3):
+        doc = random_plan(np.random.default_rng(k), f"{archetype}{k}", load_prior(),
+                          archetype=archetype)
+        assert doc["skull"] == skull
+        skeleton = _skeleton(doc)
+        names = list(skeleton.names)
+        at = {name: skeleton.positions[names.index(name)] for name in names}
+        radius = {name: float(skeleton.radii[names.index(name)]) for name in names}
+        width, height, length = _head_box(skeleton)
+        if skull == "wedge":
+            assert width > 1.15 * height and length > 1.5 * height, (width, height, length)
+        elif skull == "beak":
+            tip = at["nose1"] - at["head1"]
+            assert radius["nose1"] < 0.15 * radius["head1"]                 # a point
+            assert tip[2] > 1.8 * radius["head1"]      # well ahead of the cranium
+        else:
+            bases = at["mandible1_L"] - at["mandible1_R"]
+            tips = at["mandible1_tip_L"] - at["mandible1_tip_R"]
+            assert abs(tips[0]) < 0.75 * abs(bases[0])                     # closing in
+            assert at["mandible1_tip_L"][2] > at["mandible1_L"][2] > at["head1"][2]
+    for mammal in ("cat", "dog", "bear"):
+        doc = random_plan(np.random.default_rng(0), mammal, load_prior(), archetype=mammal)
+        width, height, _ = _head_box(_skeleton(doc))
+        assert doc["skull"] == "mammal" and width <= height

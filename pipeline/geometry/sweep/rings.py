@@ -146,14 +146,17 @@ def _rings(builder: _Builder, stations: list[_Station]) -> list[list[int]]:
     return rings
 
 
-def _set_tangents(stations: list[_Station]) -> None:
-    """Interior rings face the bisector of their two bones; cap rings keep theirs."""
+def _set_tangents(stations: list[_Station], lone: np.ndarray) -> None:
+    """Interior rings face the bisector of their two bones; cap rings keep theirs; a lone
+    ring (a chain of one sphere, domed on both sides) faces `lone`, a unit (3,) vector."""
     for i, s in enumerate(stations):
         if s.cap:
             continue
         prev = stations[i - 1].centre if i > 0 else None
         nxt = stations[i + 1].centre if i + 1 < len(stations) else None
-        if prev is None:
+        if prev is None and nxt is None:
+            d = lone
+        elif prev is None:
             d = nxt - s.centre
         elif nxt is None:
             d = s.centre - prev
@@ -167,8 +170,15 @@ def _set_tangents(stations: list[_Station]) -> None:
 
 def _untangle(stations: list[_Station], skeleton: Skeleton) -> list[_Station]:
     """Drop rings that would cross a neighbour (sharp bends, steep tapers) until none do."""
+    joint = stations[0].joint
+    parent = int(skeleton.parents[joint])
+    # a lone ring faces along the bone into its joint (a head's sphere between the hulls
+    # of its neck and its face: one station, no neighbour to aim at)
+    lone = skeleton.positions[joint] - skeleton.positions[parent] if parent >= 0 else \
+        np.array([0.0, 0.0, 1.0])
+    lone = lone / np.linalg.norm(lone) if np.linalg.norm(lone) > 0 else np.array([0.0, 0.0, 1.0])
     while True:
-        _set_tangents(stations)
+        _set_tangents(stations, lone)
         clash = None
         for i in range(len(stations) - 1):
             a, b = stations[i], stations[i + 1]

@@ -14,12 +14,14 @@ drawn from an archetype (`bestiary random`, configs/prior.toml) carries them:
   `ears` (none, pointed or round: a mirrored pair on the cranium, and a brow ridge over
   each eye, BROW; or antennae, an insect's pair of thin rods forward and up), `skull` (the
   head's build, SKULLS: a mammal's dome and muzzle, a reptile's flat wedge, a bird's beak or
-  an arthropod's mandibles).
+  an arthropod's mandibles). An insect's or a spider's tail (insect legs, at most four
+  pairs) is its abdomen: a narrow petiole, then a fat oval (Shape.tail_radius).
 Every length is in sections (`section_length * scale` metres).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 ANATOMY_KEYS = ("body_radii", "leg_length", "leg_radius", "leg_taper", "neck_radius",
@@ -43,6 +45,10 @@ BROWED = ("pointed", "round")     # the ears of heads that get a brow (mammals)
 # (eyes.EYE_DIRECTION), clear of the ray that places an eye, and its 21 degrees overhang
 # the eyeball's top: a hooded socket, not a ball on the skin
 BROW = ((0.30, 0.70, 0.37), 0.30)
+# an abdomen's petiole (its root joint, of the abdomen's widest radius) and where along it
+# the abdomen is widest: an ant's or a wasp's waist, a spider's pedicel
+PETIOLE = 0.45
+ABDOMEN_WIDEST = 0.35
 LEG_HEIGHT = {"mammal": 6.0, "insect": 4.0, "reptile": 2.6}   # default spine heights
 # the share of a leg's drop (hip to sole) each segment takes: femur, tibia, metatarsus
 LEG_SHARES = (0.38, 0.42, 0.20)
@@ -69,6 +75,21 @@ class Shape:
     arm_scale: float         # arms' lengths and radii over Parsley's
     ears: str = "none"       # none | pointed | round | antennae (EARS)
     skull: str = "mammal"    # SKULLS
+    abdomen: bool = False    # an insect's or a spider's tail: a petiole, then a fat abdomen
+
+    def tail_radius(self, k: int, count: int, thickness: float = 1.0) -> float:
+        """The radius of tail joint k of count (0 at the root): tapering from the root to
+        the tip; an abdomen (three joints or more) leaves the thorax by a narrow petiole,
+        swells to its widest a third of the way along and tapers to the tip."""
+        t = k / max(count - 1, 1)
+        root = self.tail * thickness
+        if not (self.abdomen and count >= 3):
+            return root * (1.0 - (1.0 - self.tail_tip) * t)
+        if t <= ABDOMEN_WIDEST:
+            u = t / ABDOMEN_WIDEST
+            return root * (PETIOLE + (1.0 - PETIOLE) * math.sin(0.5 * math.pi * u))
+        u = (t - ABDOMEN_WIDEST) / (1.0 - ABDOMEN_WIDEST)
+        return root * (1.0 - (1.0 - self.tail_tip) * u ** 1.5)
 
     def spine_radius(self, k: int, count: int) -> float:
         """The radius of spine joint k of count (0 the pelvis, count - 1 the chest): the
@@ -98,7 +119,8 @@ def shape_of(plan: dict) -> Shape:
                  0.85 * haunch, plan.get("leg_radius", 0.5), plan.get("leg_taper", 2.0),
                  neck, 0.7 * neck, plan.get("head_radius", 1.0), plan.get("muzzle", 1.0),
                  plan.get("tail_radius", 0.5), 0.3, plan.get("arm_scale", 1.0),
-                 plan.get("ears", "none"), plan.get("skull", "mammal"))
+                 plan.get("ears", "none"), plan.get("skull", "mammal"),
+                 leg_type == "insect" and plan.get("leg_pairs", 0) <= 4)
 
 
 def leg_joints(shape: Shape, leg_type: str, height: float, rake: float, hip_out: float,

@@ -437,9 +437,11 @@ def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
         add("snout{}", head, (0.0, -0.2, 0.9), 0.5)
         add("jaw{}", head, (0.0, -0.6, 0.8), 0.28, ("head", "jaw"))
         if pairs:
-            mandible = add("mandible{}", head, (0.45, -0.55, 0.85), 0.25, mirror=True,
+            # each a pincer from the cheek, down, forward and a little in (one bone: the
+            # evolution gate lengthens bones under 2 cm, and a bent pair would cross)
+            mandible = add("mandible{}", head, (0.5, -0.6, 0.75), 0.22, mirror=True,
                            reach=False)
-            add("mandible{}_tip", mandible, (-0.15, -0.05, 0.55), 0.13, reach=False)
+            add("mandible{}_tip", mandible, (-0.1, -0.35, 0.3), 0.12, reach=False)
         return
     snout = out.add(f"snout{n + 1}", head, (SNOUT[0], SNOUT[1] * k, SNOUT[2] * k * m),
                     SNOUT_RADIUS * k, ("head",))
@@ -583,8 +585,7 @@ def _tail(out: _Rows, n: int, total: int, root: str, sections: int, tail_type: s
     position, parent = np.zeros(3), root
     form = shape_of({}) if form is None else form
     for k, segment in enumerate(shape):
-        radius = form.tail * tail_thickness(total) * (
-            1.0 - (1.0 - form.tail_tip) * k / max(len(shape) - 1, 1))
+        radius = form.tail_radius(k, len(shape), tail_thickness(total))
         lowest = radius + TAIL_CLEARANCE - base            # lowest height, from the root
         if position[1] + segment[1] < lowest:
             # re-aim the segment backwards along the ground, keeping its length

@@ -540,8 +540,8 @@ def test_each_kind_of_animal_has_its_own_skull(archetype, skull):
     """A blind review of seed 7777: "the same round frog head on every kind", a snake with a
     dog's dome, insects with a mammal's face. The archetypes name their skull (anatomy.SKULLS):
     a reptile's or a serpent's head is a low wedge, wider than tall and long; a bird's ends
-    in a beak tapering to a point; an arthropod's has a pair of mandibles closing in ahead of
-    its face. Mammals keep a dome no wider than it is tall."""
+    in a beak tapering to a point; an arthropod's has a pair of mandibles reaching down and
+    in ahead of its face. Mammals keep a dome no wider than it is tall."""
     from bestiary.genome.prior import load_prior, random_plan
 
     for k in range(3):
@@ -562,9 +562,31 @@ def test_each_kind_of_animal_has_its_own_skull(archetype, skull):
         else:
             bases = at["mandible1_L"] - at["mandible1_R"]
             tips = at["mandible1_tip_L"] - at["mandible1_tip_R"]
-            assert abs(tips[0]) < 0.75 * abs(bases[0])                     # closing in
+            assert abs(tips[0]) < abs(bases[0])                            # closing in
             assert at["mandible1_tip_L"][2] > at["mandible1_L"][2] > at["head1"][2]
+            assert at["mandible1_tip_L"][1] < at["mandible1_L"][1] < at["head1"][1]   # down
     for mammal in ("cat", "dog", "bear"):
         doc = random_plan(np.random.default_rng(0), mammal, load_prior(), archetype=mammal)
         width, height, _ = _head_box(_skeleton(doc))
         assert doc["skull"] == "mammal" and width <= height
+
+
+@pytest.mark.parametrize("archetype", ["insect", "arachnid"])
+def test_an_insects_tail_is_an_abdomen_behind_a_narrow_waist(archetype):
+    """A blind review of seed 5150's insects: "a smooth capsule with painted stripes, no split
+    into head, thorax and abdomen", a caterpillar. An insect's or a spider's tail is its
+    abdomen: it leaves the thorax by a petiole under half its widest radius, swells to well
+    over the thorax's width and tapers to its tip."""
+    for k in range(4):
+        doc = _prior_plans(4, seed=11, archetype=archetype)[k]
+        skeleton = _skeleton(doc)
+        names = list(skeleton.names)
+        tail = [skeleton.radii[names.index(f"tail1_{j + 1}")]
+                for j in range(sum(n.startswith("tail1_") for n in names))]
+        thorax = max(r for r, roles in zip(skeleton.radii, skeleton.roles, strict=True)
+                     if "spine" in roles)
+        assert len(tail) >= 3, doc["tail_length"]
+        widest = int(np.argmax(tail))
+        assert 0 < widest < len(tail) - 1
+        assert tail[0] < 0.5 * tail[widest] and tail[-1] < 0.5 * tail[widest]
+        assert tail[widest] > 1.15 * thorax, (tail, thorax)

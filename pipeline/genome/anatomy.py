@@ -149,8 +149,10 @@ def leg_joints(shape: Shape, leg_type: str, height: float, rake: float, hip_out:
     if leg_type == "insect":
         up, out, down_out = 1.6 * reach, 2.2 * reach, 1.0 * reach
         knee_r = 0.7 * thigh
-    else:                                              # sprawling: elbows and knees out
-        up, out, down_out = -0.15 * reach, 1.5 * reach, 0.35 * reach
+    else:
+        # sprawling: the upper limb level out to the side (elbow and knee at the hip's
+        # height), the lower limb down and on out, the feet planted wide of the body
+        up, out, down_out = 0.0, 2.0 * reach, 0.55 * reach
         knee_r = 0.65 * thigh
     ankle_drop = height + up - foot_r - 0.3 * reach
     return [("hip", (hip_out, 0.0, 0.0), thigh, "leg"),

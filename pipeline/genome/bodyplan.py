@@ -37,6 +37,10 @@ JAW_RADIUS = 0.34
 LONG_MUZZLE = 0.85                 # muzzles from this reach on taper to a nose (NOSE)
 NOSE = (0.0, -0.12, 1.3)           # from the snout, z scaled by the muzzle's reach over 0.4
 NOSE_RADIUS = 0.34
+NOSE_PAD = (0.0, 0.1, 0.48)        # a short face's nose, from the snout (sections at HEAD_RADIUS)
+NOSE_PAD_RADIUS = 0.2
+WHISKER_PAD = (0.27, -0.24, 1.5)   # from the head's centre, z scaled by the muzzle's reach
+WHISKER_PAD_RADIUS = 0.34
 WEDGE_CRANIUM = 0.85    # a wedge skull's cranium, of the head's radius: low between its cheeks
 HEAD_CLEARANCE = 2.3    # head centres at least this many head radii apart
 
@@ -450,6 +454,15 @@ def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
         # the head is no round dome with a bulb in front of it
         out.add(f"nose{n + 1}", snout, (0.0, NOSE[1] * k, NOSE[2] * k * (m - 0.4)),
                 NOSE_RADIUS * k, ("head",))
+    elif shape.anatomical:
+        # a short face (a cat's, some bears'): a nose pad on the snout's front, and where
+        # there is one head, the two whisker pads either side of it that make a cat's muzzle
+        out.add(f"nose{n + 1}", snout, [v * k for v in NOSE_PAD], NOSE_PAD_RADIUS * k,
+                ("head",))
+        if pairs:
+            x, y, z = WHISKER_PAD
+            out.add(f"whisker{n + 1}", head, (x * k, y * k, z * k * m),
+                    WHISKER_PAD_RADIUS * k, ("head",), mirror=True)
     out.add(f"jaw{n + 1}", head, (JAW[0], JAW[1] * k, JAW[2] * k * m), JAW_RADIUS * k,
             ("head", "jaw"))
 

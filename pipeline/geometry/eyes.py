@@ -20,7 +20,8 @@ from bestiary.geometry.skeleton import Skeleton, first_of_role, head_children
 # where an eye sits on its head: weights of forward, up and outward in its direction from
 # the head's centre (a little over 45 degrees out to the side, as on most mammals)
 EYE_DIRECTION = (0.62, 0.45, 0.64)
-SHOWS = 0.55          # share of the eyeball's radius that stands out of the skin
+SHOWS = 0.4           # share of the eyeball's radius that stands out of the skin: lids and
+# sockets hide the rest (at 0.55 the eyes bulged like a frog's, two blind reviews said)
 SUBDIVISIONS = 3      # icosphere levels: 1280 triangles an eye
 
 

@@ -18,7 +18,7 @@ allow_artifact_type(Eye)
 
 @dataclass(frozen=True, kw_only=True)
 class EyesConfig:
-    size: float = 0.3          # eyeball radius, as a share of the head joint's radius
+    size: float = 0.26         # eyeball radius, as a share of the head joint's radius
     iris: str = "auto"         # auto | amber | gold | brown | dark | green | blue
     pupil: str = "auto"        # auto | round | slit | bar
     resolution: int = 128      # iris texture, texels per side

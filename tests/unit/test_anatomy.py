@@ -497,7 +497,8 @@ def test_an_insects_head_has_antennae_forward_and_up_and_no_brow_and_its_skin_is
 def test_a_long_face_tapers_to_a_nose_ahead_of_its_snout(archetype):
     """Two blind reviews: "the same round frog head on every kind", a dome with a bulb in
     front. A muzzle reaching LONG_MUZZLE or more (dogs, deer, theropods, most bears) tapers
-    to a smaller nose ahead of and a little below the snout; a cat's short face does not."""
+    to a smaller nose ahead of and a little below the snout; a cat's short face gets a nose
+    pad and two whisker pads instead (the third review: "a flat toad face, no nose")."""
     from bestiary.genome.bodyplan import LONG_MUZZLE
     from bestiary.genome.prior import load_prior, random_plan
 
@@ -507,7 +508,12 @@ def test_a_long_face_tapers_to_a_nose_ahead_of_its_snout(archetype):
         skeleton = _skeleton(doc)
         names = list(skeleton.names)
         if doc["muzzle"] < LONG_MUZZLE:
-            assert "nose1" not in names
+            # a short face: a nose pad on the snout's front and whisker pads either side
+            snout, nose = names.index("snout1"), names.index("nose1")
+            assert skeleton.parents[nose] == snout
+            assert skeleton.radii[nose] < 0.5 * skeleton.radii[snout]
+            left, right = names.index("whisker1_L"), names.index("whisker1_R")
+            assert skeleton.positions[left][0] > 0 > skeleton.positions[right][0]
             continue
         snout, nose = names.index("snout1"), names.index("nose1")
         head = names.index("head1")
@@ -590,3 +596,23 @@ def test_an_insects_tail_is_an_abdomen_behind_a_narrow_waist(archetype):
         assert 0 < widest < len(tail) - 1
         assert tail[0] < 0.5 * tail[widest] and tail[-1] < 0.5 * tail[widest]
         assert tail[widest] > 1.15 * thorax, (tail, thorax)
+
+
+def test_a_reptile_sprawls_with_its_feet_planted_wide_and_its_belly_low():
+    """The third blind review: the lizards "stand on straight mammal-style legs under the
+    body, belly high; they should sprawl, elbows out". A reptile's upper limb runs level out
+    to the side (the knee at the hip's height), its foot lands wider of the hip than the
+    hip is high, and its belly hangs at most one and a half body radii over the ground
+    (about two before)."""
+    for doc in _prior_plans(4, seed=13, archetype="reptile"):
+        skeleton = _skeleton(doc)
+        names = list(skeleton.names)
+        at = {name: skeleton.positions[names.index(name)] for name in names}
+        for pair in range(doc["leg_pairs"]):
+            hip, knee = at[f"leg{pair + 1}_hip_L"], at[f"leg{pair + 1}_knee_L"]
+            foot = at[f"leg{pair + 1}_foot_L"]
+            assert abs(knee[1] - hip[1]) < 0.1 * hip[1]
+            assert foot[0] - hip[0] > hip[1], (foot, hip)
+        spine = [j for j, roles in enumerate(skeleton.roles) if "spine" in roles]
+        belly = skeleton.positions[spine, 1] - skeleton.radii[spine]
+        assert belly.min() <= 1.5 * skeleton.radii[spine].max(), belly.min()

@@ -13,6 +13,7 @@ from bestiary.geometry import motion
 from bestiary.geometry.clearance import depth_between
 from bestiary.geometry.mesh_checks import signed_volume
 from bestiary.geometry.motion.idle import idle_cycle
+from bestiary.geometry.motion.run import body_speed
 from bestiary.runner import load_pipeline_config, run_artifacts, run_iter
 from bestiary.validators import check_file
 
@@ -276,8 +277,10 @@ def test_neighbouring_legs_never_touch_at_rest_in_the_run_or_the_idle(random_cli
         # a run, not a shuffle; a tripod keeps its legs apart at the stride they allow
         # (it never paces, which would keep them apart at a longer one)
         assert run.root_motion[2] >= (0.25 if run.gait == "tripod" else 0.5) * h
-        froude = 3.0 if run.gait == "gallop" or (run.gait == "pace" and len(legs) == 4) \
-            else 1.0
+        # a quadruped runs at a gallop's speed (or paces at it where its gallop would put a
+        # tail in a leg); a sprawler trots or paces at a run's
+        froude = body_speed(skel, legs, motion.GaitParams()).froude \
+            if run.gait in ("gallop", "pace") else 1.0
         full += run.root_motion[2] >= 0.99 * motion.fit_stride(
             skel, legs, motion.duty_factor(run.gait, froude), 2.3 * h * froude ** 0.3,
             0.025 * h)[0]
@@ -720,3 +723,32 @@ def bones_apart(parents: np.ndarray) -> np.ndarray:
     child = np.flatnonzero(parents >= 0)
     graph = csr_matrix((np.ones(len(child)), (child, parents[child])), shape=(len(parents),) * 2)
     return shortest_path(graph, directed=False, unweighted=True)
+
+
+def test_a_sprawling_reptile_runs_at_a_trot_bending_its_spine_side_to_side():
+    """The third blind review: the lizards' run "stays rigid and level; only the legs
+    change" - they galloped, like dogs, their sprawled legs reaching under a stiff back. A
+    sprawler runs at a trot (diagonal pairs together, as lizards do), its spine bending side
+    to side with the fore feet: the rear half of the trunk turns against the front half by
+    10 degrees or more over a stride. Quadruped mammals still gallop."""
+    from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.runner import run_artifacts
+
+    for archetype in ("reptile", "dog"):
+        for k in range(2):
+            doc = random_plan(np.random.default_rng(k), f"{archetype}{k}", load_prior(),
+                              archetype=archetype)
+            art = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton", "animate"))
+            skeleton, run = art["skeleton"], art["animations"][0]
+            if archetype == "dog":
+                assert run.gait == "gallop"
+                continue
+            assert run.gait == "trot"
+            spine = sorted((j for j, r in enumerate(skeleton.roles) if "spine" in r),
+                           key=lambda j: skeleton.positions[j, 2])
+            p = run.world_positions
+            rear = p[:, spine[len(spine) // 2]] - p[:, spine[0]]
+            front = p[:, spine[-1]] - p[:, spine[len(spine) // 2]]
+            bend = np.degrees(np.arctan2(rear[:, 0], rear[:, 2]) -
+                              np.arctan2(front[:, 0], front[:, 2]))
+            assert np.ptp(bend) >= 10.0, np.ptp(bend)

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from bestiary.geometry.clearance import chain_samples, depth_between
-from bestiary.geometry.motion.body import carry_arms, spine_motion, tail_swing
+from bestiary.geometry.motion.body import carry_arms, spine_motion, sprawls, tail_swing
 from bestiary.geometry.motion.keep_clear import bake_tails_up, calm_elbows, hold_arms_clear
 from bestiary.geometry.motion.legs import (
     GRAVITY,
@@ -42,13 +42,14 @@ from bestiary.geometry.motion.pose import (
 from bestiary.geometry.skeleton import Skeleton, first_of_role, joint_depths
 
 
-def body_speed(legs: list[Leg], params: GaitParams) -> GaitParams:
+def body_speed(skeleton: Skeleton, legs: list[Leg], params: GaitParams) -> GaitParams:
     """params with a quadruped's run at params.gallop_froude, where its gait is its own
     ("auto") and params.froude is a run's, not a walk's: four legs gallop, with a flight
-    phase; bipeds and many legs run at params.froude."""
+    phase; bipeds, many legs and sprawlers run at params.froude (a lizard runs at a trot,
+    its spine bending side to side: its sprawled legs cannot gather under it to gallop)."""
     pairs = max((leg.pair for leg in legs), default=-1) + 1
     if len(legs) == 4 and pairs == 2 and params.gait == "auto" and \
-            params.froude >= WALK_BELOW:
+            params.froude >= WALK_BELOW and not sprawls(skeleton, legs):
         return dataclasses.replace(params, froude=params.gallop_froude)
     return params
 
@@ -59,7 +60,7 @@ def natural_cycle(skeleton: Skeleton, params: GaitParams) -> int:
     if params.cycle_frames:
         return int(params.cycle_frames)
     legs = find_legs(skeleton)
-    params = body_speed(legs, params)
+    params = body_speed(skeleton, legs, params)
     if not legs:
         seconds = UNDULATE_SECONDS * (1.6 if params.froude < WALK_BELOW else 1.0)
         return max(8, round(params.fps * seconds))
@@ -76,7 +77,7 @@ def run_cycle(skeleton: Skeleton, params: GaitParams | None = None) -> Clip:
     at params.froude."""
     params = params or GaitParams()
     legs = find_legs(skeleton)
-    fast = body_speed(legs, params)
+    fast = body_speed(skeleton, legs, params)
     if fast is not params:
         clip = _run(skeleton, fast, legs)
         if not _limbs_meet(skeleton, clip):

@@ -41,7 +41,9 @@ for line in listed:
             env.setdefault("SSL_CERT_FILE", item)
         elif name in flags and (flags[name], item) not in zip(args[::2], args[1::2]):
             args += [flags[name], item]
-os.execve(uv, [uv, "pip", "install", "--quiet", "--python", python, *args, *wanted], env)
+# compiled at install, as pip does: else every first import in every test process compiles
+os.execve(uv, [uv, "pip", "install", "--quiet", "--compile-bytecode", "--python", python, *args,
+              *wanted], env)
 endef
 export PIP_INSTALL_PY
 # $(call PIP_INSTALL,python,arguments): pip install into that python's venv, by uv where it can

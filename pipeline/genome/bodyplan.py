@@ -42,6 +42,9 @@ NOSE_PAD_RADIUS = 0.2
 WHISKER_PAD = (0.27, -0.24, 1.5)   # from the head's centre, z scaled by the muzzle's reach
 WHISKER_PAD_RADIUS = 0.34
 WEDGE_CRANIUM = 0.85    # a wedge skull's cranium, of the head's radius: low between its cheeks
+# an anatomical fan of necks splays this far sideways (two necks 45 degrees out, a V): at
+# Parsley's 1.1 two heads side by side read as "a second head growing out of the shoulder"
+FAN_SPREAD = 2.0
 HEAD_CLEARANCE = 2.3    # head centres at least this many head radii apart
 
 
@@ -68,11 +71,13 @@ def fan_angle(n: int, total: int) -> float:
     return math.pi * (n + 1) / (total + 1)
 
 
-def neck_direction(n: int, total: int, pitch: float = 0.0) -> np.ndarray:
-    """Unit direction of neck n: forward and up, fanned sideways when there are several,
+def neck_direction(n: int, total: int, pitch: float = 0.0,
+                   spread: float = 1.1) -> np.ndarray:
+    """Unit direction of neck n: forward and up, fanned sideways when there are several
+    (`spread`: Parsley's 1.1, about 29 degrees out for two; an anatomical plan's FAN_SPREAD),
     raised `pitch` degrees (the whole fan turns rigidly, so the heads keep their spacing)."""
     theta = fan_angle(n, total)
-    spread = 1.1 if total > 1 else 0.0
+    spread = spread if total > 1 else 0.0
     d = np.array([spread * math.cos(theta), 0.45 + 0.35 * math.sin(theta), 1.0])
     a = math.radians(pitch)
     d = np.array([d[0], d[1] * math.cos(a) + d[2] * math.sin(a),
@@ -377,11 +382,11 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
                    pitch: float = 0.0, shape: Shape | None = None) -> None:
     """Neck n of `total` from the chest, fanned and raised `pitch` degrees, with a head at
     its end: a muzzle ahead and a lower jaw below it, whose tips part at the mouth."""
-    d = neck_direction(n, total, pitch)
+    shape = shape or shape_of({})
+    d = neck_direction(n, total, pitch, FAN_SPREAD if shape.anatomical else 1.1)
     parent = chest
     first = 1.4
     root = fan_roots(total, NECK_ROOT_SPACING, rise=0.8)[n]   # a fan of necks leaves apart
-    shape = shape or shape_of({})
     for k in range(sections):
         step = d * (first if k == 0 else 1.0) + (root if k == 0 else 0.0)
         # thick where it leaves the chest, tapering to the head

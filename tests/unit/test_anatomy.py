@@ -616,3 +616,20 @@ def test_a_reptile_sprawls_with_its_feet_planted_wide_and_its_belly_low():
         spine = [j for j, roles in enumerate(skeleton.roles) if "spine" in roles]
         belly = skeleton.positions[spine, 1] - skeleton.radii[spine]
         assert belly.min() <= 1.5 * skeleton.radii[spine].max(), belly.min()
+
+
+def test_a_many_headed_beasts_necks_splay_into_a_v():
+    """Two blind reviews read the hydra's two heads, side by side on necks 29 degrees out, as
+    "a second head growing out of the shoulder". An anatomical fan of necks splays wider
+    (bodyplan.FAN_SPREAD): the outer heads lie 50 degrees or more to the side of the chest
+    (38 for two heads, 48 for three, before), so they read as two from the front and the 3/4
+    view. Parsley's plans keep their fan."""
+    for doc in [_prior_plans(1, seed=seed, archetype="hydra")[0] for seed in (17, 18)]:
+        skeleton = _skeleton(doc)
+        names = list(skeleton.names)
+        heads = [n for n in names if n.startswith("head")]
+        assert len(heads) == doc["heads"] >= 2
+        chest = skeleton.positions[skeleton.parents[names.index("neck1_1")]]
+        for head in (heads[0], heads[-1]):
+            reach = skeleton.positions[names.index(head)] - chest
+            assert math.degrees(math.atan2(abs(reach[0]), reach[2])) >= 50.0, (head, reach)

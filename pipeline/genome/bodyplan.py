@@ -45,6 +45,9 @@ WEDGE_CRANIUM = 0.85    # a wedge skull's cranium, of the head's radius: low bet
 # an anatomical fan of necks splays this far sideways (two necks 45 degrees out, a V): at
 # Parsley's 1.1 two heads side by side read as "a second head growing out of the shoulder"
 FAN_SPREAD = 2.0
+# ... and rises steeply (about 45 degrees), a crown of heads over the chest: splayed level,
+# the near neck of three crossed the body in the 3/4 view ("a head growing out of the hip")
+FAN_RISE = 1.1
 HEAD_CLEARANCE = 2.3    # head centres at least this many head radii apart
 
 
@@ -72,13 +75,15 @@ def fan_angle(n: int, total: int) -> float:
 
 
 def neck_direction(n: int, total: int, pitch: float = 0.0,
-                   spread: float = 1.1) -> np.ndarray:
-    """Unit direction of neck n: forward and up, fanned sideways when there are several
-    (`spread`: Parsley's 1.1, about 29 degrees out for two; an anatomical plan's FAN_SPREAD),
-    raised `pitch` degrees (the whole fan turns rigidly, so the heads keep their spacing)."""
+                   spread: float = 1.1, rise: float = 0.45) -> np.ndarray:
+    """Unit direction of neck n: forward and up (`rise`), fanned sideways when there are
+    several (`spread`: Parsley's 1.1, about 29 degrees out for two; an anatomical plan's
+    FAN_SPREAD and FAN_RISE), raised `pitch` degrees (the whole fan turns rigidly, so the
+    heads keep their spacing)."""
     theta = fan_angle(n, total)
     spread = spread if total > 1 else 0.0
-    d = np.array([spread * math.cos(theta), 0.45 + 0.35 * math.sin(theta), 1.0])
+    rise = rise if total > 1 else 0.45
+    d = np.array([spread * math.cos(theta), rise + 0.35 * math.sin(theta), 1.0])
     a = math.radians(pitch)
     d = np.array([d[0], d[1] * math.cos(a) + d[2] * math.sin(a),
                   d[2] * math.cos(a) - d[1] * math.sin(a)])
@@ -383,7 +388,8 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
     """Neck n of `total` from the chest, fanned and raised `pitch` degrees, with a head at
     its end: a muzzle ahead and a lower jaw below it, whose tips part at the mouth."""
     shape = shape or shape_of({})
-    d = neck_direction(n, total, pitch, FAN_SPREAD if shape.anatomical else 1.1)
+    d = neck_direction(n, total, pitch, *((FAN_SPREAD, FAN_RISE) if shape.anatomical
+                                          else (1.1, 0.45)))
     parent = chest
     first = 1.4
     root = fan_roots(total, NECK_ROOT_SPACING, rise=0.8)[n]   # a fan of necks leaves apart

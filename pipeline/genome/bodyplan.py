@@ -399,10 +399,9 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
         t = k / max(sections - 1, 1)
         parent = out.add(f"neck{n + 1}_{k + 1}", parent, step,
                          shape.neck + (shape.neck_end - shape.neck) * t, ("neck",))
-    wedge = shape.skull == "wedge"
     head = out.add(f"head{n + 1}", parent,
                    d * (first if sections == 0 else 1.2) + (root if sections == 0 else 0.0),
-                   shape.head * (WEDGE_CRANIUM if wedge else 1.0), ("head",))
+                   shape.head * (WEDGE_CRANIUM if shape.skull == "wedge" else 1.0), ("head",))
     _skull(out, n, head, shape, pairs=total == 1)
     if shape.ears in EARS and total == 1:    # (a fan's heads are off the midline: no
         # mirrored pair of ears under one of them would mirror across the body)
@@ -415,7 +414,6 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
             centre, radius = BROW
             out.add(f"brow{n + 1}", head, [v * shape.head for v in centre],
                     radius * shape.head, ("head",), mirror=True)
-
 
 
 def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
@@ -458,8 +456,7 @@ def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
                            reach=False)
             add("mandible{}_tip", mandible, (-0.1, -0.35, 0.3), 0.12, reach=False)
         return
-    snout = out.add(f"snout{n + 1}", head, (SNOUT[0], SNOUT[1] * k, SNOUT[2] * k * m),
-                    SNOUT_RADIUS * k, ("head",))
+    snout = add("snout{}", head, SNOUT, SNOUT_RADIUS)
     if shape.anatomical and m >= LONG_MUZZLE:
         # a long face (a dog's, a deer's, a beak) tapers to a nose ahead of the snout, so
         # the head is no round dome with a bulb in front of it
@@ -468,14 +465,11 @@ def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
     elif shape.anatomical:
         # a short face (a cat's, some bears'): a nose pad on the snout's front, and where
         # there is one head, the two whisker pads either side of it that make a cat's muzzle
-        out.add(f"nose{n + 1}", snout, [v * k for v in NOSE_PAD], NOSE_PAD_RADIUS * k,
-                ("head",))
+        add("nose{}", snout, NOSE_PAD, NOSE_PAD_RADIUS, reach=False)
         if pairs:
-            x, y, z = WHISKER_PAD
-            out.add(f"whisker{n + 1}", head, (x * k, y * k, z * k * m),
-                    WHISKER_PAD_RADIUS * k, ("head",), mirror=True)
-    out.add(f"jaw{n + 1}", head, (JAW[0], JAW[1] * k, JAW[2] * k * m), JAW_RADIUS * k,
-            ("head", "jaw"))
+            add("whisker{}", head, WHISKER_PAD, WHISKER_PAD_RADIUS, mirror=True)
+    add("jaw{}", head, JAW, JAW_RADIUS, ("head", "jaw"))
+
 
 # the spiral's angle from one joint of a curl to the next: its squash and shrinking radius
 # make a joint turn up to 1.5 times that, under 30 degrees

@@ -526,16 +526,11 @@ def test_a_long_face_tapers_to_a_nose_ahead_of_its_snout(archetype):
 
 def _head_box(skeleton, head: str = "head1") -> np.ndarray:
     """(3,) width, height and length (x, y, z) of the spheres of a head and its parts."""
-    h = list(skeleton.names).index(head)
-    inside = [j for j in range(len(skeleton.names)) if _descends(skeleton.parents, j, h)]
+    from bestiary.geometry.leg_ik import subtrees
+
+    inside = subtrees(skeleton.parents, [list(skeleton.names).index(head)])
     points, radii = skeleton.positions[inside], skeleton.radii[inside][:, None]
     return (points + radii).max(axis=0) - (points - radii).min(axis=0)
-
-
-def _descends(parents: np.ndarray, joint: int, ancestor: int) -> bool:
-    while joint >= 0 and joint != ancestor:
-        joint = int(parents[joint])
-    return joint == ancestor
 
 
 @pytest.mark.parametrize("archetype, skull", [("reptile", "wedge"), ("serpent", "wedge"),

@@ -148,7 +148,7 @@ def _rings(builder: _Builder, stations: list[_Station]) -> list[list[int]]:
 
 def _set_tangents(stations: list[_Station], lone: np.ndarray) -> None:
     """Interior rings face the bisector of their two bones; cap rings keep theirs; a lone
-    ring (a chain of one sphere, domed on both sides) faces `lone`, a unit (3,) vector."""
+    ring (a chain of one sphere, domed on both sides) faces along `lone`, a (3,) vector."""
     for i, s in enumerate(stations):
         if s.cap:
             continue
@@ -170,13 +170,13 @@ def _set_tangents(stations: list[_Station], lone: np.ndarray) -> None:
 
 def _untangle(stations: list[_Station], skeleton: Skeleton) -> list[_Station]:
     """Drop rings that would cross a neighbour (sharp bends, steep tapers) until none do."""
+    # a lone ring faces along the bone into its joint (a head's sphere between the hulls
+    # of its neck and its face: one station, no neighbour to aim at); _set_tangents scales it
     joint = stations[0].joint
     parent = int(skeleton.parents[joint])
-    # a lone ring faces along the bone into its joint (a head's sphere between the hulls
-    # of its neck and its face: one station, no neighbour to aim at)
-    lone = skeleton.positions[joint] - skeleton.positions[parent] if parent >= 0 else \
-        np.array([0.0, 0.0, 1.0])
-    lone = lone / np.linalg.norm(lone) if np.linalg.norm(lone) > 0 else np.array([0.0, 0.0, 1.0])
+    lone = skeleton.positions[joint] - skeleton.positions[max(parent, 0)]
+    if not lone.any():
+        lone = np.array([0.0, 0.0, 1.0])
     while True:
         _set_tangents(stations, lone)
         clash = None

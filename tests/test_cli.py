@@ -23,15 +23,16 @@ def test_usage_errors_exit_2(cli):
 
 
 def test_when_built_then_validate_strict_is_clean(cli, tmp_path):
-    result = cli("build", EXAMPLES / "lizard.toml", EXAMPLES / "hydra.toml", "-o", tmp_path)
+    # the default configuration (1024^2 looks, three LODs), so one creature: the other
+    # examples are validated strictly at smaller sizes (test_interop, test_asset)
+    result = cli("build", EXAMPLES / "lizard.toml", "-o", tmp_path)
     assert result.code == 0, result.err
-    assert result.out.splitlines() == [str(tmp_path / "creatures/lizard/lizard.usda"),
-                                       str(tmp_path / "creatures/hydra/hydra.usda")]
+    assert result.out.splitlines() == [str(tmp_path / "creatures/lizard/lizard.usda")]
     assert f"[1/{len(BUILTIN_ORDER)}] lizard genome" in result.err
     checked = cli("validate", "--strict", tmp_path / "creatures")
     assert checked.code == 0, checked.out
     assert checked.out.splitlines()[-1] == \
-        "4 files, 0 findings (0 error, 0 failure, 0 warning, 0 info)"
+        "2 files, 0 findings (0 error, 0 failure, 0 warning, 0 info)"
 
 
 LIGHT = REPO / "tests" / "data" / "configs" / "valid" / "skeleton_only.toml"

@@ -49,7 +49,8 @@ def wheel_env(tmp_path_factory):
     root = tmp_path_factory.mktemp("install")
     source = root / "source"
     shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(
-        ".git", ".venv", "out", "build", "dist", "*.egg-info", "__pycache__", ".*cache*"))
+        ".git", ".venv*", ".hypothesis", "out", "build", "dist", "*.egg-info", "__pycache__",
+        ".*cache*"))     # .venv-blender alone is 1.8 GB
     built = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
                   "-q", "-w", root / "dist", source], root, dict(os.environ))
     assert built.returncode == 0, built.stderr

@@ -92,6 +92,10 @@ def test_a_world_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_world(tm
     # counted again as the killed runs start: the new world kept as an older version
     # (publish.keep), which that publication replaces
     build_world(TINY, out, cache_dir=cache, overrides=LIGHT)
+    # each killed run starts from this state, restored file for file and link for link (a
+    # rebuild of the old world would make it again, at two seconds a time)
+    start = tmp_path / "start"
+    shutil.copytree(out, start, symlinks=True)
     probe = killed_run(10**9, *args, only="world")
     assert probe.returncode == 0, probe.stderr
     changes = int(probe.stdout.rsplit("changes=", 1)[1])
@@ -101,7 +105,8 @@ def test_a_world_rebuild_killed_at_any_moment_leaves_a_whole_old_or_new_world(tm
     moments = sorted({*range(max(1, changes - 3), changes + 1), changes // 2})
     seen = set()
     for kill_at in moments:
-        build_world(TINY, out, cache_dir=cache, overrides=LIGHT)
+        shutil.rmtree(out)
+        shutil.copytree(start, out, symlinks=True)
         run = killed_run(kill_at, *args, only="world")
         assert run.returncode == -9, (kill_at, run.stderr[-500:])
         state = tree_files(out / "world")

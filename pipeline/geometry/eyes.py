@@ -23,6 +23,12 @@ EYE_DIRECTION = (0.62, 0.45, 0.64)
 SHOWS = 0.4           # share of the eyeball's radius that stands out of the skin: lids and
 # sockets hide the rest (at 0.55 the eyes bulged like a frog's, two blind reviews said)
 SUBDIVISIONS = 3      # icosphere levels: 1280 triangles an eye
+# a head with mandibles is an insect's, a spider's or a centipede's: its eyes are compound
+# domes, large, bulging and set on the sides of the head (a fly's, an ant's), not a mammal's
+# small eyes in sockets looking half forward
+COMPOUND_DIRECTION = (0.42, 0.42, 0.8)
+COMPOUND_SIZE = 1.45  # x the configured eye size
+COMPOUND_SHOWS = 0.62
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +41,7 @@ class Eye:
     name: str
     mesh: Mesh
     st: np.ndarray
+    compound: bool = False
 
 
 def head_frame(skeleton: Skeleton, joint: int) -> np.ndarray:
@@ -56,30 +63,41 @@ def head_frame(skeleton: Skeleton, joint: int) -> np.ndarray:
     return np.stack([forward, up, np.cross(up, forward)])
 
 
+def has_mandibles(skeleton: Skeleton, joint: int) -> bool:
+    """Whether head `joint` carries a pair of mandibles (the body plan's "mandibles" skull
+    names them mandible<n>_L and _R): an arthropod's head, whose eyes are compound."""
+    return any(skeleton.names[c].startswith("mandible")
+               for c in np.flatnonzero(skeleton.parents == joint))
+
+
 def place_eyes(skeleton: Skeleton, skin: Mesh, *, size: float) -> list[Eye]:
     """Two eyes a head, each of radius `size` x the head joint's radius, centred where the
-    skin along its direction from the head's centre lies, less (1 - SHOWS) of a radius. A
-    head whose skin that ray misses (a skin built without it) keeps the joint's radius."""
+    skin along its direction from the head's centre lies, less (1 - SHOWS) of a radius; on
+    a head with mandibles, compound eyes (COMPOUND_SIZE, _SHOWS, _DIRECTION). A head whose
+    skin that ray misses (a skin built without it) keeps the joint's radius."""
     triangles = skin.triangles()
     unit_points, unit_triangles = icosphere(SUBDIVISIONS)
     eyes = []
     for joint in first_of_role(skeleton, "head"):
         forward, up, left = head_frame(skeleton, joint)
         centre, head_radius = skeleton.positions[joint], float(skeleton.radii[joint])
-        radius = size * head_radius
+        compound = has_mandibles(skeleton, joint)
+        radius = size * head_radius * (COMPOUND_SIZE if compound else 1.0)
+        shows = COMPOUND_SHOWS if compound else SHOWS
         for side, sign in (("L", 1.0), ("R", -1.0)):
-            a, b, c = EYE_DIRECTION
+            a, b, c = COMPOUND_DIRECTION if compound else EYE_DIRECTION
             gaze = _unit(a * forward + b * up + sign * c * left, forward)
             reach = ray_exit(centre, gaze, skin.points, triangles)
             reach = head_radius if reach is None else reach
-            middle = centre + gaze * (reach - (1.0 - SHOWS) * radius)
+            middle = centre + gaze * (reach - (1.0 - shows) * radius)
             tilt = _unit(up - (up @ gaze) * gaze, forward)     # the texture's v, up the face
             across = np.cross(tilt, gaze)                       # right-handed: (across, tilt, gaze)
             basis = np.stack([across, tilt, gaze])             # rows
             points = middle + radius * (unit_points @ basis)
             st = (0.5 + 0.5 * unit_points[:, :2]).astype(np.float32)
             name = f"Eye_{skeleton.names[joint]}_{side}"
-            eyes.append(Eye(joint, name, Mesh.from_triangles(points, unit_triangles), st))
+            eyes.append(Eye(joint, name, Mesh.from_triangles(points, unit_triangles), st,
+                            compound))
     return eyes
 
 

@@ -20,7 +20,7 @@ allow_artifact_type(Eye)
 class EyesConfig:
     size: float = 0.26         # eyeball radius, as a share of the head joint's radius
     iris: str = "auto"         # auto | amber | gold | brown | dark | green | blue
-    pupil: str = "auto"        # auto | round | slit | bar
+    pupil: str = "auto"        # auto | round | slit | bar | compound
     resolution: int = 128      # iris texture, texels per side
 
 
@@ -42,7 +42,12 @@ def eyes(ctx, cfg: EyesConfig) -> None:
     """Place two eyes on every head of the finest skin and paint their iris."""
     from bestiary.adapters.images import write_png
     from bestiary.geometry.eyes import place_eyes
-    from bestiary.geometry.surface.irises import choose_iris, choose_pupil, eye_texture
+    from bestiary.geometry.surface.irises import (
+        COMPOUND,
+        choose_iris,
+        choose_pupil,
+        eye_texture,
+    )
 
     skin = (ctx.artifacts.get("lods") or (ctx.artifacts["mesh"],))[0]
     if skin.subdivision == "catmullClark":
@@ -58,9 +63,12 @@ def eyes(ctx, cfg: EyesConfig) -> None:
         ctx.artifacts["eyes"] = EyeSet((), "")
         ctx.summary = "no head: no eyes"
         return
+    if cfg.pupil == "auto" and any(eye.compound for eye in placed):
+        pupil = COMPOUND       # a head with mandibles sees through facets
     relative = f"textures/{ctx.name}_eye_basecolor.png"
     write_png(ctx.output_path(relative), eye_texture(cfg.resolution, iris, pupil, ctx.rng),
               colour_space="sRGB", stage="eyes")
     ctx.artifacts["eyes"] = EyeSet(placed, relative)
-    ctx.summary = (f"{len(placed)} eyes on {len(placed) // 2} heads, {pupil} pupils, "
-                   f"{cfg.resolution}x{cfg.resolution} iris")
+    ctx.summary = (f"{len(placed)} eyes on {len(placed) // 2} heads, "
+                   + ("compound" if pupil == COMPOUND else f"{pupil} pupils") +
+                   f", {cfg.resolution}x{cfg.resolution} iris")

@@ -181,8 +181,14 @@ def test_looks_are_materials_switched_by_a_variant_and_validate(built):
     assert check_file(folder / "lizard_payload.usdc") == []
 
 
-def test_package_writes_a_valid_usdz(built, cli, tmp_path):
-    _, folder, _ = built
+def test_package_writes_a_valid_usdz(cli, tmp_path):
+    # two looks, not every preset: packaging validates each variant of what it reads and
+    # of what it writes, and the looks multiply them
+    overrides = SURFACE[:2] + ["uv.resolution=64", "texture.resolution=64",
+                               'texture.looks=["hippo", "tiger"]']
+    list(run_iter(load_genome(EXAMPLES / "lizard.toml"), load_pipeline_config(None, overrides),
+                  tmp_path / "out"))
+    folder = tmp_path / "out" / "creatures" / "lizard"
     target = tmp_path / "lizard.usdz"
     result = cli("package", folder / "lizard.usda", "-o", target)
     assert result.code == 0, result.out + result.err

@@ -119,3 +119,37 @@ def test_when_the_skin_is_a_catmull_clark_cage_then_the_eyes_stand_out_of_its_li
         gaze = (centre - head) / np.linalg.norm(centre - head)
         outside = np.linalg.norm(centre - head) + radius - ray_exit(head, gaze, points, triangles)
         assert outside == pytest.approx(SHOWS * radius, rel=1e-6)
+
+
+def test_when_a_head_has_mandibles_then_its_eyes_are_large_faceted_domes_on_its_sides(lizard):
+    """An insect's head had a mammal's small eyes with an iris and a pupil, looking half
+    forward (seed 2468's blind review: "vertebrate irises on bugs")."""
+    from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.geometry.eyes import has_mandibles
+    from bestiary.geometry.surface.irises import COMPOUND
+
+    doc = random_plan(np.random.default_rng(5), "ant", load_prior(), archetype="insect")
+    art = run_artifacts(check_genome(doc, "<test>"), SKIN)
+    skeleton, skin = art["skeleton"], art["lods"][0]
+    [head] = first_of_role(skeleton, "head")
+    assert has_mandibles(skeleton, head)
+    assert not any(has_mandibles(lizard[0], h) for h in first_of_role(lizard[0], "head"))
+    bug = place_eyes(skeleton, skin, size=0.26)
+    assert all(e.compound for e in bug) and not any(e.compound for e in
+                                                    place_eyes(*lizard, size=0.26))
+    forward, up, left = head_frame(skeleton, head)
+    for eye in bug:
+        middle = eye.mesh.points.mean(axis=0) - skeleton.positions[head]
+        along = middle / np.linalg.norm(middle)
+        # set on the side of the head: more out than forward
+        assert abs(along @ left) > along @ forward > 0.0
+        radius = np.linalg.norm(eye.mesh.points - eye.mesh.points.mean(axis=0), axis=1).max()
+        assert radius == pytest.approx(0.26 * 1.45 * skeleton.radii[head], rel=1e-6)
+    front = eye_texture(128, (0.4, 0.22, 0.09), COMPOUND, np.random.default_rng(0))
+    grey = front.mean(axis=-1)
+    # no pupil: the middle is no darker than the iris around it, and every bit as dark
+    # as a compound eye is (under a third of the tint's brightness)
+    assert grey[56:72, 56:72].mean() >= 0.9 * grey[40:88, 40:88].mean()
+    assert grey.max() < 0.2
+    # facets: the shade changes from texel to texel across the whole front, not in rings
+    assert np.abs(np.diff(grey[64, 16:112])).mean() > 0.004

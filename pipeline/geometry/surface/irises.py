@@ -11,6 +11,10 @@ IRIS_COLOURS = {      # sRGB, from photographs of animal eyes
 IRIS_ODDS = {"amber": 0.25, "gold": 0.15, "brown": 0.3, "dark": 0.2, "green": 0.07, "blue": 0.03}
 PUPILS = ("round", "slit", "bar")      # bar: the horizontal pupil of goats and sheep
 PUPIL_ODDS = (0.6, 0.3, 0.1)
+# an insect's or a spider's eye has no iris or pupil: a dark dome of facets (ommatidia)
+COMPOUND = "compound"
+FACETS_ACROSS = 26     # facets across the eye's front, as on a fly seen at a body's length
+COMPOUND_TINT = 0.32   # of the iris colour: compound eyes are dark brown, red-brown or green
 
 
 def eye_texture(resolution: int, iris: tuple[float, float, float], pupil: str,
@@ -18,11 +22,13 @@ def eye_texture(resolution: int, iris: tuple[float, float, float], pupil: str,
     """(resolution, resolution, 3) sRGB base colour in [0, 1] of the eye's front, seen down
     its gaze with v up: a pupil (round, a vertical slit or a horizontal bar) in an iris with
     radial fibres, darker towards the pupil and ringed at its rim (the limbus)."""
-    if pupil not in PUPILS:
-        raise ValueError(f"pupil {pupil!r} is not one of {', '.join(PUPILS)}")
+    if pupil not in (*PUPILS, COMPOUND):
+        raise ValueError(f"pupil {pupil!r} is not one of {', '.join((*PUPILS, COMPOUND))}")
     texel = 2.0 / resolution
     axis = (np.arange(resolution) + 0.5) * texel - 1.0
     x, y = np.meshgrid(axis, axis[::-1])           # row 0 is the top of the image (v = 1)
+    if pupil == COMPOUND:
+        return _compound(x, y, iris, texel)
     rho, angle = np.hypot(x, y), np.arctan2(y, x)
     # radial fibres: a few seeded sines around the iris, finer towards the rim
     fibres = np.zeros_like(rho)
@@ -42,6 +48,27 @@ def eye_texture(resolution: int, iris: tuple[float, float, float], pupil: str,
     dark = np.clip(0.5 + inside / texel, 0.0, 1.0)        # antialiased over a texel
     colour = colour * (1.0 - dark[..., None]) + 0.02 * dark[..., None]
     return np.clip(colour, 0.0, 1.0).astype(np.float32)
+
+
+def _compound(x: np.ndarray, y: np.ndarray, tint: tuple[float, float, float],
+              texel: float) -> np.ndarray:
+    """(h, w, 3) sRGB of a compound eye's front at texture coordinates x, y in [-1, 1]: a
+    hexagonal lattice of facets, each a little dome (lighter at its middle), dark seams
+    between them, darker towards the rim where the facets turn away; no pupil."""
+    spacing = 2.0 / FACETS_ACROSS
+    rows = np.sqrt(3.0) * spacing                  # a hexagonal lattice: two offset grids
+    nearest = np.full(x.shape, np.inf)
+    for dx, dy in ((0.0, 0.0), (0.5 * spacing, 0.5 * rows)):
+        gx = (x - dx) - spacing * np.round((x - dx) / spacing)
+        gy = (y - dy) - rows * np.round((y - dy) / rows)
+        nearest = np.minimum(nearest, np.hypot(gx, gy))
+    inradius = 0.5 * spacing                       # a facet's middle to its seam
+    dome = np.clip(1.0 - (nearest / inradius) ** 2, 0.0, 1.0)
+    seam = _step(nearest, inradius - 1.5 * texel, inradius, texel)
+    rho = np.hypot(x, y)
+    shade = (0.7 + 0.5 * dome) * (1.0 - 0.55 * seam) * (1.0 - 0.45 * _step(rho, 0.5, 1.0, texel))
+    colour = COMPOUND_TINT * np.asarray(tint)[None, None, :] * shade[..., None]
+    return np.clip(colour + 0.015, 0.0, 1.0).astype(np.float32)
 
 
 def choose_iris(name: str, rng: np.random.Generator) -> tuple[float, float, float]:

@@ -84,20 +84,20 @@ def depth_between(samples: ChainSamples, positions: np.ndarray, a: np.ndarray,
     different chain picked by mask `b`, at worst over the frames `positions` (f, J, 3);
     <= 0: apart; -inf when nothing is compared, and the two points' indices). With
     `within` (metres), only pairs that may come within that of touching are measured
-    (their boxes over the frames, grown by the radii and `within`, meet): exact wherever
-    the depth is above -within, -inf when no pair is."""
+    (their boxes over the frames, grown by the radii and `within`, meet: _boxes_meet):
+    exact wherever the depth is above -within, -inf when no pair is."""
     ia, ib = np.flatnonzero(a), np.flatnonzero(b)
     if not len(ia) or not len(ib):
         return -np.inf, -1, -1
     pa, pb = samples.points(positions, ia), samples.points(positions, ib)
     ra, rb = samples.radius[ia], samples.radius[ib]
-    pairs = samples.owner[ia][:, None] != samples.owner[ib][None]          # (m, n)
     if np.isfinite(within):
         grow_a, grow_b = (ra + within)[:, None], rb[:, None]
-        low_a, high_a = pa.min(axis=0) - grow_a, pa.max(axis=0) + grow_a
-        low_b, high_b = pb.min(axis=0) - grow_b, pb.max(axis=0) + grow_b
-        pairs &= ((low_a[:, None] <= high_b[None]) & (low_b[None] <= high_a[:, None])).all(-1)
-    i_pair, k_pair = np.nonzero(pairs)
+        boxes_a = (pa.min(axis=0) - grow_a, pa.max(axis=0) + grow_a)
+        boxes_b = (pb.min(axis=0) - grow_b, pb.max(axis=0) + grow_b)
+        i_pair, k_pair = _boxes_meet(samples, positions.shape[1], ia, ib, boxes_a, boxes_b)
+    else:
+        i_pair, k_pair = np.nonzero(samples.owner[ia][:, None] != samples.owner[ib][None])
     if not len(i_pair):
         return -np.inf, -1, -1
     nearest = np.full(len(i_pair), np.inf)     # least squared distance over the frames
@@ -111,7 +111,46 @@ def depth_between(samples: ChainSamples, positions: np.ndarray, a: np.ndarray,
     return float(depth[best]), int(ia[i_pair[best]]), int(ib[k_pair[best]])
 
 
-PAIR_CHUNK = 4096   # sample pairs measured at once over every frame
+PAIR_CHUNK = 512   # sample pairs measured at once over every frame
+
+
+def _boxes_meet(samples: ChainSamples, n_joints: int, ia: np.ndarray, ib: np.ndarray,
+                boxes_a: tuple[np.ndarray, np.ndarray], boxes_b: tuple[np.ndarray, np.ndarray]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(i, k): the pairs of samples ia[i] and ib[k] on different chains whose boxes meet,
+    boxes_a = (low, high) (m, 3) and boxes_b (n, 3), in row-major order (as np.nonzero
+    gives them). The boxes of each bone's samples are met first: a bone pair stands for a
+    few dozen sample pairs, and most bones are far apart; only the sample pairs of bones
+    whose boxes meet are tested, the same test, so the pairs are the same."""
+    bones = []
+    for picked, (low, high) in ((ia, boxes_a), (ib, boxes_b)):
+        key, of_bone = np.unique(samples.start[picked] * n_joints + samples.end[picked],
+                                 return_inverse=True)
+        counts = np.bincount(of_bone, minlength=len(key))
+        order = np.argsort(of_bone, kind="stable")
+        table = np.full((len(key), int(counts.max())), -1, dtype=np.intp)
+        table[of_bone[order], np.arange(len(picked)) - np.repeat(np.cumsum(counts) - counts,
+                                                                 counts)] = order
+        bone_low = np.full((len(key), 3), np.inf)
+        bone_high = np.full((len(key), 3), -np.inf)
+        np.minimum.at(bone_low, of_bone, low)
+        np.maximum.at(bone_high, of_bone, high)
+        bones.append((table, bone_low, bone_high))
+    (table_a, low_a, high_a), (table_b, low_b, high_b) = bones
+    bone_i, bone_k = np.nonzero(((low_a[:, None] <= high_b[None])
+                                 & (low_b[None] <= high_a[:, None])).all(-1))
+    i = np.broadcast_to(table_a[bone_i][:, :, None], (len(bone_i), table_a.shape[1],
+                                                      table_b.shape[1])).ravel()
+    k = np.broadcast_to(table_b[bone_k][:, None, :], (len(bone_k), table_a.shape[1],
+                                                      table_b.shape[1])).ravel()
+    keep = (i >= 0) & (k >= 0)
+    i, k = i[keep], k[keep]
+    (low_a, high_a), (low_b, high_b) = boxes_a, boxes_b
+    keep = (samples.owner[ia][i] != samples.owner[ib][k]) \
+        & ((low_a[i] <= high_b[k]) & (low_b[k] <= high_a[i])).all(-1)
+    i, k = i[keep], k[keep]
+    order = np.argsort(i * len(ib) + k)      # each sample pair comes from one bone pair
+    return i[order], k[order]
 
 
 def chain_overlap(skel: Skeleton, section: float, positions: np.ndarray | None = None

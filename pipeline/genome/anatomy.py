@@ -25,7 +25,8 @@ import math
 from dataclasses import dataclass
 
 ANATOMY_KEYS = ("body_radii", "leg_length", "leg_radius", "leg_taper", "neck_radius",
-                "tail_radius", "head_radius", "muzzle", "arm_scale", "ears", "skull")
+                "tail_radius", "head_radius", "muzzle", "arm_scale", "ears", "skull",
+                "neck_rise")
 # a mammal's ears, as (base offset from the head's centre, base radius, tip offset from the
 # base, tip radius), all in head radii: the base half sunk into the cranium behind the eyes
 EARS = {"pointed": ((0.5, 0.72, -0.3), 0.3, (0.12, 0.62, -0.12), 0.09),
@@ -76,6 +77,7 @@ class Shape:
     ears: str = "none"       # none | pointed | round | antennae (EARS)
     skull: str = "mammal"    # SKULLS
     abdomen: bool = False    # an insect's or a spider's tail: a petiole, then a fat abdomen
+    neck_rise: float | None = None   # a lone neck's angle over level, degrees (None: 24)
 
     def tail_radius(self, k: int, count: int, thickness: float = 1.0) -> float:
         """The radius of tail joint k of count (0 at the root): tapering from the root to
@@ -120,7 +122,7 @@ def shape_of(plan: dict) -> Shape:
                  neck, 0.7 * neck, plan.get("head_radius", 1.0), plan.get("muzzle", 1.0),
                  plan.get("tail_radius", 0.5), 0.3, plan.get("arm_scale", 1.0),
                  plan.get("ears", "none"), plan.get("skull", "mammal"),
-                 leg_type == "insect" and plan.get("leg_pairs", 0) <= 4)
+                 leg_type == "insect" and plan.get("leg_pairs", 0) <= 4, plan.get("neck_rise"))
 
 
 def leg_joints(shape: Shape, leg_type: str, height: float, rake: float, hip_out: float,

@@ -75,14 +75,15 @@ def fan_angle(n: int, total: int) -> float:
 
 
 def neck_direction(n: int, total: int, pitch: float = 0.0,
-                   spread: float = 1.1, rise: float = 0.45) -> np.ndarray:
+                   spread: float = 1.1, rise: float = 0.45, lone: float = 0.45) -> np.ndarray:
     """Unit direction of neck n: forward and up (`rise`), fanned sideways when there are
     several (`spread`: Parsley's 1.1, about 29 degrees out for two; an anatomical plan's
     FAN_SPREAD and FAN_RISE), raised `pitch` degrees (the whole fan turns rigidly, so the
-    heads keep their spacing)."""
+    heads keep their spacing). A lone neck rises `lone` (up over forward: 0.45 is 24
+    degrees)."""
     theta = fan_angle(n, total)
     spread = spread if total > 1 else 0.0
-    rise = rise if total > 1 else 0.45
+    rise = rise if total > 1 else lone
     d = np.array([spread * math.cos(theta), rise + 0.35 * math.sin(theta), 1.0])
     a = math.radians(pitch)
     d = np.array([d[0], d[1] * math.cos(a) + d[2] * math.sin(a),
@@ -388,8 +389,9 @@ def _neck_and_head(out: _Rows, n: int, total: int, chest: str, sections: int,
     """Neck n of `total` from the chest, fanned and raised `pitch` degrees, with a head at
     its end: a muzzle ahead and a lower jaw below it, whose tips part at the mouth."""
     shape = shape or shape_of({})
+    lone = 0.45 if shape.neck_rise is None else math.tan(math.radians(shape.neck_rise))
     d = neck_direction(n, total, pitch, *((FAN_SPREAD, FAN_RISE) if shape.anatomical
-                                          else (1.1, 0.45)))
+                                          else (1.1, 0.45)), lone=lone)
     parent = chest
     first = 1.4
     root = fan_roots(total, NECK_ROOT_SPACING, rise=0.8)[n]   # a fan of necks leaves apart

@@ -53,6 +53,7 @@ class Archetype:
     arm_scale: tuple[float, float] = (1.0, 1.0)
     ears: tuple[str, ...] = ("none",)
     skull: str = "mammal"   # anatomy.SKULLS
+    neck_rise: float | None = None   # degrees over level of a lone neck (None: 24)
     looks: tuple[str, ...] = ("tiger", "hippo")   # the coats its plans wear (genome `looks`)
 
 
@@ -179,6 +180,8 @@ def archetype_plan(rng: np.random.Generator, name: str, kind: Archetype,
         "skull": kind.skull,
         "looks": list(kind.looks),
     }
+    if kind.neck_rise is not None:
+        plan["neck_rise"] = kind.neck_rise
     return plan
 
 

@@ -20,6 +20,12 @@ from bestiary.geometry.skeleton import Skeleton, first_of_role, head_children
 # where an eye sits on its head: weights of forward, up and outward in its direction from
 # the head's centre (a little over 45 degrees out to the side, as on most mammals)
 EYE_DIRECTION = (0.62, 0.45, 0.64)
+# a short face (a cat's, an owl's, a bear's) looks forward: its eyes sit on the front of the
+# head, 30 degrees out; from FACE_SHORT to FACE_LONG head radii of reach ahead of the head's
+# centre (its snout's front) they move out to EYE_DIRECTION, where a dog's, a deer's, a
+# lizard's and a bird's stay (seed 2468's blind review: "a cat with a prey animal's eyes")
+FRONTAL_DIRECTION = (0.78, 0.42, 0.46)
+FACE_SHORT, FACE_LONG = 1.5, 2.5
 SHOWS = 0.4           # share of the eyeball's radius that stands out of the skin: lids and
 # sockets hide the rest (at 0.55 the eyes bulged like a frog's, two blind reviews said)
 SUBDIVISIONS = 3      # icosphere levels: 1280 triangles an eye
@@ -70,11 +76,37 @@ def has_mandibles(skeleton: Skeleton, joint: int) -> bool:
                for c in np.flatnonzero(skeleton.parents == joint))
 
 
+def face_reach(skeleton: Skeleton, joint: int, forward: np.ndarray) -> float:
+    """How far ahead of head `joint`'s centre its face reaches, in head radii: the farthest
+    front, along `forward`, of the spheres below the head (snout, nose, jaw)."""
+    from bestiary.geometry.leg_ik import subtrees
+
+    below = np.flatnonzero(subtrees(skeleton.parents, [joint]))
+    below = below[below != joint]
+    if not len(below):
+        return 1.0
+    ahead = (skeleton.positions[below] - skeleton.positions[joint]) @ forward \
+        + skeleton.radii[below]
+    return float(max(ahead.max(), 0.0) / skeleton.radii[joint])
+
+
+def gaze_weights(skeleton: Skeleton, joint: int, forward: np.ndarray) -> np.ndarray:
+    """(3,) the forward, up and outward weights of an eye's direction on head `joint`:
+    FRONTAL_DIRECTION on a short face, EYE_DIRECTION on a long one, between them by the
+    face's reach (face_reach) from FACE_SHORT to FACE_LONG."""
+    t = np.clip((face_reach(skeleton, joint, forward) - FACE_SHORT) / (FACE_LONG - FACE_SHORT),
+                0.0, 1.0)
+    if t >= 1.0:
+        return np.asarray(EYE_DIRECTION)
+    return (1.0 - t) * np.asarray(FRONTAL_DIRECTION) + t * np.asarray(EYE_DIRECTION)
+
+
 def place_eyes(skeleton: Skeleton, skin: Mesh, *, size: float) -> list[Eye]:
     """Two eyes a head, each of radius `size` x the head joint's radius, centred where the
-    skin along its direction from the head's centre lies, less (1 - SHOWS) of a radius; on
-    a head with mandibles, compound eyes (COMPOUND_SIZE, _SHOWS, _DIRECTION). A head whose
-    skin that ray misses (a skin built without it) keeps the joint's radius."""
+    skin along its direction from the head's centre (gaze_weights: forward on a short face)
+    lies, less (1 - SHOWS) of a radius; on a head with mandibles, compound eyes
+    (COMPOUND_SIZE, _SHOWS, _DIRECTION). A head whose skin that ray misses (a skin built
+    without it) keeps the joint's radius."""
     triangles = skin.triangles()
     unit_points, unit_triangles = icosphere(SUBDIVISIONS)
     eyes = []
@@ -84,8 +116,8 @@ def place_eyes(skeleton: Skeleton, skin: Mesh, *, size: float) -> list[Eye]:
         compound = has_mandibles(skeleton, joint)
         radius = size * head_radius * (COMPOUND_SIZE if compound else 1.0)
         shows = COMPOUND_SHOWS if compound else SHOWS
+        a, b, c = COMPOUND_DIRECTION if compound else gaze_weights(skeleton, joint, forward)
         for side, sign in (("L", 1.0), ("R", -1.0)):
-            a, b, c = COMPOUND_DIRECTION if compound else EYE_DIRECTION
             gaze = _unit(a * forward + b * up + sign * c * left, forward)
             reach = ray_exit(centre, gaze, skin.points, triangles)
             reach = head_radius if reach is None else reach

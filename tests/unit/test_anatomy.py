@@ -632,3 +632,26 @@ def test_a_many_headed_beasts_necks_splay_into_a_v():
             # the near neck of three crossed the body in the 3/4 view)
             rise = math.degrees(math.atan2(reach[1], math.hypot(reach[0], reach[2])))
             assert rise >= 38.0, (head, rise)
+
+
+@pytest.mark.parametrize("archetype, rise", [("deer", 52), ("dog", 40), ("cat", 36),
+                                             ("reptile", 16)])
+def test_a_lone_neck_rises_at_its_archetypes_angle(archetype, rise):
+    """Every lone neck rose 24 degrees: a deer's head hung level with its back, where a
+    deer's, a dog's or a cat's is carried over its shoulders (the art direction's first
+    read of a quadruped); a lizard's is carried lower."""
+
+    def head_angle(doc):
+        """Degrees over level from the chest to the head (over the neck, if any)."""
+        skel = run_artifacts(check_genome(doc, "<test>"), ("genome", "skeleton"))["skeleton"]
+        names = list(skel.names)
+        d = skel.positions[names.index("head1")] - skel.positions[names.index("chest")]
+        return math.degrees(math.atan2(d[1], math.hypot(d[0], d[2])))
+
+    for doc in _prior_plans(3, seed=11, archetype=archetype):
+        assert doc["neck_rise"] == rise
+        before = head_angle({k: v for k, v in doc.items() if k != "neck_rise"})
+        change = head_angle(doc) - before
+        # the chest-to-head line turns with the neck, less the first step's rise from the
+        # chest, which stays
+        assert change * np.sign(rise - 24) >= 0.5 * abs(rise - 24), (doc["name"], change)

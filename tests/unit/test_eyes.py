@@ -153,3 +153,26 @@ def test_when_a_head_has_mandibles_then_its_eyes_are_large_faceted_domes_on_its_
     assert grey.max() < 0.2
     # facets: the shade changes from texel to texel across the whole front, not in rings
     assert np.abs(np.diff(grey[64, 16:112])).mean() > 0.004
+
+
+def test_when_a_face_is_short_then_its_eyes_look_forward_and_a_long_face_keeps_them_out():
+    """A cat's eyes sat 46 degrees out to the side, as a deer's do (seed 2468's blind
+    review: a cat with a prey animal's eyes)."""
+    from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.geometry.eyes import EYE_DIRECTION, face_reach, gaze_weights
+
+    out_angles = {}
+    for kind in ("cat", "deer"):
+        doc = random_plan(np.random.default_rng(7), kind, load_prior(), archetype=kind)
+        art = run_artifacts(check_genome(doc, "<test>"), SKIN)
+        skeleton, skin = art["skeleton"], art["lods"][0]
+        [head] = first_of_role(skeleton, "head")
+        forward, up, left = head_frame(skeleton, head)
+        eye = place_eyes(skeleton, skin, size=0.26)[0]
+        gaze = eye.mesh.points.mean(axis=0) - skeleton.positions[head]
+        level = gaze - (gaze @ up) * up
+        out_angles[kind] = np.degrees(np.arctan2(abs(level @ left), level @ forward))
+        if kind == "deer":
+            assert face_reach(skeleton, head, forward) > 2.5
+            assert tuple(gaze_weights(skeleton, head, forward)) == EYE_DIRECTION
+    assert out_angles["cat"] < 38.0 and out_angles["deer"] > 42.0, out_angles

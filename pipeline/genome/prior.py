@@ -54,6 +54,7 @@ class Archetype:
     ears: tuple[str, ...] = ("none",)
     skull: str = "mammal"   # anatomy.SKULLS
     neck_rise: float | None = None   # degrees over level of a lone neck (None: 24)
+    pupil: str | None = None         # round | slit | bar (None: the seed draws one)
     looks: tuple[str, ...] = ("tiger", "hippo")   # the coats its plans wear (genome `looks`)
 
 
@@ -182,6 +183,8 @@ def archetype_plan(rng: np.random.Generator, name: str, kind: Archetype,
     }
     if kind.neck_rise is not None:
         plan["neck_rise"] = kind.neck_rise
+    if kind.pupil is not None:
+        plan["pupil"] = kind.pupil
     return plan
 
 

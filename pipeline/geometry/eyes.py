@@ -26,8 +26,9 @@ EYE_DIRECTION = (0.62, 0.45, 0.64)
 # lizard's and a bird's stay (seed 2468's blind review: "a cat with a prey animal's eyes")
 FRONTAL_DIRECTION = (0.78, 0.42, 0.46)
 FACE_SHORT, FACE_LONG = 1.5, 2.5
-SHOWS = 0.4           # share of the eyeball's radius that stands out of the skin: lids and
-# sockets hide the rest (at 0.55 the eyes bulged like a frog's, two blind reviews said)
+SHOWS = 0.36          # share of the eyeball's radius that stands out of the skin: lids and
+# sockets hide the rest (at 0.55 the eyes bulged like a frog's, two blind reviews said; at
+# 0.4, with eyes of 0.26 head radii, a third review still read frogs' heads)
 SUBDIVISIONS = 3      # icosphere levels: 1280 triangles an eye
 # a head with mandibles is an insect's, a spider's or a centipede's: its eyes are compound
 # domes, large, bulging and set on the sides of the head (a fly's, an ant's), not a mammal's

@@ -18,7 +18,7 @@ allow_artifact_type(Eye)
 
 @dataclass(frozen=True, kw_only=True)
 class EyesConfig:
-    size: float = 0.26         # eyeball radius, as a share of the head joint's radius
+    size: float = 0.21         # eyeball radius, as a share of the head joint's radius
     iris: str = "auto"         # auto | amber | gold | brown | dark | green | blue
     pupil: str = "auto"        # auto | round | slit | bar | compound
     resolution: int = 128      # iris texture, texels per side
@@ -31,15 +31,19 @@ class EyeSet:
 
     eyes: tuple
     texture: str
+    pupil: str = ""          # the pupil painted (surface/irises.py PUPILS, or compound)
 
 
 allow_artifact_type(EyeSet)
 
 
 @register_stage(name="eyes", config=EyesConfig, requires=("skeleton", "mesh"),
-                provides=("eyes",), uses=("lods",))
+                provides=("eyes",), uses=("lods", "genome_doc"))
 def eyes(ctx, cfg: EyesConfig) -> None:
-    """Place two eyes on every head of the finest skin and paint their iris."""
+    """Place two eyes on every head of the finest skin and paint their iris and pupil.
+
+    The pupil is the config's `pupil`; with "auto", compound on heads with mandibles, else
+    the body plan's `pupil`, else one drawn from the seed."""
     from bestiary.adapters.images import write_png
     from bestiary.geometry.eyes import place_eyes
     from bestiary.geometry.surface.irises import (
@@ -63,12 +67,15 @@ def eyes(ctx, cfg: EyesConfig) -> None:
         ctx.artifacts["eyes"] = EyeSet((), "")
         ctx.summary = "no head: no eyes"
         return
+    doc = ctx.artifacts.get("genome_doc")
     if cfg.pupil == "auto" and any(eye.compound for eye in placed):
         pupil = COMPOUND       # a head with mandibles sees through facets
+    elif cfg.pupil == "auto" and doc is not None and doc.doc.get("pupil"):
+        pupil = doc.doc["pupil"]     # the body plan's own (a cat's slit, a deer's bar)
     relative = f"textures/{ctx.name}_eye_basecolor.png"
     write_png(ctx.output_path(relative), eye_texture(cfg.resolution, iris, pupil, ctx.rng),
               colour_space="sRGB", stage="eyes")
-    ctx.artifacts["eyes"] = EyeSet(placed, relative)
+    ctx.artifacts["eyes"] = EyeSet(placed, relative, pupil)
     ctx.summary = (f"{len(placed)} eyes on {len(placed) // 2} heads, "
                    + ("compound" if pupil == COMPOUND else f"{pupil} pupils") +
                    f", {cfg.resolution}x{cfg.resolution} iris")

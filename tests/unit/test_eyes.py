@@ -176,3 +176,21 @@ def test_when_a_face_is_short_then_its_eyes_look_forward_and_a_long_face_keeps_t
             assert face_reach(skeleton, head, forward) > 2.5
             assert tuple(gaze_weights(skeleton, head, forward)) == EYE_DIRECTION
     assert out_angles["cat"] < 38.0 and out_angles["deer"] > 42.0, out_angles
+
+
+def test_when_a_body_plan_names_its_pupil_then_the_eyes_show_it():
+    """The seed drew every pupil: slits on birds, goats' bars on bears (seed 3141's blind
+    review)."""
+    from bestiary.genome.prior import load_prior, random_plan
+
+    prior = load_prior()
+    seen = {}
+    light = ["eyes.resolution=16", "mesh.max_raw_triangles=20000", "mesh.triangle_budget=1500",
+             "smooth.lod_budgets=[600]"]
+    for kind in ("cat", "deer", "insect"):
+        doc = random_plan(np.random.default_rng(2), kind, prior, archetype=kind)
+        art = run_artifacts(check_genome(doc, "<test>"), (*SKIN, "eyes"), light)
+        seen[kind] = art["eyes"].pupil
+    assert seen == {"cat": "slit", "deer": "bar", "insect": "compound"}
+    plain = run_artifacts(load_genome(EXAMPLES / "lizard.toml"), (*SKIN, "eyes"), light)
+    assert plain["eyes"].pupil in PUPILS       # no plan key: the seed's draw, as before

@@ -64,7 +64,9 @@ def texture(ctx, cfg: TextureConfig) -> None:
     palettes = look_palettes(doc, chosen, ctx.rng)
     maps = bake_looks(mesh, atlas, skeleton, palettes, ctx.rng, resolution=res, looks=chosen,
                       normal_strength=cfg.normal_strength, rd_steps=cfg.rd_steps,
-                      pattern_scale=cfg.pattern_scale)
+                      pattern_scale=cfg.pattern_scale,
+                      skull=doc.get("skull") if ctx.artifacts["genome_doc"].format == "bodyplan"
+                      else None)
     looks, writes = [], []
     for name, images in maps.items():
         files = {}

@@ -29,12 +29,15 @@ def threads_for(jobs: int) -> int:
 
 def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, *,
                resolution: int, looks: tuple[str, ...], normal_strength: float = 6.0,
-               rd_steps: int = 3000, pattern_scale: float = 1.0) -> dict:
+               rd_steps: int = 3000, pattern_scale: float = 1.0, skull: str | None = None
+               ) -> dict:
     """{look: {"basecolor" | "normal" | "roughness" [| "occlusion"]: (image, colour space)}}:
     each look's maps (an occlusion map for the FUR looks), (resolution, resolution[, 3])
     float32 in [0, 1], over the atlas (anything with
     `corners()`, UVs (faces, 3, 2)), each in its own palette ({look: {"base", "pattern",
-    "belly": sRGB}}, texture.look_palettes); see TextureConfig for the keywords.
+    "belly": sRGB}}, texture.look_palettes); see TextureConfig for the keywords. `skull`,
+    the body plan's (anatomy.SKULLS; None for a skeleton genome), paints the face: a dark,
+    wet nose on a mammal's, a horn-coloured bill on a beak (face_paint).
 
     Every look draws from its own seeded stream and every texel is evaluated on its own, so
     the work splits freely: chunks of texels run side by side in threads (numpy releases the
@@ -75,6 +78,7 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
     texel = float(np.sqrt(area / max(len(texels), 1)))
     base_seed = int(rng.integers(2**63))
     mouths = mouth_bones(skeleton)
+    noses = nose_tips(skeleton) if skull in FACE_PAINT else []
     packed = frames.pack()
 
     def attributes(field_v: np.ndarray | None) -> np.ndarray:
@@ -107,7 +111,7 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
             corners = tris[raster.triangle.ravel()[ids]]
             bary = raster.barycentric.reshape(-1, 3)[ids]
             common = None
-            lips = None
+            lips = paint = None
             for (look, pattern, _), values, table in zip(prepared, maps, own, strict=True):
                 if table is None:      # every look without a field of its own shares these
                     common = common or surface_sample(bary, corners, shared, with_field=False)
@@ -119,6 +123,11 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
                 if mouths:
                     lips = mouth_line(sample.points, mouths) if lips is None else lips
                     colour, h = colour * (1.0 - MOUTH_DARK * lips[:, None]), h * (1.0 - lips)
+                if noses:
+                    paint = face_paint(sample.points, noses, skull) if paint is None else paint
+                    tint, wet = FACE_PAINT[skull]
+                    colour = colour + paint[:, None] * (np.asarray(tint, np.float32) - colour)
+                    h, r = h * (1.0 - paint), r + paint * (wet - r)
                 values[0][ids], values[1][ids], values[2][ids] = to_srgb(colour), h, r
                 if values[3] is not None:
                     values[3][ids] = junction_occlusion(sample)
@@ -190,6 +199,61 @@ def mouth_bones(skeleton) -> list[tuple[np.ndarray, ...]]:
                         float(skeleton.radii[head]), float(skeleton.radii[m]),
                         float(skeleton.radii[jaw])))
     return out
+
+
+# the face's own colour (linear RGB) and roughness, by skull: a mammal's nose is near black
+# and wet; a bird's bill is horn, a little glossy (the review: "the beak of the same fur as
+# the face"; "no dark nose")
+FACE_PAINT = {"mammal": ((0.018, 0.015, 0.015), 0.25), "beak": ((0.33, 0.22, 0.07), 0.35)}
+NOSE_CORE, NOSE_EDGE = 0.55, 1.0   # the nose patch: whole within, gone beyond (tip radii)
+BEAK_FROM = (0.8, 1.05)            # a bill starts this far ahead of the head's centre (radii)
+
+
+def nose_tips(skeleton) -> list[tuple[np.ndarray, ...]]:
+    """For every head with a muzzle: (head centre (3,), forward unit (3,), the face's
+    foremost joint (3,), its radius, the head's radius), metres: the tip of the muzzle's
+    chain (a nose, or the snout itself)."""
+    from bestiary.geometry.eyes import head_frame
+    from bestiary.geometry.leg_ik import subtrees
+    from bestiary.geometry.skeleton import head_children
+
+    out = []
+    for head, roles in enumerate(skeleton.roles):
+        if "head" not in roles or (skeleton.parents[head] >= 0 and
+                                   "head" in skeleton.roles[skeleton.parents[head]]):
+            continue
+        muzzles, _ = head_children(skeleton, head)
+        if not muzzles:
+            continue
+        forward = head_frame(skeleton, head)[0]
+        face = np.flatnonzero(subtrees(skeleton.parents, muzzles[:1]))
+        tip = face[int(np.argmax((skeleton.positions[face] + skeleton.radii[face, None]
+                                  * forward) @ forward))]
+        out.append((skeleton.positions[head], forward, skeleton.positions[tip],
+                    float(skeleton.radii[tip]), float(skeleton.radii[head])))
+    return out
+
+
+def face_paint(points: np.ndarray, noses: list, skull: str) -> np.ndarray:
+    """(k,) in [0, 1]: how much each surface point (k, 3) takes the face's own colour: on a
+    mammal, the front of the nose (within NOSE_CORE to NOSE_EDGE tip radii of the tip's
+    front); on a beak, the bill ahead of the cranium (BEAK_FROM), near the bill's line."""
+    from bestiary.geometry.surface.looks import smooth
+
+    paint = np.zeros(len(points))
+    for head, forward, tip, r_tip, r_head in noses:
+        if skull == "beak":
+            ahead = (points - head) @ forward / r_head
+            bone = tip - head
+            t = np.clip((points - head) @ bone / max(float(bone @ bone), 1e-30), 0.0, 1.0)
+            off = np.linalg.norm(points - (head + t[:, None] * bone), axis=1) / r_head
+            paint = np.maximum(paint, smooth(BEAK_FROM[0], BEAK_FROM[1], ahead)
+                               * smooth(0.75, 0.5, off))
+        else:
+            front = tip + 0.5 * r_tip * forward
+            reach = np.linalg.norm(points - front, axis=1) / r_tip
+            paint = np.maximum(paint, smooth(NOSE_EDGE, NOSE_CORE, reach))
+    return paint.astype(np.float32)
 
 
 def mouth_line(points: np.ndarray, mouths: list) -> np.ndarray:

@@ -34,6 +34,10 @@ SNOUT = (0.0, -0.1, 1.45)          # the muzzle, from the head's centre, in sect
 SNOUT_RADIUS = 0.58
 JAW = (0.0, -0.95, 1.1)            # the lower jaw: its tip below the muzzle's makes the mouth
 JAW_RADIUS = 0.34
+# an anatomical mammal's jaw closes up under the muzzle (at JAW it hung below it, a puppet's
+# mouth, a blind review said): the mouth is the seam between the two, painted as a line
+JAW_CLOSED = (0.0, -0.78, 1.15)
+JAW_CLOSED_RADIUS = 0.38
 LONG_MUZZLE = 0.85                 # muzzles from this reach on taper to a nose (NOSE)
 NOSE = (0.0, -0.12, 1.3)           # from the snout, z scaled by the muzzle's reach over 0.4
 NOSE_RADIUS = 0.34
@@ -470,7 +474,8 @@ def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
         add("nose{}", snout, NOSE_PAD, NOSE_PAD_RADIUS, reach=False)
         if pairs:
             add("whisker{}", head, WHISKER_PAD, WHISKER_PAD_RADIUS, mirror=True)
-    add("jaw{}", head, JAW, JAW_RADIUS, ("head", "jaw"))
+    add("jaw{}", head, *((JAW_CLOSED, JAW_CLOSED_RADIUS) if shape.anatomical else
+                         (JAW, JAW_RADIUS)), ("head", "jaw"))
 
 
 # the spiral's angle from one joint of a curl to the next: its squash and shrinking radius

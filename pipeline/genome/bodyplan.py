@@ -46,12 +46,13 @@ NOSE_PAD_RADIUS = 0.2
 WHISKER_PAD = (0.27, -0.24, 1.5)   # from the head's centre, z scaled by the muzzle's reach
 WHISKER_PAD_RADIUS = 0.34
 WEDGE_CRANIUM = 0.85    # a wedge skull's cranium, of the head's radius: low between its cheeks
-# an anatomical fan of necks splays this far sideways (two necks 45 degrees out, a V): at
-# Parsley's 1.1 two heads side by side read as "a second head growing out of the shoulder"
-FAN_SPREAD = 2.0
-# ... and rises steeply (about 45 degrees), a crown of heads over the chest: splayed level,
-# the near neck of three crossed the body in the 3/4 view ("a head growing out of the hip")
-FAN_RISE = 1.1
+# an anatomical fan of necks splays sideways (the outer heads of two or three 49-58 degrees
+# out from the chest, a V; at Parsley's 1.1 two heads side by side read as "a second head
+# growing out of the shoulder") and rises steeply (50-58 degrees up), a crown of heads over
+# the chest: splayed wider and lower (2.0, 1.1) the near neck of three still read as "a head
+# on the shoulder" in the 3/4 view of two blind reviews
+FAN_SPREAD = 1.5
+FAN_RISE = 1.6
 HEAD_CLEARANCE = 2.3    # head centres at least this many head radii apart
 
 

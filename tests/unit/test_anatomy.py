@@ -616,7 +616,7 @@ def test_a_reptile_sprawls_with_its_feet_planted_wide_and_its_belly_low():
 def test_a_many_headed_beasts_necks_splay_into_a_v():
     """Two blind reviews read the hydra's two heads, side by side on necks 29 degrees out, as
     "a second head growing out of the shoulder". An anatomical fan of necks splays wider
-    and rises more steeply (bodyplan.FAN_SPREAD, FAN_RISE): the outer heads lie 50 degrees or
+    and rises more steeply (bodyplan.FAN_SPREAD, FAN_RISE): the outer heads lie 45 degrees or
     more to the side of the chest (38 for two heads, 48 for three, before), so they read as
     several from the front and the 3/4 view. Parsley's plans keep their fan."""
     for doc in [_prior_plans(1, seed=seed, archetype="hydra")[0] for seed in (17, 18)]:
@@ -627,11 +627,12 @@ def test_a_many_headed_beasts_necks_splay_into_a_v():
         chest = skeleton.positions[skeleton.parents[names.index("neck1_1")]]
         for head in (heads[0], heads[-1]):
             reach = skeleton.positions[names.index(head)] - chest
-            assert math.degrees(math.atan2(abs(reach[0]), reach[2])) >= 50.0, (head, reach)
-            # and rising, a crown over the chest (26-35 degrees up before; splayed level,
-            # the near neck of three crossed the body in the 3/4 view)
+            assert math.degrees(math.atan2(abs(reach[0]), reach[2])) >= 45.0, (head, reach)
+            # and rising, a crown over the chest (26-35 degrees up at first; 39-48 with the
+            # fan splayed 2.0 wide, whose near neck of three still read as "a head on the
+            # shoulder" in two blind reviews' 3/4 views)
             rise = math.degrees(math.atan2(reach[1], math.hypot(reach[0], reach[2])))
-            assert rise >= 38.0, (head, rise)
+            assert rise >= 48.0, (head, rise)
 
 
 @pytest.mark.parametrize("archetype, rise", [("deer", 52), ("dog", 40), ("cat", 36),

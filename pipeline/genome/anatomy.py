@@ -31,6 +31,9 @@ ANATOMY_KEYS = ("body_radii", "leg_length", "leg_radius", "leg_taper", "neck_rad
 # base, tip radius), all in head radii: the base half sunk into the cranium behind the eyes
 EARS = {"pointed": ((0.5, 0.72, -0.3), 0.3, (0.12, 0.62, -0.12), 0.09),
         "round": ((0.6, 0.68, -0.28), 0.3, (0.1, 0.2, -0.05), 0.22),
+        # a deer's: large, reaching out to the side and a little up and back (a blind
+        # review: "deer need large ears set out to the sides")
+        "wide": ((0.55, 0.66, -0.3), 0.28, (1.0, 0.5, -0.25), 0.17),
         # an insect's antennae: thin rods from the top of the head, forward and up (no brow)
         "antennae": ((0.4, 0.75, 0.45), 0.18, (1.0, 1.1, 1.7), 0.11)}
 # the kinds of skull (plan key `skull`): what shapes a head besides its cranium
@@ -40,7 +43,7 @@ EARS = {"pointed": ((0.5, 0.72, -0.3), 0.3, (0.12, 0.62, -0.12), 0.09),
 # - beak: a bird's round cranium and a beak tapering to a point over a thin lower bill;
 # - mandibles: an arthropod's face plate and a pair of mandibles closing in ahead of it.
 SKULLS = ("mammal", "wedge", "beak", "mandibles")
-BROWED = ("pointed", "round")     # the ears of heads that get a brow (mammals)
+BROWED = ("pointed", "round", "wide")     # the ears of heads that get a brow (mammals)
 # a brow over each eye, for heads with a mammal's ears (BROWED): (centre from the head's
 # centre, radius), in head radii. It lies 29 degrees above the eyes' line of sight
 # (eyes.EYE_DIRECTION), clear of the ray that places an eye, and its 21 degrees overhang
@@ -74,7 +77,7 @@ class Shape:
     tail: float              # a tail's radius at its root
     tail_tip: float          # the tip's radius over the root's
     arm_scale: float         # arms' lengths and radii over Parsley's
-    ears: str = "none"       # none | pointed | round | antennae (EARS)
+    ears: str = "none"       # none | pointed | round | wide | antennae (EARS)
     skull: str = "mammal"    # SKULLS
     abdomen: bool = False    # an insect's or a spider's tail: a petiole, then a fat abdomen
     neck_rise: float | None = None   # a lone neck's angle over level, degrees (None: 24)

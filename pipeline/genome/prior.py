@@ -55,6 +55,7 @@ class Archetype:
     skull: str = "mammal"   # anatomy.SKULLS
     neck_rise: float | None = None   # degrees over level of a lone neck (None: 24)
     pupil: str | None = None         # round | slit | bar (None: the seed draws one)
+    iris: str | None = None          # an iris colour (irises.IRIS_COLOURS; None: the seed's)
     looks: tuple[str, ...] = ("tiger", "hippo")   # the coats its plans wear (genome `looks`)
 
 
@@ -185,6 +186,8 @@ def archetype_plan(rng: np.random.Generator, name: str, kind: Archetype,
         plan["neck_rise"] = kind.neck_rise
     if kind.pupil is not None:
         plan["pupil"] = kind.pupil
+    if kind.iris is not None:
+        plan["iris"] = kind.iris
     return plan
 
 

@@ -32,6 +32,7 @@ class EyeSet:
     eyes: tuple
     texture: str
     pupil: str = ""          # the pupil painted (surface/irises.py PUPILS, or compound)
+    iris: tuple = ()         # its iris colour, sRGB
 
 
 allow_artifact_type(EyeSet)
@@ -43,7 +44,8 @@ def eyes(ctx, cfg: EyesConfig) -> None:
     """Place two eyes on every head of the finest skin and paint their iris and pupil.
 
     The pupil is the config's `pupil`; with "auto", compound on heads with mandibles, else
-    the body plan's `pupil`, else one drawn from the seed."""
+    the body plan's `pupil`, else one drawn from the seed. The iris colour likewise: the
+    config's `iris`, else the body plan's `iris`, else the seed's."""
     from bestiary.adapters.images import write_png
     from bestiary.geometry.eyes import place_eyes
     from bestiary.geometry.surface.irises import (
@@ -72,10 +74,12 @@ def eyes(ctx, cfg: EyesConfig) -> None:
         pupil = COMPOUND       # a head with mandibles sees through facets
     elif cfg.pupil == "auto" and doc is not None and doc.doc.get("pupil"):
         pupil = doc.doc["pupil"]     # the body plan's own (a cat's slit, a deer's bar)
+    if cfg.iris == "auto" and doc is not None and doc.doc.get("iris"):
+        iris = choose_iris(doc.doc["iris"], ctx.rng)     # a deer's dark eye, a lizard's gold
     relative = f"textures/{ctx.name}_eye_basecolor.png"
     write_png(ctx.output_path(relative), eye_texture(cfg.resolution, iris, pupil, ctx.rng),
               colour_space="sRGB", stage="eyes")
-    ctx.artifacts["eyes"] = EyeSet(placed, relative, pupil)
+    ctx.artifacts["eyes"] = EyeSet(placed, relative, pupil, tuple(iris))
     ctx.summary = (f"{len(placed)} eyes on {len(placed) // 2} heads, "
                    + ("compound" if pupil == COMPOUND else f"{pupil} pupils") +
                    f", {cfg.resolution}x{cfg.resolution} iris")

@@ -182,6 +182,7 @@ def test_when_a_body_plan_names_its_pupil_then_the_eyes_show_it():
     """The seed drew every pupil: slits on birds, goats' bars on bears (seed 3141's blind
     review)."""
     from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.geometry.surface.irises import IRIS_COLOURS
 
     prior = load_prior()
     seen = {}
@@ -191,6 +192,8 @@ def test_when_a_body_plan_names_its_pupil_then_the_eyes_show_it():
         doc = random_plan(np.random.default_rng(2), kind, prior, archetype=kind)
         art = run_artifacts(check_genome(doc, "<test>"), (*SKIN, "eyes"), light)
         seen[kind] = art["eyes"].pupil
+        if kind == "deer":      # and its iris: a deer's eye is dark (the seed drew blue)
+            assert art["eyes"].iris == IRIS_COLOURS[doc["iris"]] == IRIS_COLOURS["dark"]
     assert seen == {"cat": "slit", "deer": "bar", "insect": "compound"}
     plain = run_artifacts(load_genome(EXAMPLES / "lizard.toml"), (*SKIN, "eyes"), light)
     assert plain["eyes"].pupil in PUPILS       # no plan key: the seed's draw, as before

@@ -495,6 +495,23 @@ def test_random_sweep_skins_are_sound_as_published_by_the_stage_mesh_002_and_mes
                 genome.name
 
 
+@pytest.mark.slow
+def test_the_priors_quadrupeds_are_swept_true_to_their_volume():
+    """Deeper chests and shorter legs on the prior's deer and cats (2026-12-25) made the
+    sweep refuse 6 of bench.mesh --prior's 40 plans: its hulls from chest to thighs held
+    5.1-6.3 % more than the skeleton's volume. (The prior's bears, short and deep, it
+    refuses more often than not, and did 3 of 6 before: a known limit of its hulls.)"""
+    from bestiary.genome.prior import load_prior, random_plan
+
+    prior = load_prior()
+    for kind in ("deer", "cat"):
+        for seed in range(max(TEST_SIZE // 6, 2)):
+            doc = random_plan(np.random.default_rng([3, seed]), kind, prior, archetype=kind)
+            art = run_artifacts(check_genome(doc, "<test>"), MESH_STAGES[:3], SWEEP_MESHER)
+            ratio = report_of(art["mesh"]).volume / union_volume(art["skeleton"], 400_000)
+            assert abs(ratio - 1.0) <= 0.05, (kind, seed, ratio)
+
+
 def test_when_a_sweep_chain_is_one_sphere_between_hulls_then_it_is_domed_whole(skins):
     """bench.mesh --prior's arachnid r9 (seed 3) crashed the sweep with a TypeError: its
     head's sphere, between the hulls of its neck and its mandibled face, was a chain of one

@@ -38,6 +38,10 @@ JAW_RADIUS = 0.34
 # mouth, a blind review said): the mouth is the seam between the two, painted as a line
 JAW_CLOSED = (0.0, -0.78, 1.15)
 JAW_CLOSED_RADIUS = 0.38
+# ... and on a long face runs on under the nose to a chin (from the jaw, z by the muzzle's
+# reach): a short jaw under a long muzzle read as a hanging flap
+JAW_TIP = (0.0, 0.05, 0.75)
+JAW_TIP_RADIUS = 0.24
 LONG_MUZZLE = 0.85                 # muzzles from this reach on taper to a nose (NOSE)
 NOSE = (0.0, -0.12, 1.3)           # from the snout, z scaled by the muzzle's reach over 0.4
 NOSE_RADIUS = 0.34
@@ -475,8 +479,10 @@ def _skull(out: _Rows, n: int, head: str, shape: Shape, pairs: bool) -> None:
         add("nose{}", snout, NOSE_PAD, NOSE_PAD_RADIUS, reach=False)
         if pairs:
             add("whisker{}", head, WHISKER_PAD, WHISKER_PAD_RADIUS, mirror=True)
-    add("jaw{}", head, *((JAW_CLOSED, JAW_CLOSED_RADIUS) if shape.anatomical else
-                         (JAW, JAW_RADIUS)), ("head", "jaw"))
+    jaw = add("jaw{}", head, *((JAW_CLOSED, JAW_CLOSED_RADIUS) if shape.anatomical else
+                               (JAW, JAW_RADIUS)), ("head", "jaw"))
+    if shape.anatomical and m >= LONG_MUZZLE:
+        add("jaw{}_tip", jaw, JAW_TIP, JAW_TIP_RADIUS, ("head", "jaw"))
 
 
 # the spiral's angle from one joint of a curl to the next: its squash and shrinking radius

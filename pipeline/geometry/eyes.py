@@ -77,18 +77,28 @@ def has_mandibles(skeleton: Skeleton, joint: int) -> bool:
                for c in np.flatnonzero(skeleton.parents == joint))
 
 
+def foremost(skeleton: Skeleton, roots: list[int], forward: np.ndarray) -> int | None:
+    """The joint of the subtrees below `roots` (roots included) whose sphere reaches
+    farthest along unit `forward` (a face's nose tip), None when there is none."""
+    from bestiary.geometry.leg_ik import subtrees
+
+    joints = np.flatnonzero(subtrees(skeleton.parents, roots)) if roots else []
+    if not len(joints):
+        return None
+    return int(joints[np.argmax(skeleton.positions[joints] @ forward
+                                + skeleton.radii[joints])])
+
+
 def face_reach(skeleton: Skeleton, joint: int, forward: np.ndarray) -> float:
     """How far ahead of head `joint`'s centre its face reaches, in head radii: the farthest
     front, along `forward`, of the spheres below the head (snout, nose, jaw)."""
-    from bestiary.geometry.leg_ik import subtrees
-
-    below = np.flatnonzero(subtrees(skeleton.parents, [joint]))
-    below = below[below != joint]
-    if not len(below):
+    tip = foremost(skeleton, [int(c) for c in np.flatnonzero(skeleton.parents == joint)],
+                   forward)
+    if tip is None:
         return 1.0
-    ahead = (skeleton.positions[below] - skeleton.positions[joint]) @ forward \
-        + skeleton.radii[below]
-    return float(max(ahead.max(), 0.0) / skeleton.radii[joint])
+    ahead = (skeleton.positions[tip] - skeleton.positions[joint]) @ forward \
+        + skeleton.radii[tip]
+    return float(max(ahead, 0.0) / skeleton.radii[joint])
 
 
 def gaze_weights(skeleton: Skeleton, joint: int, forward: np.ndarray) -> np.ndarray:

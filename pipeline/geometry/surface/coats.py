@@ -213,8 +213,7 @@ def nose_tips(skeleton) -> list[tuple[np.ndarray, ...]]:
     """For every head with a muzzle: (head centre (3,), forward unit (3,), the face's
     foremost joint (3,), its radius, the head's radius), metres: the tip of the muzzle's
     chain (a nose, or the snout itself)."""
-    from bestiary.geometry.eyes import head_frame
-    from bestiary.geometry.leg_ik import subtrees
+    from bestiary.geometry.eyes import foremost, head_frame
     from bestiary.geometry.skeleton import head_children
 
     out = []
@@ -226,9 +225,7 @@ def nose_tips(skeleton) -> list[tuple[np.ndarray, ...]]:
         if not muzzles:
             continue
         forward = head_frame(skeleton, head)[0]
-        face = np.flatnonzero(subtrees(skeleton.parents, muzzles[:1]))
-        tip = face[int(np.argmax((skeleton.positions[face] + skeleton.radii[face, None]
-                                  * forward) @ forward))]
+        tip = foremost(skeleton, muzzles[:1], forward)
         out.append((skeleton.positions[head], forward, skeleton.positions[tip],
                     float(skeleton.radii[tip]), float(skeleton.radii[head])))
     return out

@@ -182,12 +182,9 @@ def archetype_plan(rng: np.random.Generator, name: str, kind: Archetype,
         "skull": kind.skull,
         "looks": list(kind.looks),
     }
-    if kind.neck_rise is not None:
-        plan["neck_rise"] = kind.neck_rise
-    if kind.pupil is not None:
-        plan["pupil"] = kind.pupil
-    if kind.iris is not None:
-        plan["iris"] = kind.iris
+    for key in ("neck_rise", "pupil", "iris"):      # set by some archetypes only
+        if getattr(kind, key) is not None:
+            plan[key] = getattr(kind, key)
     return plan
 
 

@@ -214,13 +214,10 @@ def nose_tips(skeleton) -> list[tuple[np.ndarray, ...]]:
     foremost joint (3,), its radius, the head's radius), metres: the tip of the muzzle's
     chain (a nose, or the snout itself)."""
     from bestiary.geometry.eyes import foremost, head_frame
-    from bestiary.geometry.skeleton import head_children
+    from bestiary.geometry.skeleton import first_of_role, head_children
 
     out = []
-    for head, roles in enumerate(skeleton.roles):
-        if "head" not in roles or (skeleton.parents[head] >= 0 and
-                                   "head" in skeleton.roles[skeleton.parents[head]]):
-            continue
+    for head in first_of_role(skeleton, "head"):
         muzzles, _ = head_children(skeleton, head)
         if not muzzles:
             continue

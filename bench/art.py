@@ -280,7 +280,18 @@ def emit_crowd(name: str, figures: dict, creatures: int) -> None:
          bodies_touching=len(figures["touching"]), bodies_most_at_once=figures["most_touching"],
          pop_cm_per_frame2=round(figures["pop"] * 100, 2),
          sinking_over_5cm=int((figures["sinks"] > 0.05).sum()),
-         sink_worst_cm=round(float(figures["sinks"].max(initial=0.0)) * 100, 1))
+         sink_worst_cm=round(float(figures["sinks"].max(initial=0.0)) * 100, 1),
+         **knee_figures(figures["knee_steps"], figures["knee_folds"]))
+
+
+def knee_figures(steps: np.ndarray, folds: np.ndarray) -> dict:
+    """The legs of creatures with their own clips whose knees snap (a one-frame change over
+    10 degrees more than the clip's own) or fold deeper than the clip's deepest (by over
+    1 degree), and the worst of each."""
+    return {"own_legs": len(steps), "knee_snaps_over_10deg": int((steps > 10.0).sum()),
+            "knee_step_excess_worst_deg": round(float(steps.max(initial=0.0)), 1),
+            "knees_folding_deeper": int((folds > 1.0).sum()),
+            "knee_fold_excess_worst_deg": round(float(folds.max(initial=0.0)), 1)}
 
 
 if __name__ == "__main__":

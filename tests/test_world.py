@@ -43,12 +43,15 @@ def test_world_validates_clean_and_references_resolve(world):
     assert Usd.ModelAPI(creatures).GetKind() == Kind.Tokens.group
     instances = list(creatures.GetChildren())
     assert len(instances) == 12 and all(p.IsInstance() for p in instances)
-    # instancing holds: one prototype per species, look and clip (run, or the idle of one
-    # that found no way through) at most
+    # instancing holds: one prototype per species, look and clip (run, walk, or the idle of
+    # one that found no way through) at most
     looks = {p.GetVariantSets().GetVariantSelection("look") for p in instances}
     kinds = {(p.GetName().rsplit("_", 1)[0], *sorted(
         p.GetVariantSets().GetAllVariantSelections().items())) for p in instances}
-    assert looks <= {"tiger", "hippo"} and len(stage.GetPrototypes()) == len(kinds) <= 2 * 2 * 2
+    assert looks <= {"tiger", "hippo"} and len(stage.GetPrototypes()) == len(kinds) <= 2 * 2 * 3
+    # some walk and some run (population.walk_share), each at its clip's own speed
+    clips = [p.GetVariantSets().GetVariantSelection("animation") for p in instances]
+    assert {"walk", "run"} <= set(clips), clips
     assert stage.GetEndTimeCode() > stage.GetStartTimeCode()
     # each instance root is the creature's SkelRoot (so its skins deform) running its own
     # phase of the cycle, bound from outside the instances (prototypes stay shared)
@@ -56,11 +59,14 @@ def test_world_validates_clean_and_references_resolve(world):
         assert prim.IsA(UsdSkel.Root)
         speed = stage.GetPrimAtPath(UsdSkel.BindingAPI(prim).GetAnimationSourceRel()
                                     .GetTargets()[0]).GetCustomDataByKey("bestiary")["speed"]
-        assert prim.GetVariantSets().GetVariantSelection("animation") == \
-            ("run" if speed > 0 else "idle")
+        clip = prim.GetVariantSets().GetVariantSelection("animation")
+        assert clip in (("run", "walk") if speed > 0 else ("idle",))
         [source] = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
         assert source.GetParentPath() == "/World/Anims"
-        assert stage.GetPrimAtPath(source).IsA(UsdSkel.Animation)
+        bound = stage.GetPrimAtPath(source)
+        assert bound.IsA(UsdSkel.Animation)
+        # the bound animation is the selected clip's, at that clip's speed
+        assert bound.GetCustomDataByKey("bestiary")["clip"] == clip
 
 
 def test_skel_006_computes_the_extents_usdskel_does_on_every_frame(world, monkeypatch):
@@ -205,7 +211,9 @@ def test_creatures_run_without_skating_with_feet_on_the_ground(world):
         name = prim.GetName().rsplit("_", 1)[0]
         if name not in species:
             species[name] = species_info(world.parent / "creatures" / name / f"{name}.usda")
-        clip = species[name]
+        # a walker's feet are planted as its species' walk plants them
+        clip = {**species[name], **species[name]["walk"]} if data["clip"] == "walk" \
+            else species[name]
         scale = xform.GetOrderedXformOps()[-1].Get()[0]
         matrices = np.array([np.array(xform.ComputeLocalToWorldTransform(t)) for t in frames])
         facing = matrices[:, 2, [0, 2]]
@@ -283,6 +291,9 @@ def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):
 
 
 def test_no_two_creatures_start_closer_than_their_spacing(world):
+    """Placement keeps each creature's room. (One that finds no way through and stands
+    idle may move to the nearest spot no path crosses: bodies, not rooms, keep it clear
+    there, which the standing tests check.)"""
     from bestiary.usd.world import species_info
 
     cfg = load_world_config(TINY).configs["population"]
@@ -290,6 +301,8 @@ def test_no_two_creatures_start_closer_than_their_spacing(world):
     start = stage.GetStartTimeCode()
     spots, rooms = [], []
     for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
+        if prim.GetVariantSets().GetVariantSelection("animation") == "idle":
+            continue
         [arc] = prim.GetPrimStack()[0].referenceList.prependedItems
         info = species_info(world.parent / arc.assetPath)
         length = info["footprint"][0] - info["footprint"][1]

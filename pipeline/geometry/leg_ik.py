@@ -84,6 +84,17 @@ def posed_joints(rig: Rig, rotations: np.ndarray, clip_frames: np.ndarray) -> np
                               rig.translations[clip_frames])[1]
 
 
+def knee_flex(rig: Rig, joints: np.ndarray) -> np.ndarray:
+    """(..., n) degrees each stance leg's knee is bent (0: straight; the angle between the
+    hip-to-knee and knee-to-foot bones) in joints (..., J, 3); NaN for a one-bone leg."""
+    knees = np.where(rig.knees >= 0, rig.knees, rig.hips)
+    thigh = joints[..., knees, :] - joints[..., rig.hips, :]
+    shin = joints[..., rig.feet, :] - joints[..., knees, :]
+    cos = np.einsum("...i,...i->...", thigh, shin) / np.maximum(
+        np.linalg.norm(thigh, axis=-1) * np.linalg.norm(shin, axis=-1), 1e-12)
+    return np.where(rig.knees >= 0, np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))), np.nan)
+
+
 def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.ndarray,
                scales: np.ndarray, height, rest: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -158,8 +158,8 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
     fixed place (idle). Written as specs: through the Usd API every edit would recompose
     10,000 instances."""
     creatures = _define(layer, "/World/Creatures", "Xform", kind=Kind.Tokens.group)
-    anims: dict[tuple[str, int], Sdf.Path] = {}
-    extent_values: dict[str, list] = {}   # one set of Vt values per species, shared
+    anims: dict[tuple[str, str, int], Sdf.Path] = {}
+    extent_values: dict[tuple[str, str], list] = {}   # one set of Vt values a species' clip
     samples = []   # (attribute path, times, values): written in one change block below
     for row in instances:
         # typeless, so the creature's SkelRoot type comes through the reference (a local
@@ -185,9 +185,10 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
                 samples += _own_run(layer, source, runs[(row["species"], clip)], phase,
                                     motion["legs"])
             else:
-                key = (row["species"], phase)
+                key = (row["species"], clip, phase)
                 if key not in anims:
-                    anims[key] = _phase_animation(layer, row["species"], row["payload"], phase)
+                    anims[key] = _phase_animation(layer, row["species"], row["payload"], phase,
+                                                  clip=clip)
                 source = anims[key]
             spec.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
             rel = Sdf.RelationshipSpec(spec, "skel:animationSource", False)
@@ -196,11 +197,11 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
                 values = [Vt.Vec3fArray.FromNumpy(np.asarray(value, dtype=np.float32))
                           for _, value in motion["extents"]]
             else:
-                if row["species"] not in extent_values:
-                    extent_values[row["species"]] = [
+                if (row["species"], clip) not in extent_values:
+                    extent_values[row["species"], clip] = [
                         Vt.Vec3fArray.FromNumpy(np.asarray(value, dtype=np.float32))
                         for _, value in motion["extents"]]
-                values = extent_values[row["species"]]
+                values = extent_values[row["species"], clip]
             extent = _attribute(spec, "extent", Sdf.ValueTypeNames.Float3Array)
             samples.append((extent.path, [t for t, _ in motion["extents"]], values))
             translate = _attribute(spec, "xformOp:translate", Sdf.ValueTypeNames.Double3)
@@ -225,16 +226,18 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
                 layer.SetTimeSample(path, time, value)
 
 
-CLIP_PRIM = {"run": "Anim", "idle": "Idle"}   # as usd/creature.py names them
+CLIP_PRIM = {"run": "Anim", "walk": "Walk", "idle": "Idle"}   # as usd/creature.py names them
 
 
 def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int,
                      name: str = "", clip: str = "run") -> Sdf.Path:
-    """/World/Anims/<species>_p<phase> (or /World/Anims/<name>, an instance's own): the
+    """/World/Anims/<species>_p<phase> (<species>_walk_p<phase> for the walk; or
+    /World/Anims/<name>, an instance's own): the
     species' run (or its `clip`), `phase` frames ahead, its clip data (customData
     "bestiary") with the phase added as "phaseFrames"."""
     anims = layer.GetPrimAtPath("/World/Anims") or _define(layer, "/World/Anims", "Scope")
-    spec = Sdf.PrimSpec(anims, name or f"{species}_p{phase}", Sdf.SpecifierDef)
+    shared = f"{species}_p{phase}" if clip == "run" else f"{species}_{clip}_p{phase}"
+    spec = Sdf.PrimSpec(anims, name or shared, Sdf.SpecifierDef)
     spec.referenceList.Prepend(Sdf.Reference(payload, Sdf.Path(f"/{species}/{CLIP_PRIM[clip]}"),
                                              Sdf.LayerOffset(-float(phase))))
     # an instance's own run is baked for its shot, not a cycle: it does not loop
@@ -266,7 +269,9 @@ def species_info(asset: Path) -> dict:
     backward reach (negative), half width, metres) and `feet`: (frames, feet, 3) the stance
     joints' skeleton-space positions on every frame of the run (empty without legs), and
     the run's posed body spheres (`bones`, `bone_radii`; see _body_spheres); `rig` its
-    leg_ik.Rig, and `idle`: {"rig", "extents"} the idle's, or None (no idle, or no legs)."""
+    leg_ik.Rig; `walk`: the same figures of its walk (speed, cycle, extents, feet, rig, body
+    spheres), or None (no walk, or no legs); and `idle`: {"rig", "extents"} the idle's, or
+    None (no idle, or no legs)."""
     stage = Usd.Stage.Open(str(asset))
     root = stage.GetDefaultPrim()
     low = np.inf
@@ -275,42 +280,59 @@ def species_info(asset: Path) -> dict:
             points = np.array(UsdGeom.Mesh(prim).GetPointsAttr().Get())
             low = min(low, float(points[:, 1].min()))
     looks = root.GetVariantSets().GetVariantSet("look")
-    anim = root.GetChild("Anim")
-    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
     lo, hi = (np.array(v) for v in UsdGeom.ModelAPI(root).GetExtentsHint()[:2])
-    # the run selected in the session layer only: the asset's own layer stays untouched
-    with Usd.EditContext(stage, stage.GetSessionLayer()):
-        animation = root.GetVariantSets().GetVariantSet("animation")
-        if "run" in animation.GetVariantNames():
-            animation.SetVariantSelection("run")
-    extent = UsdGeom.Boundable(root).GetExtentAttr()
-    times = sorted(UsdSkel.Animation(anim).GetTranslationsAttr().GetTimeSamples()) \
-        if anim else []
+    animation = root.GetVariantSets().GetVariantSet("animation")
     info = {"low": 0.0 if not np.isfinite(low) else low,
             "looks": sorted(looks.GetVariantNames()) if looks else [],
-            "speed": float(data.get("speed", 0.0)), "cycle": int(data.get("cycleFrames", 1)),
-            "extents": _extents(extent),
             "footprint": (float(hi[2]), float(lo[2]), float(max(-lo[0], hi[0]))),
-            "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times),
-            "rig": _run_rig(anim, data, times),
-            **_body_spheres(root, times)}
+            **_clip_info(stage, root, "run")}
+    # the walk, for creatures that walk: the run's figures of it, or None
+    info["walk"] = _clip_info(stage, root, "walk") \
+        if "walk" in animation.GetVariantNames() and root.GetChild(CLIP_PRIM["walk"]) else None
+    if info["walk"] is not None and info["walk"]["rig"] is None:
+        info["walk"] = None
     # the idle, for creatures that stand: its rig and its extents (the idle selected)
-    idle = root.GetChild("Idle")
+    idle = root.GetChild(CLIP_PRIM["idle"])
     info["idle"] = None
     if idle and "idle" in animation.GetVariantNames():
         idle_times = sorted(UsdSkel.Animation(idle).GetTranslationsAttr().GetTimeSamples())
         rig = _run_rig(idle, idle.GetCustomDataByKey("bestiary") or {}, idle_times)
         if rig is not None:
-            with Usd.EditContext(stage, stage.GetSessionLayer()):
-                animation.SetVariantSelection("idle")
-            info["idle"] = {"rig": rig, "extents": _extents(extent)}
+            _select(stage, root, "idle")
+            info["idle"] = {"rig": rig, "extents": _extents(UsdGeom.Boundable(root)
+                                                            .GetExtentAttr())}
     return info
 
 
+def _select(stage: Usd.Stage, root: Usd.Prim, clip: str) -> None:
+    """Select the `clip` animation variant in the session layer only: the asset's own layer
+    stays untouched."""
+    with Usd.EditContext(stage, stage.GetSessionLayer()):
+        animation = root.GetVariantSets().GetVariantSet("animation")
+        if clip in animation.GetVariantNames():
+            animation.SetVariantSelection(clip)
+
+
+def _clip_info(stage: Usd.Stage, root: Usd.Prim, clip: str) -> dict:
+    """species_info's figures of one walking or running clip ("run" | "walk"), that variant
+    selected: speed, cycle, extents, feet, rig and the body spheres."""
+    anim = root.GetChild(CLIP_PRIM[clip])
+    data = (anim.GetCustomDataByKey("bestiary") or {}) if anim else {}
+    _select(stage, root, clip)
+    times = sorted(UsdSkel.Animation(anim).GetTranslationsAttr().GetTimeSamples()) \
+        if anim else []
+    return {"speed": float(data.get("speed", 0.0)), "cycle": int(data.get("cycleFrames", 1)),
+            "extents": _extents(UsdGeom.Boundable(root).GetExtentAttr()),
+            "feet": _stance_joint_positions(root, list(data.get("stanceJoints", [])), times),
+            "rig": _run_rig(anim, data, times),
+            **_body_spheres(root, times)}
+
+
 def clip_rigs(info: dict) -> dict:
-    """{(species, "run" | "idle"): leg_ik.Rig} of species_info's per species, for
+    """{(species, "run" | "walk" | "idle"): leg_ik.Rig} of species_info's per species, for
     write_world's `runs`."""
     rigs = {(name, "run"): i["rig"] for name, i in info.items() if i.get("rig") is not None}
+    rigs.update({(name, "walk"): i["walk"]["rig"] for name, i in info.items() if i.get("walk")})
     rigs.update({(name, "idle"): i["idle"]["rig"] for name, i in info.items() if i.get("idle")})
     return rigs
 
@@ -435,8 +457,10 @@ def read_crowd(path) -> tuple[list[dict], dict, object]:
     """(runs, info, height) of a published world, as crowd.crowd_figures takes them: each
     creature's path (standing ones too, when stood on their own legs) and, where it plays
     its own clip, its feet and body spheres posed from its own rotations; each species'
-    species_info (a standing one's under "<species>:idle", with the idle's feet and body
-    spheres and speed 0); the terrain's height(x, z)."""
+    species_info (a walking one's under "<species>:walk", crowd.with_walks; a standing
+    one's under "<species>:idle", with the idle's feet and body spheres and speed 0); the
+    terrain's height(x, z); and for a creature with its own clip, its knees' flex
+    (run["knees"], leg_ik.knee_flex)."""
     from bestiary.geometry import leg_ik
     from bestiary.geometry.world import crowd
 
@@ -453,9 +477,13 @@ def read_crowd(path) -> tuple[list[dict], dict, object]:
             info[species] = species_info(world.parent / "creatures" / species /
                                          f"{species}.usda")
         key, rig = species, info[species]["rig"]
-        if anim.referenceList.prependedItems[0].primPath.name == CLIP_PRIM["idle"]:
+        played = anim.referenceList.prependedItems[0].primPath.name
+        if played == CLIP_PRIM["walk"]:
+            key, rig = f"{species}:walk", info[species]["walk"]["rig"]
+            info.setdefault(key, crowd.with_walks({species: info[species]})[key])
+        elif played == CLIP_PRIM["idle"]:
             key, rig = f"{species}:idle", info[species]["idle"]["rig"]
-            info.setdefault(key, {**info[species], "feet": rig.pose[1][:, rig.feet],
+            info.setdefault(key, {**info[species], "rig": rig, "feet": rig.pose[1][:, rig.feet],
                                   "speed": 0.0, "cycle": 1,
                                   "bones": crowd.posed_bones(info[species], rig.pose[1])})
         attr = spec.attributes
@@ -474,6 +502,7 @@ def read_crowd(path) -> tuple[list[dict], dict, object]:
             frames = (np.arange(len(times)) + phase) % len(rig.rotations)
             joints = leg_ik.posed_joints(rig, rotations[..., [3, 0, 1, 2]], frames)
             run["feet"] = joints[:, rig.feet]
+            run["knees"] = leg_ik.knee_flex(rig, joints)
             run["bones"] = crowd.posed_bones(info[species], joints)
         runs.append(run)
     return runs, info, _terrain_height(world)

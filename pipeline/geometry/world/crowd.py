@@ -60,10 +60,19 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
     between frames (metres per frame, the body popping); and the pairs whose bodies touch
     (their posed body spheres overlap: "bones", "bone_radii") and the most at once; and
     per instance, how deep the spheres of its body, tail, neck and head (not its legs) go
-    into the ground at worst (metres; negative: they stay above it)."""
+    into the ground at worst (metres; negative: they stay above it); and for every leg of an
+    instance that plays its own clip (run["knees"] (f, n): its knees' flex, degrees), how
+    much its largest one-frame knee change exceeds the same leg's in the clip
+    ("knee_steps") and how much deeper than the clip's deepest its knee folds
+    ("knee_folds"), degrees (leg_ik.knee_flex; info's "rig" is the clip's)."""
     gaps, slides, centres, headings, boxes, pops, sinks = [], [], [], [], [], [0.0], []
+    knee_steps, knee_folds = [], []
     for run in runs:
         clip, scale, phase = info[run["species"]], run["scale"], run["phase"]
+        if "knees" in run:
+            steps, folds = knee_excess(run["knees"], clip["rig"])
+            knee_steps.append(steps)
+            knee_folds.append(folds)
         moves, quats = run["translations"], run["orientations"]
         forward = rotate(quats, np.array([0.0, 0.0, 1.0]))
         centres.append(moves[:, [0, 2]])
@@ -97,7 +106,35 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
     return {"gaps": np.concatenate(gaps) if gaps else np.zeros(0),
             "slides": np.concatenate(slides) if slides else np.zeros(0),
             "pairs": pairs, "most_at_once": most, "touching": touched,
-            "most_touching": most_touching, "pop": max(pops), "sinks": np.array(sinks)}
+            "most_touching": most_touching, "pop": max(pops), "sinks": np.array(sinks),
+            "knee_steps": np.concatenate(knee_steps) if knee_steps else np.zeros(0),
+            "knee_folds": np.concatenate(knee_folds) if knee_folds else np.zeros(0)}
+
+
+def knee_excess(knees: np.ndarray, rig) -> tuple[np.ndarray, np.ndarray]:
+    """((m,), (m,)) degrees, for the knees (f, n) of a creature's own clip (leg_ik.knee_flex)
+    against its species' clip (rig): how far each leg's largest one-frame knee change
+    exceeds the clip's largest, and how far its deepest flex exceeds the clip's deepest;
+    one-bone legs (NaN) left out."""
+    from bestiary.geometry.leg_ik import knee_flex
+
+    own = knee_flex(rig, rig.pose[1])                                  # (F, n)
+    legs = ~np.isnan(own[0])
+    if len(knees) < 2 or len(own) < 2 or not legs.any():
+        return np.zeros(0), np.zeros(0)
+    step = np.abs(np.diff(knees[:, legs], axis=0)).max(axis=0)
+    clip_step = np.abs(np.diff(own[:, legs], axis=0)).max(axis=0)
+    return step - clip_step, knees[:, legs].max(axis=0) - own[:, legs].max(axis=0)
+
+
+def with_walks(info: dict) -> dict:
+    """species_info's by species name, and for each species with a walk, the walk's figures
+    over its own under "<species>:walk" (what a walking instance plays)."""
+    out = dict(info)
+    for name, clip in info.items():
+        if clip.get("walk"):
+            out[f"{name}:walk"] = {**clip, **clip["walk"]}
+    return out
 
 
 def posed_bones(clip: dict, joints: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ class PopulationConfig:
     body_spacing: float = 1.5        # ...or this many of its body lengths, if more
     scale_jitter: float = 0.15       # each instance scaled by 1 +- this
     motion: str = "run"              # run across the terrain, or idle in place
+    walk_share: float = 0.5          # of the moving creatures, the share that walk (not run)
     slope_limit: float = 25.0        # degrees: no placing, and no running, on steeper ground
     avoid_limit: int = 2000          # plan running paths around each other up to this many
     leg_ik_limit: int = 1000         # bend legs onto the ground in crowds up to this many
@@ -55,7 +56,7 @@ def population(ctx, cfg: PopulationConfig) -> None:
                             "(%d): their paths are not planned around each other, and some "
                             "may pass through each other", len(instances), cfg.avoid_limit)
             run_across(instances, field, info, shot.frames, shot.fps, ctx.streams["motion"],
-                       cfg.slope_limit, avoid=avoid, leg_ik=legs)
+                       cfg.slope_limit, avoid=avoid, leg_ik=legs, walk_share=cfg.walk_share)
         elif legs:
             stand_still(instances, field, info, shot.frames, ctx.streams["motion"])
     ctx.artifacts["instances"] = instances
@@ -178,10 +179,11 @@ def turn_rate(clip: dict, fps: float) -> float:
 
 def run_across(instances: list[dict], field: Heightfield, info: dict, frames: int, fps: float,
                rng: np.random.Generator, slope_limit: float, avoid: bool = True,
-               leg_ik: bool = True) -> None:
-    """Give every instance a path over the terrain at its species' speed (stride x cycle
-    frequency, scaled with the instance, so the feet do not skate) and a phase offset into
-    its run cycle. Paths turn about the middle of the planted feet, no faster than keeps
+               leg_ik: bool = True, walk_share: float = 0.0) -> None:
+    """Give every instance a gait (about `walk_share` of those whose species has a walk
+    walk, the others run), a path over the terrain at its species' speed in that gait
+    (stride x cycle frequency, scaled with the instance, so the feet do not skate) and a
+    phase offset into its cycle. Paths turn about the middle of the planted feet, no faster than keeps
     their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
     other: one that finds no path clear of the others stands still instead, on its own
     legs (as stand_still does, playing its idle), where it was placed or on the nearest
@@ -192,26 +194,31 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     without popping as feet land and lift; with `leg_ik`, each creature's legs are then
     bent onto the terrain right under its feet and its planted feet held in place
     (geometry/leg_ik.py): motion["legs"] holds the joints re-solved and their rotations on
-    every shot frame."""
+    every shot frame; a walker's motion["clip"] is "walk"."""
+    from bestiary.geometry.world.crowd import with_walks
     from bestiary.geometry.world.routes import walk
 
+    # a walker plays its species' walk: its figures under "<species>:walk" (crowd.with_walks)
+    gaits = with_walks(info)
+    walking = rng.random(len(instances)) < walk_share
+    keys = [f"{row['species']}:walk" if go and f"{row['species']}:walk" in gaits
+            else row["species"] for row, go in zip(instances, walking, strict=True)]
     starts = np.array([[row["position"][0], row["position"][2]] for row in instances])
     headings = np.radians([row["heading"] for row in instances])
     scales = np.array([row["scale"] for row in instances])
-    speeds = np.array([info[row["species"]]["speed"] for row in instances]) * scales
-    box = np.array([info[row["species"]]["footprint"] for row in instances]) * scales[:, None]
-    circles = {name: body_circles(clip) for name, clip in info.items()}
-    bodies = np.stack([circles[row["species"]] for row in instances]) * scales[:, None, None]
-    rate_of = {name: turn_rate(clip, fps) for name, clip in info.items()}
-    turn_rates = np.array([rate_of[row["species"]] for row in instances])
-    phases = np.array([int(rng.integers(max(info[row["species"]]["cycle"], 1)))
-                       for row in instances])
+    speeds = np.array([gaits[key]["speed"] for key in keys]) * scales
+    box = np.array([gaits[key]["footprint"] for key in keys]) * scales[:, None]
+    circles = {name: body_circles(clip) for name, clip in gaits.items()}
+    bodies = np.stack([circles[key] for key in keys]) * scales[:, None, None]
+    rate_of = {name: turn_rate(clip, fps) for name, clip in gaits.items()}
+    turn_rates = np.array([rate_of[key] for key in keys])
+    phases = np.array([int(rng.integers(max(gaits[key]["cycle"], 1))) for key in keys])
     # each plays clip frame (f + phase): the middle of its planted feet there
     pivot_of = {name: pivots(clip["feet"]) if clip["feet"].shape[1] else
-                np.zeros((max(len(clip["feet"]), 1), 2)) for name, clip in info.items()}
-    centres = np.stack([pivot_of[row["species"]][(np.arange(frames) + phase)
-                                                 % len(pivot_of[row["species"]])] * row["scale"]
-                        for row, phase in zip(instances, phases, strict=True)])
+                np.zeros((max(len(clip["feet"]), 1), 2)) for name, clip in gaits.items()}
+    centres = np.stack([pivot_of[key][(np.arange(frames) + phase) % len(pivot_of[key])]
+                        * row["scale"]
+                        for row, key, phase in zip(instances, keys, phases, strict=True)])
     # one that finds no way through may stand and watch, on its own legs, if it has an idle
     can_stand = np.array([leg_ik and info[row["species"]]["idle"] is not None
                           for row in instances], dtype=bool)
@@ -221,14 +228,14 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     # the runners are stood on the ground and their legs bent for the run; those that stand
     # get their idle below
     running = np.flatnonzero(~paths.standing)
-    species = np.array([row["species"] for row in instances])[running]
-    placed, quats = _stand(field, info, species, paths.positions[running],
+    species = np.array(keys)[running]
+    placed, quats = _stand(field, gaits, species, paths.positions[running],
                            paths.headings[running], phases[running], scales[running],
                            box[running], smooth=STAND_SMOOTH[leg_ik])
-    legs = _bend_legs(field, info, species, phases[running], placed, quats, scales[running],
+    legs = _bend_legs(field, gaits, species, phases[running], placed, quats, scales[running],
                       frames) if leg_ik else {}
     for n, k in enumerate(running):
-        row, clip = instances[k], info[instances[k]["species"]]
+        row, clip = instances[k], gaits[keys[k]]
         phase_frames = int(phases[k])
         # the run's extents on the instance's own timeline: every sample, `phase` frames on
         extents = [(t - phase_frames, value) for t, value in sorted(clip["extents"].items())]
@@ -236,7 +243,8 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
         row["motion"] = {"translations": placed[n], "orientations": quats[n],
                          "offset": -float(phase_frames), "speed": float(speeds[k]),
                          "extents": legs[n].pop("extents") if n in legs else extents,
-                         **({"legs": legs[n]} if n in legs else {})}
+                         **({"legs": legs[n]} if n in legs else {}),
+                         **({"clip": "walk"} if keys[k] != row["species"] else {})}
     standing = np.flatnonzero(paths.standing)
     if len(standing):
         log.info("world: %d of %d running creatures found no way clear of the others and "
@@ -245,7 +253,7 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
             instances[k]["position"] = [float(v) for v in paths.positions[k, 0]]
         stand_still([instances[k] for k in standing], field, info, frames, rng)
     if avoid and not paths.clear.all():
-        _leave_out_touching(instances, info, ~paths.clear, phases)
+        _leave_out_touching(instances, gaits, ~paths.clear, phases)
 
 
 def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: int,
@@ -324,28 +332,32 @@ def _stand(field: Heightfield, info: dict, species: np.ndarray, positions: np.nd
     return placed, quats
 
 
-def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
+def _leave_out_touching(instances: list[dict], gaits: dict, blocked: np.ndarray,
                         phases: np.ndarray) -> None:
     """Leave out of `instances` (in place) the creatures whose paths were planned blocked
     (blocked (k,) bool) and whose bodies touch another's on some frame (crowd.touching, on
     each one's own run where it has one; only the blocked and the creatures whose
     footprints meet one's are posed): of a touching pair the blocked one goes, the later
-    one if both are."""
+    one if both are. gaits: crowd.with_walks of the species' info."""
     from bestiary.geometry.leg_ik import own_rotations, posed_joints
     from bestiary.geometry.world.crowd import footprint_pairs, posed_bones, touching
 
-    runs = [{"species": row["species"], "scale": row["scale"], "phase": int(phases[k]),
+    def key(row: dict) -> str:     # a walker's figures are its walk's
+        walking = row["motion"].get("clip") == "walk"
+        return f"{row['species']}:walk" if walking else row["species"]
+
+    runs = [{"species": key(row), "scale": row["scale"], "phase": int(phases[k]),
              "translations": row["motion"]["translations"],
              "orientations": row["motion"]["orientations"]} for k, row in enumerate(instances)]
     # only the blocked, and those whose footprints meet one's, are posed and confirmed
     near = blocked.copy()
-    for a, b in footprint_pairs(runs, info):
+    for a, b in footprint_pairs(runs, gaits):
         if blocked[a] or blocked[b]:
             near[[a, b]] = True
     chosen = np.flatnonzero(near)
     runs = [runs[k] for k in chosen]
     for k, run in zip(chosen, runs, strict=True):
-        motion, clip = instances[k]["motion"], info[instances[k]["species"]]
+        motion, clip = instances[k]["motion"], gaits[key(instances[k])]
         if "legs" in motion:
             # a creature that stands plays its idle, from its own phase
             idle = motion.get("clip") == "idle"
@@ -355,7 +367,7 @@ def _leave_out_touching(instances: list[dict], info: dict, blocked: np.ndarray,
             run["bones"] = posed_bones(clip, posed_joints(
                 rig, own_rotations(rig, frames, motion["legs"]), frames))
     out: set[int] = set()
-    for i, j in sorted(touching(runs, info, among=blocked[chosen])):
+    for i, j in sorted(touching(runs, gaits, among=blocked[chosen])):
         a, b = int(chosen[i]), int(chosen[j])
         if a in out or b in out or not (blocked[a] or blocked[b]):
             continue

@@ -81,7 +81,7 @@ def establishing(field, eye_height: float) -> np.ndarray:
 
 def follow_camera(field, instances: list[dict], info: dict, distance: float
                   ) -> np.ndarray | None:
-    """(f, 4, 4) a camera trailing the running creature that travels furthest nearest the
+    """(f, 4, 4) a camera trailing the running or walking creature that travels furthest nearest the
     middle of the terrain, `distance` metres plus two of its body lengths behind it and
     above the ground by 1.6 m plus half a body length; None when no creature runs."""
     from bestiary.geometry.world.sky import follow_path, look_at
@@ -89,7 +89,7 @@ def follow_camera(field, instances: list[dict], info: dict, distance: float
     best, best_score, body = None, -np.inf, 1.0
     for row in instances:
         motion = row.get("motion")
-        if not motion or "translations" not in motion or motion.get("clip", "run") != "run":
+        if not motion or "translations" not in motion or motion.get("clip") == "idle":
             continue
         path = np.asarray(motion["translations"], dtype=np.float64)
         travel = float(np.linalg.norm(path[-1, [0, 2]] - path[0, [0, 2]]))

@@ -183,8 +183,8 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     """Give every instance a gait (about `walk_share` of those whose species has a walk
     walk, the others run), a path over the terrain at its species' speed in that gait
     (stride x cycle frequency, scaled with the instance, so the feet do not skate) and a
-    phase offset into its cycle. Paths turn about the middle of the planted feet, no faster than keeps
-    their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
+    phase offset into its cycle. Paths turn about the middle of the planted feet, no faster
+    than keeps their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
     other: one that finds no path clear of the others stands still instead, on its own
     legs (as stand_still does, playing its idle), where it was placed or on the nearest
     spot where no one passes (routes.walk's can_stand; with `leg_ik` and an idle only);

@@ -290,6 +290,24 @@ def test_terrain_is_tiled_textured_by_its_splat_and_carries_rocks(world):
     assert max(below) <= 1e-4 and min(below) > -0.2     # bases sunk a little into the ground
 
 
+def test_knees_bend_in_the_world_about_as_their_clips_bend_them(world):
+    """The legs bent onto uneven ground keep the clip's knee motion: before, 14 of this
+    world's 36 legs had a one-frame knee change over 10 degrees more than their clip's
+    (worst 30: swinging feet sent to the ground under them snapped straight), and 32 folded
+    deeper than the clip ever does (median 7 degrees)."""
+    from bestiary.geometry.world.crowd import knee_excess
+    from bestiary.usd.world import read_crowd
+
+    runs, info, _ = read_crowd(world)
+    excess = [knee_excess(run["knees"], info[run["species"]]["rig"])
+              for run in runs if "knees" in run]
+    steps = np.concatenate([step for step, _ in excess])
+    folds = np.concatenate([fold for _, fold in excess])
+    assert len(steps) >= 30
+    assert (steps > 10.0).sum() <= 1 and steps.max() < 20.0, np.sort(steps)[-4:]
+    assert (folds > 1.0).sum() <= len(folds) // 2 and np.median(folds) <= 1.0, np.sort(folds)
+
+
 def test_no_two_creatures_start_closer_than_their_spacing(world):
     """Placement keeps each creature's room. (One that finds no way through and stands
     idle may move to the nearest spot no path crosses: bodies, not rooms, keep it clear

@@ -120,13 +120,20 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
     local = world_p[:, rig.feet][clip_frames]                               # (k, f, n, 3)
     placed = roots[..., None, :] + rotate(quats[..., None, :], local * s)   # (k, f, n, 3)
     planted = rig.planted[clip_frames]                                      # (k, f, n)
-    pin, weight = _stance_pins(placed[..., [0, 2]], planted)
-    xz = placed[..., [0, 2]] + weight[..., None] * (pin - placed[..., [0, 2]])
-    lift = local[..., 1] - world_p[:, rig.feet, 1].min(axis=0)
-    y = height(xz[..., 0], xz[..., 1]) + (rest + lift) * s[..., 0]
-    targets = np.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
+    pin, _ = _stance_pins(placed[..., [0, 2]], planted)
+    # on a stance: the pin, on the ground; in swing, the rigid foot moved by a smooth blend
+    # of where the stances either side moved it (so the knee swings as the clip swings it,
+    # not snapping straight over each dip under the foot), kept over the ground
+    sole = rest * s[..., 0]
+    stance = np.concatenate([pin, (height(pin[..., 0], pin[..., 1]) + sole)[..., None]], -1)
+    moved = _swing_blend(stance[..., [0, 2, 1]] - placed, planted)
+    targets = placed + moved
+    floor = height(targets[..., 0], targets[..., 2]) + sole
+    targets[..., 1] = np.where(planted, floor, np.maximum(targets[..., 1], floor))
     need = np.where(planted, np.linalg.norm(targets - placed, axis=-1), 0.0).max(axis=(1, 2))
-    roots = _lowered(rig, world_p[clip_frames], roots, quats, scales, targets)
+    roots = _levelled(rig, world_p[clip_frames], roots, quats, scales, targets, planted)
+    targets = _within_clip_range(rig, world_p[clip_frames], roots, quats, scales, targets,
+                                 planted, floor)
     conjugate = quats * np.array([1.0, -1.0, -1.0, -1.0])
     goal = rotate(conjugate[..., None, :], targets - roots[..., None, :]) / s   # skeleton
 
@@ -149,16 +156,43 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
     return roots, order, rotations.astype(np.float32), targets, need
 
 
+REACH_SPARE = 0.5       # share of a leg's length past the clip's straightest it may reach
 LOWER_EASE = (9, 2.0)   # frames: the largest drop nearby, then a Gaussian over it
+def _within_clip_range(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
+                       scales: np.ndarray, targets: np.ndarray, planted: np.ndarray,
+                       floor: np.ndarray) -> np.ndarray:
+    """targets (k, f, n, 3) with each swinging foot's moved up or down (never below its
+    floor (k, f, n): the ground under it plus its sole height) so its hip-to-foot distance stays
+    within the clip's range for that leg (posed: (k, f, J, 3) skeleton-space joints): the
+    knee then swings no straighter and folds no deeper than the clip's, wherever the ground
+    either side of the swing lies."""
+    s = scales[:, None, None]
+    hips = roots[..., None, :] + rotate(quats[..., None, :], posed[..., rig.hips, :] * s[..., None])
+    span = np.linalg.norm(rig.pose[1][:, rig.feet] - rig.pose[1][:, rig.hips], axis=-1)
+    shortest, longest = span.min(axis=0) * s, span.max(axis=0) * s             # (k, 1, n)
+    v = targets - hips
+    level = v[..., 0] ** 2 + v[..., 2] ** 2
+    # the foot's depth below the hip that puts it at each end of the range
+    deepest = np.sqrt(np.maximum(longest ** 2 - level, 0.0))
+    shallowest = np.sqrt(np.maximum(shortest ** 2 - level, 0.0))
+    depth = np.clip(-v[..., 1], shallowest, np.maximum(deepest, shallowest))
+    out = targets.copy()
+    out[..., 1] = np.where(planted, targets[..., 1], np.maximum(hips[..., 1] - depth, floor))
+    return out
 
 
-def _lowered(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
-             scales: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """roots (k, f, 3) lowered, by the least that lets every leg's hip (posed: (k, f, J, 3)
-    skeleton-space joints) reach its foot's target (k, f, n, 3) at REACH of its length,
-    the drop taken as the largest within LOWER_EASE[0] frames and eased by a Gaussian (so
-    the body sinks and rises smoothly; at a sharp dip the ease may leave a few millimetres
-    of the drop, which the leg's stretch then lacks)."""
+def _levelled(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
+              scales: np.ndarray, targets: np.ndarray, planted: np.ndarray,
+              settle: bool = False) -> np.ndarray:
+    """roots (k, f, 3) lowered by the least that lets every leg's hip (posed: (k, f, J, 3)
+    skeleton-space joints) reach its foot's target (k, f, n, 3) at REACH of its length, or
+    where no leg needs that, raised by the least (as far as every leg still reaches) that
+    keeps each planted leg's (planted (k, f, n)) hip-to-foot distance within the clip's
+    shortest, so no knee folds deeper than the clip folds it where the ground rises under
+    a foot. Each is taken as the largest within LOWER_EASE[0] frames and eased by a
+    Gaussian (so the body sinks and rises smoothly; at a sharp dip the ease may leave a
+    few millimetres of the drop, which the leg's stretch then lacks). Where a rise eased
+    over its neighbours leaves a leg short, a second pass (`settle`) lowers it again."""
     from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
     s = scales[:, None, None]
@@ -168,18 +202,33 @@ def _lowered(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
         joints = [hip, knee, foot] if knee >= 0 else [hip, foot]
         length[i] = sum(float(np.linalg.norm(posed[0, 0, b] - posed[0, 0, a]))
                         for a, b in zip(joints[:-1], joints[1:], strict=True))
-    reach = REACH * length * s                                              # (k, 1, n)
+    span = np.linalg.norm(rig.pose[1][:, rig.feet] - rig.pose[1][:, rig.hips], axis=-1)
+    # a leg reaches out at most halfway from the straightest the clip holds it to its
+    # full length (so it seldom locks straight before a swing), and folds no deeper
+    longest = span.max(axis=0)
+    reach = np.minimum(REACH * length, longest + REACH_SPARE * (length - longest)) * s
+    shortest = span.min(axis=0) * s                                         # (k, 1, n)
     v = targets - hips
-    # the hip lowered by d reaches the target where |v + d y| = reach
-    level = np.maximum(reach ** 2 - v[..., 0] ** 2 - v[..., 2] ** 2, 0.0)
-    drop = np.maximum(-v[..., 1] - np.sqrt(level), 0.0).max(axis=-1)       # (k, f)
-    if not drop.any():
+    level = v[..., 0] ** 2 + v[..., 2] ** 2
+    depth = -v[..., 1]                           # how far each target lies below its hip
+    deepest = np.sqrt(np.maximum(reach ** 2 - level, 0.0))     # ...at most, to reach it
+    shallowest = np.sqrt(np.maximum(shortest ** 2 - level, 0.0))  # ...at least, not to fold
+    drop = np.maximum(depth - deepest, 0.0).max(axis=-1)                    # (k, f)
+    rise = np.where(planted, np.maximum(shallowest - depth, 0.0), 0.0).max(axis=-1)
+    rise = np.where((drop > 0.0) | settle, 0.0,
+                    np.minimum(rise, np.maximum(deepest - depth, 0.0).min(axis=-1)))
+    if not drop.any() and not rise.any():
         return roots
     size, sigma = LOWER_EASE
-    eased = gaussian_filter1d(maximum_filter1d(drop, size, axis=-1), sigma, axis=-1,
-                              mode="nearest")
+
+    def eased(values: np.ndarray) -> np.ndarray:
+        return gaussian_filter1d(maximum_filter1d(values, size, axis=-1), sigma, axis=-1,
+                                 mode="nearest")
+
     out = roots.copy()
-    out[..., 1] -= eased
+    out[..., 1] += eased(rise) - eased(drop)
+    if rise.any() and not settle:    # an eased rise may overshoot a leg's reach nearby
+        return _levelled(rig, posed, out, quats, scales, targets, planted, settle=True)
     return out
 
 
@@ -366,6 +415,27 @@ def _least_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                     np.array([1.0, 0.0, 0.0]))
     shape = a.shape[:-1]
     return axis_angle(axis.reshape(-1, 3), np.arctan2(sin, cos).ravel()).reshape(shape + (3, 3))
+
+
+def _swing_blend(moves: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """(k, f, n, 3) each foot's move from its rigid place: on a planted frame, moves
+    (k, f, n, 3) there; in swing, from the last stance frame's move to the next's, eased by
+    a smoothstep (the nearer stance's where only one is in the shot, the frame's own
+    where none is)."""
+    k, f, n = planted.shape
+    frame = np.arange(f)[None, :, None]
+    last = np.maximum.accumulate(np.where(planted, frame, -1), axis=1)
+    following = np.minimum.accumulate(np.where(planted, frame, f)[:, ::-1], axis=1)[:, ::-1]
+    ks, ns = np.arange(k)[:, None, None], np.arange(n)[None, None]
+    before = moves[ks, np.maximum(last, 0), ns]
+    after = moves[ks, np.minimum(following, f - 1), ns]
+    u = np.clip((frame - last) / np.maximum(following - last, 1), 0.0, 1.0)
+    u = u * u * (3.0 - 2.0 * u)
+    blend = np.where((last >= 0)[..., None], before, after)
+    both = ((last >= 0) & (following < f))[..., None]
+    blend = np.where(both, before + u[..., None] * (after - before), blend)
+    blend = np.where(((last < 0) & (following >= f))[..., None], moves, blend)
+    return np.where(planted[..., None], moves, blend)
 
 
 def _stance_pins(xz: np.ndarray, planted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -134,40 +134,59 @@ def summary(values, floor=None) -> dict:
     return out
 
 
-def main() -> None:
-    from bestiary.genome.bodyplan import random_bodyplan
+def plan_row(task: tuple[int, dict]) -> dict:
+    """The motion figures of random plan (index, doc): legs, loops, chains into each other,
+    and the run's, the walk's and the idle's measures."""
     from bestiary.genome.formats import check_genome
     from bestiary.geometry import motion
     from bestiary.geometry.clearance import chain_overlap
     from bestiary.runner import run_artifacts
 
+    index, doc = task
+    art = run_artifacts(check_genome(doc, "<bench>"), ("genome", "skeleton", "animate"))
+    skel = art["skeleton"]
+    clips = {c.name: c for c in art["animations"]}
+    legs = motion.find_legs(skel)
+    row = {"index": index, "legs": len(legs),
+           "pairs": max((leg.pair for leg in legs), default=-1) + 1,
+           "loops": all(loops(c) for c in clips.values())}
+    rest = chain_overlap(skel, 0.1 * doc["scale"])[0]
+    row["chains_moving"] = rest <= 0 and any(
+        chain_overlap(skel, 0.1 * doc["scale"], c.world_positions)[0] > 0
+        for c in clips.values())
+    for name in ("run", "walk"):
+        if name in clips and legs:
+            row[name] = clip_measures(skel, clips[name])
+            row[name]["gait"] = clips[name].gait
+    if "idle" in clips:
+        row["idle"] = idle_measures(skel, clips["idle"])
+    return row
+
+
+def main() -> None:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from bestiary.geometry import motion
+
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--count", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--wild", action="store_true",
+                        help="Parsley's uniform plans, not the body-plan prior's")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--quadruped", default="/work/shared/bench/quadruped30.toml")
     args = parser.parse_args()
-    rng = np.random.default_rng(args.seed)
-    rows = []
-    for i in range(args.count):
-        doc = random_bodyplan(rng, f"r{i}")
-        art = run_artifacts(check_genome(doc, "<bench>"), ("genome", "skeleton", "animate"))
-        skel = art["skeleton"]
-        clips = {c.name: c for c in art["animations"]}
-        legs = motion.find_legs(skel)
-        row = {"legs": len(legs), "pairs": max((leg.pair for leg in legs), default=-1) + 1,
-               "loops": all(loops(c) for c in clips.values())}
-        rest = chain_overlap(skel, 0.1 * doc["scale"])[0]
-        row["chains_moving"] = rest <= 0 and any(
-            chain_overlap(skel, 0.1 * doc["scale"], c.world_positions)[0] > 0
-            for c in clips.values())
-        for name in ("run", "walk"):
-            if name in clips and legs:
-                row[name] = clip_measures(skel, clips[name])
-                row[name]["gait"] = clips[name].gait
-        if "idle" in clips:
-            row["idle"] = idle_measures(skel, clips["idle"])
-        rows.append(row)
+    from bestiary.genome.prior import load_prior, random_plan
+
+    rng, prior = np.random.default_rng(args.seed), load_prior()
+    tasks = [(i, random_plan(rng, f"r{i}", prior, wild=args.wild)) for i in range(args.count)]
+    if args.jobs > 1:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            rows = list(pool.map(plan_row, tasks, chunksize=4))
+    else:
+        rows = [plan_row(task) for task in tasks]
+    chains = [r["index"] for r in rows if r["chains_moving"]]
     for name in ("run", "walk"):
         mine = [r for r in rows if name in r]
         if not mine:
@@ -195,9 +214,11 @@ def main() -> None:
          jaw_deg=summary([r["idle"]["jaw_deg"] for r in rows if "idle" in r]),
          jaws=sum(r.get("idle", {}).get("jaw_deg") is not None for r in rows))
     emit("motion.keep", plans=len(rows), all_loop=all(r["loops"] for r in rows),
-         chains_into_each_other_moving_not_at_rest=sum(r["chains_moving"] for r in rows))
+         chains_into_each_other_moving_not_at_rest=len(chains), plans_with_chains_in=chains,
+         prior="wild" if args.wild else "prior", seed=args.seed)
     from bench.mesh import QUADRUPED
-    from bestiary.genome.formats import load_genome
+    from bestiary.genome.formats import check_genome, load_genome
+    from bestiary.runner import run_artifacts
 
     # the 30-joint reference quadruped where shared/ has it, else the bodyplan one
     reference = Path(args.quadruped)

@@ -205,6 +205,13 @@ def main() -> None:
                                         for r in quads),
              flight_frames_per_cycle=summary([r[name].get("flight_frames_per_cycle")
                                               for r in quads]),
+             quadrupeds_by_gait_with_flight={
+                 gait: [sum(r[name].get("flight_frames_per_cycle", 0) >= 1 for r in quads
+                            if r[name]["gait"] == gait),
+                        sum(r[name]["gait"] == gait for r in quads)]
+                 for gait in sorted({r[name]["gait"] for r in quads})},
+             quadrupeds_without_flight=[r["index"] for r in quads
+                                        if r[name].get("flight_frames_per_cycle", 0) < 1][:20],
              hexapods=len(hexes),
              hexapods_same_side_in_phase=sum(bool(r[name].get("same_side_in_phase"))
                                              for r in hexes),

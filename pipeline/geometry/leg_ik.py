@@ -30,7 +30,8 @@ class Rig:
     (-1 for the root), the run's joint-local translations (F, J, 3) metres and rotations
     (F, J, 4), and for each stance foot (n,) its joint, its leg's hip joint and knee joint
     (-1 for a one-bone leg); chains: the first joints of the chains that hang off the body
-    (tails, arms), which lift_chains may lift off the ground."""
+    (tails, arms), which lift_chains may lift off the ground; heads: the joints that turn
+    the heads into a turn (each neck's first joint, else each head's own)."""
 
     parents: np.ndarray
     translations: np.ndarray
@@ -39,6 +40,7 @@ class Rig:
     hips: np.ndarray
     knees: np.ndarray
     chains: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    heads: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @cached_property
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -259,6 +261,36 @@ def joint_bounds(rig: Rig, clip_frames: np.ndarray, joints: np.ndarray,
                                         rig.translations[:, j][clip_frames])
         lo, hi = np.minimum(lo, new_p[j]), np.maximum(hi, new_p[j])
     return np.stack([lo, hi], axis=-2)
+
+
+HEAD_LEAD = 0.4                  # seconds: a head turns towards where the body will face
+HEAD_SHARE = 0.8                 # ...by this share of the heading still to come
+HEAD_LIMIT = np.radians(35.0)    # ...and no further
+
+
+def turn_heads(rig: Rig, clip_frames: np.ndarray, headings: np.ndarray, fps: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(joints (m,), rotations (k, f, m, 4) float32): the heads led into each turn, as
+    animals look where they go: the joint-local rotations of rig.heads on clip_frames
+    (k, f), turned about the body's up by HEAD_SHARE of the heading change over the next
+    HEAD_LEAD seconds (headings (k, f), radians about +Y), at most HEAD_LIMIT. Each neck
+    and head turns with its joint; nothing else moves."""
+    k, f = clip_frames.shape
+    m = len(rig.heads)
+    if not m or not f:
+        return np.zeros(0, dtype=np.int64), np.zeros((k, f, 0, 4), np.float32)
+    unwrapped = np.unwrap(headings, axis=1)
+    ahead = unwrapped[:, np.minimum(np.arange(f) + round(HEAD_LEAD * fps), f - 1)]
+    look = np.clip(HEAD_SHARE * (ahead - unwrapped), -HEAD_LIMIT, HEAD_LIMIT)   # (k, f)
+    yaw = axis_angle(np.broadcast_to([0.0, 1.0, 0.0], (k * f, 3)),
+                     look.ravel()).reshape(k, f, 1, 3, 3)
+    world_r = rig.pose[0]
+    own = world_r[:, rig.heads][clip_frames]                            # (k, f, m, 3, 3)
+    parents = rig.parents[rig.heads]
+    above = np.where((parents >= 0)[:, None, None], world_r[:, np.maximum(parents, 0)],
+                     np.eye(3))[clip_frames]
+    local = np.swapaxes(above, -1, -2) @ yaw @ own
+    return rig.heads.astype(np.int64), quaternions(local).astype(np.float32)
 
 
 def subtrees(parents: np.ndarray, joints) -> np.ndarray:

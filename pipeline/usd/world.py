@@ -359,11 +359,16 @@ def _run_rig(anim: Usd.Prim | None, data: dict, times: list[float]):
     names = [j.rpartition("/")[2] for j in joints]
     chains = [j for j, p in enumerate(parents) if p >= 0 and any(
         w in names[j] and w not in names[p] for w in CHAIN_WORDS)]
+    # what turns the heads: each neck's first joint, else each head's (by their names)
+    necks, heads = ([j for j, p in enumerate(parents)
+                     if p >= 0 and word in names[j] and word not in names[p]]
+                    for word in ("neck", "head"))
     return Rig(parents=parents, translations=translations.astype(np.float64),
                rotations=rotations[..., [3, 0, 1, 2]].astype(np.float64),   # i j k w -> w i j k
                feet=np.array([index[j] for j in data["stanceJoints"]]),
                hips=np.array(list(data["stanceHips"])), knees=np.array(list(data["stanceKnees"])),
-               chains=np.array(chains, dtype=np.int64))
+               chains=np.array(chains, dtype=np.int64),
+               heads=np.array(necks or heads, dtype=np.int64))
 
 
 CHAIN_WORDS = ("tail", "arm")   # the chains off the body the world lifts clear of the ground

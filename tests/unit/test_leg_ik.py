@@ -182,3 +182,45 @@ def test_when_the_ground_rises_behind_then_the_tail_is_lifted_clear_of_it():
         assert (bottoms >= rising_behind(tail[..., 0], tail[..., 2]) - 1e-3).all()
         # only the tail moved
         assert np.allclose(world_p[:, :9], rig.pose[1][c][:, :9])
+
+
+def test_a_turning_creature_leads_with_its_head_and_a_straight_one_keeps_its_clip():
+    """Before, a creature turned as a board on a turntable: its head kept the clip's pose.
+    Now its neck turns about the body's up towards the heading of the next HEAD_LEAD
+    seconds (HEAD_SHARE of it, at most HEAD_LIMIT), and running straight it keeps the
+    clip's rotation exactly."""
+    from bestiary.geometry.leg_ik import HEAD_LEAD, HEAD_LIMIT, HEAD_SHARE, turn_heads
+
+    rig = leg_rig()
+    # a neck and a head off the pelvis, reaching forward
+    parents = np.concatenate([rig.parents, [0, 9]])
+    translations = np.concatenate([rig.translations, np.broadcast_to(
+        [[0.0, 0.1, 0.3], [0.0, 0.0, 0.25]], (FRAMES, 2, 3))], axis=1)
+    rotations = np.concatenate([rig.rotations, np.broadcast_to(
+        quaternions(axis_angle(np.array([1.0, 0.0, 0.0]), np.array([-0.4, 0.2]))),
+        (FRAMES, 2, 4))], axis=1)
+    rig = Rig(parents=parents, translations=translations, rotations=rotations, feet=rig.feet,
+              hips=rig.hips, knees=rig.knees, heads=np.array([9]))
+    fps, f = 24.0, 48
+    frames = (np.arange(f) % FRAMES)[None].repeat(2, axis=0)
+    # one runs straight; the other turns towards +X at 1 rad/s from frame 24 on
+    headings = np.zeros((2, f))
+    headings[1] = np.maximum(np.arange(f) - 24, 0) / fps
+    joints, looks = turn_heads(rig, frames, headings, fps)
+    assert joints.tolist() == [9]
+    straight = own_rotations(rig, frames[0], {"joints": joints, "rotations": looks[0]})
+    assert np.allclose(straight, rig.rotations[frames[0]], atol=1e-6)
+    turned = posed_joints(rig, own_rotations(rig, frames[1], {"joints": joints,
+                                                               "rotations": looks[1]}), frames[1])
+    clip = rig.pose[1][frames[1]]
+    # the head's yaw against the clip's, seen from above: towards +X ahead of the body's turn
+    gaze = turned[:, 10] - turned[:, 9]
+    plain = clip[:, 10] - clip[:, 9]
+    yaw = np.arctan2(gaze[:, 0], gaze[:, 2]) - np.arctan2(plain[:, 0], plain[:, 2])
+    lead = round(HEAD_LEAD * fps)
+    expect = np.clip(HEAD_SHARE * (headings[1][np.minimum(np.arange(f) + lead, f - 1)]
+                                   - headings[1]), 0.0, HEAD_LIMIT)
+    assert np.allclose(yaw, expect, atol=1e-5)
+    assert yaw[:24 - lead].max() < 1e-9 and yaw[24 - lead + 2] > 0.0   # before the body turns
+    # nothing but the neck and what hangs off it moves
+    assert np.allclose(turned[:, :9], clip[:, :9], atol=1e-9)

@@ -232,8 +232,9 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
     placed, quats = _stand(field, gaits, species, paths.positions[running],
                            paths.headings[running], phases[running], scales[running],
                            box[running], smooth=STAND_SMOOTH[leg_ik])
+    # they turn head first, not as boards on a turntable (turns)
     legs = _bend_legs(field, gaits, species, phases[running], placed, quats, scales[running],
-                      frames) if leg_ik else {}
+                      frames, turns=(paths.headings[running], fps)) if leg_ik else {}
     for n, k in enumerate(running):
         row, clip = instances[k], gaits[keys[k]]
         phase_frames = int(phases[k])
@@ -384,7 +385,8 @@ IK_CHUNK = 64   # creatures whose legs are solved at once (memory: about 2 MB ea
 
 def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.ndarray,
                placed: np.ndarray, quats: np.ndarray, scales: np.ndarray, frames: int,
-               bake_all: bool = False) -> dict[int, dict]:
+               bake_all: bool = False, turns: tuple[np.ndarray, float] | None = None
+               ) -> dict[int, dict]:
     """{instance: {"joints": (m,) the legs' hips, knees and feet, "rotations": (frames, m, 4)
     their joint-local rotations (w, x, y, z), "extents": [(frame, (2, 3))] the SkelRoot's
     extent on every frame its clip has, as UsdSkel computes it for the bent legs}} for the
@@ -392,9 +394,11 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
     foot more than BAKE_TOLERANCE from the ground or its spot, or a tail or an arm that far
     in the ground (those are lifted clear; the others keep the shared clip; with
     `bake_all`, none does), stood at placed (k, f, 3) (which come down where a leg needs it
-    to reach the ground) and quats (k, f, 4). info: per species, species_info with the rig,
-    feet, extents and bones of the clip played."""
-    from bestiary.geometry.leg_ik import joint_bounds, lift_chains, plant_feet
+    to reach the ground) and quats (k, f, 4). With `turns` (headings (k, f), fps), each
+    leads its turns with its heads (leg_ik.turn_heads), and one that turns is baked.
+    info: per species, species_info with the rig, feet, extents and bones of the clip
+    played."""
+    from bestiary.geometry.leg_ik import joint_bounds, lift_chains, plant_feet, turn_heads
 
     out: dict[int, dict] = {}
     for name, clip in info.items():
@@ -419,10 +423,19 @@ def _bend_legs(field: Heightfield, info: dict, species: np.ndarray, phases: np.n
                 frame, roots, quats[chunk], scales[chunk], field.height_at)
             joints = np.concatenate([joints, lifted])
             rotations = np.concatenate([rotations, lifts], axis=-2)
+            turning = np.zeros(len(chunk), dtype=bool)
+            if turns is not None:
+                headings = turns[0][chunk]
+                heads, looks = turn_heads(rig, frame, headings, turns[1])
+                keep = ~np.isin(heads, joints)
+                joints = np.concatenate([joints, heads[keep]])
+                rotations = np.concatenate([rotations, looks[..., keep, :]], axis=-2)
+                turning = np.ptp(np.unwrap(headings, axis=1), axis=1) > 1e-6
             boxes = joint_bounds(rig, frame, joints, rotations) + \
                 (reach + EXTENT_SLACK) * np.array([[-1.0], [1.0]])
             for n, k in enumerate(chunk):
-                if not bake_all and need[n] <= BAKE_TOLERANCE and sinks[n] <= BAKE_TOLERANCE:
+                if not bake_all and need[n] <= BAKE_TOLERANCE and \
+                        sinks[n] <= BAKE_TOLERANCE and not turning[n]:
                     continue
                 placed[k] = roots[n]
                 # before and after the shot the run's translations go on under the held

@@ -200,6 +200,8 @@ def main() -> None:
              spine_deg_3plus=summary([r[name]["spine_deg"] for r in mine
                                       if r[name]["spine_joints"] >= 3], 6.0),
              knee_min_deg=summary([r[name]["knee_min_deg"] for r in mine], 20.0),
+             knee_below_20=[r["index"] for r in mine
+                            if (r[name]["knee_min_deg"] or 90.0) < 20.0][:20],
              quadrupeds=len(quads),
              quadrupeds_with_flight=sum(r[name].get("flight_frames_per_cycle", 0) >= 1
                                         for r in quads),

@@ -350,7 +350,11 @@ def test_long_legs_on_a_short_body_pace_rather_than_shuffle():
     assert phase[(0, "L")] == phase[(1, "L")] != phase[(0, "R")] == phase[(1, "R")]
     assert motion.leg_clearance(squat, legs, run.world_positions) >= 0.0
     trot = motion.run_cycle(squat, motion.GaitParams(gait="trot"))   # asked for: trots, shorter
-    assert trot.gait == "trot" and trot.root_motion[2] < 0.5 * run.root_motion[2]
+    h = motion.hip_height(squat, legs)
+    froude = motion.GaitParams().froude
+    whole = motion.fit_stride(squat, legs, motion.duty_factor("trot", froude),
+                              2.3 * h * froude ** 0.3, 0.025 * h)[0]
+    assert trot.gait == "trot" and trot.root_motion[2] < 0.5 * whole
     assert motion.leg_clearance(squat, legs, trot.world_positions) >= 0.0
 
 
@@ -752,3 +756,45 @@ def test_a_sprawling_reptile_runs_at_a_trot_bending_its_spine_side_to_side():
             bend = np.degrees(np.arctan2(rear[:, 0], rear[:, 2]) -
                               np.arctan2(front[:, 0], front[:, 2]))
             assert np.ptp(bend) >= 10.0, np.ptp(bend)
+
+
+def test_every_quadruped_of_the_prior_runs_with_a_flight_phase():
+    """Before, 203 of 609 quadrupeds of 1000 prior plans had no frame with every foot off
+    the ground: trots stood 0.45 of a stride, covering an 8-frame cycle, and in the
+    gallops' flight frames a foot that had just pushed off was a fraction of a millimetre
+    up (its lift eased off the ground). Of seed 1's first 15 plans, plans 0 and 12 (trotting
+    reptiles) and 14 (a galloping cat) were such."""
+    from bestiary.genome.prior import load_prior, random_plan
+
+    rng, prior = np.random.default_rng(1), load_prior()
+    quadrupeds = 0
+    for i in range(15):
+        doc = random_plan(rng, f"r{i}", prior)
+        skel = run_artifacts(check_genome(doc, "<prior>"), ("genome", "skeleton"))["skeleton"]
+        legs = motion.find_legs(skel)
+        if len(legs) != 4 or max(leg.pair for leg in legs) != 1:
+            continue
+        quadrupeds += 1
+        run = motion.run_cycle(skel)
+        feet = [leg.foot for leg in legs]
+        lift = run.world_positions[:, feet, 1] - run.world_positions[:, feet, 1].min(axis=0)
+        up = ~np.stack([run.stance[f] for f in feet], 1) & (lift > 1e-3)
+        assert up.all(axis=1).sum() >= run.n_frames // run.cycle_frames, (i, run.gait)
+    assert quadrupeds >= 5
+
+
+def test_an_arachnids_neighbouring_legs_keep_apart_as_finely_as_the_keep_measures_them():
+    """Plans 400 and 419 of seed 1's prior (arachnids, metachronal): their stride search
+    sampled each leg's lower bones from a quarter of the way along, 4 points a bone, so it
+    kept neighbouring legs apart where the chains' own samples (6 a bone, as every keep
+    measures them) had them 0.02 - 0.09 sections in each other."""
+    from bestiary.genome.prior import load_prior, random_plan
+    from bestiary.geometry.clearance import chain_overlap
+
+    rng, prior = np.random.default_rng(1), load_prior()
+    docs = [random_plan(rng, f"r{i}", prior) for i in range(420)]
+    for i in (400, 419):
+        skel = run_artifacts(check_genome(docs[i], "<prior>"), ("genome", "skeleton"))["skeleton"]
+        run = motion.run_cycle(skel)
+        assert chain_overlap(skel, 0.1 * docs[i]["scale"])[0] <= 0.0
+        assert chain_overlap(skel, 0.1 * docs[i]["scale"], run.world_positions)[0] <= 0.0, i

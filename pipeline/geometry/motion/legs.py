@@ -19,7 +19,7 @@ GRAVITY = 9.81   # m/s^2
 # duty factor and phase per leg; legs are keyed (pair index front to back, side)
 # (Hildebrand's duty factor: the stance's share of a stride) at a run; a biped's and a
 # pacer's run and a gallop have a flight phase, all feet off the ground
-GAIT_DUTY = {"biped": 0.35, "walk": 0.65, "trot": 0.45, "pace": 0.4, "gallop": 0.25,
+GAIT_DUTY = {"biped": 0.35, "walk": 0.65, "trot": 0.35, "pace": 0.35, "gallop": 0.25,
              "tripod": 0.5, "metachronal": 0.6, "undulate": 0.0}
 # and at a walk (Fr below WALK_BELOW): two feet down at once, or more
 WALK_DUTY = {"biped": 0.62, "pace": 0.6, "tripod": 0.6, "metachronal": 0.75}
@@ -171,7 +171,7 @@ def _leg_samples(leg: Leg, toes: list[tuple[int, int]] = ()
     start, end, t = [], [], []
     bones = [*zip(leg.chain, leg.chain[1:], strict=False), *toes]
     for k, (a, b) in enumerate(bones):
-        ts = np.linspace(0.0, 1.0, 6) if k == 0 else np.linspace(0.25, 1.0, 4)
+        ts = np.linspace(0.0, 1.0, 6) if k == 0 else np.linspace(0.2, 1.0, 5)
         start += [a] * len(ts)
         end += [b] * len(ts)
         t += list(ts)
@@ -249,7 +249,9 @@ def stride_fitter(skeleton: Skeleton, legs: list[Leg], duty: float, bob: float):
 KNEE_FLEX_MIN = math.radians(20.0)   # issue 42: every knee (or elbow) flexes this much a cycle
 # aimed at where the plan falls short: the spine's bends and the roll move the hips a little
 # off the body's line, so the knee measured on the baked clip comes out a few degrees off
-KNEE_FLEX_AIM = math.radians(25.0)
+# (up to 8 on many-jointed arthropod legs, whose two-bone model is rougher: 25 left 9 of
+# 1000 prior plans under 20)
+KNEE_FLEX_AIM = math.radians(30.0)
 
 
 def knee_bounds(skeleton: Skeleton, leg: Leg) -> tuple[float, float]:

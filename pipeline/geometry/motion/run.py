@@ -292,7 +292,7 @@ def _body_plan(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: st
     for leg, phase in zip(legs, phases, strict=True):
         lift = params.step_height * leg_length(skeleton, leg) * (1.0 + 0.8 * pace)
         _, on, s = _swing(u_body, phase, duty)
-        dy = np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s)))
+        dy = np.where(on, 0.0, lift * lift_shape(s, params.froude))
         # the paw rolls off at push-off and folds its toes back through the swing
         fold = np.where(on, 0.0, FOLD * (1.0 + 0.8 * pace) * np.sin(np.pi * s ** 0.7))
         plan.folds[leg.foot] = np.minimum(fold, _fold_room(skeleton, leg, dy))
@@ -331,8 +331,7 @@ def _feet(skeleton: Skeleton, params: GaitParams, legs: list[Leg], gait: str,
                       -duty * strides * 0.5
                       + strides * (s - np.sin(2 * np.pi * s) / (2 * np.pi))
                       - (1.0 - duty) * strides * s)                          # (k, f)
-        dy = np.broadcast_to(np.where(on, 0.0, lift * 0.5 * (1.0 - np.cos(2 * np.pi * s))),
-                             shape)
+        dy = np.broadcast_to(np.where(on, 0.0, lift * lift_shape(s, params.froude)), shape)
         # the knee folds in the swing where the stride alone would barely bend it
         targets[leg.foot] = tuck_swing(
             skeleton, leg, rest + np.stack([np.zeros_like(dz), dy, dz], -1),
@@ -365,6 +364,17 @@ def _fold_room(skeleton: Skeleton, leg: Leg, lift: np.ndarray) -> np.ndarray:
     level = math.cos(forward) + 0.5 * lift / reach
     room = forward - np.arccos(np.clip(level, -1.0, 1.0))
     return np.where(level >= 1.0, np.inf, room)
+
+
+def lift_shape(s: np.ndarray, froude: float) -> np.ndarray:
+    """(f,) a swinging foot's height, as a share of its lift, s (f,) of the way through its
+    swing: at a walk (Fr under WALK_BELOW) it eases off the ground and onto it, (1 - cos
+    2 pi s) / 2; at a run (Fr 1 and over) it pushes off and lands with speed, sin(pi s), so
+    a gait's flight shows as every foot off the ground (the eased lift left a foot that had
+    just pushed off a fraction of a millimetre up); blended between."""
+    run = float(np.clip((froude - WALK_BELOW) / (1.0 - WALK_BELOW), 0.0, 1.0))
+    eased = 0.5 * (1.0 - np.cos(2 * np.pi * s))
+    return eased if run == 0.0 else (1.0 - run) * eased + run * np.sin(np.pi * s)
 
 
 def swing_pace(froude: float) -> float:

@@ -32,11 +32,13 @@ HEAD_VIEW = (50.0, 10.0)      # the head's close view: more from the side, nearl
 
 @dataclass(frozen=True)
 class RenderSettings:
-    """size: pixels per side; spp: samples per pixel; frames: pictures across the run."""
+    """size: pixels per side; spp: samples per pixel; frames: pictures across the run (or
+    the clip `animation`, an asset's `animation` variant: run, walk, idle or graze)."""
 
     size: int = 512
     spp: int = 32
     frames: int = 6
+    animation: str = "run"
 
 
 @dataclass(frozen=True)
@@ -110,12 +112,17 @@ def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
     from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names
 
     base = {}
-    if "run" in variant_names(stage, "animation"):
-        base["animation"] = "run"
+    clips = variant_names(stage, "animation")
+    clip = settings.animation
+    if clips and clip not in clips:
+        raise InputError(f"{stage.GetRootLayer().identifier}: </{name}>: no animation "
+                         f"{clip!r} to render (its animation variants: {', '.join(clips)})")
+    if clips:
+        base["animation"] = clip
     if variant_names(stage, "lod"):
         base["lod"] = variant_names(stage, "lod")[0]
     looks = variant_names(stage, "look") or [""]
-    cycle = run_cycle_frames(stage)
+    cycle = run_cycle_frames(stage, clip)
     picks = [cycle[int(i)] for i in np.linspace(0, len(cycle) - 1, settings.frames,
                                                 endpoint=False)] if settings.frames else []
     select_variants(stage, base)
@@ -147,8 +154,8 @@ def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
     run_view = VIEWS[run_view_of(stage)]
     for k, frame in enumerate(picks):
         shoot(posed_surfaces(stage, frame), bound, run_view,
-              out_dir / f"{name}_run_{k + 1}.png",
-              f"{name} run {k + 1}/{len(picks)} (frame {frame:g})")
+              out_dir / f"{name}_{clip}_{k + 1}.png",
+              f"{name} {clip} {k + 1}/{len(picks)} (frame {frame:g})")
     return pictures
 
 

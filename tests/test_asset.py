@@ -198,6 +198,6 @@ def test_a_decimated_union_sweep_is_textured_with_lods_and_every_variant_validat
     assert material.GetPrim().GetName() == "Tiger"
     assert sorted(p.name for p in (folder / "textures").glob("bug_*_basecolor.png")) == [
         "bug_eye_basecolor.png", "bug_hippo_basecolor.png", "bug_tiger_basecolor.png"]
-    # 3 LODs, 3 clips (run, walk, idle), 2 looks, less the authored selection
-    assert len(variant_combinations(Usd.Stage.Open(str(asset)))) == 3 * 3 * 2 - 1
+    # 3 LODs, 4 clips (run, walk, idle, graze), 2 looks, less the authored selection
+    assert len(variant_combinations(Usd.Stage.Open(str(asset)))) == 3 * 4 * 2 - 1
     assert check_file(asset, variants="all") == []

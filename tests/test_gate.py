@@ -197,8 +197,8 @@ def test_every_variant_combination_of_a_built_asset_is_clean(tmp_path):
                                            "uv.resolution=64", "texture.resolution=64"])
     list(run_iter(load_genome(EXAMPLES / "lizard.toml"), pipeline, tmp_path))
     asset = tmp_path / "creatures" / "lizard" / "lizard.usda"
-    # 3 LODs, 3 clips (run, walk, idle), 2 looks, less the authored selection
-    assert len(variant_combinations(Usd.Stage.Open(str(asset)))) == 3 * 3 * 2 - 1
+    # 3 LODs, 4 clips (run, walk, idle, graze), 2 looks, less the authored selection
+    assert len(variant_combinations(Usd.Stage.Open(str(asset)))) == 3 * 4 * 2 - 1
     assert check_file(asset, variants="all") == []
 
 

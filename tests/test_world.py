@@ -411,10 +411,20 @@ def test_when_creatures_stand_idle_then_they_stand_on_their_own_legs(tmp_path, c
     assert check_file(world) == []
     stage = Usd.Stage.Open(str(world))
     prims = stage.GetPrimAtPath("/World/Creatures").GetChildren()
-    for prim in prims:
-        assert prim.GetVariantSets().GetVariantSelection("animation") == "idle"
+    played = [prim.GetVariantSets().GetVariantSelection("animation") for prim in prims]
+    # about half graze (population.graze_share), where their heads reach the ground
+    assert set(played) == {"idle", "graze"}, played
     gaps = standing_feet_gaps(world, stage, prims)
     assert gaps.max() <= 0.02, (np.mean(gaps <= 0.02), gaps.max())
+    # and no head goes into the ground: a grazer whose head would, uphill of its feet,
+    # idles there instead (population.GRAZE_SINK)
+    from bestiary.geometry.world.crowd import crowd_figures
+    from bestiary.stages.world.population import GRAZE_SINK
+    from bestiary.usd.world import read_crowd
+
+    runs, info, height = read_crowd(world)
+    assert len(runs) == len(prims)
+    assert crowd_figures(runs, info, height, 24.0)["sinks"].max() <= GRAZE_SINK + 1e-6
 
 
 def standing_feet_gaps(world, stage, prims) -> np.ndarray:
@@ -435,7 +445,7 @@ def standing_feet_gaps(world, stage, prims) -> np.ndarray:
         if name not in species:
             species[name] = species_info(world.parent / "creatures" / name / f"{name}.usda")
         clip = species[name]
-        rig = clip["idle"]["rig"]
+        rig = clip[prim.GetVariantSets().GetVariantSelection("animation")]["rig"]
         scale = UsdGeom.Xformable(prim).GetOrderedXformOps()[-1].Get()[0]
         placed = feet_through_usdskel(prim, data["stanceJoints"], frames)
         ground = np.array([[height(x, z) for x, _, z in row] for row in placed])

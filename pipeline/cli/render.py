@@ -25,6 +25,10 @@ def add_commands(sub) -> dict:
                         help="samples per pixel: more is smoother and slower (default: 32)")
     render.add_argument("--frames", type=_count, default=6,
                         help="pictures across the run cycle of an asset (default: 6)")
+    render.add_argument("--animation", default="run", metavar="CLIP",
+                        help="an asset's clip the frames are taken from: run, walk, idle or "
+                             "graze, as its `animation` variant set names them (default: "
+                             "run; one cycle of it, the whole clip for idle and graze)")
     gallery = sub.add_parser(
         "gallery", help="write a one-page HTML gallery of built assets and worlds",
         description="Write DIR/index.html and DIR/img/: a card per creature asset (its "
@@ -72,6 +76,7 @@ def cmd_render(args) -> int:
     from bestiary.render import RenderSettings, render
 
     pictures = render(args.usd, args.out, RenderSettings(size=args.size, spp=args.spp,
-                                                         frames=args.frames))
+                                                         frames=args.frames,
+                                                         animation=args.animation))
     sys.stdout.write("".join(f"{p.path}\n" for p in pictures))
     return 0

@@ -1,4 +1,4 @@
-"""animate stage: a run and a walk fitted to the creature's legs, and an idle.
+"""animate stage: a run and a walk fitted to the creature's legs, an idle and a graze.
 
 The gait follows the leg count (bipeds alternate; quadrupeds walk, trot or gallop by Froude
 number; hexapods use the tripod; more legs a metachronal wave; no legs undulate; any of them
@@ -29,12 +29,14 @@ class AnimateConfig:
     step_height: float = 0.1       # foot lift in swing at a walk, of the leg's length
     min_frames: int = 72           # clips repeat whole cycles to at least this many frames
     idle: bool = True              # also bake the idle (breathing, looking around)
+    graze: bool = True             # also bake the graze (head down at the ground, cropping)
 
 
 @register_stage(name="animate", config=AnimateConfig, requires=("skeleton",),
                 provides=("animations",))
 def animate(ctx, cfg: AnimateConfig) -> None:
-    """Bake the run, the walk and the idle as joint-local transforms on every frame."""
+    """Bake the run, the walk, the idle and the graze as joint-local transforms on every
+    frame."""
     from bestiary.geometry.motion import GaitParams, bake_clips
 
     skeleton = ctx.artifacts["skeleton"]
@@ -42,11 +44,13 @@ def animate(ctx, cfg: AnimateConfig) -> None:
                         froude=cfg.froude, gallop_froude=cfg.gallop_froude,
                         step_height=cfg.step_height,
                         min_frames=cfg.min_frames)
-    clips = bake_clips(skeleton, params, cfg.walk_froude if cfg.walk else None, cfg.idle)
+    clips = bake_clips(skeleton, params, cfg.walk_froude if cfg.walk else None, cfg.idle,
+                       cfg.graze)
     run = clips[0]
     walk = next((c for c in clips if c.name == "walk"), None)
     ctx.artifacts["animations"] = clips
     ctx.summary = (f"{run.gait} run: {run.cycle_frames} frames per cycle at {cfg.fps:g} fps, "
                    f"stride {run.root_motion[2]:.3f} m, {run.speed:.2f} m/s; "
                    + (f"{walk.gait} walk {walk.speed:.2f} m/s; " if walk else "")
-                   + f"{run.n_frames} frames{' with idle' if cfg.idle else ''}")
+                   + f"{run.n_frames} frames"
+                   + "".join(f" with {c.name}" for c in clips if c.name in ("idle", "graze")))

@@ -52,7 +52,7 @@ EYE_ROUGHNESS = 0.08             # wet: a sharp highlight
 
 LOD_PRIM = ("Body", "Body_lod1", "Body_lod2", "Body_lod3", "Body_lod4")
 # the default clip is </Name/Anim> (3.0 layout)
-ANIM_PRIM = {"run": "Anim", "walk": "Walk", "idle": "Idle"}
+ANIM_PRIM = {"run": "Anim", "walk": "Walk", "idle": "Idle", "graze": "Graze"}
 
 
 @dataclass(frozen=True)

@@ -280,18 +280,20 @@ def variant_names(stage: Usd.Stage, name: str) -> list[str]:
     return list(root.GetVariantSets().GetVariantSet(name).GetVariantNames())
 
 
-def run_data(stage: Usd.Stage) -> dict:
+def run_data(stage: Usd.Stage, prim: str = "Anim") -> dict:
     """The bestiary customData of the default prim's `Anim` (its run in the variant
-    selected: gait, cycleFrames, ...); {} without one."""
+    selected: gait, cycleFrames, ...), or of its child `prim`; {} without one."""
     root = stage.GetDefaultPrim()
-    anim = root.GetChild("Anim") if root else None
+    anim = root.GetChild(prim) if root else None
     return dict((anim.GetCustomDataByKey("bestiary") or {}) if anim else {})
 
 
-def run_cycle_frames(stage: Usd.Stage) -> list[float]:
+def run_cycle_frames(stage: Usd.Stage, clip: str = "run") -> list[float]:
     """The time codes of one cycle of the default prim's run (its `Anim`, whose bestiary
-    customData holds cycleFrames), within the stage's range."""
+    customData holds cycleFrames), within the stage's range; of the walk's (`Walk`) for
+    `clip` walk, and the whole range for any other clip."""
     start, end = shot_range(stage)
-    data = run_data(stage)
+    data = run_data(stage, "Walk" if clip == "walk" else "Anim") \
+        if clip in ("run", "walk") else {}
     cycle = int(data.get("cycleFrames") or end - start + 1)
     return [start + k for k in range(max(1, min(cycle, int(end - start) + 1)))]

@@ -9,6 +9,7 @@ import numpy as np
 from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdSkel, UsdUtils, Vt
 
 from bestiary.fileio import atomic_path
+from bestiary.geometry.motion.clips import STANDING
 from bestiary.usd.layers import new_stage, relative_asset, set_layer_metadata, set_stage_metadata
 
 
@@ -226,7 +227,8 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
                 layer.SetTimeSample(path, time, value)
 
 
-CLIP_PRIM = {"run": "Anim", "walk": "Walk", "idle": "Idle"}   # as usd/creature.py names them
+# the clips' prims, as usd/creature.py names them
+CLIP_PRIM = {"run": "Anim", "walk": "Walk", "idle": "Idle", "graze": "Graze"}
 
 
 def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int,
@@ -291,16 +293,18 @@ def species_info(asset: Path) -> dict:
         if "walk" in animation.GetVariantNames() and root.GetChild(CLIP_PRIM["walk"]) else None
     if info["walk"] is not None and info["walk"]["rig"] is None:
         info["walk"] = None
-    # the idle, for creatures that stand: its rig and its extents (the idle selected)
-    idle = root.GetChild(CLIP_PRIM["idle"])
-    info["idle"] = None
-    if idle and "idle" in animation.GetVariantNames():
-        idle_times = sorted(UsdSkel.Animation(idle).GetTranslationsAttr().GetTimeSamples())
-        rig = _run_rig(idle, idle.GetCustomDataByKey("bestiary") or {}, idle_times)
-        if rig is not None:
-            _select(stage, root, "idle")
-            info["idle"] = {"rig": rig, "extents": _extents(UsdGeom.Boundable(root)
-                                                            .GetExtentAttr())}
+    # the idle and the graze, for creatures that stand: each one's rig and its extents
+    # (that clip selected), or None
+    for clip in STANDING:
+        anim = root.GetChild(CLIP_PRIM[clip])
+        info[clip] = None
+        if anim and clip in animation.GetVariantNames():
+            times = sorted(UsdSkel.Animation(anim).GetTranslationsAttr().GetTimeSamples())
+            rig = _run_rig(anim, anim.GetCustomDataByKey("bestiary") or {}, times)
+            if rig is not None:
+                _select(stage, root, clip)
+                info[clip] = {"rig": rig, "extents": _extents(UsdGeom.Boundable(root)
+                                                              .GetExtentAttr())}
     return info
 
 
@@ -329,11 +333,11 @@ def _clip_info(stage: Usd.Stage, root: Usd.Prim, clip: str) -> dict:
 
 
 def clip_rigs(info: dict) -> dict:
-    """{(species, "run" | "walk" | "idle"): leg_ik.Rig} of species_info's per species, for
-    write_world's `runs`."""
+    """{(species, "run" | "walk" | "idle" | "graze"): leg_ik.Rig} of species_info's per
+    species, for write_world's `runs`."""
     rigs = {(name, "run"): i["rig"] for name, i in info.items() if i.get("rig") is not None}
-    rigs.update({(name, "walk"): i["walk"]["rig"] for name, i in info.items() if i.get("walk")})
-    rigs.update({(name, "idle"): i["idle"]["rig"] for name, i in info.items() if i.get("idle")})
+    for clip in ("walk", *STANDING):
+        rigs.update({(name, clip): i[clip]["rig"] for name, i in info.items() if i.get(clip)})
     return rigs
 
 
@@ -486,8 +490,9 @@ def read_crowd(path) -> tuple[list[dict], dict, object]:
         if played == CLIP_PRIM["walk"]:
             key, rig = f"{species}:walk", info[species]["walk"]["rig"]
             info.setdefault(key, crowd.with_walks({species: info[species]})[key])
-        elif played == CLIP_PRIM["idle"]:
-            key, rig = f"{species}:idle", info[species]["idle"]["rig"]
+        elif played in (CLIP_PRIM[clip] for clip in STANDING):
+            clip = next(c for c in STANDING if CLIP_PRIM[c] == played)
+            key, rig = f"{species}:{clip}", info[species][clip]["rig"]
             info.setdefault(key, {**info[species], "rig": rig, "feet": rig.pose[1][:, rig.feet],
                                   "speed": 0.0, "cycle": 1,
                                   "bones": crowd.posed_bones(info[species], rig.pose[1])})

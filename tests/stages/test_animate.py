@@ -119,8 +119,8 @@ def test_animation_layout_follows_the_conventions(creature):
     assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (1, frames)
     assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == 24
     clips = root.GetVariantSets().GetVariantSet("animation")
-    assert sorted(clips.GetVariantNames()) == ["idle", "run", "walk"]
-    for clip in ("Anim", "Walk", "Idle"):
+    assert sorted(clips.GetVariantNames()) == ["graze", "idle", "run", "walk"]
+    for clip in ("Anim", "Walk", "Idle", "Graze"):
         anim = UsdSkel.Animation(root.GetChild(clip))
         assert list(anim.GetJointsAttr().Get()) == list(skel.GetJointsAttr().Get())
         for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(),
@@ -163,6 +163,76 @@ def test_the_idle_variant_plays_the_idle_with_its_own_extents(creature):
     idle_extent = UsdGeom.Boundable(root).GetExtentAttr().Get(10)
     assert idle_extent != run_extent
     root.GetVariantSets().GetVariantSet("animation").SetVariantSelection("run")
+
+
+def test_the_graze_puts_the_head_down_by_the_ground_and_never_through_it(creature):
+    """Issue 42: the idle had looking around, breathing and a weight shift, but no sniff or
+    graze. The graze lowers each head as far as the neck (then a dip of the body) takes it,
+    and crops there: posed skins from the published asset, the soles' height the floor."""
+    from bestiary.usd.posed import posed_surfaces, select_variants
+
+    kind, _, stage, art = creature
+    skeleton = art["skeleton"]
+    graze = next(c for c in art["animations"] if c.name == "graze")
+    idle = next(c for c in art["animations"] if c.name == "idle")
+    frames = list(range(1, graze.n_frames + 1, 6))
+
+    def lowest(clip):     # (f,) the skins' lowest point on `frames`
+        select_variants(stage, {"animation": clip})
+        return np.array([min(float(s.points[:, 1].min()) for s in posed_surfaces(stage, t)
+                             if s.points is not None and len(s.points)) for t in frames])
+
+    # the skin's rest pose stands on the ground (its soles, or a legless belly): no clip
+    # of standing sinks it (a legless idle used to seesaw its body 13 cm through the floor)
+    floor = float(np.array(UsdGeom.Mesh(stage.GetDefaultPrim().GetChild("Body"))
+                           .GetPointsAttr().Get())[:, 1].min())
+    sink = 0.005 + 0.01 * motion.hip_height(skeleton, motion.find_legs(skeleton))
+    for clip in ("idle", "graze"):
+        assert lowest(clip).min() >= floor - sink, clip
+    select_variants(stage, {"animation": "run"})
+    heads = [j for j, r in enumerate(skeleton.roles) if "head" in r]
+    ground = float((skeleton.positions[:, 1] - skeleton.radii).min())
+    bottoms = skeleton.radii[heads]         # the heads' joints' spheres' lowest points
+    rest = (skeleton.positions[heads, 1] - bottoms).min() - ground
+    down = (graze.world_positions[:, heads, 1] - bottoms).min(axis=1) - ground   # (f,)
+    # the head goes at least a third of the way down to the ground (a legless one's, which
+    # rests there, stays within a few centimetres of it), and stays down (it crops; it does
+    # not bob up and down the whole way every few seconds)
+    assert down.max() <= max(0.67 * rest, 0.05), (kind, rest, down.max())
+    assert np.ptp(down) <= max(0.25 * rest, 0.01)
+    looked = (idle.world_positions[:, heads, 1] - bottoms).min(axis=1) - ground
+    assert down.mean() <= looked.mean() + 1e-9
+    # it crops and chews: the head and the jaw move
+    moved = idle_motion(skeleton, graze)
+    assert moved["head"] > IDLE_FLOOR, moved
+    for leg in motion.find_legs(skeleton):          # on planted feet
+        assert np.ptp(graze.world_positions[:, leg.foot], axis=0).max() < 1e-3
+    wp = graze.world_positions                      # and it loops
+    assert np.abs(wp[0] - wp[-1]).max() <= 1.5 * np.abs(np.diff(wp, axis=0)).max() + 1e-9
+
+
+def test_the_graze_keeps_heads_and_necks_off_the_legs_and_chains_apart(random_clips):
+    """No chain goes into another in the graze further than at rest or in the idle (a
+    lowered neck swept into a wild plan's tail, 0.8 sections deep, before the reach was
+    searched over the clip's own frames)."""
+    from bestiary.geometry.clearance import chain_samples
+    from bestiary.geometry.motion.idle import graze_cycle
+
+    lowered = 0
+    for doc, skel, legs, _run, idle in random_clips[:12]:
+        graze = graze_cycle(skel, n_frames=idle.n_frames)
+        samples = chain_samples(skel)
+        every = np.ones(len(samples.t), dtype=bool)
+
+        def depth(frames):     # the deepest chain into another (metres; -inf: apart)
+            return depth_between(samples, frames, every, every, within=0.0)[0]
+
+        allowed = max(depth(skel.positions[None]), depth(idle.world_positions), 0.0)
+        assert depth(graze.world_positions) <= allowed + 1e-6, doc["name"]
+        heads = [j for j, r in enumerate(skel.roles) if "head" in r]
+        lowered += graze.world_positions[:, heads, 1].min() < \
+            idle.world_positions[:, heads, 1].min() - 0.05 * motion.hip_height(skel, legs)
+    assert lowered >= 10
 
 
 def test_weights_sum_to_one_with_at_most_four_influences(creature):
@@ -610,7 +680,7 @@ def _knee_flex(clip, leg) -> float:
 def test_the_quadruped_walks_and_gallops_with_a_flight_phase_and_a_flexing_back():
     # before: one trot at Fr 1, the back still (0.0 degrees), no frame with all feet up
     skel = run_artifacts(genome_of("quadruped"), ("genome", "skeleton"))["skeleton"]
-    run, walk, idle = motion.bake_clips(skel, motion.GaitParams())
+    run, walk, idle, _graze = motion.bake_clips(skel, motion.GaitParams())
     assert (run.name, walk.name, idle.name) == ("run", "walk", "idle")
     assert run.gait == "gallop" and walk.gait == "walk" and walk.speed < 0.5 * run.speed
     assert run.n_frames == walk.n_frames == idle.n_frames

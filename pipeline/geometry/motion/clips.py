@@ -1,4 +1,5 @@
-"""A creature's clips together: the run, the walk and the idle over the same frames, each a
+"""A creature's clips together: the run, the walk, the idle and the graze over the same
+frames, each a
 whole number of its own cycles, so every clip loops and the asset's one time range and
 per-frame extents hold them all (no pxr here)."""
 
@@ -7,11 +8,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from bestiary.geometry.motion.idle import idle_cycle
+from bestiary.geometry.motion.idle import graze_cycle, idle_cycle
 from bestiary.geometry.motion.pose import Clip, GaitParams
 from bestiary.geometry.motion.run import natural_cycle, run_cycle
 from bestiary.geometry.skeleton import Skeleton
 
+STANDING = ("idle", "graze")   # the clips of a creature that stands where it is
 MIN_CYCLE = 8        # frames: a cycle any shorter reads as a flicker at 24 fps
 
 
@@ -44,9 +46,10 @@ def shared_frames(naturals: list[int], min_frames: int, fixed: int = 0
 
 
 def bake_clips(skeleton: Skeleton, params: GaitParams, walk_froude: float | None = 0.25,
-               idle: bool = True) -> tuple[Clip, ...]:
-    """(run, walk, idle): the run at params.froude, the walk at `walk_froude` (None: no walk;
-    the gait picked by speed alone) and the idle, on one shared length of frames."""
+               idle: bool = True, graze: bool = True) -> tuple[Clip, ...]:
+    """(run, walk, idle, graze): the run at params.froude, the walk at `walk_froude` (None:
+    no walk; the gait picked by speed alone), the idle and the graze (head down at the
+    ground), on one shared length of frames; `idle` or `graze` False leaves that one out."""
     walk_params = None if walk_froude is None else \
         dataclasses.replace(params, froude=walk_froude, gait="auto")
     naturals = [natural_cycle(skeleton, dataclasses.replace(params, cycle_frames=0))]
@@ -64,4 +67,6 @@ def bake_clips(skeleton: Skeleton, params: GaitParams, walk_froude: float | None
         clips.append(walk)
     if idle:
         clips.append(idle_cycle(skeleton, params, n_frames=run.n_frames))
+    if graze:
+        clips.append(graze_cycle(skeleton, params, n_frames=run.n_frames))
     return tuple(clips)

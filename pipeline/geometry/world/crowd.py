@@ -80,16 +80,10 @@ def crowd_figures(runs: list[dict], info: dict, height, fps: float) -> dict:
         boxes.append(np.array(clip["footprint"]) * scale)
         if len(moves) > 2:
             pops.append(float(np.abs(np.diff(moves[:, 1], 2)).max()))
-        if len(clip.get("bone_radii", ())):
-            # how deep the body's lowest sphere off the legs goes into the ground
-            bones = run["bones"] * scale if "bones" in run else \
-                clip["bones"][(np.arange(len(moves)) + phase) % len(clip["bones"])] * scale
-            spheres = moves[:, None] + rotate(quats[:, None], bones)            # (f, s, 3)
-            body = ~clip["bone_on_leg"]              # the legs stand on the ground
-            if body.any():
-                spheres = spheres[:, body]
-                bottoms = spheres[..., 1] - clip["bone_radii"][body] * scale
-                sinks.append(float((height(spheres[..., 0], spheres[..., 2]) - bottoms).max()))
+        if len(clip.get("bone_radii", ())) and (~clip["bone_on_leg"]).any():
+            bones = run["bones"] if "bones" in run else \
+                clip["bones"][(np.arange(len(moves)) + phase) % len(clip["bones"])]
+            sinks.append(body_sink(moves, quats, bones, clip, scale, height))
         if not clip["feet"].shape[1]:
             continue
         feet = feet_in_world(moves, quats, clip["feet"], phase, scale) if "feet" not in run \
@@ -135,6 +129,18 @@ def with_walks(info: dict) -> dict:
         if clip.get("walk"):
             out[f"{name}:walk"] = {**clip, **clip["walk"]}
     return out
+
+
+def body_sink(moves: np.ndarray, quats: np.ndarray, bones: np.ndarray, clip: dict,
+              scale: float, height) -> float:
+    """How deep (metres; negative: above) the lowest of a creature's body spheres off its
+    legs (bones (f, s, 3), skeleton space, unscaled; clip: species_info's bone_radii and
+    bone_on_leg) goes into the ground height(x, z) -> y, at worst over the frames, placed
+    by moves (f, 3) and quats (f, 4) (w, x, y, z) at `scale`. The legs stand on it."""
+    body = ~clip["bone_on_leg"]
+    spheres = moves[:, None] + rotate(quats[:, None], bones[:, body] * scale)   # (f, s, 3)
+    bottoms = spheres[..., 1] - clip["bone_radii"][body] * scale
+    return float((height(spheres[..., 0], spheres[..., 2]) - bottoms).max())
 
 
 def posed_bones(clip: dict, joints: np.ndarray) -> np.ndarray:

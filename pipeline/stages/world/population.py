@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bestiary.geometry.motion.clips import STANDING
 from bestiary.geometry.world.terrain import Heightfield
 from bestiary.progress import phase
 from bestiary.registry import register_stage
@@ -27,6 +28,7 @@ class PopulationConfig:
     scale_jitter: float = 0.15       # each instance scaled by 1 +- this
     motion: str = "run"              # run across the terrain, or idle in place
     walk_share: float = 0.5          # of the moving creatures, the share that walk (not run)
+    graze_share: float = 0.5         # of the standing ones, the share that graze (not idle)
     slope_limit: float = 25.0        # degrees: no placing, and no running, on steeper ground
     avoid_limit: int = 2000          # plan running paths around each other up to this many
     leg_ik_limit: int = 1000         # bend legs onto the ground in crowds up to this many
@@ -56,9 +58,11 @@ def population(ctx, cfg: PopulationConfig) -> None:
                             "(%d): their paths are not planned around each other, and some "
                             "may pass through each other", len(instances), cfg.avoid_limit)
             run_across(instances, field, info, shot.frames, shot.fps, ctx.streams["motion"],
-                       cfg.slope_limit, avoid=avoid, leg_ik=legs, walk_share=cfg.walk_share)
+                       cfg.slope_limit, avoid=avoid, leg_ik=legs, walk_share=cfg.walk_share,
+                       graze_share=cfg.graze_share)
         elif legs:
-            stand_still(instances, field, info, shot.frames, ctx.streams["motion"])
+            stand_still(instances, field, info, shot.frames, ctx.streams["motion"],
+                        cfg.graze_share)
     ctx.artifacts["instances"] = instances
     ctx.summary = (f"{len(instances)} of {cfg.count} creatures placed, "
                    f"{'running' if cfg.motion == 'run' else 'idle'}")
@@ -179,14 +183,16 @@ def turn_rate(clip: dict, fps: float) -> float:
 
 def run_across(instances: list[dict], field: Heightfield, info: dict, frames: int, fps: float,
                rng: np.random.Generator, slope_limit: float, avoid: bool = True,
-               leg_ik: bool = True, walk_share: float = 0.0) -> None:
+               leg_ik: bool = True, walk_share: float = 0.0, graze_share: float = 0.0
+               ) -> None:
     """Give every instance a gait (about `walk_share` of those whose species has a walk
     walk, the others run), a path over the terrain at its species' speed in that gait
     (stride x cycle frequency, scaled with the instance, so the feet do not skate) and a
     phase offset into its cycle. Paths turn about the middle of the planted feet, no faster
     than keeps their slide within TURN_SLIDE of a stride, and (with `avoid`) are planned around each
     other: one that finds no path clear of the others stands still instead, on its own
-    legs (as stand_still does, playing its idle), where it was placed or on the nearest
+    legs (as stand_still does, playing its idle or, about `graze_share` of them, its
+    graze), where it was placed or on the nearest
     spot where no one passes (routes.walk's can_stand; with `leg_ik` and an idle only);
     one that cannot, and whose body then touches another's on some frame, is left out of
     `instances` (with a warning). On every frame the body
@@ -252,48 +258,93 @@ def run_across(instances: list[dict], field: Heightfield, info: dict, frames: in
                  "stand where they are, idle", len(standing), len(instances))
         for k in standing:     # where it stands: its start, or the nearest spot with room
             instances[k]["position"] = [float(v) for v in paths.positions[k, 0]]
-        stand_still([instances[k] for k in standing], field, info, frames, rng)
+        stand_still([instances[k] for k in standing], field, info, frames, rng, graze_share)
     if avoid and not paths.clear.all():
         _leave_out_touching(instances, gaits, ~paths.clear, phases)
 
 
 def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: int,
-                rng: np.random.Generator) -> None:
-    """Idle creatures stood on the ground where they were placed: each tilted to the plane
-    under its feet and its legs bent onto the terrain (as run_across does for runners), on
-    its own phase of its species' idle. Gives each instance of a species with a legged
-    idle a motion (translations, orientations, offset, speed 0, extents, legs, clip
-    "idle"); the others keep their fixed place."""
-    from bestiary.geometry.world.crowd import posed_bones
+                rng: np.random.Generator, graze_share: float = 0.0) -> None:
+    """Standing creatures stood on the ground where they were placed: each tilted to the
+    plane under its feet and its legs bent onto the terrain (as run_across does for
+    runners), on its own phase of its species' idle or, about `graze_share` of them (seeded,
+    each its own), of its graze, so a herd keeps variety; one whose head would go more than
+    GRAZE_SINK into the ground there (uphill of its feet) idles instead. Gives each
+    instance of a species with a legged idle or graze a motion (translations, orientations,
+    offset, speed 0, extents, legs, clip "idle" | "graze"); the others keep their fixed
+    place."""
+    from bestiary.geometry.leg_ik import own_rotations, posed_joints
+    from bestiary.geometry.world.crowd import body_sink, posed_bones
 
     species = np.array([row["species"] for row in instances])
-    scales = np.array([row["scale"] for row in instances])
-    standing = np.array([info[name]["idle"] is not None for name in species], dtype=bool)
-    if not len(instances) or not standing.any():
+    if not len(instances):
         return
+    grazing = rng.random(len(instances)) < graze_share
+    clips = np.array([next((c for c in ((("graze", "idle") if go else ("idle", "graze")))
+                            if info[name].get(c) is not None), "")
+                      for name, go in zip(species, grazing, strict=True)])
+    standing = clips != ""
+    if not standing.any():
+        return
+    scales = np.array([row["scale"] for row in instances])
     positions = np.repeat(np.array([row["position"] for row in instances])[:, None], frames, 1)
     headings = np.repeat(np.radians([row["heading"] for row in instances])[:, None], frames, 1)
     box = np.array([info[name]["footprint"] for name in species]) * scales[:, None]
-    idles, phases = {}, np.zeros(len(instances), dtype=np.int64)
-    for name in sorted(set(species[standing])):
-        rig = info[name]["idle"]["rig"]
-        # each its own phase, as far as the clip runs past the shot
-        mine = np.flatnonzero(species == name)
-        phases[mine] = rng.integers(max(len(rig.rotations) - frames, 0) + 1, size=len(mine))
-        idles[name] = {**info[name], "rig": rig, "feet": rig.pose[1][:, rig.feet],
-                       "extents": info[name]["idle"]["extents"],
-                       "bones": posed_bones(info[name], rig.pose[1])}
-    placed, quats = _stand(field, idles, species, positions, headings, phases, scales, box,
-                           smooth=STAND_SMOOTH[True], lows=np.array(
-                               [info[name]["low"] for name in species]))
-    legs = _bend_legs(field, idles, species, phases, placed, quats, scales, frames,
-                      bake_all=True)
+    lows = np.array([info[name]["low"] for name in species])
+    stands = {}
+    for name, clip in sorted({(n, c) for n, c in zip(species, clips, strict=True) if c} |
+                             {(n, "idle") for n in species if info[n].get("idle")}):
+        rig = info[name][clip]["rig"]
+        stands[f"{name}:{clip}"] = {**info[name], "rig": rig, "feet": rig.pose[1][:, rig.feet],
+                                    "extents": info[name][clip]["extents"],
+                                    "bones": posed_bones(info[name], rig.pose[1])}
+    # each its own phase, as far as its clip runs past the shot
+    phases = np.array([rng.integers(max(len(info[name][clip]["rig"].rotations) - frames, 0)
+                                    + 1) if clip else 0
+                       for name, clip in zip(species, clips, strict=True)], dtype=np.int64)
+
+    placed, quats, legs = {}, {}, {}
+
+    def stand(which: np.ndarray) -> None:
+        """Stand instances `which` (indices) on their clips: placed, quats and legs."""
+        keys = np.array([f"{name}:{clip}" for name, clip in
+                         zip(species[which], clips[which], strict=True)])
+        moves, turns = _stand(field, stands, keys, positions[which], headings[which],
+                              phases[which], scales[which], box[which],
+                              smooth=STAND_SMOOTH[True], lows=lows[which])
+        bent = _bend_legs(field, stands, keys, phases[which], moves, turns, scales[which],
+                          frames, bake_all=True)
+        for n, k in enumerate(which.tolist()):
+            placed[k], quats[k] = moves[n], turns[n]
+            legs.pop(k, None)
+            if n in bent:
+                legs[k] = bent[n]
+
+    stand(np.flatnonzero(standing))
+    # a grazer whose head goes into the ground where it stands idles there instead
+    sunk = []
+    for k in legs:
+        if clips[k] == "graze":
+            grazer, rig = stands[f"{species[k]}:graze"], info[species[k]]["graze"]["rig"]
+            clip_frames = (np.arange(frames) + phases[k]) % len(rig.rotations)
+            bones = posed_bones(grazer, posed_joints(rig, own_rotations(
+                rig, clip_frames, legs[k]), clip_frames))
+            if body_sink(placed[k], quats[k], bones, grazer, float(scales[k]),
+                         field.height_at) > GRAZE_SINK and info[species[k]].get("idle"):
+                sunk.append(k)
+    if sunk:
+        clips[sunk] = "idle"
+        stand(np.array(sunk))
     for k, row in enumerate(instances):
         if k in legs:
             row["payload"] = row["asset"].replace(".usda", "_payload.usdc")
             row["motion"] = {"translations": placed[k], "orientations": quats[k],
-                             "offset": -float(phases[k]), "speed": 0.0, "clip": "idle",
+                             "offset": -float(phases[k]), "speed": 0.0,
+                             "clip": str(clips[k]),
                              "extents": legs[k].pop("extents"), "legs": legs[k]}
+
+
+GRAZE_SINK = 0.02   # metres a grazing head may go into the ground (a muzzle in the grass)
 
 
 def _stand(field: Heightfield, info: dict, species: np.ndarray, positions: np.ndarray,
@@ -360,9 +411,9 @@ def _leave_out_touching(instances: list[dict], gaits: dict, blocked: np.ndarray,
     for k, run in zip(chosen, runs, strict=True):
         motion, clip = instances[k]["motion"], gaits[key(instances[k])]
         if "legs" in motion:
-            # a creature that stands plays its idle, from its own phase
-            idle = motion.get("clip") == "idle"
-            rig = clip["idle"]["rig"] if idle else clip["rig"]
+            # a creature that stands plays its idle or graze, from its own phase
+            idle = motion.get("clip") in STANDING
+            rig = clip[motion["clip"]]["rig"] if idle else clip["rig"]
             phase = int(-motion["offset"]) if idle else int(phases[k])
             frames = (np.arange(len(motion["translations"])) + phase) % len(rig.rotations)
             run["bones"] = posed_bones(clip, posed_joints(

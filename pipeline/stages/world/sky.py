@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bestiary.geometry.motion.clips import STANDING
 from bestiary.progress import phase
 from bestiary.registry import register_stage
 
@@ -89,7 +90,7 @@ def follow_camera(field, instances: list[dict], info: dict, distance: float
     best, best_score, body = None, -np.inf, 1.0
     for row in instances:
         motion = row.get("motion")
-        if not motion or "translations" not in motion or motion.get("clip") == "idle":
+        if not motion or "translations" not in motion or motion.get("clip") in STANDING:
             continue
         path = np.asarray(motion["translations"], dtype=np.float64)
         travel = float(np.linalg.norm(path[-1, [0, 2]] - path[0, [0, 2]]))

@@ -223,12 +223,11 @@ def test_the_graze_keeps_heads_and_necks_off_the_legs_and_chains_apart(random_cl
         graze = graze_cycle(skel, n_frames=idle.n_frames)
         samples = chain_samples(skel)
         every = np.ones(len(samples.t), dtype=bool)
-
-        def depth(frames):     # the deepest chain into another (metres; -inf: apart)
-            return depth_between(samples, frames, every, every, within=0.0)[0]
-
-        allowed = max(depth(skel.positions[None]), depth(idle.world_positions), 0.0)
-        assert depth(graze.world_positions) <= allowed + 1e-6, doc["name"]
+        # the deepest chain into another (metres; -inf: apart) at rest, idle and grazing
+        rest, idling, grazing = (depth_between(samples, frames, every, every, within=0.0)[0]
+                                 for frames in (skel.positions[None], idle.world_positions,
+                                                graze.world_positions))
+        assert grazing <= max(rest, idling, 0.0) + 1e-6, doc["name"]
         heads = [j for j, r in enumerate(skel.roles) if "head" in r]
         lowered += graze.world_positions[:, heads, 1].min() < \
             idle.world_positions[:, heads, 1].min() - 0.05 * motion.hip_height(skel, legs)

@@ -13,6 +13,9 @@
   same stance on every frame: a pace), which no hexapod does;
 - idle: the head's largest turn (angle between two frames' world rotations of the first
   head joint) and the jaw's (its local rotation), against 8 degrees for the head;
+- graze: the same turns in the graze, and how far its heads come down: the lowest head
+  sphere's height over the ground at its lowest against at rest (0: at the ground), and
+  the plans whose heads come within 5 % of the hip height of it (reached);
 - keep: the most a planted foot joint slides within a stance (share of the stride), the
   plans whose chains go into each other on some frame and not at rest (clearance.py), and
   whether every clip loops (its last frame runs into its first as smoothly as any two);
@@ -123,6 +126,21 @@ def idle_measures(skel, clip) -> dict:
             "jaw_deg": max((turn_range(local[:, j]) for j in jaws), default=None)}
 
 
+def graze_measures(skel, clip) -> dict:
+    """idle_measures of the graze, and its heads' lowest over the ground (metres; at rest
+    and grazing) and the hip height."""
+    from bestiary.geometry import motion
+
+    heads = [j for j, r in enumerate(skel.roles) if "head" in r]
+    ground = float((skel.positions[:, 1] - skel.radii).min())
+    bottoms = skel.radii[heads]
+    legs = motion.find_legs(skel)
+    return {**idle_measures(skel, clip),
+            "rest_low": float((skel.positions[heads, 1] - bottoms).min() - ground),
+            "graze_low": float((clip.world_positions[:, heads, 1] - bottoms).min() - ground),
+            "hip": motion.hip_height(skel, legs) if legs else 0.0}
+
+
 def summary(values, floor=None) -> dict:
     values = [v for v in values if v is not None]
     if not values:
@@ -160,6 +178,8 @@ def plan_row(task: tuple[int, dict]) -> dict:
             row[name]["gait"] = clips[name].gait
     if "idle" in clips:
         row["idle"] = idle_measures(skel, clips["idle"])
+    if "graze" in clips:
+        row["graze"] = graze_measures(skel, clips["graze"])
     return row
 
 
@@ -222,6 +242,14 @@ def main() -> None:
          head_deg=summary([r["idle"]["head_deg"] for r in rows if "idle" in r], 8.0),
          jaw_deg=summary([r["idle"]["jaw_deg"] for r in rows if "idle" in r]),
          jaws=sum(r.get("idle", {}).get("jaw_deg") is not None for r in rows))
+    grazes = [r["graze"] for r in rows if "graze" in r]
+    emit("motion.graze", plans=len(grazes),
+         head_deg=summary([g["head_deg"] for g in grazes], 8.0),
+         jaw_deg=summary([g["jaw_deg"] for g in grazes]),
+         low_of_rest=summary([g["graze_low"] / g["rest_low"] for g in grazes
+                              if g["rest_low"] > 0]),
+         reached=sum(g["graze_low"] <= 0.05 * (g["hip"] or g["rest_low"]) for g in grazes),
+         below_ground_cm=round(100 * max((-g["graze_low"] for g in grazes), default=0.0), 2))
     emit("motion.keep", plans=len(rows), all_loop=all(r["loops"] for r in rows),
          chains_into_each_other_moving_not_at_rest=len(chains), plans_with_chains_in=chains,
          prior="wild" if args.wild else "prior", seed=args.seed)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from bestiary.geometry.motion.idle import graze_cycle, idle_cycle
+from bestiary.geometry.motion.idle import Stand, graze_cycle, idle_cycle
 from bestiary.geometry.motion.pose import Clip, GaitParams
 from bestiary.geometry.motion.run import natural_cycle, run_cycle
 from bestiary.geometry.skeleton import Skeleton
@@ -65,8 +65,10 @@ def bake_clips(skeleton: Skeleton, params: GaitParams, walk_froude: float | None
                                                        min_frames=n))
         walk.name = "walk"
         clips.append(walk)
-    if idle:
-        clips.append(idle_cycle(skeleton, params, n_frames=run.n_frames))
-    if graze:
-        clips.append(graze_cycle(skeleton, params, n_frames=run.n_frames))
+    if idle or graze:   # what both stand on (its arms' calm is the costly part) made once
+        stand = Stand(skeleton, params, run.n_frames)
+        if idle:
+            clips.append(idle_cycle(skeleton, params, stand=stand.copy()))
+        if graze:
+            clips.append(graze_cycle(skeleton, params, stand=stand.copy()))
     return tuple(clips)

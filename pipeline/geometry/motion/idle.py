@@ -7,6 +7,8 @@ Conventions as in skeleton.py.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from bestiary.geometry.clearance import chain_samples, depth_between
@@ -16,7 +18,6 @@ from bestiary.geometry.motion.legs import Leg, find_legs, hip_height
 from bestiary.geometry.motion.pose import Clip, GaitParams, Plan, chain_shares, in_curl, pose
 from bestiary.geometry.skeleton import (
     Skeleton,
-    descends,
     first_of_role,
     head_children,
     joint_depths,
@@ -50,13 +51,13 @@ GRAZE_ROOM = 0.03           # of the hip height: the muzzle's lowest above the g
 
 
 def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
-               n_frames: int | None = None) -> Clip:
+               n_frames: int | None = None, stand: Stand | None = None) -> Clip:
     """Standing on planted feet: breathing in the chest, the head looking around, the tail
     swaying, the arms hanging loose and the weight shifting from side to side; a legless
     body ripples. Every rhythm is a whole number of cycles of `n_frames` frames, so the clip
-    loops."""
+    loops. `stand`: the Stand to add to (its own copy; made here if None)."""
     params = params or GaitParams()
-    stand = _Stand(skeleton, params, n_frames)
+    stand = stand or Stand(skeleton, params, n_frames)
     plan, wave, roles = stand.plan, stand.wave, skeleton.roles
     look = 0.8 * wave(LOOK_SECONDS) + 0.2 * wave(LOOK_SECONDS / 3, 1.3)   # eases at the ends
     share = chain_shares(skeleton)
@@ -74,13 +75,14 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
 
 
 def graze_cycle(skeleton: Skeleton, params: GaitParams | None = None,
-                n_frames: int | None = None) -> Clip:
+                n_frames: int | None = None, stand: Stand | None = None) -> Clip:
     """The head down at the ground (as far as the neck, and then a dip of the body, take
     it, keeping clear of the legs): cropping with a bob of the head and a chewing jaw,
     sweeping slowly from side to side, while the body breathes, the tail sways and the
-    weight shifts as in the idle; the clip loops (whole cycles of every rhythm)."""
+    weight shifts as in the idle; the clip loops (whole cycles of every rhythm). `stand`:
+    as idle_cycle's."""
     params = params or GaitParams()
-    stand = _Stand(skeleton, params, n_frames)
+    stand = stand or Stand(skeleton, params, n_frames)
     wave = stand.wave
     nibble = np.radians(NIBBLE_DEGREES) * 0.5 * (1.0 + wave(NIBBLE_SECONDS))
     sweep = np.radians(SWEEP_DEGREES) * wave(stand.seconds)
@@ -96,11 +98,11 @@ def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndar
     (each neck's chord, base to head, from its rest slope to GRAZE_NECK_DEGREES below level;
     a head alone turns GRAZE_HEAD_DEGREES); past 1, the share of the body's dip as well
     (GRAZE_DIP_DEGREES at the front, the body lowered GRAZE_CROUCH hip heights on bending
-    legs). The least in steps of 0.05 that brings the lowest head within GRAZE_ROOM hip
-    heights of the ground, or the deepest before a head or neck would come nearer the legs,
-    or two chains nearer each other, than standing without it (touching, at worst); over
-    a few frames of the standing `plan` (_Stand's) with the head's bob `nibble` and the
-    neck's sweep `sweep` (f,) radians, the bob's and the breath's lowest among them."""
+    legs). The most, to a 32nd of 0.5, that keeps the lowest head sphere at least half
+    GRAZE_ROOM hip heights above the ground, no head nearer a leg, arm or tail and no chain
+    further into another than standing without it (touching, at worst): measured on a few
+    frames of the standing `plan` (Stand's) with the head's bob `nibble` and the neck's
+    sweep `sweep` (f,) radians, the bob's and the breath's lowest among them."""
     heads = first_of_role(skeleton, "head")
     if not heads:
         return 0.0
@@ -108,8 +110,10 @@ def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndar
         skeleton.frames
     ground = float((pos[:, 1] - radii).min())
     room = GRAZE_ROOM * (hip_height(skeleton, legs) if legs else float(radii.max()))
-    in_head = np.array([any(descends(parents, j, h) for h in heads)
-                        for j in range(len(parents))])
+    in_head = np.zeros(len(parents), dtype=bool)
+    in_head[heads] = True
+    for j in range(len(parents)):      # parents come first
+        in_head[j] |= parents[j] >= 0 and in_head[parents[j]]
     spheres = np.flatnonzero(in_head[skeleton.sphere_joint])
     owner = skeleton.sphere_joint[spheres]
     local = np.einsum("sba,sb->sa", frames[owner], skeleton.spheres[spheres, :3] - pos[owner])
@@ -117,7 +121,7 @@ def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndar
     if samples is not None:
         # what a head may not go into: the limbs and tails (its own neck meets it)
         limbs = np.flatnonzero(samples.role != "neck")
-        necks, every = samples.role == "neck", np.ones(len(samples.t), dtype=bool)
+        every = np.ones(len(samples.t), dtype=bool)
 
     n = len(plan.root_offset)
     picks = np.unique(np.concatenate([np.linspace(0, n - 1, 8).round().astype(int),
@@ -139,8 +143,9 @@ def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndar
         low = float((centres[..., 1] - skeleton.spheres[spheres, 3]).min()) - ground
         if samples is None:
             return low, np.inf
-        # a neck into any other chain, a head into a limb or a tail
-        chains = -depth_between(samples, world_p, necks, every)[0]
+        # a chain into another (measured where they touch: a neck swung down, an arm the
+        # body's dip carries into a leg), a head into a limb or a tail
+        chains = -depth_between(samples, world_p, every, every, within=0.0)[0]
         return low, min(_head_gap(centres, skeleton.spheres[spheres, 3],
                                   samples.points(world_p, limbs), samples.radius[limbs]),
                         chains)
@@ -152,7 +157,7 @@ def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndar
         return gap >= floor - 1e-6 and low >= 0.5 * room
 
     good = 0.0
-    for share in np.linspace(0.25, 2.0, 8):
+    for share in (0.5, 1.0, 1.5, 2.0):
         if not fits(float(share)):
             return _least(good, float(share), fits)
         good = float(share)
@@ -177,8 +182,8 @@ def _head_gap(centres: np.ndarray, radii: np.ndarray, points: np.ndarray,
 
 def _least(good: float, bad: float, holds) -> float:
     """The largest share between `good` (where `holds`) and `bad` (where not) that holds,
-    bisected five times."""
-    for _ in range(5):
+    bisected four times (to a 32nd of a step)."""
+    for _ in range(4):
         mid = 0.5 * (good + bad)
         good, bad = (mid, bad) if holds(mid) else (good, mid)
     return good
@@ -240,7 +245,7 @@ def _lower_heads(skeleton: Skeleton, legs: list[Leg], plan: Plan, reach: float,
         plan.root_offset[:, 1] -= GRAZE_CROUCH * hip_height(skeleton, legs) * dip
 
 
-class _Stand:
+class Stand:
     """What the idle and the graze share: the feet planted, the body breathing and leaning
     over one side's feet, then the other's, the tails swaying and the arms hanging loose;
     `wave(period, phase)` a sine of a whole number of cycles of the clip."""
@@ -292,6 +297,12 @@ class _Stand:
             plan.add(j, [0.0, 0.0, 1.0], side * np.radians(3.0) * shift)
         # the arms carry themselves, elbows bent (straightened where forearms would meet)
         calm_elbows(skeleton, plan, legs, carry_arms(skeleton, plan, {}, hold=0.75))
+
+    def copy(self) -> Stand:
+        """A Stand to add one clip's turns to: its own plan (Plan.copy), the rest shared."""
+        twin = copy.copy(self)
+        twin.plan = self.plan.copy()
+        return twin
 
     def wave(self, period: float, phase: float = 0.0) -> np.ndarray:
         cycles = max(1, round(self.seconds / period))

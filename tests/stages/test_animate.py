@@ -119,8 +119,10 @@ def test_animation_layout_follows_the_conventions(creature):
     assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (1, frames)
     assert stage.GetTimeCodesPerSecond() == stage.GetFramesPerSecond() == 24
     clips = root.GetVariantSets().GetVariantSet("animation")
-    assert sorted(clips.GetVariantNames()) == ["graze", "idle", "run", "walk"]
-    for clip in ("Anim", "Walk", "Idle", "Graze"):
+    # a legless head already lies on the ground: it has nothing to graze down to
+    grazes = creature[0] != "legless"
+    assert sorted(clips.GetVariantNames()) == ["graze"] * grazes + ["idle", "run", "walk"]
+    for clip in ("Anim", "Walk", "Idle", "Graze")[:3 + grazes]:
         anim = UsdSkel.Animation(root.GetChild(clip))
         assert list(anim.GetJointsAttr().Get()) == list(skel.GetJointsAttr().Get())
         for attr in (anim.GetTranslationsAttr(), anim.GetRotationsAttr(),
@@ -173,6 +175,9 @@ def test_the_graze_puts_the_head_down_by_the_ground_and_never_through_it(creatur
 
     kind, _, stage, art = creature
     skeleton = art["skeleton"]
+    if kind == "legless":     # its head lies on the ground already: no graze
+        assert [c.name for c in art["animations"]] == ["run", "walk", "idle"]
+        return
     graze = next(c for c in art["animations"] if c.name == "graze")
     idle = next(c for c in art["animations"] if c.name == "idle")
     frames = list(range(1, graze.n_frames + 1, 6))
@@ -221,6 +226,8 @@ def test_the_graze_keeps_heads_and_necks_off_the_legs_and_chains_apart(random_cl
     lowered = 0
     for doc, skel, legs, _run, idle in random_clips[:12]:
         graze = graze_cycle(skel, n_frames=idle.n_frames)
+        if graze is None:           # no head it can lower
+            continue
         samples = chain_samples(skel)
         every = np.ones(len(samples.t), dtype=bool)
         # the deepest chain into another (metres; -inf: apart) at rest, idle and grazing

@@ -49,7 +49,8 @@ def bake_clips(skeleton: Skeleton, params: GaitParams, walk_froude: float | None
                idle: bool = True, graze: bool = True) -> tuple[Clip, ...]:
     """(run, walk, idle, graze): the run at params.froude, the walk at `walk_froude` (None:
     no walk; the gait picked by speed alone), the idle and the graze (head down at the
-    ground), on one shared length of frames; `idle` or `graze` False leaves that one out."""
+    ground; left out of a creature without a head it can lower), on one shared length of
+    frames; `idle` or `graze` False leaves that one out."""
     walk_params = None if walk_froude is None else \
         dataclasses.replace(params, froude=walk_froude, gait="auto")
     naturals = [natural_cycle(skeleton, dataclasses.replace(params, cycle_frames=0))]
@@ -69,6 +70,7 @@ def bake_clips(skeleton: Skeleton, params: GaitParams, walk_froude: float | None
         stand = Stand(skeleton, params, run.n_frames)
         if idle:
             clips.append(idle_cycle(skeleton, params, stand=stand.copy()))
-        if graze:
-            clips.append(graze_cycle(skeleton, params, stand=stand.copy()))
+        grazing = graze_cycle(skeleton, params, stand=stand.copy()) if graze else None
+        if grazing is not None:      # a creature with a head it can lower
+            clips.append(grazing)
     return tuple(clips)

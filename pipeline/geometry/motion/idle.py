@@ -75,18 +75,23 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
 
 
 def graze_cycle(skeleton: Skeleton, params: GaitParams | None = None,
-                n_frames: int | None = None, stand: Stand | None = None) -> Clip:
+                n_frames: int | None = None, stand: Stand | None = None) -> Clip | None:
     """The head down at the ground (as far as the neck, and then a dip of the body, take
     it, keeping clear of the legs): cropping with a bob of the head and a chewing jaw,
     sweeping slowly from side to side, while the body breathes, the tail sways and the
     weight shifts as in the idle; the clip loops (whole cycles of every rhythm). `stand`:
-    as idle_cycle's."""
+    as idle_cycle's. None for a creature without a head, or one that cannot lower it at
+    all: its graze would be an idle without the look."""
+    if not first_of_role(skeleton, "head"):
+        return None
     params = params or GaitParams()
     stand = stand or Stand(skeleton, params, n_frames)
     wave = stand.wave
     nibble = np.radians(NIBBLE_DEGREES) * 0.5 * (1.0 + wave(NIBBLE_SECONDS))
     sweep = np.radians(SWEEP_DEGREES) * wave(stand.seconds)
     reach = graze_reach(skeleton, stand.legs, stand.plan, nibble, sweep)
+    if reach <= 0.0:
+        return None
     _lower_heads(skeleton, stand.legs, stand.plan, reach, nibble, sweep)
     stand.jaws(np.radians(CHEW_DEGREES) * 0.5 * (1.0 + wave(CHEW_SECONDS)))
     return stand.bake("graze")

@@ -65,10 +65,19 @@ def render(path: Path, out_dir: Path, settings: RenderSettings = RenderSettings(
     root = stage.GetDefaultPrim()
     if not root:
         raise InputError(f"{path}: @{path.name}@: no defaultPrim to render")
+    world = Usd.ModelAPI(root).GetKind() == Kind.Tokens.assembly
+    if not world:      # before anything is written
+        from bestiary.usd.posed import variant_names
+
+        clips = variant_names(stage, "animation")
+        if clips and settings.animation not in clips:
+            raise InputError(f"{path}: <{root.GetPath()}>: no animation "
+                             f"{settings.animation!r} to render (its animation variants: "
+                             f"{', '.join(sorted(clips))})")
     out_dir.mkdir(parents=True, exist_ok=True)
     say(f"render {path.name}: posing it, then {settings.size}x{settings.size} pictures at "
         f"{settings.spp} spp")
-    if Usd.ModelAPI(root).GetKind() == Kind.Tokens.assembly:
+    if world:
         # a world is named by its file (world.usda -> world), an asset by its root prim
         name = path.stem
         pictures = _world_pictures(stage, name, out_dir, settings)
@@ -112,12 +121,8 @@ def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
     from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names
 
     base = {}
-    clips = variant_names(stage, "animation")
-    clip = settings.animation
-    if clips and clip not in clips:
-        raise InputError(f"{stage.GetRootLayer().identifier}: </{name}>: no animation "
-                         f"{clip!r} to render (its animation variants: {', '.join(clips)})")
-    if clips:
+    clip = settings.animation            # render() checked the asset has it
+    if variant_names(stage, "animation"):
         base["animation"] = clip
     if variant_names(stage, "lod"):
         base["lod"] = variant_names(stage, "lod")[0]

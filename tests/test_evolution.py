@@ -15,7 +15,8 @@ from bestiary.runner import load_pipeline_config, run_iter
 from bestiary.validators import check_file
 
 LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=256",
-         "texture.resolution=256", 'texture.looks=["hippo"]']
+         "texture.resolution=256", 'texture.looks=["hippo"]',
+         "animate.graze=false"]   # not what these check: a clip fewer to make and validate
 
 
 def build(genome_path, out):

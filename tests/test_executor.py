@@ -30,7 +30,8 @@ pytestmark = pytest.mark.usd_diagnostics("*Could not open asset*")
 
 TINY = DATA / "configs" / "valid" / "world_tiny.toml"
 LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=128",
-         "texture.resolution=128", 'texture.looks=["hippo"]']
+         "texture.resolution=128", 'texture.looks=["hippo"]',
+         "animate.graze=false"]   # not what these check: a clip fewer to make and validate
 
 
 def digest(root):

@@ -24,7 +24,8 @@ import pytest
 from conftest import REPO
 
 LIGHT = ["mesh.triangle_budget=2000", "smooth.lod_budgets=[800]", "uv.resolution=128",
-         "texture.resolution=128", 'texture.looks=["hippo"]']
+         "texture.resolution=128", 'texture.looks=["hippo"]',
+         "animate.graze=false"]   # not what these check: a clip fewer to make and validate
 SETS = [arg for o in LIGHT for arg in ("--set", o)]
 
 

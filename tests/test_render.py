@@ -65,6 +65,28 @@ def test_an_asset_renders_each_look_both_views_the_run_and_a_sheet(cli, lizard, 
     assert side[16:32, 8:40].std() > 0.03
 
 
+def test_an_assets_graze_renders_across_the_clip_and_an_unknown_clip_is_exit_2(
+        cli, lizard, tmp_path):
+    result = cli("render", lizard, "-o", tmp_path / "graze", *SMALL, "--frames", "2",
+                 "--animation", "graze", "--spp", "1")
+    assert result.code == 0, result.err
+    files = [Path(line) for line in result.out.splitlines()]
+    assert [f.name for f in files][-3:] == ["lizard_graze_1.png", "lizard_graze_2.png",
+                                            "lizard_sheet.png"]
+    # the whole clip, not one run cycle: the second picture is half the clip on
+    stage = Usd.Stage.Open(str(lizard))
+    half = stage.GetStartTimeCode() + (stage.GetEndTimeCode() - stage.GetStartTimeCode()) // 2
+    assert f"lizard graze 2/2 (frame {half:g})" in result.err
+    # the head is down: the side view differs from the run's (first frame of each)
+    run = cli("render", lizard, "-o", tmp_path / "run", *SMALL, "--frames", "0", "--spp", "1")
+    assert mean_gap(files[1], Path(run.out.splitlines()[1])) > 0.005
+    bad = cli("render", lizard, "-o", tmp_path / "bad", "--animation", "gallop")
+    assert bad.code == 2 and not (tmp_path / "bad").exists()
+    assert bad.err.strip().splitlines() == [
+        f"{lizard}: </lizard>: no animation 'gallop' to render (its animation "
+        "variants: graze, idle, run, walk)"]
+
+
 def test_the_ground_texture_is_read_v_up_as_usd_writes_it(tmp_path):
     """st (0, 0) is the image's bottom-left in USD: a quad whose top edge has v = 1 shows
     the texture's top row at the top of the picture."""

@@ -16,7 +16,8 @@ from bestiary.world import build_world
 
 TINY = DATA / "configs" / "valid" / "world_tiny.toml"
 LIGHT = ["mesh.triangle_budget=1500", "smooth.lod_budgets=[600]", "uv.resolution=64",
-         "texture.resolution=64", 'texture.looks=["hippo"]']
+         "texture.resolution=64", 'texture.looks=["hippo"]',
+         "animate.graze=false"]   # not what these check: a clip fewer to make and validate
 SHORT_CLIP = [*LIGHT, "animate.min_frames=12"]
 
 

@@ -37,16 +37,15 @@ CURL_FLEX_DEGREES = 3.0  # each joint of a curled tail's spiral, tightening and 
 JAW_DEGREES = 8.0        # the lower jaw's opening at the top of a breath
 # the graze's
 NIBBLE_SECONDS = 0.75    # the head's bob as it crops (or sniffs) at the ground
-NIBBLE_DEGREES = 5.0     # the bob's swing at the head's first joint
+NIBBLE_DEGREES = 10.0    # the bob's swing at the head's first joint
 CHEW_SECONDS = 0.6       # the jaw's chewing rhythm
 CHEW_DEGREES = 12.0      # and its opening
-SWEEP_DEGREES = 14.0     # the neck's slow yaw over the ground, side to side
+SWEEP_DEGREES = 24.0     # the neck's slow yaw over the ground, side to side
 GRAZE_NECK_DEGREES = 70.0   # below level: the neck's chord (base to head) at its lowest
-NECK_BEND = 0.2             # of the neck's swing, the share its joints past the base bend
 GRAZE_MUZZLE_DEGREES = 65.0  # below level: where the head turns its muzzle
 GRAZE_HEAD_DEGREES = 35.0   # a head's own without a neck (more tucks the chin in)
-GRAZE_DIP_DEGREES = 15.0    # the body's pitch down at the front, where the neck falls short
-GRAZE_CROUCH = 0.12         # of the hip height: how far the body sinks on bending legs, then
+GRAZE_DIP_DEGREES = 20.0    # the body's pitch down at the front, as the neck swings down
+GRAZE_CROUCH = 0.16         # of the hip height: how far the body sinks on bending legs
 GRAZE_ROOM = 0.03           # of the hip height: the muzzle's lowest above the ground, at most
 
 
@@ -99,15 +98,16 @@ def graze_cycle(skeleton: Skeleton, params: GaitParams | None = None,
 
 def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndarray,
                 sweep: np.ndarray) -> float:
-    """How far down the graze goes, in [0, 2]: up to 1, the share of the neck's swing down
-    (each neck's chord, base to head, from its rest slope to GRAZE_NECK_DEGREES below level;
-    a head alone turns GRAZE_HEAD_DEGREES); past 1, the share of the body's dip as well
-    (GRAZE_DIP_DEGREES at the front, the body lowered GRAZE_CROUCH hip heights on bending
-    legs). The most, to a 32nd of 0.5, that keeps the lowest head sphere at least half
-    GRAZE_ROOM hip heights above the ground, no head nearer a leg, arm or tail and no chain
-    further into another than standing without it (touching, at worst): measured on a few
-    frames of the standing `plan` (Stand's) with the head's bob `nibble` and the neck's
-    sweep `sweep` (f,) radians, the bob's and the breath's lowest among them."""
+    """How far down the graze goes, in [0, 1]: the share of the neck's swing down (each
+    neck's chord, base to head, from its rest slope to GRAZE_NECK_DEGREES below level; a
+    head alone turns GRAZE_HEAD_DEGREES) and of the body's dip with it (GRAZE_DIP_DEGREES at
+    the front, the body lowered GRAZE_CROUCH hip heights on bending legs: a short neck on
+    long legs reaches only so). The most, to a 64th, that keeps the lowest head sphere at
+    least half GRAZE_ROOM hip heights above the ground, no head nearer a leg, arm or tail
+    and no chain further into another than standing without it (touching, at worst):
+    measured on a few frames of the standing `plan` (Stand's) with the head's bob `nibble`
+    and the neck's sweep `sweep` (f,) radians, the bob's and the breath's lowest among
+    them."""
     heads = first_of_role(skeleton, "head")
     if not heads:
         return 0.0
@@ -162,7 +162,7 @@ def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndar
         return gap >= floor - 1e-6 and low >= 0.5 * room
 
     good = 0.0
-    for share in (0.5, 1.0, 1.5, 2.0):
+    for share in (0.25, 0.5, 0.75, 1.0):
         if not fits(float(share)):
             return _least(good, float(share), fits)
         good = float(share)
@@ -187,7 +187,7 @@ def _head_gap(centres: np.ndarray, radii: np.ndarray, points: np.ndarray,
 
 def _least(good: float, bad: float, holds) -> float:
     """The largest share between `good` (where `holds`) and `bad` (where not) that holds,
-    bisected four times (to a 32nd of a step)."""
+    bisected four times (to a 16th of a step)."""
     for _ in range(4):
         mid = 0.5 * (good + bad)
         good, bad = (mid, bad) if holds(mid) else (good, mid)
@@ -211,9 +211,10 @@ def _pitch_axis(v: np.ndarray) -> np.ndarray:
 def _lower_heads(skeleton: Skeleton, legs: list[Leg], plan: Plan, reach: float,
                  nibble: np.ndarray, sweep: np.ndarray) -> None:
     """Add to `plan` the graze's turns at `reach` (graze_reach), the head's bob `nibble`
-    (f,) and the neck's sweep `sweep` (f,), radians. A neck swings down at its base, as a
-    grazer's does from the withers, with a little of the swing bending its other joints;
-    its head turns its muzzle towards GRAZE_MUZZLE_DEGREES below level."""
+    (f,) and the neck's sweep `sweep` (f,), radians. A neck swings down whole at its base,
+    as a grazer's does from the withers (bent along its joints, it hooked back into the
+    legs), and its head turns its muzzle towards GRAZE_MUZZLE_DEGREES below level; the body
+    dips with it."""
     n = len(plan.root_offset)
     pos, parents, roles = skeleton.positions, skeleton.parents, skeleton.roles
     swing = min(reach, 1.0)
@@ -229,11 +230,8 @@ def _lower_heads(skeleton: Skeleton, legs: list[Leg], plan: Plan, reach: float,
             chord = pos[head] - pos[neck[0]]
             axis = _pitch_axis(chord)
             down = swing * (_slope(chord) + np.radians(GRAZE_NECK_DEGREES))
-            bend = NECK_BEND * down / max(len(neck) - 1, 1) if len(neck) > 1 else 0.0
-            plan.add(neck[0], axis, np.full(n, down - bend * (len(neck) - 1)))
+            plan.add(neck[0], axis, np.full(n, down))
             plan.add(neck[0], [0.0, 1.0, 0.0], sweep)
-            for j in neck[1:]:
-                plan.add(j, axis, np.full(n, bend))
             # the muzzle's slope after the neck's swing, turned towards the aim
             head_down = swing * (_slope(tip - pos[head]) - down
                                  + np.radians(GRAZE_MUZZLE_DEGREES))
@@ -242,12 +240,11 @@ def _lower_heads(skeleton: Skeleton, legs: list[Leg], plan: Plan, reach: float,
             head_down = swing * np.radians(GRAZE_HEAD_DEGREES)
             plan.add(head, [0.0, 1.0, 0.0], sweep)
         plan.add(head, axis, nibble + head_down)
-    dip = max(reach - 1.0, 0.0)
-    if dip and legs:
+    if swing and legs:     # the body dips as the neck swings down
         for j in np.flatnonzero(parents < 0):
-            plan.add(int(j), [1.0, 0.0, 0.0], np.full(n, np.radians(GRAZE_DIP_DEGREES) * dip))
+            plan.add(int(j), [1.0, 0.0, 0.0], np.full(n, np.radians(GRAZE_DIP_DEGREES) * swing))
         plan.root_offset = plan.root_offset.copy()
-        plan.root_offset[:, 1] -= GRAZE_CROUCH * hip_height(skeleton, legs) * dip
+        plan.root_offset[:, 1] -= GRAZE_CROUCH * hip_height(skeleton, legs) * swing
 
 
 class Stand:

@@ -42,10 +42,12 @@ CHEW_SECONDS = 0.6       # the jaw's chewing rhythm
 CHEW_DEGREES = 12.0      # and its opening
 SWEEP_DEGREES = 24.0     # the neck's slow yaw over the ground, side to side
 GRAZE_NECK_DEGREES = 70.0   # below level: the neck's chord (base to head) at its lowest
-GRAZE_MUZZLE_DEGREES = 65.0  # below level: where the head turns its muzzle
+GRAZE_MUZZLE_DEGREES = 65.0  # below level: where the head turns its muzzle, at most
+MUZZLE_LEAD = 30.0          # degrees the muzzle points below the neck's chord, grazing
 GRAZE_HEAD_DEGREES = 35.0   # a head's own without a neck (more tucks the chin in)
 GRAZE_DIP_DEGREES = 20.0    # the body's pitch down at the front, as the neck swings down
 GRAZE_CROUCH = 0.16         # of the hip height: how far the body sinks on bending legs
+GRAZE_TRIES = 4             # bakes of the graze, each a quarter less deep, before giving up
 GRAZE_ROOM = 0.03           # of the hip height: the muzzle's lowest above the ground, at most
 
 
@@ -75,12 +77,14 @@ def idle_cycle(skeleton: Skeleton, params: GaitParams | None = None,
 
 def graze_cycle(skeleton: Skeleton, params: GaitParams | None = None,
                 n_frames: int | None = None, stand: Stand | None = None) -> Clip | None:
-    """The head down at the ground (as far as the neck, and then a dip of the body, take
-    it, keeping clear of the legs): cropping with a bob of the head and a chewing jaw,
+    """The head down towards the ground (as far as the neck's swing and the body's dip
+    take it, keeping clear of the legs): cropping with a bob of the head and a chewing jaw,
     sweeping slowly from side to side, while the body breathes, the tail sways and the
-    weight shifts as in the idle; the clip loops (whole cycles of every rhythm). `stand`:
-    as idle_cycle's. None for a creature without a head, or one that cannot lower it at
-    all: its graze would be an idle without the look."""
+    weight shifts as in the idle; the clip loops (whole cycles of every rhythm). The reach
+    is searched on a few frames (graze_reach); where two chains then touch on a frame
+    between them, deeper than at rest, it comes back a quarter at a time. `stand`: as
+    idle_cycle's. None for a creature without a head, or one that cannot lower it at all:
+    its graze would be an idle without the look."""
     if not first_of_role(skeleton, "head"):
         return None
     params = params or GaitParams()
@@ -89,11 +93,22 @@ def graze_cycle(skeleton: Skeleton, params: GaitParams | None = None,
     nibble = np.radians(NIBBLE_DEGREES) * 0.5 * (1.0 + wave(NIBBLE_SECONDS))
     sweep = np.radians(SWEEP_DEGREES) * wave(stand.seconds)
     reach = graze_reach(skeleton, stand.legs, stand.plan, nibble, sweep)
-    if reach <= 0.0:
-        return None
-    _lower_heads(skeleton, stand.legs, stand.plan, reach, nibble, sweep)
-    stand.jaws(np.radians(CHEW_DEGREES) * 0.5 * (1.0 + wave(CHEW_SECONDS)))
-    return stand.bake("graze")
+    samples = chain_samples(skeleton)
+    every = None if samples is None else np.ones(len(samples.t), dtype=bool)
+    allowed = 0.0 if samples is None else max(
+        depth_between(samples, skeleton.positions[None], every, every, within=0.0)[0], 0.0)
+    for _ in range(GRAZE_TRIES):
+        if reach <= 1e-3:
+            return None
+        trial = stand.copy()
+        _lower_heads(skeleton, trial.legs, trial.plan, reach, nibble, sweep)
+        trial.jaws(np.radians(CHEW_DEGREES) * 0.5 * (1.0 + wave(CHEW_SECONDS)))
+        clip = trial.bake("graze")
+        if samples is None or depth_between(samples, clip.world_positions, every, every,
+                                            within=0.0)[0] <= allowed + 1e-9:
+            return clip
+        reach *= 0.75
+    return None
 
 
 def graze_reach(skeleton: Skeleton, legs: list[Leg], plan: Plan, nibble: np.ndarray,
@@ -232,9 +247,12 @@ def _lower_heads(skeleton: Skeleton, legs: list[Leg], plan: Plan, reach: float,
             down = swing * (_slope(chord) + np.radians(GRAZE_NECK_DEGREES))
             plan.add(neck[0], axis, np.full(n, down))
             plan.add(neck[0], [0.0, 1.0, 0.0], sweep)
-            # the muzzle's slope after the neck's swing, turned towards the aim
-            head_down = swing * (_slope(tip - pos[head]) - down
-                                 + np.radians(GRAZE_MUZZLE_DEGREES))
+            # the muzzle turned from its slope after the neck's swing towards
+            # MUZZLE_LEAD below the neck's (no lower than GRAZE_MUZZLE_DEGREES below level):
+            # a neck stopped short holds its head in line, not hooked straight down
+            aim = max(_slope(chord) - down - np.radians(MUZZLE_LEAD),
+                      -np.radians(GRAZE_MUZZLE_DEGREES))
+            head_down = swing * (_slope(tip - pos[head]) - down - aim)
         else:
             axis = _pitch_axis(tip - pos[head])
             head_down = swing * np.radians(GRAZE_HEAD_DEGREES)

@@ -280,7 +280,8 @@ def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: i
     if not len(instances):
         return
     grazing = rng.random(len(instances)) < graze_share
-    clips = np.array([next((c for c in ((("graze", "idle") if go else ("idle", "graze")))
+    # each one's clip: the one drawn, else the other its species has ("": neither)
+    clips = np.array([next((c for c in (("graze", "idle") if go else ("idle", "graze"))
                             if info[name].get(c) is not None), "")
                       for name, go in zip(species, grazing, strict=True)])
     standing = clips != ""

@@ -43,12 +43,12 @@ def test_world_validates_clean_and_references_resolve(world):
     assert Usd.ModelAPI(creatures).GetKind() == Kind.Tokens.group
     instances = list(creatures.GetChildren())
     assert len(instances) == 12 and all(p.IsInstance() for p in instances)
-    # instancing holds: one prototype per species, look and clip (run, walk, or the idle of
-    # one that found no way through) at most
+    # instancing holds: one prototype per species, look and clip (run, walk, or the idle or
+    # graze of one that found no way through) at most
     looks = {p.GetVariantSets().GetVariantSelection("look") for p in instances}
     kinds = {(p.GetName().rsplit("_", 1)[0], *sorted(
         p.GetVariantSets().GetAllVariantSelections().items())) for p in instances}
-    assert looks <= {"tiger", "hippo"} and len(stage.GetPrototypes()) == len(kinds) <= 2 * 2 * 3
+    assert looks <= {"tiger", "hippo"} and len(stage.GetPrototypes()) == len(kinds) <= 2 * 2 * 4
     # some walk and some run (population.walk_share), each at its clip's own speed
     clips = [p.GetVariantSets().GetVariantSelection("animation") for p in instances]
     assert {"walk", "run"} <= set(clips), clips
@@ -60,7 +60,7 @@ def test_world_validates_clean_and_references_resolve(world):
         speed = stage.GetPrimAtPath(UsdSkel.BindingAPI(prim).GetAnimationSourceRel()
                                     .GetTargets()[0]).GetCustomDataByKey("bestiary")["speed"]
         clip = prim.GetVariantSets().GetVariantSelection("animation")
-        assert clip in (("run", "walk") if speed > 0 else ("idle",))
+        assert clip in (("run", "walk") if speed > 0 else ("idle", "graze"))
         [source] = UsdSkel.BindingAPI(prim).GetAnimationSourceRel().GetTargets()
         assert source.GetParentPath() == "/World/Anims"
         bound = stage.GetPrimAtPath(source)

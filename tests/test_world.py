@@ -319,7 +319,7 @@ def test_no_two_creatures_start_closer_than_their_spacing(world):
     start = stage.GetStartTimeCode()
     spots, rooms = [], []
     for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren():
-        if prim.GetVariantSets().GetVariantSelection("animation") == "idle":
+        if prim.GetVariantSets().GetVariantSelection("animation") in ("idle", "graze"):
             continue
         [arc] = prim.GetPrimStack()[0].referenceList.prependedItems
         info = species_info(world.parent / arc.assetPath)
@@ -395,7 +395,7 @@ def test_when_a_runner_finds_no_way_through_then_it_stands_and_watches(tmp_path,
     assert check_file(world) == []
     stage = Usd.Stage.Open(str(world))
     still = [prim for prim in stage.GetPrimAtPath("/World/Creatures").GetChildren()
-             if prim.GetVariantSets().GetVariantSelection("animation") == "idle"]
+             if prim.GetVariantSets().GetVariantSelection("animation") in ("idle", "graze")]
     assert len(still) >= 1
     assert standing_feet_gaps(world, stage, still).max() <= 0.02
 

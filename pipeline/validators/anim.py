@@ -95,19 +95,31 @@ def joints_match_skeleton(stage: Usd.Stage):
 def channels_complete(stage: Usd.Stage):
     """translations, rotations and scales are all authored, each with one entry per joint
     on every sample (3.4). Blender needs scales; Hydra has dropped geometry without them."""
+    memo = file_memo()
     for anim, attr in _channels(stage):
-        joints = len(anim.GetJointsAttr().Get() or [])
-        if True:
-            site = f"<{attr.GetPath()}>"
-            if not attr.HasAuthoredValue():
-                yield (site, "not authored", "author all three channels")
-                continue
-            times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
-            wrong = [t for t in times if len(attr.Get(t) or []) != joints]
-            if wrong:
-                yield (site, f"{len(wrong)} of {len(times)} samples do not have {joints} "
-                       f"entries (first has {len(attr.Get(wrong[0]) or [])})",
-                       "author one entry per joint")
+        # an asset's other variant combinations read the same channels from the same specs
+        key = ("ANIM.002", str(attr.GetPath()), _source(attr), _source(anim.GetJointsAttr()))
+        if None in key:
+            yield from _channel_findings(anim, attr)
+            continue
+        if key not in memo:
+            memo[key] = list(_channel_findings(anim, attr))
+        yield from memo[key]
+
+
+def _channel_findings(anim: UsdSkel.Animation, attr: Usd.Attribute):
+    """ANIM.002's findings for one channel of `anim`."""
+    joints = len(anim.GetJointsAttr().Get() or [])
+    site = f"<{attr.GetPath()}>"
+    if not attr.HasAuthoredValue():
+        yield (site, "not authored", "author all three channels")
+        return
+    times = attr.GetTimeSamples() or [Usd.TimeCode.Default()]
+    wrong = [t for t in times if len(attr.Get(t) or []) != joints]
+    if wrong:
+        yield (site, f"{len(wrong)} of {len(times)} samples do not have {joints} "
+               f"entries (first has {len(attr.Get(wrong[0]) or [])})",
+               "author one entry per joint")
 
 
 @rule("ANIM.003", Severity.FAILURE)

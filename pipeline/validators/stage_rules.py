@@ -193,31 +193,42 @@ def big_arrays_in_crate(stage: Usd.Stage):
     Text layers with heavy geometry or animation are slow to open and to diff.
     """
     limit = options().big_array
+    memo = file_memo()
     for layer in stage.GetUsedLayers():
         if layer.anonymous or layer.GetFileFormat().formatId != "usda":
             continue
-        heavy = []
-
-        def visit(path, layer=layer, heavy=heavy):
-            if not path.IsPropertyPath():
-                return
-            spec = layer.GetAttributeAtPath(path)
-            if spec is None:
-                return
-            values = [spec.default] + [layer.QueryTimeSample(path, t)
-                                       for t in layer.ListTimeSamplesForPath(path)]
-            longest = max((len(v) for v in values if hasattr(v, "__len__")
-                           and not isinstance(v, str)), default=0)
-            if longest > limit:
-                heavy.append((str(path), longest))
-
-        layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+        key = ("STAGE.008", layer.identifier, limit)
+        if key not in memo:       # the layers are the same in every variant combination
+            memo[key] = _heavy_arrays(layer, limit)
+        heavy = memo[key]
         if heavy:
             path, longest = max(heavy, key=lambda h: h[1])
             yield (f"@{layer.identifier.rsplit('/', 1)[-1]}@",
                    f"{len(heavy)} attribute(s) hold arrays over {limit} elements in a text "
                    f"layer, the longest <{path}> with {longest}",
                    "move heavy data into a .usdc layer (payload)")
+
+
+def _heavy_arrays(layer: Sdf.Layer, limit: int) -> list[tuple[str, int]]:
+    """(attribute spec path, its longest array) for each attribute of `layer` whose default
+    or a time sample holds an array over `limit` elements."""
+    heavy: list[tuple[str, int]] = []
+
+    def visit(path):
+        if not path.IsPropertyPath():
+            return
+        spec = layer.GetAttributeAtPath(path)
+        if spec is None:
+            return
+        values = [spec.default] + [layer.QueryTimeSample(path, t)
+                                   for t in layer.ListTimeSamplesForPath(path)]
+        longest = max((len(v) for v in values if hasattr(v, "__len__")
+                       and not isinstance(v, str)), default=0)
+        if longest > limit:
+            heavy.append((str(path), longest))
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return heavy
 
 
 _FLOATING = re.compile(r"^(float|double|pxr_half::half|Gf(Vec\d[fdh]|Matrix\d[fd]|Quat[fdh]))$")

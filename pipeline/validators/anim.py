@@ -95,16 +95,23 @@ def joints_match_skeleton(stage: Usd.Stage):
 def channels_complete(stage: Usd.Stage):
     """translations, rotations and scales are all authored, each with one entry per joint
     on every sample (3.4). Blender needs scales; Hydra has dropped geometry without them."""
-    memo = file_memo()
     for anim, attr in _channels(stage):
         # an asset's other variant combinations read the same channels from the same specs
-        key = ("ANIM.002", str(attr.GetPath()), _source(attr), _source(anim.GetJointsAttr()))
-        if None in key:
-            yield from _channel_findings(anim, attr)
-            continue
-        if key not in memo:
-            memo[key] = list(_channel_findings(anim, attr))
-        yield from memo[key]
+        sources = (_source(attr), _source(anim.GetJointsAttr()))
+        yield from _kept(("ANIM.002", str(attr.GetPath()), sources), sources,
+                         lambda anim=anim, attr=attr: _channel_findings(anim, attr))
+
+
+def _kept(key: tuple, sources: tuple, found) -> list:
+    """The findings found() yields, kept in the file's memo (base.file_memo) under `key` for
+    its other variant combinations where every one of `sources` (the specs they read) is
+    known; made anew where one is not (None)."""
+    if None in sources:
+        return list(found())
+    memo = file_memo()
+    if key not in memo:
+        memo[key] = list(found())
+    return memo[key]
 
 
 def _channel_findings(anim: UsdSkel.Animation, attr: Usd.Attribute):
@@ -133,7 +140,6 @@ def cycle_loops(stage: Usd.Stage):
     it (a world's instances, a game engine's state machine). Third-party animations carry no
     cycleFrames: a profile with `loop_unmarked = true` (configs/validation/third_party.toml)
     treats each of them as one cycle over its authored range, so only the wrap is checked."""
-    memo = file_memo()
     loop_unmarked = options().loop_unmarked
     for anim in _animations(stage):
         data = anim.GetPrim().GetCustomDataByKey("bestiary") or {}
@@ -143,13 +149,8 @@ def cycle_loops(stage: Usd.Stage):
         # an asset's other variant combinations play the same clips from the same specs
         sources = tuple(_source(attr) for attr in (anim.GetTranslationsAttr(),
                                                    anim.GetRotationsAttr(), anim.GetScalesAttr()))
-        key = ("ANIM.003", str(anim.GetPath()), cycle, sources)
-        if None in sources:
-            yield from _cycle_findings(anim, cycle)
-            continue
-        if key not in memo:
-            memo[key] = list(_cycle_findings(anim, cycle))
-        yield from memo[key]
+        yield from _kept(("ANIM.003", str(anim.GetPath()), cycle, sources), sources,
+                         lambda anim=anim, cycle=cycle: _cycle_findings(anim, cycle))
 
 
 def _cycle_findings(anim: UsdSkel.Animation, cycle: int):

@@ -20,7 +20,6 @@ import numpy as np
 from bestiary.geometry.rotations import axis_angle, matrices, quaternions, rotate
 
 STANCE_TOLERANCE = 1e-3   # metres: a foot joint this close to its lowest height is planted
-PIN_RAMP = 3.0            # frames over which a foot eases onto and off its planted spot
 REACH = 0.995             # share of hip-to-foot length a leg may stretch to (never locked)
 
 
@@ -46,6 +45,12 @@ class Rig:
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """(skeleton-space rotations (F, J, 3, 3), positions (F, J, 3)) of every clip frame."""
         return forward_kinematics(self.parents, matrices(self.rotations), self.translations)
+
+    @cached_property
+    def spans(self) -> np.ndarray:
+        """(F, n) metres: each stance leg's hip-to-foot distance on every clip frame."""
+        joints = self.pose[1]
+        return np.linalg.norm(joints[:, self.feet] - joints[:, self.hips], axis=-1)
 
     @cached_property
     def planted(self) -> np.ndarray:
@@ -106,11 +111,12 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
     quats (k, f, 4): its root on every shot frame (as stood on the ground); scales (k,);
     height(x, z) -> y the terrain; rest (n,) each foot joint's planted height over the sole
     (unscaled). Each foot's target: on a stance, the middle of where the rigid body would
-    put it over the stance (so it does not slide), easing to its own path over PIN_RAMP
-    frames either side; its height, the terrain there plus its planted height plus its lift
-    in the clip (so a swinging foot clears rising ground as it clears flat ground). Where a
-    leg cannot reach its target (ground falling away under one foot more than the run's
-    crouch leaves), the body comes down until it can, eased over a few frames.
+    put it over the stance (so it does not slide), on the terrain at its planted height; in
+    swing, its rigid place moved by a smoothstep blend of the moves of the stances either
+    side (_swing_blend), kept over the ground and within the clip's hip-to-foot range
+    (_within_clip_range). The body comes down where a leg cannot reach its target and
+    rises where a planted knee would fold deeper than the clip's, eased over a few frames
+    (_levelled).
 
     Returns (roots (k, f, 3): lowered where a leg needed it; joints (m,): the legs' hips,
     knees and feet; their joint-local rotations (k, f, m, 4) float32, re-solved (every
@@ -122,7 +128,7 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
     local = world_p[:, rig.feet][clip_frames]                               # (k, f, n, 3)
     placed = roots[..., None, :] + rotate(quats[..., None, :], local * s)   # (k, f, n, 3)
     planted = rig.planted[clip_frames]                                      # (k, f, n)
-    pin, _ = _stance_pins(placed[..., [0, 2]], planted)
+    pin = _stance_pins(placed[..., [0, 2]], planted)
     # on a stance: the pin, on the ground; in swing, the rigid foot moved by a smooth blend
     # of where the stances either side moved it (so the knee swings as the clip swings it,
     # not snapping straight over each dip under the foot), kept over the ground
@@ -159,7 +165,9 @@ def plant_feet(rig: Rig, clip_frames: np.ndarray, roots: np.ndarray, quats: np.n
 
 
 REACH_SPARE = 0.5       # share of a leg's length past the clip's straightest it may reach
-LOWER_EASE = (9, 2.0)   # frames: the largest drop nearby, then a Gaussian over it
+LOWER_EASE = (9, 2.0)   # frames: the largest drop or rise nearby, then a Gaussian over it
+
+
 def _within_clip_range(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
                        scales: np.ndarray, targets: np.ndarray, planted: np.ndarray,
                        floor: np.ndarray) -> np.ndarray:
@@ -170,8 +178,7 @@ def _within_clip_range(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np
     either side of the swing lies."""
     s = scales[:, None, None]
     hips = roots[..., None, :] + rotate(quats[..., None, :], posed[..., rig.hips, :] * s[..., None])
-    span = np.linalg.norm(rig.pose[1][:, rig.feet] - rig.pose[1][:, rig.hips], axis=-1)
-    shortest, longest = span.min(axis=0) * s, span.max(axis=0) * s             # (k, 1, n)
+    shortest, longest = rig.spans.min(axis=0) * s, rig.spans.max(axis=0) * s   # (k, 1, n)
     v = targets - hips
     level = v[..., 0] ** 2 + v[..., 2] ** 2
     # the foot's depth below the hip that puts it at each end of the range
@@ -204,12 +211,11 @@ def _levelled(rig: Rig, posed: np.ndarray, roots: np.ndarray, quats: np.ndarray,
         joints = [hip, knee, foot] if knee >= 0 else [hip, foot]
         length[i] = sum(float(np.linalg.norm(posed[0, 0, b] - posed[0, 0, a]))
                         for a, b in zip(joints[:-1], joints[1:], strict=True))
-    span = np.linalg.norm(rig.pose[1][:, rig.feet] - rig.pose[1][:, rig.hips], axis=-1)
     # a leg reaches out at most halfway from the straightest the clip holds it to its
     # full length (so it seldom locks straight before a swing), and folds no deeper
-    longest = span.max(axis=0)
+    longest = rig.spans.max(axis=0)
     reach = np.minimum(REACH * length, longest + REACH_SPARE * (length - longest)) * s
-    shortest = span.min(axis=0) * s                                         # (k, 1, n)
+    shortest = rig.spans.min(axis=0) * s                                    # (k, 1, n)
     v = targets - hips
     level = v[..., 0] ** 2 + v[..., 2] ** 2
     depth = -v[..., 1]                           # how far each target lies below its hip
@@ -452,8 +458,8 @@ def _least_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _swing_blend(moves: np.ndarray, planted: np.ndarray) -> np.ndarray:
     """(k, f, n, 3) each foot's move from its rigid place: on a planted frame, moves
     (k, f, n, 3) there; in swing, from the last stance frame's move to the next's, eased by
-    a smoothstep (the nearer stance's where only one is in the shot, the frame's own
-    where none is)."""
+    a smoothstep (the nearer stance's where only one is in the shot; none for a foot with
+    no stance in the shot, which keeps its rigid place)."""
     k, f, n = planted.shape
     frame = np.arange(f)[None, :, None]
     last = np.maximum.accumulate(np.where(planted, frame, -1), axis=1)
@@ -466,15 +472,15 @@ def _swing_blend(moves: np.ndarray, planted: np.ndarray) -> np.ndarray:
     blend = np.where((last >= 0)[..., None], before, after)
     both = ((last >= 0) & (following < f))[..., None]
     blend = np.where(both, before + u[..., None] * (after - before), blend)
-    blend = np.where(((last < 0) & (following >= f))[..., None], moves, blend)
+    blend = np.where(((last < 0) & (following >= f))[..., None], 0.0, blend)
     return np.where(planted[..., None], moves, blend)
 
 
-def _stance_pins(xz: np.ndarray, planted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(pins (k, f, n, 2), weights (k, f, n)) for feet at xz (k, f, n, 2) planted (k, f, n):
-    each stance's pin is the mean of its feet's places over it; a frame off a stance takes
-    the nearer stance's pin, weighted (1 - frames away / PIN_RAMP)^2 (0 beyond it), so the
-    foot eases onto its spot and off it without a jump."""
+def _stance_pins(xz: np.ndarray, planted: np.ndarray) -> np.ndarray:
+    """(k, f, n, 2) for feet at xz (k, f, n, 2) planted (k, f, n): on each planted frame,
+    the mean of the foot's places over that stance, where it is pinned so it does not
+    slide (off a stance: the last stance's, or 0 before the first; _swing_blend reads the
+    planted frames only)."""
     k, f, n = planted.shape
     before = np.concatenate([np.zeros((k, 1, n), bool), planted[:, :-1]], axis=1)
     run = np.cumsum(planted & ~before, axis=1)                      # stance number per foot
@@ -483,15 +489,4 @@ def _stance_pins(xz: np.ndarray, planted: np.ndarray) -> tuple[np.ndarray, np.nd
     means = np.stack([np.bincount(key[planted], weights=xz[..., d][planted],
                                   minlength=k * n * (f + 1)) for d in range(2)], -1)
     means /= np.maximum(count, 1)[:, None]
-    frame = np.arange(f)[None, :, None]
-    last = np.maximum.accumulate(np.where(planted, frame, -1), axis=1)       # stance before
-    following = np.minimum.accumulate(np.where(planted, frame, f)[:, ::-1], axis=1)[:, ::-1]
-    since, until = frame - last, following - frame
-    use_last = (last >= 0) & ((following >= f) | (since <= until))
-    source = np.where(use_last, last, np.minimum(following, f - 1))
-    gap = np.where(use_last, since, until).astype(np.float64)
-    valid = np.where(use_last, last >= 0, following < f)
-    ks, ns = np.arange(k)[:, None, None], np.arange(n)[None, None]
-    pins = means[key[ks, source, ns]]
-    weight = np.where(valid, np.clip(1.0 - gap / PIN_RAMP, 0.0, 1.0) ** 2, 0.0)
-    return pins, weight
+    return means[key]

@@ -292,8 +292,9 @@ def run_cycle_frames(stage: Usd.Stage, clip: str = "run") -> list[float]:
     """The time codes of one cycle of the default prim's run (its `Anim`, whose bestiary
     customData holds cycleFrames), within the stage's range; of the walk's (`Walk`) for
     `clip` walk, and the whole range for any other clip."""
+    from bestiary.usd.creature import ANIM_PRIM
+
     start, end = shot_range(stage)
-    data = run_data(stage, "Walk" if clip == "walk" else "Anim") \
-        if clip in ("run", "walk") else {}
+    data = run_data(stage, ANIM_PRIM[clip]) if clip in ("run", "walk") else {}
     cycle = int(data.get("cycleFrames") or end - start + 1)
     return [start + k for k in range(max(1, min(cycle, int(end - start) + 1)))]

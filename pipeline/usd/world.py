@@ -10,6 +10,7 @@ from pxr import Gf, Kind, Sdf, Usd, UsdGeom, UsdLux, UsdSkel, UsdUtils, Vt
 
 from bestiary.fileio import atomic_path
 from bestiary.geometry.motion.clips import STANDING
+from bestiary.usd.creature import ANIM_PRIM
 from bestiary.usd.layers import new_stage, relative_asset, set_layer_metadata, set_stage_metadata
 
 
@@ -227,8 +228,7 @@ def _author_population(layer: Sdf.Layer, instances: list[dict], instanceable: bo
                 layer.SetTimeSample(path, time, value)
 
 
-# the clips' prims, as usd/creature.py names them
-CLIP_PRIM = {"run": "Anim", "walk": "Walk", "idle": "Idle", "graze": "Graze"}
+CLIP_PRIM = ANIM_PRIM     # a creature's clips' prims, as usd/creature.py names them
 
 
 def _phase_animation(layer: Sdf.Layer, species: str, payload: str, phase: int,

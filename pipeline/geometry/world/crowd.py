@@ -143,6 +143,15 @@ def body_sink(moves: np.ndarray, quats: np.ndarray, bones: np.ndarray, clip: dic
     return float((height(spheres[..., 0], spheres[..., 2]) - bottoms).max())
 
 
+def own_bones(clip: dict, rig, legs: dict, clip_frames: np.ndarray) -> np.ndarray:
+    """(f, s, 3) posed_bones of a creature playing its own clip: rig's (leg_ik.Rig) on
+    clip_frames (f,), with its legs' joints turned to legs["rotations"] (plant_feet's)."""
+    from bestiary.geometry.leg_ik import own_rotations, posed_joints
+
+    return posed_bones(clip, posed_joints(rig, own_rotations(rig, clip_frames, legs),
+                                          clip_frames))
+
+
 def posed_bones(clip: dict, joints: np.ndarray) -> np.ndarray:
     """(f, s, 3) a species' body sphere centres (clip: species_info's bone_parent,
     bone_joint, bone_share) for its skeleton posed as joints (f, J, 3)."""

@@ -273,8 +273,7 @@ def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: i
     instance of a species with a legged idle or graze a motion (translations, orientations,
     offset, speed 0, extents, legs, clip "idle" | "graze"); the others keep their fixed
     place."""
-    from bestiary.geometry.leg_ik import own_rotations, posed_joints
-    from bestiary.geometry.world.crowd import body_sink, posed_bones
+    from bestiary.geometry.world.crowd import body_sink, own_bones, posed_bones
 
     species = np.array([row["species"] for row in instances])
     if not len(instances):
@@ -328,8 +327,7 @@ def stand_still(instances: list[dict], field: Heightfield, info: dict, frames: i
         if clips[k] == "graze":
             grazer, rig = stands[f"{species[k]}:graze"], info[species[k]]["graze"]["rig"]
             clip_frames = (np.arange(frames) + phases[k]) % len(rig.rotations)
-            bones = posed_bones(grazer, posed_joints(rig, own_rotations(
-                rig, clip_frames, legs[k]), clip_frames))
+            bones = own_bones(grazer, rig, legs[k], clip_frames)
             if body_sink(placed[k], quats[k], bones, grazer, float(scales[k]),
                          field.height_at) > GRAZE_SINK and info[species[k]].get("idle"):
                 sunk.append(k)
@@ -392,8 +390,7 @@ def _leave_out_touching(instances: list[dict], gaits: dict, blocked: np.ndarray,
     each one's own run where it has one; only the blocked and the creatures whose
     footprints meet one's are posed): of a touching pair the blocked one goes, the later
     one if both are. gaits: crowd.with_walks of the species' info."""
-    from bestiary.geometry.leg_ik import own_rotations, posed_joints
-    from bestiary.geometry.world.crowd import footprint_pairs, posed_bones, touching
+    from bestiary.geometry.world.crowd import footprint_pairs, own_bones, touching
 
     def key(row: dict) -> str:     # a walker's figures are its walk's
         walking = row["motion"].get("clip") == "walk"
@@ -417,8 +414,7 @@ def _leave_out_touching(instances: list[dict], gaits: dict, blocked: np.ndarray,
             rig = clip[motion["clip"]]["rig"] if idle else clip["rig"]
             phase = int(-motion["offset"]) if idle else int(phases[k])
             frames = (np.arange(len(motion["translations"])) + phase) % len(rig.rotations)
-            run["bones"] = posed_bones(clip, posed_joints(
-                rig, own_rotations(rig, frames, motion["legs"]), frames))
+            run["bones"] = own_bones(clip, rig, motion["legs"], frames)
     out: set[int] = set()
     for i, j in sorted(touching(runs, gaits, among=blocked[chosen])):
         a, b = int(chosen[i]), int(chosen[j])

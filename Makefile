@@ -97,11 +97,18 @@ $(BLENDER_VENV)/.installed: constraints-blender.txt | $(UV)
 blender: $(BLENDER_VENV)/.installed ## Blender's bpy in .venv-blender, for the Blender import tests
 
 GALLERY := $(OUT)/gallery
-gallery: $(STAMP) ## build the examples and 12 random creatures, render docs/gallery/
+ALL_LOOKS := ["tiger","zebra","leopard","giraffe","hippo","fur","reptile","insect","reaction_diffusion"]
+gallery: $(STAMP) ## build the examples and 12 random creatures, and every look on the lizard and 2 more; render docs/gallery/
 	$(BIN)/bestiary random --count 12 --seed 21 --prefix random -o $(GALLERY)/genomes --force -q
 	$(BIN)/bestiary build configs/examples/*.toml $(GALLERY)/genomes/*.toml -o $(GALLERY) \
 	  --jobs $(JOBS) -q >/dev/null
-	$(BIN)/bestiary gallery $(GALLERY) -o $(GALLERY)/page --spp 32 --title "bestiary: the examples and 12 random body plans"
+	$(BIN)/bestiary random --count 2 --seed 43 --prefix coats -o $(GALLERY)/coat_genomes --force -q
+	cp configs/examples/lizard.toml $(GALLERY)/coat_genomes/lizard_coats.toml
+	sed -i '0,/^name = .*/s//name = "lizard_coats"/' $(GALLERY)/coat_genomes/lizard_coats.toml
+	$(BIN)/bestiary build $(GALLERY)/coat_genomes/*.toml -o $(GALLERY)/coats --jobs $(JOBS) -q \
+	  --set 'texture.looks=$(ALL_LOOKS)' >/dev/null
+	$(BIN)/bestiary gallery $(GALLERY) $(GALLERY)/coats -o $(GALLERY)/page --spp 32 --looks \
+	  --title "bestiary: the examples, 12 random body plans, and every look on the lizard and two more"
 	rm -rf docs/gallery && cp -rL $(GALLERY)/page docs/gallery
 
 docs: $(STAMP) ## rewrite the generated tables in docs/ (config keys, rule codes)

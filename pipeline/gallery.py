@@ -31,6 +31,7 @@ class Entry:
     picture: str
     figures: dict[str, str] = field(default_factory=dict)
     findings: tuple[str, ...] = ()
+    looks: tuple[tuple[str, str], ...] = ()   # (caption, picture): each look, above and side
 
 
 def find_usd(roots: list[Path]) -> tuple[list[Path], list[Path]]:
@@ -73,9 +74,10 @@ def find_usd(roots: list[Path]) -> tuple[list[Path], list[Path]]:
 
 
 def write_gallery(roots: list[Path], out: Path, *, spp: int = 8, world_size: int = 384,
-                  title: str = "bestiary gallery") -> Path:
+                  title: str = "bestiary gallery", looks: bool = False) -> Path:
     """Write the gallery of everything under `roots` to the folder `out` (published whole);
-    returns its index.html."""
+    returns its index.html. `looks`: each creature's card also shows every look from above
+    and from the side (render.look_pictures, rendered now at `spp`)."""
     from bestiary.progress import Steps
     from bestiary.publish import Publication
 
@@ -86,7 +88,7 @@ def write_gallery(roots: list[Path], out: Path, *, spp: int = 8, world_size: int
         img.mkdir(parents=True)
         entries = []
         for path in [*assets, *worlds]:
-            entries.append(_creature(path, img, spp) if path in assets else
+            entries.append(_creature(path, img, spp, looks) if path in assets else
                            _world(path, img, spp, world_size))
             steps.step(f"{entries[-1].kind} {entries[-1].name}")
         (publication.staging / "index.html").write_text(page(entries, title),
@@ -102,11 +104,12 @@ def _findings(path: Path) -> tuple[str, ...]:
                  for f in check_file(path))
 
 
-def _creature(path: Path, img: Path, spp: int) -> Entry:
-    """A creature's card: its published thumbnail (or one rendered now) and its figures."""
+def _creature(path: Path, img: Path, spp: int, with_looks: bool = False) -> Entry:
+    """A creature's card: its published thumbnail (or one rendered now) and its figures;
+    `with_looks`: every look from above and from the side too."""
     from pxr import Usd, UsdGeom, UsdSkel
 
-    from bestiary.render import render_thumbnail, thumbnail_path
+    from bestiary.render import look_pictures, render_thumbnail, thumbnail_path
 
     stage = Usd.Stage.Open(str(path))
     root = stage.GetDefaultPrim()
@@ -142,7 +145,9 @@ def _creature(path: Path, img: Path, spp: int) -> Entry:
                f"cycle" if data.get("speed") else "none",
         "size": f"{size / 1e6:.1f} MB",
     }
-    return Entry(name, "creature", path, f"img/{picture.name}", figures, _findings(path))
+    strip = tuple((p.caption.split(" ", 1)[-1].strip(), f"img/{p.path.name}")
+                  for p in look_pictures(path, img, spp=spp)) if with_looks else ()
+    return Entry(name, "creature", path, f"img/{picture.name}", figures, _findings(path), strip)
 
 
 def _world(path: Path, img: Path, spp: int, size: int) -> Entry:
@@ -178,11 +183,16 @@ def page(entries: list[Entry], title: str) -> str:
         found = "".join(f"<li>{html.escape(line)}</li>" for line in entry.findings)
         verdict = ('<p class="clean">0 findings</p>' if not entry.findings else
                    f'<p class="bad">{len(entry.findings)} findings</p><ul>{found}</ul>')
+        strip = "".join(f'<figure><img src="{html.escape(src)}" alt="{html.escape(caption)}" '
+                        f'width="128" height="128"><figcaption>{html.escape(caption)}'
+                        f'</figcaption></figure>' for caption, src in entry.looks)
+        strip = f'<div class="looks">{strip}</div>' if strip else ""
         cards.append(
-            f'<section class="card {entry.kind}" id="{html.escape(entry.name)}">'
+            f'<section class="card {entry.kind}{" wide" if strip else ""}" '
+            f'id="{html.escape(entry.name)}">'
             f'<h2>{html.escape(entry.name)} <small>{entry.kind}</small></h2>'
             f'<img src="{html.escape(entry.picture)}" alt="{html.escape(entry.name)}" '
-            f'width="256" height="256"><table>{rows}</table>{verdict}</section>')
+            f'width="256" height="256"><table>{rows}</table>{verdict}{strip}</section>')
     summary = ", ".join([_count(sum(e.kind == "creature" for e in entries), "creature"),
                          _count(sum(e.kind == "world" for e in entries), "world"),
                          _count(sum(len(e.findings) for e in entries), "validation finding")])
@@ -196,6 +206,10 @@ main {{ display: grid; grid-template-columns: repeat(auto-fill, minmax(280px, 1f
 .card h2 {{ font-size: 1.05em; margin: 0 0 0.5em; }} .card small {{ color: #888; }}
 .card img {{ width: 100%; height: auto; border-radius: 4px; background: #ddd; }}
 th {{ text-align: left; padding-right: 0.8em; font-weight: 600; }}
+.card.wide {{ grid-column: 1 / -1; }} .card.wide > img {{ width: 256px; }}
+.looks {{ display: flex; flex-wrap: wrap; gap: 0.4em; margin-top: 0.6em; }}
+.looks figure {{ margin: 0; width: 160px; }} .looks img {{ width: 160px; }}
+.looks figcaption {{ font-size: 0.8em; color: #555; }}
 .clean {{ color: #2a7d2a; }} .bad {{ color: #b02020; font-weight: 600; }}
 </style></head>
 <body><h1>{html.escape(title)}</h1>

@@ -25,7 +25,8 @@ from bestiary.progress import Steps, say
 log = logging.getLogger(__name__)
 
 # azimuth from the creature's front (+z) towards its left (+x), and elevation, in degrees
-VIEWS = {"three_quarter": (35.0, 16.0), "side": (90.0, 4.0)}
+VIEWS = {"three_quarter": (35.0, 16.0), "side": (90.0, 4.0), "above": (30.0, 62.0)}
+LOOK_VIEWS = ("three_quarter", "side")   # each look's views unless asked for others
 WORLD_VIEW = (35.0, 32.0)
 HEAD_VIEW = (50.0, 10.0)      # the head's close view: more from the side, nearly level
 
@@ -33,12 +34,14 @@ HEAD_VIEW = (50.0, 10.0)      # the head's close view: more from the side, nearl
 @dataclass(frozen=True)
 class RenderSettings:
     """size: pixels per side; spp: samples per pixel; frames: pictures across the run (or
-    the clip `animation`, an asset's `animation` variant: run, walk, idle or graze)."""
+    the clip `animation`, an asset's `animation` variant: run, walk, idle or graze);
+    views: each look's views (VIEWS' names)."""
 
     size: int = 512
     spp: int = 32
     frames: int = 6
     animation: str = "run"
+    views: tuple[str, ...] = LOOK_VIEWS
 
 
 @dataclass(frozen=True)
@@ -134,20 +137,15 @@ def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
     # one framing for every picture of the creature: its bound over the frames shown
     bound, ground = _bound({t: posed_surfaces(stage, t) for t in [cycle[0], *picks]})
     pictures = []
-    steps = Steps(len(looks) * len(VIEWS) + 1 + len(picks), "render")   # 1: the head
+    steps = Steps(len(looks) * len(settings.views) + 1 + len(picks), "render")   # 1: the head
 
     def shoot(surfaces, box, view, file, caption):
         _shoot(surfaces, box, *view, ground, file, settings)
         pictures.append(Picture(file, caption))
         steps.step(caption)
 
-    for look in looks:
-        if look:
-            select_variants(stage, {"look": look})
-        surfaces = posed_surfaces(stage, cycle[0])
-        for view, angles in VIEWS.items():
-            shoot(surfaces, bound, angles, out_dir / f"{name}_{look or 'default'}_{view}.png",
-                  f"{name} {look} {view.replace('_', ' ')}")
+    _each_look(stage, looks, settings.views, cycle[0], name, out_dir,
+               lambda surfaces, view, file, caption: shoot(surfaces, bound, view, file, caption))
     if looks[0]:
         select_variants(stage, {"look": looks[0]})
     surfaces = posed_surfaces(stage, cycle[0])
@@ -161,6 +159,51 @@ def _asset_pictures(stage, name: str, out_dir: Path, settings: RenderSettings
         shoot(posed_surfaces(stage, frame), bound, run_view,
               out_dir / f"{name}_{clip}_{k + 1}.png",
               f"{name} {clip} {k + 1}/{len(picks)} (frame {frame:g})")
+    return pictures
+
+
+def _each_look(stage, looks: list[str], views: tuple[str, ...], time: float, name: str,
+               out_dir: Path, shoot) -> None:
+    """shoot(surfaces, (azimuth, elevation), file, caption) for every look (variant
+    selected in turn; "" for an asset with none) from each of `views`, posed at `time`."""
+    from bestiary.usd.posed import posed_surfaces, select_variants
+
+    for look in looks:
+        if look:
+            select_variants(stage, {"look": look})
+        surfaces = posed_surfaces(stage, time)
+        for view in views:
+            shoot(surfaces, VIEWS[view], out_dir / f"{name}_{look or 'default'}_{view}.png",
+                  f"{name} {look} {view.replace('_', ' ')}")
+
+
+def look_pictures(path: Path, out_dir: Path, *, views: tuple[str, ...] = ("above", "side"),
+                  size: int = 256, spp: int = 16) -> list[Picture]:
+    """Every look of the asset at `path` from each of `views`, on the first frame of its run
+    (or its bind pose), all framed alike: `size`^2 PNGs in `out_dir` (the gallery's coat
+    strips: a coat is judged from above, where stripes meet along the back, and from the
+    side, where they reach the belly)."""
+    from pxr import Usd
+
+    from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names
+
+    stage = Usd.Stage.Open(str(path))
+    base = {"animation": "run"} if "run" in variant_names(stage, "animation") else {}
+    if variant_names(stage, "lod"):
+        base["lod"] = variant_names(stage, "lod")[0]
+    select_variants(stage, base)
+    first = run_cycle_frames(stage)[0]
+    bound, ground = _bound({first: posed_surfaces(stage, first)})
+    out_dir.mkdir(parents=True, exist_ok=True)
+    settings = RenderSettings(size=size, spp=spp, frames=0)
+    pictures = []
+
+    def shoot(surfaces, view, file, caption):
+        _shoot(surfaces, bound, *view, ground, file, settings)
+        pictures.append(Picture(file, caption))
+
+    _each_look(stage, variant_names(stage, "look") or [""], views, first,
+               stage.GetDefaultPrim().GetName(), out_dir, shoot)
     return pictures
 
 

@@ -65,6 +65,25 @@ def test_an_asset_renders_each_look_both_views_the_run_and_a_sheet(cli, lizard, 
     assert side[16:32, 8:40].std() > 0.03
 
 
+def test_render_views_pick_each_looks_views_and_an_unknown_view_is_exit_2(cli, lizard,
+                                                                         tmp_path):
+    """--views above shows each look from above (where a coat's stripes meet along the
+    back); a view it does not know is exit 2 with the views it does, nothing written."""
+    result = cli("render", lizard, "-o", tmp_path / "r", *SMALL, "--frames", "0",
+                 "--views", "above,side")
+    assert result.code == 0, result.err
+    names = [Path(line).name for line in result.out.splitlines()]
+    assert names == ["lizard_hippo_above.png", "lizard_hippo_side.png",
+                     "lizard_tiger_above.png", "lizard_tiger_side.png", "lizard_head.png",
+                     "lizard_sheet.png"]
+    r = tmp_path / "r"
+    assert mean_gap(r / names[0], r / names[1]) > 0.02
+    bad = cli("render", lizard, "-o", tmp_path / "bad", *SMALL, "--views", "above,top")
+    assert bad.code == 2
+    assert "top: not a view (views: three_quarter, side, above)" in bad.err
+    assert not (tmp_path / "bad").exists()
+
+
 def test_an_assets_graze_renders_across_the_clip_and_an_unknown_clip_is_exit_2(
         cli, lizard, tmp_path):
     result = cli("render", lizard, "-o", tmp_path / "graze", *SMALL, "--frames", "2",
@@ -189,15 +208,18 @@ def test_the_gallery_loads_in_a_real_headless_browser(cli, lizard, tmp_path):
     text = (broken / "lizard.usda").read_text().replace("    metersPerUnit = 1\n", "")
     (broken / "lizard.usda").write_text(text)
     result = cli("gallery", lizard, tmp_path / "broken", "-o", tmp_path / "gallery",
-                 "--spp", "2")
+                 "--spp", "2", "--looks")
     assert result.code == 0, result.err
     index = Path(result.out.strip())
     assert index == tmp_path / "gallery" / "index.html"
     dom = subprocess.run([chromium(), "--headless", "--no-sandbox", "--disable-gpu",
                           "--virtual-time-budget=5000", "--dump-dom", index.as_uri()],
                          capture_output=True, text=True, timeout=120, check=True).stdout
-    assert '<body data-images="2" data-loaded="2">' in dom
-    assert dom.count('class="card creature"') == 2
+    # each card's thumbnail and, with --looks, its two looks from above and from the side
+    assert '<body data-images="10" data-loaded="10">' in dom
+    assert dom.count('class="card creature wide"') == 2
+    assert [c for c in re.findall(r"<figcaption>([^<]*)</figcaption>", dom)][:4] == [
+        "hippo above", "hippo side", "tiger above", "tiger side"]
     assert "2 creatures, 0 worlds" in dom and "faces per LOD" in dom
     assert "0 findings" in dom                                  # the published lizard
     assert "STAGE.002" in dom and 'class="bad"' in dom          # the copy without units

@@ -29,6 +29,9 @@ def add_commands(sub) -> dict:
                         help="an asset's clip the frames are taken from: run, walk, idle or "
                              "graze, as its `animation` variant set names them (default: "
                              "run; one cycle of it, the whole clip for idle and graze)")
+    render.add_argument("--views", type=_views, default=None, metavar="VIEW,...",
+                        help="each look's views of an asset, from three_quarter, side and "
+                             "above (default: three_quarter,side)")
     gallery = sub.add_parser(
         "gallery", help="write a one-page HTML gallery of built assets and worlds",
         description="Write DIR/index.html and DIR/img/: a card per creature asset (its "
@@ -46,6 +49,9 @@ def add_commands(sub) -> dict:
     gallery.add_argument("--spp", type=_positive, default=8,
                          help="samples per pixel of pictures rendered now (default: 8)")
     gallery.add_argument("--title", default="bestiary gallery", help="the page's title")
+    gallery.add_argument("--looks", action="store_true",
+                         help="also show every look of each creature from above and from the "
+                              "side (rendered now, at --spp), under its card")
     return {"render": cmd_render, "gallery": cmd_gallery}
 
 
@@ -61,6 +67,19 @@ def _positive(text: str) -> int:
     return value
 
 
+def _views(text: str) -> tuple[str, ...]:
+    import argparse
+
+    from bestiary.render import VIEWS
+
+    views = tuple(v.strip() for v in text.split(",") if v.strip())
+    unknown = [v for v in views if v not in VIEWS]
+    if unknown or not views:
+        raise argparse.ArgumentTypeError(f"{', '.join(unknown) or repr(text)}: not a view "
+                                         f"(views: {', '.join(VIEWS)})")
+    return views
+
+
 def _count(text: str) -> int:
     return 0 if text.strip() == "0" else _positive(text)
 
@@ -68,15 +87,17 @@ def _count(text: str) -> int:
 def cmd_gallery(args) -> int:
     from bestiary.gallery import write_gallery
 
-    sys.stdout.write(f"{write_gallery(args.roots, args.out, spp=args.spp, title=args.title)}\n")
+    index = write_gallery(args.roots, args.out, spp=args.spp, title=args.title,
+                          looks=args.looks)
+    sys.stdout.write(f"{index}\n")
     return 0
 
 
 def cmd_render(args) -> int:
-    from bestiary.render import RenderSettings, render
+    from bestiary.render import LOOK_VIEWS, RenderSettings, render
 
-    pictures = render(args.usd, args.out, RenderSettings(size=args.size, spp=args.spp,
-                                                         frames=args.frames,
-                                                         animation=args.animation))
+    settings = RenderSettings(size=args.size, spp=args.spp, frames=args.frames,
+                              animation=args.animation, views=args.views or LOOK_VIEWS)
+    pictures = render(args.usd, args.out, settings)
     sys.stdout.write("".join(f"{p.path}\n" for p in pictures))
     return 0

@@ -89,3 +89,48 @@ def test_when_a_tiger_leg_stripe_narrows_under_a_texel_then_it_fades_not_breaks_
         peaks.append(tiger(pattern, frame, np.zeros((n, 2))).max())
     assert max(peaks) > 0.05, "the strokes vanished"
     assert max(peaks) - min(peaks) < 0.25 * max(peaks), f"peaks {np.round(peaks, 2)}"
+
+
+def _flat_grid(res: int, cell: int):
+    """A flat sheet of triangles over a res x res texel map, a texel 1 cm, faces `cell`
+    texels across: points (n, 3), triangles (t, 3), uvs (n, 2)."""
+    ticks = np.arange(0, res + 1, cell, dtype=np.float64)
+    gx, gy = np.meshgrid(ticks, ticks)
+    uv_px = np.stack([gx.ravel(), gy.ravel()], 1)
+    n = len(ticks)
+    quads = np.array([[r * n + c, r * n + c + 1, (r + 1) * n + c + 1, (r + 1) * n + c]
+                      for r in range(n - 1) for c in range(n - 1)])
+    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    points = np.concatenate([uv_px * 0.01, np.zeros((len(uv_px), 1))], 1)
+    return points, tris, uv_px / res
+
+
+def test_when_stripes_of_a_known_period_are_sized_then_the_feature_is_half_a_period():
+    """The feature size is a mark's or a gap's width (half a period), whatever share of the
+    coat the marks take: thin tiger strokes and even zebra bands of one period read alike
+    (the measure before, twice the luminance's spread over its gradient, read a 20 % duty
+    as 0.8 of a 50 % one). Stripes 8, 16 and 32 texels a period, at 29 degrees to the grid,
+    with one-texel soft edges."""
+    from bestiary.geometry.surface.body_frame import KINDS
+    from bestiary.geometry.surface.coat_measures import feature_sizes
+
+    res, cell, theta = 256, 8, 0.5
+    points, tris, uv = _flat_grid(res, cell)
+    col, row = np.meshgrid(np.arange(res) + 0.5, np.arange(res) + 0.5)
+    across = col * np.cos(theta) + (res - row) * np.sin(theta)
+    n = len(points)
+    kind = np.zeros((n, len(KINDS)))
+    kind[:, 0] = 1.0
+    frame = SimpleNamespace(around=np.full(n, 0.5), width=np.full(n, 0.1),
+                            along=np.full(n, 0.5), kind=kind, tangent=np.tile([1.0, 0, 0], (n, 1)))
+    frames = SimpleNamespace(blend=np.zeros(n), parent=frame, own=frame, chain=np.zeros(n, int))
+    for period in (8.0, 16.0, 32.0):
+        for duty in (0.2, 0.5):
+            phase = (across / period) % 1.0
+            edge = np.minimum(phase, 1.0 - phase) * period      # texels from a stripe's centre
+            mark = np.clip(duty * period / 2 + 0.5 - edge, 0.0, 1.0)
+            image = np.repeat((0.8 - 0.7 * mark)[:, :, None], 3, axis=2)
+            size = feature_sizes(points, tris, uv, tris, image, frames)
+            half_period = period / 2 * 0.01 / 0.1               # in widths
+            got = size["feature_over_width_median"]
+            assert abs(got / half_period - 1) < 0.15, (period, duty, got, half_period)

@@ -83,6 +83,7 @@ def _face_frames(frames, triangles):
     trunk = KINDS.index("trunk")
     limb = KINDS.index("limb")
     return {"blend": blend, "around": around, "width": width,
+            "along": mean(frames.own.along),
             "trunk": mean(frames.parent.kind[:, trunk]) * (1 - blend) +
             mean(frames.own.kind[:, trunk]) * blend,
             "limb": mean(frames.own.kind[:, limb]) * blend,
@@ -176,21 +177,39 @@ def stripe_orientation(points, triangles, uv_values, uv_index, image, frames) ->
     return out
 
 
+PATTERNED = -0.3     # feature sizes are read above this `around` (the belly is plain)
+TIP = 0.85          # and short of a chain's tip (along), where looks paint solid ends
+
+
 def feature_sizes(points, triangles, uv_values, uv_index, image, frames) -> dict:
-    """Per chain with at least 3 % of the skin's faces: its feature size (the luminance's
-    spread over its mean gradient, metres: a stripe's or spot's width, roughly) over its
-    mean local width; their spread (largest over smallest) and their median."""
+    """Per chain with at least 3 % of the skin's faces: its feature size over its mean
+    local width, their spread (largest over smallest) and their median.
+
+    The feature size is a mark's or a gap's mean width across (metres): the luminance's
+    range (5th to 95th percentile) over its mean gradient (area-weighted), so half a
+    period whatever share of the coat the marks take (a range of C crossed twice a period
+    P gives a mean gradient of 2C / P). Read on the patterned skin only: above the belly
+    (`around` > PATTERNED, where the countershading's plain colour lies) and short of the
+    chain's tip (a tiger's black tail tip, a zebra's muzzle: one patch, not a pattern)."""
     f = _face_frames(frames, triangles)
-    g = np.linalg.norm(gradients(points, triangles, uv_values, uv_index, image, 2.0), axis=1)
+    g = np.linalg.norm(gradients(points, triangles, uv_values, uv_index, image), axis=1)
     luma = sample(image, uv_values[uv_index].mean(axis=1)) @ LUMA
+    corners = points[triangles]
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
+                                         corners[:, 2] - corners[:, 0]), axis=1)
     ratios = []
     pure = (f["blend"] < 0.05) | (f["blend"] > 0.95)
+    patterned = pure & (f["around"] > PATTERNED) & (f["along"] < TIP)
     for chain in np.unique(f["chain"]):
-        where = pure & (f["chain"] == chain)
-        if where.sum() < 0.03 * len(triangles):
+        part = f["chain"] == chain
+        where = patterned & part
+        if (pure & part).sum() < 0.03 * len(triangles) or where.sum() < 20:
             continue
-        size = 2.0 * luma[where].std() / max(float(g[where].mean()), 1e-9)
-        ratios.append(size / float(f["width"][where].mean()))
+        low, high = np.percentile(luma[where], [5, 95])
+        slope = float((g[where] * area[where]).sum() / max(area[where].sum(), 1e-30))
+        if high - low < 0.02 or slope <= 0:        # plain: no features to size
+            continue
+        ratios.append((high - low) / slope / float(f["width"][where].mean()))
     if not ratios:
         return {"feature_over_width_median": None, "feature_over_width_spread": None}
     return {"feature_over_width_median": round(float(np.median(ratios)), 3),

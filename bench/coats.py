@@ -96,8 +96,18 @@ def summary(look: str, found: list[dict]) -> dict:
     seams = values("seam_ratio")
     out["seam_ratio_median"] = round(float(np.median(seams)), 3)
     out["seam_ratio_p90"] = round(float(np.percentile(seams, 90)), 3)
+    # pooled over the plans: a plan whose coat has almost no jumps either side (a hippo's
+    # 0.0004) gives a ratio of noise, or of nothing over nothing
     pooled = values("seam_jump_share").mean() / max(values("interior_jump_share").mean(), 1e-9)
     out["seam_ratio_pooled"] = round(float(pooled), 3)
+    counted = values("interior_jump_share") >= 0.005
+    out["plans_with_jumps"] = int(counted.sum())
+    if counted.any():
+        out["seam_ratio_p90_with_jumps"] = round(float(np.percentile(seams[counted], 90)), 3)
+        out["seam_ratio_max_with_jumps"] = round(float(seams[counted].max()), 3)
+    disagree = values("seam_disagree_share")
+    out["seam_disagree_median"] = round(float(np.median(disagree)), 4)
+    out["seam_disagree_p90"] = round(float(np.percentile(disagree, 90)), 4)
     shade = values("belly_over_back")
     out["belly_over_back_min"] = round(float(shade.min()), 3) if len(shade) else None
     out["belly_over_back_median"] = round(float(np.median(shade)), 3) if len(shade) else None

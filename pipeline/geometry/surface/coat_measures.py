@@ -32,7 +32,8 @@ def seam_ratio(triangles: np.ndarray, uv_values: np.ndarray, uv_index: np.ndarra
     """The share of edges whose two sides differ by more than JUMP, on seam edges (the two
     faces reach the edge through different uvs) over interior ones. Each side is read at
     the edge's midpoint nudged half a texel into its own face, so both kinds of edge
-    compare two lookups a texel apart."""
+    compare two lookups a texel apart. `seam_disagree_share`: the share of seam edges whose
+    two charts, each read at the edge's midpoint itself, differ by more than JUMP."""
     res = image.shape[0]
     t = len(triangles)
     a = triangles[:, [0, 1, 2]].ravel()
@@ -52,18 +53,23 @@ def seam_ratio(triangles: np.ndarray, uv_values: np.ndarray, uv_index: np.ndarra
              np.all(np.isclose(uv_values[ub[i]], uv_values[same_b]), axis=1))
     centre = uv_values[uv_index].mean(axis=1)
 
-    def side(half, ua_, ub_):
+    def side(half, ua_, ub_, texels=0.5):
         mid = 0.5 * (uv_values[ua_] + uv_values[ub_])
         towards = centre[face[half]] - mid
         towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
-        return sample(image, mid + towards * 0.5 / res)
+        return sample(image, mid + towards * texels / res)
 
     jump = np.abs(side(i, ua[i], ub[i]) - side(j, same_a, same_b)).max(axis=1) > JUMP
     seam_share = float(jump[seam].mean()) if seam.any() else 0.0
     inner_share = float(jump[~seam].mean()) if (~seam).any() else 0.0
+    # what a renderer shows: the two charts read on the seam itself (an interior edge's
+    # two faces read the same texels there, so only seams can disagree)
+    on_edge = np.abs(side(i[seam], ua[i][seam], ub[i][seam], 0.0) -
+                     side(j[seam], same_a[seam], same_b[seam], 0.0)).max(axis=1) > JUMP
     return {"seam_edges": int(seam.sum()), "seam_jump_share": round(seam_share, 4),
             "interior_jump_share": round(inner_share, 4),
-            "seam_ratio": round(seam_share / max(inner_share, 1e-9), 3)}
+            "seam_ratio": round(seam_share / max(inner_share, 1e-9), 3),
+            "seam_disagree_share": round(float(on_edge.mean()) if seam.any() else 0.0, 4)}
 
 
 def _linear(srgb):

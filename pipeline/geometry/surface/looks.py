@@ -21,6 +21,15 @@ def smooth(a: float, b: float, x: np.ndarray) -> np.ndarray:
     return t * t * (3 - 2 * t)
 
 
+def edge(a: float | np.ndarray, b: float | np.ndarray, x: np.ndarray, soft) -> np.ndarray:
+    """smooth(a, b, x) widened about its middle to a half-width of at least `soft` (the
+    pattern's texel in x's units, Pattern.texel_in): marks whose edges would be sharper than
+    two texels of the map keep two."""
+    middle = 0.5 * (a + b)
+    half = np.maximum(0.5 * np.abs(np.asarray(b) - a), soft) * np.sign(np.asarray(b) - a)
+    return smooth(middle - half, middle + half, x)
+
+
 @dataclass
 class Marks:
     value: np.ndarray
@@ -58,23 +67,59 @@ def stripe_noises(pattern, points: np.ndarray, frequency: float) -> np.ndarray:
                      pattern.grain.value(p * 2.0) - 0.5], axis=1)
 
 
+STROKE_JITTER = 0.24   # a tiger stroke's place off the even spacing, in periods (+-half)
+STROKE_TILT = 0.30     # how far a stroke leans along the body from back to belly (periods)
+STROKE_WAVE = 0.07     # and how far it wavers on the way down (periods)
+
+
+def _strokes(x: np.ndarray, around: np.ndarray, pattern, fork: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(distance to the nearest stroke's centre line in periods (n,), its random draw and a
+    second one, each (n,) in [0, 1]) for strokes that are not a barcode: each sits off the
+    even spacing by its own jitter, leans its own way down the flank (`around` from 1 on
+    the back) and wavers as it goes, so neighbours close up, pair and part as a real
+    tiger's do. Where `fork` (n,) > 0 a stroke splits into two prongs that far apart."""
+    base = np.floor(x + 0.5).astype(np.int64)
+    lattice = pattern.noise.lattice
+    best = np.full(len(x), np.inf)
+    draw = np.zeros(len(x))
+    other = np.zeros(len(x))
+    for step in (-1, 0, 1):
+        index = base + step
+        d1 = lattice[(index * 7 + 3) % 768]
+        d2 = lattice[(index * 13 + 5) % 768]
+        lean = lattice[(index * 5 + 2) % 768] - 0.5
+        wave = lattice[(index * 3 + 4) % 768]
+        jitter = lattice[(index * 17 + 9) % 768] - 0.5
+        centre = (index + STROKE_JITTER * jitter + STROKE_TILT * lean * (1.0 - around)
+                  + STROKE_WAVE * np.sin(2 * np.pi * (1.4 * around + wave)))
+        offset = x - centre
+        prong = np.where(d1 > 0.45, fork, 0.0)
+        distance = np.minimum(np.abs(offset - prong), np.abs(offset + prong))
+        closer = distance < best
+        best = np.where(closer, distance, best)
+        draw = np.where(closer, d1, draw)
+        other = np.where(closer, d2, other)
+    return best, draw, other
+
+
 def tiger(pattern, frame, noises) -> np.ndarray:
-    """Tapering, forking strokes: broad over the back, each narrowing to a point down the
-    flank (where it may fork), none on the belly; partial bands on the outer legs, rings
-    that close towards the tail's tip, which is black."""
+    """Tapering, forking strokes, unevenly spaced, leaning and wavering (_strokes): broad
+    over the back, each narrowing to a point down the flank (where it may fork), none on
+    the belly; partial bands on the outer legs, rings that close towards the tail's tip,
+    which is black."""
     f = pattern.per_width(_per_kind(frame, TIGER_STRIPES), frame.width)
     x = f * frame.phase + 0.6 * noises[:, 0]
     around = frame.around + 0.3 * noises[:, 1]
     fork = 0.14 * smooth(0.15, -0.35, around)
-    distance, draw = _stripe_distance(x, pattern, fork)
+    distance, draw, second = _strokes(x, around, pattern, fork)
     # each stroke reaches its own way down the flank, then tapers to a point
     reach = -0.35 - 0.35 * draw
     taper = smooth(reach, 0.75, around) ** 0.8
     limb = frame.is_kind("limb")
     tail = frame.is_kind("tail")
     head = frame.is_kind("head")
-    half = (0.16 + 0.12 * pattern.noise.lattice[(np.floor(x + 0.5).astype(np.int64) * 13 + 5)
-                                                % 768]) * taper
+    half = (0.16 + 0.13 * second) * taper
     half = np.where(limb > 0.5, 0.16 * smooth(-0.6, 0.2, around) *
                     smooth(0.9, 0.7, frame.along), half)
     ring = smooth(0.35, 0.7, frame.along) * tail
@@ -133,18 +178,25 @@ def leopard(pattern, s, width, extremity) -> np.ndarray:
     """Dense rosettes (rings broken into three to five spots round a centre a little darker
     than the coat) on the trunk and neck, solid spots on the legs, head and lower flanks."""
     f1, _, _ = pattern.cells(s.points, 0.42 * width, 0)
+    cell = pattern.cell_size(0.42 * width)
+    soft = pattern.texel_in(cell)
     p = s.points / pattern.body_width
     f1 = f1 + 0.15 * (pattern.noise.fbm(p * 6.0, 2) - 0.5)
-    ring = smooth(0.20, 0.27, f1) * (1 - smooth(0.38, 0.46, f1))
-    broken = smooth(0.38, 0.52, pattern.noise.value(p * 30.0 + 31.0))
-    centre = 0.22 * (1 - smooth(0.18, 0.24, f1))
+    ring = edge(0.20, 0.27, f1, soft) * (1 - edge(0.38, 0.46, f1, soft))
+    # the ring broken into three to five spots: gaps a quarter of a cell apart (value noise
+    # changes up to twice a unit, hence the half-unit texel)
+    gaps = pattern.scaled_fbm(pattern.grain, s.points, 0.25 * cell / pattern.size, 1)
+    broken = edge(0.38, 0.52, gaps, pattern.texel_in(0.125 * cell))
+    centre = 0.22 * (1 - edge(0.18, 0.24, f1, soft))
     rosettes = np.clip(ring * broken + centre, 0, 1)
     solid = np.clip(extremity + smooth(-0.25, -0.6, s.around), 0, 1)
     if not solid.any():
         return rosettes
-    g1, _, _ = pattern.cells(s.points, 0.24 * width, 1)
+    # small, dense spots (a real leopard's legs and face are thick with them; at the
+    # rosettes' cell and F1 under 0.3 they took 0.14 of the skin, sparse beside them)
+    g1, _, _ = pattern.cells(s.points, 0.2 * width, 1)
     g1 = g1 + 0.12 * (pattern.noise.fbm(p * 9.0, 2) - 0.5)
-    spots = 1 - smooth(0.27, 0.35, g1)
+    spots = 1 - edge(0.33, 0.41, g1, pattern.texel_in(pattern.cell_size(0.2 * width)))
     blend = smooth(0.3, 0.7, solid)
     return rosettes * (1 - blend) + spots * blend
 
@@ -153,8 +205,10 @@ def giraffe(pattern, s, width) -> np.ndarray:
     """Polygonal patches in a pale network (Worley F2 - F1), smaller where the body is
     narrower (legs, head, neck)."""
     f1, f2, _ = pattern.cells(s.points, 0.75 * width, 0)
-    edge = f2 - f1 + 0.08 * (pattern.noise.fbm(s.points / pattern.body_width * 4.0, 2) - 0.5)
-    return smooth(0.05, 0.11, edge)          # 1 in the patches, 0 on the pale web
+    web = f2 - f1 + 0.08 * (pattern.noise.fbm(s.points / pattern.body_width * 4.0, 2) - 0.5)
+    # 1 in the patches, 0 on the pale web (F2 - F1 changes up to twice as fast as a
+    # distance, both moving opposite ways: its edge spans a texel and a half at the least)
+    return edge(0.05, 0.11, web, pattern.texel_in(pattern.cell_size(0.75 * width)))
 
 
 def fur(pattern, s) -> tuple[np.ndarray, np.ndarray]:
@@ -169,11 +223,12 @@ def fur(pattern, s) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hippo(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
-    """(mottles (n,), creases (n,)): soft darker blotches over the hide, and parallel
-    creases where limbs and necks bend."""
+    """(mottles (n,), creases (n,)): soft darker blotches over the hide, sized to the part
+    they lie on (a leg's smaller than the trunk's), and parallel creases where limbs and
+    necks bend."""
     p = s.points / pattern.body_width
-    mottle = 0.3 * pattern.noise.fbm(p * 3.0, 2) + \
-        0.7 * smooth(0.45, 0.62, pattern.noise.fbm(p * 1.2, 3))
+    mottle = 0.3 * pattern.scaled_fbm(pattern.noise, s.points, width / 3.0, 2) + \
+        0.7 * smooth(0.45, 0.62, pattern.scaled_fbm(pattern.noise, s.points, width / 1.2, 3))
     joint = (1 - s.blend) * s.parent.joint + s.blend * s.own.joint
     bends = 1 - s.own.is_kind("trunk", "head") * (1 - s.blend)
     lines = 0.5 + 0.5 * np.cos(2 * np.pi * joint / 0.11 +

@@ -51,6 +51,7 @@ class SurfaceSample:
 
 
 MIN_TEXELS = 6.0      # the smallest stripe period or cell a look draws, in map texels
+EDGE_TEXELS = 0.75    # the least half-width of a mark's edge, in map texels (Pattern.texel_in)
 
 
 class Pattern:
@@ -79,13 +80,28 @@ class Pattern:
         self.grain = Noise(rng)
         self.jitter = rng.random((768, 3)).astype(np.float32)
 
+    def texel_in(self, unit: np.ndarray) -> np.ndarray | float:
+        """The map's texel in units of `unit` (n,) metres (a stripe period, a cell): the
+        least half-width of a mark's edge, so the edge spans two texels and the charts either
+        side of a UV seam, whose texel grids fall differently on the skin, draw it alike
+        (a sharper edge read back bilinearly from two grids differs by up to its whole
+        contrast). 0 when the texel is unknown."""
+        if self.texel <= 0:
+            return 0.0
+        return EDGE_TEXELS * self.texel / np.maximum(unit, 1e-12)
+
+    def cell_size(self, size: np.ndarray) -> np.ndarray:
+        """(n,) the cell (metres) cells() draws for `size` (n,) metres, before its rounding
+        to powers of two."""
+        return np.maximum(size * self.size, max(MIN_TEXELS * self.texel, 1e-6))
+
     def cells(self, points: np.ndarray, size: np.ndarray, layer: int
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Worley noise whose cell follows `size` (n,) metres: (F1, F2 in cells, the nearest
         feature's random draw in [0, 1]), each (n,). Cells come in powers of two, so a
         feature is never more than 1.4x from the size asked; between two powers the two
         lattices blend over a narrow band. `layer` picks an independent set of features."""
-        level = np.log2(np.maximum(size * self.size, max(MIN_TEXELS * self.texel, 1e-6)))
+        level = np.log2(self.cell_size(size))
         low = np.floor(level)
         up = smooth(0.4, 0.6, level - low)
         f1, f2, draw = (np.zeros(len(points)) for _ in range(3))
@@ -97,6 +113,25 @@ class Pattern:
             for out, value in zip((f1, f2, draw), g, strict=True):
                 out[rows] += weight[rows] * value
         return f1, f2, draw
+
+    def scaled_fbm(self, noise: Noise, points: np.ndarray, size: np.ndarray, octaves: int
+                   ) -> np.ndarray:
+        """(n,) fBm of `noise` in [0, 1] whose feature follows `size` (n,) metres (a noise
+        unit), as cells' does: in powers of two, the two levels either side blended over a
+        narrow band, each level its own offset into the noise (no feature shrinks under
+        MIN_TEXELS texels)."""
+        level = np.log2(self.cell_size(size))
+        low = np.floor(level)
+        up = smooth(0.4, 0.6, level - low)
+        out = np.zeros(len(points))
+        for step, weight in ((0.0, 1 - up), (1.0, up)):
+            rows = np.flatnonzero(weight > 0)
+            if not len(rows):
+                continue
+            at = low[rows] + step
+            p = points[rows] / (2.0 ** at)[:, None] + (13.7 * at)[:, None]
+            out[rows] += weight[rows] * noise.fbm(p, octaves)
+        return out
 
     def _worley(self, points: np.ndarray, cell: np.ndarray, salt: np.ndarray):
         """F1, F2 (in cells) and the nearest feature's draw at points (k, 3), one jittered

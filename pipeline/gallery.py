@@ -20,6 +20,8 @@ from bestiary.errors import InputError
 
 log = logging.getLogger(__name__)
 
+LOOK_SIZE = 160     # pixels a side of each look's picture under a card (--looks), as shown
+
 
 @dataclass(frozen=True)
 class Entry:
@@ -145,8 +147,8 @@ def _creature(path: Path, img: Path, spp: int, with_looks: bool = False) -> Entr
                f"cycle" if data.get("speed") else "none",
         "size": f"{size / 1e6:.1f} MB",
     }
-    strip = tuple((p.caption.split(" ", 1)[-1].strip(), f"img/{p.path.name}")
-                  for p in look_pictures(path, img, spp=spp)) if with_looks else ()
+    shots = look_pictures(path, img, size=LOOK_SIZE, spp=spp) if with_looks else []
+    strip = tuple((p.caption.split(" ", 1)[-1].strip(), f"img/{p.path.name}") for p in shots)
     return Entry(name, "creature", path, f"img/{picture.name}", figures, _findings(path), strip)
 
 
@@ -184,8 +186,9 @@ def page(entries: list[Entry], title: str) -> str:
         verdict = ('<p class="clean">0 findings</p>' if not entry.findings else
                    f'<p class="bad">{len(entry.findings)} findings</p><ul>{found}</ul>')
         strip = "".join(f'<figure><img src="{html.escape(src)}" alt="{html.escape(caption)}" '
-                        f'width="128" height="128"><figcaption>{html.escape(caption)}'
-                        f'</figcaption></figure>' for caption, src in entry.looks)
+                        f'width="{LOOK_SIZE}" height="{LOOK_SIZE}">'
+                        f'<figcaption>{html.escape(caption)}</figcaption></figure>'
+                        for caption, src in entry.looks)
         strip = f'<div class="looks">{strip}</div>' if strip else ""
         cards.append(
             f'<section class="card {entry.kind}{" wide" if strip else ""}" '

@@ -89,7 +89,7 @@ def test_the_mesh_keeps_its_points_and_topology(built):
 
 
 
-@pytest.mark.parametrize("look", ["tiger", "giraffe", "reaction_diffusion"])
+@pytest.mark.parametrize("look", ["tiger", "zebra", "giraffe", "reaction_diffusion"])
 def test_seams_match_across_charts(built, look):
     _, folder, _ = built
     _, mesh = body(folder)
@@ -111,24 +111,21 @@ def test_seams_match_across_charts(built, look):
         p1 = {tris[t1][k]: values[st_index[t1][k]] for k in range(3)}
         if np.allclose(p0[a], p1[a]) and np.allclose(p0[b], p1[b]):
             continue
-        # the edge's midpoint, nudged a texel into each side's own triangle so the lookup
-        # reads that chart and not its gutter
-        for point, tri_uv, out in ((p0, values[st_index[t0]], uv_a),
-                                   (p1, values[st_index[t1]], uv_b)):
-            mid = 0.5 * (point[a] + point[b])
-            towards = tri_uv.mean(axis=0) - mid
-            out.append(mid + towards / max(np.linalg.norm(towards), 1e-12) * 0.5 / RES)
+        # the edge's midpoint in each side's chart: the one surface point, read as a
+        # renderer reads it there (bilinearly, the chart's own texels and its baked gutter)
+        for point, out in ((p0, uv_a), (p1, uv_b)):
+            out.append(0.5 * (point[a] + point[b]))
     assert len(uv_a) > 20
     image = read_image(folder / "textures" / f"lizard_{look}_basecolor.png")
     difference = np.abs(sample(image, np.array(uv_a)) - sample(image, np.array(uv_b)))
-    # the same surface point seen from both charts: nearly the same colour. A texel-sized
-    # step can cross a stripe's edge, so a few samples differ more; a real seam (charts
-    # painted from different places) differs everywhere. The two samples lie a texel
-    # apart across the seam, so with the animals' contrast (black on orange or white) the
-    # share within 0.1 is 0.76-0.93 (0.81-0.93 with the seed's muted colours).
+    # the same surface point seen from both charts: nearly the same colour. Where a mark's
+    # edge crosses the seam the two charts' texel grids reconstruct it a little apart, so
+    # a few samples differ more; a real seam (charts painted from different places)
+    # differs everywhere. (Read half a texel into each chart, as this test did, a pair
+    # crossed a texel of every soft edge: it counted the edges' own slope as a seam.)
     worst = difference.max(axis=1)
-    assert np.median(worst) < 0.03, np.median(worst)
-    assert np.mean(worst < 0.1) > 0.7, np.mean(worst < 0.1)
+    assert np.median(worst) < 0.02, np.median(worst)
+    assert np.mean(worst < 0.1) > 0.87, np.mean(worst < 0.1)
     # and the check can fail: pairing each seam point with another seam's differs far more
     other = np.roll(np.array(uv_b), len(uv_b) // 2, axis=0)
     unrelated = np.abs(sample(image, np.array(uv_a)) - sample(image, other)).max(axis=1)
@@ -404,11 +401,8 @@ def test_a_sweep_cages_seams_match_on_its_limit_surface(cage_built, look):
         if len(sides) != 2:
             continue
         halves = []
-        for face, a, b in sides:
-            corner_uv = values[st_index[starts[face]:starts[face] + counts[face]]]
-            mid = 0.5 * (values[st_index[a]] + values[st_index[b]])
-            towards = corner_uv.mean(axis=0) - mid
-            halves.append(mid + towards / max(np.linalg.norm(towards), 1e-12) * 0.5 / RES)
+        for _, a, b in sides:          # the edge's midpoint in each side's chart
+            halves.append(0.5 * (values[st_index[a]] + values[st_index[b]]))
         (_, a0, b0), (_, a1, b1) = sides
         if np.allclose(values[st_index[a0]], values[st_index[b1]]) and \
                 np.allclose(values[st_index[b0]], values[st_index[a1]]):
@@ -418,8 +412,8 @@ def test_a_sweep_cages_seams_match_on_its_limit_surface(cage_built, look):
     assert len(uv_a) > 20
     image = read_image(cage_built / "textures" / f"lizard_{look}_basecolor.png")
     worst = np.abs(sample(image, np.array(uv_a)) - sample(image, np.array(uv_b))).max(axis=1)
-    assert np.median(worst) < 0.03, np.median(worst)
-    assert np.mean(worst < 0.1) > 0.7, np.mean(worst < 0.1)     # as for LOD 0's seams
+    assert np.median(worst) < 0.02, np.median(worst)
+    assert np.mean(worst < 0.1) > 0.87, np.mean(worst < 0.1)    # as for LOD 0's seams
     other = np.roll(np.array(uv_b), len(uv_b) // 2, axis=0)
     unrelated = np.abs(sample(image, np.array(uv_a)) - sample(image, other)).max(axis=1)
     assert np.mean(unrelated) > 2.0 * np.mean(worst)
@@ -494,7 +488,10 @@ def _hsv_shares(folder, look):
 # What each look must show (docs/surface.md): issue 21 found a mustard hippo and tiger, and
 # every look in the seed's colours
 RECOGNISABLE = {
-    "tiger": lambda c: c["orange"] > 0.25 and c["dark"] > 0.1 and c["pale"] > 0.1,
+    # (at RES, 256, every stroke is at the map's floor, and its edges' texel and a half of
+    # softening, which keeps UV seams from showing, turns a texel of each into mid-tones:
+    # 0.09 of the texels are black, against 0.11 with edges a third of a texel wide)
+    "tiger": lambda c: c["orange"] > 0.25 and c["dark"] > 0.075 and c["pale"] > 0.1,
     "zebra": lambda c: c["dark"] > 0.3 and c["pale"] > 0.3 and c["orange"] + c["golden"] == 0,
     "leopard": lambda c: c["golden"] > 0.35 and c["dark"] > 0.02 and c["orange"] < 0.1,
     "giraffe": lambda c: c["chestnut"] > 0.3 and c["pale"] > 0.25,

@@ -39,8 +39,8 @@ class Marks:
 
 
 # stripes per local width along each kind of chain: trunk, neck, head, tail, limb
-TIGER_STRIPES = (3.2, 2.6, 3.0, 2.2, 2.6)
-ZEBRA_BANDS = (1.9, 2.2, 3.2, 2.4, 2.8)
+TIGER_STRIPES = (3.2, 2.6, 3.0, 2.2, 2.2)
+ZEBRA_BANDS = (1.9, 2.2, 3.2, 2.4, 2.3)
 
 
 def _per_kind(frame, values) -> np.ndarray:
@@ -59,26 +59,31 @@ def _stripe_distance(x: np.ndarray, pattern, fork: np.ndarray) -> tuple[np.ndarr
 
 
 def stripe_noises(pattern, points: np.ndarray, frequency: float) -> np.ndarray:
-    """(n, 2) the noises a framed look reads at its samples, drawn once however many frames
-    a sample is evaluated in: a warp of the stripes' phase (fBm about `frequency` per body
-    width) and a jitter of the angle round the body."""
+    """(n, 3) what a framed look reads at its samples besides the frame, drawn once however
+    many frames a sample is evaluated in: a warp of the stripes' phase (fBm about
+    `frequency` per body width), a jitter of the angle round the body, and the body's side
+    (+1 left, -1 right of the midline plane x = 0, where the creature faces +z)."""
     p = points / pattern.body_width
     return np.stack([pattern.noise.fbm(p * frequency, 2) - 0.5,
-                     pattern.grain.value(p * 2.0) - 0.5], axis=1)
+                     pattern.grain.value(p * 2.0) - 0.5,
+                     np.where(points[:, 0] < 0.0, -1.0, 1.0)], axis=1)
 
 
-STROKE_JITTER = 0.24   # a tiger stroke's place off the even spacing, in periods (+-half)
-STROKE_TILT = 0.30     # how far a stroke leans along the body from back to belly (periods)
+STROKE_JITTER = 0.32   # a tiger stroke's place off the even spacing, in periods (+-half)
+STROKE_TILT = 0.45     # how far a stroke leans along the body from back to belly (periods)
 STROKE_WAVE = 0.07     # and how far it wavers on the way down (periods)
+STROKE_SPINE = 0.3     # how far its left and right halves end apart over the spine (periods)
 
 
-def _strokes(x: np.ndarray, around: np.ndarray, pattern, fork: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _strokes(x: np.ndarray, around: np.ndarray, pattern, fork: np.ndarray,
+             side: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(distance to the nearest stroke's centre line in periods (n,), its random draw and a
     second one, each (n,) in [0, 1]) for strokes that are not a barcode: each sits off the
     even spacing by its own jitter, leans its own way down the flank (`around` from 1 on
     the back) and wavers as it goes, so neighbours close up, pair and part as a real
-    tiger's do. Where `fork` (n,) > 0 a stroke splits into two prongs that far apart."""
+    tiger's do; over the spine the left and right halves of a stroke (`side` (n,) +-1) end
+    apart (STROKE_SPINE), so they zigzag there rather than close into a hoop. Where `fork`
+    (n,) > 0 a stroke splits into two prongs that far apart."""
     base = np.floor(x + 0.5).astype(np.int64)
     lattice = pattern.noise.lattice
     best = np.full(len(x), np.inf)
@@ -91,8 +96,10 @@ def _strokes(x: np.ndarray, around: np.ndarray, pattern, fork: np.ndarray
         lean = lattice[(index * 5 + 2) % 768] - 0.5
         wave = lattice[(index * 3 + 4) % 768]
         jitter = lattice[(index * 17 + 9) % 768] - 0.5
+        halves = lattice[(index * 19 + np.where(side < 0, 1, 0)) % 768] - 0.5
         centre = (index + STROKE_JITTER * jitter + STROKE_TILT * lean * (1.0 - around)
-                  + STROKE_WAVE * np.sin(2 * np.pi * (1.4 * around + wave)))
+                  + STROKE_WAVE * np.sin(2 * np.pi * (1.4 * around + wave))
+                  + STROKE_SPINE * halves * smooth(0.55, 0.95, around))
         offset = x - centre
         prong = np.where(d1 > 0.45, fork, 0.0)
         distance = np.minimum(np.abs(offset - prong), np.abs(offset + prong))
@@ -112,14 +119,16 @@ def tiger(pattern, frame, noises) -> np.ndarray:
     x = f * frame.phase + 0.6 * noises[:, 0]
     around = frame.around + 0.3 * noises[:, 1]
     fork = 0.14 * smooth(0.15, -0.35, around)
-    distance, draw, second = _strokes(x, around, pattern, fork)
+    side = noises[:, 2] if noises.shape[1] > 2 else 1.0
+    distance, draw, second = _strokes(x, around, pattern, fork, side)
     # each stroke reaches its own way down the flank, then tapers to a point
-    reach = -0.35 - 0.35 * draw
+    reach = -0.25 - 0.55 * draw
     taper = smooth(reach, 0.75, around) ** 0.8
     limb = frame.is_kind("limb")
     tail = frame.is_kind("tail")
     head = frame.is_kind("head")
-    half = (0.16 + 0.13 * second) * taper
+    # and narrows over the spine too, where the two halves meet (both ends taper)
+    half = (0.18 + 0.14 * second) * taper * (1.0 - 0.45 * smooth(0.82, 0.99, around))
     half = np.where(limb > 0.5, 0.16 * smooth(-0.6, 0.2, around) *
                     smooth(0.9, 0.7, frame.along), half)
     ring = smooth(0.35, 0.7, frame.along) * tail
@@ -134,7 +143,12 @@ def tiger(pattern, frame, noises) -> np.ndarray:
     # and fades instead
     thinnest = _thinnest_half(pattern, f, frame.width)
     drawn = np.maximum(half, thinnest)
-    value = smooth(drawn + 0.03, drawn - 0.03, distance) * np.clip(half / thinnest, 0, 1)
+    # edges a texel and a half wide at the least (Pattern.texel_in), grown outwards by half
+    # their softening so a thin stroke keeps its black core
+    soft = pattern.texel_in(frame.width / f)
+    grow = 0.5 * np.maximum(soft - 0.03, 0.0)
+    value = edge(drawn + 0.03 + grow, drawn - 0.03 + grow, distance, soft) * \
+        np.clip(half / thinnest, 0, 1)
     return np.maximum(value, tail * smooth(0.9, 0.96, frame.along))
 
 
@@ -160,7 +174,9 @@ def zebra(pattern, frame, noises) -> np.ndarray:
     tilt = trunk * 0.45 * frame.around * rump
     x = f * phase + tilt + 0.22 * noises[:, 0]
     distance, _ = _stripe_distance(x, pattern, np.zeros(len(x)))
-    bands = smooth(0.23 + 0.025, 0.23 - 0.025, distance)
+    soft = pattern.texel_in(frame.width / f)
+    grow = 0.5 * np.maximum(soft - 0.025, 0.0)
+    bands = edge(0.23 + 0.025 + grow, 0.23 - 0.025 + grow, distance, soft)
     # a black muzzle, not rings round the snout's tip
     muzzle = frame.is_kind("head") * smooth(0.72, 0.85, frame.along)
     return np.maximum(bands, muzzle)
@@ -206,6 +222,8 @@ def giraffe(pattern, s, width) -> np.ndarray:
     narrower (legs, head, neck)."""
     f1, f2, _ = pattern.cells(s.points, 0.75 * width, 0)
     web = f2 - f1 + 0.08 * (pattern.noise.fbm(s.points / pattern.body_width * 4.0, 2) - 0.5)
+    # the patches shrink and part down the flank (no waterline where the belly starts)
+    web = web - 0.22 * smooth(0.35, -0.75, s.around)
     # 1 in the patches, 0 on the pale web (F2 - F1 changes up to twice as fast as a
     # distance, both moving opposite ways: its edge spans a texel and a half at the least)
     return edge(0.05, 0.11, web, pattern.texel_in(pattern.cell_size(0.75 * width)))
@@ -227,8 +245,9 @@ def hippo(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
     they lie on (a leg's smaller than the trunk's), and parallel creases where limbs and
     necks bend."""
     p = s.points / pattern.body_width
-    mottle = 0.3 * pattern.scaled_fbm(pattern.noise, s.points, width / 3.0, 2) + \
-        0.7 * smooth(0.45, 0.62, pattern.scaled_fbm(pattern.noise, s.points, width / 1.2, 3))
+    # soft, low tonal changes (hard-edged blotches read as a cow's or camouflage)
+    mottle = 0.35 * pattern.scaled_fbm(pattern.noise, s.points, width / 3.0, 2) + \
+        0.45 * smooth(0.38, 0.75, pattern.scaled_fbm(pattern.noise, s.points, width / 1.2, 3))
     joint = (1 - s.blend) * s.parent.joint + s.blend * s.own.joint
     bends = 1 - s.own.is_kind("trunk", "head") * (1 - s.blend)
     lines = 0.5 + 0.5 * np.cos(2 * np.pi * joint / 0.11 +

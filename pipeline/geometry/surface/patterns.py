@@ -334,8 +334,12 @@ def palette_for(preset: str, given: dict, rng: np.random.Generator) -> dict:
 
 
 # how strongly each look countershades: (belly colour's share at the belly, back darkening)
-COUNTERSHADE = {"zebra": (0.0, 0.0), "tiger": (0.9, 0.22), "insect": (0.85, 0.3),
-                "reptile": (0.85, 0.2), "hippo": (0.85, 0.2), "fur": (0.7, 0.3)}
+COUNTERSHADE = {"zebra": (0.0, 0.0), "tiger": (0.9, 0.22), "giraffe": (0.6, 0.15),
+                "insect": (0.85, 0.3), "reptile": (0.85, 0.2), "hippo": (0.85, 0.2),
+                "fur": (0.7, 0.3)}
+# where the belly colour starts and is whole (`around`), when not (0.05, -0.6): a tiger's
+# orange flank reaches low, its strokes ending at their own heights above a white belly
+BELLY_LINE = {"tiger": (-0.2, -0.75)}
 CLEAN_BELLY = {"tiger": 1.0, "leopard": 0.55, "giraffe": 0.6, "hippo": 0.5, "fur": 0.8,
                "reptile": 0.8, "insect": 1.0, "reaction_diffusion": 0.7, "zebra": 0.0}
 
@@ -350,7 +354,10 @@ def coat(preset: str, marks: Marks, s: SurfaceSample, palette: dict, grain: np.n
     belly = _linear(np.asarray(palette["belly"], dtype=np.float64))
     share, dark = COUNTERSHADE.get(preset, (0.85, 0.2))
     around = s.around + 0.15 * (grain - 0.5)              # a soft, slightly ragged boundary
-    under = smooth(0.05, -0.6, around)
+    under = smooth(*BELLY_LINE.get(preset, (0.05, -0.6)), around)
+    # a leg is pale on its inner side only near the body: the lower leg and the foot wear
+    # the coat all round (seen from the side, the far legs matched the near ones nowhere)
+    under = under * (1.0 - s.blend * s.own.is_kind("limb") * smooth(0.3, 0.65, s.own.along))
     value = marks.value * (1 - CLEAN_BELLY.get(preset, 0.6) * under)
     colour = base[None] * (1 - value[:, None]) + mark[None] * value[:, None]
     lighter = np.clip(share * under + marks.light, 0, 1)[:, None]

@@ -51,7 +51,8 @@ def measure(genome, res: int) -> dict:
     for look, images in maps.items():
         image = images["basecolor"][0]
         args = (mesh.points, tris, atlas.values, index, image, frames)
-        row = {**cm.seam_ratio(tris, atlas.values, index, image),
+        chains = frames.chain[tris[:, 0]]
+        row = {**cm.seam_ratio(tris, atlas.values, index, image, chains),
                **cm.countershading(*args), **cm.feature_sizes(*args)}
         if look in ("tiger", "zebra"):
             row.update(cm.stripe_orientation(*args))
@@ -105,6 +106,11 @@ def summary(look: str, found: list[dict]) -> dict:
     if counted.any():
         out["seam_ratio_p90_with_jumps"] = round(float(np.percentile(seams[counted], 90)), 3)
         out["seam_ratio_max_with_jumps"] = round(float(seams[counted].max()), 3)
+    by_part = values("seam_ratio_by_part")[values("interior_jump_share") >= 0.005]
+    if len(by_part):
+        out["seam_ratio_by_part_median"] = round(float(np.median(by_part)), 3)
+        out["seam_ratio_by_part_p90"] = round(float(np.percentile(by_part, 90)), 3)
+        out["seam_ratio_by_part_max"] = round(float(by_part.max()), 3)
     disagree = values("seam_disagree_share")
     out["seam_disagree_median"] = round(float(np.median(disagree)), 4)
     out["seam_disagree_p90"] = round(float(np.percentile(disagree, 90)), 4)

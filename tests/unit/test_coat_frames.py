@@ -134,3 +134,85 @@ def test_when_stripes_of_a_known_period_are_sized_then_the_feature_is_half_a_per
             half_period = period / 2 * 0.01 / 0.1               # in widths
             got = size["feature_over_width_median"]
             assert abs(got / half_period - 1) < 0.15, (period, duty, got, half_period)
+
+
+def _sheet_atlas(res: int, charts: list[tuple[int, int, int]], quads: int, texels: float,
+                 rng):
+    """A flat 1 m sheet of quads x quads quads, cut into square charts (row, col, size in
+    quads), each packed into a res^2 atlas at a random sub-texel offset and a random
+    quarter turn, a quad `texels` texels across: (triangles, uv values, uv indices, the
+    face's chart (t,), a bake(f) that paints f(points (k, 2) metres) into every chart and
+    its 2-texel gutter exactly)."""
+    t = np.linspace(0.0, 1.0, quads + 1)
+    gx, gy = np.meshgrid(t, t)
+    points = np.stack([gx.ravel(), gy.ravel()], 1)
+    texel = 1.0 / (quads * texels)
+    tris, index, values, label, placed = [], [], [], [], []
+    x0 = y0 = 3.0
+    row_height = 0.0
+    for k, (r0, c0, size) in enumerate(charts):
+        w = size * texels
+        if x0 + w + 3 > res:
+            x0, y0, row_height = 3.0, y0 + row_height + 5, 0.0
+        ox, oy, turn = x0 + rng.random(), y0 + rng.random(), int(rng.integers(4))
+        x0, row_height = x0 + w + 5, max(row_height, w)
+        local = {}
+        for r in range(r0, r0 + size + 1):
+            for c in range(c0, c0 + size + 1):
+                d = (points[r * (quads + 1) + c] - [c0 / quads, r0 / quads]) / texel
+                for _ in range(turn):
+                    d = np.array([w - d[1], d[0]])
+                local[r, c] = len(values)
+                values.append([(ox + d[0]) / res, (oy + d[1]) / res])
+        for r in range(r0, r0 + size):
+            for c in range(c0, c0 + size):
+                v = [r * (quads + 1) + c, r * (quads + 1) + c + 1,
+                     (r + 1) * (quads + 1) + c + 1, (r + 1) * (quads + 1) + c]
+                u = [local[r, c], local[r, c + 1], local[r + 1, c + 1], local[r + 1, c]]
+                for a, b, c_ in ((0, 1, 2), (0, 2, 3)) if (r + c) % 2 else ((0, 1, 3), (1, 2, 3)):
+                    tris.append([v[a], v[b], v[c_]])
+                    index.append([u[a], u[b], u[c_]])
+                    label.append(k)
+        placed.append((ox, oy, turn, w, c0 / quads, r0 / quads))
+    col, row = np.meshgrid(np.arange(res) + 0.5, np.arange(res) + 0.5)
+    u_px, v_px = col, res - row
+
+    def bake(f):
+        image = np.full((res, res), 0.5)
+        for ox, oy, turn, w, sx, sy in placed:
+            inside = (u_px > ox - 2) & (u_px < ox + w + 2) & (v_px > oy - 2) & (v_px < oy + w + 2)
+            d = np.stack([u_px[inside] - ox, v_px[inside] - oy], 1)
+            for _ in range(turn):
+                d = np.stack([d[:, 1], w - d[:, 0]], 1)
+            image[inside] = f(d * texel + [sx, sy])
+        return np.repeat(image[:, :, None], 3, axis=2)
+
+    return np.array(tris), np.array(values), np.array(index), np.array(label), bake
+
+
+def test_the_seam_measure_compares_like_parts_with_like():
+    """A seam-free bake (every chart painted from the sheet's own points) where the left
+    half carries dense marks on small charts and the right half is plain on big ones: its
+    seams lie mostly where the marks are, so the pooled ratio reads them as a seam defect;
+    compared part by part (the seam edges' jumps over the same parts' interior edges') it
+    reads about 1, and the charts agree on the seams themselves."""
+    from bestiary.geometry.surface.coat_measures import seam_ratio
+    from bestiary.geometry.surface.looks import smooth
+
+    quads, texels = 32, 6.0
+    charts = [(r, c, 2) for r in range(0, quads, 2) for c in range(0, quads // 2, 2)]
+    charts += [(r, c, 8) for r in range(0, quads, 8) for c in range(quads // 2, quads, 8)]
+    tris, values, index, chart, bake = _sheet_atlas(1024, charts, quads, texels,
+                                                    np.random.default_rng(2))
+    texel = 1.0 / (quads * texels)
+    k = 2 * np.pi / (9 * texel)
+
+    def marks(p):
+        waves = np.sin(k * (0.8 * p[:, 0] + 0.6 * p[:, 1])) + np.sin(k * 1.1 * p[:, 1])
+        return 0.1 + 0.8 * smooth(0.0, 2.0, waves) * smooth(0.52, 0.48, p[:, 0])
+
+    half = (chart >= sum(1 for c in charts if c[2] == 2)).astype(int)    # 0 left, 1 right
+    found = seam_ratio(tris, values, index, bake(marks), half)
+    assert found["seam_disagree_share"] < 0.01
+    assert found["seam_ratio"] > 1.3, found
+    assert 0.75 < found["seam_ratio_by_part"] < 1.15, found

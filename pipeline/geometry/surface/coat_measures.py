@@ -28,12 +28,19 @@ def sample(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 
 def seam_ratio(triangles: np.ndarray, uv_values: np.ndarray, uv_index: np.ndarray,
-               image: np.ndarray) -> dict:
+               image: np.ndarray, parts: np.ndarray | None = None) -> dict:
     """The share of edges whose two sides differ by more than JUMP, on seam edges (the two
     faces reach the edge through different uvs) over interior ones. Each side is read at
     the edge's midpoint nudged half a texel into its own face, so both kinds of edge
     compare two lookups a texel apart. `seam_disagree_share`: the share of seam edges whose
-    two charts, each read at the edge's midpoint itself, differ by more than JUMP."""
+    two charts, each read at the edge's midpoint itself, differ by more than JUMP.
+
+    `parts` (t,), a label per face (its chain): `seam_ratio_by_part` compares like with
+    like, the seam edges' jumps over what the interior edges of the same parts would give
+    them (their shares weighted by where the seams lie). A thin leg's dense marks jump on
+    many of its edges, and xatlas cuts thin parts into many charts, so the pooled ratio
+    reads the seams' share of the legs as a seam defect (a leopard's 1.18 pooled against
+    0.25 - 1.0 part by part on the trunk, neck, legs and tail)."""
     res = image.shape[0]
     t = len(triangles)
     a = triangles[:, [0, 1, 2]].ravel()
@@ -66,7 +73,16 @@ def seam_ratio(triangles: np.ndarray, uv_values: np.ndarray, uv_index: np.ndarra
     # two faces read the same texels there, so only seams can disagree)
     on_edge = np.abs(side(i[seam], ua[i][seam], ub[i][seam], 0.0) -
                      side(j[seam], same_a[seam], same_b[seam], 0.0)).max(axis=1) > JUMP
-    return {"seam_edges": int(seam.sum()), "seam_jump_share": round(seam_share, 4),
+    out = {}
+    if parts is not None:
+        label = np.asarray(parts)[face[i]]
+        expected = 0.0
+        for part in np.unique(label[seam]):
+            inner = ~seam & (label == part)
+            rate = jump[inner].mean() if inner.sum() >= 20 else inner_share
+            expected += rate * int((seam & (label == part)).sum())
+        out["seam_ratio_by_part"] = round(float(jump[seam].sum() / max(expected, 1e-9)), 3)
+    return {**out, "seam_edges": int(seam.sum()), "seam_jump_share": round(seam_share, 4),
             "interior_jump_share": round(inner_share, 4),
             "seam_ratio": round(seam_share / max(inner_share, 1e-9), 3),
             "seam_disagree_share": round(float(on_edge.mean()) if seam.any() else 0.0, 4)}

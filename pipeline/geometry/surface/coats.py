@@ -121,7 +121,7 @@ def bake_looks(mesh, atlas, skeleton, palettes: dict, rng: np.random.Generator, 
                 marks, grain = pattern.marks(sample)
                 colour, h, r = coat(look, marks, sample, palettes[look], grain)
                 if mouths:
-                    lips = mouth_line(sample.points, mouths) if lips is None else lips
+                    lips = mouth_line(sample.points, mouths, texel) if lips is None else lips
                     colour, h = colour * (1.0 - MOUTH_DARK * lips[:, None]), h * (1.0 - lips)
                 if noses:
                     paint = face_paint(sample.points, noses, skull) if paint is None else paint
@@ -250,10 +250,12 @@ def face_paint(points: np.ndarray, noses: list, skull: str) -> np.ndarray:
     return paint.astype(np.float32)
 
 
-def mouth_line(points: np.ndarray, mouths: list) -> np.ndarray:
+def mouth_line(points: np.ndarray, mouths: list, texel: float = 0.0) -> np.ndarray:
     """(k,) in [0, 1]: how much each surface point (k, 3) lies on a mouth, the seam where
     the skin stops being nearer the muzzle's bone and starts being nearer the jaw's (the
-    round cones' distances are equal there), from MOUTH_FROM along the jaw to its tip."""
+    round cones' distances are equal there), from MOUTH_FROM along the jaw to its tip; at
+    least a texel and a half wide either side (`texel`, metres: the map's on the skin), so
+    the charts either side of a UV seam draw it alike."""
     from bestiary.geometry.fields import round_cone_sdf
 
     line = np.zeros(len(points))
@@ -267,7 +269,8 @@ def mouth_line(points: np.ndarray, mouths: list) -> np.ndarray:
         to_jaw = round_cone_sdf(p, head, jaw, r_head, r_jaw)
         to_muzzle = round_cone_sdf(p, head, muzzle, r_head, r_muzzle)
         gap = to_jaw - to_muzzle
-        width = MOUTH_WIDTH * r_jaw
+        # (the gap between two distances changes up to twice as fast as either)
+        width = max(MOUTH_WIDTH * r_jaw, 3.0 * texel)
         fade = np.clip((along[near] - MOUTH_FROM) / 0.15, 0.0, 1.0)     # no hard start
         # only on the head's skin: far from both bones (a foreleg under the chin) the two
         # distances are as equal as on the seam, and the legs were painted as lips

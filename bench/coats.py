@@ -120,6 +120,9 @@ def summary(look: str, found: list[dict]) -> dict:
     if look == "zebra":
         dark = values("dark_share_belly_over_back")
         out["dark_belly_over_back_median"] = round(float(np.median(dark)), 3)
+        out["dark_belly_over_back_range"] = [round(float(dark.min()), 3),
+                                             round(float(dark.max()), 3)]
+        out["dark_belly_over_back_within"] = int(((dark >= 0.8) & (dark <= 1.25)).sum())
     spread = values("feature_over_width_spread")
     median = values("feature_over_width_median")
     out["feature_spread_in_creature_median"] = round(float(np.median(spread)), 3)

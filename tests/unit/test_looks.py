@@ -109,3 +109,34 @@ def test_cellular_edges_span_two_texels_of_the_map():
         per_texel = np.abs(np.diff(value)).max() * steps
         assert value.max() - value.min() > 0.5, look
         assert per_texel <= most[look], f"{look}: {per_texel:.2f} a texel"
+
+
+def test_marks_fade_over_a_trunks_domed_ends_not_along_it():
+    """Stripes laid across a chain close into concentric rings over its domed ends (an
+    abdomen's tip, a rump seen from behind): the body frame says how far past the chain's
+    ends a point lies (Frame.beyond, in widths), and the stripes fade out there. Before,
+    the tiger's and zebra's rings ran on over the dome."""
+    from types import SimpleNamespace
+
+    from bestiary.geometry.surface.body_frame import body_frames
+    from bestiary.geometry.surface.looks import stripe_noises, tiger, zebra
+
+    trunk = SimpleNamespace(positions=np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.5],
+                                                [0.0, 1.0, 1.0]]),
+                            parents=np.array([-1, 0, 1]),
+                            roles=(("spine",), ("spine",), ("spine",)),
+                            radii=np.array([0.1, 0.1, 0.1]))
+    # on the back along the trunk, and over the dome past its front end
+    along = np.column_stack([np.full(50, 0.0), np.full(50, 1.1), np.linspace(0.1, 0.9, 50)])
+    angles = np.linspace(0.0, 1.3, 50)        # from the top of the end joint to its tip
+    dome = np.column_stack([np.zeros(50), 1.0 + 0.1 * np.cos(angles), 1.0 + 0.1 * np.sin(angles)])
+    frames = body_frames(np.concatenate([along, dome]), trunk)
+    beyond = frames.own.past_ends()
+    assert np.all(beyond[:50] == 0.0)
+    assert beyond[-1] > 0.9 and np.all(np.diff(beyond[50:]) >= -1e-9)
+    for look in (tiger, zebra):
+        pattern = Pattern(look.__name__, np.random.default_rng(9), 0.2)
+        value = look(pattern, frames.own, stripe_noises(pattern, np.concatenate([along, dome]),
+                                                         0.7))
+        assert value[:50].max() > 0.9, look.__name__
+        assert value[beyond > 0.7].max() < 0.01, look.__name__

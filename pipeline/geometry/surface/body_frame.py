@@ -13,7 +13,11 @@ joints' radii, as the skin is), the frame gives:
 - width: the chain's local radius (metres; the joints' radii, interpolated);
 - along: 0 at the chain's start, 1 at its farthest tip;
 - joint: the distance to the nearest joint, in widths (creases, segment grooves);
-- kind: one-hot over KINDS; tangent: the chain's unit direction there.
+- kind: one-hot over KINDS; tangent: the chain's unit direction there;
+- beyond: how far past the chain's domed ends the point lies, in widths (0 along it): behind
+  the root chain's first joint (a rump) and past a joint with no children (an abdomen's
+  tip, a snout), not where chains join; marks laid across the chain close into a bullseye
+  there.
 
 A limb's pattern should continue from the body it hangs on, so each point has two frames:
 `own` (its chain's) and `parent` (the chain its chain grows from, the point projected onto
@@ -24,7 +28,7 @@ neck or tail meets the body: near the body the leg carries the body's stripes do
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,14 +36,15 @@ KINDS = ("trunk", "neck", "head", "tail", "limb")
 KIND_OF_ROLE = {"spine": "trunk", "neck": "neck", "head": "head", "jaw": "head", "tail": "tail",
                 "leg": "limb", "foot": "limb", "arm": "limb", "hand": "limb", "finger": "limb"}
 BLEND_WIDTHS = 2.0     # a chain takes over from its parent's frame over this many widths
-FRAME_FIELDS = ("phase", "around", "width", "along", "joint", "kind", "tangent")
-FIELDS = 10            # floats a frame packs: phase, around, width, along, joint, kind (5)
+FRAME_FIELDS = ("phase", "around", "width", "along", "joint", "kind", "tangent", "beyond")
+FIELDS = 11            # floats a frame packs: phase, around, width, along, joint, beyond,
+#                        kind (5)
 
 
 @dataclass(frozen=True)
 class Frame:
     """One body frame at n points (see the module docstring); arrays (n,), kind (n, 5),
-    tangent (n, 3) or None (it is only packed when asked for)."""
+    tangent (n, 3) or None (it is only packed when asked for), beyond (n,) or None (0)."""
 
     phase: np.ndarray
     around: np.ndarray
@@ -48,18 +53,23 @@ class Frame:
     joint: np.ndarray
     kind: np.ndarray
     tangent: np.ndarray | None = None
+    beyond: np.ndarray | None = None
 
     def pack(self) -> np.ndarray:
         """(n, FIELDS) for interpolating over triangles."""
         return np.concatenate([np.stack([self.phase, self.around, self.width, self.along,
-                                         self.joint], 1), self.kind], axis=1)
+                                         self.joint, self.past_ends()], 1), self.kind], axis=1)
 
     @staticmethod
     def unpack(values: np.ndarray, tangent: np.ndarray | None = None) -> Frame:
         """The Frame of packed (interpolated) values (n, FIELDS)."""
         return Frame(values[:, 0], np.clip(values[:, 1], -1.0, 1.0),
                      np.maximum(values[:, 2], 1e-6), values[:, 3], values[:, 4],
-                     values[:, 5:5 + len(KINDS)], tangent)
+                     values[:, 6:6 + len(KINDS)], tangent, np.maximum(values[:, 5], 0.0))
+
+    def past_ends(self) -> np.ndarray:
+        """(n,) `beyond`, 0 where it was not given."""
+        return np.zeros(len(self.phase)) if self.beyond is None else self.beyond
 
     def take(self, rows: np.ndarray) -> Frame:
         """The frame at the points `rows`."""
@@ -95,6 +105,8 @@ class Chains:
     parent: np.ndarray
     leave_arc: np.ndarray
     leave_radius: np.ndarray
+    dome_start: np.ndarray  # (b,) bool: b starts the root chain, alone at the root (a rump)
+    dome_end: np.ndarray    # (b,) bool: b ends in a joint with no children (a tip)
 
 
 def skeleton_chains(skeleton) -> Chains:
@@ -141,7 +153,13 @@ def skeleton_chains(skeleton) -> Chains:
     dorsal = _dorsal_directions(skeleton)
     first = np.array([chain_of[par[b]] != chains[b] for b in range(len(bones))])
     prev, after = _neighbours(bones, par, chains)
+    children = np.bincount(parents[parents >= 0], minlength=n)
+    # the root's bones in its own chain: one, and the trunk's start is a dome (a rump); two
+    # (a body rooted mid-trunk), and the root is mid-body
+    same = np.bincount(par[chain_of[par] == chains], minlength=n)
     return Chains(start=pos[par], end=pos[bones], prev=prev, next=after,
+                  dome_start=(prev < 0) & (parents[par] < 0) & (same[par] == 1),
+                  dome_end=(children[bones] == 0) & (parents[bones] >= 0),
                   r_start=radii[par], r_end=radii[bones],
                   dorsal_start=dorsal[par], dorsal_end=dorsal[bones], chain=chains,
                   phase0=np.where(first, 0.0, phase[par]), arc0=np.where(first, 0.0, arc[par]),
@@ -271,9 +289,13 @@ def _frame_on(points: np.ndarray, chains: Chains, bones: np.ndarray, radius_scal
     joint = np.minimum(t, 1 - t) * length / np.maximum(width, 1e-9)
     kind = np.zeros((len(points), len(KINDS)))
     kind[np.arange(len(points)), chains.kind[chain]] = 1.0
+    # past the first bone's start or the last one's end: the chain's domed ends
+    reach = np.einsum("ij,ij->i", points - a, unit) / np.maximum(length, 1e-12)
+    past = (np.where(chains.dome_start[bones] & (reach < 0), -reach, 0.0)
+            + np.where(chains.dome_end[bones] & (reach > 1), reach - 1, 0.0))
     return Frame(phase=phase / radius_scale, around=np.einsum("ij,ij->i", radial, dorsal),
                  width=width, along=np.clip(arc / chains.length[chain], 0, 1), joint=joint,
-                 kind=kind, tangent=unit)
+                 kind=kind, tangent=unit, beyond=past * length / np.maximum(width, 1e-9))
 
 
 def _nearest_bone(points: np.ndarray, chains: Chains, allowed: np.ndarray | None = None,
@@ -334,7 +356,9 @@ def body_frames(points: np.ndarray, skeleton, normals: np.ndarray | None = None)
         ids = np.flatnonzero(has_parent)
         allowed = chains.chain[None, :] == parent_chain[ids, None]          # (k, b)
         bone_p = _nearest_bone(points[ids], chains, allowed)
-        projected = _frame_on(points[ids], chains, bone_p, scale)
+        # (a point projected onto its parent chain is where the two join, not on a dome)
+        projected = replace(_frame_on(points[ids], chains, bone_p, scale),
+                            beyond=np.zeros(len(ids)))
         arc = own.along[ids] * chains.length[chain[ids]]
         leave = chains.leave_arc[chain[ids]]
         reach = BLEND_WIDTHS * scale * chains.leave_radius[chain[ids]]

@@ -58,6 +58,18 @@ def _stripe_distance(x: np.ndarray, pattern, fork: np.ndarray) -> tuple[np.ndarr
     return np.minimum(np.abs(offset - prong), np.abs(offset + prong)), draw
 
 
+def cap_fade(frame) -> np.ndarray:
+    """(n,) 1 along a trunk or a head, falling to 0 over its domed ends (Frame.beyond): marks
+    laid across a chain close into concentric rings there, a bullseye seen from behind or
+    from above (an abdomen's tip, a rump, the back of a skull)."""
+    return 1.0 - frame.is_kind("trunk", "head") * smooth(0.2, 0.7, frame.past_ends())
+
+
+def sample_cap_fade(s) -> np.ndarray:
+    """cap_fade of a SurfaceSample, blended between its frames."""
+    return (1 - s.blend) * cap_fade(s.parent) + s.blend * cap_fade(s.own)
+
+
 def stripe_noises(pattern, points: np.ndarray, frequency: float) -> np.ndarray:
     """(n, 3) what a framed look reads at its samples besides the frame, drawn once however
     many frames a sample is evaluated in: a warp of the stripes' phase (fBm about
@@ -148,7 +160,7 @@ def tiger(pattern, frame, noises) -> np.ndarray:
     soft = pattern.texel_in(frame.width / f)
     grow = 0.5 * np.maximum(soft - 0.03, 0.0)
     value = edge(drawn + 0.03 + grow, drawn - 0.03 + grow, distance, soft) * \
-        np.clip(half / thinnest, 0, 1)
+        np.clip(half / thinnest, 0, 1) * cap_fade(frame)
     return np.maximum(value, tail * smooth(0.9, 0.96, frame.along))
 
 
@@ -176,7 +188,7 @@ def zebra(pattern, frame, noises) -> np.ndarray:
     distance, _ = _stripe_distance(x, pattern, np.zeros(len(x)))
     soft = pattern.texel_in(frame.width / f)
     grow = 0.5 * np.maximum(soft - 0.025, 0.0)
-    bands = edge(0.23 + 0.025 + grow, 0.23 - 0.025 + grow, distance, soft)
+    bands = edge(0.24 + 0.025 + grow, 0.24 - 0.025 + grow, distance, soft) * cap_fade(frame)
     # a black muzzle, not rings round the snout's tip
     muzzle = frame.is_kind("head") * smooth(0.72, 0.85, frame.along)
     return np.maximum(bands, muzzle)
@@ -234,8 +246,9 @@ def fur(pattern, s) -> tuple[np.ndarray, np.ndarray]:
     the body, legs, tail and head a shade darker than the trunk, and fine strands in the
     relief (no stripes or spots: the countershading and the dark back do the rest)."""
     p = s.points / pattern.body_width
-    patches = 0.35 * smooth(0.5, 0.75, pattern.noise.fbm(p * 1.1, 3))
-    marks = np.clip(patches + 0.3 * s.extremity(), 0.0, 1.0)
+    # a gentle, broad unevenness (stronger blotches read as a hyena's spots or bands)
+    patches = 0.18 * smooth(0.35, 0.85, pattern.noise.fbm(p * 0.8, 3))
+    marks = np.clip(patches + 0.25 * s.extremity(), 0.0, 1.0)
     strands = pattern.grain.fbm(p * 40.0, 2)
     return marks, strands
 
@@ -252,7 +265,7 @@ def hippo(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
     bends = 1 - s.own.is_kind("trunk", "head") * (1 - s.blend)
     lines = 0.5 + 0.5 * np.cos(2 * np.pi * joint / 0.11 +
                                2.0 * pattern.grain.value(p * 4.0))
-    crease = bends * smooth(0.45, 0.15, joint) * smooth(0.75, 0.95, lines)
+    crease = bends * smooth(0.45, 0.15, joint) * smooth(0.75, 0.95, lines) * sample_cap_fade(s)
     return mottle, crease
 
 
@@ -268,7 +281,7 @@ def reptile(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
     saddles = 0.5 + 0.5 * np.sin(2 * np.pi * (0.45 / pattern.size * phase +
                                               0.3 * pattern.noise.fbm(s.points /
                                                                       pattern.body_width, 2)))
-    bands = smooth(0.55, 0.75, saddles) * smooth(-0.2, 0.3, s.around)
+    bands = smooth(0.55, 0.75, saddles) * smooth(-0.2, 0.3, s.around) * sample_cap_fade(s)
     marks = np.clip(0.85 * bands + 0.35 * (draw > 0.8), 0, 1) * (0.35 + 0.65 * groove)
     return marks, relief
 
@@ -279,6 +292,7 @@ def insect(pattern, s) -> tuple[np.ndarray, np.ndarray]:
     phase = (1 - s.blend) * s.parent.phase + s.blend * s.own.phase
     x = 1.1 / pattern.size * phase
     frac = x - np.floor(x)
-    rim = smooth(0.62, 0.7, frac) * smooth(0.95, 0.88, frac)
-    groove = smooth(0.05, 0.0, np.minimum(frac, 1 - frac) / 1.0)
+    fade = sample_cap_fade(s)
+    rim = smooth(0.62, 0.7, frac) * smooth(0.95, 0.88, frac) * fade
+    groove = smooth(0.05, 0.0, np.minimum(frac, 1 - frac) / 1.0) * fade
     return rim, groove

@@ -164,6 +164,12 @@ class Pattern:
         both blended, as each sample's blend asks; noises (n, m) are the look's noises at
         the samples (looks.stripe_noises), drawn once for both frames."""
         blend = s.blend
+        if noises.shape[1] > 1:
+            # two stripe layouts half and half wash out into a pale gap where a leg leaves
+            # the body: switch from one to the other along a ragged line instead (as a
+            # zebra's bands turn at the shoulder), blended over a tenth of the way
+            at = np.clip(0.5 + 1.2 * noises[:, 1], 0.15, 0.85)
+            blend = smooth(at - 0.1, at + 0.1, blend)
         out = np.zeros(len(blend))
         for frame, weight in ((s.parent, 1 - blend), (s.own, blend)):
             rows = np.flatnonzero(weight > 1e-3)
@@ -287,13 +293,13 @@ def _sparse_product(csr):
 # of sRGB, from the reference descriptions in docs/surface.md. A colour the genome's palette
 # leaves out is drawn from these, per look and per creature (palette_for).
 ANIMAL_COLOURS = {
-    "tiger": {"base": ((0.050, 0.085), (0.72, 0.90), (0.76, 0.92)),      # rufous orange
+    "tiger": {"base": ((0.062, 0.092), (0.70, 0.86), (0.76, 0.92)),      # rufous orange
               "pattern": ((0.02, 0.08), (0.30, 0.60), (0.05, 0.12)),     # black-brown
               "belly": ((0.09, 0.13), (0.03, 0.12), (0.88, 0.97))},      # white, cream
     "zebra": {"base": ((0.10, 0.14), (0.02, 0.08), (0.88, 0.96)),        # off-white
               "pattern": ((0.05, 0.10), (0.10, 0.30), (0.04, 0.09)),     # black
               "belly": ((0.10, 0.14), (0.02, 0.08), (0.88, 0.96))},
-    "leopard": {"base": ((0.090, 0.120), (0.55, 0.72), (0.72, 0.86)),    # golden tawny
+    "leopard": {"base": ((0.085, 0.110), (0.55, 0.70), (0.72, 0.86)),    # golden tawny
                 "pattern": ((0.05, 0.09), (0.40, 0.70), (0.06, 0.14)),   # black-brown rosettes
                 "belly": ((0.10, 0.14), (0.05, 0.15), (0.88, 0.96))},    # cream
     "giraffe": {"base": ((0.10, 0.13), (0.10, 0.22), (0.85, 0.95)),      # the cream network

@@ -96,30 +96,52 @@ def _strokes(x: np.ndarray, around: np.ndarray, pattern, fork: np.ndarray,
     tiger's do; over the spine the left and right halves of a stroke (`side` (n,) +-1) end
     apart (STROKE_SPINE), so they zigzag there rather than close into a hoop. Where `fork`
     (n,) > 0 a stroke splits into two prongs that far apart."""
-    base = np.floor(x + 0.5).astype(np.int64)
-    lattice = pattern.noise.lattice
-    best = np.full(len(x), np.inf)
-    draw = np.zeros(len(x))
-    other = np.zeros(len(x))
+    base = np.floor(x + 0.5)
+    # within a stroke's cell, in float32 (a few thousandths of a period is plenty, and the
+    # three strokes tried a sample are the look's bulk)
+    local = (x - base).astype(np.float32)
+    cell = base.astype(np.int64)
+    table = _stroke_table(pattern)
+    # the per-sample parts of every stroke's offset, once for the three strokes tried
+    spin = (2 * np.pi * 1.4 * around).astype(np.float32)
+    sin_a, cos_a = np.sin(spin), np.cos(spin)
+    lean_at = (STROKE_TILT * (1.0 - around)).astype(np.float32)
+    spine_at = (STROKE_SPINE * smooth(0.55, 0.95, around)).astype(np.float32)
+    right = np.asarray(side) < 0
+    best = np.full(len(x), np.inf, dtype=np.float32)
+    draw = np.zeros(len(x), dtype=np.float32)
+    other = np.zeros(len(x), dtype=np.float32)
     for step in (-1, 0, 1):
-        index = base + step
-        d1 = lattice[(index * 7 + 3) % 768]
-        d2 = lattice[(index * 13 + 5) % 768]
-        lean = lattice[(index * 5 + 2) % 768] - 0.5
-        wave = lattice[(index * 3 + 4) % 768]
-        jitter = lattice[(index * 17 + 9) % 768] - 0.5
-        halves = lattice[(index * 19 + np.where(side < 0, 1, 0)) % 768] - 0.5
-        centre = (index + STROKE_JITTER * jitter + STROKE_TILT * lean * (1.0 - around)
-                  + STROKE_WAVE * np.sin(2 * np.pi * (1.4 * around + wave))
-                  + STROKE_SPINE * halves * smooth(0.55, 0.95, around))
-        offset = x - centre
-        prong = np.where(d1 > 0.45, fork, 0.0)
+        row = table[(cell + step) % 768]    # (n, 8): one gather for the stroke's draws
+        halves = np.where(right, row[:, 7], row[:, 6])
+        centre = (np.float32(step) + STROKE_JITTER * row[:, 5] + lean_at * row[:, 2]
+                  + STROKE_WAVE * (sin_a * row[:, 3] + cos_a * row[:, 4])
+                  + spine_at * halves)
+        offset = local - centre
+        prong = np.where(row[:, 0] > 0.45, fork, 0.0)
         distance = np.minimum(np.abs(offset - prong), np.abs(offset + prong))
         closer = distance < best
         best = np.where(closer, distance, best)
-        draw = np.where(closer, d1, draw)
-        other = np.where(closer, d2, other)
-    return best, draw, other
+        draw = np.where(closer, row[:, 0], draw)
+        other = np.where(closer, row[:, 1], other)
+    return best.astype(np.float64), draw.astype(np.float64), other.astype(np.float64)
+
+
+def _stroke_table(pattern) -> np.ndarray:
+    """(768, 8) each stroke's draws by its index mod 768: two draws, its lean, the cosine
+    and sine of its wave's phase, its jitter and its left and right halves' ends over the
+    spine (each centred on 0 but the draws), from the pattern's lattice (made once)."""
+    table = getattr(pattern, "_strokes", None)
+    if table is None:
+        i = np.arange(768)
+        lattice = pattern.noise.lattice.astype(np.float64)
+        wave = 2 * np.pi * lattice[(i * 3 + 4) % 768]
+        table = np.stack([lattice[(i * 7 + 3) % 768], lattice[(i * 13 + 5) % 768],
+                          lattice[(i * 5 + 2) % 768] - 0.5, np.cos(wave), np.sin(wave),
+                          lattice[(i * 17 + 9) % 768] - 0.5, lattice[(i * 19) % 768] - 0.5,
+                          lattice[(i * 19 + 1) % 768] - 0.5], axis=1).astype(np.float32)
+        pattern._strokes = table
+    return table
 
 
 def tiger(pattern, frame, noises) -> np.ndarray:
@@ -259,8 +281,9 @@ def hippo(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
     necks bend."""
     p = s.points / pattern.body_width
     # soft, low tonal changes (hard-edged blotches read as a cow's or camouflage)
-    mottle = 0.35 * pattern.scaled_fbm(pattern.noise, s.points, width / 3.0, 2) + \
-        0.45 * smooth(0.38, 0.75, pattern.scaled_fbm(pattern.noise, s.points, width / 1.2, 3))
+    # (the fine grain at the body's own scale; the blotches, which read, at the part's)
+    mottle = 0.35 * pattern.noise.fbm(p * 3.0, 2) + \
+        0.45 * smooth(0.38, 0.75, pattern.scaled_fbm(pattern.noise, s.points, width / 1.2, 2))
     joint = (1 - s.blend) * s.parent.joint + s.blend * s.own.joint
     bends = 1 - s.own.is_kind("trunk", "head") * (1 - s.blend)
     lines = 0.5 + 0.5 * np.cos(2 * np.pi * joint / 0.11 +

@@ -39,23 +39,31 @@ def test_when_a_knee_bends_then_the_phase_round_its_outer_side_has_no_jump():
     assert steps.max() < 0.05, f"a jump of {steps.max():.2f} widths in the phase"
 
 
-def test_when_stripes_are_six_texels_apart_then_each_faces_gradient_reads_them_across():
-    """Stripes of a 6-texel period at 29 degrees to the texel grid, over faces 12 texels
-    across (a thin leg on a many-limbed plan's atlas): lookups 2 texels from a face's
-    centre span more than half a period, and their plane tilts off the stripes' normal by
-    19 degrees (the median face); the measure's gradients must lie along it."""
-    res, period, cell, theta = 256, 6.0, 12, 0.5
+def _flat_grid(res: int, cell: int, *, alternate: bool = False):
+    """A flat sheet of triangles over a res x res texel map, a texel 1 cm, faces `cell`
+    texels across (`alternate`: the quads' diagonals alternate, so no one triangle shape
+    dominates): points (n, 3), triangles (t, 3), uvs in texels (n, 2)."""
     ticks = np.arange(0, res + 1, cell, dtype=np.float64)
     gx, gy = np.meshgrid(ticks, ticks)
     uv_px = np.stack([gx.ravel(), gy.ravel()], 1)
     n = len(ticks)
     quads = np.array([[r * n + c, r * n + c + 1, (r + 1) * n + c + 1, (r + 1) * n + c]
                       for r in range(n - 1) for c in range(n - 1)])
-    # alternate the diagonal, so no one triangle shape dominates
-    flip = (np.arange(len(quads)) % 2).astype(bool)[:, None]
+    flip = ((np.arange(len(quads)) % 2).astype(bool) if alternate
+            else np.ones(len(quads), bool))[:, None]
     tris = np.concatenate([np.where(flip, quads[:, [0, 1, 2]], quads[:, [0, 1, 3]]),
                            np.where(flip, quads[:, [0, 2, 3]], quads[:, [1, 2, 3]])])
-    points = np.concatenate([uv_px * 0.01, np.zeros((len(uv_px), 1))], 1)   # a texel: 1 cm
+    points = np.concatenate([uv_px * 0.01, np.zeros((len(uv_px), 1))], 1)
+    return points, tris, uv_px
+
+
+def test_when_stripes_are_six_texels_apart_then_each_faces_gradient_reads_them_across():
+    """Stripes of a 6-texel period at 29 degrees to the texel grid, over faces 12 texels
+    across (a thin leg on a many-limbed plan's atlas): lookups 2 texels from a face's
+    centre span more than half a period, and their plane tilts off the stripes' normal by
+    19 degrees (the median face); the measure's gradients must lie along it."""
+    res, period, cell, theta = 256, 6.0, 12, 0.5
+    points, tris, uv_px = _flat_grid(res, cell, alternate=True)
     col, row = np.meshgrid(np.arange(res) + 0.5, np.arange(res) + 0.5)
     across = np.array([np.cos(theta), np.sin(theta)])                # in texels, v up
     luma = 0.5 + 0.4 * np.cos(2 * np.pi * (col * across[0] + (res - row) * across[1]) / period)
@@ -91,20 +99,6 @@ def test_when_a_tiger_leg_stripe_narrows_under_a_texel_then_it_fades_not_breaks_
     assert max(peaks) - min(peaks) < 0.25 * max(peaks), f"peaks {np.round(peaks, 2)}"
 
 
-def _flat_grid(res: int, cell: int):
-    """A flat sheet of triangles over a res x res texel map, a texel 1 cm, faces `cell`
-    texels across: points (n, 3), triangles (t, 3), uvs (n, 2)."""
-    ticks = np.arange(0, res + 1, cell, dtype=np.float64)
-    gx, gy = np.meshgrid(ticks, ticks)
-    uv_px = np.stack([gx.ravel(), gy.ravel()], 1)
-    n = len(ticks)
-    quads = np.array([[r * n + c, r * n + c + 1, (r + 1) * n + c + 1, (r + 1) * n + c]
-                      for r in range(n - 1) for c in range(n - 1)])
-    tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
-    points = np.concatenate([uv_px * 0.01, np.zeros((len(uv_px), 1))], 1)
-    return points, tris, uv_px / res
-
-
 def test_when_stripes_of_a_known_period_are_sized_then_the_feature_is_half_a_period():
     """The feature size is a mark's or a gap's width (half a period), whatever share of the
     coat the marks take: thin tiger strokes and even zebra bands of one period read alike
@@ -115,7 +109,8 @@ def test_when_stripes_of_a_known_period_are_sized_then_the_feature_is_half_a_per
     from bestiary.geometry.surface.coat_measures import feature_sizes
 
     res, cell, theta = 256, 8, 0.5
-    points, tris, uv = _flat_grid(res, cell)
+    points, tris, uv_px = _flat_grid(res, cell)
+    uv = uv_px / res
     col, row = np.meshgrid(np.arange(res) + 0.5, np.arange(res) + 0.5)
     across = col * np.cos(theta) + (res - row) * np.sin(theta)
     n = len(points)

@@ -209,7 +209,11 @@ main {{ display: grid; grid-template-columns: repeat(auto-fill, minmax(280px, 1f
 .card h2 {{ font-size: 1.05em; margin: 0 0 0.5em; }} .card small {{ color: #888; }}
 .card img {{ width: 100%; height: auto; border-radius: 4px; background: #ddd; }}
 th {{ text-align: left; padding-right: 0.8em; font-weight: 600; }}
-.card.wide {{ grid-column: 1 / -1; }} .card.wide > img {{ width: 256px; }}
+.card.wide {{ grid-column: 1 / -1; display: grid; grid-template-columns: 272px 1fr;
+             column-gap: 1em; align-content: start; }}
+.card.wide > * {{ grid-column: 1; }} .card.wide > h2 {{ grid-column: 1 / -1; }}
+.card.wide > img {{ width: 256px; }}
+.card.wide > .looks {{ grid-column: 2; grid-row: 2 / span 4; margin-top: 0; align-self: start; }}
 .looks {{ display: flex; flex-wrap: wrap; gap: 0.4em; margin-top: 0.6em; }}
 .looks figure {{ margin: 0; width: 160px; }} .looks img {{ width: 160px; }}
 .looks figcaption {{ font-size: 0.8em; color: #555; }}

@@ -93,7 +93,7 @@ def test_when_a_tiger_leg_stripe_narrows_under_a_texel_then_it_fades_not_breaks_
         kind = np.zeros((n, len(KINDS)))
         kind[:, KINDS.index("limb")] = 1.0
         frame = Frame(phase=s / width, around=np.full(n, 0.5), width=np.full(n, width),
-                      along=np.full(n, 0.85), joint=np.full(n, 1.0), kind=kind)
+                      along=np.full(n, 0.75), joint=np.full(n, 1.0), kind=kind)
         peaks.append(tiger(pattern, frame, np.zeros((n, 2))).max())
     assert max(peaks) > 0.05, "the strokes vanished"
     assert max(peaks) - min(peaks) < 0.25 * max(peaks), f"peaks {np.round(peaks, 2)}"

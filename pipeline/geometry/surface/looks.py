@@ -163,8 +163,10 @@ def tiger(pattern, frame, noises) -> np.ndarray:
     head = frame.is_kind("head")
     # and narrows over the spine too, where the two halves meet (both ends taper)
     half = (0.18 + 0.14 * second) * taper * (1.0 - 0.45 * smooth(0.82, 0.99, around))
-    half = np.where(limb > 0.5, 0.16 * smooth(-0.6, 0.2, around) *
-                    smooth(0.9, 0.7, frame.along), half)
+    # a leg's stripes are thinner bars on its outer face only, fading before the foot (full
+    # rings round it read as a barber's pole: all three reviews)
+    half = np.where(limb > 0.5, 0.14 * smooth(-0.05, 0.55, around) *
+                    smooth(0.85, 0.6, frame.along), half)
     ring = smooth(0.35, 0.7, frame.along) * tail
     half = half * (1 - ring) + 0.22 * ring
     # on the head: stripes over the brow and cheeks, none on the muzzle (rings there read
@@ -304,18 +306,24 @@ def reptile(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
     saddles = 0.5 + 0.5 * np.sin(2 * np.pi * (0.45 / pattern.size * phase +
                                               0.3 * pattern.noise.fbm(s.points /
                                                                       pattern.body_width, 2)))
-    bands = smooth(0.55, 0.75, saddles) * smooth(-0.2, 0.3, s.around) * sample_cap_fade(s)
+    # saddles across the back, not rings down the legs
+    bands = (smooth(0.55, 0.75, saddles) * smooth(-0.2, 0.3, s.around) * sample_cap_fade(s)
+             * (1 - 0.85 * s.blend * s.own.is_kind("limb")))
     marks = np.clip(0.85 * bands + 0.35 * (draw > 0.8), 0, 1) * (0.35 + 0.65 * groove)
     return marks, relief
 
 
 def insect(pattern, s) -> tuple[np.ndarray, np.ndarray]:
     """(marks (n,), grooves (n,)): chitin plates, a pale rim at the back of each segment
-    (a band every so many widths along the chain) and a dark groove between segments."""
+    (a band every so many widths along the chain) and a dark groove between segments; a
+    leg is one colour, grooved only at its joints (rings all down it read as a barber's
+    pole)."""
     phase = (1 - s.blend) * s.parent.phase + s.blend * s.own.phase
     x = 1.1 / pattern.size * phase
     frac = x - np.floor(x)
     fade = sample_cap_fade(s)
-    rim = smooth(0.62, 0.7, frac) * smooth(0.95, 0.88, frac) * fade
-    groove = smooth(0.05, 0.0, np.minimum(frac, 1 - frac) / 1.0) * fade
+    leg = s.blend * s.own.is_kind("limb")
+    rim = smooth(0.62, 0.7, frac) * smooth(0.95, 0.88, frac) * fade * (1 - leg)
+    groove = smooth(0.05, 0.0, np.minimum(frac, 1 - frac) / 1.0) * fade * (1 - leg)
+    groove = np.maximum(groove, leg * smooth(0.25, 0.05, s.own.joint))
     return rim, groove

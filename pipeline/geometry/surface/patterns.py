@@ -207,7 +207,7 @@ class Pattern:
             value = np.clip(value + 0.6 * crease, 0, 1)
             height = np.clip(0.5 + 0.25 * grain - 0.5 * crease, 0, 1)
             # wet: glossy where the hide is smooth, duller in the creases
-            rough = np.clip(0.3 + 0.15 * grain + 0.2 * crease, 0.05, 1.0)
+            rough = np.clip(0.18 + 0.1 * grain + 0.3 * crease, 0.05, 1.0)
         elif preset == "fur":
             value, strands = looks.fur(self, s)
             height = np.clip(0.5 + 0.6 * (strands - 0.5) + 0.2 * (grain - 0.5), 0, 1)

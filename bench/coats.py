@@ -106,7 +106,7 @@ def summary(look: str, found: list[dict]) -> dict:
     if counted.any():
         out["seam_ratio_p90_with_jumps"] = round(float(np.percentile(seams[counted], 90)), 3)
         out["seam_ratio_max_with_jumps"] = round(float(seams[counted].max()), 3)
-    by_part = values("seam_ratio_by_part")[values("interior_jump_share") >= 0.005]
+    by_part = values("seam_ratio_by_part")[counted]
     if len(by_part):
         out["seam_ratio_by_part_median"] = round(float(np.median(by_part)), 3)
         out["seam_ratio_by_part_p90"] = round(float(np.percentile(by_part, 90)), 3)

@@ -101,19 +101,28 @@ def thumbnail_path(asset: str) -> str:
     return f".thumbs/{THUMBNAIL_SIZE}x{THUMBNAIL_SIZE}/{asset}.png"
 
 
-def render_thumbnail(path: Path, file: Path, *, spp: int = 16) -> None:
-    """The asset at `path` in its default look, from the 3/4 view, on the first frame of
-    its run (or its bind pose): a THUMBNAIL_SIZE^2 PNG at `file`."""
+def _at_run_start(path: Path):
+    """(stage, time, posed surfaces, bound, ground) of the asset at `path` on the first
+    frame of its run (or its bind pose), at its finest LOD."""
     from pxr import Usd
 
     from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names
 
     stage = Usd.Stage.Open(str(path))
-    if "run" in variant_names(stage, "animation"):
-        select_variants(stage, {"animation": "run"})
+    base = {"animation": "run"} if "run" in variant_names(stage, "animation") else {}
+    if variant_names(stage, "lod"):
+        base["lod"] = variant_names(stage, "lod")[0]
+    select_variants(stage, base)
     first = run_cycle_frames(stage)[0]
     surfaces = posed_surfaces(stage, first)
     bound, ground = _bound({first: surfaces})
+    return stage, first, surfaces, bound, ground
+
+
+def render_thumbnail(path: Path, file: Path, *, spp: int = 16) -> None:
+    """The asset at `path` in its default look, from the 3/4 view, on the first frame of
+    its run (or its bind pose): a THUMBNAIL_SIZE^2 PNG at `file`."""
+    _, _, surfaces, bound, ground = _at_run_start(path)
     file.parent.mkdir(parents=True, exist_ok=True)
     _shoot(surfaces, bound, *VIEWS["three_quarter"], ground, file,
            RenderSettings(size=THUMBNAIL_SIZE, spp=spp, frames=0))
@@ -183,17 +192,9 @@ def look_pictures(path: Path, out_dir: Path, *, views: tuple[str, ...] = ("above
     (or its bind pose), all framed alike: `size`^2 PNGs in `out_dir` (the gallery's coat
     strips: a coat is judged from above, where stripes meet along the back, and from the
     side, where they reach the belly)."""
-    from pxr import Usd
+    from bestiary.usd.posed import variant_names
 
-    from bestiary.usd.posed import posed_surfaces, run_cycle_frames, select_variants, variant_names
-
-    stage = Usd.Stage.Open(str(path))
-    base = {"animation": "run"} if "run" in variant_names(stage, "animation") else {}
-    if variant_names(stage, "lod"):
-        base["lod"] = variant_names(stage, "lod")[0]
-    select_variants(stage, base)
-    first = run_cycle_frames(stage)[0]
-    bound, ground = _bound({first: posed_surfaces(stage, first)})
+    stage, first, _, bound, ground = _at_run_start(path)
     out_dir.mkdir(parents=True, exist_ok=True)
     settings = RenderSettings(size=size, spp=spp, frames=0)
     pictures = []

@@ -275,7 +275,8 @@ def _frame_on(points: np.ndarray, chains: Chains, bones: np.ndarray, radius_scal
     axis = b - a
     length = np.linalg.norm(axis, axis=1)
     unit = axis / np.maximum(length, 1e-12)[:, None]
-    t = np.clip(np.einsum("ij,ij->i", points - a, unit) / np.maximum(length, 1e-12), 0.0, 1.0)
+    reach = np.einsum("ij,ij->i", points - a, unit) / np.maximum(length, 1e-12)
+    t = np.clip(reach, 0.0, 1.0)
     r0, r1 = chains.r_start[bones], chains.r_end[bones]
     chain = chains.chain[bones]
     phase, arc = _joint_phase(points, chains, bones)
@@ -290,7 +291,6 @@ def _frame_on(points: np.ndarray, chains: Chains, bones: np.ndarray, radius_scal
     kind = np.zeros((len(points), len(KINDS)))
     kind[np.arange(len(points)), chains.kind[chain]] = 1.0
     # past the first bone's start or the last one's end: the chain's domed ends
-    reach = np.einsum("ij,ij->i", points - a, unit) / np.maximum(length, 1e-12)
     past = (np.where(chains.dome_start[bones] & (reach < 0), -reach, 0.0)
             + np.where(chains.dome_end[bones] & (reach > 1), reach - 1, 0.0))
     return Frame(phase=phase / radius_scale, around=np.einsum("ij,ij->i", radial, dorsal),

@@ -179,13 +179,22 @@ def tiger(pattern, frame, noises) -> np.ndarray:
     # and fades instead
     thinnest = _thinnest_half(pattern, f, frame.width)
     drawn = np.maximum(half, thinnest)
-    # edges a texel and a half wide at the least (Pattern.texel_in), grown outwards by half
-    # their softening so a thin stroke keeps its black core
-    soft = pattern.texel_in(frame.width / f)
-    grow = 0.5 * np.maximum(soft - 0.03, 0.0)
-    value = edge(drawn + 0.03 + grow, drawn - 0.03 + grow, distance, soft) * \
+    value = _stripe(distance, drawn, 0.03, pattern.texel_in(frame.width / f)) * \
         np.clip(half / thinnest, 0, 1) * cap_fade(frame)
     return np.maximum(value, tail * smooth(0.9, 0.96, frame.along))
+
+
+def _stripe(distance: np.ndarray, half, sharp: float, soft) -> np.ndarray:
+    """(n,) in [0, 1]: 1 within `half` (periods) of a stripe's centre line, its edge
+    `sharp` either side, widened to `soft` (Pattern.texel_in: a texel and a half at the
+    least) and grown outwards by half the widening, so a thin stroke keeps its core."""
+    grow = 0.5 * np.maximum(soft - sharp, 0.0)
+    return edge(half + sharp + grow, half - sharp + grow, distance, soft)
+
+
+def leg_share(s) -> np.ndarray:
+    """(n,) how much a SurfaceSample lies on a leg (its own frame's, blended in)."""
+    return s.blend * s.own.is_kind("limb")
 
 
 def _thinnest_half(pattern, per_width: np.ndarray, width: np.ndarray) -> np.ndarray:
@@ -210,9 +219,7 @@ def zebra(pattern, frame, noises) -> np.ndarray:
     tilt = trunk * 0.45 * frame.around * rump
     x = f * phase + tilt + 0.22 * noises[:, 0]
     distance, _ = _stripe_distance(x, pattern, np.zeros(len(x)))
-    soft = pattern.texel_in(frame.width / f)
-    grow = 0.5 * np.maximum(soft - 0.025, 0.0)
-    bands = edge(0.24 + 0.025 + grow, 0.24 - 0.025 + grow, distance, soft) * cap_fade(frame)
+    bands = _stripe(distance, 0.24, 0.025, pattern.texel_in(frame.width / f)) * cap_fade(frame)
     # a black muzzle, not rings round the snout's tip
     muzzle = frame.is_kind("head") * smooth(0.72, 0.85, frame.along)
     return np.maximum(bands, muzzle)
@@ -308,7 +315,7 @@ def reptile(pattern, s, width) -> tuple[np.ndarray, np.ndarray]:
                                                                       pattern.body_width, 2)))
     # saddles across the back, not rings down the legs
     bands = (smooth(0.55, 0.75, saddles) * smooth(-0.2, 0.3, s.around) * sample_cap_fade(s)
-             * (1 - 0.85 * s.blend * s.own.is_kind("limb")))
+             * (1 - 0.85 * leg_share(s)))
     marks = np.clip(0.85 * bands + 0.35 * (draw > 0.8), 0, 1) * (0.35 + 0.65 * groove)
     return marks, relief
 
@@ -322,7 +329,7 @@ def insect(pattern, s) -> tuple[np.ndarray, np.ndarray]:
     x = 1.1 / pattern.size * phase
     frac = x - np.floor(x)
     fade = sample_cap_fade(s)
-    leg = s.blend * s.own.is_kind("limb")
+    leg = leg_share(s)
     rim = smooth(0.62, 0.7, frac) * smooth(0.95, 0.88, frac) * fade * (1 - leg)
     groove = smooth(0.05, 0.0, np.minimum(frac, 1 - frac) / 1.0) * fade * (1 - leg)
     groove = np.maximum(groove, leg * smooth(0.25, 0.05, s.own.joint))

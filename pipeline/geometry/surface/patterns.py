@@ -14,7 +14,7 @@ import numpy as np
 
 from bestiary.geometry.noise import Noise
 from bestiary.geometry.surface.body_frame import Frame
-from bestiary.geometry.surface.looks import Marks, smooth
+from bestiary.geometry.surface.looks import Marks, leg_share, smooth
 
 PRESETS = ("tiger", "zebra", "leopard", "giraffe", "hippo", "fur", "reptile", "insect",
            "reaction_diffusion")
@@ -363,7 +363,7 @@ def coat(preset: str, marks: Marks, s: SurfaceSample, palette: dict, grain: np.n
     under = smooth(*BELLY_LINE.get(preset, (0.05, -0.6)), around)
     # a leg is pale on its inner side only near the body: the lower leg and the foot wear
     # the coat all round (seen from the side, the far legs matched the near ones nowhere)
-    under = under * (1.0 - s.blend * s.own.is_kind("limb") * smooth(0.3, 0.65, s.own.along))
+    under = under * (1.0 - leg_share(s) * smooth(0.3, 0.65, s.own.along))
     value = marks.value * (1 - CLEAN_BELLY.get(preset, 0.6) * under)
     colour = base[None] * (1 - value[:, None]) + mark[None] * value[:, None]
     lighter = np.clip(share * under + marks.light, 0, 1)[:, None]

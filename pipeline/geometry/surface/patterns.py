@@ -101,18 +101,24 @@ class Pattern:
         feature's random draw in [0, 1]), each (n,). Cells come in powers of two, so a
         feature is never more than 1.4x from the size asked; between two powers the two
         lattices blend over a narrow band. `layer` picks an independent set of features."""
+        f1, f2, draw = (np.zeros(len(points)) for _ in range(3))
+        for rows, at, weight in self._levels(size):
+            g = self._worley(points[rows], 2.0 ** at, at + 40 * layer)
+            for out, value in zip((f1, f2, draw), g, strict=True):
+                out[rows] += weight * value
+        return f1, f2, draw
+
+    def _levels(self, size: np.ndarray):
+        """(rows, level (k,), weight (k,)) for the two powers of two either side of each
+        sample's cell_size(size) (log2 metres), the upper one blended in over a narrow band;
+        rows with no weight at a level are left out of it."""
         level = np.log2(self.cell_size(size))
         low = np.floor(level)
         up = smooth(0.4, 0.6, level - low)
-        f1, f2, draw = (np.zeros(len(points)) for _ in range(3))
         for step, weight in ((0.0, 1 - up), (1.0, up)):
             rows = np.flatnonzero(weight > 0)
-            if not len(rows):
-                continue
-            g = self._worley(points[rows], 2.0 ** (low[rows] + step), low[rows] + step + 40 * layer)
-            for out, value in zip((f1, f2, draw), g, strict=True):
-                out[rows] += weight[rows] * value
-        return f1, f2, draw
+            if len(rows):
+                yield rows, low[rows] + step, weight[rows]
 
     def scaled_fbm(self, noise: Noise, points: np.ndarray, size: np.ndarray, octaves: int
                    ) -> np.ndarray:
@@ -120,17 +126,10 @@ class Pattern:
         unit), as cells' does: in powers of two, the two levels either side blended over a
         narrow band, each level its own offset into the noise (no feature shrinks under
         MIN_TEXELS texels)."""
-        level = np.log2(self.cell_size(size))
-        low = np.floor(level)
-        up = smooth(0.4, 0.6, level - low)
         out = np.zeros(len(points))
-        for step, weight in ((0.0, 1 - up), (1.0, up)):
-            rows = np.flatnonzero(weight > 0)
-            if not len(rows):
-                continue
-            at = low[rows] + step
+        for rows, at, weight in self._levels(size):
             p = points[rows] / (2.0 ** at)[:, None] + (13.7 * at)[:, None]
-            out[rows] += weight[rows] * noise.fbm(p, octaves)
+            out[rows] += weight * noise.fbm(p, octaves)
         return out
 
     def _worley(self, points: np.ndarray, cell: np.ndarray, salt: np.ndarray):
